@@ -1,0 +1,53 @@
+"""symplatoon: symbolic modelling, controller synthesis and string-stability analysis of mixed traffic.
+
+The public API, re-exported from the sub-modules::
+
+    model -> linearize -> plant -> design -> criterion -> figure
+
+>>> import symplatoon as sp
+>>> lin = sp.ovm().linearize(15.0)                      # alpha1..alpha3 at v* = 15 m/s
+>>> plant = sp.assemble("MSL", 4, lin)                  # eq. 10-14
+>>> K = sp.LQRDesign()(plant)                           # Q = I, R = 1, u = -K x
+>>> sp.critical_penetration("MSL", 4).grid_critical     # Fig. 2(a) reading
+0.3
+
+Heavy optional dependencies (cvxpy, casadi, matplotlib) are imported only by the
+functions that need them.
+"""
+
+from .design import Design, LQRDesign
+from .errors import AnalysisError, EquilibriumError, ModelError, ParameterError, SymplatoonError
+from .models import BUILTIN_MODELS, DS, S, V, CarFollowingModel, Linearization, Parameter, cacc, idm, ovm
+from .platoon import PlatoonPlant, Topology, assemble, assemble_symbolic
+from .stability import (
+    PAPER_GRID,
+    CriticalPenetration,
+    MixtureWeights,
+    Strategy,
+    StringStabilityAnalysis,
+    StringStabilityResult,
+    TrafficSetup,
+    critical_penetration,
+    mixture_weights,
+    string_stability,
+)
+from .transfer import (
+    RationalTransferFunction,
+    StateSpaceResponse,
+    car_following_transfer_function,
+    closed_loop,
+    frequency_response,
+    symbolic_closed_loop,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "AnalysisError", "BUILTIN_MODELS", "CarFollowingModel", "CriticalPenetration", "DS", "Design",
+    "EquilibriumError", "LQRDesign", "Linearization", "MixtureWeights", "ModelError", "PAPER_GRID",
+    "Parameter", "ParameterError", "PlatoonPlant", "RationalTransferFunction", "S", "StateSpaceResponse",
+    "Strategy", "StringStabilityAnalysis", "StringStabilityResult", "SymplatoonError", "Topology",
+    "TrafficSetup", "V", "assemble", "assemble_symbolic", "cacc", "car_following_transfer_function",
+    "closed_loop", "critical_penetration", "frequency_response", "idm", "mixture_weights", "ovm",
+    "string_stability", "symbolic_closed_loop",
+]

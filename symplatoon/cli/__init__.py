@@ -1,0 +1,82 @@
+"""The ``symplatoon`` command.
+
+Each sub-command lives in its own module exposing ``register(subparsers)``; the
+module sets ``func`` on its parser, a callable ``func(args) -> int``. Errors of the
+package's own hierarchy (and argparse usage errors) become one line on stderr and
+exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from typing import NoReturn
+
+from synthesis.errors import SynthesisError
+
+from ..errors import SymplatoonError
+from . import critical, linearize, reproduce
+
+#: Sub-command modules, in the order they appear in ``--help``.
+COMMANDS = (reproduce, critical, linearize)
+
+__all__ = ["build_parser", "main", "COMMANDS"]
+
+
+class UsageError(SymplatoonError, ValueError):
+    """Malformed command line."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors raise instead of printing usage and exiting."""
+
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full argument parser (used by :func:`main` and by the help tests)."""
+    parser = _Parser(prog="symplatoon",
+                     description="String stability of mixed traffic: MPF (looking ahead) vs MSL (looking behind).")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    subparsers.required = True
+    for command in COMMANDS:
+        command.register(subparsers)
+    return parser
+
+
+def _version() -> str:
+    from .. import __version__
+
+    return __version__
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status.
+
+    Examples
+    --------
+    >>> main(["linearize", "--model", "ovm", "--v-eq", "15"])
+    model OVM at v* = 15 m/s (closed form equilibrium)
+      s*     = 17 m
+      alpha1 = 0.942477796077
+      alpha2 = 1.5
+      alpha3 = 0.9
+      alpha2^2 - alpha3^2 - 2 alpha1 = -0.444956 (string unstable)
+    0
+    """
+    try:
+        args = build_parser().parse_args(argv)
+        return int(args.func(args))
+    except (SymplatoonError, SynthesisError) as exc:
+        print(f"symplatoon: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("symplatoon: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,44 @@
+"""``symplatoon critical``: the strict critical penetration rate of one strategy and M."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..stability import StringStabilityAnalysis, TrafficSetup
+from ._common import add_hdv_arguments, hdv_from_args, print_json
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "critical", help="critical CAV penetration rate for string stability",
+        description="Smallest penetration rate p in [0, 1] whose mixed flow is string stable "
+                    "(bisection to 1e-4), and the first stable rate on the paper's 10%% grid.")
+    parser.add_argument("--topology", required=True, help="MPF, MSL or CACC")
+    parser.add_argument("--mps", type=int, required=True, metavar="M", help="maximum platoon size M >= 2")
+    add_hdv_arguments(parser)
+    parser.add_argument("--n-vehicles", type=int, default=1000, metavar="N", help="vehicles in the flow (default: 1000)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    setup = TrafficSetup(hdv=hdv_from_args(args), v_eq=args.v_eq, n_vehicles=args.n_vehicles)
+    result = StringStabilityAnalysis(args.topology, args.mps, setup).critical_penetration(args.mps)
+    lin = setup.hdv_linearization
+    if args.json:
+        payload = result.to_dict()
+        payload.update(alphas={"alpha1": lin.alpha1, "alpha2": lin.alpha2, "alpha3": lin.alpha3},
+                       s_eq=lin.s_eq, v_eq=lin.v_eq, hdv=setup.hdv.name, n_vehicles=setup.n_vehicles,
+                       tolerance_db=setup.tolerance_db)
+        print_json(payload)
+        return 0
+    if result.critical is None:
+        print(f"{result.strategy.value}, M = {result.mps}: no penetration rate p <= 1 is string stable ({result.reason})")
+        return 0
+    grid = "none" if result.grid_critical is None else f"{result.grid_critical:.0%}"
+    print(f"{result.strategy.value}, M = {result.mps}, {setup.hdv.name} HDVs at v* = {setup.v_eq:g} m/s:")
+    print(f"  critical penetration rate = {result.critical:.4f} (peak {result.peak_db_at_critical:.2e} dB)")
+    print(f"  first stable rate on the 10% grid = {grid}")
+    if result.reason:
+        print(f"  note: {result.reason}")
+    return 0

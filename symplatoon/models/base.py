@@ -1,0 +1,468 @@
+"""Car-following models declared once, symbolically, and linearized automatically.
+
+A model is an acceleration law ``dv/dt = f(s, ds, v; theta)`` written as a sympy
+expression in the three state symbols :data:`S` (bumper-to-bumper gap, m),
+:data:`DS` (``v_{i-1} - v_i``, m/s) and :data:`V` (own speed, m/s), plus named
+parameters. Everything else (equilibrium, linearization, the CasADi function, the
+vectorised numeric callable used by the simulator) is derived from that one
+expression.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+import sympy as sp
+
+from .._validation import real
+from ..errors import EquilibriumError, ModelError, ParameterError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import casadi
+
+    from ..transfer import RationalTransferFunction
+
+__all__ = ["S", "DS", "V", "Parameter", "Linearization", "CarFollowingModel"]
+
+#: Gap to the preceding vehicle (bumper to bumper), m.
+S = sp.Symbol("s", real=True)
+#: Velocity difference ``v_{i-1} - v_i`` (predecessor minus own), m/s.
+DS = sp.Symbol("ds", real=True)
+#: Own velocity, m/s.
+V = sp.Symbol("v", real=True)
+_STATE = (S, DS, V)
+_STATE_NAMES = {"s": S, "ds": DS, "v": V}
+
+#: Absolute acceleration residual (m/s^2) below which a candidate equilibrium is accepted.
+_RESIDUAL = 1e-8
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A named model parameter with its admissible (open or closed) range.
+
+    Examples
+    --------
+    >>> Parameter("alpha", 0.6, lower=0.0, unit="1/s")
+    Parameter(name='alpha', value=0.6, lower=0.0, upper=None, lower_open=True, unit='1/s', description='')
+    """
+
+    name: str
+    value: float
+    lower: float | None = None
+    upper: float | None = None
+    lower_open: bool = True
+    unit: str = ""
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.name.isidentifier() or self.name in _STATE_NAMES:
+            raise ModelError(f"parameter name must be an identifier other than s, ds, v; got {self.name!r}")
+        value = real(f"parameter {self.name}", self.value, low=self.lower, high=self.upper,
+                     low_open=self.lower_open)
+        object.__setattr__(self, "value", value)
+
+    @property
+    def symbol(self) -> sp.Symbol:
+        """The sympy symbol of this parameter (real)."""
+        return sp.Symbol(self.name, real=True)
+
+
+@dataclass(frozen=True)
+class Linearization:
+    """Linearized car-following dynamics at an equilibrium (paper eq. 4-5).
+
+    ``d(v~)/dt = alpha1 s~ - alpha2 v~ + alpha3 v~_{i-1}`` with
+    ``alpha1 = f_s``, ``alpha2 = f_ds - f_v``, ``alpha3 = f_ds`` at ``(s*, 0, v*)``.
+
+    Examples
+    --------
+    >>> lin = Linearization(alpha1=0.3 * math.pi, alpha2=1.5, alpha3=0.9, s_eq=17.0, v_eq=15.0)
+    >>> round(lin.hdv_stability_margin, 4), lin.is_string_stable
+    (-0.4450, False)
+    """
+
+    alpha1: float
+    alpha2: float
+    alpha3: float
+    s_eq: float
+    v_eq: float
+    model: str = ""
+    equilibrium_method: str = ""
+
+    def __post_init__(self) -> None:
+        for name in ("alpha1", "alpha2", "alpha3", "s_eq", "v_eq"):
+            object.__setattr__(self, name, real(name, getattr(self, name)))
+
+    @property
+    def alphas(self) -> tuple[float, float, float]:
+        """``(alpha1, alpha2, alpha3)``."""
+        return (self.alpha1, self.alpha2, self.alpha3)
+
+    @property
+    def hdv_stability_margin(self) -> float:
+        """``alpha2^2 - alpha3^2 - 2 alpha1``: non-negative iff a string of such vehicles is string stable."""
+        return self.alpha2**2 - self.alpha3**2 - 2.0 * self.alpha1
+
+    @property
+    def is_string_stable(self) -> bool:
+        """Whether ``|G(jw)| <= 1`` for all w (the closed-form HDV criterion)."""
+        return self.hdv_stability_margin >= 0.0
+
+    def transfer_function(self) -> RationalTransferFunction:
+        """``G(s) = (alpha3 s + alpha1) / (s^2 + alpha2 s + alpha1)`` (paper eq. 20, eq. 23)."""
+        from ..transfer import car_following_transfer_function
+
+        return car_following_transfer_function(self)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary (keys ``s_eq``, ``v_eq``, ``alpha1``..``alpha3``, ``model``)."""
+        return {"model": self.model, "v_eq": self.v_eq, "s_eq": self.s_eq, "alpha1": self.alpha1,
+                "alpha2": self.alpha2, "alpha3": self.alpha3,
+                "equilibrium_method": self.equilibrium_method}
+
+
+def _as_parameters(parameters: Mapping[str, float] | tuple[Parameter, ...]) -> tuple[Parameter, ...]:
+    if isinstance(parameters, Mapping):
+        return tuple(Parameter(name, value) for name, value in parameters.items())
+    result = tuple(parameters)
+    if not all(isinstance(p, Parameter) for p in result):
+        raise ModelError("parameters must be a mapping name -> value or a tuple of Parameter")
+    return result
+
+
+@dataclass(frozen=True, eq=False)
+class CarFollowingModel:
+    """A car-following law ``dv/dt = f(s, ds, v; theta)`` held as a sympy expression.
+
+    Parameters
+    ----------
+    name : str
+        Short name used in messages and tables.
+    acceleration : sympy expression
+        In the symbols named ``s``, ``ds``, ``v`` (use :data:`S`, :data:`DS`, :data:`V`)
+        and one symbol per parameter (matched by name).
+    parameters : mapping or tuple of Parameter
+        Parameter values, with their admissible ranges when given as :class:`Parameter`.
+    spacing_range : (low, high)
+        Open interval of gaps in which equilibria are searched; sympy expressions
+        in the parameters are allowed (e.g. ``(s_min, s_max)``).
+    velocity_range : (low, high)
+        Open interval of velocities that admit an equilibrium (used for messages
+        and as a precondition).
+    constraints : tuple of sympy relationals
+        Conditions on parameters that must hold (e.g. ``s_max > s_min``).
+    description : str
+        One line for documentation.
+
+    Examples
+    --------
+    A full velocity difference (FVD) model in three lines:
+
+    >>> import sympy as sp
+    >>> from symplatoon.models import S, DS, V, CarFollowingModel
+    >>> k, lam, v0, b, sc = sp.symbols("k lam v0 b sc")
+    >>> fvd = CarFollowingModel("FVD", k * (v0 * (sp.tanh(S / b - sc) + sp.tanh(sc)) / 2 - V) + lam * DS,
+    ...                         {"k": 0.41, "lam": 0.5, "v0": 16.8, "b": 1.0, "sc": 2.0})
+    >>> lin = fvd.linearize(10.0)
+    >>> round(lin.alpha3, 6), round(lin.alpha2, 6)
+    (0.5, 0.91)
+    """
+
+    name: str
+    acceleration: sp.Expr
+    parameters: tuple[Parameter, ...] = field(default=())
+    spacing_range: tuple[Any, Any] = (0, sp.oo)
+    velocity_range: tuple[Any, Any] = (0, sp.oo)
+    constraints: tuple[Any, ...] = ()
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        parameters = _as_parameters(self.parameters)
+        names = [p.name for p in parameters]
+        if len(set(names)) != len(names):
+            raise ModelError(f"model {self.name}: duplicate parameter names {names}")
+        object.__setattr__(self, "parameters", parameters)
+        try:
+            expr = sp.sympify(self.acceleration)
+        except (sp.SympifyError, TypeError) as exc:
+            raise ModelError(f"model {self.name}: acceleration is not a sympy expression") from exc
+        canonical = self._canonical_symbols()
+        unknown = sorted(str(sym) for sym in expr.free_symbols if str(sym) not in canonical)
+        if unknown:
+            raise ModelError(
+                f"model {self.name}: acceleration uses symbols {unknown} that are neither s, ds, v "
+                f"nor parameters {names}"
+            )
+        object.__setattr__(self, "acceleration", self._canonicalize(expr))
+        object.__setattr__(self, "spacing_range", tuple(self._canonicalize(sp.sympify(b)) for b in self.spacing_range))
+        object.__setattr__(self, "velocity_range", tuple(self._canonicalize(sp.sympify(b)) for b in self.velocity_range))
+        object.__setattr__(self, "constraints", tuple(self._canonicalize(sp.sympify(c)) for c in self.constraints))
+        for constraint in self.constraints:
+            holds = constraint.subs(self._values_by_symbol)
+            if holds is not sp.true:
+                values = ", ".join(f"{sym}={self.values[str(sym)]:g}" for sym in sorted(constraint.free_symbols, key=str))
+                raise ParameterError(f"model {self.name}: parameters must satisfy {constraint}; got {values}")
+
+    # -- parameters -------------------------------------------------------------------------
+    def _canonical_symbols(self) -> dict[str, sp.Symbol]:
+        table = dict(_STATE_NAMES)
+        table.update({p.name: p.symbol for p in _as_parameters(self.parameters)})
+        return table
+
+    def _canonicalize(self, expr: sp.Basic) -> sp.Basic:
+        table = self._canonical_symbols()
+        return expr.xreplace({sym: table[str(sym)] for sym in expr.free_symbols if str(sym) in table})
+
+    @property
+    def values(self) -> dict[str, float]:
+        """Parameter values by name (a fresh dict)."""
+        return {p.name: p.value for p in self.parameters}
+
+    @property
+    def symbols(self) -> dict[str, sp.Symbol]:
+        """Parameter symbols by name."""
+        return {p.name: p.symbol for p in self.parameters}
+
+    @property
+    def _values_by_symbol(self) -> dict[sp.Symbol, float]:
+        return {p.symbol: p.value for p in self.parameters}
+
+    def with_parameters(self, **values: float) -> CarFollowingModel:
+        """A copy with some parameter values replaced (ranges are re-validated).
+
+        Examples
+        --------
+        >>> from symplatoon.models import ovm
+        >>> ovm().with_parameters(alpha=0.5).values["alpha"]
+        0.5
+        """
+        known = {p.name for p in self.parameters}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ParameterError(
+                f"model {self.name} has no parameter {', '.join(unknown)}; expected one of {sorted(known)}"
+            )
+        parameters = tuple(replace(p, value=values[p.name]) if p.name in values else p for p in self.parameters)
+        return replace(self, parameters=parameters)
+
+    # -- derived expressions ----------------------------------------------------------------
+    @cached_property
+    def numeric_acceleration(self) -> sp.Expr:
+        """The acceleration with the parameter values substituted (only s, ds, v remain)."""
+        return self.acceleration.xreplace(self._values_by_symbol)
+
+    def partial_derivatives(self, numeric: bool = False) -> tuple[sp.Expr, sp.Expr, sp.Expr]:
+        """Symbolic ``(f_s, f_ds, f_v)``; with ``numeric=True`` the parameters are substituted."""
+        expr = self.numeric_acceleration if numeric else self.acceleration
+        return tuple(sp.diff(expr, sym) for sym in _STATE)  # type: ignore[return-value]
+
+    def symbolic_alphas(self) -> tuple[sp.Expr, sp.Expr, sp.Expr]:
+        """``(alpha1, alpha2, alpha3)`` as expressions in s, v and the parameters, at ds = 0.
+
+        Examples
+        --------
+        >>> from symplatoon.models import ovm
+        >>> ovm().symbolic_alphas()[2]
+        beta
+        """
+        f_s, f_ds, f_v = (sp.simplify(d.subs(DS, 0)) for d in self.partial_derivatives())
+        return (f_s, sp.simplify(f_ds - f_v), f_ds)
+
+    def _range(self, bounds: tuple[Any, Any]) -> tuple[float, float]:
+        low, high = (float(sp.sympify(b).xreplace(self._values_by_symbol)) for b in bounds)
+        return low, high
+
+    @property
+    def spacing_interval(self) -> tuple[float, float]:
+        """Numeric open interval of gaps searched for equilibria, m."""
+        return self._range(self.spacing_range)
+
+    @property
+    def velocity_interval(self) -> tuple[float, float]:
+        """Numeric open interval of velocities that admit an equilibrium, m/s."""
+        return self._range(self.velocity_range)
+
+    # -- numeric callables ------------------------------------------------------------------
+    @cached_property
+    def _numpy_acceleration(self) -> Callable[..., Any]:
+        return sp.lambdify(_STATE, self.numeric_acceleration, modules="numpy")
+
+    def acceleration_function(self) -> Callable[[Any, Any, Any], np.ndarray]:
+        """A vectorised numpy callable ``f(s, ds, v)`` that broadcasts its arguments.
+
+        Examples
+        --------
+        >>> from symplatoon.models import ovm
+        >>> float(ovm().acceleration_function()(17.0, 0.0, 15.0))
+        0.0
+        """
+        compiled = self._numpy_acceleration
+
+        def acceleration(s: Any, ds: Any, v: Any) -> np.ndarray:
+            s, ds, v = np.broadcast_arrays(np.asarray(s, float), np.asarray(ds, float), np.asarray(v, float))
+            return np.broadcast_to(np.asarray(compiled(s, ds, v), dtype=float), s.shape)
+
+        return acceleration
+
+    def to_casadi(self) -> casadi.Function:
+        """The acceleration as a CasADi ``Function('f', [s, ds, v], [a])`` (parameters substituted)."""
+        import casadi
+
+        from ._casadi import sympy_to_casadi
+
+        s, ds, v = (casadi.SX.sym(str(sym)) for sym in _STATE)
+        expr = sympy_to_casadi(self.numeric_acceleration, {S: s, DS: ds, V: v})
+        return casadi.Function(f"{self.name}_acceleration", [s, ds, v], [expr], ["s", "ds", "v"], ["a"])
+
+    # -- equilibrium ------------------------------------------------------------------------
+    @cached_property
+    def _closed_form_equilibria(self) -> tuple[Callable[[float], Any], ...]:
+        """Solutions ``s(v)`` of ``f(s, 0, v) = 0``, one list per Piecewise branch (may be empty)."""
+        folded = sp.piecewise_fold(self.numeric_acceleration.subs(DS, 0))
+        branches = [arg.expr for arg in folded.args] if isinstance(folded, sp.Piecewise) else [folded]
+        solutions = []
+        for branch in branches:
+            if S not in branch.free_symbols:
+                continue
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    found = sp.solve(branch, S)
+            except (NotImplementedError, ValueError, TypeError, AttributeError):
+                continue
+            solutions.extend(sp.lambdify(V, sol, modules="numpy") for sol in found if isinstance(sol, sp.Expr))
+        return tuple(solutions)
+
+    def _check_velocity(self, v: float) -> float:
+        v = real("equilibrium velocity v", v)
+        low, high = self.velocity_interval
+        if not low < v < high:
+            raise EquilibriumError(
+                f"model {self.name} has no equilibrium at v = {v:g} m/s; admissible velocities are "
+                f"{low:g} < v < {high:g} m/s"
+            )
+        return v
+
+    def _residual(self, s: float, v: float) -> float:
+        return float(self._numpy_acceleration(s, 0.0, v))
+
+    def equilibrium(self, v: float) -> tuple[float, str]:
+        """Equilibrium gap at velocity ``v`` and how it was found (``"closed form"`` or ``"numeric"``).
+
+        Raises
+        ------
+        EquilibriumError
+            No equilibrium (or more than one) in the model's spacing range.
+        """
+        v = self._check_velocity(v)
+        low, high = self.spacing_interval
+        candidates = []
+        for solution in self._closed_form_equilibria:
+            try:
+                value = complex(solution(complex(v)))
+            except (ValueError, ZeroDivisionError, OverflowError, TypeError):
+                continue
+            if abs(value.imag) > 1e-9 * max(1.0, abs(value.real)) or not math.isfinite(value.real):
+                continue
+            s_eq = value.real
+            if low < s_eq < high and abs(self._residual(s_eq, v)) <= _RESIDUAL:
+                if not any(math.isclose(s_eq, c, rel_tol=1e-9, abs_tol=1e-9) for c in candidates):
+                    candidates.append(s_eq)
+        if len(candidates) > 1:
+            raise EquilibriumError(
+                f"model {self.name} has several equilibria at v = {v:g} m/s: s = {sorted(candidates)}"
+            )
+        if candidates:
+            return candidates[0], "closed form"
+        return self._numeric_equilibrium(v, low, high), "numeric"
+
+    def _numeric_equilibrium(self, v: float, low: float, high: float) -> float:
+        upper = high if math.isfinite(high) else low + 10.0
+        while True:
+            roots = self._roots_between(low, upper, v)
+            if len(roots) == 1:
+                return roots[0]
+            if len(roots) > 1:
+                raise EquilibriumError(
+                    f"model {self.name} has no unique equilibrium at v = {v:g} m/s: f(s, 0, v) = 0 at "
+                    f"s = {np.round(roots, 6).tolist()}"
+                )
+            if math.isfinite(high) or upper > 1e6:
+                raise EquilibriumError(
+                    f"model {self.name} has no equilibrium at v = {v:g} m/s: f(s, 0, v) = 0 has no root "
+                    f"for {low:g} < s < {high:g} m"
+                )
+            upper = low + 4.0 * (upper - low)
+
+    def _roots_between(self, low: float, high: float, v: float) -> list[float]:
+        """Sign changes of ``f(s, 0, v)`` on a fine grid of the open interval, polished by Brent."""
+        from scipy.optimize import brentq
+
+        grid = np.linspace(low, high, 4001)[1:-1]
+        with np.errstate(all="ignore"):
+            f = np.asarray(self.acceleration_function()(grid, 0.0, v))
+        finite = np.isfinite(f)
+        roots = [float(x) for x in grid[(f == 0.0) & finite]]
+        crossing = (np.sign(f[:-1]) * np.sign(f[1:]) < 0) & finite[:-1] & finite[1:]
+        roots += [float(brentq(self._residual, grid[i], grid[i + 1], args=(v,), xtol=1e-14, rtol=4e-16))
+                  for i in np.nonzero(crossing)[0]]
+        return sorted(roots)
+
+    def equilibrium_spacing(self, v: float) -> float:
+        """Equilibrium gap ``s*`` solving ``f(s*, 0, v) = 0``, m.
+
+        Examples
+        --------
+        >>> from symplatoon.models import ovm
+        >>> round(ovm().equilibrium_spacing(15.0), 12)
+        17.0
+        """
+        return self.equilibrium(v)[0]
+
+    # -- linearization ----------------------------------------------------------------------
+    @cached_property
+    def _numeric_partials(self) -> Callable[..., Any]:
+        return sp.lambdify(_STATE, list(self.partial_derivatives(numeric=True)), modules="math")
+
+    def linearize(self, v: float, backend: Literal["sympy", "casadi"] = "sympy") -> Linearization:
+        """Linearize at the equilibrium of velocity ``v`` (paper eq. 4-5).
+
+        Parameters
+        ----------
+        v : float
+            Equilibrium velocity, m/s.
+        backend : {"sympy", "casadi"}
+            Exact symbolic derivatives, or CasADi automatic differentiation of the same expression.
+
+        Examples
+        --------
+        >>> from symplatoon.models import ovm
+        >>> lin = ovm().linearize(15.0)
+        >>> round(lin.alpha1 / math.pi, 12), round(lin.alpha2, 12), round(lin.alpha3, 12)
+        (0.3, 1.5, 0.9)
+        """
+        s_eq, method = self.equilibrium(v)
+        if backend == "sympy":
+            f_s, f_ds, f_v = (float(d) for d in self._numeric_partials(s_eq, 0.0, v))
+        elif backend == "casadi":
+            f_s, f_ds, f_v = self._casadi_partials(s_eq, v)
+        else:
+            raise ParameterError(f"backend must be 'sympy' or 'casadi'; got {backend!r}")
+        return Linearization(alpha1=f_s, alpha2=f_ds - f_v, alpha3=f_ds, s_eq=s_eq, v_eq=v,
+                             model=self.name, equilibrium_method=method)
+
+    def _casadi_partials(self, s_eq: float, v: float) -> tuple[float, float, float]:
+        import casadi
+
+        function = self.to_casadi()
+        x = casadi.SX.sym("x", 3)
+        gradient = casadi.Function("grad", [x], [casadi.jacobian(function(x[0], x[1], x[2]), x)])
+        values = np.asarray(gradient([s_eq, 0.0, v])).ravel()
+        return float(values[0]), float(values[1]), float(values[2])

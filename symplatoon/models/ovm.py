@@ -1,0 +1,46 @@
+"""Optimal velocity model (paper eq. 17-19, Table I)."""
+
+from __future__ import annotations
+
+import sympy as sp
+
+from .base import DS, S, V, CarFollowingModel, Parameter
+
+__all__ = ["ovm"]
+
+
+def ovm(alpha: float = 0.6, beta: float = 0.9, s_min: float = 2.0, s_max: float = 32.0,
+        v_max: float = 30.0) -> CarFollowingModel:
+    """OVM ``dv/dt = alpha (V(s) - v) + beta ds`` with the cosine optimal-velocity function.
+
+    ``V(s) = 0`` for ``s <= s_min``, ``v_max/2 (1 - cos(pi (s - s_min)/(s_max - s_min)))``
+    in between, and ``v_max`` for ``s >= s_max``. Defaults are the paper's Table I.
+
+    Examples
+    --------
+    >>> lin = ovm().linearize(15.0)
+    >>> lin.s_eq, round(lin.alpha2, 12), round(lin.alpha3, 12)
+    (17.0, 1.5, 0.9)
+    """
+    a, b, lo, hi, vm = (sp.Symbol(n, real=True) for n in ("alpha", "beta", "s_min", "s_max", "v_max"))
+    optimal_velocity = sp.Piecewise(
+        (0, S <= lo),
+        (vm / 2 * (1 - sp.cos(sp.pi * (S - lo) / (hi - lo))), S < hi),
+        (vm, True),
+    )
+    return CarFollowingModel(
+        name="OVM",
+        acceleration=a * (optimal_velocity - V) + b * DS,
+        parameters=(
+            Parameter("alpha", alpha, lower=0.0, unit="1/s", description="headway sensitivity"),
+            Parameter("beta", beta, lower=0.0, lower_open=False, unit="1/s",
+                      description="velocity-difference sensitivity"),
+            Parameter("s_min", s_min, lower=0.0, lower_open=False, unit="m", description="stopping gap"),
+            Parameter("s_max", s_max, lower=0.0, unit="m", description="free-flow gap"),
+            Parameter("v_max", v_max, lower=0.0, unit="m/s", description="maximum velocity"),
+        ),
+        spacing_range=(lo, hi),
+        velocity_range=(0, vm),
+        constraints=(hi > lo,),
+        description="optimal velocity model (Bando et al.), cosine V(s)",
+    )

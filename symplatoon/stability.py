@@ -1,0 +1,505 @@
+"""String stability of a mixed traffic flow (paper eq. 15-16).
+
+The flow of ``N`` vehicles behind the head vehicle is a cascade of sub-systems:
+independent HDVs (``G_HDV``), independent CAVs (``G_CAV``, CACC) and mixed platoons
+of size ``m = 2..M`` (``G_m``, one CAV with LQR or any other design). In the
+mean-field mixture of eq. 15 each sub-system appears ``N p_k`` times, so
+
+    20 log10 |G_flow(jw)| = N * sum_k p_k * 20 log10 |G_k(jw)|.
+
+**Verdict.** Every sub-system has DC gain 1, so the aggregate tends to 0 dB as
+``w -> 0``. The flow is declared string stable when
+
+1. the analytic low-frequency coefficient ``sum_k p_k c_k`` (``|G_k(jw)|^2 = 1 + c_k w^2 + ...``)
+   is ``<= 0``, i.e. the magnitude leaves 0 dB downwards, and
+2. the peak of the aggregate magnitude over a logarithmic grid from ``omega_min``
+   (default 1e-4 rad/s) to ``omega_max``, refined around its maximum, is at most
+   ``tolerance_db`` (default 1e-6 dB, which only absorbs rounding: the sum is
+   multiplied by N = 1000).
+
+The reported peak includes the ``w -> 0`` limit (0 dB at frequency 0).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._validation import integer, penetration, real
+from .design import Design, LQRDesign
+from .errors import AnalysisError, ParameterError
+from .models.base import CarFollowingModel, Linearization
+from .models.cacc import cacc
+from .models.ovm import ovm
+from .platoon import PlatoonPlant, Topology, assemble
+from .transfer import StateSpaceResponse, car_following_transfer_function, closed_loop
+
+if TYPE_CHECKING:  # pragma: no cover
+    import matplotlib.axes
+
+__all__ = [
+    "Strategy",
+    "TrafficSetup",
+    "MixtureWeights",
+    "mixture_weights",
+    "StringStabilityAnalysis",
+    "StringStabilityResult",
+    "CriticalPenetration",
+    "string_stability",
+    "critical_penetration",
+]
+
+_DB = 20.0 / math.log(10.0)
+#: The paper reads critical rates on this grid (10 % steps, 0 and 100 % included).
+PAPER_GRID: tuple[float, ...] = tuple(round(0.1 * k, 10) for k in range(11))
+
+
+class Strategy(str, enum.Enum):
+    """How the CAVs of the flow are controlled."""
+
+    CACC = "CACC"  #: every CAV runs CACC (eq. 22); no platoons
+    MPF = "MPF"  #: mixed platoons, CAV at the tail looking ahead
+    MSL = "MSL"  #: mixed platoons, CAV at the head looking behind
+
+    @classmethod
+    def parse(cls, value: object) -> Strategy:
+        """Accept a :class:`Strategy`, a :class:`~symplatoon.platoon.Topology` or a name in any case.
+
+        Examples
+        --------
+        >>> Strategy.parse("mpf")
+        <Strategy.MPF: 'MPF'>
+        """
+        if isinstance(value, Strategy):
+            return value
+        if isinstance(value, Topology):
+            return cls(value.value)
+        try:
+            return cls(str(value).upper())
+        except ValueError:
+            raise ParameterError(f"topology must be one of {[s.value for s in cls]}; got {value!r}") from None
+
+    @property
+    def topology(self) -> Topology | None:
+        """The platoon topology, or None for pure CACC."""
+        return None if self is Strategy.CACC else Topology(self.value)
+
+
+@dataclass(frozen=True)
+class MixtureWeights:
+    """Per-vehicle probabilities of each sub-system (eq. 16).
+
+    ``platoons[m]`` is the probability that a given vehicle position ends a mixed platoon of
+    size ``m``; a platoon holds ``m`` vehicles, so :attr:`expected_vehicles` is 1.
+
+    Examples
+    --------
+    >>> w = mixture_weights(0.3, 4)
+    >>> round(w.expected_vehicles, 12)
+    1.0
+    """
+
+    p: float
+    mps: int
+    hdv: float
+    cav: float
+    platoons: dict[int, float] = field(default_factory=dict)
+
+    @property
+    def expected_vehicles(self) -> float:
+        """``p_HDV + p_CAV + sum_m m p_m``: vehicles covered per position (1 when consistent)."""
+        return self.hdv + self.cav + sum(m * w for m, w in self.platoons.items())
+
+    @property
+    def expected_cavs(self) -> float:
+        """CAVs per position (equals ``p``)."""
+        return self.cav + sum(self.platoons.values())
+
+
+def mixture_weights(p: float, mps: int, strategy: Strategy | str = Strategy.MPF) -> MixtureWeights:
+    """Sub-system probabilities for penetration ``p`` and maximum platoon size ``mps`` (eq. 16).
+
+    MPF and MSL share the same weights: ``p_M = p (1-p)^(M-1)``,
+    ``p_m = p^2 (1-p)^(m-1)`` for ``2 <= m < M``, ``p_CAV = p^2``, ``p_HDV = (1-p)^M``.
+    Pure CACC has ``p_CAV = p`` and ``p_HDV = 1 - p``.
+
+    Examples
+    --------
+    >>> w = mixture_weights(0.5, 3)
+    >>> w.hdv, w.cav, w.platoons
+    (0.125, 0.25, {2: 0.125, 3: 0.125})
+    """
+    p = penetration(p)
+    mps = integer("maximum platoon size M", mps, low=2)
+    if Strategy.parse(strategy) is Strategy.CACC:
+        return MixtureWeights(p=p, mps=mps, hdv=1.0 - p, cav=p)
+    q = 1.0 - p
+    platoons = {m: p * p * q ** (m - 1) for m in range(2, mps)}
+    platoons[mps] = p * q ** (mps - 1)
+    return MixtureWeights(p=p, mps=mps, hdv=q**mps, cav=p * p, platoons=platoons)
+
+
+def _default_hdv() -> CarFollowingModel:
+    return ovm()
+
+
+def _default_cav() -> CarFollowingModel:
+    return cacc()
+
+
+@dataclass(frozen=True, eq=False)
+class TrafficSetup:
+    """Everything the linear analysis depends on (defaults: the paper's Table I, v* = 15 m/s).
+
+    Parameters
+    ----------
+    hdv : CarFollowingModel
+        Model of every HDV (independent or inside a platoon); also the MSL CAV's base law.
+    cav : CarFollowingModel
+        Model of the independent CAVs (CACC).
+    v_eq : float
+        Equilibrium velocity v*, m/s.
+    n_vehicles : int
+        N, the number of vehicles behind the head vehicle.
+    design : Design
+        Callable giving the platoon CAV's gain; :class:`~symplatoon.design.LQRDesign` by default.
+    tolerance_db : float
+        Allowed peak above 0 dB for the verdict.
+    omega_min, omega_max : float
+        Frequency grid bounds, rad/s.
+    n_omega : int
+        Number of logarithmically spaced grid frequencies.
+
+    Examples
+    --------
+    >>> setup = TrafficSetup()
+    >>> round(setup.hdv_linearization.alpha2, 12), setup.n_vehicles
+    (1.5, 1000)
+    """
+
+    hdv: CarFollowingModel = field(default_factory=_default_hdv)
+    cav: CarFollowingModel = field(default_factory=_default_cav)
+    v_eq: float = 15.0
+    n_vehicles: int = 1000
+    design: Design = field(default_factory=LQRDesign)
+    tolerance_db: float = 1e-6
+    omega_min: float = 1e-4
+    omega_max: float = 100.0
+    n_omega: int = 2000
+
+    def __post_init__(self) -> None:
+        for name in ("hdv", "cav"):
+            if not isinstance(getattr(self, name), CarFollowingModel):
+                raise ParameterError(f"{name} must be a CarFollowingModel; got {type(getattr(self, name)).__name__}")
+        if not callable(self.design):
+            raise ParameterError(f"design must be callable plant -> K; got {self.design!r}")
+        object.__setattr__(self, "v_eq", real("v_eq", self.v_eq, low=0.0, low_open=True))
+        object.__setattr__(self, "n_vehicles", integer("n_vehicles", self.n_vehicles, low=1))
+        object.__setattr__(self, "tolerance_db", real("tolerance_db", self.tolerance_db, low=0.0))
+        low = real("omega_min", self.omega_min, low=0.0, low_open=True)
+        high = real("omega_max", self.omega_max, low=low, low_open=True)
+        object.__setattr__(self, "omega_min", low)
+        object.__setattr__(self, "omega_max", high)
+        object.__setattr__(self, "n_omega", integer("n_omega", self.n_omega, low=16))
+
+    @cached_property
+    def hdv_linearization(self) -> Linearization:
+        """alpha1..alpha3 of the HDV model at v*."""
+        return self.hdv.linearize(self.v_eq)
+
+    @cached_property
+    def cav_linearization(self) -> Linearization:
+        """alpha1..alpha3 of the independent-CAV model at v*."""
+        return self.cav.linearize(self.v_eq)
+
+    @property
+    def omega(self) -> NDArray[np.float64]:
+        """The logarithmic frequency grid, rad/s."""
+        return np.logspace(math.log10(self.omega_min), math.log10(self.omega_max), self.n_omega)
+
+    def plant(self, topology: Topology | str, m: int) -> PlatoonPlant:
+        """The open-loop platoon of size ``m``."""
+        return assemble(topology, m, self.hdv_linearization)
+
+    def gain(self, plant: PlatoonPlant) -> NDArray[np.float64]:
+        """The design's gain for ``plant``, checked for shape and closed-loop stability."""
+        K = np.asarray(self.design(plant), dtype=float)
+        if K.size != plant.n_states or not np.all(np.isfinite(K)):
+            raise AnalysisError(f"design returned an invalid gain of shape {K.shape} for a platoon of size {plant.m}")
+        if not np.all(np.linalg.eigvals(plant.closed_loop(K)).real < 0):
+            raise AnalysisError(f"design does not stabilize the {plant.topology.value} platoon of size {plant.m}")
+        return K.reshape(1, -1)
+
+    def closed_loop(self, topology: Topology | str, m: int) -> StateSpaceResponse:
+        """``G_m`` as a closed-loop state space under the setup's design."""
+        plant = self.plant(topology, m)
+        return closed_loop(plant, self.gain(plant))
+
+
+class _Subsystem:
+    """One sub-system: an evaluator of ``log|G(jw)|`` plus its low-frequency coefficient."""
+
+    def __init__(self, response: Any) -> None:
+        self._response = response
+        self.coefficient = float(response.low_frequency_coefficient)
+
+    def log_magnitude(self, omega: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.log(np.abs(self._response.frequency_response(omega)))
+
+
+@dataclass(frozen=True)
+class StringStabilityResult:
+    """Aggregate frequency response of one mixed flow and its verdict.
+
+    Attributes
+    ----------
+    strategy : Strategy
+    mps : int
+        Maximum platoon size M.
+    p : float
+        Penetration rate.
+    omega : ndarray
+        Frequencies of :attr:`magnitude_db`, rad/s (the grid plus the refinement points).
+    magnitude_db : ndarray
+        ``20 log10 |G_flow(jw)|``.
+    peak_db, peak_frequency : float
+        Supremum of the magnitude (including the 0 dB limit at w -> 0) and where it sits.
+    low_frequency_coefficient : float
+        ``sum_k p_k c_k``; positive means unstable however small the bump.
+    stable : bool
+        The verdict (see module docs).
+    tolerance_db : float
+    weights : MixtureWeights
+    """
+
+    strategy: Strategy
+    mps: int
+    p: float
+    omega: NDArray[np.float64] = field(repr=False)
+    magnitude_db: NDArray[np.float64] = field(repr=False)
+    peak_db: float
+    peak_frequency: float
+    low_frequency_coefficient: float
+    stable: bool
+    tolerance_db: float
+    weights: MixtureWeights = field(repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Scalars only, JSON-ready."""
+        return {"strategy": self.strategy.value, "mps": self.mps, "p": self.p, "peak_db": self.peak_db,
+                "peak_frequency": self.peak_frequency, "stable": self.stable,
+                "low_frequency_coefficient": self.low_frequency_coefficient, "tolerance_db": self.tolerance_db}
+
+    def plot(self, ax: matplotlib.axes.Axes | None = None, **kwargs: Any) -> matplotlib.axes.Axes:
+        """Magnitude versus frequency on a log axis, stable region shaded."""
+        from .plotting import plot_magnitude
+
+        return plot_magnitude(self, ax=ax, **kwargs)
+
+
+@dataclass(frozen=True)
+class CriticalPenetration:
+    """Smallest penetration rate that makes the flow string stable.
+
+    Attributes
+    ----------
+    critical : float or None
+        Strict value: bisection to ``resolution``; None when no ``p <= 1`` works.
+    grid_critical : float or None
+        First stable value on ``grid`` (the paper reads a 10 % grid).
+    peak_db_at_critical : float or None
+        Peak of the aggregate magnitude at ``critical``.
+    monotone : bool
+        Whether the verdicts on the coarse scan switch from unstable to stable only once.
+    reason : str
+        Why ``critical`` is None, or what was noticed (non-monotone verdicts).
+    """
+
+    strategy: Strategy
+    mps: int
+    critical: float | None
+    grid_critical: float | None
+    grid: tuple[float, ...]
+    peak_db_at_critical: float | None
+    monotone: bool
+    resolution: float
+    reason: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary."""
+        return {"topology": self.strategy.value, "mps": self.mps, "critical_penetration": self.critical,
+                "grid_critical_penetration": self.grid_critical, "peak_db_at_critical": self.peak_db_at_critical,
+                "monotone": self.monotone, "resolution": self.resolution, "grid": list(self.grid),
+                "reason": self.reason}
+
+
+class StringStabilityAnalysis:
+    """Sub-system spectra of one strategy, computed once and reused for every ``p`` and ``M``.
+
+    Parameters
+    ----------
+    strategy : Strategy or str
+        ``"CACC"``, ``"MPF"`` or ``"MSL"``.
+    max_mps : int
+        Largest maximum platoon size that will be asked for (platoons ``2..max_mps`` are designed).
+    setup : TrafficSetup
+
+    Examples
+    --------
+    >>> analysis = StringStabilityAnalysis("MSL", 4)
+    >>> analysis.at(0.3, 4).stable, analysis.at(0.2, 4).stable
+    (True, False)
+    """
+
+    def __init__(self, strategy: Strategy | str, max_mps: int, setup: TrafficSetup | None = None) -> None:
+        self.strategy = Strategy.parse(strategy)
+        self.max_mps = integer("maximum platoon size M", max_mps, low=2)
+        self.setup = setup if setup is not None else TrafficSetup()
+        if not isinstance(self.setup, TrafficSetup):
+            raise ParameterError(f"setup must be a TrafficSetup; got {type(self.setup).__name__}")
+        self.omega = self.setup.omega
+        topology = self.strategy.topology
+        self._subsystems: dict[Any, _Subsystem] = {
+            "hdv": _Subsystem(car_following_transfer_function(self.setup.hdv_linearization)),
+            "cav": _Subsystem(car_following_transfer_function(self.setup.cav_linearization)),
+        }
+        if topology is not None:
+            for m in range(2, self.max_mps + 1):
+                self._subsystems[m] = _Subsystem(self.setup.closed_loop(topology, m))
+        self._grid_logs = {key: sub.log_magnitude(self.omega) for key, sub in self._subsystems.items()}
+
+    def _weights(self, weights: MixtureWeights) -> dict[Any, float]:
+        table: dict[Any, float] = {"hdv": weights.hdv, "cav": weights.cav}
+        table.update(weights.platoons)
+        return table
+
+    def _aggregate(self, table: dict[Any, float], omega: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        total = np.zeros(self.omega.size if omega is None else omega.size)
+        for key, weight in table.items():
+            if weight != 0.0:
+                total += weight * (self._grid_logs[key] if omega is None else self._subsystems[key].log_magnitude(omega))
+        return self.setup.n_vehicles * _DB * total
+
+    def weights(self, p: float, mps: int | None = None) -> MixtureWeights:
+        """Eq. 16 for this strategy."""
+        mps = self.max_mps if mps is None else integer("maximum platoon size M", mps, low=2)
+        if mps > self.max_mps and self.strategy is not Strategy.CACC:
+            raise ParameterError(f"M must be <= {self.max_mps} for this analysis; got {mps}")
+        return mixture_weights(p, mps, self.strategy)
+
+    def at(self, p: float, mps: int | None = None, refine: bool = True) -> StringStabilityResult:
+        """Aggregate magnitude, peak and verdict at penetration ``p`` and maximum platoon size ``mps``."""
+        weights = self.weights(p, mps)
+        table = self._weights(weights)
+        magnitude = self._aggregate(table)
+        omega = self.omega
+        coefficient = sum(w * self._subsystems[k].coefficient for k, w in table.items())
+        if refine:
+            omega, magnitude = self._refine(table, omega, magnitude)
+        index = int(np.argmax(magnitude))
+        peak_db, peak_frequency = float(magnitude[index]), float(omega[index])
+        if peak_db < 0.0:  # the supremum is the w -> 0 limit
+            peak_db, peak_frequency = 0.0, 0.0
+        stable = bool(coefficient <= 0.0 and peak_db <= self.setup.tolerance_db)
+        return StringStabilityResult(
+            strategy=self.strategy, mps=weights.mps, p=weights.p, omega=omega, magnitude_db=magnitude,
+            peak_db=peak_db, peak_frequency=peak_frequency, low_frequency_coefficient=float(coefficient),
+            stable=stable, tolerance_db=self.setup.tolerance_db, weights=weights)
+
+    def _refine(self, table: dict[Any, float], omega: NDArray[np.float64],
+                magnitude: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Two zoom levels of 33 points around the grid maximum (logarithmic)."""
+        extra_w, extra_m = [], []
+        logw = np.log10(omega)
+        index = int(np.argmax(magnitude))
+        low, high = logw[max(index - 1, 0)], logw[min(index + 1, logw.size - 1)]
+        for _ in range(2):
+            points = 10.0 ** np.linspace(low, high, 33)
+            values = self._aggregate(table, points)
+            extra_w.append(points)
+            extra_m.append(values)
+            best = int(np.argmax(values))
+            step = (high - low) / 32
+            low, high = np.log10(points[best]) - step, np.log10(points[best]) + step
+        all_w = np.concatenate([omega, *extra_w])
+        all_m = np.concatenate([magnitude, *extra_m])
+        order = np.argsort(all_w, kind="stable")
+        return all_w[order], all_m[order]
+
+    def is_stable(self, p: float, mps: int | None = None) -> bool:
+        """The verdict alone."""
+        return self.at(p, mps).stable
+
+    def critical_penetration(self, mps: int | None = None, grid: Sequence[float] = PAPER_GRID,
+                             resolution: float = 1e-4, scan: int = 101) -> CriticalPenetration:
+        """Smallest ``p`` in [0, 1] with a string-stable flow (bisection to ``resolution``).
+
+        The verdict is first scanned on ``scan`` equally spaced rates; bisection then runs
+        between the last unstable and the first stable one. ``monotone`` tells whether the
+        scan switched only once.
+
+        Examples
+        --------
+        >>> StringStabilityAnalysis("MPF", 4).critical_penetration(4).grid_critical
+        0.4
+        """
+        mps = self.max_mps if mps is None else mps
+        resolution = real("resolution", resolution, low=0.0, low_open=True, high=0.5)
+        grid = tuple(sorted(penetration(g, "grid value") for g in grid))
+        scan_p = np.linspace(0.0, 1.0, integer("scan", scan, low=3))
+        verdicts = np.array([self.is_stable(p, mps) for p in scan_p])
+        switches = int(np.count_nonzero(verdicts[1:] != verdicts[:-1]))
+        monotone = switches <= 1 and (switches == 0 or not verdicts[0])
+        grid_critical = next((g for g in grid if self.is_stable(g, mps)), None)
+        reason = "" if monotone else (
+            f"verdict is not monotone in p ({switches} switches on a {scan}-point scan); "
+            "critical is the first stable rate")
+        if not verdicts.any():
+            return CriticalPenetration(self.strategy, mps, None, grid_critical, grid, None, monotone, resolution,
+                                       reason=f"not string stable for any p in [0, 1] (scan of {scan} rates)")
+        first = int(np.argmax(verdicts))
+        if first == 0:
+            critical = 0.0
+        else:
+            low, high = float(scan_p[first - 1]), float(scan_p[first])
+            while high - low > resolution:
+                mid = 0.5 * (low + high)
+                if self.is_stable(mid, mps):
+                    high = mid
+                else:
+                    low = mid
+            critical = high
+        return CriticalPenetration(self.strategy, mps, critical, grid_critical, grid,
+                                   self.at(critical, mps).peak_db, monotone, resolution, reason)
+
+
+def string_stability(strategy: Strategy | str, mps: int, p: float,
+                     setup: TrafficSetup | None = None) -> StringStabilityResult:
+    """One-shot :meth:`StringStabilityAnalysis.at`.
+
+    Examples
+    --------
+    >>> result = string_stability("MSL", 6, 0.2)
+    >>> result.stable, result.peak_frequency
+    (True, 0.0)
+    """
+    return StringStabilityAnalysis(strategy, mps, setup).at(p, mps)
+
+
+def critical_penetration(strategy: Strategy | str, mps: int, setup: TrafficSetup | None = None,
+                         grid: Sequence[float] = PAPER_GRID, resolution: float = 1e-4) -> CriticalPenetration:
+    """One-shot :meth:`StringStabilityAnalysis.critical_penetration`.
+
+    Examples
+    --------
+    >>> critical_penetration("CACC", 4).grid_critical
+    0.5
+    """
+    return StringStabilityAnalysis(strategy, mps, setup).critical_penetration(mps, grid, resolution)

@@ -1,0 +1,280 @@
+"""Transfer functions of the traffic sub-systems and their accurate frequency responses.
+
+Two representations are kept apart on purpose:
+
+- the **state space** ``(A_cl, H, C)`` is the reference: frequency responses are computed
+  from it by one linear solve per frequency (batched), never through an
+  eigendecomposition, because the MPF closed loop keeps repeated, defective HDV
+  eigenvalues for which modal formulas give wrong magnitudes;
+- the **rational function** ``num(s)/den(s)`` is for display, export and the symbolic
+  path; it is checked against the state space in the tests.
+
+Frequencies are in rad/s; magnitudes in dB are ``20 log10 |G|``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import sympy as sp
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import ParameterError
+from .models.base import Linearization
+from .platoon import Topology, assemble_symbolic
+
+if TYPE_CHECKING:  # pragma: no cover
+    import control
+
+    from .platoon import PlatoonPlant
+
+__all__ = [
+    "RationalTransferFunction",
+    "StateSpaceResponse",
+    "car_following_transfer_function",
+    "closed_loop",
+    "frequency_response",
+    "low_frequency_coefficient",
+    "symbolic_closed_loop",
+]
+
+#: Frequencies per batched solve (bounds the temporary (chunk, n, n) array).
+_CHUNK = 4096
+
+
+def _check_omega(omega: ArrayLike) -> NDArray[np.float64]:
+    omega = np.atleast_1d(np.asarray(omega, dtype=float))
+    if omega.ndim != 1 or not np.all(np.isfinite(omega)) or np.any(omega < 0):
+        raise ParameterError("omega must be a 1-D array of finite, non-negative frequencies (rad/s)")
+    return omega
+
+
+def frequency_response(A: NDArray[np.float64], H: NDArray[np.float64], C: NDArray[np.float64],
+                       omega: ArrayLike) -> NDArray[np.complex128]:
+    """``C (j w I - A)^-1 H`` for every ``w`` by a batched linear solve (SISO).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> g = frequency_response(np.array([[-1.0]]), np.array([[1.0]]), np.array([[1.0]]), [0.0, 1.0])
+    >>> np.round(g, 12).tolist()
+    [(1+0j), (0.5-0.5j)]
+    """
+    omega = _check_omega(omega)
+    n = A.shape[0]
+    identity = np.eye(n)
+    out = np.empty(omega.size, dtype=complex)
+    rhs = H.reshape(n, 1).astype(complex)
+    row = C.reshape(n)
+    for start in range(0, omega.size, _CHUNK):
+        w = omega[start:start + _CHUNK]
+        pencil = 1j * w[:, None, None] * identity - A
+        x = np.linalg.solve(pencil, np.broadcast_to(rhs, (w.size, n, 1)))
+        out[start:start + w.size] = x[:, :, 0] @ row
+    return out
+
+
+def low_frequency_coefficient(taylor: ArrayLike) -> float:
+    """``c`` in ``|G(jw)|^2 = g0^2 + c w^2 + O(w^4)`` from the Taylor coefficients ``g0, g1, g2``.
+
+    ``c = g1^2 - 2 g0 g2``. For a unit-DC-gain sub-system, ``log|G(jw)| ~ c w^2 / 2``,
+    so the sign of ``c`` decides whether ``|G|`` leaves 1 from above or below.
+
+    Examples
+    --------
+    >>> low_frequency_coefficient([1.0, -0.5, 0.25])
+    -0.25
+    """
+    g0, g1, g2 = (float(np.real(x)) for x in np.asarray(taylor)[:3])
+    return g1 * g1 - 2.0 * g0 * g2
+
+
+@dataclass(frozen=True, eq=False)
+class RationalTransferFunction:
+    """``G(s) = num(s) / den(s)``, coefficients highest power first, ``den`` monic.
+
+    Examples
+    --------
+    >>> G = RationalTransferFunction([0.9, 0.3], [1.0, 1.5, 0.3])
+    >>> G.dc_gain
+    1.0
+    """
+
+    num: NDArray[np.float64]
+    den: NDArray[np.float64]
+
+    def __post_init__(self) -> None:
+        num = np.trim_zeros(np.atleast_1d(np.asarray(self.num, dtype=float)), "f")
+        den = np.trim_zeros(np.atleast_1d(np.asarray(self.den, dtype=float)), "f")
+        if den.size == 0 or not np.all(np.isfinite(den)) or not np.all(np.isfinite(num)):
+            raise ParameterError("transfer function coefficients must be finite with a non-zero denominator")
+        if num.size == 0:
+            num = np.zeros(1)
+        object.__setattr__(self, "num", num / den[0])
+        object.__setattr__(self, "den", den / den[0])
+
+    def __call__(self, s: ArrayLike) -> NDArray[np.complex128]:
+        """Evaluate at complex ``s``."""
+        s = np.asarray(s, dtype=complex)
+        return np.polyval(self.num, s) / np.polyval(self.den, s)
+
+    def frequency_response(self, omega: ArrayLike) -> NDArray[np.complex128]:
+        """``G(j w)``."""
+        return self(1j * _check_omega(omega))
+
+    def magnitude_db(self, omega: ArrayLike) -> NDArray[np.float64]:
+        """``20 log10 |G(j w)|``."""
+        return 20.0 * np.log10(np.abs(self.frequency_response(omega)))
+
+    @property
+    def dc_gain(self) -> float:
+        """``G(0)``."""
+        return float(self.num[-1] / self.den[-1])
+
+    @property
+    def poles(self) -> NDArray[np.complex128]:
+        """Roots of the denominator."""
+        return np.roots(self.den)
+
+    def taylor(self, order: int = 3) -> NDArray[np.float64]:
+        """Coefficients ``g0, g1, ...`` of ``G(s) = sum g_k s^k`` around ``s = 0``."""
+        num, den = self.num[::-1], self.den[::-1]  # ascending powers
+        g = np.zeros(order)
+        for k in range(order):
+            acc = num[k] if k < num.size else 0.0
+            acc -= sum(den[j] * g[k - j] for j in range(1, min(k, den.size - 1) + 1))
+            g[k] = acc / den[0]
+        return g
+
+    @property
+    def low_frequency_coefficient(self) -> float:
+        """See :func:`low_frequency_coefficient`."""
+        return low_frequency_coefficient(self.taylor())
+
+    def to_control(self) -> control.TransferFunction:
+        """python-control ``TransferFunction``."""
+        import control
+
+        return control.tf(self.num, self.den)
+
+    def to_sympy(self, s: sp.Symbol | None = None) -> sp.Expr:
+        """A sympy rational function in ``s``."""
+        s = s if s is not None else sp.Symbol("s")
+        return sp.Poly(self.num.tolist(), s).as_expr() / sp.Poly(self.den.tolist(), s).as_expr()
+
+
+def car_following_transfer_function(linearization: Linearization) -> RationalTransferFunction:
+    """``(alpha3 s + alpha1) / (s^2 + alpha2 s + alpha1)``: eq. 20 for HDVs, eq. 23 for CACC.
+
+    Examples
+    --------
+    >>> from symplatoon.models import cacc
+    >>> G = car_following_transfer_function(cacc().linearize(15.0))
+    >>> np.round(G.den * 0.35, 12).tolist()  # s^2 + (kd + kp th)/0.35 s + kp/0.35
+    [0.35, 0.7, 0.45]
+    """
+    a1, a2, a3 = linearization.alphas
+    return RationalTransferFunction([a3, a1], [1.0, a2, a1])
+
+
+@dataclass(frozen=True, eq=False)
+class StateSpaceResponse:
+    """A closed-loop SISO sub-system ``(A_cl, H, C)`` with accurate evaluation helpers.
+
+    Attributes
+    ----------
+    A, H, C : ndarray
+        Closed-loop matrix ``A - B K``, disturbance input and output.
+    """
+
+    A: NDArray[np.float64]
+    H: NDArray[np.float64]
+    C: NDArray[np.float64]
+
+    def frequency_response(self, omega: ArrayLike) -> NDArray[np.complex128]:
+        """``C (j w I - A)^-1 H`` (batched solve, no eigendecomposition)."""
+        return frequency_response(self.A, self.H, self.C, omega)
+
+    def magnitude_db(self, omega: ArrayLike) -> NDArray[np.float64]:
+        """``20 log10 |G(j w)|``."""
+        return 20.0 * np.log10(np.abs(self.frequency_response(omega)))
+
+    def taylor(self, order: int = 3) -> NDArray[np.float64]:
+        """``g_k = -C A^-(k+1) H``, the Taylor coefficients of ``G`` at ``s = 0``."""
+        x = self.H.reshape(-1, 1)
+        g = np.empty(order)
+        for k in range(order):
+            x = np.linalg.solve(self.A, x)
+            g[k] = -float((self.C @ x)[0, 0])
+        return g
+
+    @property
+    def dc_gain(self) -> float:
+        """``G(0) = -C A^-1 H``."""
+        return float(self.taylor(1)[0])
+
+    @property
+    def low_frequency_coefficient(self) -> float:
+        """See :func:`low_frequency_coefficient`."""
+        return low_frequency_coefficient(self.taylor())
+
+    def transfer_function(self) -> RationalTransferFunction:
+        """Rational form: ``den = det(sI - A)``, ``num = det(sI - A + H C) - det(sI - A)``.
+
+        The numerator uses the matrix determinant lemma
+        ``det(sI - A + H C) = det(sI - A) (1 + C (sI - A)^-1 H)``.
+        """
+        den = np.real(np.poly(self.A))
+        num = np.real(np.poly(self.A - self.H @ self.C)) - den
+        return RationalTransferFunction(num, den)
+
+    def to_control(self) -> control.StateSpace:
+        """python-control ``StateSpace``."""
+        import control
+
+        return control.ss(self.A, self.H, self.C, np.zeros((1, 1)))
+
+
+def closed_loop(plant: PlatoonPlant, K: ArrayLike) -> StateSpaceResponse:
+    """The platoon under ``u = -K x``: ``G_m(s) = C (sI - (A - B K))^-1 H`` (eq. 29, sign fixed).
+
+    The paper prints ``A + BK`` with ``K = R^-1 B'P``; with that K the stabilizing
+    closed loop is ``A - BK``, which is what is used here and everywhere in the package.
+
+    Examples
+    --------
+    >>> from symplatoon.models import ovm
+    >>> from symplatoon.platoon import assemble
+    >>> from symplatoon.design import LQRDesign
+    >>> plant = assemble("MSL", 3, ovm().linearize(15.0))
+    >>> round(closed_loop(plant, LQRDesign()(plant)).dc_gain, 12)
+    1.0
+    """
+    return StateSpaceResponse(A=plant.closed_loop(K), H=plant.H, C=plant.C)
+
+
+def symbolic_closed_loop(topology: Topology | str, m: int, simplify: bool = True) -> tuple[sp.Expr, tuple[sp.Symbol, ...]]:
+    """``G_m(s)`` with ``alpha1..3`` and the gain entries ``k_1..k_2m`` as sympy symbols.
+
+    Returns the rational expression and the gain symbols. Practical for ``m <= 3``.
+
+    Examples
+    --------
+    >>> G, k = symbolic_closed_loop("MSL", 2)
+    >>> sp.simplify(G.subs(sp.Symbol("s"), 0))
+    1
+    """
+    A, B, H, C = assemble_symbolic(topology, m)
+    s = sp.Symbol("s")
+    gains = sp.symbols(f"k_1:{2 * m + 1}", real=True)
+    K = sp.Matrix([list(gains)])
+    pencil = s * sp.eye(2 * m) - (A - B * K)
+    numerator = (C * pencil.adjugate() * H)[0, 0]
+    denominator = pencil.det(method="berkowitz")
+    G = numerator / denominator
+    if simplify:
+        G = sp.factor(sp.cancel(sp.expand(numerator)) / sp.expand(denominator))
+    return G, tuple(gains)
+
