@@ -475,7 +475,7 @@ class StringStabilityAnalysis:
                     high = mid
                 else:
                     low = mid
-            critical = high
+            critical = round(high, 10)
         return CriticalPenetration(self.strategy, mps, critical, grid_critical, grid,
                                    self.at(critical, mps).peak_db, monotone, resolution, reason)
 

@@ -1,0 +1,133 @@
+"""``symplatoon reproduce``: the paper's Fig. 2 and critical penetration rates from first principles."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import shutil
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from ..stability import CriticalPenetration, Strategy, StringStabilityAnalysis, TrafficSetup
+
+#: What the paper reads off Fig. 2 on its 10 % grid (Sec. III-C), shown next to our numbers.
+PAPER_FIG2_READING: dict[tuple[int, str], float] = {
+    (4, "MSL"): 0.3, (4, "MPF"): 0.4, (4, "CACC"): 0.5, (6, "MSL"): 0.2, (8, "MSL"): 0.2,
+}
+FIG2_MPS = (4, 6, 8)
+TABLE_MPS = tuple(range(2, 11))
+STRATEGIES = ("CACC", "MPF", "MSL")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "reproduce", help="reproduce the paper's Fig. 2 and critical penetration rates",
+        description="Paper setup (Table I, v* = 15 m/s, N = 1000): writes fig2_M4/6/8.png, "
+                    "critical_penetration.csv and .json into DIR and prints the table.")
+    parser.add_argument("--out", default="results", metavar="DIR", help="output folder (default: results/)")
+    parser.set_defaults(func=run)
+
+
+def critical_table(setup: TrafficSetup) -> tuple[dict[str, StringStabilityAnalysis], list[CriticalPenetration]]:
+    """Analyses per strategy and the critical rates for every (M, strategy) of the table."""
+    analyses = {name: StringStabilityAnalysis(name, max(TABLE_MPS), setup) for name in STRATEGIES}
+    rows = [analyses[name].critical_penetration(mps) for mps in TABLE_MPS for name in STRATEGIES]
+    return analyses, rows
+
+
+def _percent(value: float | None, digits: int = 2) -> str:
+    return "none" if value is None else f"{100 * value:.{digits}f}%"
+
+
+def format_table(rows: list[CriticalPenetration]) -> str:
+    """Human-readable table: strict critical rate and first stable rate on the 10 % grid."""
+    by_key = {(r.mps, r.strategy.value): r for r in rows}
+    lines = ["critical CAV penetration rate: strict (bisection, 1e-4) / first stable on the 10% grid",
+             f"{'M':>3} " + "".join(f"{name:>20}" for name in STRATEGIES)]
+    for mps in sorted({r.mps for r in rows}):
+        cells = [f"{_percent(by_key[mps, n].critical)} / {_percent(by_key[mps, n].grid_critical, 0)}" for n in STRATEGIES]
+        lines.append(f"{mps:>3} " + "".join(f"{cell:>20}" for cell in cells))
+    checks = []
+    for (mps, name), expected in PAPER_FIG2_READING.items():
+        ours = by_key[mps, name].grid_critical
+        checks.append(f"M={mps} {name} {expected:.0%}: {'ok' if ours is not None and abs(ours - expected) < 1e-9 else 'DIFFERS'}")
+    lines.append("paper's Fig. 2 reading (10% grid): " + ", ".join(checks))
+    return "\n".join(lines)
+
+
+def _csv(rows: list[CriticalPenetration]) -> str:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["mps", "strategy", "critical_penetration", "grid_critical_penetration",
+                     "peak_db_at_critical", "monotone", "reason"])
+    for r in rows:
+        writer.writerow([r.mps, r.strategy.value, "" if r.critical is None else f"{r.critical:.6f}",
+                         "" if r.grid_critical is None else f"{r.grid_critical:.2f}",
+                         "" if r.peak_db_at_critical is None else f"{r.peak_db_at_critical:.3e}", r.monotone, r.reason])
+    return buffer.getvalue()
+
+
+def write_linear_outputs(folder: Path, setup: TrafficSetup) -> tuple[list[Path], str]:
+    """Fig. 2 panels, CSV and JSON of the critical rates, into ``folder``; returns paths and the table."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..plotting import fig2_panel
+
+    analyses, rows = critical_table(setup)
+    written = []
+    for mps in FIG2_MPS:
+        fig = fig2_panel(analyses, mps)
+        path = folder / f"fig2_M{mps}.png"
+        fig.savefig(path, dpi=130)
+        plt.close(fig)
+        written.append(path)
+    (folder / "critical_penetration.csv").write_text(_csv(rows), encoding="utf-8")
+    payload = {"setup": {"hdv": setup.hdv.name, "hdv_parameters": setup.hdv.values, "cav": setup.cav.name,
+                         "cav_parameters": setup.cav.values, "v_eq": setup.v_eq, "n_vehicles": setup.n_vehicles,
+                         "tolerance_db": setup.tolerance_db, "alphas": setup.hdv_linearization.to_dict()},
+               "rows": [r.to_dict() for r in rows]}
+    (folder / "critical_penetration.json").write_text(json.dumps(payload, indent=2, allow_nan=False), encoding="utf-8")
+    written += [folder / "critical_penetration.csv", folder / "critical_penetration.json"]
+    return written, format_table(rows)
+
+
+#: Stages of ``reproduce``: each writes into a staging folder and returns (paths, text to print).
+STAGES: tuple[Callable[[Path, TrafficSetup], tuple[list[Path], str]], ...] = (write_linear_outputs,)
+
+
+def run(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"--out must be a folder; {out} is a file")
+    start = time.perf_counter()
+    setup = TrafficSetup()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=".symplatoon-", dir=out.parent))
+    try:
+        outputs: list[Path] = []
+        texts = []
+        for stage in STAGES:
+            paths, text = stage(staging, setup)
+            outputs += paths
+            texts.append(text)
+        out.mkdir(exist_ok=True)
+        final = []
+        for path in outputs:
+            target = out / path.relative_to(staging)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.move(str(path), str(target))
+            final.append(target)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    print("\n\n".join(texts))
+    print(f"\nwrote {len(final)} files to {out}/ in {time.perf_counter() - start:.1f} s:")
+    for path in final:
+        print(f"  {path}")
+    return 0

@@ -1,0 +1,37 @@
+"""``symplatoon stability``: aggregate magnitude peak and verdict at one penetration rate."""
+
+from __future__ import annotations
+
+import argparse
+
+from .._validation import penetration
+from ..stability import StringStabilityAnalysis, TrafficSetup
+from ._common import add_hdv_arguments, hdv_from_args, print_json
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "stability", help="string-stability verdict of a mixed flow at one penetration rate",
+        description="Peak of N * sum_k p_k 20 log10 |G_k(jw)| over frequency (eq. 15-16) and the verdict.")
+    parser.add_argument("--topology", required=True, help="MPF, MSL or CACC")
+    parser.add_argument("--mps", type=int, required=True, metavar="M", help="maximum platoon size M >= 2")
+    parser.add_argument("--penetration", type=float, required=True, metavar="P", help="CAV penetration rate in [0, 1]")
+    add_hdv_arguments(parser)
+    parser.add_argument("--n-vehicles", type=int, default=1000, metavar="N", help="vehicles in the flow (default: 1000)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    p = penetration(args.penetration, "--penetration")
+    setup = TrafficSetup(hdv=hdv_from_args(args), v_eq=args.v_eq, n_vehicles=args.n_vehicles)
+    result = StringStabilityAnalysis(args.topology, args.mps, setup).at(p, args.mps)
+    if args.json:
+        print_json(result.to_dict())
+        return 0
+    verdict = "string stable" if result.stable else "string unstable"
+    where = "the w -> 0 limit" if result.peak_frequency == 0.0 else f"w = {result.peak_frequency:.4g} rad/s"
+    print(f"{result.strategy.value}, M = {result.mps}, p = {result.p:.4g}: {verdict}")
+    print(f"  peak {result.peak_db:.6g} dB at {where}; low-frequency coefficient "
+          f"{result.low_frequency_coefficient:.4g} (tolerance {result.tolerance_db:g} dB)")
+    return 0

@@ -1,0 +1,106 @@
+"""Figures of the linear analysis (Fig. 2). matplotlib is imported inside the functions only."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    import matplotlib.axes
+    import matplotlib.figure
+
+    from .stability import StringStabilityAnalysis, StringStabilityResult
+
+__all__ = ["plot_magnitude", "shade_stability_regions", "fig2_panel"]
+
+#: Paper Fig. 2: dark grey = string-stable region (|G| <= 1), light grey = unstable.
+STABLE_COLOR = "0.55"
+UNSTABLE_COLOR = "0.85"
+
+
+def shade_stability_regions(ax: matplotlib.axes.Axes, low: float, high: float) -> None:
+    """Shade ``y <= 0 dB`` dark grey (stable) and ``y > 0 dB`` light grey (unstable), as in Fig. 2."""
+    ax.axhspan(low, 0.0, color=STABLE_COLOR, alpha=0.6, lw=0, zorder=0)
+    ax.axhspan(0.0, high, color=UNSTABLE_COLOR, alpha=0.6, lw=0, zorder=0)
+    ax.set_ylim(low, high)
+
+
+def plot_magnitude(result: StringStabilityResult, ax: matplotlib.axes.Axes | None = None,
+                   label: str | None = None, shade: bool = True, **line_kwargs: Any) -> matplotlib.axes.Axes:
+    """Aggregate magnitude (dB) of one flow against frequency on a log axis.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> from symplatoon.stability import string_stability
+    >>> ax = plot_magnitude(string_stability("MSL", 4, 0.3))
+    >>> ax.get_xscale()
+    'log'
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5, 3.5))
+    mask = result.omega > 0
+    ax.semilogx(result.omega[mask], result.magnitude_db[mask],
+                label=label or f"{result.strategy.value}, p = {result.p:.0%}", **line_kwargs)
+    if shade:
+        top = max(10.0, float(np.nanmax(result.magnitude_db)) * 1.1)
+        shade_stability_regions(ax, -max(10.0, 0.5 * top), top)
+    ax.set_xlabel("frequency (rad/s)")
+    ax.set_ylabel("magnitude (dB)")
+    return ax
+
+
+def fig2_panel(analyses: Mapping[str, StringStabilityAnalysis], mps: int,
+               rates: Sequence[float] = tuple(k / 10 for k in range(1, 10)),
+               omega_range: tuple[float, float] = (1e-3, 10.0),
+               db_range: tuple[float, float] = (-40.0, 150.0)) -> matplotlib.figure.Figure:
+    """One Fig. 2 panel: aggregate Bode magnitudes for each strategy at each rate, for one M.
+
+    Parameters
+    ----------
+    analyses : mapping strategy name -> StringStabilityAnalysis
+        Typically CACC, MPF and MSL, each with ``max_mps >= mps``.
+    mps : int
+        Maximum platoon size of the panel.
+    rates : sequence of float
+        Penetration rates, one curve each (colour-coded).
+    omega_range, db_range : (float, float)
+        Axis limits.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> from symplatoon.stability import StringStabilityAnalysis
+    >>> fig = fig2_panel({"MSL": StringStabilityAnalysis("MSL", 4)}, 4, rates=(0.2, 0.3))
+    >>> len(fig.axes)
+    1
+    """
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(analyses), figsize=(4.2 * len(analyses), 3.6), sharey=True,
+                             squeeze=False, layout="constrained")
+    colors = plt.get_cmap("viridis")(np.linspace(0.0, 0.9, len(rates)))
+    for ax, (name, analysis) in zip(axes[0], analyses.items()):
+        shade_stability_regions(ax, *db_range)
+        for color, p in zip(colors, rates):
+            result = analysis.at(p, mps)
+            keep = (result.omega >= omega_range[0]) & (result.omega <= omega_range[1])
+            style = "-" if result.stable else "--"
+            ax.semilogx(result.omega[keep], result.magnitude_db[keep], style, color=color, lw=1.4,
+                        label=f"{p:.0%}")
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set_xlim(*omega_range)
+        ax.set_title(f"{name}, M = {mps}")
+        ax.set_xlabel("frequency (rad/s)")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0][0].set_ylabel("aggregate magnitude (dB)")
+    axes[0][-1].legend(title="penetration", fontsize=7, title_fontsize=8, loc="upper right")
+    fig.suptitle(f"String stability of mixed traffic, N = {next(iter(analyses.values())).setup.n_vehicles} "
+                 "(dark grey: stable region, light grey: unstable; dashed curve: string unstable)", fontsize=10)
+    return fig
