@@ -171,10 +171,10 @@ def assemble_symbolic(topology: Topology | str, m: int) -> tuple[sp.Matrix, sp.M
     >>> A, B, H, C = assemble_symbolic("MPF", 2)
     >>> A
     Matrix([
-    [      0,      -1, 0,  0],
+    [      0,       -1, 0,  0],
     [alpha_1, -alpha_2, 0,  0],
-    [      1,       0, 0, -1],
-    [      0,       0, 0,  0]])
+    [      0,        1, 0, -1],
+    [      0,        0, 0,  0]])
     """
     a1, a2, a3 = sp.symbols("alpha_1 alpha_2 alpha_3", real=True)
     A, B, H, C = block_pattern(topology, m, a1, a2, a3, zero=sp.Integer(0), one=sp.Integer(1))

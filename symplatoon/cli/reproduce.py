@@ -12,6 +12,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from ..errors import ParameterError
 from ..stability import CriticalPenetration, Strategy, StringStabilityAnalysis, TrafficSetup
 
 #: What the paper reads off Fig. 2 on its 10 % grid (Sec. III-C), shown next to our numbers.
@@ -105,7 +106,7 @@ STAGES: tuple[Callable[[Path, TrafficSetup], tuple[list[Path], str]], ...] = (wr
 def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
-        raise NotADirectoryError(f"--out must be a folder; {out} is a file")
+        raise ParameterError(f"--out must be a folder; got the file {out}")
     start = time.perf_counter()
     setup = TrafficSetup()
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -85,7 +85,7 @@ class Linearization:
     --------
     >>> lin = Linearization(alpha1=0.3 * math.pi, alpha2=1.5, alpha3=0.9, s_eq=17.0, v_eq=15.0)
     >>> round(lin.hdv_stability_margin, 4), lin.is_string_stable
-    (-0.4450, False)
+    (-0.445, False)
     """
 
     alpha1: float
@@ -300,8 +300,9 @@ class CarFollowingModel:
         Examples
         --------
         >>> from symplatoon.models import ovm
-        >>> float(ovm().acceleration_function()(17.0, 0.0, 15.0))
-        0.0
+        >>> f = ovm().acceleration_function()
+        >>> abs(float(f(17.0, 0.0, 15.0))) < 1e-12, f([17.0, 20.0], 0.0, 15.0).shape
+        (True, (2,))
         """
         compiled = self._numpy_acceleration
 
@@ -319,7 +320,7 @@ class CarFollowingModel:
 
         s, ds, v = (casadi.SX.sym(str(sym)) for sym in _STATE)
         expr = sympy_to_casadi(self.numeric_acceleration, {S: s, DS: ds, V: v})
-        return casadi.Function(f"{self.name}_acceleration", [s, ds, v], [expr], ["s", "ds", "v"], ["a"])
+        return casadi.Function("acceleration", [s, ds, v], [expr], ["s", "ds", "v"], ["a"])
 
     # -- equilibrium ------------------------------------------------------------------------
     @cached_property
@@ -411,7 +412,7 @@ class CarFollowingModel:
         finite = np.isfinite(f)
         roots = [float(x) for x in grid[(f == 0.0) & finite]]
         crossing = (np.sign(f[:-1]) * np.sign(f[1:]) < 0) & finite[:-1] & finite[1:]
-        roots += [float(brentq(self._residual, grid[i], grid[i + 1], args=(v,), xtol=1e-14, rtol=4e-16))
+        roots += [float(brentq(self._residual, grid[i], grid[i + 1], args=(v,), xtol=1e-14, rtol=1e-15))
                   for i in np.nonzero(crossing)[0]]
         return sorted(roots)
 

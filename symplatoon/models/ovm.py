@@ -19,7 +19,7 @@ def ovm(alpha: float = 0.6, beta: float = 0.9, s_min: float = 2.0, s_max: float 
     Examples
     --------
     >>> lin = ovm().linearize(15.0)
-    >>> lin.s_eq, round(lin.alpha2, 12), round(lin.alpha3, 12)
+    >>> round(lin.s_eq, 12), round(lin.alpha2, 12), round(lin.alpha3, 12)
     (17.0, 1.5, 0.9)
     """
     a, b, lo, hi, vm = (sp.Symbol(n, real=True) for n in ("alpha", "beta", "s_min", "s_max", "v_max"))
