@@ -401,7 +401,7 @@ class StringStabilityAnalysis:
         magnitude = self._aggregate(table)
         omega = self.omega
         coefficient = sum(w * self._subsystems[k].coefficient for k, w in table.items())
-        if refine:
+        if refine and 0 < int(np.argmax(magnitude)) < magnitude.size - 1:  # an interior peak: zoom in
             omega, magnitude = self._refine(table, omega, magnitude)
         index = int(np.argmax(magnitude))
         peak_db, peak_frequency = float(magnitude[index]), float(omega[index])

@@ -15,6 +15,7 @@ Frequencies are in rad/s; magnitudes in dB are ``20 log10 |G|``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -53,7 +54,13 @@ def _check_omega(omega: ArrayLike) -> NDArray[np.float64]:
 
 def frequency_response(A: NDArray[np.float64], H: NDArray[np.float64], C: NDArray[np.float64],
                        omega: ArrayLike) -> NDArray[np.complex128]:
-    """``C (j w I - A)^-1 H`` for every ``w`` by a batched linear solve (SISO).
+    """``C (j w I - A)^-1 H`` for every ``w`` (SISO), through a Hessenberg form.
+
+    ``A = Q T Q'`` with ``T`` upper Hessenberg (orthogonal, backward stable, once); then
+    ``(j w I - T) y = Q' H`` is solved for all frequencies at once by Gaussian elimination
+    with partial pivoting between adjacent rows (the structure that keeps the
+    Hessenberg pattern), the approach of SLICOT's TB05AD. No eigendecomposition is used,
+    so defective eigenvalues (MPF platoons) do not spoil the result.
 
     Examples
     --------
@@ -62,17 +69,56 @@ def frequency_response(A: NDArray[np.float64], H: NDArray[np.float64], C: NDArra
     >>> np.round(g, 12).tolist()
     [(1+0j), (0.5-0.5j)]
     """
-    omega = _check_omega(omega)
+    return _hessenberg_response(*_hessenberg_form(A, H, C), _check_omega(omega))
+
+
+def _hessenberg_form(A: NDArray[np.float64], H: NDArray[np.float64],
+                     C: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.complex128], NDArray[np.float64]]:
+    """``(T, Q'H, CQ)`` with ``A = Q T Q'``, ``T`` upper Hessenberg."""
+    import scipy.linalg
+
     n = A.shape[0]
-    identity = np.eye(n)
+    T, Q = scipy.linalg.hessenberg(A, calc_q=True)
+    return T, (Q.T @ H.reshape(n)).astype(complex), C.reshape(n) @ Q
+
+
+def _hessenberg_response(T: NDArray[np.float64], b0: NDArray[np.complex128], c: NDArray[np.float64],
+                         omega: NDArray[np.float64]) -> NDArray[np.complex128]:
+    """``c (j w I - T)^-1 b0`` for upper Hessenberg ``T``, all frequencies at once.
+
+    One forward sweep: Gaussian elimination with adjacent-row pivoting produces the rows
+    of ``U`` in order (``P (jwI - T) = L U``); ``z' = c U^-1`` is accumulated by forward
+    substitution as each row is finalised, and the result is ``z' (L^-1 P b0)``. Only
+    O(n) rows of length F are alive at a time, so the sweep stays in cache.
+    """
+    n = T.shape[0]
     out = np.empty(omega.size, dtype=complex)
-    rhs = H.reshape(n, 1).astype(complex)
-    row = C.reshape(n)
     for start in range(0, omega.size, _CHUNK):
-        w = omega[start:start + _CHUNK]
-        pencil = 1j * w[:, None, None] * identity - A
-        x = np.linalg.solve(pencil, np.broadcast_to(rhs, (w.size, n, 1)))
-        out[start:start + w.size] = x[:, :, 0] @ row
+        jw = 1j * omega[start:start + _CHUNK]
+        # pivot row k, columns k..n-1 (row 0 of jwI - T to start with), and its right-hand side
+        pivot = np.repeat(-T[0, :, None].astype(complex), jw.size, axis=1)
+        pivot[0] += jw
+        pivot_b = np.full(jw.size, b0[0])
+        partial = np.zeros((n, jw.size), dtype=complex)  # sum_{i<k} z_i U[i, j], columns j >= k
+        total = np.zeros(jw.size, dtype=complex)
+        for k in range(n):
+            if k < n - 1:
+                incoming = np.repeat(-T[k + 1, k:, None].astype(complex), jw.size, axis=1)
+                incoming[1] += jw
+                swap = np.abs(incoming[0]) > np.abs(pivot[0])
+                top = np.where(swap, incoming, pivot)
+                bottom = np.where(swap, pivot, incoming)
+                top_b = np.where(swap, b0[k + 1], pivot_b)
+                bottom_b = np.where(swap, pivot_b, b0[k + 1])
+                factor = bottom[0] / top[0]
+                pivot = bottom[1:] - factor * top[1:]
+                pivot_b = bottom_b - factor * top_b
+            else:
+                top, top_b = pivot, pivot_b
+            z = (c[k] - partial[0]) / top[0]  # forward substitution of z' U = c
+            partial = partial[1:] + z * top[1:]
+            total += z * top_b
+        out[start:start + jw.size] = total
     return out
 
 
@@ -193,9 +239,13 @@ class StateSpaceResponse:
     H: NDArray[np.float64]
     C: NDArray[np.float64]
 
+    @cached_property
+    def _hessenberg(self) -> tuple[NDArray[np.float64], NDArray[np.complex128], NDArray[np.float64]]:
+        return _hessenberg_form(self.A, self.H, self.C)
+
     def frequency_response(self, omega: ArrayLike) -> NDArray[np.complex128]:
-        """``C (j w I - A)^-1 H`` (batched solve, no eigendecomposition)."""
-        return frequency_response(self.A, self.H, self.C, omega)
+        """``C (j w I - A)^-1 H`` (Hessenberg form computed once; no eigendecomposition)."""
+        return _hessenberg_response(*self._hessenberg, _check_omega(omega))
 
     def magnitude_db(self, omega: ArrayLike) -> NDArray[np.float64]:
         """``20 log10 |G(j w)|``."""
