@@ -92,15 +92,17 @@ def fig2_panel(analyses: Mapping[str, StringStabilityAnalysis], mps: int,
             result = analysis.at(p, mps)
             keep = (result.omega >= omega_range[0]) & (result.omega <= omega_range[1])
             style = "-" if result.stable else "--"
-            ax.semilogx(result.omega[keep], result.magnitude_db[keep], style, color=color, lw=1.4,
-                        label=f"{p:.0%}")
+            ax.semilogx(result.omega[keep], result.magnitude_db[keep], style, color=color, lw=1.4)
         ax.axhline(0.0, color="k", lw=0.8)
         ax.set_xlim(*omega_range)
         ax.set_title(f"{name}, M = {mps}")
         ax.set_xlabel("frequency (rad/s)")
         ax.grid(True, which="both", alpha=0.3)
     axes[0][0].set_ylabel("aggregate magnitude (dB)")
-    axes[0][-1].legend(title="penetration", fontsize=7, title_fontsize=8, loc="upper right")
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color=color, lw=1.4, label=f"{p:.0%}") for color, p in zip(colors, rates)]
+    fig.legend(handles=handles, title="penetration", fontsize=7, title_fontsize=8, loc="outside right center")
     fig.suptitle(f"String stability of mixed traffic, N = {next(iter(analyses.values())).setup.n_vehicles} "
                  "(dark grey: stable region, light grey: unstable; dashed curve: string unstable)", fontsize=10)
     return fig
