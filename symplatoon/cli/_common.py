@@ -5,14 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import tempfile
 from collections.abc import Iterable
-from pathlib import Path
 from typing import Any
 
 from ..errors import ParameterError
-from ..models import BUILTIN_MODELS, CarFollowingModel
+from ..models import CarFollowingModel, model_from_name
 
 
 def parse_assignments(items: Iterable[str] | None, option: str) -> dict[str, float]:
@@ -35,10 +32,7 @@ def parse_assignments(items: Iterable[str] | None, option: str) -> dict[str, flo
 
 def build_model(name: str, assignments: Iterable[str] | None, option: str) -> CarFollowingModel:
     """A built-in model with ``NAME=VALUE`` overrides."""
-    factory = BUILTIN_MODELS.get(name.lower())
-    if factory is None:
-        raise ParameterError(f"unknown model {name!r}; expected one of {sorted(BUILTIN_MODELS)}")
-    return factory().with_parameters(**parse_assignments(assignments, option))
+    return model_from_name(name, parse_assignments(assignments, option))
 
 
 def add_hdv_arguments(parser: argparse.ArgumentParser) -> None:
@@ -59,16 +53,3 @@ def hdv_from_args(args: argparse.Namespace) -> CarFollowingModel:
 def print_json(payload: Any) -> None:
     """One JSON object on stdout (NaN is not JSON: callers pass None instead)."""
     print(json.dumps(payload, indent=2, allow_nan=False))
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(text)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise

@@ -27,8 +27,9 @@ STRATEGIES = ("CACC", "MPF", "MSL")
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "reproduce", help="reproduce the paper's Fig. 2 and critical penetration rates",
-        description="Paper setup (Table I, v* = 15 m/s, N = 1000): writes fig2_M4/6/8.png, "
-                    "critical_penetration.csv and .json into DIR and prints the table.")
+        description="Paper setup (Table I, v* = 15 m/s): the linear analysis (N = 1000) writes fig2_M4/6/8.png, "
+                    "critical_penetration.csv and .json; the nonlinear simulations (N = 100, 20 placements per "
+                    "point) write fig3.png/.csv and fig4.png/.csv/_runs.csv/.txt. All go to DIR; tables are printed.")
     parser.add_argument("--out", default="results", metavar="DIR", help="output folder (default: results/)")
     parser.set_defaults(func=run)
 
@@ -99,8 +100,18 @@ def write_linear_outputs(folder: Path, setup: TrafficSetup) -> tuple[list[Path],
     return written, format_table(rows)
 
 
+def write_simulation_outputs(folder: Path, setup: TrafficSetup) -> tuple[list[Path], str]:
+    """Fig. 3 and Fig. 4 of the nonlinear simulations (paper Sec. IV, 20 placements per point)."""
+    from ..simulation import reproduce_figures
+
+    written = reproduce_figures(folder, placements=20, seed=0)
+    table = folder / "fig4.txt"
+    return written, table.read_text(encoding="utf-8").rstrip() if table.exists() else ""
+
+
 #: Stages of ``reproduce``: each writes into a staging folder and returns (paths, text to print).
-STAGES: tuple[Callable[[Path, TrafficSetup], tuple[list[Path], str]], ...] = (write_linear_outputs,)
+STAGES: tuple[Callable[[Path, TrafficSetup], tuple[list[Path], str]], ...] = (
+    write_linear_outputs, write_simulation_outputs)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -5,18 +5,33 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from types import MappingProxyType
 
+from ..errors import ParameterError
 from .base import DS, S, V, CarFollowingModel, Linearization, Parameter
 from .cacc import cacc
 from .idm import idm
 from .ovm import ovm
 
 __all__ = ["BUILTIN_MODELS", "DS", "S", "V", "CarFollowingModel", "Linearization", "Parameter",
-           "cacc", "idm", "ovm"]
+           "cacc", "idm", "model_from_name", "ovm"]
 
 #: Built-in model factories by their command-line name (read-only).
 BUILTIN_MODELS: MappingProxyType[str, Callable[..., CarFollowingModel]] = MappingProxyType(
     {"ovm": ovm, "idm": idm, "cacc": cacc}
 )
+
+
+def model_from_name(name: str, parameters: Mapping[str, float] | None = None) -> CarFollowingModel:
+    """A built-in model by its command-line name, with some parameters overridden.
+
+    Examples
+    --------
+    >>> model_from_name("idm", {"T": 1.2}).values["T"]
+    1.2
+    """
+    factory = BUILTIN_MODELS.get(str(name).lower())
+    if factory is None:
+        raise ParameterError(f"unknown model {name!r}; expected one of {sorted(BUILTIN_MODELS)}")
+    return factory().with_parameters(**dict(parameters or {}))

@@ -1,0 +1,87 @@
+"""``symplatoon simulate``: one nonlinear run of the paper's Sec. IV scenario."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from ..simulation import SimulationConfig, SimulationResult, Simulator
+from .._files import atomic_path
+from ..stability import TrafficSetup
+from ..traffic import random_placement
+from ._common import add_hdv_arguments, hdv_from_args, print_json
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "simulate", help="simulate one random placement (nonlinear, head vehicle of eq. 30)",
+        description="Simulate N vehicles behind a head vehicle that follows eq. 30, with round(p N) CAVs at "
+                    "random positions, and print SD, MAD (eq. 31-32), the head-to-tail peak amplification "
+                    "and the safety figures.")
+    parser.add_argument("--topology", required=True, help="MPF, MSL or CACC")
+    parser.add_argument("--mps", type=int, required=True, metavar="M", help="maximum platoon size M >= 2")
+    parser.add_argument("--penetration", type=float, required=True, metavar="P", help="CAV penetration rate in [0, 1]")
+    parser.add_argument("--seed", type=int, default=0, metavar="S", help="placement seed (default: 0)")
+    add_run_arguments(parser)
+    parser.add_argument("--out", type=Path, metavar="DIR", help="write trajectories.npz and velocity.png into DIR")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.set_defaults(func=run)
+
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--n-vehicles``, ``--duration``, ``--dt``, ``--integrator`` and the HDV options (shared with ``sweep``)."""
+    parser.add_argument("--n-vehicles", type=int, default=100, metavar="N", help="vehicles behind the head (default: 100)")
+    parser.add_argument("--duration", type=float, default=150.0, metavar="T", help="simulated time, s (default: 150)")
+    parser.add_argument("--dt", type=float, default=0.1, metavar="DT", help="time step, s (default: 0.1)")
+    parser.add_argument("--integrator", default="euler", help="euler (semi-implicit, default) or rk4")
+    add_hdv_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    setup = TrafficSetup(hdv=hdv_from_args(args), v_eq=args.v_eq, n_vehicles=args.n_vehicles)
+    config = SimulationConfig(duration=args.duration, dt=args.dt, integrator=args.integrator,
+                              record=args.out is not None)
+    simulator = Simulator(args.topology, args.mps, setup, config)
+    placement = random_placement(setup.n_vehicles, args.penetration, seed=args.seed)
+    result = simulator.run(placement)
+    summary = result.summary()
+    summary.update(penetration=args.penetration, seed=args.seed, n_vehicles=setup.n_vehicles, hdv=setup.hdv.name,
+                   v_eq=setup.v_eq, dt=config.dt, duration=config.duration, integrator=config.integrator,
+                   placement=result.decompositions[0].describe())
+    if args.out is not None:
+        summary["files"] = [str(p) for p in _write_outputs(result, Path(args.out))]
+    if args.json:
+        print_json(summary)
+        return 0
+    print(f"{summary['strategy']}, M = {summary['mps']}, p = {args.penetration:g} ({summary['cavs']} CAVs of "
+          f"{setup.n_vehicles}), {setup.hdv.name} HDVs, seed {args.seed}:")
+    for name in ("sd", "mad", "sd_normalized", "mad_normalized", "peak_amplification", "min_gap", "min_time_headway"):
+        value = summary[name]
+        print(f"  {name:<19}= {'n/a' if value is None else f'{value:.6g}'}")
+    state = summary["status"] if summary["stop_vehicle"] is None else \
+        f"{summary['status']} at vehicle {summary['stop_vehicle']}, t = {summary['stop_time']:g} s"
+    print(f"  status             = {state}")
+    for path in summary.get("files", []):
+        print(f"  wrote {path}")
+    return 0
+
+
+def _write_outputs(result: SimulationResult, out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    npz = out / "trajectories.npz"
+    with atomic_path(npz) as temporary:
+        assert result.x is not None and result.v is not None  # recorded: config.record is set with --out
+        np.savez(temporary, t=result.t, x=result.x[:, 0, :], v=result.v[:, 0, :])
+    png = out / "velocity.png"
+    ax = result.plot()
+    with atomic_path(png) as temporary:
+        ax.figure.savefig(temporary, dpi=120)
+    plt.close(ax.figure)
+    return [npz, png]

@@ -1,0 +1,20 @@
+"""Nonlinear mixed-traffic simulation: batched engine, head-vehicle scenarios, metrics, figures.
+
+>>> from symplatoon.simulation import simulate, SimulationConfig
+>>> result = simulate("MSL", 6, 0.2, seed=0, n_vehicles=40, config=SimulationConfig(duration=60.0))
+>>> bool(result.collision[0]), result.peak_deviation.shape
+(False, (1, 41))
+"""
+
+from .engine import SimulationConfig, SimulationResult, Simulator, Status, simulate
+from .metrics import METRIC_NAMES, MetricAccumulator, harmonic_amplitude, trajectory_metrics
+from .linear import discrete_string_response, predicted_amplification, semi_implicit_euler_response
+from .reproduce import reproduce_figures
+from .scenarios import CustomProfile, EmergencyBraking, HeadProfile, PaperPerturbation, Sinusoid
+
+__all__ = [
+    "CustomProfile", "EmergencyBraking", "HeadProfile", "METRIC_NAMES", "MetricAccumulator", "PaperPerturbation",
+    "SimulationConfig", "SimulationResult", "Simulator", "Sinusoid", "Status", "discrete_string_response",
+    "harmonic_amplitude", "predicted_amplification", "reproduce_figures", "semi_implicit_euler_response", "simulate",
+    "trajectory_metrics",
+]

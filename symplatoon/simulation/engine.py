@@ -1,0 +1,536 @@
+"""The batched nonlinear mixed-traffic simulator.
+
+Vehicles ``0..N`` drive on one lane; vehicle 0 follows a prescribed velocity profile
+(:mod:`~symplatoon.simulation.scenarios`). Every follower's law comes from the decomposition of
+its realisation (:func:`symplatoon.traffic.decompose`):
+
+- HDVs: the HDV ``CarFollowingModel``, evaluated by ``model.acceleration_function()`` (the
+  vectorised callable generated from the model's sympy expression);
+- independent CAVs: the CAV model (CACC, eq. 22) the same way;
+- platoon CAVs: ``u = -K x`` on the deviations ``x = [s - s*, v - v*]`` of their platoon's
+  members, with ``K`` from the setup's design; MPF: acceleration ``= u``; MSL: HDV law ``+ u``.
+
+Accelerations are clipped to ``acceleration_bounds`` and velocities kept ``>= 0``.
+
+**Integrators.** ``"euler"`` (default) is the semi-implicit Euler scheme of SUMO,
+``v_{k+1} = v_k + dt a_k`` then ``x_{k+1} = x_k + dt v_{k+1}`` (the head too, with
+``v_0`` sampled from its profile); ``"rk4"`` is the classical Runge-Kutta scheme on
+``(x, v)`` with the head's velocity sampled at the stage times.
+
+**Batches.** ``B`` realisations advance together as ``(B, N)`` arrays, in blocks of about
+``block_elements`` vehicles (cache-sized) that may run on several threads; the metrics are
+accumulated while stepping, full trajectories are kept only when ``record=True``.
+
+**Safety.** A gap ``<= 0`` (collision) or a non-finite gap or velocity stops that
+realisation; its status, vehicle and time are reported and its metrics cover the samples
+up to the stop.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._validation import integer, real
+from ..errors import ParameterError
+from ..stability import Strategy, TrafficSetup
+from ..traffic import Decomposition, decompose, random_placement
+from ._layout import BatchLayout, build_layout
+from .metrics import METRIC_NAMES, MetricAccumulator
+from .scenarios import HeadProfile, PaperPerturbation
+
+if TYPE_CHECKING:  # pragma: no cover
+    import matplotlib.axes
+    import pandas
+
+__all__ = ["SimulationConfig", "SimulationResult", "Simulator", "simulate", "Status"]
+
+
+class Status:
+    """Codes of :attr:`SimulationResult.status`."""
+
+    OK = 0
+    COLLISION = 1  #: a gap <= 0
+    NON_FINITE = 2  #: a gap or velocity became NaN or infinite
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """Numerical and physical settings (defaults: the paper's Sec. IV-A).
+
+    Parameters
+    ----------
+    duration : float
+        T, s; the number of steps is ``round(T / dt)``.
+    dt : float
+        Time step, s.
+    vehicle_length : float
+        m (gaps are bumper to bumper).
+    acceleration_bounds : (float, float)
+        Clip of every follower's acceleration, m/s^2.
+    integrator : {"euler", "rk4"}
+        Semi-implicit Euler (default) or classical RK4.
+    record : bool
+        Keep full trajectories ``x``, ``v`` (samples, B, N + 1).
+    record_every : int
+        Keep every k-th sample when recording.
+    threads : int
+        Threads over blocks of realisations (numpy releases the GIL).
+    block_elements : int
+        Target vehicles per block (realisations per block = ``max(1, block_elements // N)``).
+
+    Examples
+    --------
+    >>> SimulationConfig().n_steps
+    1500
+    """
+
+    duration: float = 150.0
+    dt: float = 0.1
+    vehicle_length: float = 5.0
+    acceleration_bounds: tuple[float, float] = (-2.0, 2.0)
+    integrator: Literal["euler", "rk4"] = "euler"
+    record: bool = False
+    record_every: int = 1
+    threads: int = 1
+    block_elements: int = 20000
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "dt", real("dt", self.dt, low=0.0, low_open=True))
+        object.__setattr__(self, "duration", real("duration", self.duration, low=self.dt))
+        object.__setattr__(self, "vehicle_length", real("vehicle_length", self.vehicle_length, low=0.0))
+        bounds = tuple(self.acceleration_bounds)
+        if len(bounds) != 2:
+            raise ParameterError(f"acceleration_bounds must be (low, high); got {self.acceleration_bounds!r}")
+        low = real("acceleration_bounds[0]", bounds[0], high=0.0, high_open=True)
+        high = real("acceleration_bounds[1]", bounds[1], low=0.0, low_open=True)
+        object.__setattr__(self, "acceleration_bounds", (low, high))
+        if self.integrator not in ("euler", "rk4"):
+            raise ParameterError(f"integrator must be 'euler' or 'rk4'; got {self.integrator!r}")
+        if not isinstance(self.record, bool):
+            raise ParameterError(f"record must be a bool; got {self.record!r}")
+        object.__setattr__(self, "record_every", integer("record_every", self.record_every, low=1))
+        object.__setattr__(self, "threads", integer("threads", self.threads, low=1))
+        object.__setattr__(self, "block_elements", integer("block_elements", self.block_elements, low=1))
+
+    @property
+    def n_steps(self) -> int:
+        """K, the number of steps (samples are ``0..K``)."""
+        return int(round(self.duration / self.dt))
+
+    @property
+    def times(self) -> NDArray[np.float64]:
+        """Sample times ``k dt``, ``k = 0..K``."""
+        return np.arange(self.n_steps + 1) * self.dt
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Metrics of ``B`` realisations (and trajectories when recorded).
+
+    Attributes
+    ----------
+    sd, mad, sd_normalized, mad_normalized, amplification, min_gap, min_time_headway : ndarray (B,)
+        See :mod:`~symplatoon.simulation.metrics`.
+    peak_deviation : ndarray (B, N + 1)
+        ``max_t |v_i - v*|``, head in column 0.
+    status : ndarray of int8 (B,)
+        :class:`Status` code.
+    stop_vehicle : ndarray of int (B,)
+        Vehicle whose gap or state failed (-1 when none).
+    stop_time : ndarray (B,)
+        Time of the failure, s (NaN when none).
+    t : ndarray (samples,) or None
+    x, v : ndarray (samples, B, N + 1) or None
+        Front-bumper positions (head at 0 m at t = 0) and velocities, NaN after a stop.
+    """
+
+    strategy: Strategy
+    mps: int
+    v_eq: float
+    config: SimulationConfig
+    decompositions: tuple[Decomposition, ...] = field(repr=False)
+    sd: NDArray[np.float64] = field(repr=False)
+    mad: NDArray[np.float64] = field(repr=False)
+    sd_normalized: NDArray[np.float64] = field(repr=False)
+    mad_normalized: NDArray[np.float64] = field(repr=False)
+    amplification: NDArray[np.float64] = field(repr=False)
+    min_gap: NDArray[np.float64] = field(repr=False)
+    min_time_headway: NDArray[np.float64] = field(repr=False)
+    peak_deviation: NDArray[np.float64] = field(repr=False)
+    status: NDArray[np.int8] = field(repr=False)
+    stop_vehicle: NDArray[np.int64] = field(repr=False)
+    stop_time: NDArray[np.float64] = field(repr=False)
+    t: NDArray[np.float64] | None = field(default=None, repr=False)
+    x: NDArray[np.float64] | None = field(default=None, repr=False)
+    v: NDArray[np.float64] | None = field(default=None, repr=False)
+
+    @property
+    def n_runs(self) -> int:
+        """B."""
+        return int(self.sd.size)
+
+    @property
+    def collision(self) -> NDArray[np.bool_]:
+        """Realisations stopped by a collision."""
+        return self.status == Status.COLLISION
+
+    @property
+    def failed(self) -> NDArray[np.bool_]:
+        """Realisations stopped early (collision or non-finite state)."""
+        return self.status != Status.OK
+
+    def summary(self, index: int = 0) -> dict[str, Any]:
+        """JSON-ready scalars of one realisation (NaN and inf become None)."""
+        index = integer("index", index, low=0)
+        if index >= self.n_runs:
+            raise ParameterError(f"index must be < {self.n_runs}; got {index}")
+        row: dict[str, Any] = {"strategy": self.strategy.value, "mps": self.mps,
+                               "cavs": int(self.decompositions[index].cav.sum())}
+        for name in METRIC_NAMES:
+            row[name] = _finite_or_none(getattr(self, name)[index])
+        row["peak_amplification"] = row["amplification"]
+        row["collision"] = bool(self.collision[index])
+        row["status"] = ("ok", "collision", "non-finite")[int(self.status[index])]
+        row["stop_vehicle"] = None if self.stop_vehicle[index] < 0 else int(self.stop_vehicle[index])
+        row["stop_time"] = _finite_or_none(self.stop_time[index])
+        return row
+
+    def to_frame(self) -> pandas.DataFrame:
+        """One row per realisation."""
+        import pandas
+
+        return pandas.DataFrame([self.summary(i) for i in range(self.n_runs)])
+
+    def plot(self, index: int = 0, ax: matplotlib.axes.Axes | None = None, **kwargs: Any) -> matplotlib.axes.Axes:
+        """Velocity over time and vehicle index (needs ``record=True``)."""
+        from .plots import plot_velocity_field
+
+        return plot_velocity_field(self, index=index, ax=ax, **kwargs)
+
+
+def _finite_or_none(value: Any) -> float | None:
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+class _Block:
+    """The mutable working state of one block (private to :meth:`Simulator.run`)."""
+
+    def __init__(self, rows: NDArray[np.intp], decompositions: list[Decomposition], layout: BatchLayout,
+                 v_eq: float, length: float) -> None:
+        self.rows = rows
+        self.decompositions = decompositions
+        self.layout = layout
+        b, n = layout.n_rows, layout.n_vehicles
+        self.state = np.empty(b * n + b * (n + 1))
+        self.ds = np.empty((b, n))
+        self.acc = MetricAccumulator(b, n, v_eq)
+        self.length = length
+        self.v[:] = v_eq
+        self.y = np.zeros((b, n + 1))
+        self.y[:, 1:] = -np.cumsum(layout.s_eq, axis=1)  # y_i = x_i + i L, so y_{i-1} - y_i is the gap
+
+    @property
+    def s(self) -> NDArray[np.float64]:
+        b, n = self.layout.n_rows, self.layout.n_vehicles
+        return self.state[:b * n].reshape(b, n)
+
+    @property
+    def v(self) -> NDArray[np.float64]:
+        b, n = self.layout.n_rows, self.layout.n_vehicles
+        return self.state[b * n:].reshape(b, n + 1)
+
+    def positions(self) -> NDArray[np.float64]:
+        return self.y - self.length * np.arange(self.layout.n_vehicles + 1)
+
+
+class Simulator:
+    """Simulate one strategy and maximum platoon size over any batch of placements.
+
+    Parameters
+    ----------
+    strategy : {"CACC", "MPF", "MSL"}
+    mps : int
+        Maximum platoon size M.
+    setup : TrafficSetup, optional
+        HDV and CAV models, v*, and the platoon design (default: the paper's).
+    config : SimulationConfig, optional
+
+    Examples
+    --------
+    >>> sim = Simulator("MSL", 6, config=SimulationConfig(duration=30.0))
+    >>> result = sim.run(random_placement(20, 0.2, seed=0, n_runs=3))
+    >>> result.sd.shape, bool(result.failed.any())
+    ((3,), False)
+    """
+
+    def __init__(self, strategy: Strategy | str, mps: int, setup: TrafficSetup | None = None,
+                 config: SimulationConfig | None = None) -> None:
+        self.strategy = Strategy.parse(strategy)
+        self.mps = integer("maximum platoon size M", mps, low=2)
+        self.setup = TrafficSetup() if setup is None else setup
+        self.config = SimulationConfig() if config is None else config
+        if not isinstance(self.setup, TrafficSetup):
+            raise ParameterError(f"setup must be a TrafficSetup; got {type(self.setup).__name__}")
+        if not isinstance(self.config, SimulationConfig):
+            raise ParameterError(f"config must be a SimulationConfig; got {type(self.config).__name__}")
+        self.v_eq = self.setup.v_eq
+        self._hdv = self.setup.hdv.acceleration_function()
+        self._cav = self.setup.cav.acceleration_function()
+        self._s_hdv = self.setup.hdv_linearization.s_eq
+        self._s_cav = self.setup.cav_linearization.s_eq
+        self._gains = np.zeros((self.mps + 1, 2 * self.mps))
+        if self.strategy.topology is not None:
+            for m in range(2, self.mps + 1):
+                self._gains[m, :2 * m] = self.setup.gain(self.setup.plant(self.strategy.topology, m)).ravel()
+
+    # -- inputs -------------------------------------------------------------------------------
+    def _decompositions(self, placements: ArrayLike | Decomposition | Sequence[Decomposition]) -> list[Decomposition]:
+        if isinstance(placements, Decomposition):
+            items = [placements]
+        elif isinstance(placements, Sequence) and placements and all(isinstance(d, Decomposition) for d in placements):
+            items = list(placements)
+        else:
+            array = np.asarray(placements)
+            if array.ndim == 1:
+                array = array[None, :]
+            if array.ndim != 2 or array.shape[0] < 1:
+                raise ParameterError(f"placements must have shape (B, N) or (N,); got {array.shape}")
+            items = [decompose(row, self.strategy, self.mps) for row in array]
+        for d in items:
+            if d.strategy is not self.strategy or d.mps != self.mps or d.n_vehicles != items[0].n_vehicles:
+                raise ParameterError(
+                    f"every decomposition must be {self.strategy.value} with M = {self.mps} and "
+                    f"N = {items[0].n_vehicles}; got {d.strategy.value}, M = {d.mps}, N = {d.n_vehicles}")
+        return items
+
+    def _head(self, profile: HeadProfile, times: NDArray[np.float64], *, starts: bool = True) -> NDArray[np.float64]:
+        if not isinstance(profile, HeadProfile):
+            raise ParameterError(f"profile must have v_eq and velocity(t); got {type(profile).__name__}")
+        head = np.asarray(profile.velocity(times), dtype=float)
+        if head.shape != times.shape or not np.all(np.isfinite(head)):
+            raise ParameterError("profile velocity(t) must return finite values of the shape of t")
+        if starts and abs(head[0] - self.v_eq) > 1e-9 * max(1.0, self.v_eq):
+            raise ParameterError(f"profile must start at the equilibrium v* = {self.v_eq:g} m/s; "
+                                 f"got {head[0]:g} m/s at t = 0")
+        low, high = self.setup.hdv.velocity_interval
+        if head.min() < 0.0 or head.max() > high:
+            raise ParameterError(f"profile leaves the {self.setup.hdv.name} model's velocity domain "
+                                 f"[0, {high:g}] m/s: it ranges over [{head.min():g}, {head.max():g}] m/s")
+        return head
+
+    # -- dynamics -----------------------------------------------------------------------------
+    def _acceleration(self, block: _Block, s: NDArray[np.float64], ds: NDArray[np.float64],
+                      v: NDArray[np.float64], out: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Clipped accelerations ``(B, N)`` of the followers; ``v`` is ``(B, N + 1)``."""
+        layout = block.layout
+        low, high = self.config.acceleration_bounds
+        hdv = self._hdv(s, ds, v[:, 1:])
+        np.clip(hdv, low, high, out=out)
+        flat = out.reshape(-1)
+        if layout.cacc_gap.size:
+            idx = layout.cacc_gap
+            cacc = self._cav(s.reshape(-1)[idx], ds.reshape(-1)[idx], v.reshape(-1)[layout.cacc_velocity])
+            flat[idx] = np.clip(cacc, low, high)
+        if layout.n_platoons:
+            state = block.state if v is block.v else np.concatenate([s.reshape(-1), v.reshape(-1)])
+            u = np.bincount(layout.platoon_rows, weights=state[layout.platoon_cols] * layout.platoon_weights,
+                            minlength=layout.n_platoons) + layout.platoon_offset
+            if layout.additive:
+                u += hdv.reshape(-1)[layout.platoon_gap]
+            flat[layout.platoon_gap] = np.clip(u, low, high)
+        return out
+
+    def _euler_step(self, block: _Block, head_next: float, accel: NDArray[np.float64],
+                    scratch: NDArray[np.float64]) -> None:
+        dt = self.config.dt
+        v = block.v
+        self._acceleration(block, block.s, block.ds, v, accel)
+        accel *= dt
+        followers = v[:, 1:]
+        followers += accel
+        np.maximum(followers, 0.0, out=followers)
+        v[:, 0] = head_next
+        block.y += np.multiply(v, dt, out=scratch)
+
+    def _rk4_step(self, block: _Block, head_half: float, head_next: float, accel: NDArray[np.float64]) -> None:
+        dt = self.config.dt
+        y0, v0 = block.y.copy(), block.v.copy()
+
+        def slope(y: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+            return self._acceleration(block, y[:, :-1] - y[:, 1:], v[:, :-1] - v[:, 1:], v, accel).copy()
+
+        def stage(weight: float, dy: NDArray[np.float64], dv: NDArray[np.float64],
+                  v_head: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+            v = v0.copy()
+            v[:, 1:] += weight * dt * dv
+            v[:, 0] = v_head
+            return y0 + weight * dt * dy, v
+
+        dv1 = slope(y0, v0)
+        y2, v2 = stage(0.5, v0, dv1, head_half)
+        dv2 = slope(y2, v2)
+        y3, v3 = stage(0.5, v2, dv2, head_half)
+        dv3 = slope(y3, v3)
+        y4, v4 = stage(1.0, v3, dv3, head_next)
+        dv4 = slope(y4, v4)
+        block.y[:] = y0 + dt / 6.0 * (v0 + 2.0 * v2 + 2.0 * v3 + v4)
+        block.v[:, 1:] = np.maximum(v0[:, 1:] + dt / 6.0 * (dv1 + 2.0 * dv2 + 2.0 * dv3 + dv4), 0.0)
+        block.v[:, 0] = head_next
+
+    # -- driver -------------------------------------------------------------------------------
+    def run(self, placements: ArrayLike | Decomposition | Sequence[Decomposition],
+            profile: HeadProfile | None = None) -> SimulationResult:
+        """Simulate every placement (a ``(B, N)`` boolean array, one ``(N,)`` row, or decompositions).
+
+        ``profile`` defaults to the paper's eq. 30 at the setup's v*.
+        """
+        decompositions = self._decompositions(placements)
+        profile = PaperPerturbation(v_eq=self.v_eq) if profile is None else profile
+        cfg = self.config
+        times = cfg.times
+        head = self._head(profile, times)
+        half = self._head(profile, times[:-1] + 0.5 * cfg.dt, starts=False) if cfg.integrator == "rk4" else head
+        n = decompositions[0].n_vehicles
+        total = len(decompositions)
+        out = _Outputs(total, n, cfg)
+        per_block = max(1, cfg.block_elements // n)
+        chunks = [np.arange(start, min(start + per_block, total)) for start in range(0, total, per_block)]
+
+        def work(rows: NDArray[np.intp]) -> None:
+            with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # non-finite states are reported
+                self._run_block(rows, [decompositions[i] for i in rows], head, half, out)
+
+        if cfg.threads > 1 and len(chunks) > 1:
+            with ThreadPoolExecutor(max_workers=min(cfg.threads, len(chunks))) as pool:
+                list(pool.map(work, chunks))
+        else:
+            for rows in chunks:
+                work(rows)
+        return out.result(self, decompositions)
+
+    def _layout(self, decompositions: list[Decomposition]) -> BatchLayout:
+        return build_layout(decompositions, self._gains, self._s_hdv, self._s_cav, self.v_eq)
+
+    def _run_block(self, rows: NDArray[np.intp], decompositions: list[Decomposition], head: NDArray[np.float64],
+                   half: NDArray[np.float64], out: _Outputs) -> None:
+        cfg = self.config
+        block = _Block(rows, decompositions, self._layout(decompositions), self.v_eq, cfg.vehicle_length)
+        accel = np.empty_like(block.ds)
+        scratch = np.empty_like(block.y)
+        block.acc.add_velocities(block.v)
+        out.record(block, 0)
+        for k in range(cfg.n_steps):
+            block = self._check(block, k, out, gaps=True)
+            if block is None:
+                return
+            if accel.shape != block.ds.shape:
+                accel, scratch = np.empty_like(block.ds), np.empty_like(block.y)
+            if cfg.integrator == "euler":
+                self._euler_step(block, head[k + 1], accel, scratch)
+            else:
+                self._rk4_step(block, half[k], head[k + 1], accel)
+            block = self._check(block, k + 1, out, gaps=False)
+            if block is None:
+                return
+            out.record(block, k + 1)
+        block = self._check(block, cfg.n_steps, out, gaps=True)
+        if block is not None:
+            out.finish(block, block.acc.finalize())
+
+    def _check(self, block: _Block, k: int, out: _Outputs, *, gaps: bool) -> _Block | None:
+        """Add sample ``k`` (gaps or velocities) to the metrics and stop failed rows; None when none is left."""
+        if gaps:
+            s, v = block.s, block.v
+            np.subtract(block.y[:, :-1], block.y[:, 1:], out=s)
+            np.subtract(v[:, :-1], v[:, 1:], out=block.ds)
+            bad = ~(block.acc.add_gaps(s, v[:, 1:]) > 0.0)
+        else:
+            bad = ~np.isfinite(block.acc.add_velocities(block.v))
+        if not bad.any():
+            return block
+        rows = np.flatnonzero(bad)
+        if gaps:
+            finite = np.isfinite(block.s[rows]).all(axis=1) & np.isfinite(block.v[rows]).all(axis=1)
+            status = np.where(finite, Status.COLLISION, Status.NON_FINITE)
+            culprit = np.argmax(~(block.s[rows] > 0.0), axis=1) + 1
+        else:
+            status = np.full(rows.size, Status.NON_FINITE)
+            culprit = np.argmax(~np.isfinite(block.v[rows]), axis=1)
+        out.stop(block.rows[rows], status, culprit, k * self.config.dt, block.acc.finalize(bad))
+        keep = ~bad
+        if not keep.any():
+            return None
+        kept = [d for d, flag in zip(block.decompositions, keep) if flag]
+        new = _Block(block.rows[keep], kept, self._layout(kept), self.v_eq, block.length)
+        new.y[:] = block.y[keep]
+        new.state[:] = np.concatenate([block.s[keep].ravel(), block.v[keep].ravel()])
+        new.ds[:] = block.ds[keep]
+        block.acc.subset(keep)
+        new.acc = block.acc
+        return new
+
+
+class _Outputs:
+    """Result arrays shared by the blocks (each block writes its own rows)."""
+
+    def __init__(self, total: int, n: int, cfg: SimulationConfig) -> None:
+        self.cfg = cfg
+        self.metrics = {name: np.full(total, np.nan) for name in METRIC_NAMES}
+        self.metrics["peak_deviation"] = np.full((total, n + 1), np.nan)
+        self.status = np.zeros(total, dtype=np.int8)
+        self.stop_vehicle = np.full(total, -1, dtype=np.int64)
+        self.stop_time = np.full(total, np.nan)
+        self.t = cfg.times[::cfg.record_every] if cfg.record else None
+        shape = (0 if self.t is None else self.t.size, total, n + 1)
+        self.x = np.full(shape, np.nan) if cfg.record else None
+        self.v = np.full(shape, np.nan) if cfg.record else None
+
+    def record(self, block: _Block, k: int) -> None:
+        if self.x is not None and self.v is not None and k % self.cfg.record_every == 0:
+            j = k // self.cfg.record_every
+            self.x[j, block.rows] = block.positions()
+            self.v[j, block.rows] = block.v
+
+    def finish(self, block: _Block, values: dict[str, NDArray[np.float64]]) -> None:
+        for name, value in values.items():
+            self.metrics[name][block.rows] = value
+
+    def stop(self, rows: NDArray[np.intp], status: NDArray[Any], vehicle: NDArray[Any], time: float,
+             values: dict[str, NDArray[np.float64]]) -> None:
+        self.status[rows] = status
+        self.stop_vehicle[rows] = vehicle
+        self.stop_time[rows] = time
+        for name, value in values.items():
+            self.metrics[name][rows] = value
+
+    def result(self, simulator: Simulator, decompositions: list[Decomposition]) -> SimulationResult:
+        m = self.metrics
+        return SimulationResult(
+            strategy=simulator.strategy, mps=simulator.mps, v_eq=simulator.v_eq, config=self.cfg,
+            decompositions=tuple(decompositions), sd=m["sd"], mad=m["mad"], sd_normalized=m["sd_normalized"],
+            mad_normalized=m["mad_normalized"], amplification=m["amplification"], min_gap=m["min_gap"],
+            min_time_headway=m["min_time_headway"], peak_deviation=m["peak_deviation"], status=self.status,
+            stop_vehicle=self.stop_vehicle, stop_time=self.stop_time, t=self.t, x=self.x, v=self.v)
+
+
+def simulate(strategy: Strategy | str, mps: int, p: float, *, seed: int | np.random.Generator, n_runs: int = 1,
+             n_vehicles: int = 100, setup: TrafficSetup | None = None, config: SimulationConfig | None = None,
+             profile: HeadProfile | None = None, method: Literal["count", "bernoulli"] = "count") -> SimulationResult:
+    """Random placements at penetration ``p`` (see :func:`~symplatoon.traffic.random_placement`), simulated.
+
+    Examples
+    --------
+    >>> result = simulate("MPF", 4, 0.3, seed=0, n_vehicles=30, config=SimulationConfig(duration=40.0))
+    >>> result.summary()["collision"], result.n_runs
+    (False, 1)
+    """
+    placements = random_placement(n_vehicles, p, seed=seed, n_runs=n_runs, method=method)
+    return Simulator(strategy, mps, setup, config).run(placements, profile)

@@ -1,0 +1,150 @@
+"""Reproduction of the paper's Sec. IV: Fig. 3, Fig. 4 and their tables.
+
+Placements are shared between strategies (the same CAV positions under CACC, MPF and MSL) and
+drawn from ``numpy.random.default_rng([seed, i])`` for the ``i``-th penetration rate, so every
+number is reproducible from ``seed``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .._validation import integer
+from ..stability import Strategy, TrafficSetup
+from ..traffic import random_placement
+from .._files import atomic_path
+from .engine import SimulationConfig, SimulationResult, Simulator
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas
+
+__all__ = ["PENETRATIONS", "figure3_runs", "figure4_runs", "figure4_summary", "reproduce_figures"]
+
+#: Fig. 4's penetration rates.
+PENETRATIONS: tuple[float, ...] = tuple(round(0.1 * k, 10) for k in range(1, 10))
+
+
+def _placements(n_vehicles: int, rates: Sequence[float], placements: int, seed: int) -> np.ndarray:
+    return np.concatenate([random_placement(n_vehicles, p, seed=np.random.default_rng([seed, i]), n_runs=placements)
+                           for i, p in enumerate(rates)])
+
+
+def figure3_runs(*, seed: int = 0, rates: Sequence[float] = (0.1, 0.2), mps: int = 6,
+                 setup: TrafficSetup | None = None,
+                 config: SimulationConfig | None = None) -> dict[tuple[str, float], SimulationResult]:
+    """One recorded run per (strategy, rate) of Fig. 3, the same placement for the three strategies."""
+    config = SimulationConfig(record=True) if config is None else config
+    cav = _placements(100, rates, 1, seed)
+    results = {}
+    for strategy in Strategy:
+        simulator = Simulator(strategy, mps, setup, config)
+        for row, p in zip(cav, rates):
+            results[(strategy.value, p)] = simulator.run(row)
+    return results
+
+
+def figure4_runs(*, placements: int = 20, seed: int = 0, rates: Sequence[float] = PENETRATIONS,
+                 mps: Sequence[int] = (4, 6, 8), setup: TrafficSetup | None = None,
+                 config: SimulationConfig | None = None) -> pandas.DataFrame:
+    """One row per simulated run of Fig. 4 (CACC once per rate: it has no platoons, so no M)."""
+    import pandas
+
+    placements = integer("placements", placements, low=1)
+    cav = _placements(100, rates, placements, seed)
+    p_column = np.repeat(np.asarray(rates, dtype=float), placements)
+    frames = []
+    for strategy, m in [(Strategy.CACC, max(mps))] + [(s, m) for s in (Strategy.MPF, Strategy.MSL) for m in mps]:
+        result = Simulator(strategy, m, setup, config).run(cav)
+        frame = pandas.DataFrame({"strategy": strategy.value, "mps": np.nan if strategy is Strategy.CACC else m,
+                                  "penetration": p_column, "placement": np.tile(np.arange(placements), len(rates)),
+                                  "sd": result.sd, "mad": result.mad, "amplification": result.amplification,
+                                  "min_gap": result.min_gap, "collision": result.collision})
+        frames.append(frame)
+    return pandas.concat(frames, ignore_index=True)
+
+
+def figure4_summary(runs: pandas.DataFrame) -> pandas.DataFrame:
+    """Mean, standard deviation and 10 / 90 % quantiles of SD and MAD per (strategy, M, rate)."""
+    grouped = runs.groupby(["strategy", "mps", "penetration"], sort=False, dropna=False)
+    columns = {}
+    for metric in ("sd", "mad"):
+        columns[f"{metric}_mean"] = grouped[metric].mean()
+        columns[f"{metric}_std"] = grouped[metric].std()
+        columns[f"{metric}_q10"] = grouped[metric].quantile(0.1)
+        columns[f"{metric}_q90"] = grouped[metric].quantile(0.9)
+    columns["runs"] = grouped["sd"].size()
+    columns["collisions"] = grouped["collision"].sum()
+    import pandas
+
+    return pandas.DataFrame(columns).reset_index()
+
+
+def _text_table(summary: pandas.DataFrame) -> str:
+    pivot = summary.assign(label=[s if s == "CACC" else f"{s} M={int(m)}" for s, m in zip(summary["strategy"],
+                                                                                        summary["mps"])])
+    lines = []
+    for metric in ("sd", "mad"):
+        table = pivot.pivot(index="penetration", columns="label", values=f"{metric}_mean")
+        lines.append(f"{metric.upper()} (mean over placements) by penetration rate")
+        lines.append(table.to_string(float_format=lambda x: f"{x:8.2f}"))
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _save_figure(figure: object, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    with atomic_path(path) as temporary:
+        figure.savefig(temporary, dpi=120)  # type: ignore[attr-defined]
+    plt.close(figure)  # type: ignore[arg-type]
+    return path
+
+
+def _save_text(text: str, path: Path) -> Path:
+    with atomic_path(path) as temporary:
+        temporary.write_text(text, encoding="utf-8")
+    return path
+
+
+def reproduce_figures(out_dir: Path, *, placements: int = 20, seed: int = 0) -> list[Path]:
+    """Write Fig. 3 and Fig. 4 (PNG), their CSV tables and a text summary into ``out_dir``.
+
+    Returns the written paths: ``fig3.png``, ``fig3.csv`` (one row per panel), ``fig4.png``,
+    ``fig4_runs.csv`` (one row per run), ``fig4.csv`` (mean / std / quantiles per point) and
+    ``fig4.txt`` (the SD and MAD means as a text table; it ends with the wall time).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> paths = reproduce_figures(pathlib.Path(tempfile.mkdtemp()), placements=1)
+    >>> [p.name for p in paths]
+    ['fig3.png', 'fig3.csv', 'fig4.png', 'fig4_runs.csv', 'fig4.csv', 'fig4.txt']
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import pandas
+
+    from .plots import figure3, figure4
+
+    started = time.perf_counter()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    runs3 = figure3_runs(seed=seed)
+    paths = [_save_figure(figure3(runs3), out_dir / "fig3.png")]
+    table3 = pandas.DataFrame([{"strategy": s, "penetration": p, **r.summary()} for (s, p), r in runs3.items()])
+    paths.append(_save_text(table3.to_csv(index=False), out_dir / "fig3.csv"))
+    runs4 = figure4_runs(placements=placements, seed=seed)
+    summary = figure4_summary(runs4)
+    paths.append(_save_figure(figure4(summary), out_dir / "fig4.png"))
+    paths.append(_save_text(runs4.to_csv(index=False), out_dir / "fig4_runs.csv"))
+    paths.append(_save_text(summary.to_csv(index=False), out_dir / "fig4.csv"))
+    text = _text_table(summary) + f"\n{placements} placements per point, seed {seed}, " \
+                                  f"{time.perf_counter() - started:.1f} s\n"
+    paths.append(_save_text(text, out_dir / "fig4.txt"))
+    return paths

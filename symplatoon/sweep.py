@@ -1,0 +1,243 @@
+"""Resumable parameter sweeps of the simulator over any ``concurrent.futures.Executor``.
+
+A sweep is the product penetration x M x strategy x seed. Runs are grouped in small tasks
+(same strategy, M and penetration) that an executor runs anywhere: a local process pool by
+default, or a dask.distributed cluster (``Client(address).get_executor()``). Every finished
+run becomes one CSV row, appended in one write as soon as its task returns, so an
+interrupted sweep loses no finished row; the same call resumes by skipping the runs
+whose row is already in the file (a torn last line is dropped and the file rewritten
+atomically).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import itertools
+import json
+import os
+import time
+from collections.abc import Callable
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from ._validation import integer, penetration, real
+from .errors import ParameterError
+from .stability import Strategy
+
+__all__ = ["SweepSpec", "RunTask", "COLUMNS", "run_tasks", "run_sweep", "read_rows"]
+
+#: Columns of the sweep CSV, inputs first.
+COLUMNS = ("strategy", "mps", "penetration", "seed", "n_vehicles", "duration", "dt", "integrator", "hdv",
+           "hdv_params", "v_eq", "cavs", "sd", "mad", "sd_normalized", "mad_normalized", "peak_amplification",
+           "min_gap", "min_time_headway", "collision", "status", "stop_time", "seconds")
+_KEY = COLUMNS[:11]
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """A group of runs sharing every input but the seed (picklable: plain values only)."""
+
+    strategy: str
+    mps: int
+    penetration: float
+    seeds: tuple[int, ...]
+    n_vehicles: int
+    duration: float
+    dt: float
+    integrator: str
+    hdv: str
+    hdv_params: tuple[tuple[str, float], ...]
+    v_eq: float
+
+    def keys(self) -> list[tuple[str, ...]]:
+        """The CSV key of every run of the task."""
+        return [_key({**self._inputs(), "seed": seed}) for seed in self.seeds]
+
+    def _inputs(self) -> dict[str, Any]:
+        values = asdict(self)
+        values.pop("seeds")
+        values["hdv_params"] = json.dumps(dict(self.hdv_params), sort_keys=True)
+        return values
+
+
+def _key(row: dict[str, Any]) -> tuple[str, ...]:
+    return tuple(_format(row[name]) for name in _KEY)
+
+
+def _format(value: Any) -> str:
+    if isinstance(value, bool):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """Inputs of a sweep (validated; the defaults are the paper's Sec. IV set-up).
+
+    Examples
+    --------
+    >>> spec = SweepSpec(strategies=("MSL",), mps=(4, 6), penetrations=(0.1, 0.2), seeds=(0, 1, 2))
+    >>> spec.n_runs, len(spec.tasks(chunk=2))
+    (12, 8)
+    """
+
+    strategies: tuple[str, ...] = ("CACC", "MPF", "MSL")
+    mps: tuple[int, ...] = (4, 6, 8)
+    penetrations: tuple[float, ...] = tuple(round(0.1 * k, 10) for k in range(1, 10))
+    seeds: tuple[int, ...] = (0,)
+    n_vehicles: int = 100
+    duration: float = 150.0
+    dt: float = 0.1
+    integrator: str = "euler"
+    hdv: str = "ovm"
+    hdv_params: dict[str, float] = field(default_factory=dict)
+    v_eq: float = 15.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "strategies", tuple(Strategy.parse(s).value for s in self.strategies))
+        object.__setattr__(self, "mps", tuple(integer("maximum platoon size M", m, low=2) for m in self.mps))
+        object.__setattr__(self, "penetrations", tuple(penetration(p) for p in self.penetrations))
+        object.__setattr__(self, "seeds", tuple(integer("seed", s, low=0) for s in self.seeds))
+        for name in ("strategies", "mps", "penetrations", "seeds"):
+            if not getattr(self, name):
+                raise ParameterError(f"{name} must not be empty")
+        object.__setattr__(self, "n_vehicles", integer("n_vehicles", self.n_vehicles, low=1))
+        object.__setattr__(self, "dt", real("dt", self.dt, low=0.0, low_open=True))
+        object.__setattr__(self, "duration", real("duration", self.duration, low=self.dt))
+        object.__setattr__(self, "v_eq", real("v_eq", self.v_eq, low=0.0, low_open=True))
+        if self.integrator not in ("euler", "rk4"):
+            raise ParameterError(f"integrator must be 'euler' or 'rk4'; got {self.integrator!r}")
+        object.__setattr__(self, "hdv_params", {str(k): real(f"hdv parameter {k}", v) for k, v in self.hdv_params.items()})
+
+    @property
+    def n_runs(self) -> int:
+        """Runs in the sweep (CACC counts once per M as well, so rows stay one per grid point)."""
+        return len(self.strategies) * len(self.mps) * len(self.penetrations) * len(self.seeds)
+
+    def tasks(self, chunk: int = 4) -> list[RunTask]:
+        """The runs grouped ``chunk`` seeds at a time."""
+        chunk = integer("chunk", chunk, low=1)
+        seeds = [self.seeds[i:i + chunk] for i in range(0, len(self.seeds), chunk)]
+        params = tuple(sorted(self.hdv_params.items()))
+        return [RunTask(s, m, p, group, self.n_vehicles, self.duration, self.dt, self.integrator, self.hdv, params,
+                        self.v_eq)
+                for s, m, p, group in itertools.product(self.strategies, self.mps, self.penetrations, seeds)]
+
+
+def run_tasks(task: RunTask) -> list[dict[str, Any]]:
+    """Run one task (in a worker process): one row per seed."""
+    from .models import model_from_name
+    from .simulation import SimulationConfig, Simulator
+    from .stability import TrafficSetup
+    from .traffic import random_placement
+
+    hdv = model_from_name(task.hdv, dict(task.hdv_params))
+    setup = TrafficSetup(hdv=hdv, v_eq=task.v_eq, n_vehicles=task.n_vehicles)
+    config = SimulationConfig(duration=task.duration, dt=task.dt, integrator=task.integrator)  # type: ignore[arg-type]
+    simulator = Simulator(task.strategy, task.mps, setup, config)
+    rows = []
+    for seed in task.seeds:
+        started = time.perf_counter()
+        result = simulator.run(random_placement(task.n_vehicles, task.penetration, seed=seed))
+        summary = result.summary()
+        row = {**task._inputs(), "seed": seed, **{k: summary[k] for k in COLUMNS if k in summary}}
+        row["seconds"] = time.perf_counter() - started
+        rows.append(row)
+    return rows
+
+
+def read_rows(path: Path) -> list[dict[str, str]]:
+    """The complete rows of a sweep CSV (a torn or malformed last line is left out)."""
+    path = Path(path)
+    if not path.exists():
+        return []
+    text = path.read_text(encoding="utf-8")
+    lines = text.splitlines(keepends=True)
+    if not lines:
+        return []
+    if lines[0].rstrip("\r\n").split(",") != list(COLUMNS):
+        raise ParameterError(f"{path} is not a sweep table: expected the header {','.join(COLUMNS)}")
+    rows = []
+    for line in lines[1:]:
+        if not line.endswith("\n"):
+            break
+        values = next(csv.reader([line]))
+        if len(values) != len(COLUMNS):
+            break
+        rows.append(dict(zip(COLUMNS, values)))
+    return rows
+
+
+def _csv_line(row: dict[str, Any]) -> str:
+    buffer = io.StringIO()
+    csv.writer(buffer, lineterminator="\n").writerow(["" if row.get(k) is None else _format(row[k]) for k in COLUMNS])
+    return buffer.getvalue()
+
+
+def _prepare(path: Path) -> set[tuple[str, ...]]:
+    """Done keys; (re)writes the file atomically when it is new or ends in a torn line."""
+    from ._files import atomic_write_text
+
+    rows = read_rows(path)
+    clean = ",".join(COLUMNS) + "\n" + "".join(_csv_line(r) for r in rows)
+    if not path.exists() or path.read_text(encoding="utf-8") != clean:
+        atomic_write_text(path, clean)
+    return {_key(r) for r in rows}
+
+
+def run_sweep(spec: SweepSpec, path: Path, *, executor: Executor | None = None, chunk: int = 4,
+              workers: int | None = None,
+              progress: Callable[[int, int], None] | None = None) -> dict[str, int]:
+    """Run every run of ``spec`` whose row is not yet in ``path``; returns counts of done / skipped runs.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from concurrent.futures import ThreadPoolExecutor
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "sweep.csv"
+    >>> spec = SweepSpec(strategies=("MSL",), mps=(4,), penetrations=(0.2,), seeds=(0, 1), n_vehicles=10,
+    ...                  duration=5.0)
+    >>> with ThreadPoolExecutor(1) as pool:
+    ...     run_sweep(spec, out, executor=pool)
+    {'total': 2, 'skipped': 0, 'ran': 2}
+    >>> with ThreadPoolExecutor(1) as pool:
+    ...     run_sweep(spec, out, executor=pool)
+    {'total': 2, 'skipped': 2, 'ran': 0}
+    """
+    path = Path(path)
+    done = _prepare(path)
+    tasks = []
+    for task in spec.tasks(chunk):
+        pending = tuple(seed for seed, key in zip(task.seeds, task.keys()) if key not in done)
+        if pending:
+            tasks.append(replace(task, seeds=pending))
+    todo = sum(len(t.seeds) for t in tasks)
+    counts = {"total": spec.n_runs, "skipped": spec.n_runs - todo, "ran": 0}
+    if progress is not None:
+        progress(0, todo)
+    if not tasks:
+        return counts
+    own = executor is None
+    pool = ProcessPoolExecutor(max_workers=workers or os.cpu_count()) if executor is None else executor
+    futures: list[Future[list[dict[str, Any]]]] = []
+    handle = os.open(path, os.O_WRONLY | os.O_APPEND)
+    try:
+        futures = [pool.submit(run_tasks, task) for task in tasks]
+        for future in as_completed(futures):
+            rows = future.result()
+            os.write(handle, "".join(_csv_line(r) for r in rows).encode("utf-8"))
+            counts["ran"] += len(rows)
+            if progress is not None:
+                progress(counts["ran"], todo)
+    finally:
+        os.close(handle)
+        for future in futures:
+            future.cancel()
+        if own:
+            pool.shutdown(wait=True, cancel_futures=True)
+    return counts

@@ -1,0 +1,489 @@
+"""Traffic composition: a CAV placement -> mixed platoons, independent CAVs and independent HDVs.
+
+One function, :func:`decompose`, turns a boolean CAV placement of vehicles ``1..N`` (vehicle 0
+is the head vehicle, neither CAV nor HDV) into the sub-systems of Sec. II-A. The simulator and
+the exact linear analysis of one realisation both call it.
+
+**Rules** (the interpretation that eq. 16 counts; ``tests/test_traffic.py`` checks eq. 16
+against the empirical frequencies of this decomposition on long random strings):
+
+- **MPF** (looking ahead): a CAV forms a mixed platoon with the HDVs immediately ahead of it,
+  at most ``M - 1`` of them (the ``M - 1`` nearest when there are more). A CAV whose
+  predecessor is a CAV has no HDV to grab and is an independent CAV (CACC). A CAV directly
+  behind the head vehicle (vehicle 1) has no HDV ahead either: independent.
+- **MSL** (looking behind): a CAV forms a mixed platoon with the HDVs immediately behind it,
+  at most ``M - 1`` of them. A CAV whose follower is a CAV, or which is the last vehicle,
+  is independent.
+- **CACC** (no platoons): every CAV is independent.
+- HDVs grabbed by no platoon are independent HDVs.
+
+A platoon thus always has size ``2 <= m <= M``, and the sub-systems partition ``1..N``
+into consecutive blocks, so the head-to-tail transfer function of a realisation is the
+product of the sub-systems' transfer functions (:func:`string_stability_of`). With
+independent Bernoulli(p) placements, the expected number of sub-systems of each kind per
+vehicle is exactly eq. 16 (up to end effects of the finite string).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Literal, Union
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._validation import integer, penetration
+from .errors import ParameterError
+from .platoon import Topology
+from .stability import Strategy, StringStabilityAnalysis, StringStabilityResult, TrafficSetup
+from .transfer import StateSpaceResponse
+
+if TYPE_CHECKING:  # pragma: no cover
+    import matplotlib.axes
+
+__all__ = [
+    "Role",
+    "Decomposition",
+    "decompose",
+    "random_placement",
+    "SubsystemKey",
+    "subsystem_models",
+    "string_frequency_response",
+    "RealisationStability",
+    "string_stability_of",
+    "MonteCarloStability",
+    "monte_carlo_stability",
+]
+
+_DB = 20.0 / math.log(10.0)
+
+#: A sub-system kind: ``"hdv"``, ``"cav"`` or the size ``m`` of a mixed platoon.
+SubsystemKey = Union[str, int]
+
+
+class Role(enum.IntEnum):
+    """What a vehicle is in a decomposition."""
+
+    HDV = 0  #: independent HDV (eq. 20)
+    PLATOON_HDV = 1  #: HDV inside a mixed platoon
+    CAV = 2  #: independent CAV, CACC (eq. 22)
+    PLATOON_CAV = 3  #: the CAV of a mixed platoon (u = -K x)
+
+
+def _readonly(array: NDArray[Any]) -> NDArray[Any]:
+    array = np.array(array, copy=True)
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class Decomposition:
+    """The sub-systems of one CAV placement (built by :func:`decompose`).
+
+    Vehicle indices are 1-based (vehicle 0 is the head); arrays are indexed by ``vehicle - 1``.
+
+    Attributes
+    ----------
+    strategy : Strategy
+        ``CACC``, ``MPF`` or ``MSL``.
+    mps : int
+        Maximum platoon size M.
+    cav : ndarray of bool, shape (N,)
+        The placement.
+    roles : ndarray of int8, shape (N,)
+        :class:`Role` of every vehicle.
+    platoon_cav, platoon_first, platoon_size : ndarray of int, shape (P,)
+        Per mixed platoon, front to back: its CAV, its front vehicle and its size ``m``.
+    """
+
+    strategy: Strategy
+    mps: int
+    cav: NDArray[np.bool_] = field(repr=False)
+    roles: NDArray[np.int8] = field(repr=False)
+    platoon_cav: NDArray[np.int64] = field(repr=False)
+    platoon_first: NDArray[np.int64] = field(repr=False)
+    platoon_size: NDArray[np.int64] = field(repr=False)
+
+    def __post_init__(self) -> None:
+        n = self.cav.shape[0]
+        if self.roles.shape != (n,) or not (self.platoon_cav.shape == self.platoon_first.shape
+                                            == self.platoon_size.shape):
+            raise ParameterError("decomposition arrays have inconsistent shapes; build it with decompose()")
+        for name in ("cav", "roles", "platoon_cav", "platoon_first", "platoon_size"):
+            object.__setattr__(self, name, _readonly(getattr(self, name)))
+
+    @property
+    def n_vehicles(self) -> int:
+        """N, the vehicles behind the head."""
+        return int(self.cav.shape[0])
+
+    @property
+    def platoons(self) -> tuple[tuple[int, int, int], ...]:
+        """``(cav, first, size)`` of every mixed platoon, front to back."""
+        return tuple(zip(self.platoon_cav.tolist(), self.platoon_first.tolist(), self.platoon_size.tolist()))
+
+    def subsystems(self) -> tuple[tuple[int, SubsystemKey], ...]:
+        """``(first vehicle, key)`` of every sub-system in string order (front to back).
+
+        Examples
+        --------
+        >>> decompose([0, 1, 1, 0, 0], "MSL", 3).subsystems()
+        ((1, 'hdv'), (2, 'cav'), (3, 3))
+        """
+        items: list[tuple[int, SubsystemKey]] = [(int(first), int(size)) for first, size
+                                                 in zip(self.platoon_first, self.platoon_size)]
+        for role, key in ((Role.HDV, "hdv"), (Role.CAV, "cav")):
+            items.extend((int(i) + 1, key) for i in np.flatnonzero(self.roles == role))
+        return tuple(sorted(items, key=lambda item: item[0]))
+
+    def counts(self) -> dict[SubsystemKey, int]:
+        """Number of sub-systems of each kind: ``"hdv"``, ``"cav"`` and every size ``2..M``.
+
+        Examples
+        --------
+        >>> decompose([0, 0, 1, 1, 0, 0, 0, 1], "MPF", 3).counts()
+        {'hdv': 1, 'cav': 1, 2: 0, 3: 2}
+        """
+        table: dict[SubsystemKey, int] = {"hdv": int(np.count_nonzero(self.roles == Role.HDV)),
+                                          "cav": int(np.count_nonzero(self.roles == Role.CAV))}
+        sizes = np.bincount(self.platoon_size, minlength=self.mps + 1)
+        table.update({m: int(sizes[m]) for m in range(2, self.mps + 1)})
+        return table
+
+    def frequencies(self) -> dict[SubsystemKey, float]:
+        """:meth:`counts` divided by N: the empirical counterpart of eq. 16."""
+        return {key: count / self.n_vehicles for key, count in self.counts().items()}
+
+    def describe(self) -> str:
+        """One character per vehicle: ``h`` independent HDV, ``p`` platoon HDV, ``C`` independent CAV, ``P`` platoon CAV.
+
+        Examples
+        --------
+        >>> decompose([1, 0, 0, 1, 1, 0], "MPF", 6).describe()
+        'CppPCh'
+        """
+        return "".join("hpCP"[r] for r in self.roles.tolist())
+
+
+def _placement(cav: ArrayLike) -> NDArray[np.bool_]:
+    array = np.asarray(cav)
+    if array.ndim != 1 or array.size < 1:
+        raise ParameterError(f"CAV placement must be a non-empty 1-D sequence of booleans; got shape {array.shape}")
+    if array.dtype != np.bool_:
+        if not np.issubdtype(array.dtype, np.number) or not np.all((array == 0) | (array == 1)):
+            raise ParameterError("CAV placement must contain only booleans (or 0/1)")
+        array = array.astype(bool)
+    return array
+
+
+def decompose(cav: ArrayLike, strategy: Strategy | Topology | str, mps: int) -> Decomposition:
+    """Split a CAV placement into sub-systems by the rules of Sec. II-A (see the module docs).
+
+    Parameters
+    ----------
+    cav : sequence of bool, length N
+        ``cav[i]`` tells whether vehicle ``i + 1`` is a CAV (vehicle 0, the head, is not listed).
+    strategy : {"MPF", "MSL", "CACC"}
+    mps : int
+        Maximum platoon size ``M >= 2``.
+
+    Examples
+    --------
+    >>> d = decompose([0, 0, 1, 0, 1, 1, 0, 0, 0], "MPF", 3)
+    >>> d.describe(), d.platoons
+    ('ppPpPChhh', ((3, 1, 3), (5, 4, 2)))
+    >>> decompose([0, 0, 1, 0, 1, 1, 0, 0, 0], "MSL", 3).describe()
+    'hhPpCPpph'
+    """
+    cav = _placement(cav)
+    strategy = Strategy.parse(strategy)
+    mps = integer("maximum platoon size M", mps, low=2)
+    n = cav.size
+    positions = np.flatnonzero(cav) + 1
+    roles = np.full(n, Role.HDV, dtype=np.int8)
+    empty = np.zeros(0, dtype=np.int64)
+    if strategy is Strategy.CACC or positions.size == 0:
+        roles[positions - 1] = Role.CAV
+        return Decomposition(strategy, mps, cav, roles, empty, empty, empty)
+    if strategy is Strategy.MPF:  # HDVs between the previous CAV (or the head, index 0) and this one
+        free = positions - np.concatenate(([0], positions[:-1])) - 1
+    else:  # HDVs between this CAV and the next one (or the end of the string, index N + 1)
+        free = np.concatenate((positions[1:], [n + 1])) - positions - 1
+    size = np.minimum(free, mps - 1) + 1
+    grouped = size > 1
+    platoon_cav = positions[grouped].astype(np.int64)
+    platoon_size = size[grouped].astype(np.int64)
+    platoon_first = platoon_cav - platoon_size + 1 if strategy is Strategy.MPF else platoon_cav.copy()
+    starts = np.repeat(platoon_first, platoon_size)
+    offsets = np.arange(starts.size) - np.repeat(np.cumsum(platoon_size) - platoon_size, platoon_size)
+    roles[starts + offsets - 1] = Role.PLATOON_HDV
+    roles[positions[~grouped] - 1] = Role.CAV
+    roles[platoon_cav - 1] = Role.PLATOON_CAV
+    return Decomposition(strategy, mps, cav, roles, platoon_cav, platoon_first, platoon_size)
+
+
+def random_placement(n_vehicles: int, p: float, *, seed: int | np.random.Generator,
+                     n_runs: int | None = None,
+                     method: Literal["count", "bernoulli"] = "count") -> NDArray[np.bool_]:
+    """Random CAV placements at penetration ``p``.
+
+    Parameters
+    ----------
+    n_vehicles : int
+        N, the vehicles behind the head.
+    p : float
+        Penetration rate in [0, 1].
+    seed : int or numpy.random.Generator
+        The only source of randomness.
+    n_runs : int, optional
+        Number of placements; the result has shape ``(n_runs, N)``, or ``(N,)`` when None.
+    method : {"count", "bernoulli"}
+        ``"count"``: exactly ``round(p N)`` CAVs at uniformly random positions (half-up rounding);
+        ``"bernoulli"``: every vehicle independently a CAV with probability ``p``.
+
+    Examples
+    --------
+    >>> int(random_placement(100, 0.2, seed=1).sum())
+    20
+    >>> random_placement(10, 0.3, seed=7, n_runs=2).shape
+    (2, 10)
+    """
+    n = integer("n_vehicles", n_vehicles, low=1)
+    p = penetration(p)
+    runs = 1 if n_runs is None else integer("n_runs", n_runs, low=1)
+    rng = _generator(seed)
+    if method == "count":
+        k = int(math.floor(p * n + 0.5))
+        order = np.argsort(rng.random((runs, n)), axis=1, kind="stable")
+        placement = np.zeros((runs, n), dtype=bool)
+        np.put_along_axis(placement, order[:, :k], True, axis=1)
+    elif method == "bernoulli":
+        placement = rng.random((runs, n)) < p
+    else:
+        raise ParameterError(f"method must be 'count' or 'bernoulli'; got {method!r}")
+    return placement[0] if n_runs is None else placement
+
+
+def _generator(seed: int | np.random.Generator) -> np.random.Generator:
+    if isinstance(seed, np.random.Generator):
+        return seed
+    return np.random.default_rng(integer("seed", seed, low=0))
+
+
+# -- exact linear analysis of one realisation ------------------------------------------------
+def _car_following_state_space(setup: TrafficSetup, which: str) -> StateSpaceResponse:
+    lin = setup.hdv_linearization if which == "hdv" else setup.cav_linearization
+    a1, a2, a3 = lin.alphas
+    return StateSpaceResponse(A=np.array([[0.0, -1.0], [a1, -a2]]), H=np.array([[1.0], [a3]]),
+                              C=np.array([[0.0, 1.0]]))
+
+
+def subsystem_models(setup: TrafficSetup, strategy: Strategy | str, mps: int) -> dict[SubsystemKey, StateSpaceResponse]:
+    """Closed-loop state spaces of every sub-system kind (states ``[s~, v~]`` per vehicle, front to back).
+
+    ``"hdv"`` and ``"cav"`` are the single-vehicle models of eq. 20 and eq. 23; the platoon
+    sizes ``2..M`` (MPF or MSL only) use the setup's design.
+
+    Examples
+    --------
+    >>> sorted(subsystem_models(TrafficSetup(), "MSL", 3), key=str)
+    [2, 3, 'cav', 'hdv']
+    """
+    strategy = Strategy.parse(strategy)
+    mps = integer("maximum platoon size M", mps, low=2)
+    models: dict[SubsystemKey, StateSpaceResponse] = {
+        "hdv": _car_following_state_space(setup, "hdv"), "cav": _car_following_state_space(setup, "cav")}
+    if strategy.topology is not None:
+        models.update({m: setup.closed_loop(strategy.topology, m) for m in range(2, mps + 1)})
+    return models
+
+
+def string_frequency_response(decomposition: Decomposition, omega: ArrayLike,
+                              setup: TrafficSetup | None = None) -> NDArray[np.complex128]:
+    """Head-to-tail ``v~_N / v~_0`` at ``j omega``: the product of the actual sub-systems.
+
+    Examples
+    --------
+    >>> d = decompose([0, 1, 0, 0, 1], "MSL", 3)
+    >>> g = string_frequency_response(d, [0.0, 0.3])
+    >>> round(float(abs(g[0])), 12)
+    1.0
+    """
+    setup = TrafficSetup() if setup is None else setup
+    models = subsystem_models(setup, decomposition.strategy, decomposition.mps)
+    omega = np.atleast_1d(np.asarray(omega, dtype=float))
+    response = np.ones(omega.size, dtype=complex)
+    for key, count in decomposition.counts().items():
+        if count:
+            response *= models[key].frequency_response(omega) ** count
+    return response
+
+
+@dataclass(frozen=True)
+class RealisationStability:
+    """Aggregate magnitude of one realisation's string and its verdict (same rule as the mean-field one).
+
+    Attributes
+    ----------
+    strategy : Strategy
+    mps : int
+    counts : dict
+        Sub-system counts of the realisation.
+    omega, magnitude_db : ndarray
+        ``20 log10 |prod_k G_k(j w)|`` on the setup's grid.
+    peak_db, peak_frequency : float
+        Supremum (0 dB at w -> 0 included) and where it sits, refined near the grid maximum.
+    low_frequency_coefficient : float
+        ``sum_k n_k c_k`` (the sign of the curvature of ``|G|^2`` at w = 0).
+    stable : bool
+        ``low_frequency_coefficient <= 0`` and ``peak_db <= tolerance_db``.
+    """
+
+    strategy: Strategy
+    mps: int
+    counts: dict[SubsystemKey, int]
+    omega: NDArray[np.float64] = field(repr=False)
+    magnitude_db: NDArray[np.float64] = field(repr=False)
+    peak_db: float
+    peak_frequency: float
+    low_frequency_coefficient: float
+    stable: bool
+    tolerance_db: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready scalars."""
+        return {"strategy": self.strategy.value, "mps": self.mps, "counts": {str(k): v for k, v in self.counts.items()},
+                "peak_db": self.peak_db, "peak_frequency": self.peak_frequency, "stable": self.stable,
+                "low_frequency_coefficient": self.low_frequency_coefficient, "tolerance_db": self.tolerance_db}
+
+
+class _Spectra:
+    """log|G_k(jw)| of every sub-system kind on a grid, and the stacked verdict of many realisations."""
+
+    def __init__(self, setup: TrafficSetup, strategy: Strategy, mps: int) -> None:
+        self.setup = setup
+        self.models = subsystem_models(setup, strategy, mps)
+        self.keys = list(self.models)
+        self.omega = setup.omega
+        self.logs = np.stack([self._log(key, self.omega) for key in self.keys])
+        self.coefficients = np.array([self.models[k].low_frequency_coefficient for k in self.keys])
+
+    def _log(self, key: SubsystemKey, omega: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.log(np.abs(self.models[key].frequency_response(omega)))
+
+    def count_matrix(self, decompositions: Sequence[Decomposition]) -> NDArray[np.float64]:
+        return np.array([[d.counts()[k] for k in self.keys] for d in decompositions], dtype=float)
+
+    def evaluate(self, counts: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+        """Grid magnitude (R, n_omega), refined peaks, their frequencies and the coefficients."""
+        magnitude = _DB * counts @ self.logs
+        index = np.argmax(magnitude, axis=1)
+        logw = np.log10(self.omega)
+        low = logw[np.maximum(index - 1, 0)]
+        high = logw[np.minimum(index + 1, logw.size - 1)]
+        local = 10.0 ** (low[:, None] + (high - low)[:, None] * np.linspace(0.0, 1.0, 65))
+        local_logs = np.stack([self._log(k, local.ravel()).reshape(local.shape) for k in self.keys])
+        local_mag = _DB * np.einsum("rk,krw->rw", counts, local_logs)
+        best = np.argmax(local_mag, axis=1)
+        rows = np.arange(counts.shape[0])
+        peak = np.maximum(local_mag[rows, best], magnitude[rows, index])
+        frequency = np.where(local_mag[rows, best] >= magnitude[rows, index], local[rows, best], self.omega[index])
+        frequency = np.where(peak < 0.0, 0.0, frequency)
+        peak = np.maximum(peak, 0.0)
+        return magnitude, peak, frequency, counts @ self.coefficients
+
+
+def string_stability_of(decomposition: Decomposition, setup: TrafficSetup | None = None) -> RealisationStability:
+    """Exact linear string stability of one realisation (product of its sub-systems, not eq. 15).
+
+    Examples
+    --------
+    >>> cav = random_placement(100, 0.3, seed=0)
+    >>> result = string_stability_of(decompose(cav, "MSL", 6))
+    >>> result.peak_db >= 0.0
+    True
+    """
+    setup = TrafficSetup() if setup is None else setup
+    spectra = _Spectra(setup, decomposition.strategy, decomposition.mps)
+    magnitude, peak, frequency, coefficient = spectra.evaluate(spectra.count_matrix([decomposition]))
+    stable = bool(coefficient[0] <= 0.0 and peak[0] <= setup.tolerance_db)
+    return RealisationStability(decomposition.strategy, decomposition.mps, decomposition.counts(), spectra.omega,
+                                magnitude[0], float(peak[0]), float(frequency[0]), float(coefficient[0]), stable,
+                                setup.tolerance_db)
+
+
+@dataclass(frozen=True)
+class MonteCarloStability:
+    """Distribution over random placements of the exact peak, next to the mean-field (eq. 15-16) verdict.
+
+    Attributes
+    ----------
+    peaks_db : ndarray, shape (R,)
+        Peak of every realisation's aggregate magnitude.
+    peak_frequencies : ndarray, shape (R,)
+    stable : ndarray of bool, shape (R,)
+        Every realisation's verdict.
+    mean_field : StringStabilityResult
+        The mean-field criterion at the same ``p``, ``M`` and ``N``.
+    """
+
+    strategy: Strategy
+    mps: int
+    p: float
+    n_vehicles: int
+    peaks_db: NDArray[np.float64] = field(repr=False)
+    peak_frequencies: NDArray[np.float64] = field(repr=False)
+    stable: NDArray[np.bool_] = field(repr=False)
+    mean_field: StringStabilityResult = field(repr=False)
+
+    @property
+    def stable_fraction(self) -> float:
+        """Share of the realisations that are string stable."""
+        return float(np.mean(self.stable))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Summary statistics (JSON-ready)."""
+        q = np.quantile(self.peaks_db, [0.05, 0.5, 0.95])
+        return {"strategy": self.strategy.value, "mps": self.mps, "p": self.p, "n_vehicles": self.n_vehicles,
+                "placements": int(self.peaks_db.size), "stable_fraction": self.stable_fraction,
+                "peak_db_mean": float(self.peaks_db.mean()), "peak_db_q05": float(q[0]),
+                "peak_db_median": float(q[1]), "peak_db_q95": float(q[2]),
+                "mean_field_peak_db": self.mean_field.peak_db, "mean_field_stable": self.mean_field.stable}
+
+    def plot(self, ax: matplotlib.axes.Axes | None = None) -> matplotlib.axes.Axes:
+        """Histogram of the peaks with the mean-field peak marked."""
+        import matplotlib.pyplot as plt
+
+        ax = plt.subplots()[1] if ax is None else ax
+        ax.hist(self.peaks_db, bins=30, color="0.6")
+        ax.axvline(self.mean_field.peak_db, color="C3", label="mean field (eq. 15-16)")
+        ax.set(xlabel="peak of the head-to-tail magnitude (dB)", ylabel="placements",
+               title=f"{self.strategy.value}, M = {self.mps}, p = {self.p:g}, N = {self.n_vehicles}")
+        ax.legend()
+        return ax
+
+
+def monte_carlo_stability(strategy: Strategy | str, mps: int, p: float, *, placements: int,
+                          seed: int | np.random.Generator, setup: TrafficSetup | None = None,
+                          method: Literal["count", "bernoulli"] = "count") -> MonteCarloStability:
+    """Exact peaks of ``placements`` random realisations of ``N = setup.n_vehicles`` vehicles.
+
+    Examples
+    --------
+    >>> mc = monte_carlo_stability("MSL", 6, 0.2, placements=50, seed=0)
+    >>> mc.peaks_db.shape, mc.mean_field.stable
+    ((50,), True)
+    """
+    setup = TrafficSetup() if setup is None else setup
+    strategy = Strategy.parse(strategy)
+    cav = random_placement(setup.n_vehicles, p, seed=seed, n_runs=placements, method=method)
+    spectra = _Spectra(setup, strategy, mps)
+    counts = spectra.count_matrix([decompose(row, strategy, mps) for row in cav])
+    _, peak, frequency, coefficient = spectra.evaluate(counts)
+    stable = (coefficient <= 0.0) & (peak <= setup.tolerance_db)
+    mean_field = StringStabilityAnalysis(strategy, mps, setup).at(p, mps)
+    return MonteCarloStability(strategy, integer("maximum platoon size M", mps, low=2), penetration(p),
+                               setup.n_vehicles, peak, frequency, stable, mean_field)

@@ -1,0 +1,145 @@
+"""Platoon decomposition (Sec. II-A), eq. 16 against empirical frequencies, and the exact linear analysis."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from symplatoon import ParameterError, StringStabilityAnalysis, TrafficSetup, mixture_weights
+from symplatoon.traffic import (
+    Role,
+    decompose,
+    monte_carlo_stability,
+    random_placement,
+    string_frequency_response,
+    string_stability_of,
+    subsystem_models,
+)
+
+
+def placement(text):
+    """'hhChC' -> booleans (C = CAV)."""
+    return [c == "C" for c in text]
+
+
+# Legend of describe(): h independent HDV, p platoon HDV, C independent CAV, P platoon CAV.
+@pytest.mark.parametrize("cars, strategy, mps, expected", [
+    # MPF: a CAV takes up to M - 1 HDVs immediately ahead of it.
+    ("hhChhhhChC", "MPF", 2, "hpPhhhpPpP"),
+    ("hhChhhhChC", "MPF", 3, "ppPhhppPpP"),
+    ("hhChhhhChC", "MPF", 6, "ppPppppPpP"),
+    ("ChhCCh", "MPF", 4, "CppPCh"),  # vehicle 1 has no HDV ahead: independent; CAV behind a CAV: independent
+    # MSL: a CAV takes up to M - 1 HDVs immediately behind it.
+    ("hhChhhhChC", "MSL", 2, "hhPphhhPpC"),
+    ("hhChhhhChC", "MSL", 3, "hhPpphhPpC"),
+    ("hhChhhhChC", "MSL", 6, "hhPppppPpC"),  # last vehicle CAV: independent
+    ("ChhCCh", "MSL", 4, "PppCPp"),  # CAV followed by a CAV: independent
+    ("CCCC", "MSL", 3, "CCCC"),
+    ("hhhh", "MPF", 3, "hhhh"),
+    ("hhChC", "CACC", 6, "hhChC"),
+])
+def test_hand_written_placements(cars, strategy, mps, expected):
+    d = decompose(placement(cars), strategy, mps)
+    assert d.describe() == expected
+    assert d.platoon_size.max(initial=0) <= mps
+    # the sub-systems partition 1..N into consecutive blocks
+    firsts = [first for first, _ in d.subsystems()]
+    sizes = [key if isinstance(key, int) else 1 for _, key in d.subsystems()]
+    assert firsts == list(np.cumsum([1] + sizes[:-1]))
+    assert sum(sizes) == len(cars)
+
+
+def test_platoon_members_and_cav_position():
+    d = decompose(placement("hhhhChhhhhC"), "MPF", 3)
+    assert d.platoons == ((5, 3, 3), (11, 9, 3))  # (cav, first, size): MPF CAV is the tail
+    d = decompose(placement("hChhhhChh"), "MSL", 4)
+    assert d.platoons == ((2, 2, 4), (7, 7, 3))  # MSL CAV is the head of its platoon
+    assert d.counts() == {"hdv": 2, "cav": 0, 2: 0, 3: 1, 4: 1}
+    assert d.roles[0] == Role.HDV and d.roles[1] == Role.PLATOON_CAV and d.roles[2] == Role.PLATOON_HDV
+
+
+@pytest.mark.parametrize("strategy", ["MPF", "MSL"])
+@pytest.mark.parametrize("p, mps", [(0.2, 6), (0.5, 3), (0.35, 8)])
+def test_eq16_matches_empirical_frequencies(strategy, p, mps):
+    n = 400_000
+    cav = random_placement(n, p, seed=12345, method="bernoulli")
+    freq = decompose(cav, strategy, mps).frequencies()
+    w = mixture_weights(p, mps, strategy)
+    expected = {"hdv": w.hdv, "cav": w.cav, **w.platoons}
+    for key, value in expected.items():
+        sigma = math.sqrt(value * (1 - value) / n)
+        assert freq[key] == pytest.approx(value, abs=5 * sigma + 20 / n), key
+
+
+def test_cacc_frequencies():
+    cav = random_placement(10_000, 0.3, seed=1)
+    assert decompose(cav, "CACC", 4).frequencies() == {"hdv": 0.7, "cav": 0.3, 2: 0.0, 3: 0.0, 4: 0.0}
+
+
+def test_random_placement_count_bernoulli_and_determinism():
+    a = random_placement(100, 0.25, seed=3, n_runs=50)
+    assert a.shape == (50, 100) and (a.sum(axis=1) == 25).all()
+    assert np.array_equal(a, random_placement(100, 0.25, seed=3, n_runs=50))
+    assert not np.array_equal(a, random_placement(100, 0.25, seed=4, n_runs=50))
+    assert random_placement(10, 0.05, seed=0).sum() == 1  # round half up: 0.5 -> 1
+    b = random_placement(100_000, 0.25, seed=np.random.default_rng(0), method="bernoulli")
+    assert b.mean() == pytest.approx(0.25, abs=0.005)
+
+
+@pytest.mark.parametrize("call", [
+    lambda: random_placement(0, 0.2, seed=0),
+    lambda: random_placement(10, 1.5, seed=0),
+    lambda: random_placement(10, 0.5, seed=-1),
+    lambda: random_placement(10, 0.5, seed=0, method="poisson"),
+    lambda: decompose([], "MPF", 3),
+    lambda: decompose([0, 2, 1], "MPF", 3),
+    lambda: decompose([0, 1], "MPF", 1),
+    lambda: decompose([0, 1], "ABC", 3),
+])
+def test_bad_input_raises_parameter_error(call):
+    with pytest.raises(ParameterError):
+        call()
+
+
+def test_realisation_product_equals_mean_field_when_counts_equal_expectations(paper_setup):
+    """With exactly N p CAVs under CACC, the counts are the eq. 16 weights times N."""
+    setup = TrafficSetup(n_vehicles=100)
+    d = decompose(random_placement(100, 0.3, seed=0), "CACC", 4)
+    exact = string_stability_of(d, setup)
+    mean_field = StringStabilityAnalysis("CACC", 4, setup).at(0.3, 4, refine=False)
+    assert np.allclose(exact.magnitude_db, mean_field.magnitude_db, atol=1e-9)
+    assert exact.stable == mean_field.stable
+
+
+def test_string_response_is_product_of_subsystems(paper_setup):
+    d = decompose(placement("hChhhCCh"), "MSL", 3)
+    models = subsystem_models(paper_setup, "MSL", 3)
+    omega = np.array([0.05, 0.3, 1.0])
+    assert d.describe() == "hPpphCPp"
+    expected = (models["hdv"].frequency_response(omega) ** 2 * models[3].frequency_response(omega)
+                * models["cav"].frequency_response(omega) * models[2].frequency_response(omega))
+    assert np.allclose(string_frequency_response(d, omega, paper_setup), expected, rtol=1e-12)
+
+
+def test_all_hdv_string_peak_matches_closed_form():
+    d = decompose(np.zeros(50, bool), "MPF", 4)
+    result = string_stability_of(d, TrafficSetup(n_vehicles=50))
+    a1, a2, a3 = 0.3 * math.pi, 1.5, 0.9
+    w = np.logspace(-3, 1, 200001)
+    closed = 50 * 10 * np.log10((a1**2 + (a3 * w) ** 2) / ((a1 - w**2) ** 2 + (a2 * w) ** 2))
+    assert result.peak_db == pytest.approx(closed.max(), rel=1e-6)
+    assert not result.stable and result.low_frequency_coefficient > 0
+
+
+def test_monte_carlo_against_mean_field():
+    setup = TrafficSetup(n_vehicles=1000)
+    unstable = monte_carlo_stability("MSL", 6, 0.1, placements=40, seed=0, setup=setup)
+    stable = monte_carlo_stability("MSL", 6, 0.3, placements=40, seed=0, setup=setup)
+    assert not unstable.mean_field.stable and unstable.stable_fraction == 0.0
+    assert stable.mean_field.stable and stable.stable_fraction > 0.5
+    # the mean-field peak sits inside the Monte-Carlo distribution of exact peaks
+    assert unstable.peaks_db.min() <= unstable.mean_field.peak_db <= unstable.peaks_db.max()
+    summary = stable.to_dict()
+    assert summary["placements"] == 40 and summary["mean_field_stable"] is True
