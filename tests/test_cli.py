@@ -129,3 +129,11 @@ def test_help_lists_every_command():
     text = build_parser().format_help()
     for command in ("reproduce", "critical", "stability", "linearize"):
         assert command in text
+
+
+def test_cav_parameters_change_the_cacc_baseline(capsys):
+    _, out, _ = run(capsys, "critical", "--topology", "CACC", "--mps", "4", "--json")
+    _, tuned, _ = run(capsys, "critical", "--topology", "CACC", "--mps", "4", "--cav-param", "t_h=1.5", "--json")
+    assert json.loads(tuned)["critical_penetration"] < json.loads(out)["critical_penetration"]
+    code, _, err = run(capsys, "critical", "--topology", "CACC", "--mps", "4", "--cav-param", "kd=-1")
+    assert code == 2 and "kd must be > 0" in err

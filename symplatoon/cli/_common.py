@@ -10,6 +10,7 @@ from typing import Any
 
 from ..errors import ParameterError
 from ..models import CarFollowingModel, model_from_name
+from ..stability import TrafficSetup
 
 
 def parse_assignments(items: Iterable[str] | None, option: str) -> dict[str, float]:
@@ -40,6 +41,8 @@ def add_hdv_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hdv", default="ovm", help="HDV car-following model: ovm or idm (default: ovm)")
     parser.add_argument("--hdv-param", action="append", metavar="NAME=VALUE",
                         help="override an HDV model parameter (repeatable)")
+    parser.add_argument("--cav-param", action="append", metavar="NAME=VALUE",
+                        help="override a parameter of the independent CAVs' CACC law: kp, kd, t_h, s0, dt (repeatable)")
     parser.add_argument("--v-eq", type=float, default=15.0, metavar="V", help="equilibrium velocity v*, m/s (default: 15)")
 
 
@@ -48,6 +51,12 @@ def hdv_from_args(args: argparse.Namespace) -> CarFollowingModel:
     if args.hdv.lower() not in ("ovm", "idm"):
         raise ParameterError(f"--hdv must be ovm or idm; got {args.hdv!r}")
     return build_model(args.hdv, args.hdv_param, "--hdv-param")
+
+
+def setup_from_args(args: argparse.Namespace, **options: Any) -> TrafficSetup:
+    """The :class:`TrafficSetup` of ``--hdv``, ``--hdv-param``, ``--cav-param`` and ``--v-eq`` (plus ``options``)."""
+    cav = build_model("cacc", getattr(args, "cav_param", None), "--cav-param")
+    return TrafficSetup(hdv=hdv_from_args(args), cav=cav, v_eq=args.v_eq, **options)
 
 
 def print_json(payload: Any) -> None:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from ..stability import StringStabilityAnalysis, TrafficSetup
-from ._common import add_hdv_arguments, hdv_from_args, print_json
+from ..stability import StringStabilityAnalysis
+from ._common import add_hdv_arguments, print_json, setup_from_args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -22,7 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    setup = TrafficSetup(hdv=hdv_from_args(args), v_eq=args.v_eq, n_vehicles=args.n_vehicles)
+    setup = setup_from_args(args, n_vehicles=args.n_vehicles)
     result = StringStabilityAnalysis(args.topology, args.mps, setup).critical_penetration(args.mps)
     lin = setup.hdv_linearization
     if args.json:

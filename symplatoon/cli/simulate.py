@@ -9,9 +9,8 @@ import numpy as np
 
 from ..simulation import SimulationConfig, SimulationResult, Simulator
 from .._files import atomic_path
-from ..stability import TrafficSetup
 from ..traffic import random_placement
-from ._common import add_hdv_arguments, hdv_from_args, print_json
+from ._common import add_hdv_arguments, print_json, setup_from_args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -40,7 +39,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    setup = TrafficSetup(hdv=hdv_from_args(args), v_eq=args.v_eq, n_vehicles=args.n_vehicles)
+    setup = setup_from_args(args, n_vehicles=args.n_vehicles)
     config = SimulationConfig(duration=args.duration, dt=args.dt, integrator=args.integrator,
                               record=args.out is not None)
     simulator = Simulator(args.topology, args.mps, setup, config)
