@@ -27,7 +27,7 @@ from .models.base import Linearization
 if TYPE_CHECKING:  # pragma: no cover
     import control
 
-__all__ = ["Topology", "PlatoonPlant", "assemble", "assemble_symbolic", "block_pattern"]
+__all__ = ["Topology", "PlatoonPlant", "assemble", "assemble_symbolic", "block_pattern", "vehicle_chain"]
 
 
 class Topology(str, enum.Enum):
@@ -58,18 +58,22 @@ class Topology(str, enum.Enum):
         return -1 if self is Topology.MPF else 0
 
 
-def block_pattern(topology: Topology | str, m: int, alpha1: Any, alpha2: Any, alpha3: Any,
-                  zero: Any = 0, one: Any = 1) -> tuple[list[list[Any]], list[Any], list[Any], list[Any]]:
-    """The entries of A, B, H, C of eq. 10-14 as nested lists of scalars (numeric or symbolic).
+def vehicle_chain(m: int, alpha1: Any, alpha2: Any, alpha3: Any, zero: Any = 0,
+                  one: Any = 1) -> tuple[list[list[Any]], list[Any], list[Any]]:
+    """A, H, C of ``m`` vehicles that all follow the linearized HDV law (eq. 5), front to back.
 
-    This is the single place where the block structure is written; :func:`assemble`
-    and :func:`assemble_symbolic` both call it.
+    Block diagonal ``A1``, sub-diagonal ``A2``, ``H = [H1; 0...]``, ``C = [0 ... C2]`` (eq. 11-14);
+    ``m = 1`` is one HDV, whose transfer function is eq. 20. This is the single place where the
+    HDV blocks are written.
+
+    Examples
+    --------
+    >>> A, H, C = vehicle_chain(1, 0.9, 1.5, 0.9)
+    >>> A, H, C
+    ([[0, -1], [0.9, -1.5]], [1, 0.9], [0, 1])
     """
-    topology = Topology.parse(topology)
-    m = integer("platoon size m", m, low=2)
     n = 2 * m
     A = [[zero] * n for _ in range(n)]
-    B = [zero] * n
     H = [zero] * n
     C = [zero] * n
     for i in range(m):
@@ -80,8 +84,29 @@ def block_pattern(topology: Topology | str, m: int, alpha1: Any, alpha2: Any, al
         if i > 0:
             A[r][r - 1] = one
             A[r + 1][r - 1] = alpha3
-    H[0], H[1] = one, alpha3  # the first vehicle follows the one ahead of the platoon (H1)
+    H[0], H[1] = one, alpha3  # the first vehicle follows the one ahead of the chain (H1)
     C[n - 1] = one  # output: the last vehicle's velocity (C2)
+    return A, H, C
+
+
+def block_pattern(topology: Topology | str, m: int, alpha1: Any, alpha2: Any, alpha3: Any,
+                  zero: Any = 0, one: Any = 1) -> tuple[list[list[Any]], list[Any], list[Any], list[Any]]:
+    """The entries of A, B, H, C of eq. 10-14 as nested lists of scalars (numeric or symbolic).
+
+    :func:`assemble` and :func:`assemble_symbolic` both call it; the HDV blocks come from
+    :func:`vehicle_chain`, the CAV's changes are made here.
+
+    Examples
+    --------
+    >>> A, B, H, C = block_pattern("MPF", 2, 0.9, 1.5, 0.9)
+    >>> A[3], B
+    ([0, 0, 0, 0], [0, 0, 0, 1])
+    """
+    topology = Topology.parse(topology)
+    m = integer("platoon size m", m, low=2)
+    A, H, C = vehicle_chain(m, alpha1, alpha2, alpha3, zero=zero, one=one)
+    n = 2 * m
+    B = [zero] * n
     if topology is Topology.MPF:  # tail CAV: A4 A3 in its block row, input acceleration (B2 at the end)
         A[n - 1][n - 3], A[n - 1][n - 2], A[n - 1][n - 1] = zero, zero, zero
         B[n - 1] = one

@@ -39,7 +39,8 @@ from .models.base import CarFollowingModel, Linearization
 from .models.cacc import cacc
 from .models.ovm import ovm
 from .platoon import PlatoonPlant, Topology, assemble
-from .transfer import StateSpaceResponse, car_following_transfer_function, closed_loop
+from .spectra import SubsystemKey, SubsystemSpectra
+from .transfer import StateSpaceResponse, closed_loop
 
 if TYPE_CHECKING:  # pragma: no cover
     import matplotlib.axes
@@ -56,7 +57,6 @@ __all__ = [
     "critical_penetration",
 ]
 
-_DB = 20.0 / math.log(10.0)
 #: The paper reads critical rates on this grid (10 % steps, 0 and 100 % included).
 PAPER_GRID: tuple[float, ...] = tuple(round(0.1 * k, 10) for k in range(11))
 
@@ -243,17 +243,6 @@ class TrafficSetup:
         return closed_loop(plant, self.gain(plant))
 
 
-class _Subsystem:
-    """One sub-system: an evaluator of ``log|G(jw)|`` plus its low-frequency coefficient."""
-
-    def __init__(self, response: Any) -> None:
-        self._response = response
-        self.coefficient = float(response.low_frequency_coefficient)
-
-    def log_magnitude(self, omega: NDArray[np.float64]) -> NDArray[np.float64]:
-        return np.log(np.abs(self._response.frequency_response(omega)))
-
-
 @dataclass(frozen=True)
 class StringStabilityResult:
     """Aggregate frequency response of one mixed flow and its verdict.
@@ -364,28 +353,15 @@ class StringStabilityAnalysis:
         self.setup = setup if setup is not None else TrafficSetup()
         if not isinstance(self.setup, TrafficSetup):
             raise ParameterError(f"setup must be a TrafficSetup; got {type(self.setup).__name__}")
-        self.omega = self.setup.omega
-        topology = self.strategy.topology
-        self._subsystems: dict[Any, _Subsystem] = {
-            "hdv": _Subsystem(car_following_transfer_function(self.setup.hdv_linearization)),
-            "cav": _Subsystem(car_following_transfer_function(self.setup.cav_linearization)),
-        }
-        if topology is not None:
-            for m in range(2, self.max_mps + 1):
-                self._subsystems[m] = _Subsystem(self.setup.closed_loop(topology, m))
-        self._grid_logs = {key: sub.log_magnitude(self.omega) for key, sub in self._subsystems.items()}
+        self.spectra = SubsystemSpectra(self.setup, self.strategy, self.max_mps)
+        self.omega = self.spectra.omega
 
-    def _weights(self, weights: MixtureWeights) -> dict[Any, float]:
-        table: dict[Any, float] = {"hdv": weights.hdv, "cav": weights.cav}
-        table.update(weights.platoons)
+    def _table(self, weights: MixtureWeights) -> dict[SubsystemKey, float]:
+        """Eq. 15's exponents ``N p_k`` by sub-system kind."""
+        n = self.setup.n_vehicles
+        table: dict[SubsystemKey, float] = {"hdv": n * weights.hdv, "cav": n * weights.cav}
+        table.update({m: n * w for m, w in weights.platoons.items()})
         return table
-
-    def _aggregate(self, table: dict[Any, float], omega: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
-        total = np.zeros(self.omega.size if omega is None else omega.size)
-        for key, weight in table.items():
-            if weight != 0.0:
-                total += weight * (self._grid_logs[key] if omega is None else self._subsystems[key].log_magnitude(omega))
-        return self.setup.n_vehicles * _DB * total
 
     def weights(self, p: float, mps: int | None = None) -> MixtureWeights:
         """Eq. 16 for this strategy."""
@@ -397,41 +373,19 @@ class StringStabilityAnalysis:
     def at(self, p: float, mps: int | None = None, refine: bool = True) -> StringStabilityResult:
         """Aggregate magnitude, peak and verdict at penetration ``p`` and maximum platoon size ``mps``."""
         weights = self.weights(p, mps)
-        table = self._weights(weights)
-        magnitude = self._aggregate(table)
-        omega = self.omega
-        coefficient = sum(w * self._subsystems[k].coefficient for k, w in table.items())
-        if refine and 0 < int(np.argmax(magnitude)) < magnitude.size - 1:  # an interior peak: zoom in
-            omega, magnitude = self._refine(table, omega, magnitude)
-        index = int(np.argmax(magnitude))
-        peak_db, peak_frequency = float(magnitude[index]), float(omega[index])
-        if peak_db < 0.0:  # the supremum is the w -> 0 limit
-            peak_db, peak_frequency = 0.0, 0.0
-        stable = bool(coefficient <= 0.0 and peak_db <= self.setup.tolerance_db)
+        ev = self.spectra.evaluate(self.spectra.weight_matrix([self._table(weights)]), refine=refine)
+        omega, magnitude = self.omega, ev.magnitude_db[0]
+        extra = ~np.isnan(ev.local_omega[0])
+        if extra.any():
+            omega = np.concatenate([omega, ev.local_omega[0, extra]])
+            magnitude = np.concatenate([magnitude, ev.local_db[0, extra]])
+            order = np.argsort(omega, kind="stable")
+            omega, magnitude = omega[order], magnitude[order]
         return StringStabilityResult(
             strategy=self.strategy, mps=weights.mps, p=weights.p, omega=omega, magnitude_db=magnitude,
-            peak_db=peak_db, peak_frequency=peak_frequency, low_frequency_coefficient=float(coefficient),
-            stable=stable, tolerance_db=self.setup.tolerance_db, weights=weights)
-
-    def _refine(self, table: dict[Any, float], omega: NDArray[np.float64],
-                magnitude: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Two zoom levels of 33 points around the grid maximum (logarithmic)."""
-        extra_w, extra_m = [], []
-        logw = np.log10(omega)
-        index = int(np.argmax(magnitude))
-        low, high = logw[max(index - 1, 0)], logw[min(index + 1, logw.size - 1)]
-        for _ in range(2):
-            points = 10.0 ** np.linspace(low, high, 33)
-            values = self._aggregate(table, points)
-            extra_w.append(points)
-            extra_m.append(values)
-            best = int(np.argmax(values))
-            step = (high - low) / 32
-            low, high = np.log10(points[best]) - step, np.log10(points[best]) + step
-        all_w = np.concatenate([omega, *extra_w])
-        all_m = np.concatenate([magnitude, *extra_m])
-        order = np.argsort(all_w, kind="stable")
-        return all_w[order], all_m[order]
+            peak_db=float(ev.peak_db[0]), peak_frequency=float(ev.peak_frequency[0]),
+            low_frequency_coefficient=float(ev.low_frequency_coefficient[0]), stable=bool(ev.stable[0]),
+            tolerance_db=self.setup.tolerance_db, weights=weights)
 
     def is_stable(self, p: float, mps: int | None = None) -> bool:
         """The verdict alone."""

@@ -28,9 +28,8 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Literal, Union
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -39,7 +38,7 @@ from ._validation import integer, penetration
 from .errors import ParameterError
 from .platoon import Topology
 from .stability import Strategy, StringStabilityAnalysis, StringStabilityResult, TrafficSetup
-from .transfer import StateSpaceResponse
+from .spectra import SubsystemKey, SubsystemSpectra, subsystem_models
 
 if TYPE_CHECKING:  # pragma: no cover
     import matplotlib.axes
@@ -57,11 +56,6 @@ __all__ = [
     "MonteCarloStability",
     "monte_carlo_stability",
 ]
-
-_DB = 20.0 / math.log(10.0)
-
-#: A sub-system kind: ``"hdv"``, ``"cav"`` or the size ``m`` of a mixed platoon.
-SubsystemKey = Union[str, int]
 
 
 class Role(enum.IntEnum):
@@ -274,33 +268,6 @@ def _generator(seed: int | np.random.Generator) -> np.random.Generator:
 
 
 # -- exact linear analysis of one realisation ------------------------------------------------
-def _car_following_state_space(setup: TrafficSetup, which: str) -> StateSpaceResponse:
-    lin = setup.hdv_linearization if which == "hdv" else setup.cav_linearization
-    a1, a2, a3 = lin.alphas
-    return StateSpaceResponse(A=np.array([[0.0, -1.0], [a1, -a2]]), H=np.array([[1.0], [a3]]),
-                              C=np.array([[0.0, 1.0]]))
-
-
-def subsystem_models(setup: TrafficSetup, strategy: Strategy | str, mps: int) -> dict[SubsystemKey, StateSpaceResponse]:
-    """Closed-loop state spaces of every sub-system kind (states ``[s~, v~]`` per vehicle, front to back).
-
-    ``"hdv"`` and ``"cav"`` are the single-vehicle models of eq. 20 and eq. 23; the platoon
-    sizes ``2..M`` (MPF or MSL only) use the setup's design.
-
-    Examples
-    --------
-    >>> sorted(subsystem_models(TrafficSetup(), "MSL", 3), key=str)
-    [2, 3, 'cav', 'hdv']
-    """
-    strategy = Strategy.parse(strategy)
-    mps = integer("maximum platoon size M", mps, low=2)
-    models: dict[SubsystemKey, StateSpaceResponse] = {
-        "hdv": _car_following_state_space(setup, "hdv"), "cav": _car_following_state_space(setup, "cav")}
-    if strategy.topology is not None:
-        models.update({m: setup.closed_loop(strategy.topology, m) for m in range(2, mps + 1)})
-    return models
-
-
 def string_frequency_response(decomposition: Decomposition, omega: ArrayLike,
                               setup: TrafficSetup | None = None) -> NDArray[np.complex128]:
     """Head-to-tail ``v~_N / v~_0`` at ``j omega``: the product of the actual sub-systems.
@@ -360,42 +327,6 @@ class RealisationStability:
                 "low_frequency_coefficient": self.low_frequency_coefficient, "tolerance_db": self.tolerance_db}
 
 
-class _Spectra:
-    """log|G_k(jw)| of every sub-system kind on a grid, and the stacked verdict of many realisations."""
-
-    def __init__(self, setup: TrafficSetup, strategy: Strategy, mps: int) -> None:
-        self.setup = setup
-        self.models = subsystem_models(setup, strategy, mps)
-        self.keys = list(self.models)
-        self.omega = setup.omega
-        self.logs = np.stack([self._log(key, self.omega) for key in self.keys])
-        self.coefficients = np.array([self.models[k].low_frequency_coefficient for k in self.keys])
-
-    def _log(self, key: SubsystemKey, omega: NDArray[np.float64]) -> NDArray[np.float64]:
-        return np.log(np.abs(self.models[key].frequency_response(omega)))
-
-    def count_matrix(self, decompositions: Sequence[Decomposition]) -> NDArray[np.float64]:
-        return np.array([[d.counts()[k] for k in self.keys] for d in decompositions], dtype=float)
-
-    def evaluate(self, counts: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
-        """Grid magnitude (R, n_omega), refined peaks, their frequencies and the coefficients."""
-        magnitude = _DB * counts @ self.logs
-        index = np.argmax(magnitude, axis=1)
-        logw = np.log10(self.omega)
-        low = logw[np.maximum(index - 1, 0)]
-        high = logw[np.minimum(index + 1, logw.size - 1)]
-        local = 10.0 ** (low[:, None] + (high - low)[:, None] * np.linspace(0.0, 1.0, 65))
-        local_logs = np.stack([self._log(k, local.ravel()).reshape(local.shape) for k in self.keys])
-        local_mag = _DB * np.einsum("rk,krw->rw", counts, local_logs)
-        best = np.argmax(local_mag, axis=1)
-        rows = np.arange(counts.shape[0])
-        peak = np.maximum(local_mag[rows, best], magnitude[rows, index])
-        frequency = np.where(local_mag[rows, best] >= magnitude[rows, index], local[rows, best], self.omega[index])
-        frequency = np.where(peak < 0.0, 0.0, frequency)
-        peak = np.maximum(peak, 0.0)
-        return magnitude, peak, frequency, counts @ self.coefficients
-
-
 def string_stability_of(decomposition: Decomposition, setup: TrafficSetup | None = None) -> RealisationStability:
     """Exact linear string stability of one realisation (product of its sub-systems, not eq. 15).
 
@@ -407,12 +338,11 @@ def string_stability_of(decomposition: Decomposition, setup: TrafficSetup | None
     True
     """
     setup = TrafficSetup() if setup is None else setup
-    spectra = _Spectra(setup, decomposition.strategy, decomposition.mps)
-    magnitude, peak, frequency, coefficient = spectra.evaluate(spectra.count_matrix([decomposition]))
-    stable = bool(coefficient[0] <= 0.0 and peak[0] <= setup.tolerance_db)
+    spectra = SubsystemSpectra(setup, decomposition.strategy, decomposition.mps)
+    ev = spectra.evaluate(spectra.weight_matrix([decomposition.counts()]))
     return RealisationStability(decomposition.strategy, decomposition.mps, decomposition.counts(), spectra.omega,
-                                magnitude[0], float(peak[0]), float(frequency[0]), float(coefficient[0]), stable,
-                                setup.tolerance_db)
+                                ev.magnitude_db[0], float(ev.peak_db[0]), float(ev.peak_frequency[0]),
+                                float(ev.low_frequency_coefficient[0]), bool(ev.stable[0]), setup.tolerance_db)
 
 
 @dataclass(frozen=True)
@@ -480,10 +410,8 @@ def monte_carlo_stability(strategy: Strategy | str, mps: int, p: float, *, place
     setup = TrafficSetup() if setup is None else setup
     strategy = Strategy.parse(strategy)
     cav = random_placement(setup.n_vehicles, p, seed=seed, n_runs=placements, method=method)
-    spectra = _Spectra(setup, strategy, mps)
-    counts = spectra.count_matrix([decompose(row, strategy, mps) for row in cav])
-    _, peak, frequency, coefficient = spectra.evaluate(counts)
-    stable = (coefficient <= 0.0) & (peak <= setup.tolerance_db)
+    spectra = SubsystemSpectra(setup, strategy, mps)
+    ev = spectra.evaluate(spectra.weight_matrix([decompose(row, strategy, mps).counts() for row in cav]))
     mean_field = StringStabilityAnalysis(strategy, mps, setup).at(p, mps)
     return MonteCarloStability(strategy, integer("maximum platoon size M", mps, low=2), penetration(p),
-                               setup.n_vehicles, peak, frequency, stable, mean_field)
+                               setup.n_vehicles, ev.peak_db, ev.peak_frequency, ev.stable, mean_field)

@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .errors import ParameterError
 from .models.base import Linearization
-from .platoon import Topology, assemble_symbolic
+from .platoon import Topology, assemble_symbolic, vehicle_chain
 
 if TYPE_CHECKING:  # pragma: no cover
     import control
@@ -34,6 +34,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = [
     "RationalTransferFunction",
     "StateSpaceResponse",
+    "car_following_state_space",
     "car_following_transfer_function",
     "closed_loop",
     "frequency_response",
@@ -303,6 +304,21 @@ def closed_loop(plant: PlatoonPlant, K: ArrayLike) -> StateSpaceResponse:
     1.0
     """
     return StateSpaceResponse(A=plant.closed_loop(K), H=plant.H, C=plant.C)
+
+
+def car_following_state_space(linearization: Linearization) -> StateSpaceResponse:
+    """One vehicle of linearized law (eq. 5) as a state space ``[s~, v~]``; its G is eq. 20 / eq. 23.
+
+    Examples
+    --------
+    >>> from symplatoon.models import ovm
+    >>> G = car_following_state_space(ovm().linearize(15.0))
+    >>> G.A.tolist(), round(G.dc_gain, 12)
+    ([[0.0, -1.0], [0.9424777960769379, -1.5]], 1.0)
+    """
+    A, H, C = vehicle_chain(1, *linearization.alphas)
+    return StateSpaceResponse(A=np.array(A, dtype=float), H=np.array(H, dtype=float).reshape(2, 1),
+                              C=np.array(C, dtype=float).reshape(1, 2))
 
 
 def symbolic_closed_loop(topology: Topology | str, m: int, simplify: bool = True) -> tuple[sp.Expr, tuple[sp.Symbol, ...]]:

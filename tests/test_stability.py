@@ -97,10 +97,15 @@ def test_peak_and_refinement(paper_setup):
     assert not fine.stable
     assert fine.peak_db >= coarse.peak_db
     assert fine.peak_db - coarse.peak_db < 1e-3  # 2000 points already see it well
-    # the refined peak is a local maximum in frequency
-    wave = analysis._aggregate(analysis._weights(fine.weights), np.array(
-        [fine.peak_frequency * 0.999, fine.peak_frequency, fine.peak_frequency * 1.001]))
+    # the refined peak is a local maximum in frequency: N sum_k p_k 20 log10|G_k| around it
+    spectra = analysis.spectra
+    w = mixture_weights(0.3, 4)
+    table = {"hdv": w.hdv, "cav": w.cav, **w.platoons}
+    row = 1000 * np.array([table.get(k, 0.0) for k in spectra.keys])
+    points = fine.peak_frequency * np.array([0.999, 1.0, 1.001])
+    wave = 20 / math.log(10) * row @ spectra.log_magnitudes(points)
     assert wave[1] >= wave[0] and wave[1] >= wave[2]
+    assert wave[1] == pytest.approx(fine.peak_db, rel=1e-12)
 
 
 def test_stable_flow_reports_dc_limit(paper_setup):

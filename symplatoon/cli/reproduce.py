@@ -13,7 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from ..errors import ParameterError
-from ..stability import CriticalPenetration, Strategy, StringStabilityAnalysis, TrafficSetup
+from ..stability import CriticalPenetration, StringStabilityAnalysis, TrafficSetup
 
 #: What the paper reads off Fig. 2 on its 10 % grid (Sec. III-C), shown next to our numbers.
 PAPER_FIG2_READING: dict[tuple[int, str], float] = {
