@@ -6,18 +6,20 @@ string-stability analysis; :class:`LQRDesign` is the paper's choice (eq. 24-28).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
 import synthesis
+import synthesis.lmi
 
-from ._validation import real
+from ._validation import integer, real
+from .errors import ParameterError
 from .platoon import PlatoonPlant
 
-__all__ = ["Design", "LQRDesign"]
+__all__ = ["Design", "H2Design", "HinfDesign", "LQRDesign", "StructuredHinfDesign"]
 
 
 @runtime_checkable
@@ -59,8 +61,8 @@ class LQRDesign:
     name: str = "LQR"
 
     def __post_init__(self) -> None:
-        for field in ("spacing_max", "velocity_max", "u_max"):
-            object.__setattr__(self, field, real(field, getattr(self, field), low=0.0, low_open=True))
+        for name in ("spacing_max", "velocity_max", "u_max"):
+            object.__setattr__(self, name, real(name, getattr(self, name), low=0.0, low_open=True))
 
     def weights(self, plant: PlatoonPlant) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``(Q, R)`` for ``plant`` from Bryson's rule."""
@@ -70,3 +72,148 @@ class LQRDesign:
     def __call__(self, plant: PlatoonPlant) -> NDArray[np.float64]:
         Q, R = self.weights(plant)
         return synthesis.lqr(plant.A, plant.B, Q, R).K
+
+
+@dataclass(frozen=True)
+class _WeightedDesign:
+    """Shared part of the LMI designs: the generalized plant on the LQR weights.
+
+    The disturbance is the velocity of the vehicle ahead (``Bw = plant.H``), the control is the
+    CAV's input (``Bu = plant.B``) and ``z = [Q^1/2 x; R^1/2 u]`` with the weights of
+    :attr:`weights`, so every design is judged on the same performance output as the LQR.
+    """
+
+    weights: LQRDesign = field(default_factory=LQRDesign)
+    solver: str | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.weights, LQRDesign):
+            raise ParameterError(f"weights must be an LQRDesign; got {type(self.weights).__name__}")
+        if self.solver is not None and not isinstance(self.solver, str):
+            raise ParameterError(f"solver must be a solver name or None; got {self.solver!r}")
+
+    def generalized_plant(self, plant: PlatoonPlant) -> synthesis.GeneralizedPlant:
+        """``dx = A x + H v_p + B u``, ``z = [Q^1/2 x; R^1/2 u]``."""
+        if not isinstance(plant, PlatoonPlant):
+            raise ParameterError(f"plant must be a PlatoonPlant; got {type(plant).__name__}")
+        Q, R = self.weights.weights(plant)
+        return synthesis.GeneralizedPlant.from_weights(A=plant.A, Bw=plant.H, Bu=plant.B, Q=Q, R=R)
+
+
+@dataclass(frozen=True)
+class H2Design(_WeightedDesign):
+    """H2-optimal state feedback by LMIs (:func:`synthesis.h2_synthesis`) on the LQR weights.
+
+    The state-feedback H2 gain does not depend on the disturbance input, so this design
+    reproduces :class:`LQRDesign` by an independent route (a cross-check, not a new controller).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from symplatoon.models import ovm
+    >>> from symplatoon.platoon import assemble
+    >>> plant = assemble("MSL", 2, ovm().linearize(15.0))
+    >>> bool(np.allclose(H2Design()(plant), LQRDesign()(plant), rtol=1e-4, atol=1e-6))
+    True
+    """
+
+    name: str = "H2"
+
+    def synthesize(self, plant: PlatoonPlant) -> synthesis.H2Result:
+        """The full :class:`synthesis.H2Result`."""
+        return synthesis.h2_synthesis(self.generalized_plant(plant), solver=self.solver)
+
+    def __call__(self, plant: PlatoonPlant) -> NDArray[np.float64]:
+        return self.synthesize(plant).K
+
+
+@dataclass(frozen=True)
+class HinfDesign(_WeightedDesign):
+    """H-infinity state feedback from the bounded real lemma (:func:`synthesis.hinf_synthesis`).
+
+    Minimizes the worst-case gain from the velocity of the vehicle ahead to
+    ``z = [Q^1/2 x; R^1/2 u]``. ``backoff`` (default 1 %) accepts a slightly larger level
+    in exchange for moderate gains: on MSL platoons the optimal level is approached only by
+    gains of order ``1 / margin`` (1e7 and more).
+
+    Examples
+    --------
+    >>> from symplatoon.models import ovm
+    >>> from symplatoon.platoon import assemble
+    >>> HinfDesign()(assemble("MPF", 2, ovm().linearize(15.0))).shape
+    (1, 4)
+    """
+
+    backoff: float = 0.01
+    name: str = "Hinf"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        object.__setattr__(self, "backoff", real("backoff", self.backoff, low=0.0, high=1.0))
+
+    def synthesize(self, plant: PlatoonPlant) -> synthesis.HinfResult:
+        """The full :class:`synthesis.HinfResult`."""
+        return synthesis.hinf_synthesis(self.generalized_plant(plant), solver=self.solver, backoff=self.backoff)
+
+    def __call__(self, plant: PlatoonPlant) -> NDArray[np.float64]:
+        return self.synthesize(plant).K
+
+
+@dataclass(frozen=True)
+class StructuredHinfDesign(_WeightedDesign):
+    """Sparse H-infinity feedback: the CAV uses only its own states and those of its ``neighbours`` nearest vehicles.
+
+    The CAV sits at one end of its platoon (tail for MPF, head for MSL), so its ``k`` nearest
+    vehicles are the ``k`` adjacent ones; ``neighbours >= m - 1`` gives the full pattern.
+
+    Parameters
+    ----------
+    neighbours : int
+        ``k >= 0``, vehicles whose ``[s~, v~]`` the CAV may feed back.
+    method : str
+        ``"block-lyapunov"`` (convex) or ``"nonsmooth"`` (local optimization of the true norm
+        from the convex solution), see :func:`synthesis.structured_hinf_synthesis`.
+    backoff : float
+        Of the convex program.
+
+    Examples
+    --------
+    >>> from symplatoon.models import ovm
+    >>> from symplatoon.platoon import assemble
+    >>> plant = assemble("MPF", 4, ovm().linearize(15.0))
+    >>> StructuredHinfDesign(neighbours=1).pattern(plant).astype(int).tolist()
+    [[0, 0, 0, 0, 1, 1, 1, 1]]
+    >>> K = StructuredHinfDesign(neighbours=1)(plant)
+    >>> K[0, :4].tolist()
+    [0.0, 0.0, 0.0, 0.0]
+    """
+
+    neighbours: int = 1
+    method: str = "block-lyapunov"
+    backoff: float = 0.01
+    max_iter: int = 100
+    name: str = "Hinf-struct"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        object.__setattr__(self, "neighbours", integer("neighbours", self.neighbours, low=0))
+        object.__setattr__(self, "max_iter", integer("max_iter", self.max_iter, low=1))
+        object.__setattr__(self, "backoff", real("backoff", self.backoff, low=0.0, high=1.0))
+        if self.method not in synthesis.lmi.METHODS:
+            raise ParameterError(f"method must be one of {list(synthesis.lmi.METHODS)}; got {self.method!r}")
+
+    def pattern(self, plant: PlatoonPlant) -> NDArray[np.bool_]:
+        """Boolean ``(1, 2m)`` mask of the states the CAV may use."""
+        cav = plant.m - 1 if plant.topology.cav_index == -1 else 0
+        vehicles = np.arange(plant.m)
+        allowed = np.abs(vehicles - cav) <= self.neighbours
+        return np.repeat(allowed, 2).reshape(1, -1)
+
+    def synthesize(self, plant: PlatoonPlant) -> synthesis.StructuredHinfResult:
+        """The full :class:`synthesis.StructuredHinfResult`."""
+        return synthesis.structured_hinf_synthesis(
+            self.generalized_plant(plant), self.pattern(plant), method=self.method, solver=self.solver,
+            backoff=self.backoff, max_iter=self.max_iter)
+
+    def __call__(self, plant: PlatoonPlant) -> NDArray[np.float64]:
+        return self.synthesize(plant).K

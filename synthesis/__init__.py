@@ -1,28 +1,69 @@
-"""Generic LTI controller synthesis: LQR (Riccati), and later H2, H-infinity and structured designs.
+"""Generic LTI controller synthesis: LQR (Riccati), H2, H-infinity and structured designs (LMIs), norms.
 
 This package knows nothing of vehicles and never imports :mod:`symplatoon`.
 Convention everywhere: ``u = -K x``.
 """
 
 from .errors import (
+    ArgumentError,
     DimensionError,
+    InaccurateError,
+    InfeasibleError,
     NotDetectableError,
     NotStabilizableError,
     NotStableError,
     SolverError,
+    SolverUnavailableError,
     SynthesisError,
+    UnboundedError,
+)
+from .lmi import (
+    Certificate,
+    H2Result,
+    HinfResult,
+    LMIBound,
+    SolveInfo,
+    StructuredHinfResult,
+    h2_synthesis,
+    hinf_lmi_bound,
+    hinf_synthesis,
+    structured_hinf_synthesis,
 )
 from .lqr import LQRResult, bryson, lqr, uncontrollable_unstable_modes
+from .norms import HinfNorm, h2_norm, hinf_norm, max_singular_value
+from .plant import ClosedLoop, GeneralizedPlant, psd_sqrt
 
 __all__ = [
+    "ArgumentError",
+    "Certificate",
+    "ClosedLoop",
     "DimensionError",
+    "GeneralizedPlant",
+    "H2Result",
+    "HinfNorm",
+    "HinfResult",
+    "InaccurateError",
+    "InfeasibleError",
+    "LMIBound",
     "LQRResult",
     "NotDetectableError",
     "NotStabilizableError",
     "NotStableError",
+    "SolveInfo",
     "SolverError",
+    "SolverUnavailableError",
+    "StructuredHinfResult",
     "SynthesisError",
+    "UnboundedError",
     "bryson",
+    "h2_norm",
+    "h2_synthesis",
+    "hinf_lmi_bound",
+    "hinf_norm",
+    "hinf_synthesis",
     "lqr",
+    "max_singular_value",
+    "psd_sqrt",
+    "structured_hinf_synthesis",
     "uncontrollable_unstable_modes",
 ]

@@ -13,6 +13,11 @@ __all__ = [
     "NotDetectableError",
     "NotStableError",
     "SolverError",
+    "InfeasibleError",
+    "UnboundedError",
+    "InaccurateError",
+    "SolverUnavailableError",
+    "ArgumentError",
 ]
 
 
@@ -38,3 +43,25 @@ class NotStableError(SynthesisError, ValueError):
 
 class SolverError(SynthesisError, RuntimeError):
     """A numerical solver failed or returned a result that does not verify."""
+
+
+class InfeasibleError(SolverError):
+    """The convex program has no solution: no gain meets the constraints (for example an
+    unstable mode that the input cannot reach, or a sparsity pattern too poor to stabilize)."""
+
+
+class UnboundedError(SolverError):
+    """The convex program is unbounded below (a malformed problem: the objective has no floor)."""
+
+
+class InaccurateError(SolverError):
+    """The solver stopped without the requested accuracy (inaccurate status, iteration or time
+    limit), or its answer failed the independent check of the certificate."""
+
+
+class SolverUnavailableError(SolverError):
+    """The requested solver is not installed, or cannot solve semidefinite programs."""
+
+
+class ArgumentError(SynthesisError, ValueError):
+    """A scalar or option argument (tolerance, method name, pattern) is out of range or unknown."""

@@ -16,10 +16,10 @@ from typing import NoReturn
 from synthesis.errors import SynthesisError
 
 from ..errors import SymplatoonError
-from . import critical, linearize, reproduce, simulate, stability, sweep
+from . import compare, critical, linearize, reproduce, simulate, stability, sweep
 
 #: Sub-command modules, in the order they appear in ``--help``.
-COMMANDS = (reproduce, critical, stability, linearize, simulate, sweep)
+COMMANDS = (reproduce, critical, stability, linearize, simulate, sweep, compare)
 
 __all__ = ["build_parser", "main", "COMMANDS"]
 

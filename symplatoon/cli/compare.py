@@ -1,0 +1,155 @@
+"""``symplatoon compare-controllers``: LQR, H2, H-infinity and structured designs on the string-stability criterion.
+
+For every design and topology: the platoon norm ``||G_M||_inf`` and its peak frequency, the
+H2 norm from the disturbance ``v_p`` to the control ``u = -K x`` (control effort), the strict
+critical penetration rate of the mixed flow with maximum platoon size ``M``, and the seconds
+the design took for the platoons ``m = 2..M``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+import synthesis
+
+from .._validation import integer
+from ..design import Design, H2Design, HinfDesign, LQRDesign, StructuredHinfDesign
+from ..errors import ParameterError
+from ..platoon import PlatoonPlant, Topology
+from ..stability import StringStabilityAnalysis, TrafficSetup
+from ..transfer import closed_loop
+from ._common import add_hdv_arguments, hdv_from_args, print_json
+
+__all__ = ["DesignRow", "compare_designs", "default_designs", "register", "run"]
+
+
+def default_designs(neighbours: int = 1) -> dict[str, Design]:
+    """The compared designs, all on the LQR weights ``Q = I``, ``R = 1``, by name.
+
+    Examples
+    --------
+    >>> list(default_designs())
+    ['LQR', 'H2', 'Hinf', 'Hinf-k1-convex', 'Hinf-k1-nonsmooth']
+    """
+    k = integer("neighbours", neighbours, low=0)
+    return {
+        "LQR": LQRDesign(),
+        "H2": H2Design(),
+        "Hinf": HinfDesign(),
+        f"Hinf-k{k}-convex": StructuredHinfDesign(neighbours=k, method="block-lyapunov"),
+        f"Hinf-k{k}-nonsmooth": StructuredHinfDesign(neighbours=k, method="nonsmooth"),
+    }
+
+
+@dataclass(frozen=True)
+class DesignRow:
+    """One design on one topology (see the module documentation for the columns)."""
+
+    design: str
+    topology: str
+    mps: int
+    hinf_norm: float
+    peak_frequency: float
+    effort_h2: float
+    critical_penetration: float | None
+    seconds: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready."""
+        return dataclasses.asdict(self)
+
+
+class _Designed:
+    """A design whose gains were computed (and timed) beforehand: ``plant -> K`` by look-up."""
+
+    def __init__(self, gains: Mapping[int, NDArray[np.float64]]) -> None:
+        self._gains = dict(gains)
+
+    def __call__(self, plant: PlatoonPlant) -> NDArray[np.float64]:
+        return self._gains[plant.m]
+
+
+def compare_designs(designs: Mapping[str, Design], topologies: Iterable[Topology | str], mps: int,
+                    setup: TrafficSetup | None = None) -> list[tuple[DesignRow, StringStabilityAnalysis]]:
+    """Design every platoon ``m = 2..mps`` with each design and evaluate it.
+
+    Returns the rows and, for each, the analysis (whose ``.at(p, mps)`` gives the aggregate
+    Bode magnitude without redesigning).
+    """
+    mps = integer("--mps", mps, low=2)
+    setup = setup if setup is not None else TrafficSetup()
+    out = []
+    for topology in (Topology.parse(t) for t in topologies):
+        for name, design in designs.items():
+            start = time.perf_counter()
+            gains = {m: np.asarray(design(setup.plant(topology, m)), dtype=float).reshape(1, -1)
+                     for m in range(2, mps + 1)}
+            seconds = time.perf_counter() - start
+            analysis = StringStabilityAnalysis(topology.value, mps, dataclasses.replace(setup, design=_Designed(gains)))
+            plant = setup.plant(topology, mps)
+            loop = closed_loop(plant, gains[mps])
+            norm = synthesis.hinf_norm(loop.A, loop.H, loop.C)
+            effort = synthesis.h2_norm(loop.A, loop.H, -gains[mps])
+            critical = analysis.critical_penetration(mps).critical
+            out.append((DesignRow(design=name, topology=topology.value, mps=mps, hinf_norm=norm.norm,
+                                  peak_frequency=norm.peak_frequency, effort_h2=effort,
+                                  critical_penetration=critical, seconds=seconds), analysis))
+    return out
+
+
+def format_table(rows: Sequence[DesignRow]) -> list[str]:
+    """Fixed-width text table, one line per row."""
+    lines = [f"{'design':<20} {'topology':<8} {'||G_M||inf':>11} {'peak w':>9} {'effort H2':>10} "
+             f"{'critical p':>10} {'seconds':>8}"]
+    for row in rows:
+        critical = "none" if row.critical_penetration is None else f"{row.critical_penetration:.4f}"
+        lines.append(f"{row.design:<20} {row.topology:<8} {row.hinf_norm:>11.6f} {row.peak_frequency:>9.4f} "
+                     f"{row.effort_h2:>10.4f} {critical:>10} {row.seconds:>8.2f}")
+    return lines
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "compare-controllers", help="compare LQR, H2, H-infinity and structured designs",
+        description="For each design and topology: ||G_M||inf and its peak frequency, the H2 norm "
+                    "from v_p to u, the strict critical penetration rate and the design time.")
+    parser.add_argument("--mps", type=int, required=True, metavar="M", help="maximum platoon size M >= 2")
+    parser.add_argument("--topology", nargs="+", default=["MPF", "MSL"], metavar="T",
+                        help="MPF and/or MSL (default: both)")
+    parser.add_argument("--design", action="append", metavar="NAME",
+                        help="compare only these designs (repeatable; default: all)")
+    parser.add_argument("--neighbours", type=int, default=1, metavar="K",
+                        help="vehicles the structured CAV may use besides itself (default: 1)")
+    add_hdv_arguments(parser)
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    mps = integer("--mps", args.mps, low=2)
+    topologies = [Topology.parse(t) for t in args.topology]
+    designs = default_designs(args.neighbours)
+    if args.design:
+        unknown = sorted(set(args.design) - set(designs))
+        if unknown:
+            raise ParameterError(f"--design: unknown {unknown}; expected some of {list(designs)}")
+        designs = {name: designs[name] for name in args.design}
+    setup = TrafficSetup(hdv=hdv_from_args(args), v_eq=args.v_eq)
+    rows = [row for row, _ in compare_designs(designs, topologies, mps, setup)]
+    if args.json:
+        print_json({"mps": mps, "hdv": setup.hdv.name, "v_eq": setup.v_eq,
+                    "results": [row.to_dict() for row in rows]})
+        return 0
+    print(f"Controller comparison, M = {mps}, {setup.hdv.name} HDVs at v* = {setup.v_eq:g} m/s "
+          f"(weights Q = I, R = 1; ||G_M||inf >= 1 always, since G_M(0) = 1):")
+    for line in format_table(rows):
+        print("  " + line)
+    return 0

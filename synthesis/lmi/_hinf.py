@@ -1,0 +1,303 @@
+"""H-infinity state feedback from the bounded real lemma, and the LMI bound of a fixed loop.
+
+For the closed loop ``(Acl, Bw, Ccl)`` the bounded real lemma in the variable
+``X = gamma^2 P^-1`` reads: ``||Ccl (sI - Acl)^-1 Bw||_inf < gamma`` iff some ``X > 0`` gives::
+
+    [[Acl X + X Acl' + Bw Bw',  X Ccl'],
+     [Ccl X,                   -gamma^2 I]]  < 0
+
+With ``Z = K X`` the block is affine in ``(X, Z, gamma^2)``; minimizing ``gamma^2`` is an
+SDP. The same builder serves the analysis of a fixed gain (no ``Z``) and the structured
+designs (block-diagonal ``X``, ``Z`` restricted to a pattern).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._validation import as_matrix
+from ..errors import ArgumentError, InaccurateError, InfeasibleError
+from ..lqr import uncontrollable_unstable_modes
+from ..norms import hinf_norm
+from ..plant import ClosedLoop, GeneralizedPlant
+from ._solve import Certificate, SolveInfo, certify, check_margin, solve_program
+
+__all__ = ["HinfResult", "LMIBound", "hinf_synthesis", "hinf_lmi_bound", "BRLProgram", "certified_gamma", "check_bound", "solve_brl"]
+
+
+@dataclass(frozen=True, eq=False)
+class HinfResult:
+    """Result of :func:`hinf_synthesis`.
+
+    Attributes
+    ----------
+    K : ndarray, shape (nu, n)
+        Gain, ``u = -K x``.
+    gamma : float
+        Bound ``||T_zw||_inf <= gamma`` certified at ``K`` by the returned ``X``
+        (see :func:`certified_gamma`).
+    gamma_optimal : float
+        The smallest level of the synthesis program (equals ``gamma`` unless ``backoff > 0``).
+    achieved : float
+        H-infinity norm of the closed loop at ``K`` (:func:`synthesis.norms.hinf_norm`).
+    peak_frequency : float
+        Where ``achieved`` is reached, rad/s.
+    closed_loop : ClosedLoop
+    X : ndarray
+        Lyapunov matrix of the certificate.
+    solve : SolveInfo
+        Of the last program solved.
+    certificate : Certificate
+    """
+
+    K: NDArray[np.float64]
+    gamma: float
+    gamma_optimal: float
+    achieved: float
+    peak_frequency: float
+    closed_loop: ClosedLoop
+    X: NDArray[np.float64]
+    solve: SolveInfo
+    certificate: Certificate
+
+    @property
+    def closed_loop_poles(self) -> NDArray[np.complex128]:
+        """Eigenvalues of ``A - Bu K``."""
+        return np.linalg.eigvals(self.closed_loop.A)
+
+
+@dataclass(frozen=True, eq=False)
+class LMIBound:
+    """Result of :func:`hinf_lmi_bound`: a certified H-infinity bound of a fixed system."""
+
+    gamma: float
+    X: NDArray[np.float64]
+    solve: SolveInfo
+    certificate: Certificate
+
+
+def certified_gamma(loop: ClosedLoop, X: NDArray[np.float64], margin: float) -> tuple[float, Certificate]:
+    """The smallest ``gamma`` for which ``(X, loop)`` satisfies the bounded real lemma, and its check.
+
+    With ``N = Acl X + X Acl' + Bw Bw' < 0`` and ``X > 0`` (checked by eigenvalues), the block
+    is ``<= 0`` exactly when ``gamma^2 >= lambda_max(Ccl X (-N)^-1 X Ccl')`` (Schur complement).
+    The level is thus recomputed from the returned ``X`` and ``K`` rather than read from the
+    solver, so a slightly violated constraint cannot inflate or deflate the certified bound.
+    """
+    N = loop.A @ X + X @ loop.A.T + loop.B @ loop.B.T
+    try:
+        certificate = certify(X, N, margin, "bounded-real-lemma")
+    except InaccurateError as exc:
+        raise InaccurateError(f"{exc}; the optimal level may be approached only by unbounded gains "
+                              "(try backoff > 0 or a larger margin)") from exc
+    XC = X @ loop.C.T
+    S = XC.T @ np.linalg.solve(-(N + N.T) / 2, XC)
+    return float(np.sqrt(max(float(np.linalg.eigvalsh((S + S.T) / 2)[-1]), 0.0))), certificate
+
+
+class BRLProgram:
+    """The bounded-real-lemma SDP in ``(X, Z, g = gamma^2)`` (``Z`` absent for a fixed loop).
+
+    Parameters
+    ----------
+    A, Bw, Cz : ndarray
+        Open loop (or closed loop when ``Bu`` is None).
+    Bu, Dzu : ndarray or None
+        Control input and feedthrough; None analyses the fixed system ``(A, Bw, Cz)``.
+    margin : float
+    blocks : sequence of index arrays, optional
+        Restrict ``X`` to be block diagonal on these state groups (a partition).
+    mask : ndarray of bool, shape (nu, n), optional
+        Entries of ``Z`` allowed to be non-zero.
+    """
+
+    def __init__(self, A: NDArray[np.float64], Bw: NDArray[np.float64], Cz: NDArray[np.float64],
+                 Bu: NDArray[np.float64] | None = None, Dzu: NDArray[np.float64] | None = None, *,
+                 margin: float, blocks: Sequence[NDArray[np.intp]] | None = None,
+                 mask: NDArray[np.bool_] | None = None) -> None:
+        import cvxpy as cp
+
+        n, nz = A.shape[0], Cz.shape[0]
+        self.margin, self.blocks, self.mask = margin, blocks, mask
+        if blocks is None:
+            self.X = cp.Variable((n, n), symmetric=True)
+        else:
+            parts = []
+            for index in blocks:
+                block = cp.Variable((index.size, index.size), symmetric=True)
+                E = np.eye(n)[:, index]
+                parts.append(E @ block @ E.T)
+            self.X = cp.sum(parts) if len(parts) > 1 else parts[0]
+        self.g = cp.Variable()
+        if Bu is None:
+            self.Z = None
+            AX, CX = A @ self.X, Cz @ self.X
+        else:
+            Z = cp.Variable((Bu.shape[1], n))
+            self.Z = Z if mask is None else cp.multiply(mask.astype(float), Z)
+            AX, CX = A @ self.X - Bu @ self.Z, Cz @ self.X - Dzu @ self.Z
+        self.lmi = cp.bmat([[AX + AX.T + Bw @ Bw.T, CX.T], [CX, -self.g * np.eye(nz)]])
+        self.constraints = [self.lmi << -margin * np.eye(n + nz), self.X >> margin * np.eye(n)]
+
+    def problem(self, gamma2: float | None = None) -> Any:
+        """Minimize ``g``; or, with ``g = gamma2`` fixed, minimize ``t >= lambda_max(K X K')``."""
+        import cvxpy as cp
+
+        if gamma2 is None:
+            return cp.Problem(cp.Minimize(self.g), self.constraints)
+        t = cp.Variable()
+        nu = self.Z.shape[0]
+        gain = cp.bmat([[t * np.eye(nu), self.Z], [self.Z.T, self.X]])
+        return cp.Problem(cp.Minimize(t), [*self.constraints, self.g == gamma2, gain >> 0])
+
+    def values(self) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, float]:
+        """``X``, ``K = Z X^-1`` (block by block, exact zeros off the mask) and ``g``."""
+        X = np.asarray(self.X.value, dtype=float)
+        X = (X + X.T) / 2
+        if self.Z is None:
+            return X, None, float(self.g.value)
+        Z = np.asarray(self.Z.value, dtype=float)
+        if self.blocks is None:
+            K = np.linalg.solve(X, Z.T).T
+        else:
+            K = np.zeros_like(Z)
+            for index in self.blocks:
+                K[:, index] = np.linalg.solve(X[np.ix_(index, index)], Z[:, index].T).T
+        if self.mask is not None:
+            K[~self.mask] = 0.0
+        return X, K, float(self.g.value)
+
+
+def check_bound(bound: float, achieved: float) -> None:
+    """A certified bound below the computed norm means the numbers cannot be trusted."""
+    if bound < achieved * (1.0 - 1e-6):
+        raise InaccurateError(f"the certified bound {bound:.10g} lies below the computed norm {achieved:.10g}")
+
+
+def explain_infeasible(exc: InfeasibleError, A: NDArray[np.float64], Bu: NDArray[np.float64],
+                       what: str) -> InfeasibleError:
+    """An :class:`InfeasibleError` that names the unreachable unstable modes, when there are any."""
+    modes = uncontrollable_unstable_modes(A, Bu)
+    reason = (f"(A, Bu) is not stabilizable: unstable modes {np.round(modes, 6).tolist()} are unreachable"
+              if modes else "no gain satisfies the constraints")
+    return InfeasibleError(f"the {what} program is infeasible: {reason} ({exc})")
+
+
+def _check_plant(plant: object) -> GeneralizedPlant:
+    if not isinstance(plant, GeneralizedPlant):
+        raise ArgumentError(f"plant must be a GeneralizedPlant; got {type(plant).__name__}")
+    return plant
+
+
+def hinf_synthesis(plant: GeneralizedPlant, *, solver: str | None = None,
+                   solver_options: Mapping[str, Any] | None = None, margin: float = 1e-8,
+                   backoff: float = 0.0) -> HinfResult:
+    """H-infinity state feedback ``u = -K x`` minimizing ``gamma`` (bounded real lemma).
+
+    Minimizes ``g = gamma^2`` subject to the bounded-real-lemma block at ``(X, Z = K X)``
+    being ``<= -margin I`` and ``X >= margin I``. The returned ``gamma`` is certified by the
+    eigenvalues of that block recomputed at the returned ``K``.
+
+    The infimum of ``gamma`` is often approached only by growing gains (the optimum is not
+    attained). ``backoff > 0`` solves a second program at the fixed level
+    ``g = (1 + backoff)^2 gamma_opt^2`` that minimizes ``lambda_max(K X K')``, trading a
+    slightly larger certified ``gamma`` for moderate gains.
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+    solver : str, optional
+        cvxpy solver name; default Clarabel, then SCS.
+    solver_options : mapping, optional
+    margin : float
+        Margin of the strict inequalities.
+    backoff : float
+        Relative increase of ``gamma`` allowed to reduce the gain (``0`` = pure minimization).
+
+    Returns
+    -------
+    HinfResult
+
+    Raises
+    ------
+    InfeasibleError
+        ``(A, Bu)`` is not stabilizable.
+    InaccurateError, SolverError, SolverUnavailableError
+        See :mod:`synthesis.lmi`.
+
+    Examples
+    --------
+    For ``dx = -x + w + u``, ``z = [x; u]`` and ``u = -k x`` the norm is
+    ``sqrt(1 + k^2) / (1 + k)``, smallest at ``k = 1`` with ``gamma = 1 / sqrt(2)``; the
+    certified ``gamma`` matches the closed loop's norm:
+
+    >>> from synthesis.plant import GeneralizedPlant
+    >>> result = hinf_synthesis(GeneralizedPlant.from_weights(A=-1.0, Bw=1.0, Bu=1.0, Q=1.0, R=1.0))
+    >>> round(result.gamma, 5), abs(result.gamma - result.achieved) < 1e-6
+    (0.70711, True)
+    """
+    plant = _check_plant(plant)
+    program = BRLProgram(plant.A, plant.Bw, plant.Cz, plant.Bu, plant.Dzu, margin=check_margin(margin))
+    return solve_brl(plant, program, backoff=backoff, solver=solver, solver_options=solver_options,
+                     what="H-infinity synthesis")
+
+
+def solve_brl(plant: GeneralizedPlant, program: BRLProgram, *, backoff: float, solver: str | None,
+              solver_options: Mapping[str, Any] | None, what: str) -> HinfResult:
+    """Solve a synthesis :class:`BRLProgram` (then its backed-off version), certify, measure the norm."""
+    if not (0.0 <= float(backoff) <= 1.0):
+        raise ArgumentError(f"backoff must be in [0, 1]; got {backoff!r}")
+
+    def verify(info: SolveInfo) -> HinfResult:
+        X, K, _ = program.values()
+        loop = plant.closed_loop(K)
+        gamma, certificate = certified_gamma(loop, X, program.margin)
+        norm = hinf_norm(loop.A, loop.B, loop.C)
+        check_bound(gamma, norm.norm)
+        return HinfResult(K=K, gamma=gamma, gamma_optimal=gamma, achieved=norm.norm,
+                          peak_frequency=norm.peak_frequency, closed_loop=loop, X=X, solve=info,
+                          certificate=certificate)
+
+    try:
+        if backoff == 0.0:
+            return solve_program(program.problem(), verify, solver=solver, solver_options=solver_options)
+        # Only the optimal level is needed here: the backed-off program is certified instead.
+        optimal = solve_program(program.problem(), lambda info: float(np.sqrt(program.values()[2])),
+                                solver=solver, solver_options=solver_options, accept_inaccurate=True)
+        backed = solve_program(program.problem(((1.0 + float(backoff)) * optimal) ** 2), verify,
+                               solver=solver, solver_options=solver_options)
+    except InfeasibleError as exc:
+        raise explain_infeasible(exc, plant.A, plant.Bu, what) from exc
+    return replace(backed, gamma_optimal=optimal)
+
+
+def hinf_lmi_bound(A: ArrayLike, B: ArrayLike, C: ArrayLike, *, solver: str | None = None,
+                   solver_options: Mapping[str, Any] | None = None, margin: float = 1e-8) -> LMIBound:
+    """Smallest ``gamma`` with a bounded-real-lemma certificate for the fixed system ``(A, B, C)``.
+
+    An LMI counterpart of :func:`synthesis.norms.hinf_norm` (equal to it up to the margin and
+    the solver's accuracy); used to certify gains found by other means.
+
+    Examples
+    --------
+    >>> round(hinf_lmi_bound(-2.0, 1.0, 1.0).gamma, 5)
+    0.5
+    """
+    A = as_matrix(A, "A", square=True)
+    B = as_matrix(B, "B", rows=A.shape[0])
+    C = as_matrix(C, "C", cols=A.shape[0])
+    margin = check_margin(margin)
+    program = BRLProgram(A, B, C, margin=margin)
+    loop = ClosedLoop(A=A, B=B, C=C)
+
+    def verify(info: SolveInfo) -> LMIBound:
+        X, _, _ = program.values()
+        gamma, certificate = certified_gamma(loop, X, margin)
+        return LMIBound(gamma=gamma, X=X, solve=info, certificate=certificate)
+
+    return solve_program(program.problem(), verify, solver=solver, solver_options=solver_options)

@@ -1,0 +1,217 @@
+"""LMI synthesis: H2 == LQR, certified H-infinity level == closed-loop norm, structured gains, failure modes."""
+
+from __future__ import annotations
+
+import cvxpy as cp
+import numpy as np
+import pytest
+from synthesis_helpers import random_stable
+
+from synthesis import (
+    ArgumentError,
+    DimensionError,
+    GeneralizedPlant,
+    InaccurateError,
+    InfeasibleError,
+    SolverUnavailableError,
+    UnboundedError,
+    h2_synthesis,
+    hinf_lmi_bound,
+    hinf_norm,
+    hinf_synthesis,
+    lqr,
+    structured_hinf_synthesis,
+)
+from synthesis.lmi import hinf_gradient
+from synthesis.lmi._solve import solve_program
+
+
+def _random_plant(seed: int) -> tuple[GeneralizedPlant, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    n, nu = int(rng.integers(2, 6)), int(rng.integers(1, 3))
+    M = rng.standard_normal((n, n))  # spectral abscissa in [-0.5, 1]: often unstable
+    A = M - (np.linalg.eigvals(M).real.max() - rng.uniform(-1.0, 0.5)) * np.eye(n)
+    L = rng.standard_normal((n, n))
+    Q, R = L @ L.T + 0.1 * np.eye(n), np.diag(rng.uniform(0.5, 2.0, nu))
+    plant = GeneralizedPlant.from_weights(A=A, Bw=rng.standard_normal((n, int(rng.integers(1, 3)))),
+                                          Bu=rng.standard_normal((n, nu)), Q=Q, R=R)
+    return plant, Q, R
+
+
+def _assert_lqr(result, plant, Q, R):
+    reference = lqr(plant.A, plant.Bu, Q, R).K
+    assert np.linalg.norm(result.K - reference) <= 1e-4 * np.linalg.norm(reference)
+    assert result.solve.status == "optimal"
+    assert result.certificate.lyapunov_min_eigenvalue > 0 > result.certificate.lmi_max_eigenvalue
+    assert result.cost <= result.bound * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("topology", ["MPF", "MSL"])
+def test_h2_gain_is_the_lqr_gain_on_platoons(topology, platoon_plant):
+    for m in range(2, 9):
+        plant = platoon_plant(topology, m)
+        Q, R = plant.Cz[:-1].T @ plant.Cz[:-1], plant.Dzu[-1:].T @ plant.Dzu[-1:]
+        _assert_lqr(h2_synthesis(plant), plant, Q, R)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_h2_gain_is_the_lqr_gain_on_random_plants(seed):
+    plant, Q, R = _random_plant(seed)
+    _assert_lqr(h2_synthesis(plant), plant, Q, R)
+
+
+def _assert_certified(result):
+    # many optima are approached only by gains of 1e7..1e9 (singular problems): a few 1e-7 apart
+    assert result.gamma == pytest.approx(result.achieved, rel=2e-6)
+    assert result.achieved <= result.gamma * (1 + 1e-9)
+    norm = hinf_norm(result.closed_loop.A, result.closed_loop.B, result.closed_loop.C)
+    assert norm.norm == result.achieved
+    assert np.all(result.closed_loop_poles.real < 0)
+
+
+@pytest.mark.parametrize("topology", ["MPF", "MSL"])
+def test_hinf_gamma_is_the_closed_loop_norm_on_platoons(topology, platoon_plant):
+    for m in range(2, 7):
+        _assert_certified(hinf_synthesis(platoon_plant(topology, m)))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_hinf_gamma_is_the_closed_loop_norm_on_random_plants(seed):
+    plant, _, _ = _random_plant(seed)
+    result = hinf_synthesis(plant)
+    _assert_certified(result)
+    assert result.gamma == result.gamma_optimal
+
+
+def test_hinf_scalar_closed_form():
+    # dx = -x + w + u, z = [x; u]: ||T|| = sqrt(1 + k^2) / (1 + k), minimal at k = 1
+    result = hinf_synthesis(GeneralizedPlant.from_weights(A=-1.0, Bw=1.0, Bu=1.0, Q=1.0, R=1.0))
+    assert result.gamma == pytest.approx(np.sqrt(0.5), rel=1e-6)
+    assert result.K[0, 0] == pytest.approx(1.0, rel=1e-3)
+
+
+def test_hinf_backoff_trades_level_for_gain(platoon_plant):
+    plant = platoon_plant("MSL", 4)
+    sharp, backed = hinf_synthesis(plant), hinf_synthesis(plant, backoff=0.01)
+    assert backed.gamma == pytest.approx(1.01 * sharp.gamma, rel=1e-5)
+    assert backed.achieved <= backed.gamma * (1 + 1e-9)
+    assert np.abs(backed.K).max() < 1e-3 * np.abs(sharp.K).max()
+
+
+def test_lmi_bound_of_a_fixed_system():
+    rng = np.random.default_rng(11)
+    A, B, C, _ = random_stable(rng, 4, 2, 2, feedthrough=False)
+    bound = hinf_lmi_bound(A, B, C)
+    assert bound.gamma == pytest.approx(hinf_norm(A, B, C).norm, rel=1e-6)
+
+
+def _nearest_pattern(topology: str, m: int, k: int) -> np.ndarray:
+    vehicles = np.arange(m)
+    cav = m - 1 if topology == "MPF" else 0
+    return np.repeat(np.abs(vehicles - cav) <= k, 2).reshape(1, -1)
+
+
+@pytest.mark.parametrize("topology", ["MPF", "MSL"])
+def test_structured_gains(topology, platoon_plant):
+    m = 4
+    plant, pattern = platoon_plant(topology, m), _nearest_pattern(topology, m, 1)
+    convex = structured_hinf_synthesis(plant, pattern, backoff=0.01)
+    local = structured_hinf_synthesis(plant, pattern, method="nonsmooth", backoff=0.01, max_iter=40)
+    full = hinf_synthesis(plant)
+    for result in (convex, local):
+        assert np.all(result.K[~pattern] == 0.0)  # exact zeros
+        assert np.all(result.closed_loop_poles.real < 0)
+        assert result.achieved <= result.bound * (1 + 1e-7)
+        assert result.achieved >= full.gamma_optimal * (1 - 1e-6)  # cannot beat the unstructured optimum
+        assert result.certificate.lmi_max_eigenvalue < 0
+    assert local.initial_achieved == pytest.approx(convex.achieved, rel=1e-9)
+    assert local.achieved <= convex.achieved
+    assert local.bound == pytest.approx(local.achieved, rel=1e-5)
+    assert local.evaluations > 0
+
+
+def test_structured_from_a_given_gain_and_full_pattern():
+    plant, _, _ = _random_plant(2)
+    full = hinf_synthesis(plant, backoff=0.05)
+    pattern = np.ones_like(full.K, dtype=bool)
+    result = structured_hinf_synthesis(plant, pattern, method="nonsmooth", initial=full.K, max_iter=30)
+    assert result.achieved <= full.achieved + 1e-12
+    with pytest.raises(ArgumentError, match="off the pattern"):
+        structured_hinf_synthesis(plant, np.zeros_like(pattern), method="nonsmooth", initial=full.K)
+
+
+def test_gradient_matches_finite_differences():
+    plant, _, _ = _random_plant(4)
+    K = hinf_synthesis(plant, backoff=0.2).K
+    omega = 0.7
+    value, gradient = hinf_gradient(plant, K, omega)
+    step = 1e-6
+    for i, j in np.ndindex(K.shape):
+        bumped = K.copy()
+        bumped[i, j] += step
+        numeric = (hinf_gradient(plant, bumped, omega)[0] - value) / step
+        assert numeric == pytest.approx(gradient[i, j], rel=1e-3, abs=1e-6)
+
+
+def _unstabilizable() -> GeneralizedPlant:
+    return GeneralizedPlant.from_weights(A=np.diag([1.0, -1.0]), Bw=np.eye(2), Bu=[[0.0], [1.0]],
+                                         Q=np.eye(2), R=1.0)
+
+
+def test_infeasible():
+    with pytest.raises(InfeasibleError, match="not stabilizable"):
+        hinf_synthesis(_unstabilizable())
+    with pytest.raises(InfeasibleError):
+        h2_synthesis(_unstabilizable())
+    unstable = GeneralizedPlant.from_weights(A=np.eye(2), Bw=np.eye(2), Bu=np.eye(2), Q=np.eye(2), R=np.eye(2))
+    with pytest.raises(InfeasibleError):
+        structured_hinf_synthesis(unstable, np.zeros((2, 2), dtype=bool))
+
+
+def test_unbounded():
+    x = cp.Variable()
+    with pytest.raises(UnboundedError):
+        solve_program(cp.Problem(cp.Minimize(x), [x <= 1]), lambda info: x.value)
+
+
+def test_inaccurate():
+    plant = GeneralizedPlant.from_weights(A=[[0, 1], [0, 0]], Bw=np.eye(2), Bu=[[0], [1]], Q=np.eye(2), R=1.0)
+    with pytest.raises(InaccurateError, match="user_limit"):
+        hinf_synthesis(plant, solver="CLARABEL", solver_options={"max_iter": 1})
+    with pytest.raises(InaccurateError):
+        h2_synthesis(plant, solver="SCS", solver_options={"max_iters": 2})
+
+
+def test_solver_unavailable_and_fallback():
+    plant = GeneralizedPlant.from_weights(A=-1.0, Bw=1.0, Bu=1.0, Q=1.0, R=1.0)
+    with pytest.raises(SolverUnavailableError, match="not installed"):
+        hinf_synthesis(plant, solver="NO_SUCH_SOLVER")
+    with pytest.raises(SolverUnavailableError, match="semidefinite"):
+        hinf_synthesis(plant, solver="OSQP")
+    assert hinf_synthesis(plant, solver="scs").solve.solver == "SCS"
+    x = cp.Variable()
+
+    def refuse_clarabel(info):
+        if info.solver == "CLARABEL":
+            raise InaccurateError("pretend the certificate failed")
+        return info.solver
+
+    assert solve_program(cp.Problem(cp.Minimize(x), [x >= 1]), refuse_clarabel) == "SCS"
+
+
+def test_bad_arguments():
+    plant = GeneralizedPlant.from_weights(A=-1.0, Bw=1.0, Bu=1.0, Q=1.0, R=1.0)
+    with pytest.raises(ArgumentError, match="margin"):
+        hinf_synthesis(plant, margin=0.5)
+    with pytest.raises(ArgumentError, match="backoff"):
+        hinf_synthesis(plant, backoff=-1.0)
+    with pytest.raises(ArgumentError, match="method"):
+        structured_hinf_synthesis(plant, [[True]], method="magic")
+    with pytest.raises(DimensionError, match="pattern"):
+        structured_hinf_synthesis(plant, [[True, False]])
+    with pytest.raises(ArgumentError, match="GeneralizedPlant"):
+        hinf_synthesis("plant")  # type: ignore[arg-type]
+    with pytest.raises(DimensionError, match="Dzu"):
+        h2_synthesis(GeneralizedPlant(A=-1.0, Bw=1.0, Bu=1.0, Cz=1.0, Dzu=0.0))
+    with pytest.raises(TypeError):
+        hinf_synthesis(plant, "CLARABEL")  # type: ignore[misc]

@@ -1,0 +1,88 @@
+"""LMI designs as plant -> K callables, their use in the criterion, and ``compare-controllers``."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from symplatoon import ParameterError, StringStabilityAnalysis, TrafficSetup, assemble
+from symplatoon.cli import main
+from symplatoon.design import H2Design, HinfDesign, LQRDesign, StructuredHinfDesign
+from symplatoon.transfer import closed_loop
+
+KEYS = {"design", "topology", "hinf_norm", "peak_frequency", "effort_h2", "critical_penetration", "seconds"}
+
+
+@pytest.mark.parametrize("topology", ["MPF", "MSL"])
+def test_h2_design_reproduces_lqr(topology, paper_lin):
+    for m in (2, 5, 8):
+        plant = assemble(topology, m, paper_lin)
+        K, reference = H2Design()(plant), LQRDesign()(plant)
+        assert np.linalg.norm(K - reference) <= 1e-4 * np.linalg.norm(reference)
+
+
+@pytest.mark.parametrize("topology", ["MPF", "MSL"])
+def test_hinf_designs_stabilize_and_keep_unit_dc_gain(topology, paper_lin):
+    plant = assemble(topology, 4, paper_lin)
+    for design in (HinfDesign(), StructuredHinfDesign(neighbours=1),
+                   StructuredHinfDesign(neighbours=1, method="nonsmooth", max_iter=20)):
+        K = design(plant)
+        assert K.shape == (1, 8)
+        loop = closed_loop(plant, K)
+        assert np.all(np.linalg.eigvals(loop.A).real < 0)
+        assert loop.dc_gain == pytest.approx(1.0, abs=1e-9)  # why ||G_m||inf >= 1 for every design
+
+
+def test_structured_pattern_uses_nearest_vehicles(paper_lin):
+    mpf, msl = assemble("MPF", 4, paper_lin), assemble("MSL", 4, paper_lin)
+    assert StructuredHinfDesign(neighbours=1).pattern(mpf).astype(int).tolist() == [[0, 0, 0, 0, 1, 1, 1, 1]]
+    assert StructuredHinfDesign(neighbours=2).pattern(msl).astype(int).tolist() == [[1, 1, 1, 1, 1, 1, 0, 0]]
+    assert StructuredHinfDesign(neighbours=9).pattern(msl).all()
+    K = StructuredHinfDesign(neighbours=0)(msl)
+    assert np.all(K[0, 2:] == 0.0) and np.any(K[0, :2] != 0.0)
+
+
+def test_designs_validate_their_parameters():
+    with pytest.raises(ParameterError, match="method"):
+        StructuredHinfDesign(method="magic")
+    with pytest.raises(ParameterError, match="neighbours"):
+        StructuredHinfDesign(neighbours=-1)
+    with pytest.raises(ParameterError, match="backoff"):
+        HinfDesign(backoff=2.0)
+    with pytest.raises(ParameterError, match="weights"):
+        H2Design(weights="identity")  # type: ignore[arg-type]
+    with pytest.raises(ParameterError, match="PlatoonPlant"):
+        HinfDesign()(np.eye(2))  # type: ignore[arg-type]
+
+
+def test_any_design_plugs_into_the_criterion():
+    setup = TrafficSetup(design=HinfDesign())
+    result = StringStabilityAnalysis("MPF", 3, setup).critical_penetration(3)
+    assert result.critical is not None and 0.0 <= result.critical <= 1.0
+
+
+def test_compare_controllers_json(capsys):
+    assert main(["compare-controllers", "--mps", "4", "--json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    rows = payload["results"]
+    assert {(row["design"], row["topology"]) for row in rows} == {
+        (d, t) for d in ("LQR", "H2", "Hinf", "Hinf-k1-convex", "Hinf-k1-nonsmooth") for t in ("MPF", "MSL")}
+    for row in rows:
+        assert KEYS <= set(row)
+        assert row["hinf_norm"] >= 1.0 - 1e-9
+        assert row["seconds"] >= 0.0
+    lqr = {row["topology"]: row for row in rows if row["design"] == "LQR"}
+    h2 = {row["topology"]: row for row in rows if row["design"] == "H2"}
+    for topology in ("MPF", "MSL"):
+        assert h2[topology]["critical_penetration"] == pytest.approx(lqr[topology]["critical_penetration"], abs=1e-3)
+
+
+def test_compare_controllers_text_and_bad_input(capsys):
+    assert main(["compare-controllers", "--mps", "2", "--topology", "msl", "--design", "LQR"]) == 0
+    assert "LQR" in capsys.readouterr().out
+    for argv in (["--mps", "1"], ["--mps", "3", "--topology", "XYZ"], ["--mps", "3", "--design", "PID"]):
+        assert main(["compare-controllers", *argv]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("symplatoon: error:") and err.count("\n") == 1
