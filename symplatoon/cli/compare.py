@@ -26,7 +26,7 @@ from ..errors import ParameterError
 from ..platoon import PlatoonPlant, Topology
 from ..stability import StringStabilityAnalysis, TrafficSetup
 from ..transfer import closed_loop
-from ._common import add_hdv_arguments, hdv_from_args, print_json
+from ._common import add_hdv_arguments, print_json, setup_from_args
 
 __all__ = ["DesignRow", "compare_designs", "default_designs", "register", "run"]
 
@@ -142,7 +142,7 @@ def run(args: argparse.Namespace) -> int:
         if unknown:
             raise ParameterError(f"--design: unknown {unknown}; expected some of {list(designs)}")
         designs = {name: designs[name] for name in args.design}
-    setup = TrafficSetup(hdv=hdv_from_args(args), v_eq=args.v_eq)
+    setup = setup_from_args(args)
     rows = [row for row, _ in compare_designs(designs, topologies, mps, setup)]
     if args.json:
         print_json({"mps": mps, "hdv": setup.hdv.name, "v_eq": setup.v_eq,
