@@ -85,3 +85,14 @@ def test_shape_errors():
     with pytest.raises(synthesis.DimensionError, match="non-finite"):
         synthesis.lqr([[np.nan]], [[1.0]], [[1.0]], [[1.0]])
     assert issubclass(synthesis.DimensionError, ValueError)
+
+
+def test_direct_weights(paper_lin):
+    plant = assemble("MPF", 3, paper_lin)
+    K = LQRDesign(state_weights=(2.0, 0.5), input_weight=3.0)(plant)
+    P = scipy.linalg.solve_continuous_are(plant.A, plant.B, np.diag([2.0, 0.5] * 3), [[3.0]])
+    np.testing.assert_allclose(K, plant.B.T @ P / 3.0, rtol=1e-9)
+    with pytest.raises(ValueError, match="input_weight must be > 0"):
+        LQRDesign(input_weight=0.0)
+    with pytest.raises(ValueError, match="state_weights"):
+        LQRDesign(state_weights=(1.0,))
