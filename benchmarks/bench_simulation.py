@@ -1,15 +1,18 @@
-"""Vehicle-steps per second of the simulator (not a test: run it by hand).
+"""Vehicle-steps per second of the simulator, numba and numpy backends side by side (run by hand).
 
     python benchmarks/bench_simulation.py [--threads T] [--quick]
 
-Cases (paper set-up: OVM HDVs, MSL platoons with LQR gains, M = 6, p = 0.2, eq. 30 head):
+Paper set-up (OVM HDVs, LQR platoon gains, M = 6, p = 0.2, eq. 30 head, dt = 0.1 s, 1500 steps):
 
-1. one run, N = 100, 1500 steps;
-2. a batch of 1000 runs, N = 100, 1500 steps each (platoon controllers active);
-3. one run, N = 100 000, 1500 steps;
-4. the peer route: a plain per-vehicle Python loop with the same laws (the model's own
-   sympy expression compiled for scalars with ``math``), on N = 100, 300 steps; the ratio
-   to case 1 is printed.
+1. one run, N = 100 (MSL);
+2. a batch of 1000 runs, N = 100, with platoon controllers: MSL and MPF;
+3. one run, N = 100 000 (MSL);
+4. the peer route: a plain per-vehicle Python loop with the same laws (the model's own sympy
+   expression compiled for scalars with ``math``), N = 100, 300 steps.
+
+Each line gives the numba and the numpy engine's seconds and rates and the ratios
+numba / numpy and numba / Python loop. The numba JIT compile time (or the time to load
+the on-disk cache) is reported apart and not counted in the rates.
 """
 
 from __future__ import annotations
@@ -29,7 +32,8 @@ def timed(simulator: Simulator, placements: np.ndarray) -> tuple[float, float]:
     started = time.perf_counter()
     result = simulator.run(placements)
     elapsed = time.perf_counter() - started
-    assert not result.failed.any()
+    if result.failed.any():
+        raise RuntimeError("a benchmark realisation failed")
     steps = simulator.config.n_steps
     return elapsed, placements.reshape(-1, placements.shape[-1]).size * steps / elapsed
 
@@ -73,26 +77,34 @@ def python_loop(n: int, steps: int, seed: int = 0) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--threads", type=int, default=1, help="threads over blocks of the batch (default: 1)")
+    parser.add_argument("--threads", type=int, default=2, help="threads of both backends (default: 2)")
     parser.add_argument("--quick", action="store_true", help="batch of 100 instead of 1000, N = 10 000 for case 3")
     args = parser.parse_args()
-    config = SimulationConfig(threads=args.threads)
-    simulator = Simulator("MSL", 6, config=config)
-    simulator.run(random_placement(100, 0.2, seed=0))  # warm-up (lambdify, caches)
-
-    elapsed, rate = timed(simulator, random_placement(100, 0.2, seed=1))
-    print(f"1. one run, N = 100, 1500 steps:        {elapsed:7.3f} s  {rate:10.3g} vehicle-steps/s")
-    batch = 100 if args.quick else 1000
-    elapsed, rate = timed(simulator, random_placement(100, 0.2, seed=2, n_runs=batch))
-    print(f"2. batch of {batch} runs, N = 100:        {elapsed:7.3f} s  {rate:10.3g} vehicle-steps/s "
-          f"(threads = {args.threads})")
-    big = 10_000 if args.quick else 100_000
-    elapsed, rate = timed(simulator, random_placement(big, 0.2, seed=3))
-    print(f"3. one run, N = {big}, 1500 steps:     {elapsed:7.3f} s  {rate:10.3g} vehicle-steps/s")
+    started = time.perf_counter()
+    fast = {s: Simulator(s, 6, config=SimulationConfig(threads=args.threads, backend="numba")) for s in ("MSL", "MPF")}
+    for simulator in fast.values():  # one row runs the serial loop, several the prange loop
+        simulator.run(random_placement(100, 0.2, seed=0))
+        simulator.run(random_placement(100, 0.2, seed=0, n_runs=2))
+    print(f"numba JIT compile (or cache load) of the laws and the loop, both strategies: "
+          f"{time.perf_counter() - started:.2f} s")
+    reference = {s: Simulator(s, 6, config=SimulationConfig(threads=args.threads, backend="numpy"))
+                 for s in ("MSL", "MPF")}
+    reference["MSL"].run(random_placement(100, 0.2, seed=0))  # warm-up (lambdify, caches)
     loop = python_loop(100, 300)
-    single = timed(simulator, random_placement(100, 0.2, seed=1))[1]
-    print(f"4. per-vehicle Python loop, N = 100:              {loop:10.3g} vehicle-steps/s "
-          f"(case 1 is {single / loop:.1f}x faster, the batch far more)")
+    print(f"threads = {args.threads}; per-vehicle Python loop (N = 100, 300 steps): {loop:.3g} vehicle-steps/s")
+    print(f"{'case':34s} {'numba s':>8s} {'numba v-s/s':>12s} {'numpy s':>8s} {'numpy v-s/s':>12s} "
+          f"{'numba/numpy':>11s} {'numba/loop':>10s}")
+    batch = 100 if args.quick else 1000
+    big = 10_000 if args.quick else 100_000
+    cases = [("1. one run, N = 100", "MSL", random_placement(100, 0.2, seed=1)),
+             (f"2. batch {batch} x N = 100, MSL", "MSL", random_placement(100, 0.2, seed=2, n_runs=batch)),
+             (f"2. batch {batch} x N = 100, MPF", "MPF", random_placement(100, 0.2, seed=2, n_runs=batch)),
+             (f"3. one run, N = {big}", "MSL", random_placement(big, 0.2, seed=3))]
+    for name, strategy, placements in cases:
+        t_fast, r_fast = timed(fast[strategy], placements)
+        t_ref, r_ref = timed(reference[strategy], placements)
+        print(f"{name:34s} {t_fast:8.3f} {r_fast:12.3g} {t_ref:8.3f} {r_ref:12.3g} "
+              f"{r_fast / r_ref:10.1f}x {r_fast / loop:9.0f}x")
 
 
 if __name__ == "__main__":

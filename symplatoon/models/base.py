@@ -14,7 +14,7 @@ import math
 import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
@@ -135,6 +135,23 @@ def _as_parameters(parameters: Mapping[str, float] | tuple[Parameter, ...]) -> t
     if not all(isinstance(p, Parameter) for p in result):
         raise ModelError("parameters must be a mapping name -> value or a tuple of Parameter")
     return result
+
+
+@lru_cache(maxsize=128)
+def _compile_scalar(name: str, expr: sp.Expr) -> Callable[[float, float, float], float]:
+    """numba-jitted scalar ``expr`` in (s, ds, v); memoised so each expression compiles once per process."""
+    try:
+        import numba
+    except ImportError as exc:
+        raise ModelError(f"model {name}: compiling the acceleration needs numba "
+                         "(pip install 'symplatoon[fast]')") from exc
+    signature = numba.types.float64(numba.types.float64, numba.types.float64, numba.types.float64)
+    try:
+        function = sp.lambdify(_STATE, expr, modules="math")
+        return numba.njit(signature, error_model="numpy")(function)
+    except Exception as exc:  # noqa: BLE001 - sympy printers and numba typing raise many kinds
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ModelError(f"model {name}: numba cannot compile the acceleration {expr} ({reason})") from exc
 
 
 @dataclass(frozen=True, eq=False)
@@ -311,6 +328,30 @@ class CarFollowingModel:
             return np.broadcast_to(np.asarray(compiled(s, ds, v), dtype=float), s.shape)
 
         return acceleration
+
+    def compiled_acceleration(self) -> Callable[[float, float, float], float]:
+        """The acceleration as a numba-compiled scalar function ``f(s, ds, v) -> float``.
+
+        ``sympy.lambdify`` of :attr:`numeric_acceleration` for the ``math`` module, compiled
+        eagerly by ``numba.njit`` for ``float64(float64, float64, float64)``, fastmath off and
+        numpy's floating-point error model (``1/0`` is ``inf``, ``sqrt(-1)`` is NaN, never an
+        exception). The result is a numba dispatcher: callable from Python and from jitted
+        code. Compiled once per process for each distinct expression; numba is imported here
+        only (the simulator's numba backend uses it).
+
+        Raises
+        ------
+        ModelError
+            numba is not installed, or it cannot compile the expression.
+
+        Examples
+        --------
+        >>> from symplatoon.models import ovm
+        >>> f = ovm().compiled_acceleration()
+        >>> abs(f(17.0, 0.0, 15.0)) < 1e-12, f(40.0, 0.0, 30.0)
+        (True, 0.0)
+        """
+        return _compile_scalar(self.name, self.numeric_acceleration)
 
     def to_casadi(self) -> casadi.Function:
         """The acceleration as a CasADi ``Function('f', [s, ds, v], [a])`` (parameters substituted)."""

@@ -8,6 +8,9 @@ entries are the velocities ``v`` (``(B, N + 1)``, head in column 0). A platoon C
     u_c = sum_{e in c} w_e * buffer[col_e] + offset_c      (w = -K, offset = K [s*, v*])
 
 evaluated for all platoons at once with one gather and one ``bincount``.
+
+:func:`row_tables` re-expresses the same tables per realisation for the fused numba loop,
+which keeps each row's state as ``z = [s_1..s_N, v_0..v_N]`` (the buffer layout of one row).
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from numpy.typing import NDArray
 
 from ..traffic import Decomposition, Role
 
-__all__ = ["BatchLayout", "build_layout"]
+__all__ = ["BatchLayout", "RowTables", "build_layout", "initial_positions", "row_tables"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,3 +74,57 @@ def build_layout(decompositions: Sequence[Decomposition], gains: NDArray[np.floa
         platoon_gap=cav, platoon_rows=np.concatenate([member_platoon, member_platoon]),
         platoon_cols=np.concatenate([member_gap, member_velocity]),
         platoon_weights=-np.concatenate([k_gap, k_velocity]), platoon_offset=offset, additive=additive)
+
+
+def initial_positions(layout: BatchLayout) -> NDArray[np.float64]:
+    """``y_i = x_i + i L`` at t = 0 (head at 0), so ``y_{i-1} - y_i`` is the equilibrium gap."""
+    y = np.zeros((layout.n_rows, layout.n_vehicles + 1))
+    y[:, 1:] = -np.cumsum(layout.s_eq, axis=1)
+    return y
+
+
+#: Codes of :attr:`RowTables.kind`.
+HDV, CACC, PLATOON = 0, 1, 2
+
+
+@dataclass(frozen=True, eq=False)
+class RowTables:
+    """The tables of a :class:`BatchLayout` per realisation (for the numba backend).
+
+    Platoon ``c``'s control is ``sum_{e = start[c]}^{start[c+1]-1} weight[e] * z[b, index[e]]
+    + offset[c]``, its gap entries first then its velocity entries, front to back: the order
+    in which ``bincount`` accumulates them, so both backends round alike.
+    """
+
+    kind: NDArray[np.int8]  #: (B, N) HDV, CACC or PLATOON
+    platoon: NDArray[np.intp]  #: (B, N) platoon of a PLATOON vehicle (-1 otherwise)
+    start: NDArray[np.intp]  #: (P + 1,) entry ranges of the platoons
+    index: NDArray[np.intp]  #: (E,) index into the row state z
+    weight: NDArray[np.float64]  #: (E,) -K entries
+    offset: NDArray[np.float64]  #: (P,) K [s*, v*]
+    y0: NDArray[np.float64]  #: (B, N + 1) initial y_i = x_i + i L
+
+
+def row_tables(layout: BatchLayout) -> RowTables:
+    """Per-row form of ``layout`` (see :class:`RowTables`)."""
+    rows, n = layout.n_rows, layout.n_vehicles
+    kind = np.full(rows * n, HDV, dtype=np.int8)
+    kind[layout.cacc_gap] = CACC
+    kind[layout.platoon_gap] = PLATOON
+    platoon = np.full(rows * n, -1, dtype=np.intp)
+    platoon[layout.platoon_gap] = np.arange(layout.n_platoons)
+    order = np.argsort(layout.platoon_rows, kind="stable")
+    cols = layout.platoon_cols[order]
+    velocity = cols >= rows * n
+    gap_row, gap_col = np.divmod(cols, n)
+    vel_row, vel_col = np.divmod(cols - rows * n, n + 1)
+    index = np.where(velocity, n + vel_col, gap_col)
+    if cols.size:
+        member_row = np.where(velocity, vel_row, gap_row)
+        owner = (layout.platoon_gap // n)[layout.platoon_rows[order]]
+        if not np.array_equal(member_row, owner):  # pragma: no cover - a platoon never spans two rows
+            raise AssertionError("platoon members must lie in their CAV's realisation")
+    start = np.concatenate([[0], np.cumsum(np.bincount(layout.platoon_rows, minlength=layout.n_platoons))])
+    return RowTables(kind=kind.reshape(rows, n), platoon=platoon.reshape(rows, n), start=start.astype(np.intp),
+                     index=index.astype(np.intp), weight=np.array(layout.platoon_weights[order], dtype=float),
+                     offset=np.array(layout.platoon_offset, dtype=float), y0=initial_positions(layout))

@@ -24,6 +24,13 @@ accumulated while stepping, full trajectories are kept only when ``record=True``
 **Safety.** A gap ``<= 0`` (collision) or a non-finite gap or velocity stops that
 realisation; its status, vehicle and time are reported and its metrics cover the samples
 up to the stop.
+
+**Backends.** The numpy code here is the reference. ``SimulationConfig(backend=...)``
+``"numba"`` runs the semi-implicit Euler scheme (without recorded trajectories) through one
+fused, jitted loop (:mod:`symplatoon.simulation._numba`) whose laws are the models'
+:meth:`~symplatoon.models.CarFollowingModel.compiled_acceleration`; it agrees with numpy to
+rounding (metrics to ~1e-12 relative, the same stops). ``"auto"`` (default) takes numba when
+it is installed, the scheme is Euler, nothing is recorded and both models compile; else numpy.
 """
 
 from __future__ import annotations
@@ -38,10 +45,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validation import integer, real
-from ..errors import ParameterError
+from ..errors import ModelError, ParameterError
 from ..stability import Strategy, TrafficSetup
 from ..traffic import Decomposition, decompose, random_placement
-from ._layout import BatchLayout, build_layout
+from ._layout import BatchLayout, build_layout, initial_positions, row_tables
 from .metrics import METRIC_NAMES, MetricAccumulator
 from .scenarios import HeadProfile, PaperPerturbation
 
@@ -84,6 +91,10 @@ class SimulationConfig:
         Threads over blocks of realisations (numpy releases the GIL).
     block_elements : int
         Target vehicles per block (realisations per block = ``max(1, block_elements // N)``).
+    backend : {"auto", "numpy", "numba"}
+        ``"numba"``: the fused jitted loop (needs numba, ``integrator="euler"``,
+        ``record=False``; ``threads`` caps its threads); ``"numpy"``: the reference engine;
+        ``"auto"``: numba when it is installed, these hold and the models compile, else numpy.
 
     Examples
     --------
@@ -100,6 +111,7 @@ class SimulationConfig:
     record_every: int = 1
     threads: int = 1
     block_elements: int = 20000
+    backend: Literal["auto", "numpy", "numba"] = "auto"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "dt", real("dt", self.dt, low=0.0, low_open=True))
@@ -118,6 +130,11 @@ class SimulationConfig:
         object.__setattr__(self, "record_every", integer("record_every", self.record_every, low=1))
         object.__setattr__(self, "threads", integer("threads", self.threads, low=1))
         object.__setattr__(self, "block_elements", integer("block_elements", self.block_elements, low=1))
+        if self.backend not in ("auto", "numpy", "numba"):
+            raise ParameterError(f"backend must be 'auto', 'numpy' or 'numba'; got {self.backend!r}")
+        if self.backend == "numba" and (self.integrator != "euler" or self.record):
+            raise ParameterError("backend 'numba' runs integrator='euler' with record=False; got "
+                                 f"integrator={self.integrator!r}, record={self.record!r} (use 'numpy' or 'auto')")
 
     @property
     def n_steps(self) -> int:
@@ -215,6 +232,14 @@ class SimulationResult:
         return plot_velocity_field(self, index=index, ax=ax, **kwargs)
 
 
+def _numba_importable() -> bool:
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
 def _finite_or_none(value: Any) -> float | None:
     value = float(value)
     return value if math.isfinite(value) else None
@@ -234,8 +259,7 @@ class _Block:
         self.acc = MetricAccumulator(b, n, v_eq)
         self.length = length
         self.v[:] = v_eq
-        self.y = np.zeros((b, n + 1))
-        self.y[:, 1:] = -np.cumsum(layout.s_eq, axis=1)  # y_i = x_i + i L, so y_{i-1} - y_i is the gap
+        self.y = initial_positions(layout)  # y_i = x_i + i L, so y_{i-1} - y_i is the gap
 
     @property
     def s(self) -> NDArray[np.float64]:
@@ -290,6 +314,26 @@ class Simulator:
         if self.strategy.topology is not None:
             for m in range(2, self.mps + 1):
                 self._gains[m, :2 * m] = self.setup.gain(self.setup.plant(self.strategy.topology, m)).ravel()
+        self._compiled = self._compile_laws()
+        #: The backend that runs: "numba" or "numpy" (``config.backend`` resolved).
+        self.backend: Literal["numpy", "numba"] = "numpy" if self._compiled is None else "numba"
+
+    def _compile_laws(self) -> tuple[Any, Any] | None:
+        """The models' numba callbacks when the numba backend is chosen, else None."""
+        cfg = self.config
+        if cfg.backend == "numpy" or cfg.integrator != "euler" or cfg.record:
+            return None
+        if cfg.backend == "auto" and not _numba_importable():
+            return None
+        try:
+            laws = (self.setup.hdv.compiled_acceleration(), self.setup.cav.compiled_acceleration())
+        except ModelError:
+            if cfg.backend == "numba":
+                raise
+            return None
+        from . import _numba
+
+        return _numba.callback(laws[0]), _numba.callback(laws[1])
 
     # -- inputs -------------------------------------------------------------------------------
     def _decompositions(self, placements: ArrayLike | Decomposition | Sequence[Decomposition]) -> list[Decomposition]:
@@ -401,6 +445,9 @@ class Simulator:
         n = decompositions[0].n_vehicles
         total = len(decompositions)
         out = _Outputs(total, n, cfg)
+        if self._compiled is not None:
+            self._run_numba(self._compiled, decompositions, head, out)
+            return out.result(self, decompositions)
         per_block = max(1, cfg.block_elements // n)
         chunks = [np.arange(start, min(start + per_block, total)) for start in range(0, total, per_block)]
 
@@ -415,6 +462,21 @@ class Simulator:
             for rows in chunks:
                 work(rows)
         return out.result(self, decompositions)
+
+    def _run_numba(self, laws: tuple[Any, Any], decompositions: list[Decomposition], head: NDArray[np.float64],
+                   out: _Outputs) -> None:
+        from . import _numba
+
+        cfg = self.config
+        layout = self._layout(decompositions)
+        acc, status, vehicle, step = _numba.run_euler(*laws, row_tables(layout), layout.additive, head, cfg.dt,
+                                                      cfg.acceleration_bounds, self.v_eq, cfg.threads)
+        stopped = step >= 0
+        out.status[:] = status
+        out.stop_vehicle[stopped] = vehicle[stopped]
+        out.stop_time[stopped] = step[stopped] * cfg.dt
+        for name, value in acc.finalize().items():
+            out.metrics[name][:] = value
 
     def _layout(self, decompositions: list[Decomposition]) -> BatchLayout:
         return build_layout(decompositions, self._gains, self._s_hdv, self._s_cav, self.v_eq)

@@ -61,8 +61,8 @@ class MetricAccumulator:
     def add_velocities(self, v: NDArray[np.float64]) -> NDArray[np.float64]:
         """Add one sample of velocities ``(B, N + 1)``; returns the per-row ``sum_i (v_i - v*)^2`` (for finiteness checks)."""
         d = np.subtract(v[:, 1:], self.v_eq, out=self._dev)
-        total = d.sum(axis=1)
-        squares = np.einsum("ij,ij->i", d, d)
+        total = d.sum(axis=1)  # numpy's pairwise sums, which the numba backend reproduces bit for bit
+        squares = np.multiply(d, d, out=self._headway).sum(axis=1)
         self.sumsq += np.maximum(squares - total * total / self.n, 0.0)
         np.subtract(d, (total / self.n)[:, None], out=d)
         self.sumabs += np.abs(d, out=d).sum(axis=1)

@@ -1,0 +1,311 @@
+"""The fused numba stepping loop of the semi-implicit Euler scheme (the ``"numba"`` backend).
+
+Imported only when that backend runs; ``import symplatoon`` never imports numba.
+
+One jitted function advances every realisation of a batch (``prange`` over rows) through all
+steps and, per step, does what :class:`~symplatoon.simulation.engine.Simulator` does with
+numpy: gaps and ``ds``, the HDV / CACC / platoon-CAV accelerations (the car-following laws
+are the models' :meth:`~symplatoon.models.CarFollowingModel.compiled_acceleration`, so they
+come from the same sympy expressions), clipping, the velocity floor, the position update,
+the head profile, the metrics of :class:`~symplatoon.simulation.metrics.MetricAccumulator`
+and the collision / non-finite checks, in the same order and with the same rounding
+(fastmath off, numpy's error model, and the per-sample sums over vehicles in numpy's
+pairwise order), so the two backends give the same bits wherever the models' compiled laws
+round as their numpy versions do (the tests check 1e-9).
+
+The models enter as C callbacks of one fixed type, so the loop compiles once, and is cached
+on disk (``cache=True``), for every model; a process pays the compilation (seconds) once.
+"""
+
+from __future__ import annotations
+
+import os
+from functools import lru_cache
+from typing import Any
+
+import numba
+import numpy as np
+from numba import prange
+from numpy.typing import NDArray
+
+from ._layout import CACC, PLATOON, RowTables
+from .metrics import MetricAccumulator
+
+__all__ = ["callback", "run_euler"]
+
+_SIGNATURE = numba.types.float64(numba.types.float64, numba.types.float64, numba.types.float64)
+_OK, _COLLISION, _NON_FINITE = 0, 1, 2  # engine.Status codes
+
+
+@lru_cache(maxsize=128)
+def callback(jitted: Any) -> Any:
+    """A C callback ``float64(float64, float64, float64)`` calling ``jitted`` (a model's compiled law)."""
+
+    def call(s: float, ds: float, v: float) -> float:
+        return jitted(s, ds, v)
+
+    return numba.cfunc(_SIGNATURE, error_model="numpy")(call)
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _max(a: float, b: float) -> float:  # np.maximum: NaN wins
+    return a if (a > b or a != a) else b
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _min(a: float, b: float) -> float:  # np.minimum: NaN wins
+    return a if (a < b or a != a) else b
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _fmin(a: float, b: float) -> float:  # np.fmin: NaN loses
+    return a if (a <= b or b != b) else b
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _block_sum(a, lo, n):  # type: ignore[no-untyped-def]
+    """numpy's pairwise leaf (``n <= 128``): 8 partial sums combined as a tree, then the rest."""
+    if n < 8:
+        total = 0.0
+        for i in range(lo, lo + n):
+            total += a[i]
+        return total
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = lo + 8
+    whole = lo + n - n % 8
+    while i < whole:
+        r0 += a[i]
+        r1 += a[i + 1]
+        r2 += a[i + 2]
+        r3 += a[i + 3]
+        r4 += a[i + 4]
+        r5 += a[i + 5]
+        r6 += a[i + 6]
+        r7 += a[i + 7]
+        i += 8
+    total = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < lo + n:
+        total += a[i]
+        i += 1
+    return total
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _sum(a, lo, n):  # type: ignore[no-untyped-def]
+    """``a[lo:lo + n].sum()`` in numpy's pairwise order, bit for bit.
+
+    numpy halves a range longer than 128 (the first half a multiple of 8 long) and adds the
+    two sums; the recursion is unrolled into an explicit stack (numba's cache and recursion
+    do not mix).
+    """
+    if n <= 128:
+        return _block_sum(a, lo, n)
+    starts = np.empty(64, dtype=np.int64)
+    sizes = np.empty(64, dtype=np.int64)
+    stage = np.zeros(64, dtype=np.int8)  # 0: not split, 1: left half pending, 2: right half pending
+    left = np.empty(64)
+    top = 0
+    starts[0], sizes[0] = lo, n
+    while True:
+        if sizes[top] > 128 and stage[top] == 0:
+            half = sizes[top] // 2
+            half -= half % 8
+            stage[top] = 1
+            top += 1
+            starts[top], sizes[top], stage[top] = starts[top - 1], half, 0
+            continue
+        value = _block_sum(a, starts[top], sizes[top])
+        while True:  # hand the finished frame's value to its parent
+            top -= 1
+            if top < 0:
+                return value
+            if stage[top] == 1:
+                left[top] = value
+                stage[top] = 2
+                half = sizes[top] // 2
+                half -= half % 8
+                top += 1
+                starts[top], sizes[top], stage[top] = starts[top - 1] + half, sizes[top - 1] - half, 0
+                break
+            value = left[top] + value
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _first_bad_gap(b, z, n):  # type: ignore[no-untyped-def]
+    """``argmax(~(s > 0)) + 1`` of row ``b``: the vehicle whose gap failed."""
+    for j in range(n):
+        if not z[b, j] > 0.0:
+            return j + 1
+    return 1
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _collision_status(b, z):  # type: ignore[no-untyped-def]
+    """COLLISION if every gap and velocity of row ``b`` is finite, else NON_FINITE."""
+    for q in range(z.shape[1]):
+        if not np.isfinite(z[b, q]):
+            return _NON_FINITE
+    return _COLLISION
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _first_non_finite_velocity(b, z, n):  # type: ignore[no-untyped-def]
+    for q in range(n + 1):
+        if not np.isfinite(z[b, n + q]):
+            return q
+    return 0
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _absolute_deviation(dev, n, mean):  # type: ignore[no-untyped-def]
+    """``sum_i |dev_i - mean|`` (``dev`` is one row's ``v_i - v*``, overwritten)."""
+    for j in range(n):
+        dev[j] = abs(dev[j] - mean)
+    return _sum(dev, 0, n)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _advance(b, y, z, ds, dev, square, accel, head, dt, v_eq, vmax, vmin):  # type: ignore[no-untyped-def]
+    """One Euler update of row ``b`` fused with the next sample's gaps, ds and velocity sums.
+
+    Returns ``(sum_i (v_i - v*), sum_i (v_i - v*)^2, min_i s_i, min_i s_i / v_i)`` of the new
+    sample (NaN-propagating minima, as numpy's ``min``); ``vmax``/``vmin`` are updated here.
+    """
+    n = ds.shape[1]
+    gap, headway = np.inf, np.inf
+    z[b, n] = head
+    y[b, 0] += head * dt
+    vmax[b, 0] = _max(vmax[b, 0], head)
+    vmin[b, 0] = _min(vmin[b, 0], head)
+    for q in range(1, n + 1):
+        v = z[b, n + q] + accel[b, q - 1] * dt
+        v = 0.0 if v < 0.0 else v
+        z[b, n + q] = v
+        y[b, q] += v * dt
+        vmax[b, q] = _max(vmax[b, q], v)
+        vmin[b, q] = _min(vmin[b, q], v)
+        d = v - v_eq
+        dev[b, q - 1] = d
+        square[b, q - 1] = d * d
+        s = y[b, q - 1] - y[b, q]
+        z[b, q - 1] = s
+        ds[b, q - 1] = z[b, n + q - 1] - v
+        gap = _min(gap, s)
+        headway = _min(headway, s / v)
+    return _sum(dev[b], 0, n), _sum(square[b], 0, n), gap, headway
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _accelerations(b, hdv, cav, kind, platoon, start, index, weight, offset, additive, z, ds, low, high, out):  # type: ignore[no-untyped-def]
+    """Clipped accelerations of row ``b`` from its current gaps, ds and velocities."""
+    n = ds.shape[1]
+    for j in range(n):
+        role = kind[b, j]
+        s, dv, v = z[b, j], ds[b, j], z[b, n + 1 + j]
+        if role == CACC:
+            a = cav(s, dv, v)
+        elif role == PLATOON:
+            c = platoon[b, j]
+            a = 0.0
+            for e in range(start[c], start[c + 1]):
+                a += z[b, index[e]] * weight[e]
+            a = a + offset[c]
+            if additive:
+                a = a + hdv(s, dv, v)
+        else:
+            a = hdv(s, dv, v)
+        if a < low:
+            a = low
+        elif a > high:
+            a = high
+        out[b, j] = a
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _run_row(b, hdv, cav, kind, platoon, start, index, weight, offset, additive, y, z, ds, dev, square, accel,  # type: ignore[no-untyped-def]
+             head, dt, low, high, v_eq, sumsq, sumabs, samples, vmax, vmin, min_gap, min_headway, status,
+             stop_vehicle, stop_step):
+    """All steps of realisation ``b``, in the order of the numpy engine's ``_run_block``."""
+    n = kind.shape[1]
+    steps = head.size - 1
+    accel[b, :] = 0.0  # sample 0: an update with dt = 0 changes no bit, it only fills s, ds and the sums
+    total, squares, gap, headway = _advance(b, y, z, ds, dev, square, accel, z[b, n], 0.0, v_eq, vmax, vmin)
+    for k in range(steps + 1):
+        # sample k: velocities (checked from k = 1 on, as the numpy engine does), then gaps
+        sumsq[b] += _max(squares - total * total / n, 0.0)
+        sumabs[b] += _absolute_deviation(dev[b], n, total / n)
+        samples[b] += 1
+        if k and not np.isfinite(squares):
+            status[b] = _NON_FINITE
+            stop_vehicle[b] = _first_non_finite_velocity(b, z, n)
+            stop_step[b] = k
+            return
+        min_gap[b] = _fmin(min_gap[b], gap)
+        min_headway[b] = _fmin(min_headway[b], headway)
+        if not gap > 0.0:
+            status[b] = _collision_status(b, z)
+            stop_vehicle[b] = _first_bad_gap(b, z, n)
+            stop_step[b] = k
+            return
+        if k == steps:
+            return
+        _accelerations(b, hdv, cav, kind, platoon, start, index, weight, offset, additive, z, ds, low, high, accel)
+        total, squares, gap, headway = _advance(b, y, z, ds, dev, square, accel, head[k + 1], dt, v_eq, vmax, vmin)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _run_serial(hdv, cav, kind, platoon, start, index, weight, offset, additive, y, z, head, dt, low, high, v_eq,  # type: ignore[no-untyped-def]
+                sumsq, sumabs, samples, vmax, vmin, min_gap, min_headway, status, stop_vehicle, stop_step):
+    ds, dev, square, accel = np.empty(kind.shape), np.empty(kind.shape), np.empty(kind.shape), np.empty(kind.shape)
+    for b in range(kind.shape[0]):
+        _run_row(b, hdv, cav, kind, platoon, start, index, weight, offset, additive, y, z, ds, dev, square, accel,
+                 head, dt, low, high, v_eq, sumsq, sumabs, samples, vmax, vmin, min_gap, min_headway, status,
+                 stop_vehicle, stop_step)
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _run_parallel(hdv, cav, kind, platoon, start, index, weight, offset, additive, y, z, head, dt, low, high, v_eq,  # type: ignore[no-untyped-def]
+                  sumsq, sumabs, samples, vmax, vmin, min_gap, min_headway, status, stop_vehicle, stop_step):
+    ds, dev, square, accel = np.empty(kind.shape), np.empty(kind.shape), np.empty(kind.shape), np.empty(kind.shape)
+    for b in prange(kind.shape[0]):
+        _run_row(b, hdv, cav, kind, platoon, start, index, weight, offset, additive, y, z, ds, dev, square, accel,
+                 head, dt, low, high, v_eq, sumsq, sumabs, samples, vmax, vmin, min_gap, min_headway, status,
+                 stop_vehicle, stop_step)
+
+
+def run_euler(hdv: Any, cav: Any, tables: RowTables, additive: bool, head: NDArray[np.float64], dt: float,
+              bounds: tuple[float, float], v_eq: float,
+              threads: int) -> tuple[MetricAccumulator, NDArray[np.int8], NDArray[np.int64], NDArray[np.int64]]:
+    """Simulate every row of ``tables``; returns the accumulator, status, stop vehicle and stop step (-1: none).
+
+    ``hdv`` and ``cav`` are :func:`callback` objects; ``head`` holds the head velocity at the
+    samples ``0..K``. ``threads = 1`` runs a serial loop (numba starts no thread pool); more
+    run ``prange`` over the rows with that many threads, on a fork-safe threading layer
+    unless one was chosen (``NUMBA_THREADING_LAYER``), so process pools forked afterwards work.
+    """
+    rows, n = tables.kind.shape
+    acc = MetricAccumulator(rows, n, v_eq)
+    z = np.empty((rows, 2 * n + 1))
+    z[:, n:] = v_eq
+    y = tables.y0.copy()
+    status = np.zeros(rows, dtype=np.int8)
+    stop_vehicle = np.full(rows, -1, dtype=np.int64)
+    stop_step = np.full(rows, -1, dtype=np.int64)
+    arguments = (hdv, cav, tables.kind, tables.platoon, tables.start, tables.index, tables.weight, tables.offset,
+                 additive, y, z, np.ascontiguousarray(head, dtype=float), float(dt), float(bounds[0]),
+                 float(bounds[1]), float(v_eq), acc.sumsq, acc.sumabs, acc.samples, acc.vmax, acc.vmin, acc.min_gap,
+                 acc.min_headway, status, stop_vehicle, stop_step)
+    threads = min(threads, numba.config.NUMBA_NUM_THREADS, rows)
+    if threads <= 1:  # no thread pool at all: a later fork (process pools) stays safe
+        _run_serial(*arguments)
+        return acc, status, stop_vehicle, stop_step
+    if numba.config.THREADING_LAYER == "default" and not os.environ.get("NUMBA_THREADING_LAYER"):
+        numba.config.THREADING_LAYER = "forksafe"  # GNU OpenMP aborts a process forked after using it
+    previous = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        _run_parallel(*arguments)
+    finally:
+        numba.set_num_threads(previous)
+    return acc, status, stop_vehicle, stop_step
