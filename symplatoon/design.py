@@ -24,7 +24,24 @@ __all__ = ["Design", "H2Design", "HinfDesign", "LQRDesign", "StructuredHinfDesig
 
 @runtime_checkable
 class Design(Protocol):
-    """A controller design: ``K = design(plant)``, with ``u = -K x``."""
+    """A controller design: ``K = design(plant)``, with ``u = -K x``.
+
+    Examples
+    --------
+    Any callable from a :class:`~symplatoon.platoon.PlatoonPlant` to a ``(1, 2m)`` gain is a
+    design; here an LQR with a cheaper control (``R = 0.1`` instead of 1), which lowers the
+    critical penetration of MSL with M = 4 from 30 % to 20 % on the paper's grid:
+
+    >>> import numpy as np
+    >>> import synthesis
+    >>> from symplatoon.stability import TrafficSetup, critical_penetration
+    >>> def cheap_control(plant):
+    ...     return synthesis.lqr(plant.A, plant.B, np.eye(plant.n_states), 0.1).K
+    >>> isinstance(cheap_control, Design), isinstance(LQRDesign(), Design)
+    (True, True)
+    >>> critical_penetration("MSL", 4, setup=TrafficSetup(design=cheap_control)).grid_critical
+    0.2
+    """
 
     def __call__(self, plant: PlatoonPlant) -> NDArray[np.float64]: ...
 

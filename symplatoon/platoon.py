@@ -31,7 +31,17 @@ __all__ = ["Topology", "PlatoonPlant", "assemble", "assemble_symbolic", "block_p
 
 
 class Topology(str, enum.Enum):
-    """Information flow topology of a mixed platoon."""
+    """Information flow topology of a mixed platoon.
+
+    Examples
+    --------
+    >>> [t.value for t in Topology]
+    ['MPF', 'MSL']
+    >>> Topology.MPF.cav_index, Topology.MSL.cav_index  # the CAV is the tail, or the head
+    (-1, 0)
+    >>> Topology.MSL == "MSL"  # a str enum: compares equal to its name
+    True
+    """
 
     MPF = "MPF"  #: multi-predecessor following: the CAV at the tail looks ahead
     MSL = "MSL"  #: multi-successor leading: the CAV at the head looks behind
@@ -128,6 +138,22 @@ class PlatoonPlant:
         Shapes ``(2m, 2m)``, ``(2m, 1)``, ``(2m, 1)``, ``(1, 2m)``.
     linearization : Linearization
         The HDV linearization the matrices were built from.
+
+    Examples
+    --------
+    An MSL platoon of three vehicles (the CAV at the head, two OVM HDVs behind it):
+
+    >>> import numpy as np
+    >>> from symplatoon.models import ovm
+    >>> from symplatoon.design import LQRDesign
+    >>> plant = assemble("MSL", 3, ovm().linearize(15.0))
+    >>> plant.topology, plant.m, plant.n_states, plant.A.shape
+    (<Topology.MSL: 'MSL'>, 3, 6, (6, 6))
+    >>> plant.B.ravel().tolist(), plant.H.ravel().tolist()
+    ([0.0, 1.0, 0.0, 0.0, 0.0, 0.0], [1.0, 0.9, 0.0, 0.0, 0.0, 0.0])
+    >>> K = LQRDesign()(plant)
+    >>> bool(np.all(np.linalg.eigvals(plant.closed_loop(K)).real < 0))  # A - B K is Hurwitz
+    True
     """
 
     topology: Topology

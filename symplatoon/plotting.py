@@ -21,7 +21,21 @@ UNSTABLE_COLOR = "0.85"
 
 
 def shade_stability_regions(ax: matplotlib.axes.Axes, low: float, high: float) -> None:
-    """Shade ``y <= 0 dB`` dark grey (stable) and ``y > 0 dB`` light grey (unstable), as in Fig. 2."""
+    """Shade ``y <= 0 dB`` dark grey (stable) and ``y > 0 dB`` light grey (unstable), as in Fig. 2.
+
+    Also sets the y limits to ``(low, high)``.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import matplotlib.pyplot as plt
+    >>> fig, ax = plt.subplots()
+    >>> shade_stability_regions(ax, -40.0, 150.0)
+    >>> [float(y) for y in ax.get_ylim()], len(ax.patches)
+    ([-40.0, 150.0], 2)
+    >>> plt.close(fig)
+    """
     ax.axhspan(low, 0.0, color=STABLE_COLOR, alpha=0.6, lw=0, zorder=0)
     ax.axhspan(0.0, high, color=UNSTABLE_COLOR, alpha=0.6, lw=0, zorder=0)
     ax.set_ylim(low, high)

@@ -76,6 +76,22 @@ class Evaluation:
         Refinement points and magnitudes (NaN where a row needed none).
     peak_db, peak_frequency, low_frequency_coefficient : ndarray, shape (R,)
     stable : ndarray of bool, shape (R,)
+
+    Examples
+    --------
+    Three flows at once: 1000 OVM HDVs, 300 HDVs with 100 MSL platoons of size 4, and 250
+    such platoons:
+
+    >>> import numpy as np
+    >>> from symplatoon.stability import TrafficSetup
+    >>> spectra = SubsystemSpectra(TrafficSetup(), "MSL", 4)
+    >>> ev = spectra.evaluate(spectra.weight_matrix([{"hdv": 1000.0}, {"hdv": 300.0, 4: 100.0}, {4: 250.0}]))
+    >>> ev.magnitude_db.shape, ev.stable.tolist()
+    ((3, 2000), [False, False, True])
+    >>> np.round(ev.peak_db, 3).tolist(), np.round(ev.peak_frequency, 3).tolist()
+    ([207.516, 3.084, 0.0], [0.451, 0.174, 0.0])
+    >>> np.isnan(ev.local_omega).all(axis=1).tolist()  # the stable row needed no refinement
+    [False, False, True]
     """
 
     magnitude_db: NDArray[np.float64] = field(repr=False)

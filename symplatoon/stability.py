@@ -62,7 +62,15 @@ PAPER_GRID: tuple[float, ...] = tuple(round(0.1 * k, 10) for k in range(11))
 
 
 class Strategy(str, enum.Enum):
-    """How the CAVs of the flow are controlled."""
+    """How the CAVs of the flow are controlled.
+
+    Examples
+    --------
+    >>> [s.value for s in Strategy]
+    ['CACC', 'MPF', 'MSL']
+    >>> Strategy.CACC.topology is None, Strategy.MSL.topology
+    (True, <Topology.MSL: 'MSL'>)
+    """
 
     CACC = "CACC"  #: every CAV runs CACC (eq. 22); no platoons
     MPF = "MPF"  #: mixed platoons, CAV at the tail looking ahead
@@ -266,6 +274,21 @@ class StringStabilityResult:
         The verdict (see module docs).
     tolerance_db : float
     weights : MixtureWeights
+
+    Examples
+    --------
+    MSL with M = 4 is string unstable at 20 % penetration and stable at 30 %:
+
+    >>> analysis = StringStabilityAnalysis("MSL", 4)
+    >>> result = analysis.at(0.2)
+    >>> result.stable, round(result.peak_db, 3), round(result.peak_frequency, 2)
+    (False, 1.612, 0.14)
+    >>> result.low_frequency_coefficient > 0  # the magnitude leaves 0 dB upwards
+    True
+    >>> result.omega.shape == result.magnitude_db.shape, round(result.weights.hdv, 4)
+    (True, 0.4096)
+    >>> analysis.at(0.3).stable, analysis.at(0.3).peak_db
+    (True, 0.0)
     """
 
     strategy: Strategy
@@ -309,6 +332,14 @@ class CriticalPenetration:
         Whether the verdicts on the coarse scan switch from unstable to stable only once.
     reason : str
         Why ``critical`` is None, or what was noticed (non-monotone verdicts).
+
+    Examples
+    --------
+    >>> result = critical_penetration("MSL", 4)
+    >>> round(result.critical, 3), result.grid_critical, result.monotone, result.reason
+    (0.225, 0.3, True, '')
+    >>> result.peak_db_at_critical, result.to_dict()["critical_penetration"] == result.critical
+    (0.0, True)
     """
 
     strategy: Strategy

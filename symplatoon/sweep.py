@@ -38,7 +38,22 @@ _KEY = COLUMNS[:11]
 
 @dataclass(frozen=True)
 class RunTask:
-    """A group of runs sharing every input but the seed (picklable: plain values only)."""
+    """A group of runs sharing every input but the seed (picklable: plain values only).
+
+    Built by :meth:`SweepSpec.tasks` and executed by :func:`run_tasks`.
+
+    Examples
+    --------
+    >>> import pickle
+    >>> spec = SweepSpec(strategies=("MSL",), mps=(4,), penetrations=(0.2,), seeds=(0, 1, 2), n_vehicles=10)
+    >>> task = spec.tasks(chunk=2)[0]
+    >>> task.strategy, task.mps, task.penetration, task.seeds
+    ('MSL', 4, 0.2, (0, 1))
+    >>> task.keys()[0]  # the CSV key of the first run: the inputs, formatted as in the file
+    ('MSL', '4', '0.2', '0', '10', '150.0', '0.1', 'euler', 'ovm', '{}', '15.0')
+    >>> pickle.loads(pickle.dumps(task)) == task
+    True
+    """
 
     strategy: str
     mps: int
@@ -130,7 +145,20 @@ class SweepSpec:
 
 
 def run_tasks(task: RunTask) -> list[dict[str, Any]]:
-    """Run one task (in a worker process): one row per seed."""
+    """Run one task (in a worker process): one row per seed.
+
+    :func:`run_sweep` submits it to the executor; it can also be called directly.
+
+    Examples
+    --------
+    >>> spec = SweepSpec(strategies=("MSL",), mps=(4,), penetrations=(0.2,), seeds=(0, 1), n_vehicles=10,
+    ...                  duration=30.0)
+    >>> rows = run_tasks(spec.tasks()[0])
+    >>> [(row["seed"], row["cavs"], row["status"], round(row["sd"], 3)) for row in rows]
+    [(0, 2, 'ok', 7.95), (1, 2, 'ok', 7.995)]
+    >>> set(rows[0]) == set(COLUMNS)  # one value per CSV column
+    True
+    """
     from .models import model_from_name
     from .simulation import SimulationConfig, Simulator
     from .stability import TrafficSetup
@@ -152,7 +180,29 @@ def run_tasks(task: RunTask) -> list[dict[str, Any]]:
 
 
 def read_rows(path: Path) -> list[dict[str, str]]:
-    """The complete rows of a sweep CSV (a torn or malformed last line is left out)."""
+    """The complete rows of a sweep CSV (a torn or malformed last line is left out).
+
+    Values are the strings of the file; a missing file has no rows.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from concurrent.futures import ThreadPoolExecutor
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "sweep.csv"
+    >>> read_rows(path)
+    []
+    >>> spec = SweepSpec(strategies=("MSL",), mps=(4,), penetrations=(0.2,), seeds=(0, 1), n_vehicles=10,
+    ...                  duration=5.0)
+    >>> with ThreadPoolExecutor(1) as pool:
+    ...     _ = run_sweep(spec, path, executor=pool)
+    >>> rows = read_rows(path)
+    >>> len(rows), rows[0]["strategy"], rows[0]["seed"], rows[0]["status"]
+    (2, 'MSL', '0', 'ok')
+    >>> with open(path, "a", encoding="utf-8") as handle:  # an interrupted write
+    ...     _ = handle.write("MSL,4,0.2")
+    >>> len(read_rows(path))
+    2
+    """
     path = Path(path)
     if not path.exists():
         return []

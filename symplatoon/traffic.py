@@ -59,7 +59,15 @@ __all__ = [
 
 
 class Role(enum.IntEnum):
-    """What a vehicle is in a decomposition."""
+    """What a vehicle is in a decomposition.
+
+    Examples
+    --------
+    >>> [Role(r).name for r in decompose([1, 0, 0, 1, 1, 0], "MPF", 6).roles]
+    ['CAV', 'PLATOON_HDV', 'PLATOON_HDV', 'PLATOON_CAV', 'CAV', 'HDV']
+    >>> int(Role.PLATOON_CAV)
+    3
+    """
 
     HDV = 0  #: independent HDV (eq. 20)
     PLATOON_HDV = 1  #: HDV inside a mixed platoon
@@ -91,6 +99,18 @@ class Decomposition:
         :class:`Role` of every vehicle.
     platoon_cav, platoon_first, platoon_size : ndarray of int, shape (P,)
         Per mixed platoon, front to back: its CAV, its front vehicle and its size ``m``.
+
+    Examples
+    --------
+    >>> d = decompose([0, 0, 1, 0, 1, 1, 0, 0, 0], "MPF", 3)
+    >>> d.strategy, d.mps, d.n_vehicles
+    (<Strategy.MPF: 'MPF'>, 3, 9)
+    >>> d.roles.tolist()
+    [1, 1, 3, 1, 3, 2, 0, 0, 0]
+    >>> d.platoon_cav.tolist(), d.platoon_first.tolist(), d.platoon_size.tolist()
+    ([3, 5], [1, 4], [3, 2])
+    >>> d.counts(), d.roles.flags.writeable
+    ({'hdv': 3, 'cav': 1, 2: 1, 3: 1}, False)
     """
 
     strategy: Strategy
@@ -307,6 +327,20 @@ class RealisationStability:
         ``sum_k n_k c_k`` (the sign of the curvature of ``|G|^2`` at w = 0).
     stable : bool
         ``low_frequency_coefficient <= 0`` and ``peak_db <= tolerance_db``.
+
+    Examples
+    --------
+    One CAV in every group of four vehicles, placed so that each strategy forms 25 full
+    platoons of size 4: the MSL string is string stable, the MPF string is not (with M = 4,
+    MPF needs about 40 % of CAVs, see :func:`~symplatoon.stability.critical_penetration`):
+
+    >>> setup = TrafficSetup()
+    >>> msl = string_stability_of(decompose([1, 0, 0, 0] * 25, "MSL", 4), setup)
+    >>> msl.counts, msl.stable, msl.peak_db
+    ({'hdv': 0, 'cav': 0, 2: 0, 3: 0, 4: 25}, True, 0.0)
+    >>> mpf = string_stability_of(decompose([0, 0, 0, 1] * 25, "MPF", 4), setup)
+    >>> mpf.counts, mpf.stable, round(mpf.peak_db, 3), round(mpf.peak_frequency, 3)
+    ({'hdv': 0, 'cav': 0, 2: 0, 3: 0, 4: 25}, False, 0.262, 0.154)
     """
 
     strategy: Strategy
@@ -358,6 +392,17 @@ class MonteCarloStability:
         Every realisation's verdict.
     mean_field : StringStabilityResult
         The mean-field criterion at the same ``p``, ``M`` and ``N``.
+
+    Examples
+    --------
+    Just above the mean-field critical rate of MSL with M = 4 (about 0.225), a fifth of the
+    placements of 1000 vehicles are still string unstable:
+
+    >>> mc = monte_carlo_stability("MSL", 4, 0.23, placements=40, seed=0)
+    >>> mc.n_vehicles, mc.peaks_db.shape, mc.mean_field.stable, mc.stable_fraction
+    (1000, (40,), True, 0.8)
+    >>> round(mc.to_dict()["peak_db_q95"], 3)
+    0.036
     """
 
     strategy: Strategy

@@ -234,6 +234,20 @@ class StateSpaceResponse:
     ----------
     A, H, C : ndarray
         Closed-loop matrix ``A - B K``, disturbance input and output.
+
+    Examples
+    --------
+    One OVM vehicle (eq. 20): unit DC gain, but a magnitude above 1 at low frequency, so a
+    string of such vehicles amplifies disturbances:
+
+    >>> from symplatoon.models import ovm
+    >>> G = car_following_state_space(ovm().linearize(15.0))
+    >>> round(G.dc_gain, 12), np.round(G.magnitude_db([0.1, 0.45, 10.0]), 4).tolist()
+    (1.0, [0.0211, 0.2075, -20.884])
+    >>> round(G.low_frequency_coefficient, 6)
+    0.500927
+    >>> np.round(G.transfer_function().den, 6).tolist()
+    [1.0, 1.5, 0.942478]
     """
 
     A: NDArray[np.float64]

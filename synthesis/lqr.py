@@ -34,6 +34,19 @@ class LQRResult:
         Eigenvalues of ``A - B K``.
     riccati_residual : float
         Relative Frobenius norm of the Riccati residual.
+
+    Examples
+    --------
+    The double integrator with unit weights:
+
+    >>> import numpy as np
+    >>> res = lqr([[0, 1], [0, 0]], [[0], [1]], np.eye(2), 1.0)
+    >>> np.round(res.K, 6).tolist(), np.round(res.P, 6).tolist()
+    ([[1.0, 1.732051]], [[1.732051, 1.0], [1.0, 1.732051]])
+    >>> np.round(np.sort_complex(res.closed_loop_poles), 6).tolist()
+    [(-0.866025-0.5j), (-0.866025+0.5j)]
+    >>> res.riccati_residual < 1e-10, round(res.cost, 6)
+    (True, 2.732051)
     """
 
     K: NDArray[np.float64]

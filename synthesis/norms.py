@@ -46,6 +46,16 @@ class HinfNorm:
         ``sigma_max(D)`` at infinite frequency.
     iterations : int
         Level-set iterations used.
+
+    Examples
+    --------
+    ``1 / (s + 1)`` is largest at DC; the resonance ``1 / (s^2 + 0.2 s + 1)`` peaks near 1 rad/s:
+
+    >>> hinf_norm(-1.0, 1.0, 1.0)
+    HinfNorm(norm=1.0, peak_frequency=0.0, iterations=1)
+    >>> result = hinf_norm([[0, 1], [-1, -0.2]], [[0], [1]], [[1, 0]])
+    >>> round(result.norm, 6), round(result.peak_frequency, 6), result.iterations >= 1
+    (5.025189, 0.989949, True)
     """
 
     norm: float

@@ -71,6 +71,17 @@ class ClosedLoop:
         ``Bw``.
     C : ndarray, shape (nz, n)
         ``Cz - Dzu K``.
+
+    Examples
+    --------
+    ``dx = u + w``, ``z = [x; u]`` under ``u = -x``; the loop feeds the norm functions directly:
+
+    >>> from synthesis import h2_norm, hinf_norm
+    >>> loop = GeneralizedPlant.from_weights(A=0.0, Bw=1.0, Bu=1.0, Q=1.0, R=1.0).closed_loop([[1.0]])
+    >>> loop.A.tolist(), loop.B.tolist(), loop.C.tolist()
+    ([[-1.0]], [[1.0]], [[1.0], [-1.0]])
+    >>> round(h2_norm(loop.A, loop.B, loop.C), 6), round(hinf_norm(loop.A, loop.B, loop.C).norm, 6)
+    (1.0, 1.414214)
     """
 
     A: NDArray[np.float64]

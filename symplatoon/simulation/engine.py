@@ -60,7 +60,24 @@ __all__ = ["SimulationConfig", "SimulationResult", "Simulator", "simulate", "Sta
 
 
 class Status:
-    """Codes of :attr:`SimulationResult.status`."""
+    """Codes of :attr:`SimulationResult.status`.
+
+    Examples
+    --------
+    >>> Status.OK, Status.COLLISION, Status.NON_FINITE
+    (0, 1, 2)
+
+    Five HDVs behind a head that brakes at 6 m/s^2 (they can brake at 2 m/s^2 only): the
+    first follower hits the head, which stops the run:
+
+    >>> from symplatoon.simulation import EmergencyBraking
+    >>> result = simulate("CACC", 4, 0.0, seed=0, n_vehicles=5, profile=EmergencyBraking(),
+    ...                   config=SimulationConfig(duration=30.0))
+    >>> bool(result.status[0] == Status.COLLISION), int(result.stop_vehicle[0]), round(float(result.stop_time[0]), 1)
+    (True, 1, 12.8)
+    >>> result.summary()["status"]
+    'collision'
+    """
 
     OK = 0
     COLLISION = 1  #: a gap <= 0
@@ -166,6 +183,22 @@ class SimulationResult:
     t : ndarray (samples,) or None
     x, v : ndarray (samples, B, N + 1) or None
         Front-bumper positions (head at 0 m at t = 0) and velocities, NaN after a stop.
+
+    Examples
+    --------
+    Two placements of 20 vehicles under the paper's perturbation (eq. 30, a 3 m/s dip):
+
+    >>> import numpy as np
+    >>> result = simulate("MSL", 6, 0.2, seed=0, n_vehicles=20, n_runs=2, config=SimulationConfig(duration=30.0))
+    >>> result.n_runs, result.sd.shape, result.peak_deviation.shape, result.failed.tolist()
+    (2, (2,), (2, 21), [False, False])
+    >>> np.round(result.peak_deviation[:, 0], 3).tolist()  # the head's dip
+    [3.0, 3.0]
+    >>> result.x is None  # only the metrics, unless SimulationConfig(record=True)
+    True
+    >>> row = result.summary(0)
+    >>> row["status"], row["cavs"], round(row["min_gap"], 2)
+    ('ok', 4, 14.3)
     """
 
     strategy: Strategy

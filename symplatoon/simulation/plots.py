@@ -57,7 +57,26 @@ def plot_velocity_field(result: SimulationResult, index: int = 0, ax: matplotlib
 
 
 def figure3(results: Mapping[tuple[str, float], SimulationResult]) -> matplotlib.figure.Figure:
-    """Paper Fig. 3: one velocity field per (strategy, penetration), strategies as rows, rates as columns."""
+    """Paper Fig. 3: one velocity field per (strategy, penetration), strategies as rows, rates as columns.
+
+    ``results`` needs recorded trajectories (:func:`~symplatoon.simulation.reproduce.figure3_runs`
+    gives them); all panels share one colour scale.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import matplotlib.pyplot as plt
+    >>> from symplatoon.simulation import SimulationConfig
+    >>> from symplatoon.simulation.reproduce import figure3_runs
+    >>> from symplatoon.stability import TrafficSetup
+    >>> runs = figure3_runs(rates=(0.2,), setup=TrafficSetup(), config=SimulationConfig(duration=20.0, record=True))
+    >>> fig = figure3(runs)
+    >>> [ax.get_title() for ax in fig.axes[:3]]  # each panel also has a colour bar
+    ['CACC with 20% penetration rate (M = 6)', 'MPF with 20% penetration rate (M = 6)',
+     'MSL with 20% penetration rate (M = 6)']
+    >>> plt.close(fig)
+    """
     import matplotlib.pyplot as plt
 
     strategies = list(dict.fromkeys(key[0] for key in results))
@@ -75,7 +94,25 @@ def figure3(results: Mapping[tuple[str, float], SimulationResult]) -> matplotlib
 
 
 def figure4(summary: pandas.DataFrame) -> matplotlib.figure.Figure:
-    """Paper Fig. 4 from :func:`~symplatoon.simulation.reproduce.figure4_summary`: mean with a 10-90 % band."""
+    """Paper Fig. 4 from :func:`~symplatoon.simulation.reproduce.figure4_summary`: mean with a 10-90 % band.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import matplotlib.pyplot as plt
+    >>> from symplatoon.simulation import SimulationConfig
+    >>> from symplatoon.simulation.reproduce import figure4_runs, figure4_summary
+    >>> from symplatoon.stability import TrafficSetup
+    >>> runs = figure4_runs(placements=2, rates=(0.2, 0.4), mps=(4,), setup=TrafficSetup(),
+    ...                     config=SimulationConfig(duration=30.0))
+    >>> fig = figure4(figure4_summary(runs))
+    >>> [ax.get_title() for ax in fig.axes]
+    ['SD index comparison', 'MAD index comparison']
+    >>> [line.get_label() for line in fig.axes[0].get_lines()]
+    ['CACC', 'MPF, M = 4', 'MSL, M = 4']
+    >>> plt.close(fig)
+    """
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), constrained_layout=True)

@@ -37,7 +37,23 @@ def _placements(n_vehicles: int, rates: Sequence[float], placements: int, seed: 
 def figure3_runs(*, seed: int = 0, rates: Sequence[float] = (0.1, 0.2), mps: int = 6,
                  setup: TrafficSetup | None = None,
                  config: SimulationConfig | None = None) -> dict[tuple[str, float], SimulationResult]:
-    """One recorded run per (strategy, rate) of Fig. 3, the same placement for the three strategies."""
+    """One recorded run per (strategy, rate) of Fig. 3, the same placement for the three strategies.
+
+    The string has 100 vehicles; ``config`` defaults to the paper's (150 s, recorded).
+
+    Examples
+    --------
+    A short run at one rate (a shared ``setup`` linearizes the models once):
+
+    >>> runs = figure3_runs(rates=(0.2,), setup=TrafficSetup(), config=SimulationConfig(duration=20.0, record=True))
+    >>> sorted(runs)
+    [('CACC', 0.2), ('MPF', 0.2), ('MSL', 0.2)]
+    >>> runs[("MSL", 0.2)].v.shape  # (samples, one run, head + 100 vehicles)
+    (201, 1, 101)
+    >>> placements = [runs[(s, 0.2)].decompositions[0].cav for s in ("CACC", "MPF", "MSL")]
+    >>> [int(cav.sum()) for cav in placements], bool((placements[0] == placements[2]).all())
+    ([20, 20, 20], True)
+    """
     config = SimulationConfig(record=True) if config is None else config
     cav = _placements(100, rates, 1, seed)
     results = {}
@@ -51,7 +67,21 @@ def figure3_runs(*, seed: int = 0, rates: Sequence[float] = (0.1, 0.2), mps: int
 def figure4_runs(*, placements: int = 20, seed: int = 0, rates: Sequence[float] = PENETRATIONS,
                  mps: Sequence[int] = (4, 6, 8), setup: TrafficSetup | None = None,
                  config: SimulationConfig | None = None) -> pandas.DataFrame:
-    """One row per simulated run of Fig. 4 (CACC once per rate: it has no platoons, so no M)."""
+    """One row per simulated run of Fig. 4 (CACC once per rate: it has no platoons, so no M).
+
+    Every rate gets ``placements`` random placements of 100 vehicles, shared by the strategies.
+
+    Examples
+    --------
+    >>> runs = figure4_runs(placements=2, rates=(0.2, 0.4), mps=(4,), setup=TrafficSetup(),
+    ...                     config=SimulationConfig(duration=40.0))
+    >>> runs.shape, list(runs.columns)
+    ((12, 9), ['strategy', 'mps', 'penetration', 'placement', 'sd', 'mad', 'amplification', 'min_gap', 'collision'])
+    >>> runs.groupby("strategy").size().to_dict(), int(runs["mps"].isna().sum())
+    ({'CACC': 4, 'MPF': 4, 'MSL': 4}, 4)
+    >>> runs.loc[runs["strategy"] == "MSL", "sd"].round(3).tolist()
+    [5.68, 5.462, 5.342, 5.6]
+    """
     import pandas
 
     placements = integer("placements", placements, low=1)
@@ -69,7 +99,25 @@ def figure4_runs(*, placements: int = 20, seed: int = 0, rates: Sequence[float] 
 
 
 def figure4_summary(runs: pandas.DataFrame) -> pandas.DataFrame:
-    """Mean, standard deviation and 10 / 90 % quantiles of SD and MAD per (strategy, M, rate)."""
+    """Mean, standard deviation and 10 / 90 % quantiles of SD and MAD per (strategy, M, rate).
+
+    Also the number of ``runs`` and of ``collisions`` per point.
+
+    Examples
+    --------
+    >>> runs = figure4_runs(placements=2, rates=(0.2, 0.4), mps=(4,), setup=TrafficSetup(),
+    ...                     config=SimulationConfig(duration=40.0))
+    >>> summary = figure4_summary(runs)
+    >>> columns = ["strategy", "mps", "penetration", "runs", "collisions", "sd_mean"]
+    >>> print(summary[columns].round(3).to_string(index=False))
+    strategy  mps  penetration  runs  collisions  sd_mean
+        CACC  NaN          0.2     2           0    6.620
+        CACC  NaN          0.4     2           0    6.087
+         MPF  4.0          0.2     2           0    6.379
+         MPF  4.0          0.4     2           0    5.890
+         MSL  4.0          0.2     2           0    5.571
+         MSL  4.0          0.4     2           0    5.471
+    """
     grouped = runs.groupby(["strategy", "mps", "penetration"], sort=False, dropna=False)
     columns = {}
     for metric in ("sd", "mad"):

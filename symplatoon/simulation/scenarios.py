@@ -23,7 +23,26 @@ __all__ = ["HeadProfile", "PaperPerturbation", "Sinusoid", "EmergencyBraking", "
 
 @runtime_checkable
 class HeadProfile(Protocol):
-    """What the engine needs from a scenario."""
+    """What the engine needs from a scenario.
+
+    Examples
+    --------
+    Any object with ``v_eq`` and a vectorised ``velocity(t)`` will do, here a 1 m/s step down
+    at t = 5 s:
+
+    >>> import numpy as np
+    >>> from symplatoon.simulation import SimulationConfig, simulate
+    >>> class Step:
+    ...     v_eq = 15.0
+    ...     def velocity(self, t):
+    ...         return np.where(t < 5.0, 15.0, 14.0)
+    >>> isinstance(Step(), HeadProfile), isinstance(PaperPerturbation(), HeadProfile)
+    (True, True)
+    >>> result = simulate("MSL", 4, 0.25, seed=0, n_vehicles=8, profile=Step(),
+    ...                   config=SimulationConfig(duration=40.0))
+    >>> result.summary()["status"], round(float(result.peak_deviation[0, 0]), 3)
+    ('ok', 1.0)
+    """
 
     v_eq: float
 

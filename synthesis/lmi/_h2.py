@@ -36,6 +36,21 @@ class H2Result:
         Lyapunov matrix of the certificate.
     solve : SolveInfo
     certificate : Certificate
+
+    Examples
+    --------
+    ``dx = u + w`` with unit weights: the H2 gain is the LQR gain ``K = 1``, and the exact
+    cost lies below the bound certified by ``X``:
+
+    >>> import numpy as np
+    >>> from synthesis import GeneralizedPlant, h2_synthesis, lqr
+    >>> result = h2_synthesis(GeneralizedPlant.from_weights(A=0.0, Bw=1.0, Bu=1.0, Q=1.0, R=1.0))
+    >>> np.round(result.K, 4).tolist(), round(result.cost, 6), bool(result.bound >= result.cost)
+    ([[1.0]], 1.0, True)
+    >>> bool(np.allclose(result.K, lqr(0.0, 1.0, 1.0, 1.0).K, atol=1e-6))
+    True
+    >>> np.round(result.closed_loop_poles.real, 4).tolist(), result.solve.status
+    ([-1.0], 'optimal')
     """
 
     K: NDArray[np.float64]

@@ -53,6 +53,22 @@ class HinfResult:
     solve : SolveInfo
         Of the last program solved.
     certificate : Certificate
+
+    Examples
+    --------
+    ``dx = -x + w + u``, ``z = [x; u]``: the optimal level is ``1 / sqrt(2)`` at ``K = 1``.
+    A 10 % backoff certifies ``gamma = 1.1 gamma_optimal`` with a smaller gain:
+
+    >>> from synthesis import GeneralizedPlant, hinf_synthesis
+    >>> plant = GeneralizedPlant.from_weights(A=-1.0, Bw=1.0, Bu=1.0, Q=1.0, R=1.0)
+    >>> result = hinf_synthesis(plant)
+    >>> round(float(result.K[0, 0]), 3), round(result.gamma, 5), round(result.achieved, 5), result.peak_frequency
+    (1.0, 0.70711, 0.70711, 0.0)
+    >>> backed = hinf_synthesis(plant, backoff=0.1)
+    >>> round(backed.gamma_optimal, 5), round(backed.gamma / backed.gamma_optimal, 4)
+    (0.70711, 1.1)
+    >>> bool(backed.K[0, 0] < result.K[0, 0]), bool(backed.achieved <= backed.gamma)
+    (True, True)
     """
 
     K: NDArray[np.float64]
@@ -73,7 +89,29 @@ class HinfResult:
 
 @dataclass(frozen=True, eq=False)
 class LMIBound:
-    """Result of :func:`hinf_lmi_bound`: a certified H-infinity bound of a fixed system."""
+    """Result of :func:`hinf_lmi_bound`: a certified H-infinity bound of a fixed system.
+
+    Attributes
+    ----------
+    gamma : float
+        Certified bound on the H-infinity norm.
+    X : ndarray
+        Lyapunov matrix of the certificate.
+    solve : SolveInfo
+    certificate : Certificate
+
+    Examples
+    --------
+    ``1 / (s + 2)`` has H-infinity norm 1/2 (at DC); the LMI bound agrees with the
+    level-set computation of :func:`synthesis.norms.hinf_norm`:
+
+    >>> from synthesis import hinf_norm
+    >>> bound = hinf_lmi_bound(-2.0, 1.0, 1.0)
+    >>> round(bound.gamma, 5), round(hinf_norm(-2.0, 1.0, 1.0).norm, 5), bound.X.shape
+    (0.5, 0.5, (1, 1))
+    >>> bound.solve.status, bool(bound.certificate.lmi_max_eigenvalue < 0)
+    ('optimal', True)
+    """
 
     gamma: float
     X: NDArray[np.float64]

@@ -76,6 +76,15 @@ class SolveInfo:
         Seconds for the whole call (cvxpy compilation included).
     iterations : int or None
         Solver iterations, when reported.
+
+    Examples
+    --------
+    Every LMI result carries one (``solver=None`` tries Clarabel first):
+
+    >>> from synthesis import hinf_lmi_bound
+    >>> info = hinf_lmi_bound(-2.0, 1.0, 1.0).solve
+    >>> info.solver, info.status, isinstance(info.iterations, int), info.wall_time >= 0.0
+    ('CLARABEL', 'optimal', True, True)
     """
 
     solver: str
@@ -98,6 +107,15 @@ class Certificate:
         ``Acl X + X Acl' + Bw Bw'`` for both the H2 and the bounded-real-lemma programs.
     margin : float
         The margin ``eps`` the program imposed (``X >= eps I``, ``LMI <= -eps I``).
+
+    Examples
+    --------
+    The certificate of an H2 design: ``X > 0`` and a negative definite Lyapunov block:
+
+    >>> from synthesis import GeneralizedPlant, h2_synthesis
+    >>> cert = h2_synthesis(GeneralizedPlant.from_weights(A=0.0, Bw=1.0, Bu=1.0, Q=1.0, R=1.0)).certificate
+    >>> bool(cert.lyapunov_min_eigenvalue > cert.margin), bool(cert.lmi_max_eigenvalue < -cert.margin), cert.margin
+    (True, True, 1e-08)
     """
 
     lyapunov_min_eigenvalue: float

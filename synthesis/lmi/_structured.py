@@ -68,6 +68,26 @@ class StructuredHinfResult:
     certificate : Certificate
     seconds : float
         Wall time of the whole design.
+
+    Examples
+    --------
+    A lightly damped oscillator with velocity feedback only (``pattern = [[False, True]]``),
+    improved by the local search from a hand-picked gain:
+
+    >>> import numpy as np
+    >>> from synthesis import GeneralizedPlant, structured_hinf_synthesis
+    >>> plant = GeneralizedPlant.from_weights(A=[[0.0, 1.0], [-1.0, -0.2]], Bw=[[0.0], [1.0]],
+    ...                                       Bu=[[0.0], [1.0]], Q=np.eye(2), R=1.0)
+    >>> result = structured_hinf_synthesis(plant, [[False, True]], method="nonsmooth", initial=[[0.0, 1.0]])
+    >>> result.method, result.pattern.tolist(), float(result.K[0, 0])
+    ('nonsmooth', [[False, True]], 0.0)
+    >>> round(result.initial_achieved, 4), round(result.achieved, 4), result.evaluations > 0
+    (1.4794, 1.0, True)
+    >>> bool(result.achieved <= result.bound), result.solve.status
+    (True, 'optimal')
+
+    Without position feedback the DC gain from ``w`` to the position is 1 whatever the gain,
+    so 1.0 is the best this pattern can do.
     """
 
     K: NDArray[np.float64]
@@ -124,6 +144,20 @@ def hinf_gradient(plant: GeneralizedPlant, K: NDArray[np.float64],
     With ``Phi = (jwI - A + Bu K)^-1`` and top singular vectors ``u, v`` of
     ``T = (Cz - Dzu K) Phi Bw``: ``d sigma / dK = -Re[(u^H (Dzu + Ccl Phi Bu))' (Phi Bw v)']``.
     At the peak frequency of a simple peak this is the gradient of the H-infinity norm.
+
+    Examples
+    --------
+    For ``dx = -x + w + u``, ``z = [x; u]`` at DC, ``sigma(K) = sqrt(1 + K^2) / (1 + K)`` and
+    ``d sigma / dK = (K - 1) / ((1 + K)^2 sqrt(1 + K^2))``; it vanishes at the optimum ``K = 1``:
+
+    >>> import numpy as np
+    >>> from synthesis import GeneralizedPlant
+    >>> plant = GeneralizedPlant.from_weights(A=-1.0, Bw=1.0, Bu=1.0, Q=1.0, R=1.0)
+    >>> sigma, gradient = hinf_gradient(plant, [[0.5]], 0.0)
+    >>> round(sigma, 6), np.round(gradient, 6).tolist(), round((0.5 - 1) / (1.5 ** 2 * 1.25 ** 0.5), 6)
+    (0.745356, [[-0.198762]], -0.198762)
+    >>> bool(abs(hinf_gradient(plant, [[1.0]], 0.0)[1][0, 0]) < 1e-12)
+    True
     """
     loop = plant.closed_loop(K)
     n = plant.n_states
