@@ -269,7 +269,8 @@ class StringStabilityResult:
     peak_db, peak_frequency : float
         Supremum of the magnitude (including the 0 dB limit at w -> 0) and where it sits.
     low_frequency_coefficient : float
-        ``sum_k p_k c_k``; positive means unstable however small the bump.
+        ``N sum_k p_k c_k`` (the curvature of ``|G_flow(jw)|^2`` at w = 0 is this times
+        ``ln 10 / 10`` in dB); positive means unstable however small the bump.
     stable : bool
         The verdict (see module docs).
     tolerance_db : float

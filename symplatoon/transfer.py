@@ -338,7 +338,11 @@ def car_following_state_space(linearization: Linearization) -> StateSpaceRespons
 def symbolic_closed_loop(topology: Topology | str, m: int, simplify: bool = True) -> tuple[sp.Expr, tuple[sp.Symbol, ...]]:
     """``G_m(s)`` with ``alpha1..3`` and the gain entries ``k_1..k_2m`` as sympy symbols.
 
-    Returns the rational expression and the gain symbols. Practical for ``m <= 3``.
+    Returns the rational expression and the gain symbols. Practical for ``m <= 3``. With
+    ``simplify=True`` numerator and denominator are expanded and their polynomial gcd is
+    cancelled (``sympy.cancel``: deterministic, about 1 s for m = 3). ``sympy.factor`` is not
+    applied: its multivariate factorisation picks random evaluation points and was seen to take
+    from 0.05 s to minutes on the same input; call it yourself if you want factors.
 
     Examples
     --------
@@ -355,6 +359,6 @@ def symbolic_closed_loop(topology: Topology | str, m: int, simplify: bool = True
     denominator = pencil.det(method="berkowitz")
     G = numerator / denominator
     if simplify:
-        G = sp.factor(sp.cancel(sp.expand(numerator)) / sp.expand(denominator))
+        G = sp.cancel(sp.expand(numerator) / sp.expand(denominator))
     return G, tuple(gains)
 

@@ -180,3 +180,33 @@ def test_hdv_string_stability_closed_form(a1, a2, a3):
         s_peak = 1j * math.sqrt(-margin / 2)
         assert abs((a3 * s_peak + a1) / (s_peak**2 + a2 * s_peak + a1)) > 1.0
         assert magnitude.max() > 1.0
+
+
+def test_sympy_solve_is_time_bounded(monkeypatch):
+    """An FVD law on which sympy.solve runs for minutes falls back to the numeric root in time."""
+    import time
+
+    import symplatoon.models.base as base
+
+    monkeypatch.setattr(base, "_SOLVE_SECONDS", 0.5)
+    k, lam, v1, v2, c1, c2, lc = sp.symbols("k lam V1 V2 C1 C2 lc")
+    jiang = CarFollowingModel(
+        "FVD-Jiang", k * (v1 + v2 * sp.tanh(c1 * (S - lc) - c2) - V) + lam * DS,
+        {"k": 0.41, "lam": 0.5, "V1": 6.75, "V2": 7.91, "C1": 0.13, "C2": 1.57, "lc": 5.0},
+        spacing_range=(0, 200), velocity_range=(v1 - v2, v1 + v2))
+    start = time.perf_counter()
+    s_eq, method = jiang.equilibrium(10.0)
+    assert time.perf_counter() - start < 10.0
+    assert method == "numeric"
+    assert 6.75 + 7.91 * math.tanh(0.13 * (s_eq - 5.0) - 1.57) == pytest.approx(10.0, abs=1e-12)
+
+
+def test_closed_form_equilibrium_in_a_worker_thread():
+    """Off the main thread sympy cannot be interrupted: only rational laws are solved symbolically."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(1) as pool:
+        idm_method = pool.submit(lambda: idm().equilibrium(15.0)[1]).result()
+        ovm_result = pool.submit(lambda: ovm().equilibrium(15.0)).result()
+    assert idm_method == "closed form"
+    assert ovm_result[1] == "numeric" and ovm_result[0] == pytest.approx(17.0, abs=1e-10)

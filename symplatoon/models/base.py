@@ -41,6 +41,46 @@ _STATE_NAMES = {"s": S, "ds": DS, "v": V}
 
 #: Absolute acceleration residual (m/s^2) below which a candidate equilibrium is accepted.
 _RESIDUAL = 1e-8
+#: Time budget of ``sympy.solve`` for a closed-form equilibrium; past it the numeric root is used.
+_SOLVE_SECONDS = 5.0
+
+
+class _SolveTimeout(Exception):
+    pass
+
+
+def _solve_within(expr: sp.Expr, symbol: sp.Symbol, seconds: float) -> list[Any] | None:
+    """``sympy.solve(expr, symbol)``, or None if it fails or runs past ``seconds``.
+
+    sympy can run for minutes on innocent-looking transcendental equations (an FVD law with
+    ``tanh(C1 (s - lc) - C2)`` was seen to), so the attempt is bounded by ``SIGALRM`` when
+    called from the main thread of a POSIX process. Elsewhere (worker threads, Windows) there
+    is no safe way to interrupt sympy, and only polynomial or rational equations, which sympy
+    solves quickly, are attempted; the numeric root takes over otherwise.
+    """
+    import signal
+    import threading
+
+    bounded = hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread()
+    if not bounded and not sp.together(expr).as_numer_denom()[0].is_polynomial(symbol):
+        return None
+
+    def alarm(signum: int, frame: Any) -> None:
+        raise _SolveTimeout
+
+    previous = signal.signal(signal.SIGALRM, alarm) if bounded else None
+    if bounded:
+        signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return list(sp.solve(expr, symbol))
+    except (_SolveTimeout, NotImplementedError, ValueError, TypeError, AttributeError):
+        return None
+    finally:
+        if bounded:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, previous)
 
 
 @dataclass(frozen=True)
@@ -222,7 +262,7 @@ class CarFollowingModel:
         object.__setattr__(self, "velocity_range", tuple(self._canonicalize(sp.sympify(b)) for b in self.velocity_range))
         object.__setattr__(self, "constraints", tuple(self._canonicalize(sp.sympify(c)) for c in self.constraints))
         for constraint in self.constraints:
-            holds = constraint.subs(self._values_by_symbol)
+            holds = constraint.subs(self.symbol_values)
             if holds is not sp.true:
                 values = ", ".join(f"{sym}={self.values[str(sym)]:g}" for sym in sorted(constraint.free_symbols, key=str))
                 raise ParameterError(f"model {self.name}: parameters must satisfy {constraint}; got {values}")
@@ -248,7 +288,19 @@ class CarFollowingModel:
         return {p.name: p.symbol for p in self.parameters}
 
     @property
-    def _values_by_symbol(self) -> dict[sp.Symbol, float]:
+    def symbol_values(self) -> dict[sp.Symbol, float]:
+        """Parameter values keyed by their sympy symbols, for ``expr.subs(model.symbol_values)``.
+
+        (``expr.subs(model.values)`` would not work: sympy turns string keys into symbols
+        without the ``real=True`` assumption, which do not match the model's.)
+
+        Examples
+        --------
+        >>> from symplatoon.models import cacc
+        >>> model = cacc()
+        >>> model.symbolic_alphas()[2].subs(model.symbol_values)
+        0.714285714285714
+        """
         return {p.symbol: p.value for p in self.parameters}
 
     def with_parameters(self, **values: float) -> CarFollowingModel:
@@ -273,7 +325,7 @@ class CarFollowingModel:
     @cached_property
     def numeric_acceleration(self) -> sp.Expr:
         """The acceleration with the parameter values substituted (only s, ds, v remain)."""
-        return self.acceleration.xreplace(self._values_by_symbol)
+        return self.acceleration.xreplace(self.symbol_values)
 
     def partial_derivatives(self, numeric: bool = False) -> tuple[sp.Expr, sp.Expr, sp.Expr]:
         """Symbolic ``(f_s, f_ds, f_v)``; with ``numeric=True`` the parameters are substituted."""
@@ -293,7 +345,7 @@ class CarFollowingModel:
         return (f_s, sp.simplify(f_ds - f_v), f_ds)
 
     def _range(self, bounds: tuple[Any, Any]) -> tuple[float, float]:
-        low, high = (float(sp.sympify(b).xreplace(self._values_by_symbol)) for b in bounds)
+        low, high = (float(sp.sympify(b).xreplace(self.symbol_values)) for b in bounds)
         return low, high
 
     @property
@@ -373,11 +425,8 @@ class CarFollowingModel:
         for branch in branches:
             if S not in branch.free_symbols:
                 continue
-            try:
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    found = sp.solve(branch, S)
-            except (NotImplementedError, ValueError, TypeError, AttributeError):
+            found = _solve_within(branch, S, _SOLVE_SECONDS)
+            if found is None:
                 continue
             solutions.extend(sp.lambdify(V, sol, modules="numpy") for sol in found if isinstance(sol, sp.Expr))
         return tuple(solutions)
