@@ -35,6 +35,8 @@ __all__ = ["callback", "run_euler"]
 
 _SIGNATURE = numba.types.float64(numba.types.float64, numba.types.float64, numba.types.float64)
 _OK, _COLLISION, _NON_FINITE = 0, 1, 2  # engine.Status codes
+#: ``s > h v (1 + 1e-12)`` implies ``fl(s / v) > h`` whatever the rounding (NaN and inf fail the test).
+_NO_CLOSER = 1.0 + 1e-12
 
 
 @lru_cache(maxsize=128)
@@ -192,7 +194,8 @@ def _advance(b, y, z, ds, dev, square, accel, head, dt, v_eq, vmax, vmin):  # ty
         z[b, q - 1] = s
         ds[b, q - 1] = z[b, n + q - 1] - v
         gap = _min(gap, s)
-        headway = _min(headway, s / v)
+        if not s > headway * v * _NO_CLOSER:  # else s / v > headway for sure: spare the division
+            headway = _min(headway, s / v)
     return _sum(dev[b], 0, n), _sum(square[b], 0, n), gap, headway
 
 
