@@ -46,7 +46,7 @@ _SOLVE_SECONDS = 5.0
 
 
 class _SolveTimeout(Exception):
-    pass
+    """Raised by the SIGALRM handler of :func:`_solve_within` to stop ``sympy.solve``."""
 
 
 def _solve_within(expr: sp.Expr, symbol: sp.Symbol, seconds: float) -> list[Any] | None:
