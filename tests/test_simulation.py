@@ -71,8 +71,8 @@ def test_determinism_and_batch_independence():
     assert np.array_equal(a.v, b.v) and np.array_equal(a.sd, b.sd) and np.array_equal(a.mad, b.mad)
     single = Simulator("MPF", 6, config=SHORT).run(a.decompositions[2])
     assert np.array_equal(single.v[:, 0], a.v[:, 2]) and single.sd[0] == a.sd[2]
-    threaded = Simulator("MPF", 6, config=SimulationConfig(duration=40.0, threads=2, block_elements=30)).run(
-        list(a.decompositions))
+    threaded = Simulator("MPF", 6, config=SimulationConfig(duration=40.0, threads=2, block_elements=30,
+                                                           backend="numpy")).run(list(a.decompositions))
     assert np.array_equal(threaded.sd, a.sd)
 
 

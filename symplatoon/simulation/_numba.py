@@ -4,17 +4,21 @@ Imported only when that backend runs; ``import symplatoon`` never imports numba.
 
 One jitted function advances every realisation of a batch (``prange`` over rows) through all
 steps and, per step, does what :class:`~symplatoon.simulation.engine.Simulator` does with
-numpy: gaps and ``ds``, the HDV / CACC / platoon-CAV accelerations (the car-following laws
-are the models' :meth:`~symplatoon.models.CarFollowingModel.compiled_acceleration`, so they
-come from the same sympy expressions), clipping, the velocity floor, the position update,
-the head profile, the metrics of :class:`~symplatoon.simulation.metrics.MetricAccumulator`
-and the collision / non-finite checks, in the same order and with the same rounding
-(fastmath off, numpy's error model, and the per-sample sums over vehicles in numpy's
-pairwise order), so the two backends give the same bits wherever the models' compiled laws
-round as their numpy versions do (the tests check 1e-9).
+numpy: gaps and ``ds``, the HDV / CACC / platoon-CAV accelerations, clipping, the velocity
+floor, the position update, the head profile, the metrics of
+:class:`~symplatoon.simulation.metrics.MetricAccumulator` and the collision / non-finite
+checks, in the same order and with the same rounding (fastmath off, numpy's error model, and
+the per-sample sums over vehicles in numpy's pairwise order). The laws come from the models'
+sympy expressions: the CACC law as the CAV model's
+:meth:`~symplatoon.models.CarFollowingModel.compiled_acceleration`, the HDV law as a row
+callback (:func:`symplatoon.simulation._row_law.row_law`: the whole row at once, vectorised,
+with ``cos``/``sin`` kernels faithful to an ulp but not libm's bits). So the two backends
+agree to rounding, not bit for bit (the tests check 1e-9 and the same stops); with a law that
+has no ``cos``/``sin`` they give the same bits.
 
-The models enter as C callbacks of one fixed type, so the loop compiles once, and is cached
-on disk (``cache=True``), for every model; a process pays the compilation (seconds) once.
+The models enter as C callbacks of fixed types, so the loop compiles once, and is cached
+on disk (``cache=True``), for every model; a process pays the compilation (seconds) once,
+and each law's callback (a fraction of a second).
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from typing import Any
 import numba
 import numpy as np
 from numba import prange
+from numba.extending import intrinsic
 from numpy.typing import NDArray
 
 from ._layout import CACC, PLATOON, RowTables
@@ -47,6 +52,16 @@ def callback(jitted: Any) -> Any:
         return jitted(s, ds, v)
 
     return numba.cfunc(_SIGNATURE, error_model="numpy")(call)
+
+
+@intrinsic
+def _data(typingctx, array):  # type: ignore[no-untyped-def]
+    """The data pointer of a contiguous 1-D float64 array (to hand a row to a C callback)."""
+
+    def codegen(context, builder, signature, arguments):  # type: ignore[no-untyped-def]
+        return context.make_array(signature.args[0])(context, builder, arguments[0]).data
+
+    return numba.types.CPointer(numba.types.float64)(array), codegen
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -201,13 +216,17 @@ def _advance(b, y, z, ds, dev, square, accel, head, dt, v_eq, vmax, vmin):  # ty
 
 @numba.njit(cache=True, error_model="numpy")
 def _accelerations(b, hdv, cav, kind, platoon, start, index, weight, offset, additive, z, ds, low, high, out):  # type: ignore[no-untyped-def]
-    """Clipped accelerations of row ``b`` from its current gaps, ds and velocities."""
+    """Clipped accelerations of row ``b`` from its current gaps, ds and velocities.
+
+    The HDV law is evaluated for the whole row first (one vectorised call, into ``out``);
+    each vehicle then takes it, the CACC law or its platoon feedback.
+    """
     n = ds.shape[1]
+    hdv(_data(z[b]), _data(ds[b]), _data(z[b, n + 1:]), _data(out[b]), n)
     for j in range(n):
         role = kind[b, j]
-        s, dv, v = z[b, j], ds[b, j], z[b, n + 1 + j]
         if role == CACC:
-            a = cav(s, dv, v)
+            a = cav(z[b, j], ds[b, j], z[b, n + 1 + j])
         elif role == PLATOON:
             c = platoon[b, j]
             a = 0.0
@@ -215,9 +234,9 @@ def _accelerations(b, hdv, cav, kind, platoon, start, index, weight, offset, add
                 a += z[b, index[e]] * weight[e]
             a = a + offset[c]
             if additive:
-                a = a + hdv(s, dv, v)
+                a = a + out[b, j]
         else:
-            a = hdv(s, dv, v)
+            a = out[b, j]
         if a < low:
             a = low
         elif a > high:
@@ -282,7 +301,7 @@ def run_euler(hdv: Any, cav: Any, tables: RowTables, additive: bool, head: NDArr
               threads: int) -> tuple[MetricAccumulator, NDArray[np.int8], NDArray[np.int64], NDArray[np.int64]]:
     """Simulate every row of ``tables``; returns the accumulator, status, stop vehicle and stop step (-1: none).
 
-    ``hdv`` and ``cav`` are :func:`callback` objects; ``head`` holds the head velocity at the
+    ``hdv`` is a :func:`~symplatoon.simulation._row_law.row_law`, ``cav`` a :func:`callback`; ``head`` holds the head velocity at the
     samples ``0..K``. ``threads = 1`` runs a serial loop (numba starts no thread pool); more
     run ``prange`` over the rows with that many threads, on a fork-safe threading layer
     unless one was chosen (``NUMBA_THREADING_LAYER``), so process pools forked afterwards work.

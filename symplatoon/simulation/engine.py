@@ -27,9 +27,10 @@ up to the stop.
 
 **Backends.** The numpy code here is the reference. ``SimulationConfig(backend=...)``
 ``"numba"`` runs the semi-implicit Euler scheme (without recorded trajectories) through one
-fused, jitted loop (:mod:`symplatoon.simulation._numba`) whose laws are the models'
-:meth:`~symplatoon.models.CarFollowingModel.compiled_acceleration`; it agrees with numpy to
-rounding (metrics to ~1e-12 relative, the same stops). ``"auto"`` (default) takes numba when
+fused, jitted loop (:mod:`symplatoon.simulation._numba`) whose laws are compiled from the
+models' sympy expressions (the HDV law over whole rows, vectorised, with its own ``cos`` /
+``sin`` kernels: :mod:`symplatoon.simulation._row_law`); it agrees with numpy to rounding
+(metrics to ~1e-12 relative, the same stops), not bit for bit. ``"auto"`` (default) takes numba when
 it is installed, the scheme is Euler, nothing is recorded and both models compile; else numpy.
 """
 
@@ -359,14 +360,14 @@ class Simulator:
         if cfg.backend == "auto" and not _numba_importable():
             return None
         try:
-            laws = (self.setup.hdv.compiled_acceleration(), self.setup.cav.compiled_acceleration())
+            from . import _numba
+            from ._row_law import row_law
+
+            return row_law(self.setup.hdv), _numba.callback(self.setup.cav.compiled_acceleration())
         except ModelError:
             if cfg.backend == "numba":
                 raise
             return None
-        from . import _numba
-
-        return _numba.callback(laws[0]), _numba.callback(laws[1])
 
     # -- inputs -------------------------------------------------------------------------------
     def _decompositions(self, placements: ArrayLike | Decomposition | Sequence[Decomposition]) -> list[Decomposition]:
