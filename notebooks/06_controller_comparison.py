@@ -31,7 +31,7 @@
 
 # %%
 # %matplotlib inline
-import time
+import dataclasses
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -52,31 +52,32 @@ MAX_M = 6
 #
 # `TrafficSetup.gain` calls the design every time a platoon is needed, and both the analysis and
 # the simulator ask for every size $m = 2..M$. The LMI designs take a fraction of a second per
-# platoon, the non-smooth search a few seconds per topology, so we run each design once per
-# platoon and wrap the gains in a callable -- itself a design, by the definition above.
+# platoon, the non-smooth search a few seconds per topology, so each design is run once per
+# platoon: `TrafficSetup.precomputed(topologies, M)` returns the setup with a
+# `PrecomputedDesign`, which looks the gains up (and refuses a plant it was not computed for).
 #
 # The non-smooth structured design is run once, on MPF, where it matters (on MSL the LQR stays
 # the best design, see `docs/controllers.md`).
 
 # %%
-class Designed:
-    """The gains of ``design`` for the ``topology`` platoons m = 2..max_m, computed once; ``plant -> K``."""
-
-    def __init__(self, design, topology, max_m=MAX_M):
-        start = time.perf_counter()
-        self.gains = {m: design(setup.plant(topology, m)) for m in range(2, max_m + 1)}
-        self.seconds = time.perf_counter() - start
-
-    def __call__(self, plant):
-        return self.gains[plant.m]
+def designed(design, topology):
+    """``setup`` with ``design`` run once for the ``topology`` platoons m = 2..MAX_M."""
+    return dataclasses.replace(setup, design=design).precomputed([topology], MAX_M)
 
 
 designs = {"LQR": LQRDesign(), "H2": H2Design(), "Hinf": HinfDesign(),
            "Hinf k=1 convex": StructuredHinfDesign(neighbours=1, method="block-lyapunov")}
-cases = {("MPF", name): Designed(design, "MPF") for name, design in designs.items()}
-cases[("MPF", "Hinf k=1 nonsmooth")] = Designed(StructuredHinfDesign(neighbours=1, method="nonsmooth"), "MPF")
-cases.update({("MSL", name): Designed(design, "MSL") for name, design in designs.items()})
-pd.Series({f"{t} {n}": case.seconds for (t, n), case in cases.items()}, name="design time m = 2..6 (s)").round(2)
+cases = {("MPF", name): designed(design, "MPF") for name, design in designs.items()}
+cases[("MPF", "Hinf k=1 nonsmooth")] = designed(StructuredHinfDesign(neighbours=1, method="nonsmooth"), "MPF")
+cases.update({("MSL", name): designed(design, "MSL") for name, design in designs.items()})
+
+
+def gain(key, m):
+    """The gain of case ``key`` for its topology's platoon of size ``m`` (a look-up)."""
+    return cases[key].gain(setup.plant(key[0], m))
+
+
+pd.Series({f"{t} {n}": case.design.seconds for (t, n), case in cases.items()}, name="design time m = 2..6 (s)").round(2)
 
 # %% [markdown]
 # The structured gains really are sparse: an MPF CAV with $k = 1$ uses only its own gap and
@@ -86,10 +87,10 @@ pd.Series({f"{t} {n}": case.seconds for (t, n), case in cases.items()}, name="de
 # independent route to the same controller.
 
 # %%
-print(np.round(cases[("MPF", "Hinf k=1 nonsmooth")].gains[4], 3))
+print(np.round(gain(("MPF", "Hinf k=1 nonsmooth"), 4), 3))
 for topology in ("MPF", "MSL"):
     for m in range(2, MAX_M + 1):
-        K_h2, K_lqr = cases[(topology, "H2")].gains[m], cases[(topology, "LQR")].gains[m]
+        K_h2, K_lqr = gain((topology, "H2"), m), gain((topology, "LQR"), m)
         assert np.linalg.norm(K_h2 - K_lqr) <= 1e-4 * np.linalg.norm(K_lqr)  # the LMI solver's accuracy
 
 # %% [markdown]
@@ -98,18 +99,18 @@ for topology in ("MPF", "MSL"):
 # For every design: the platoon's H-infinity norm $\|G_M\|_\infty$ (`synthesis.hinf_norm`,
 # Hamiltonian bisection, on `sp.closed_loop(plant, K)`) and where it peaks, the control effort
 # (H2 norm from $v_p$ to $u = -Kx$), and the strict critical penetration rate of the mixed flow
-# (`sp.StringStabilityAnalysis(topology, 6, sp.TrafficSetup(design=...)).critical_penetration(M)`).
+# (`sp.StringStabilityAnalysis(topology, 6, setup).critical_penetration(M)` on the precomputed setup).
 
 # %%
-analyses = {key: sp.StringStabilityAnalysis(key[0], MAX_M, sp.TrafficSetup(design=case)) for key, case in cases.items()}
+analyses = {key: sp.StringStabilityAnalysis(key[0], MAX_M, case) for key, case in cases.items()}
 rows = []
 for M in (4, 6):
     for (topology, name), case in cases.items():
-        loop = sp.closed_loop(setup.plant(topology, M), case.gains[M])
+        loop = case.closed_loop(topology, M)
         norm = synthesis.hinf_norm(loop.A, loop.H, loop.C)
         rows.append({"M": M, "topology": topology, "design": name, "||G_M||inf": norm.norm,
                      "peak at (rad/s)": norm.peak_frequency, "G_M(0)": loop.dc_gain,
-                     "effort (H2, v_p -> u)": synthesis.h2_norm(loop.A, loop.H, -case.gains[M]),
+                     "effort (H2, v_p -> u)": synthesis.h2_norm(loop.A, loop.H, -gain((topology, name), M)),
                      "critical p": analyses[(topology, name)].critical_penetration(M).critical})
 comparison = pd.DataFrame(rows).set_index(["M", "topology", "design"])
 comparison.round(4)
@@ -163,7 +164,7 @@ for ax, topology in zip(axes, ("MPF", "MSL")):
     ax.semilogx(omega, hdv.magnitude_db(omega), "k--", label="one HDV")
     for (t, name), case in cases.items():
         if t == topology and name != "H2":  # H2 = LQR
-            loop = sp.closed_loop(setup.plant(topology, MAX_M), case.gains[MAX_M])
+            loop = case.closed_loop(topology, MAX_M)
             assert abs(loop.dc_gain - 1.0) < 1e-9
             coefficients[f"{topology} {name}"] = loop.low_frequency_coefficient
             ax.semilogx(omega, loop.magnitude_db(omega), label=name)
@@ -214,7 +215,7 @@ assert [key for key, stable in verdict.items() if stable] == [("MPF", "Hinf k=1 
 # %% [markdown]
 # ## In simulation
 #
-# The nonlinear simulator takes the same designs: `Simulator(strategy, M, setup=sp.TrafficSetup(design=...))`.
+# The nonlinear simulator takes the same setups: `Simulator(strategy, M, setup=...)`.
 # Five random placements of 100 vehicles at $p = 0.2$, shared by every design, under the paper's
 # head perturbation (eq. 30); the mean SD and MAD (eq. 31-32), with pure CACC for reference.
 
@@ -222,7 +223,7 @@ assert [key for key, stable in verdict.items() if stable] == [("MPF", "Hinf k=1 
 placements = random_placement(100, P, seed=0, n_runs=5)
 rows = []
 for (topology, name), case in cases.items():
-    result = Simulator(topology, MAX_M, setup=sp.TrafficSetup(design=case)).run(placements)
+    result = Simulator(topology, MAX_M, setup=case).run(placements)
     assert not result.collision.any()
     rows.append({"topology": topology, "design": name, "SD": result.sd.mean(), "MAD": result.mad.mean(),
                  "critical p (M = 6)": crit[(MAX_M, topology, name)], "stable at p = 0.2": verdict[(topology, name)]})

@@ -6,6 +6,8 @@ string-stability analysis; :class:`LQRDesign` is the paper's choice (eq. 24-28).
 
 from __future__ import annotations
 
+import time
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
@@ -19,7 +21,7 @@ from ._validation import integer, real
 from .errors import ParameterError
 from .platoon import PlatoonPlant
 
-__all__ = ["Design", "H2Design", "HinfDesign", "LQRDesign", "StructuredHinfDesign"]
+__all__ = ["Design", "H2Design", "HinfDesign", "LQRDesign", "PrecomputedDesign", "StructuredHinfDesign"]
 
 
 @runtime_checkable
@@ -259,3 +261,73 @@ class StructuredHinfDesign(_WeightedDesign):
 
     def __call__(self, plant: PlatoonPlant) -> NDArray[np.float64]:
         return self.synthesize(plant).K
+
+
+@dataclass(frozen=True, eq=False)
+class PrecomputedDesign:
+    """The gains of another design, computed once per platoon; ``K`` by look-up afterwards.
+
+    The LMI designs take 0.1-2 s per platoon and the non-smooth one several seconds, and the
+    analysis, the simulator and the comparison scripts each ask for ``m = 2..M``: compute the
+    gains once with :meth:`of` (or :meth:`symplatoon.stability.TrafficSetup.precomputed`) and
+    reuse them. A plant is found by its topology, size and matrices ``A``, ``B``; any other
+    plant (e.g. from another equilibrium speed) is refused rather than given a wrong gain.
+
+    Parameters
+    ----------
+    plants : tuple of PlatoonPlant
+    gains : tuple of ndarray
+        ``gains[i]`` is the ``(1, 2m)`` gain of ``plants[i]``.
+    seconds : float
+        Wall time the original design took for all plants.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from symplatoon.models import ovm
+    >>> from symplatoon.platoon import assemble
+    >>> plants = [assemble("MSL", m, ovm().linearize(15.0)) for m in (2, 3)]
+    >>> design = PrecomputedDesign.of(LQRDesign(), plants)
+    >>> bool(np.array_equal(design(plants[1]), LQRDesign()(plants[1])))
+    True
+    >>> design(assemble("MSL", 3, ovm().linearize(20.0)))
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: plant: expected one of the precomputed platoons (MSL m=2, MSL m=3); got MSL m=3 with other matrices
+    """
+
+    plants: tuple[PlatoonPlant, ...]
+    gains: tuple[NDArray[np.float64], ...]
+    seconds: float = 0.0
+
+    def __post_init__(self) -> None:
+        plants, gains = tuple(self.plants), tuple(np.array(K, dtype=float).reshape(1, -1) for K in self.gains)
+        if len(plants) != len(gains):
+            raise ParameterError(f"gains: expected one per plant ({len(plants)}); got {len(gains)}")
+        for i, (plant, K) in enumerate(zip(plants, gains)):
+            if not isinstance(plant, PlatoonPlant):
+                raise ParameterError(f"plants[{i}]: expected a PlatoonPlant; got {type(plant).__name__}")
+            if K.size != plant.n_states:
+                raise ParameterError(f"gains[{i}]: expected {plant.n_states} entries; got {K.size}")
+            K.setflags(write=False)
+        object.__setattr__(self, "plants", plants)
+        object.__setattr__(self, "gains", gains)
+        object.__setattr__(self, "seconds", real("seconds", self.seconds, low=0.0))
+
+    @classmethod
+    def of(cls, design: Design, plants: Iterable[PlatoonPlant]) -> PrecomputedDesign:
+        """Run ``design`` on every plant once (timed)."""
+        plants = tuple(plants)
+        start = time.perf_counter()
+        gains = tuple(np.asarray(design(plant), dtype=float) for plant in plants)
+        return cls(plants, gains, time.perf_counter() - start)
+
+    def __call__(self, plant: PlatoonPlant) -> NDArray[np.float64]:
+        for known, K in zip(self.plants, self.gains):
+            if (known.topology, known.m) == (plant.topology, plant.m) and np.array_equal(known.A, plant.A) \
+                    and np.array_equal(known.B, plant.B):
+                return K.copy()
+        names = ", ".join(f"{known.topology.value} m={known.m}" for known in self.plants)
+        same_size = any((known.topology, known.m) == (plant.topology, plant.m) for known in self.plants)
+        raise ParameterError(f"plant: expected one of the precomputed platoons ({names}); got "
+                             f"{plant.topology.value} m={plant.m}{' with other matrices' if same_size else ''}")

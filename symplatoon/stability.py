@@ -22,9 +22,10 @@ The reported peak includes the ``w -> 0`` limit (0 dB at frequency 0).
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TYPE_CHECKING, Any
@@ -33,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._validation import integer, penetration, real
-from .design import Design, LQRDesign
+from .design import Design, LQRDesign, PrecomputedDesign
 from .errors import AnalysisError, ParameterError
 from .models.base import CarFollowingModel, Linearization
 from .models.cacc import cacc
@@ -244,6 +245,26 @@ class TrafficSetup:
         if not np.all(np.linalg.eigvals(plant.closed_loop(K)).real < 0):
             raise AnalysisError(f"design does not stabilize the {plant.topology.value} platoon of size {plant.m}")
         return K.reshape(1, -1)
+
+    def precomputed(self, topologies: Iterable[Topology | str], mps: int) -> TrafficSetup:
+        """This setup with its design run once for every platoon ``m = 2..mps`` of ``topologies``.
+
+        Returns a copy whose design is a :class:`~symplatoon.design.PrecomputedDesign`: the
+        analysis and the simulator then look the gains up instead of solving again (worth it
+        for the LMI and non-smooth designs, which take 0.1-10 s per platoon).
+
+        Examples
+        --------
+        >>> from symplatoon.design import HinfDesign
+        >>> setup = TrafficSetup(design=HinfDesign()).precomputed(["MPF", "MSL"], 4)
+        >>> len(setup.design.plants), setup.design.seconds > 0
+        (6, True)
+        >>> bool((setup.gain(setup.plant("MSL", 4)) == setup.design.gains[-1]).all())
+        True
+        """
+        mps = integer("mps", mps, low=2)
+        plants = [self.plant(topology, m) for topology in topologies for m in range(2, mps + 1)]
+        return dataclasses.replace(self, design=PrecomputedDesign.of(self.design, plants))
 
     def closed_loop(self, topology: Topology | str, m: int) -> StateSpaceResponse:
         """``G_m`` as a closed-loop state space under the setup's design."""

@@ -86,3 +86,70 @@ def test_compare_controllers_text_and_bad_input(capsys):
         assert main(["compare-controllers", *argv]) == 2
         err = capsys.readouterr().err
         assert err.startswith("symplatoon: error:") and err.count("\n") == 1
+
+
+class CountingDesign:
+    """LQR that counts its calls."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def __call__(self, plant):
+        self.calls += 1
+        return LQRDesign()(plant)
+
+
+def test_precomputed_design_runs_the_design_once_and_gives_the_same_answers():
+    from symplatoon.simulation import SimulationConfig, Simulator
+    from symplatoon.traffic import random_placement
+
+    counting = CountingDesign()
+    setup = TrafficSetup(design=counting).precomputed(["MPF", "MSL"], 5)
+    assert counting.calls == 8 and setup.design.seconds > 0.0
+    reference = TrafficSetup()
+    for topology in ("MPF", "MSL"):
+        for m in range(2, 6):
+            assert np.array_equal(setup.gain(setup.plant(topology, m)), reference.gain(reference.plant(topology, m)))
+        assert (StringStabilityAnalysis(topology, 5, setup).critical_penetration(5).critical
+                == StringStabilityAnalysis(topology, 5, reference).critical_penetration(5).critical)
+        config = SimulationConfig(duration=20.0, backend="numpy")
+        placement = random_placement(30, 0.3, seed=3)
+        assert Simulator(topology, 5, setup, config).run(placement).sd[0] == \
+            Simulator(topology, 5, reference, config).run(placement).sd[0]
+    assert counting.calls == 8  # the analyses and simulators only looked the gains up
+
+
+def test_precomputed_design_survives_pickling_for_worker_processes():
+    import pickle
+
+    from symplatoon.simulation import SimulationConfig, Simulator
+
+    setup = TrafficSetup(design=HinfDesign()).precomputed(["MSL"], 3)
+    config = SimulationConfig(duration=10.0, backend="numpy")
+    used = Simulator("MSL", 3, setup, config).run([0, 1, 0, 0, 1, 0])  # fills the models' cached callables
+    copy = pickle.loads(pickle.dumps(setup))
+    plant = setup.plant("MSL", 3)
+    assert np.array_equal(copy.gain(plant), setup.gain(plant))
+    assert Simulator("MSL", 3, copy, config).run([0, 1, 0, 0, 1, 0]).sd[0] == used.sd[0]
+
+
+def test_precomputed_design_refuses_other_plants(paper_lin):
+    from symplatoon.design import PrecomputedDesign
+    from symplatoon.models import ovm
+
+    design = PrecomputedDesign.of(LQRDesign(), [assemble("MSL", m, paper_lin) for m in (2, 3)])
+    with pytest.raises(ParameterError, match=r"got MSL m=4$"):
+        design(assemble("MSL", 4, paper_lin))
+    with pytest.raises(ParameterError, match=r"got MPF m=2$"):
+        design(assemble("MPF", 2, paper_lin))
+    with pytest.raises(ParameterError, match="MSL m=3 with other matrices"):
+        design(assemble("MSL", 3, ovm().linearize(20.0)))
+    with pytest.raises(ParameterError, match="gains: expected one per plant"):
+        PrecomputedDesign(design.plants, design.gains[:1])
+    with pytest.raises(ParameterError, match=r"gains\[1\]: expected 6 entries; got 4"):
+        PrecomputedDesign(design.plants, (design.gains[0], design.gains[0]))
+    with pytest.raises(ParameterError, match=r"plants\[0\]: expected a PlatoonPlant"):
+        PrecomputedDesign(("MSL",), design.gains[:1])
+    with pytest.raises(ParameterError, match="mps"):
+        TrafficSetup().precomputed(["MSL"], 1)
+    assert not design.gains[0].flags.writeable and design(design.plants[0]).flags.writeable

@@ -10,20 +10,16 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
-
-import numpy as np
-from numpy.typing import NDArray
 
 import synthesis
 
 from .._validation import integer
 from ..design import Design, H2Design, HinfDesign, LQRDesign, StructuredHinfDesign
 from ..errors import ParameterError
-from ..platoon import PlatoonPlant, Topology
+from ..platoon import Topology
 from ..stability import StringStabilityAnalysis, TrafficSetup
 from ..transfer import closed_loop
 from ._common import add_hdv_arguments, print_json, setup_from_args
@@ -67,16 +63,6 @@ class DesignRow:
         return dataclasses.asdict(self)
 
 
-class _Designed:
-    """A design whose gains were computed (and timed) beforehand: ``plant -> K`` by look-up."""
-
-    def __init__(self, gains: Mapping[int, NDArray[np.float64]]) -> None:
-        self._gains = dict(gains)
-
-    def __call__(self, plant: PlatoonPlant) -> NDArray[np.float64]:
-        return self._gains[plant.m]
-
-
 def compare_designs(designs: Mapping[str, Design], topologies: Iterable[Topology | str], mps: int,
                     setup: TrafficSetup | None = None) -> list[tuple[DesignRow, StringStabilityAnalysis]]:
     """Design every platoon ``m = 2..mps`` with each design and evaluate it.
@@ -89,19 +75,17 @@ def compare_designs(designs: Mapping[str, Design], topologies: Iterable[Topology
     out = []
     for topology in (Topology.parse(t) for t in topologies):
         for name, design in designs.items():
-            start = time.perf_counter()
-            gains = {m: np.asarray(design(setup.plant(topology, m)), dtype=float).reshape(1, -1)
-                     for m in range(2, mps + 1)}
-            seconds = time.perf_counter() - start
-            analysis = StringStabilityAnalysis(topology.value, mps, dataclasses.replace(setup, design=_Designed(gains)))
+            designed = dataclasses.replace(setup, design=design).precomputed([topology], mps)
+            analysis = StringStabilityAnalysis(topology.value, mps, designed)
             plant = setup.plant(topology, mps)
-            loop = closed_loop(plant, gains[mps])
+            gain = designed.gain(plant)
+            loop = closed_loop(plant, gain)
             norm = synthesis.hinf_norm(loop.A, loop.H, loop.C)
-            effort = synthesis.h2_norm(loop.A, loop.H, -gains[mps])
+            effort = synthesis.h2_norm(loop.A, loop.H, -gain)
             critical = analysis.critical_penetration(mps).critical
             out.append((DesignRow(design=name, topology=topology.value, mps=mps, hinf_norm=norm.norm,
                                   peak_frequency=norm.peak_frequency, effort_h2=effort,
-                                  critical_penetration=critical, seconds=seconds), analysis))
+                                  critical_penetration=critical, seconds=designed.design.seconds), analysis))
     return out
 
 

@@ -282,6 +282,10 @@ class CarFollowingModel:
         """Parameter values by name (a fresh dict)."""
         return {p.name: p.value for p in self.parameters}
 
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle the definition only: the cached callables (lambdified, not picklable) are rebuilt on use."""
+        return {name: self.__dict__[name] for name in self.__dataclass_fields__}
+
     @property
     def symbols(self) -> dict[str, sp.Symbol]:
         """Parameter symbols by name."""
