@@ -30,6 +30,8 @@ def plot_velocity_field(result: SimulationResult, index: int = 0, ax: matplotlib
                         vmax: float | None = None) -> matplotlib.axes.Axes:
     """Heat map of velocity over time (x) and vehicle index (y, head at the bottom).
 
+    Black triangles just right of the map mark the CAVs' positions in the string.
+
     Examples
     --------
     >>> import matplotlib
@@ -50,7 +52,12 @@ def plot_velocity_field(result: SimulationResult, index: int = 0, ax: matplotlib
                       extent=(float(result.t[0]), float(result.t[-1]), -0.5, n + 0.5), vmin=vmin, vmax=vmax)
     ax.figure.colorbar(image, ax=ax, label="velocity (m/s)")
     cavs = np.flatnonzero(result.decompositions[index].cav) + 1
-    ax.plot(np.full(cavs.size, float(result.t[-1])), cavs, ">", color="w", ms=3, clip_on=False)
+    t_end = float(result.t[-1])
+    ax.plot(np.full(cavs.size, t_end + 0.012 * (t_end - float(result.t[0]))), cavs, "<", color="k", ms=3,
+            clip_on=False, label="CAV")
+    ax.set_xlim(float(result.t[0]), t_end)
+    if cavs.size:
+        ax.legend(loc="lower right", fontsize=7, markerscale=1.5, framealpha=0.8)
     ax.set(xlabel="time (s)", ylabel="vehicle index",
            title=title or f"{result.strategy.value}, M = {result.mps}, {cavs.size} CAVs of {n}")
     return ax
