@@ -112,10 +112,11 @@ def test_laws_without_trigonometry_give_the_scalar_bits(model):
 
 
 def test_arguments_outside_the_kernels_fall_back_to_libm():
-    steep = CarFollowingModel("steep", 0.6 * (15 + sp.cos(3e6 * S) - V) + 0.9 * DS, {}, spacing_range=(1, 40))
     s, ds, v = states(50)
     s = np.abs(s) + 0.5  # 3e6 s >= TRIG_LIMIT for every s > 0.35
-    assert np.array_equal(evaluate(row_law(steep), s, ds, v), scalar(steep, s, ds, v))
+    for name, wave in (("steep", sp.cos(3e6 * S)), ("secant", sp.sec(3e6 * S) * 1e-3), ("sinc", sp.sinc(3e6 * S))):
+        steep = CarFollowingModel(name, 0.6 * (15 + wave - V) + 0.9 * DS, {}, spacing_range=(1, 40))
+        assert np.array_equal(evaluate(row_law(steep), s, ds, v), scalar(steep, s, ds, v)), name
     s, ds, v = states(50)
     s[7] = np.nan  # a NaN cos argument: the whole row is evaluated by the scalar law (OVM gives 30 m/s there)
     assert np.array_equal(evaluate(row_law(ovm()), s, ds, v), scalar(ovm(), s, ds, v), equal_nan=True)

@@ -23,7 +23,7 @@ for bit.
 
 Arguments the kernel does not cover (``|x| >= 2^20``, inf, NaN) are caught by a check
 evaluated in the same loop (the sum of ``|argument|`` over the expression's ``cos``/``sin``
-calls, NaN-propagating); when any element of the row fails it, the whole row is evaluated
+calls, and ``sec``/``csc``/``sinc``, which print as them; NaN-propagating); when any element of the row fails it, the whole row is evaluated
 again by the model's :meth:`~symplatoon.models.CarFollowingModel.compiled_acceleration`
 (libm, branches taken lazily), so such inputs get libm's values.
 """
@@ -129,6 +129,8 @@ class _BranchFreePrinter(PythonCodePrinter):
 
 
 _NAMESPACE = {"cos": kernel_cos, "sin": kernel_sin, "_select": _select, "_nan": math.nan}
+#: sympy functions the printer writes with ``cos``/``sin`` (sec -> 1/cos, csc -> 1/sin, sinc -> sin(x)/x).
+_PRINTED_WITH_COS_OR_SIN = (sp.cos, sp.sin, sp.sec, sp.csc, sp.sinc)
 
 
 def _inlined(expr: sp.Expr) -> Any:
@@ -141,7 +143,8 @@ def _inlined(expr: sp.Expr) -> Any:
 
 @lru_cache(maxsize=64)
 def _row_law(name: str, expr: sp.Expr, exact: Any) -> Any:
-    trig_arguments = sorted((call.args[0] for call in expr.atoms(sp.cos, sp.sin)), key=sp.default_sort_key)
+    calls = expr.atoms(*_PRINTED_WITH_COS_OR_SIN)
+    trig_arguments = sorted((call.args[0] for call in calls), key=sp.default_sort_key)
     fast = _inlined(expr)
     reach = _inlined(sp.Add(*(sp.Abs(argument) for argument in trig_arguments)))  # NaN stays NaN
 
