@@ -1,6 +1,6 @@
 """Vehicle-steps per second of the simulator, numba and numpy backends side by side (run by hand).
 
-    python benchmarks/bench_simulation.py [--threads T] [--quick]
+    python benchmarks/bench_simulation.py [--threads T] [--quick] [--repeat R]
 
 Paper set-up (OVM HDVs, LQR platoon gains, M = 6, p = 0.2, eq. 30 head, dt = 0.1 s, 1500 steps):
 
@@ -10,9 +10,9 @@ Paper set-up (OVM HDVs, LQR platoon gains, M = 6, p = 0.2, eq. 30 head, dt = 0.1
 4. the peer route: a plain per-vehicle Python loop with the same laws (the model's own sympy
    expression compiled for scalars with ``math``), N = 100, 300 steps.
 
-Each line gives the numba and the numpy engine's seconds and rates and the ratios
-numba / numpy and numba / Python loop. The numba JIT compile time (or the time to load
-the on-disk cache) is reported apart and not counted in the rates.
+Each line gives the numba and the numpy engine's seconds (the best of ``--repeat`` runs)
+and rates and the ratios numba / numpy and numba / Python loop. The numba JIT compile time
+(or the time to load the on-disk cache) is reported apart and not counted in the rates.
 """
 
 from __future__ import annotations
@@ -28,14 +28,17 @@ from symplatoon.simulation import PaperPerturbation, SimulationConfig, Simulator
 from symplatoon.traffic import Role, decompose, random_placement
 
 
-def timed(simulator: Simulator, placements: np.ndarray) -> tuple[float, float]:
-    started = time.perf_counter()
-    result = simulator.run(placements)
-    elapsed = time.perf_counter() - started
-    if result.failed.any():
-        raise RuntimeError("a benchmark realisation failed")
+def timed(simulator: Simulator, placements: np.ndarray, repeat: int = 1) -> tuple[float, float]:
+    """Best wall time of ``repeat`` runs and the matching vehicle-steps per second."""
+    elapsed = []
+    for _ in range(repeat):
+        started = time.perf_counter()
+        result = simulator.run(placements)
+        elapsed.append(time.perf_counter() - started)
+        if result.failed.any():
+            raise RuntimeError("a benchmark realisation failed")
     steps = simulator.config.n_steps
-    return elapsed, placements.reshape(-1, placements.shape[-1]).size * steps / elapsed
+    return min(elapsed), placements.reshape(-1, placements.shape[-1]).size * steps / min(elapsed)
 
 
 def python_loop(n: int, steps: int, seed: int = 0) -> float:
@@ -79,7 +82,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--threads", type=int, default=2, help="threads of both backends (default: 2)")
     parser.add_argument("--quick", action="store_true", help="batch of 100 instead of 1000, N = 10 000 for case 3")
+    parser.add_argument("--repeat", type=int, default=1, metavar="R",
+                        help="time every case R times and report the best (default: 1; this machine is noisy)")
     args = parser.parse_args()
+    if args.repeat < 1 or args.threads < 1:
+        parser.error(f"--repeat and --threads must be >= 1; got {args.repeat} and {args.threads}")
     started = time.perf_counter()
     fast = {s: Simulator(s, 6, config=SimulationConfig(threads=args.threads, backend="numba")) for s in ("MSL", "MPF")}
     for simulator in fast.values():  # one row runs the serial loop, several the prange loop
@@ -101,8 +108,8 @@ def main() -> None:
              (f"2. batch {batch} x N = 100, MPF", "MPF", random_placement(100, 0.2, seed=2, n_runs=batch)),
              (f"3. one run, N = {big}", "MSL", random_placement(big, 0.2, seed=3))]
     for name, strategy, placements in cases:
-        t_fast, r_fast = timed(fast[strategy], placements)
-        t_ref, r_ref = timed(reference[strategy], placements)
+        t_fast, r_fast = timed(fast[strategy], placements, args.repeat)
+        t_ref, r_ref = timed(reference[strategy], placements, args.repeat)
         print(f"{name:34s} {t_fast:8.3f} {r_fast:12.3g} {t_ref:8.3f} {r_ref:12.3g} "
               f"{r_fast / r_ref:10.1f}x {r_fast / loop:9.0f}x")
 
