@@ -240,6 +240,25 @@ def _prepare(path: Path) -> set[tuple[str, ...]]:
     return {_key(r) for r in rows}
 
 
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Terminate the worker processes of ``pool``.
+
+    A graceful ``shutdown`` after a KeyboardInterrupt in the main process was seen to hang on
+    Python 3.11 (workers waiting on the call queue for a sentinel that never arrived, the
+    main process joining them at exit), so an interrupted sweep terminates its own workers.
+    ``terminate_workers`` exists from Python 3.14; before, the pool's process table.
+    """
+    terminate = getattr(pool, "terminate_workers", None)
+    if terminate is not None:  # pragma: no cover - Python >= 3.14
+        terminate()
+        return
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for process in processes:
+        process.terminate()
+    for process in processes:
+        process.join(timeout=10)
+
+
 def run_sweep(spec: SweepSpec, path: Path, *, executor: Executor | None = None, chunk: int = 4,
               workers: int | None = None,
               progress: Callable[[int, int], None] | None = None) -> dict[str, int]:
@@ -284,6 +303,10 @@ def run_sweep(spec: SweepSpec, path: Path, *, executor: Executor | None = None, 
             counts["ran"] += len(rows)
             if progress is not None:
                 progress(counts["ran"], todo)
+    except BaseException:
+        if own:  # interrupted or failed: the running runs are lost anyway, do not wait for them
+            _stop_workers(pool)
+        raise
     finally:
         os.close(handle)
         for future in futures:

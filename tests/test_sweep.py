@@ -97,3 +97,35 @@ def test_cli_on_a_dask_cluster(tmp_path, capsys):
 def test_cli_bad_input_exit_2(tmp_path, capsys, argv):
     code = main(["sweep", "--out", str(tmp_path / "x.csv"), "--duration", "2", *argv])
     assert code == 2 and capsys.readouterr().err.startswith("symplatoon: error: ")
+
+
+def test_ctrl_c_stops_the_process_pool_sweep_at_once_and_it_resumes(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "sweep.csv"
+    command = [sys.executable, "-m", "symplatoon", "sweep", "--out", str(out), "--topology", "MSL", "--mps", "4",
+               "--penetration", "0.2", "0.4", "--seeds", "60", "--n-vehicles", "30", "--duration", "60",
+               "--workers", "2", "--chunk", "1", "--no-progress"]
+    # a new session, as a terminal's foreground job: Ctrl-C reaches the whole process group
+    sweep = subprocess.Popen(command, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and (not out.exists() or len(out.read_text().splitlines()) < 4):
+        time.sleep(0.1)
+    os.killpg(sweep.pid, signal.SIGINT)
+    try:
+        sweep.wait(timeout=30)
+    finally:
+        if sweep.poll() is None:  # pragma: no cover - the failure this test is about
+            os.killpg(sweep.pid, signal.SIGKILL)
+    assert sweep.returncode == 130 and sweep.stderr.read().strip() == "symplatoon: interrupted"
+    time.sleep(0.5)
+    with pytest.raises(ProcessLookupError):  # no worker outlived the sweep
+        os.killpg(sweep.pid, 0)
+    finished = len(read_rows(out))
+    assert 3 <= finished < 120
+    resumed = subprocess.run([*command, "--json"], capture_output=True, text=True, check=True)
+    assert json.loads(resumed.stdout)["skipped"] == finished and len(read_rows(out)) == 120
