@@ -48,7 +48,7 @@ __all__ = ["ROW_LAW_SIGNATURE", "TRIG_LIMIT", "kernel_cos", "kernel_sin", "row_l
 _DOUBLES = types.CPointer(types.float64)
 #: ``void law(const double *s, const double *ds, const double *v, double *out, int64 n)``.
 ROW_LAW_SIGNATURE = types.void(_DOUBLES, _DOUBLES, _DOUBLES, _DOUBLES, types.int64)
-#: The kernels are exact to an ulp for ``|x| < TRIG_LIMIT`` (``|k| < 2^20``).
+#: The kernels' range: within 1.5 ulp (1.06 measured) for ``|x| < TRIG_LIMIT`` (``|k| < 2^20``).
 TRIG_LIMIT = 2.0**20
 
 
@@ -145,8 +145,17 @@ def _inlined(expr: sp.Expr) -> Any:
 def _row_law(name: str, expr: sp.Expr, exact: Any) -> Any:
     calls = expr.atoms(*_PRINTED_WITH_COS_OR_SIN)
     trig_arguments = sorted((call.args[0] for call in calls), key=sp.default_sort_key)
-    fast = _inlined(expr)
-    reach = _inlined(sp.Add(*(sp.Abs(argument) for argument in trig_arguments)))  # NaN stays NaN
+    try:
+        fast = _inlined(expr)
+        reach = _inlined(sp.Add(*(sp.Abs(argument) for argument in trig_arguments)))  # NaN stays NaN
+        return numba.cfunc(ROW_LAW_SIGNATURE, error_model="numpy")(_law_over_rows(fast, reach, exact))
+    except Exception as exc:  # noqa: BLE001 - sympy printers and numba typing raise many kinds
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ModelError(f"model {name}: numba cannot compile the acceleration {expr} for rows ({reason})") from exc
+
+
+def _law_over_rows(fast: Any, reach: Any, exact: Any) -> Any:
+    """The Python source of the row callback around the inlined law ``fast`` and range check ``reach``."""
 
     def law(s_pointer, ds_pointer, v_pointer, out_pointer, n):  # type: ignore[no-untyped-def]
         s, ds = numba.carray(s_pointer, n), numba.carray(ds_pointer, n)
@@ -159,11 +168,7 @@ def _row_law(name: str, expr: sp.Expr, exact: Any) -> Any:
             for i in range(n):
                 out[i] = exact(s[i], ds[i], v[i])
 
-    try:
-        return numba.cfunc(ROW_LAW_SIGNATURE, error_model="numpy")(law)
-    except Exception as exc:  # noqa: BLE001 - sympy printers and numba typing raise many kinds
-        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ModelError(f"model {name}: numba cannot compile the acceleration {expr} for rows ({reason})") from exc
+    return law
 
 
 def row_law(model: CarFollowingModel) -> Any:
