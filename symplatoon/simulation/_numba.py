@@ -12,9 +12,9 @@ the per-sample sums over vehicles in numpy's pairwise order). The laws come from
 sympy expressions: the CACC law as the CAV model's
 :meth:`~symplatoon.models.CarFollowingModel.compiled_acceleration`, the HDV law as a row
 callback (:func:`symplatoon.simulation._row_law.row_law`: the whole row at once, vectorised,
-with ``cos``/``sin`` kernels faithful to an ulp but not libm's bits). So the two backends
-agree to rounding, not bit for bit (the tests check 1e-9 and the same stops); with a law that
-has no ``cos``/``sin`` they give the same bits.
+with ``cos``/``sin`` kernels within about an ulp but not libm's bits). So the two backends
+agree to rounding, not bit for bit (the tests check 1e-9 and the same stops); with OVM the
+paper setup's metrics even come out bit-identical (measured, docs/simulation.md).
 
 The models enter as C callbacks of fixed types, so the loop compiles once, and is cached
 on disk (``cache=True``), for every model; a process pays the compilation (seconds) once,
@@ -301,8 +301,8 @@ def run_euler(hdv: Any, cav: Any, tables: RowTables, additive: bool, head: NDArr
               threads: int) -> tuple[MetricAccumulator, NDArray[np.int8], NDArray[np.int64], NDArray[np.int64]]:
     """Simulate every row of ``tables``; returns the accumulator, status, stop vehicle and stop step (-1: none).
 
-    ``hdv`` is a :func:`~symplatoon.simulation._row_law.row_law`, ``cav`` a :func:`callback`; ``head`` holds the head velocity at the
-    samples ``0..K``. ``threads = 1`` runs a serial loop (numba starts no thread pool); more
+    ``hdv`` is a :func:`~symplatoon.simulation._row_law.row_law`, ``cav`` a :func:`callback`;
+    ``head`` holds the head velocity at the samples ``0..K``. ``threads = 1`` runs a serial loop (numba starts no thread pool); more
     run ``prange`` over the rows with that many threads, on a fork-safe threading layer
     unless one was chosen (``NUMBA_THREADING_LAYER``), so process pools forked afterwards work.
     """
