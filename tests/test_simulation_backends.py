@@ -123,5 +123,9 @@ def test_no_numba_needed():
             "from symplatoon.simulation import SimulationConfig, Simulator\n"
             "sim = Simulator('MSL', 4, config=SimulationConfig(duration=5.0))\n"
             "assert sim.backend == 'numpy' and not sim.run([0, 1, 0, 0]).failed.any()\n"
-            "assert 'numba' not in sys.modules or sys.modules['numba'] is None")
+            "assert 'numba' not in sys.modules or sys.modules['numba'] is None\n"
+            "from symplatoon import ModelError\n"
+            "try:\n    Simulator('MSL', 4, config=SimulationConfig(backend='numba'))\n"
+            "except ModelError as exc:\n    assert 'symplatoon[fast]' in str(exc)\n"
+            "else:\n    raise AssertionError('backend numba without numba must raise ModelError')")
     subprocess.run([sys.executable, "-c", code], check=True)

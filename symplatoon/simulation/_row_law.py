@@ -155,7 +155,7 @@ def _row_law(name: str, expr: sp.Expr, exact: Any) -> Any:
 
 
 def _law_over_rows(fast: Any, reach: Any, exact: Any) -> Any:
-    """The Python source of the row callback around the inlined law ``fast`` and range check ``reach``."""
+    """The function compiled as the row callback, around the inlined law ``fast`` and range check ``reach``."""
 
     def law(s_pointer, ds_pointer, v_pointer, out_pointer, n):  # type: ignore[no-untyped-def]
         s, ds = numba.carray(s_pointer, n), numba.carray(ds_pointer, n)

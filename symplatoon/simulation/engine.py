@@ -360,10 +360,11 @@ class Simulator:
         if cfg.backend == "auto" and not _numba_importable():
             return None
         try:
+            cav_law = self.setup.cav.compiled_acceleration()  # a ModelError if numba is missing
             from . import _numba
             from ._row_law import row_law
 
-            return row_law(self.setup.hdv), _numba.callback(self.setup.cav.compiled_acceleration())
+            return row_law(self.setup.hdv), _numba.callback(cav_law)
         except ModelError:
             if cfg.backend == "numba":
                 raise
