@@ -22,7 +22,7 @@ import numpy as np
 import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import ParameterError
+from .errors import AnalysisError, ParameterError
 from .models.base import Linearization
 from .platoon import Topology, assemble_symbolic, vehicle_chain
 
@@ -39,11 +39,42 @@ __all__ = [
     "closed_loop",
     "frequency_response",
     "low_frequency_coefficient",
+    "spectral_abscissa",
     "symbolic_closed_loop",
+    "COEFFICIENT_RTOL",
 ]
 
 #: Frequencies per batched solve (bounds the temporary (chunk, n, n) array).
 _CHUNK = 4096
+#: Leading polynomial coefficients at most this times the largest one are rounding noise (trimmed).
+COEFFICIENT_RTOL = 1e-12
+
+
+def spectral_abscissa(A: ArrayLike) -> float:
+    """``max Re(lambda)`` over the eigenvalues of the square matrix ``A``.
+
+    ``dx/dt = A x`` is internally (asymptotically) stable iff this is **strictly negative**;
+    the package uses no margin, so a marginal mode (abscissa 0, e.g. an integrator) counts as
+    unstable. Eigenvalues of defective blocks (the MPF platoons' repeated HDV poles) come out
+    with an error of order ``eps^(1/k)`` for a Jordan block of size ``k``: -0.75 is computed as
+    about -0.66 for an MPF platoon of 20 vehicles, so the sign stays right for the platoon
+    sizes used here.
+
+    Examples
+    --------
+    >>> round(spectral_abscissa([[0.0, -1.0], [0.9, -1.5]]), 12)
+    -0.75
+    >>> spectral_abscissa([[0.0, -1.0], [-2.25, -0.1]]) > 0  # dF/ds < 0: a real pole at +1.45
+    True
+    """
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    return float(np.max(np.linalg.eigvals(A).real))
+
+
+def _trim_leading(coefficients: NDArray[np.float64], scale: float) -> NDArray[np.float64]:
+    """Drop the leading entries with ``|c| <= COEFFICIENT_RTOL * scale`` (all of them gives ``[0]``)."""
+    significant = np.flatnonzero(np.abs(coefficients) > COEFFICIENT_RTOL * scale)
+    return coefficients[significant[0]:] if significant.size else np.zeros(1)
 
 
 def _check_omega(omega: ArrayLike) -> NDArray[np.float64]:
@@ -142,23 +173,32 @@ def low_frequency_coefficient(taylor: ArrayLike) -> float:
 class RationalTransferFunction:
     """``G(s) = num(s) / den(s)``, coefficients highest power first, ``den`` monic.
 
+    Leading coefficients of magnitude at most ``COEFFICIENT_RTOL * max|c|`` (``1e-12`` times
+    the largest coefficient of the same polynomial) are dropped, so rounding noise such as a
+    ``1e-15 s^3`` term does not raise the degree. Interior and trailing coefficients are kept
+    whatever their size (a small constant term is a slow pole or zero, not noise).
+
     Examples
     --------
     >>> G = RationalTransferFunction([0.9, 0.3], [1.0, 1.5, 0.3])
     >>> G.dc_gain
     1.0
+    >>> RationalTransferFunction([-1e-15, 0.8, 1.5], [1.0, 3.2, 4.5, 3.1]).num.tolist()
+    [0.8, 1.5]
     """
 
     num: NDArray[np.float64]
     den: NDArray[np.float64]
 
     def __post_init__(self) -> None:
-        num = np.trim_zeros(np.atleast_1d(np.asarray(self.num, dtype=float)), "f")
-        den = np.trim_zeros(np.atleast_1d(np.asarray(self.den, dtype=float)), "f")
-        if den.size == 0 or not np.all(np.isfinite(den)) or not np.all(np.isfinite(num)):
-            raise ParameterError("transfer function coefficients must be finite with a non-zero denominator")
-        if num.size == 0:
-            num = np.zeros(1)
+        num = np.atleast_1d(np.asarray(self.num, dtype=float))
+        den = np.atleast_1d(np.asarray(self.den, dtype=float))
+        if num.ndim != 1 or den.ndim != 1 or not np.all(np.isfinite(den)) or not np.all(np.isfinite(num)) \
+                or not np.any(den):
+            raise ParameterError("transfer function coefficients must be finite 1-D sequences with a non-zero "
+                                 f"denominator; got num {num.tolist()}, den {den.tolist()}")
+        num = _trim_leading(num, float(np.max(np.abs(num)))) if num.size else np.zeros(1)
+        den = _trim_leading(den, float(np.max(np.abs(den))))
         object.__setattr__(self, "num", num / den[0])
         object.__setattr__(self, "den", den / den[0])
 
@@ -255,6 +295,20 @@ class StateSpaceResponse:
     C: NDArray[np.float64]
 
     @cached_property
+    def spectral_abscissa(self) -> float:
+        """``max Re(eig(A))``; see :func:`spectral_abscissa`."""
+        return spectral_abscissa(self.A)
+
+    @property
+    def is_internally_stable(self) -> bool:
+        """Whether every eigenvalue of ``A`` has a strictly negative real part.
+
+        Only then is ``G(jw)`` the steady-state response to a sinusoidal disturbance; the
+        string-stability verdicts require it of every sub-system they weigh.
+        """
+        return self.spectral_abscissa < 0.0
+
+    @cached_property
     def _hessenberg(self) -> tuple[NDArray[np.float64], NDArray[np.complex128], NDArray[np.float64]]:
         return _hessenberg_form(self.A, self.H, self.C)
 
@@ -289,11 +343,30 @@ class StateSpaceResponse:
         """Rational form: ``den = det(sI - A)``, ``num = det(sI - A + H C) - det(sI - A)``.
 
         The numerator uses the matrix determinant lemma
-        ``det(sI - A + H C) = det(sI - A) (1 + C (sI - A)^-1 H)``.
+        ``det(sI - A + H C) = det(sI - A) (1 + C (sI - A)^-1 H)``. The subtraction cancels the
+        leading coefficients up to rounding of the operands' size, so leading numerator
+        coefficients at most ``COEFFICIENT_RTOL`` times the largest coefficient of either
+        determinant are dropped first; :class:`RationalTransferFunction` then applies its own
+        rule (relative to the numerator's largest coefficient). Well conditioned only for small
+        platoons (for m >= 12 the noise of the subtraction exceeds that threshold): the state
+        space stays the reference.
+
+        Examples
+        --------
+        >>> from symplatoon.models import ovm
+        >>> from symplatoon.platoon import assemble
+        >>> from symplatoon.design import LQRDesign
+        >>> plant = assemble("MSL", 4, ovm().linearize(15.0))
+        >>> G = closed_loop(plant, LQRDesign()(plant)).transfer_function()
+        >>> G.num.size, G.den.size  # relative degree m = 4: no rounding-noise leading terms
+        (5, 9)
+        >>> round(float(G.num[0]), 12)  # alpha3^m, the HDVs' velocity-difference gains in series
+        0.6561
         """
         den = np.real(np.poly(self.A))
-        num = np.real(np.poly(self.A - self.H @ self.C)) - den
-        return RationalTransferFunction(num, den)
+        shifted = np.real(np.poly(self.A - self.H @ self.C))
+        scale = max(float(np.max(np.abs(den))), float(np.max(np.abs(shifted))))
+        return RationalTransferFunction(_trim_leading(shifted - den, scale), den)
 
     def to_control(self) -> control.StateSpace:
         """python-control ``StateSpace``."""
@@ -308,6 +381,14 @@ def closed_loop(plant: PlatoonPlant, K: ArrayLike) -> StateSpaceResponse:
     The paper prints ``A + BK`` with ``K = R^-1 B'P``; with that K the stabilizing
     closed loop is ``A - BK``, which is what is used here and everywhere in the package.
 
+    Raises
+    ------
+    AnalysisError
+        If ``A - B K`` is not Hurwitz (spectral abscissa ``>= 0``, no margin): the frequency
+        response of an unstable loop is not its response to a disturbance, and every analysis
+        of the package would misread it. (To inspect such a loop anyway, build
+        ``StateSpaceResponse(plant.closed_loop(K), plant.H, plant.C)`` yourself.)
+
     Examples
     --------
     >>> from symplatoon.models import ovm
@@ -316,8 +397,16 @@ def closed_loop(plant: PlatoonPlant, K: ArrayLike) -> StateSpaceResponse:
     >>> plant = assemble("MSL", 3, ovm().linearize(15.0))
     >>> round(closed_loop(plant, LQRDesign()(plant)).dc_gain, 12)
     1.0
+    >>> closed_loop(assemble("MPF", 2, ovm().linearize(15.0)), [[0.0, 0.0, 0.0, 0.0]])
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.AnalysisError: gain K does not stabilize the MPF platoon of size 2: A - B K has spectral abscissa +0 (must be < 0)
     """
-    return StateSpaceResponse(A=plant.closed_loop(K), H=plant.H, C=plant.C)
+    loop = StateSpaceResponse(A=plant.closed_loop(K), H=plant.H, C=plant.C)
+    if not loop.is_internally_stable:
+        raise AnalysisError(f"gain K does not stabilize the {plant.topology.value} platoon of size {plant.m}: "
+                            f"A - B K has spectral abscissa {loop.spectral_abscissa:+.3g} (must be < 0)")
+    return loop
 
 
 def car_following_state_space(linearization: Linearization) -> StateSpaceResponse:

@@ -112,3 +112,47 @@ def test_rational_low_frequency_coefficient_closed_form():
 def test_frequency_response_rejects_bad_omega():
     with pytest.raises(ValueError, match="omega"):
         frequency_response(np.eye(1), np.ones((1, 1)), np.ones((1, 1)), [-1.0])
+
+
+def test_closed_loop_refuses_a_destabilising_gain(paper_lin):
+    """Before: the frequency response of an unstable loop came back without a word."""
+    from symplatoon import AnalysisError
+
+    mpf = assemble("MPF", 2, paper_lin)
+    with pytest.raises(AnalysisError, match=r"gain K does not stabilize the MPF platoon of size 2: "
+                                            r"A - B K has spectral abscissa \+0 \(must be < 0\)"):
+        closed_loop(mpf, np.zeros((1, 4)))  # the tail CAV never reacts: a double integrator
+    msl = assemble("MSL", 3, paper_lin)
+    K = -5.0 * LQRDesign()(msl)  # the wrong sign of u = -K x
+    assert np.linalg.eigvals(msl.closed_loop(K)).real.max() > 0
+    with pytest.raises(AnalysisError, match="MSL platoon of size 3"):
+        closed_loop(msl, K)
+    loop = closed_loop(msl, LQRDesign()(msl))
+    assert loop.is_internally_stable and loop.spectral_abscissa < 0
+
+
+@pytest.mark.parametrize("topology", ["MPF", "MSL"])
+@pytest.mark.parametrize("m", range(2, 9))
+def test_rational_form_has_no_rounding_noise_coefficients(topology, m, paper_lin):
+    """The numerator used to start with 1e-15..1e-12 terms left by ``poly(A - HC) - poly(A)``."""
+    _, cl = lqr_closed_loop(topology, m, paper_lin)
+    tf = cl.transfer_function()
+    assert abs(tf.num[0]) > 1e-6 * np.abs(tf.num).max()
+    # relative degree: m for MSL (the leading coefficient is alpha3^m), 2 for MPF
+    assert tf.den.size - tf.num.size == (m if topology == "MSL" else 2)
+    if topology == "MSL":
+        assert tf.num[0] == pytest.approx(paper_lin.alpha3**m, rel=1e-9)
+    np.testing.assert_allclose(tf.frequency_response(OMEGA), cl.frequency_response(OMEGA), rtol=1e-8, atol=1e-12)
+
+
+def test_rational_trims_leading_coefficients_relative_to_the_largest():
+    G = RationalTransferFunction([3e-13, 1.0, 2.0], [1.0, 3.0, 2.0])
+    assert G.num.tolist() == [1.0, 2.0]
+    assert RationalTransferFunction([3e-11, 1.0, 2.0], [1.0, 3.0, 2.0]).num.size == 3  # above 1e-12 * max
+    big = RationalTransferFunction([3e7, 1e20, 2e20], [1e20, 3e20, 2e20])  # the rule is scale free
+    np.testing.assert_allclose(big.num, [1.0, 2.0])
+    small_constant = RationalTransferFunction([1.0], [1.0, 1.0, 1e-14])  # a slow pole, not noise
+    assert small_constant.den.tolist() == [1.0, 1.0, 1e-14]
+    assert RationalTransferFunction([0.0, 0.0], [1.0, 1.0]).num.tolist() == [0.0]
+    with pytest.raises(ValueError, match="non-zero denominator"):
+        RationalTransferFunction([1.0], [0.0, 0.0])
