@@ -102,7 +102,7 @@ class AnalysisError(SymplatoonError, RuntimeError):
     ...     setup.gain(setup.plant("MPF", 2))
     ... except AnalysisError as exc:
     ...     print(type(exc).__name__, "-", exc)
-    AnalysisError - design does not stabilize the MPF platoon of size 2
+    AnalysisError - the design does not stabilize the MPF platoon of size 2: A - B K has spectral abscissa +0 (must be < 0)
     >>> issubclass(AnalysisError, RuntimeError)
     True
     """

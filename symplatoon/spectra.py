@@ -7,8 +7,13 @@ independent CAV ``"cav"``, mixed platoons of size ``m``); they differ only in th
 ``w_k`` (``N p_k`` there, the counts of the realisation here). This module evaluates that sum
 for many weight vectors at once and applies the verdict:
 
-- stable iff ``sum_k w_k c_k <= 0`` (``|G_k(jw)|^2 = 1 + c_k w^2 + ...``: the magnitude leaves
-  0 dB downwards at w -> 0) **and** the peak over the grid, refined around an interior
+- first, every sub-system of positive weight must be **internally stable** (spectral abscissa
+  of its closed-loop ``A`` strictly negative, see :func:`~symplatoon.transfer.spectral_abscissa`);
+  otherwise ``G_k(jw)`` is not the response to a disturbance, the flow is unstable whatever
+  the magnitudes say, and the evaluation names the culprits (``unstable_subsystems``) and
+  reports no peak, coefficient or magnitude (NaN);
+- then stable iff ``sum_k w_k c_k <= 0`` (``|G_k(jw)|^2 = 1 + c_k w^2 + ...``: the magnitude
+  leaves 0 dB downwards at w -> 0) **and** the peak over the grid, refined around an interior
   maximum, is at most ``tolerance_db``;
 - the reported peak includes the w -> 0 limit (0 dB at frequency 0).
 """
@@ -29,7 +34,8 @@ from .transfer import StateSpaceResponse, car_following_state_space
 if TYPE_CHECKING:  # pragma: no cover
     from .stability import Strategy, TrafficSetup
 
-__all__ = ["SubsystemKey", "subsystem_models", "Evaluation", "SubsystemSpectra", "DB_PER_NEPER"]
+__all__ = ["SubsystemKey", "subsystem_models", "subsystem_label", "describe_unstable", "Evaluation",
+           "SubsystemSpectra", "DB_PER_NEPER"]
 
 #: A sub-system kind: ``"hdv"``, ``"cav"`` or a platoon size ``m``.
 SubsystemKey = Union[str, int]
@@ -64,6 +70,40 @@ def subsystem_models(setup: TrafficSetup, strategy: Strategy | str, mps: int) ->
     return models
 
 
+def subsystem_label(key: SubsystemKey, strategy: Strategy | str) -> str:
+    """How a sub-system kind is named in messages.
+
+    Examples
+    --------
+    >>> subsystem_label("hdv", "MSL"), subsystem_label("cav", "MSL"), subsystem_label(3, "MSL")
+    ('the independent HDV', 'the independent CAV (CACC)', 'the MSL platoon of size 3')
+    """
+    from .stability import Strategy
+
+    if key == "hdv":
+        return "the independent HDV"
+    if key == "cav":
+        return "the independent CAV (CACC)"
+    return f"the {Strategy.parse(strategy).value} platoon of size {key}"
+
+
+def describe_unstable(unstable: Mapping[SubsystemKey, float], strategy: Strategy | str) -> str:
+    """The reason a flow holding the sub-systems ``unstable`` (key -> spectral abscissa) is unstable.
+
+    Empty when ``unstable`` is empty. Used by every verdict of the package (mean field,
+    realisations, critical rates), so the wording is the same everywhere.
+
+    Examples
+    --------
+    >>> describe_unstable({"hdv": 1.4508}, "MSL")
+    'the independent HDV is not internally stable (spectral abscissa +1.45)'
+    >>> describe_unstable({}, "MSL")
+    ''
+    """
+    return "; ".join(f"{subsystem_label(key, strategy)} is not internally stable (spectral abscissa {a:+.3g})"
+                     for key, a in unstable.items())
+
+
 @dataclass(frozen=True)
 class Evaluation:
     """Aggregate magnitudes of R weight vectors (one row each).
@@ -75,7 +115,12 @@ class Evaluation:
     local_omega, local_db : ndarray, shape (R, 2 * 33)
         Refinement points and magnitudes (NaN where a row needed none).
     peak_db, peak_frequency, low_frequency_coefficient : ndarray, shape (R,)
+        NaN, like the row's magnitudes, where the row weighs a sub-system that is not
+        internally stable.
     stable : ndarray of bool, shape (R,)
+    unstable_subsystems : tuple of dict, length R
+        Per row, the sub-systems of positive weight that are not internally stable, mapped to
+        their spectral abscissae (empty for most flows).
 
     Examples
     --------
@@ -92,6 +137,8 @@ class Evaluation:
     ([207.516, 3.084, 0.0], [0.451, 0.174, 0.0])
     >>> np.isnan(ev.local_omega).all(axis=1).tolist()  # the stable row needed no refinement
     [False, False, True]
+    >>> ev.unstable_subsystems  # every sub-system is internally stable here
+    ({}, {}, {})
     """
 
     magnitude_db: NDArray[np.float64] = field(repr=False)
@@ -101,10 +148,16 @@ class Evaluation:
     peak_frequency: NDArray[np.float64]
     low_frequency_coefficient: NDArray[np.float64]
     stable: NDArray[np.bool_]
+    unstable_subsystems: tuple[dict[SubsystemKey, float], ...]
 
 
 class SubsystemSpectra:
     """``ln|G_k(jw)|`` of every sub-system kind on the setup's grid, computed once.
+
+    Attributes
+    ----------
+    abscissae : dict
+        Spectral abscissa of every sub-system kind (internally stable iff ``< 0``).
 
     Examples
     --------
@@ -113,21 +166,36 @@ class SubsystemSpectra:
     >>> ev = spectra.evaluate(spectra.weight_matrix([{"hdv": 1000.0}]))  # 1000 OVM HDVs
     >>> bool(ev.stable[0]), round(float(ev.peak_frequency[0]), 2)
     (False, 0.45)
+    >>> round(spectra.abscissae["hdv"], 6)  # the OVM HDV itself is internally stable
+    -0.75
     """
 
     def __init__(self, setup: TrafficSetup, strategy: Strategy | str, mps: int) -> None:
+        from .stability import Strategy
+
         self.setup = setup
-        self.models = subsystem_models(setup, strategy, mps)
+        self.strategy = Strategy.parse(strategy)
+        self.models = subsystem_models(setup, self.strategy, mps)
         self.keys: list[SubsystemKey] = list(self.models)
+        self.abscissae: dict[SubsystemKey, float] = {k: self.models[k].spectral_abscissa for k in self.keys}
+        self._internally_stable = np.array([self.abscissae[k] < 0.0 for k in self.keys])
         self.omega = setup.omega
         self.logs = self.log_magnitudes(self.omega)
-        self.coefficients = np.array([self.models[k].low_frequency_coefficient for k in self.keys])
+        self.coefficients = np.array([self.models[k].low_frequency_coefficient if ok else 0.0
+                                      for k, ok in zip(self.keys, self._internally_stable)])
 
     def log_magnitudes(self, omega: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``ln|G_k(j omega)|``, shape ``(K,) + omega.shape``."""
+        """``ln|G_k(j omega)|``, shape ``(K,) + omega.shape`` (0 for a kind that is not internally stable)."""
         flat = np.asarray(omega, dtype=float).ravel()
-        logs = np.stack([np.log(np.abs(self.models[k].frequency_response(flat))) for k in self.keys])
+        logs = np.stack([np.log(np.abs(self.models[k].frequency_response(flat))) if ok else np.zeros(flat.size)
+                         for k, ok in zip(self.keys, self._internally_stable)])
         return logs.reshape((len(self.keys),) + np.shape(omega))
+
+    def unstable_in(self, weights: NDArray[np.float64]) -> tuple[dict[SubsystemKey, float], ...]:
+        """Per row of ``weights``: the sub-systems of non-zero weight that are not internally stable."""
+        weights = np.atleast_2d(np.asarray(weights, dtype=float))
+        return tuple({k: self.abscissae[k] for k, w, ok in zip(self.keys, row, self._internally_stable)
+                      if w != 0.0 and not ok} for row in weights)
 
     def weight_matrix(self, tables: Sequence[Mapping[SubsystemKey, float]]) -> NDArray[np.float64]:
         """Rows of weights in the order of :attr:`keys` (missing kinds weigh 0, unknown ones must)."""
@@ -169,5 +237,9 @@ class SubsystemSpectra:
         at_dc = peak < 0.0  # the supremum is the w -> 0 limit
         peak[at_dc], frequency[at_dc] = 0.0, 0.0
         coefficient = weights @ self.coefficients
-        stable = (coefficient <= 0.0) & (peak <= self.setup.tolerance_db)
-        return Evaluation(magnitude, local_w, local_db, peak, frequency, coefficient, stable)
+        unstable = self.unstable_in(weights)
+        broken = np.array([bool(u) for u in unstable])
+        for array in (magnitude, local_w, local_db, peak, frequency, coefficient):
+            array[broken] = np.nan
+        stable = ~broken & (coefficient <= 0.0) & (peak <= self.setup.tolerance_db)
+        return Evaluation(magnitude, local_w, local_db, peak, frequency, coefficient, stable, unstable)

@@ -10,6 +10,12 @@ mean-field mixture of eq. 15 each sub-system appears ``N p_k`` times, so
 **Verdict.** Every sub-system has DC gain 1, so the aggregate tends to 0 dB as
 ``w -> 0``. The flow is declared string stable when
 
+0. every sub-system of positive weight is internally stable: the closed-loop ``A`` of the
+   independent HDV, the independent CAV and each platoon has a strictly negative spectral
+   abscissa (no margin). A flow that weighs an unstable one is unstable, whatever its
+   magnitudes; the result names it (``unstable_subsystems``, ``reason``) and carries NaN
+   for the peak and the coefficient. A design that cannot stabilize a platoon raises
+   :class:`~symplatoon.errors.AnalysisError` naming the platoon;
 1. the analytic low-frequency coefficient ``sum_k p_k c_k`` (``|G_k(jw)|^2 = 1 + c_k w^2 + ...``)
    is ``<= 0``, i.e. the magnitude leaves 0 dB downwards, and
 2. the peak of the aggregate magnitude over a logarithmic grid from ``omega_min``
@@ -35,13 +41,15 @@ from numpy.typing import NDArray
 
 from ._validation import integer, penetration, real
 from .design import Design, LQRDesign, PrecomputedDesign
+from synthesis.errors import SynthesisError
+
 from .errors import AnalysisError, ParameterError
 from .models.base import CarFollowingModel, Linearization
 from .models.cacc import cacc
 from .models.ovm import ovm
 from .platoon import PlatoonPlant, Topology, assemble
-from .spectra import SubsystemKey, SubsystemSpectra
-from .transfer import StateSpaceResponse, closed_loop
+from .spectra import SubsystemKey, SubsystemSpectra, describe_unstable
+from .transfer import StateSpaceResponse, car_following_state_space, closed_loop
 
 if TYPE_CHECKING:  # pragma: no cover
     import matplotlib.axes
@@ -238,13 +246,45 @@ class TrafficSetup:
         return assemble(topology, m, self.hdv_linearization)
 
     def gain(self, plant: PlatoonPlant) -> NDArray[np.float64]:
-        """The design's gain for ``plant``, checked for shape and closed-loop stability."""
-        K = np.asarray(self.design(plant), dtype=float)
+        """The design's gain for ``plant``, checked for shape and closed-loop stability.
+
+        Raises
+        ------
+        AnalysisError
+            One line naming the platoon, when the design fails (e.g. an MPF platoon of HDVs
+            that are not internally stable is not stabilizable: its CAV cannot reach the HDV
+            modes ahead of it) or returns a gain that leaves ``A - B K`` unstable.
+
+        Examples
+        --------
+        >>> from symplatoon.models import S, V, CarFollowingModel
+        >>> setup = TrafficSetup(hdv=CarFollowingModel("repelled", 1 / S - V / 10, {}))
+        >>> setup.gain(setup.plant("MPF", 2))
+        Traceback (most recent call last):
+        ...
+        symplatoon.errors.AnalysisError: LQRDesign failed for the MPF platoon of size 2: (A, B) is not stabilizable: unstable modes [(1.450833+0j)] are unreachable from B (the repelled HDVs are not internally stable at v* = 15 m/s: spectral abscissa +1.45)
+        """
+        where = f"the {plant.topology.value} platoon of size {plant.m}"
+        try:
+            K = np.asarray(self.design(plant), dtype=float)
+        except (SynthesisError, np.linalg.LinAlgError) as exc:
+            raise AnalysisError(f"{_design_name(self.design)} failed for {where}: {exc}{self._hdv_note()}") from exc
         if K.size != plant.n_states or not np.all(np.isfinite(K)):
-            raise AnalysisError(f"design returned an invalid gain of shape {K.shape} for a platoon of size {plant.m}")
-        if not np.all(np.linalg.eigvals(plant.closed_loop(K)).real < 0):
-            raise AnalysisError(f"design does not stabilize the {plant.topology.value} platoon of size {plant.m}")
+            raise AnalysisError(f"design returned an invalid gain of shape {K.shape} for {where}")
+        try:
+            closed_loop(plant, K)
+        except AnalysisError as exc:
+            raise AnalysisError(f"{_design_name(self.design)} does not stabilize {where}: "
+                                f"{str(exc).partition(': ')[2]}{self._hdv_note()}") from None
         return K.reshape(1, -1)
+
+    def _hdv_note(self) -> str:
+        """`` (the X HDVs are not internally stable ...)`` when they are not, else empty."""
+        abscissa = car_following_state_space(self.hdv_linearization).spectral_abscissa
+        if abscissa < 0.0:
+            return ""
+        return (f" (the {self.hdv.name} HDVs are not internally stable at v* = {self.v_eq:g} m/s: "
+                f"spectral abscissa {abscissa:+.3g})")
 
     def precomputed(self, topologies: Iterable[Topology | str], mps: int) -> TrafficSetup:
         """This setup with its design run once for every platoon ``m = 2..mps`` of ``topologies``.
@@ -264,12 +304,25 @@ class TrafficSetup:
         """
         mps = integer("mps", mps, low=2)
         plants = [self.plant(topology, m) for topology in topologies for m in range(2, mps + 1)]
-        return dataclasses.replace(self, design=PrecomputedDesign.of(self.design, plants))
+        return dataclasses.replace(self, design=PrecomputedDesign.of(self.gain, plants))
 
     def closed_loop(self, topology: Topology | str, m: int) -> StateSpaceResponse:
         """``G_m`` as a closed-loop state space under the setup's design."""
         plant = self.plant(topology, m)
         return closed_loop(plant, self.gain(plant))
+
+
+def _design_name(design: Design) -> str:
+    """The class name of a design object, ``design f`` for a function ``f``, ``the design`` for a lambda."""
+    name = getattr(design, "__name__", None)
+    if isinstance(name, str):
+        return f"design {name}" if name.isidentifier() else "the design"
+    return type(design).__name__
+
+
+def _finite_or_none(value: float | None) -> float | None:
+    """JSON has no NaN: the peaks of a flow with an internally unstable sub-system become None."""
+    return None if value is None or not math.isfinite(value) else value
 
 
 @dataclass(frozen=True)
@@ -289,13 +342,18 @@ class StringStabilityResult:
         ``20 log10 |G_flow(jw)|``.
     peak_db, peak_frequency : float
         Supremum of the magnitude (including the 0 dB limit at w -> 0) and where it sits.
+        NaN (like the magnitudes) when :attr:`unstable_subsystems` is not empty.
     low_frequency_coefficient : float
         ``N sum_k p_k c_k`` (the curvature of ``|G_flow(jw)|^2`` at w = 0 is this times
-        ``ln 10 / 10`` in dB); positive means unstable however small the bump.
+        ``ln 10 / 10`` in dB); positive means unstable however small the bump. NaN when
+        :attr:`unstable_subsystems` is not empty.
     stable : bool
         The verdict (see module docs).
     tolerance_db : float
     weights : MixtureWeights
+    unstable_subsystems : dict
+        Sub-systems of positive weight that are not internally stable (``"hdv"``, ``"cav"`` or
+        a platoon size), mapped to their spectral abscissae; the flow is then unstable.
 
     Examples
     --------
@@ -311,6 +369,17 @@ class StringStabilityResult:
     (True, 0.4096)
     >>> analysis.at(0.3).stable, analysis.at(0.3).peak_db
     (True, 0.0)
+
+    An HDV law that is itself unstable (``dF/ds < 0``: a real pole at +1.45) makes every flow
+    holding independent HDVs unstable, whatever the magnitudes would say:
+
+    >>> from symplatoon.models import S, V, CarFollowingModel
+    >>> setup = TrafficSetup(hdv=CarFollowingModel("repelled", 1 / S - V / 10, {}))
+    >>> result = string_stability("MSL", 4, 0.0, setup)
+    >>> result.stable, result.unstable_subsystems.keys(), result.peak_db
+    (False, dict_keys(['hdv']), nan)
+    >>> result.reason
+    'the independent HDV is not internally stable (spectral abscissa +1.45)'
     """
 
     strategy: Strategy
@@ -324,16 +393,33 @@ class StringStabilityResult:
     stable: bool
     tolerance_db: float
     weights: MixtureWeights = field(repr=False)
+    unstable_subsystems: dict[SubsystemKey, float] = field(default_factory=dict)
+
+    @property
+    def reason(self) -> str:
+        """Which sub-systems are not internally stable (empty when all are)."""
+        return describe_unstable(self.unstable_subsystems, self.strategy)
 
     def to_dict(self) -> dict[str, Any]:
-        """Scalars only, JSON-ready."""
-        return {"strategy": self.strategy.value, "mps": self.mps, "p": self.p, "peak_db": self.peak_db,
-                "peak_frequency": self.peak_frequency, "stable": self.stable,
-                "low_frequency_coefficient": self.low_frequency_coefficient, "tolerance_db": self.tolerance_db}
+        """Scalars only, JSON-ready (NaN figures become None)."""
+        return {"strategy": self.strategy.value, "mps": self.mps, "p": self.p,
+                "peak_db": _finite_or_none(self.peak_db), "peak_frequency": _finite_or_none(self.peak_frequency),
+                "stable": self.stable, "low_frequency_coefficient": _finite_or_none(self.low_frequency_coefficient),
+                "tolerance_db": self.tolerance_db,
+                "unstable_subsystems": {str(k): a for k, a in self.unstable_subsystems.items()},
+                "reason": self.reason}
 
     def plot(self, ax: matplotlib.axes.Axes | None = None, **kwargs: Any) -> matplotlib.axes.Axes:
-        """Magnitude versus frequency on a log axis, stable region shaded."""
+        """Magnitude versus frequency on a log axis, stable region shaded.
+
+        Raises :class:`~symplatoon.errors.AnalysisError` when :attr:`unstable_subsystems` is not
+        empty: such a flow has no magnitude curve to show.
+        """
         from .plotting import plot_magnitude
+
+        if self.unstable_subsystems:
+            raise AnalysisError(f"no magnitude to plot for {self.strategy.value}, M = {self.mps}, "
+                                f"p = {self.p:g}: {self.reason}")
 
         return plot_magnitude(self, ax=ax, **kwargs)
 
@@ -353,7 +439,10 @@ class CriticalPenetration:
     monotone : bool
         Whether the verdicts on the coarse scan switch from unstable to stable only once.
     reason : str
-        Why ``critical`` is None, or what was noticed (non-monotone verdicts).
+        Why ``critical`` is None, or what was noticed (non-monotone verdicts, sub-systems that
+        are not internally stable at some scanned rates).
+    unstable_subsystems : dict
+        Sub-systems found not internally stable at some scanned rate (key -> spectral abscissa).
 
     Examples
     --------
@@ -362,6 +451,17 @@ class CriticalPenetration:
     (0.225, 0.3, True, '')
     >>> result.peak_db_at_critical, result.to_dict()["critical_penetration"] == result.critical
     (0.0, True)
+
+    With HDVs that are not internally stable, only a flow without independent HDVs can be
+    stable; under MSL that is p = 1 (every vehicle a CAV), and the reason says why:
+
+    >>> from symplatoon.models import S, V, CarFollowingModel
+    >>> setup = TrafficSetup(hdv=CarFollowingModel("repelled", 1 / S - V / 10, {}))
+    >>> result = critical_penetration("MSL", 4, setup)
+    >>> result.critical, result.unstable_subsystems.keys()
+    (1.0, dict_keys(['hdv']))
+    >>> result.reason
+    'unstable below the critical rate: the independent HDV is not internally stable (spectral abscissa +1.45)'
     """
 
     strategy: Strategy
@@ -373,13 +473,15 @@ class CriticalPenetration:
     monotone: bool
     resolution: float
     reason: str = ""
+    unstable_subsystems: dict[SubsystemKey, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary."""
         return {"topology": self.strategy.value, "mps": self.mps, "critical_penetration": self.critical,
                 "grid_critical_penetration": self.grid_critical, "peak_db_at_critical": self.peak_db_at_critical,
                 "monotone": self.monotone, "resolution": self.resolution, "grid": list(self.grid),
-                "reason": self.reason}
+                "reason": self.reason,
+                "unstable_subsystems": {str(k): a for k, a in self.unstable_subsystems.items()}}
 
 
 class StringStabilityAnalysis:
@@ -438,7 +540,7 @@ class StringStabilityAnalysis:
             strategy=self.strategy, mps=weights.mps, p=weights.p, omega=omega, magnitude_db=magnitude,
             peak_db=float(ev.peak_db[0]), peak_frequency=float(ev.peak_frequency[0]),
             low_frequency_coefficient=float(ev.low_frequency_coefficient[0]), stable=bool(ev.stable[0]),
-            tolerance_db=self.setup.tolerance_db, weights=weights)
+            tolerance_db=self.setup.tolerance_db, weights=weights, unstable_subsystems=ev.unstable_subsystems[0])
 
     def is_stable(self, p: float, mps: int | None = None) -> bool:
         """The verdict alone."""
@@ -461,16 +563,22 @@ class StringStabilityAnalysis:
         resolution = real("resolution", resolution, low=0.0, low_open=True, high=0.5)
         grid = tuple(sorted(penetration(g, "grid value") for g in grid))
         scan_p = np.linspace(0.0, 1.0, integer("scan", scan, low=3))
-        verdicts = np.array([self.is_stable(p, mps) for p in scan_p])
+        scanned = [self.at(p, mps) for p in scan_p]
+        verdicts = np.array([result.stable for result in scanned])
+        unstable = {k: a for result in scanned for k, a in result.unstable_subsystems.items()}
         switches = int(np.count_nonzero(verdicts[1:] != verdicts[:-1]))
         monotone = switches <= 1 and (switches == 0 or not verdicts[0])
         grid_critical = next((g for g in grid if self.is_stable(g, mps)), None)
-        reason = "" if monotone else (
+        notes = [] if monotone else [
             f"verdict is not monotone in p ({switches} switches on a {scan}-point scan); "
-            "critical is the first stable rate")
+            "critical is the first stable rate"]
+        internal = describe_unstable(unstable, self.strategy)
         if not verdicts.any():
+            reason = f"not string stable for any p in [0, 1] (scan of {scan} rates)" + (f": {internal}" if internal else "")
             return CriticalPenetration(self.strategy, mps, None, grid_critical, grid, None, monotone, resolution,
-                                       reason=f"not string stable for any p in [0, 1] (scan of {scan} rates)")
+                                       reason=reason, unstable_subsystems=unstable)
+        if internal:
+            notes.insert(0, f"unstable below the critical rate: {internal}")
         first = int(np.argmax(verdicts))
         if first == 0:
             critical = 0.0
@@ -484,7 +592,7 @@ class StringStabilityAnalysis:
                     low = mid
             critical = round(high, 10)
         return CriticalPenetration(self.strategy, mps, critical, grid_critical, grid,
-                                   self.at(critical, mps).peak_db, monotone, resolution, reason)
+                                   self.at(critical, mps).peak_db, monotone, resolution, "; ".join(notes), unstable)
 
 
 def string_stability(strategy: Strategy | str, mps: int, p: float,

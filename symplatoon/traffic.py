@@ -38,7 +38,7 @@ from ._validation import integer, penetration
 from .errors import ParameterError
 from .platoon import Topology
 from .stability import Strategy, StringStabilityAnalysis, StringStabilityResult, TrafficSetup
-from .spectra import SubsystemKey, SubsystemSpectra, subsystem_models
+from .spectra import SubsystemKey, SubsystemSpectra, describe_unstable, subsystem_models
 
 if TYPE_CHECKING:  # pragma: no cover
     import matplotlib.axes
@@ -326,7 +326,12 @@ class RealisationStability:
     low_frequency_coefficient : float
         ``sum_k n_k c_k`` (the sign of the curvature of ``|G|^2`` at w = 0).
     stable : bool
-        ``low_frequency_coefficient <= 0`` and ``peak_db <= tolerance_db``.
+        Every sub-system present is internally stable, ``low_frequency_coefficient <= 0`` and
+        ``peak_db <= tolerance_db``.
+    unstable_subsystems : dict
+        Sub-systems present in the string that are not internally stable, mapped to their
+        spectral abscissae; the string is then unstable, and the magnitudes, the peak and the
+        coefficient are NaN.
 
     Examples
     --------
@@ -341,6 +346,17 @@ class RealisationStability:
     >>> mpf = string_stability_of(decompose([0, 0, 0, 1] * 25, "MPF", 4), setup)
     >>> mpf.counts, mpf.stable, round(mpf.peak_db, 3), round(mpf.peak_frequency, 3)
     ({'hdv': 0, 'cav': 0, 2: 0, 3: 0, 4: 25}, False, 0.262, 0.154)
+
+    With an HDV law that is itself unstable, a string holding one independent HDV is
+    unstable, and one in which every HDV rides in an MSL platoon is judged on its magnitudes:
+
+    >>> from symplatoon.models import S, V, CarFollowingModel
+    >>> repelled = TrafficSetup(hdv=CarFollowingModel("repelled", 1 / S - V / 10, {}))
+    >>> one_free = string_stability_of(decompose([0, 1, 0, 0, 0], "MSL", 4), repelled)
+    >>> one_free.stable, one_free.reason
+    (False, 'the independent HDV is not internally stable (spectral abscissa +1.45)')
+    >>> string_stability_of(decompose([1, 0, 0, 0], "MSL", 4), repelled).unstable_subsystems
+    {}
     """
 
     strategy: Strategy
@@ -353,12 +369,23 @@ class RealisationStability:
     low_frequency_coefficient: float
     stable: bool
     tolerance_db: float
+    unstable_subsystems: dict[SubsystemKey, float] = field(default_factory=dict)
+
+    @property
+    def reason(self) -> str:
+        """Which sub-systems are not internally stable (empty when all are)."""
+        return describe_unstable(self.unstable_subsystems, self.strategy)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready scalars."""
+        """JSON-ready scalars (NaN figures become None)."""
+        def finite(x: float) -> float | None:
+            return x if math.isfinite(x) else None
+
         return {"strategy": self.strategy.value, "mps": self.mps, "counts": {str(k): v for k, v in self.counts.items()},
-                "peak_db": self.peak_db, "peak_frequency": self.peak_frequency, "stable": self.stable,
-                "low_frequency_coefficient": self.low_frequency_coefficient, "tolerance_db": self.tolerance_db}
+                "peak_db": finite(self.peak_db), "peak_frequency": finite(self.peak_frequency), "stable": self.stable,
+                "low_frequency_coefficient": finite(self.low_frequency_coefficient),
+                "tolerance_db": self.tolerance_db,
+                "unstable_subsystems": {str(k): a for k, a in self.unstable_subsystems.items()}, "reason": self.reason}
 
 
 def string_stability_of(decomposition: Decomposition, setup: TrafficSetup | None = None) -> RealisationStability:
@@ -376,7 +403,8 @@ def string_stability_of(decomposition: Decomposition, setup: TrafficSetup | None
     ev = spectra.evaluate(spectra.weight_matrix([decomposition.counts()]))
     return RealisationStability(decomposition.strategy, decomposition.mps, decomposition.counts(), spectra.omega,
                                 ev.magnitude_db[0], float(ev.peak_db[0]), float(ev.peak_frequency[0]),
-                                float(ev.low_frequency_coefficient[0]), bool(ev.stable[0]), setup.tolerance_db)
+                                float(ev.low_frequency_coefficient[0]), bool(ev.stable[0]), setup.tolerance_db,
+                                ev.unstable_subsystems[0])
 
 
 @dataclass(frozen=True)

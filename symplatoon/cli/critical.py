@@ -40,5 +40,5 @@ def run(args: argparse.Namespace) -> int:
     print(f"  critical penetration rate = {result.critical:.4f} (peak {result.peak_db_at_critical:.2e} dB)")
     print(f"  first stable rate on the 10% grid = {grid}")
     if result.reason:
-        print(f"  note: {result.reason}")
+        print(f"  {'warning' if result.unstable_subsystems else 'note'}: {result.reason}")
     return 0

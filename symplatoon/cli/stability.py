@@ -30,6 +30,10 @@ def run(args: argparse.Namespace) -> int:
         print_json(result.to_dict())
         return 0
     verdict = "string stable" if result.stable else "string unstable"
+    if result.unstable_subsystems:
+        print(f"{result.strategy.value}, M = {result.mps}, p = {result.p:.4g}: unstable")
+        print(f"  {result.reason}, so the flow is unstable whatever its frequency response")
+        return 0
     where = "the w -> 0 limit" if result.peak_frequency == 0.0 else f"w = {result.peak_frequency:.4g} rad/s"
     print(f"{result.strategy.value}, M = {result.mps}, p = {result.p:.4g}: {verdict}")
     print(f"  peak {result.peak_db:.6g} dB at {where}; low-frequency coefficient "
