@@ -1,0 +1,155 @@
+"""Topology objects: the decomposition rule and the mixture weights, checked independently.
+
+- the weights' closed form against an exact brute-force count over every binary string of the
+  window that decides a vehicle's fate (polynomials in p compared at exact rationals);
+- the paper's eq. 16 at the two endpoints (MPF, MSL) and pure CACC;
+- the decomposition against hand-written strings covering every boundary case.
+"""
+
+from __future__ import annotations
+
+import itertools
+from fractions import Fraction
+
+import numpy as np
+import pytest
+
+from symplatoon.composition import Role, decompose, random_placement
+from symplatoon.errors import ParameterError
+from symplatoon.topology import Platoon, Topology
+
+RATES = (Fraction(1, 7), Fraction(1, 2), Fraction(5, 6))
+SPLITS = [(a, b) for a in range(8) for b in range(8) if 1 <= a + b <= 7]
+
+
+def _brute_force_cav(topology: Topology, p: Fraction) -> dict[tuple[int, int], Fraction]:
+    """P(a given CAV forms sub-system (i, j)), enumerating the a + b vehicles ahead and b behind it.
+
+    The CAV's claims depend on nothing further away: a CAV is placed on both sides of the window
+    (one further ahead claims its b first, one further behind claims nothing of ours).
+    """
+    a, b = topology.ahead, topology.behind
+    out: dict[tuple[int, int], Fraction] = {}
+    for bits in itertools.product((0, 1), repeat=a + 2 * b):
+        ahead_bits, behind_bits = bits[:a + b], bits[a + b:]
+        string = [1, *ahead_bits, 1, *behind_bits, 1]
+        d = decompose(string, topology)
+        ours = a + b + 2  # 1-based index of our CAV
+        prob = p ** sum(bits) * (1 - p) ** (len(bits) - sum(bits))
+        match = np.flatnonzero(d.platoon_cav == ours)
+        key = (0, 0) if match.size == 0 else (int(d.platoon_ahead[match[0]]), int(d.platoon_behind[match[0]]))
+        out[key] = out.get(key, Fraction(0)) + prob
+    return out
+
+
+def _brute_force_hdv(topology: Topology, p: Fraction) -> Fraction:
+    """P(a given HDV is independent), enumerating the b vehicles ahead and a behind it."""
+    a, b = topology.ahead, topology.behind
+    total = Fraction(0)
+    for bits in itertools.product((0, 1), repeat=a + b):
+        string = [1, *bits[:b], 0, *bits[b:], 1]
+        if decompose(string, topology).roles[b + 1] == Role.HDV:
+            total += p ** sum(bits) * (1 - p) ** (len(bits) - sum(bits))
+    return total
+
+
+@pytest.mark.parametrize("law", ["replace", "add"])
+@pytest.mark.parametrize(("ahead", "behind"), SPLITS)
+def test_weights_match_brute_force(ahead, behind, law):
+    topology = Topology(ahead, behind, law)
+    for p in RATES:
+        w = topology.weights(float(p))
+        count = _brute_force_cav(topology, p)
+        assert w.cav == pytest.approx(float(p * count.get((0, 0), 0)), abs=1e-14)
+        for shape, value in w.platoons.items():
+            assert value == pytest.approx(float(p * count.get((shape.ahead, shape.behind), 0)), abs=1e-14)
+        assert set(count) <= {(0, 0)} | {(s.ahead, s.behind) for s in topology.platoons}
+        assert w.hdv == pytest.approx(float((1 - p) * _brute_force_hdv(topology, p)), abs=1e-14)
+        assert w.expected_vehicles == pytest.approx(1.0, abs=1e-13)
+        assert w.expected_cavs == pytest.approx(float(p), abs=1e-14)
+
+
+@pytest.mark.parametrize("mps", [2, 3, 4, 7, 10])
+@pytest.mark.parametrize("p", [0.0, 0.1, 0.35, 0.8, 1.0])
+def test_endpoints_are_the_papers_eq16(mps, p):
+    q = 1.0 - p
+    for topology in (Topology.mpf(mps), Topology.msl(mps)):
+        w = topology.weights(p)
+        by_size = {shape.size: value for shape, value in w.platoons.items()}
+        assert len(by_size) == mps - 1
+        assert w.hdv == pytest.approx(q**mps, abs=1e-15) and w.cav == pytest.approx(p * p, abs=1e-15)
+        for m in range(2, mps):
+            assert by_size[m] == pytest.approx(p * p * q ** (m - 1), abs=1e-15)
+        assert by_size[mps] == pytest.approx(p * q ** (mps - 1), abs=1e-15)
+    cacc = Topology.cacc().weights(p)
+    assert (cacc.hdv, cacc.cav, cacc.platoons) == (pytest.approx(q), pytest.approx(p), {})
+
+
+@pytest.mark.parametrize(("cav", "topology", "expected"), [
+    # MPF: HDVs ahead only; the head gap is claimable; adjacent CAVs; CAV at the head
+    ("1001100", Topology.mpf(3), "CppPChh"),
+    ("0001", Topology.mpf(3), "hppP"),
+    ("11", Topology.mpf(4), "CC"),
+    # MSL: HDVs behind only; the tail gap is claimable; a CAV at the end is independent
+    ("0100011", Topology.msl(3), "hPpphCC"),
+    ("1000", Topology.msl(5), "Pppp"),
+    # LCC: the front CAV claims behind first, the rear one takes what is left ahead
+    ("0010001", Topology.lcc(2, 1), "ppPpppP"),
+    ("0100001", Topology.lcc(1, 1), "pPphhpP"),
+    ("0100001", Topology.lcc(1, 2), "pPpphpP"),
+    ("010010", Topology.lcc(1, 1, "add"), "pPppPp"),
+    ("0110", Topology.lcc(1, 1), "pPPp"),
+    ("1", Topology.lcc(2, 3), "C"),
+    ("0000", Topology.lcc(2, 3), "hhhh"),
+    ("1111", Topology.cacc(), "CCCC"),
+])
+def test_decomposition_boundary_cases(cav, topology, expected):
+    d = decompose([int(c) for c in cav], topology)
+    assert d.describe() == expected.replace(" ", "")
+    # every platoon is consecutive, holds its CAV, and respects the slots
+    for c, first, size, i, j in zip(d.platoon_cav, d.platoon_first, d.platoon_size, d.platoon_ahead, d.platoon_behind):
+        assert first + i == c and size == i + j + 1 and i <= topology.ahead and j <= topology.behind
+        assert d.roles[first - 1:first - 1 + size].tolist().count(Role.PLATOON_CAV) == 1
+
+
+def test_decomposition_partitions_long_random_strings():
+    rng = np.random.default_rng(4)
+    for _ in range(30):
+        topology = Topology(int(rng.integers(0, 4)), int(rng.integers(0, 4)), "add")
+        cav = rng.random(int(rng.integers(1, 60))) < rng.random()
+        d = decompose(cav, topology)
+        firsts = [first for first, _ in d.subsystems()]
+        sizes = [1 if key in ("hdv", "cav") else key.size for _, key in d.subsystems()]
+        assert firsts == (np.cumsum([0] + sizes[:-1]) + 1).tolist()  # consecutive blocks covering 1..N
+        assert sum(sizes) == cav.size
+        assert ((d.roles == Role.CAV) | (d.roles == Role.PLATOON_CAV)).tolist() == cav.tolist()
+
+
+def test_empirical_frequencies_approach_the_weights():
+    topology = Topology.lcc(2, 3, "add")
+    cav = random_placement(400_000, 0.3, seed=0, method="bernoulli")
+    empirical = decompose(cav, topology).frequencies()
+    w = topology.weights(0.3)
+    assert empirical["hdv"] == pytest.approx(w.hdv, abs=3e-3)
+    assert empirical["cav"] == pytest.approx(w.cav, abs=3e-3)
+    for shape, value in w.platoons.items():
+        assert empirical[shape] == pytest.approx(value, abs=3e-3)
+
+
+def test_parse_and_names():
+    assert Topology.parse("mpf", 4) == Topology(3, 0, "replace")
+    assert Topology.parse("MSL", 4) == Topology(0, 3, "add")
+    assert Topology.parse("LCC", ahead=3, behind=0, cav_law="replace").name == "MPF"
+    assert Topology.parse("LCC", ahead=0, behind=3, cav_law="add") == Topology.msl(4)
+    assert Topology(0, 0, "add") == Topology.cacc()
+    assert str(Platoon(1, 2, "add")) == "1C2+"
+    for bad, message in [(lambda: Topology.parse("XYZ", 4), "topology must be one of"),
+                         (lambda: Topology.parse("MPF"), "needs the maximum platoon size"),
+                         (lambda: Topology.parse("LCC", ahead=1), "needs ahead and behind"),
+                         (lambda: Topology.parse("MSL", 4, ahead=1), "LCC topology only"),
+                         (lambda: Topology(-1, 2), "ahead must be >= 0"),
+                         (lambda: Topology(1, 2, "mix"), "cav_law must be one of"),
+                         (lambda: Topology.lcc(0, 0), r"ahead \+ behind >= 1"),
+                         (lambda: Topology.parse(Topology.mpf(4), 5), "mps must equal")]:
+        with pytest.raises(ParameterError, match=message):
+            bad()
