@@ -22,51 +22,56 @@ RATES = (Fraction(1, 7), Fraction(1, 2), Fraction(5, 6))
 SPLITS = [(a, b) for a in range(8) for b in range(8) if 1 <= a + b <= 7]
 
 
-def _brute_force_cav(topology: Topology, p: Fraction) -> dict[tuple[int, int], Fraction]:
-    """P(a given CAV forms sub-system (i, j)), enumerating the a + b vehicles ahead and b behind it.
+def _polynomial(counts: dict, length: int, p: Fraction) -> Fraction:
+    """``sum_k counts[k] p^k (1-p)^(length-k)``: the probability of strings with k CAVs among ``length``."""
+    return sum((n * p**k * (1 - p) ** (length - k) for k, n in counts.items()), Fraction(0))
 
-    The CAV's claims depend on nothing further away: a CAV is placed on both sides of the window
-    (one further ahead claims its b first, one further behind claims nothing of ours).
+
+def _brute_force_cav(topology: Topology) -> tuple[dict[tuple[int, int], dict[int, int]], int]:
+    """How many strings of the decisive window give a CAV each sub-system (i, j), by number of CAVs.
+
+    The window is the a + b vehicles ahead of the CAV and the b behind it; its fate depends on
+    nothing further away, so a CAV is placed on both sides of the window (one further ahead
+    claims its b first, one further behind claims nothing of ours).
     """
     a, b = topology.ahead, topology.behind
-    out: dict[tuple[int, int], Fraction] = {}
+    out: dict[tuple[int, int], dict[int, int]] = {}
     for bits in itertools.product((0, 1), repeat=a + 2 * b):
-        ahead_bits, behind_bits = bits[:a + b], bits[a + b:]
-        string = [1, *ahead_bits, 1, *behind_bits, 1]
-        d = decompose(string, topology)
-        ours = a + b + 2  # 1-based index of our CAV
-        prob = p ** sum(bits) * (1 - p) ** (len(bits) - sum(bits))
-        match = np.flatnonzero(d.platoon_cav == ours)
+        d = decompose([1, *bits[:a + b], 1, *bits[a + b:], 1], topology)
+        match = np.flatnonzero(d.platoon_cav == a + b + 2)  # 1-based index of our CAV
         key = (0, 0) if match.size == 0 else (int(d.platoon_ahead[match[0]]), int(d.platoon_behind[match[0]]))
-        out[key] = out.get(key, Fraction(0)) + prob
-    return out
+        out.setdefault(key, {}).setdefault(sum(bits), 0)
+        out[key][sum(bits)] += 1
+    return out, a + 2 * b
 
 
-def _brute_force_hdv(topology: Topology, p: Fraction) -> Fraction:
-    """P(a given HDV is independent), enumerating the b vehicles ahead and a behind it."""
+def _brute_force_hdv(topology: Topology) -> tuple[dict[int, int], int]:
+    """How many strings of the b vehicles ahead of an HDV and the a behind it leave it independent."""
     a, b = topology.ahead, topology.behind
-    total = Fraction(0)
+    out: dict[int, int] = {}
     for bits in itertools.product((0, 1), repeat=a + b):
-        string = [1, *bits[:b], 0, *bits[b:], 1]
-        if decompose(string, topology).roles[b + 1] == Role.HDV:
-            total += p ** sum(bits) * (1 - p) ** (len(bits) - sum(bits))
-    return total
+        if decompose([1, *bits[:b], 0, *bits[b:], 1], topology).roles[b + 1] == Role.HDV:
+            out[sum(bits)] = out.get(sum(bits), 0) + 1
+    return out, a + b
 
 
-@pytest.mark.parametrize("law", ["replace", "add"])
 @pytest.mark.parametrize(("ahead", "behind"), SPLITS)
-def test_weights_match_brute_force(ahead, behind, law):
-    topology = Topology(ahead, behind, law)
+def test_weights_match_brute_force(ahead, behind):
+    topology = Topology(ahead, behind, "add")
+    count, length = _brute_force_cav(topology)
+    hdv_count, hdv_length = _brute_force_hdv(topology)
+    assert set(count) <= {(0, 0)} | {(s.ahead, s.behind) for s in topology.platoons}
     for p in RATES:
         w = topology.weights(float(p))
-        count = _brute_force_cav(topology, p)
-        assert w.cav == pytest.approx(float(p * count.get((0, 0), 0)), abs=1e-14)
+        assert w.cav == pytest.approx(float(p * _polynomial(count.get((0, 0), {}), length, p)), abs=1e-14)
         for shape, value in w.platoons.items():
-            assert value == pytest.approx(float(p * count.get((shape.ahead, shape.behind), 0)), abs=1e-14)
-        assert set(count) <= {(0, 0)} | {(s.ahead, s.behind) for s in topology.platoons}
-        assert w.hdv == pytest.approx(float((1 - p) * _brute_force_hdv(topology, p)), abs=1e-14)
+            expected = p * _polynomial(count.get((shape.ahead, shape.behind), {}), length, p)
+            assert value == pytest.approx(float(expected), abs=1e-14)
+        assert w.hdv == pytest.approx(float((1 - p) * _polynomial(hdv_count, hdv_length, p)), abs=1e-14)
         assert w.expected_vehicles == pytest.approx(1.0, abs=1e-13)
         assert w.expected_cavs == pytest.approx(float(p), abs=1e-14)
+        replace = Topology(ahead, behind, "replace").weights(float(p))  # the law does not move a weight
+        assert list(replace.platoons.values()) == list(w.platoons.values()) and replace.hdv == w.hdv
 
 
 @pytest.mark.parametrize("mps", [2, 3, 4, 7, 10])
