@@ -73,7 +73,8 @@ class LQRDesign:
     >>> import numpy as np
     >>> from symplatoon.models import ovm
     >>> from symplatoon.platoon import assemble
-    >>> plant = assemble("MSL", 2, ovm().linearize(15.0))
+    >>> from symplatoon.topology import Topology
+    >>> plant = assemble(Topology.msl(2), ovm().linearize(15.0))
     >>> K = LQRDesign()(plant)
     >>> K.shape
     (1, 4)
@@ -156,7 +157,8 @@ class H2Design(_WeightedDesign):
     >>> import numpy as np
     >>> from symplatoon.models import ovm
     >>> from symplatoon.platoon import assemble
-    >>> plant = assemble("MSL", 2, ovm().linearize(15.0))
+    >>> from symplatoon.topology import Topology
+    >>> plant = assemble(Topology.msl(2), ovm().linearize(15.0))
     >>> bool(np.allclose(H2Design()(plant), LQRDesign()(plant), rtol=1e-4, atol=1e-6))
     True
     """
@@ -184,7 +186,8 @@ class HinfDesign(_WeightedDesign):
     --------
     >>> from symplatoon.models import ovm
     >>> from symplatoon.platoon import assemble
-    >>> HinfDesign()(assemble("MPF", 2, ovm().linearize(15.0))).shape
+    >>> from symplatoon.topology import Topology
+    >>> HinfDesign()(assemble(Topology.mpf(2), ovm().linearize(15.0))).shape
     (1, 4)
     """
 
@@ -207,8 +210,9 @@ class HinfDesign(_WeightedDesign):
 class StructuredHinfDesign(_WeightedDesign):
     """Sparse H-infinity feedback: the CAV uses only its own states and those of its ``neighbours`` nearest vehicles.
 
-    The CAV sits at one end of its platoon (tail for MPF, head for MSL), so its ``k`` nearest
-    vehicles are the ``k`` adjacent ones; ``neighbours >= m - 1`` gives the full pattern.
+    The CAV's ``k`` nearest vehicles are those at most ``k`` places ahead of or behind it in
+    its platoon (the ``k`` adjacent ones when it sits at an end, as under MPF and MSL);
+    ``neighbours >= m - 1`` gives the full pattern.
 
     Parameters
     ----------
@@ -224,7 +228,8 @@ class StructuredHinfDesign(_WeightedDesign):
     --------
     >>> from symplatoon.models import ovm
     >>> from symplatoon.platoon import assemble
-    >>> plant = assemble("MPF", 4, ovm().linearize(15.0))
+    >>> from symplatoon.topology import Topology
+    >>> plant = assemble(Topology.mpf(4), ovm().linearize(15.0))
     >>> StructuredHinfDesign(neighbours=1).pattern(plant).astype(int).tolist()
     [[0, 0, 0, 0, 1, 1, 1, 1]]
     >>> K = StructuredHinfDesign(neighbours=1)(plant)
@@ -248,7 +253,7 @@ class StructuredHinfDesign(_WeightedDesign):
 
     def pattern(self, plant: PlatoonPlant) -> NDArray[np.bool_]:
         """Boolean ``(1, 2m)`` mask of the states the CAV may use."""
-        cav = plant.m - 1 if plant.topology.cav_index == -1 else 0
+        cav = plant.platoon.cav_index
         vehicles = np.arange(plant.m)
         allowed = np.abs(vehicles - cav) <= self.neighbours
         return np.repeat(allowed, 2).reshape(1, -1)
@@ -270,7 +275,7 @@ class PrecomputedDesign:
     The LMI designs take 0.1-2 s per platoon and the non-smooth one several seconds, and the
     analysis, the simulator and the comparison scripts each ask for ``m = 2..M``: compute the
     gains once with :meth:`of` (or :meth:`symplatoon.stability.TrafficSetup.precomputed`) and
-    reuse them. A plant is found by its topology, size and matrices ``A``, ``B``; any other
+    reuse them. A plant is found by its shape and matrices ``A``, ``B``; any other
     plant (e.g. from another equilibrium speed) is refused rather than given a wrong gain.
 
     Parameters
@@ -286,14 +291,15 @@ class PrecomputedDesign:
     >>> import numpy as np
     >>> from symplatoon.models import ovm
     >>> from symplatoon.platoon import assemble
-    >>> plants = [assemble("MSL", m, ovm().linearize(15.0)) for m in (2, 3)]
+    >>> from symplatoon.topology import Topology
+    >>> plants = [assemble(Topology.msl(m), ovm().linearize(15.0)) for m in (2, 3)]
     >>> design = PrecomputedDesign.of(LQRDesign(), plants)
     >>> bool(np.array_equal(design(plants[1]), LQRDesign()(plants[1])))
     True
-    >>> design(assemble("MSL", 3, ovm().linearize(20.0)))
+    >>> design(assemble(Topology.msl(3), ovm().linearize(20.0)))
     Traceback (most recent call last):
     ...
-    symplatoon.errors.ParameterError: plant: expected one of the precomputed platoons (MSL m=2, MSL m=3); got MSL m=3 with other matrices
+    symplatoon.errors.ParameterError: plant: expected one of the precomputed platoons (0C1+, 0C2+); got 0C2+ with other matrices
     """
 
     plants: tuple[PlatoonPlant, ...]
@@ -324,10 +330,10 @@ class PrecomputedDesign:
 
     def __call__(self, plant: PlatoonPlant) -> NDArray[np.float64]:
         for known, K in zip(self.plants, self.gains):
-            if (known.topology, known.m) == (plant.topology, plant.m) and np.array_equal(known.A, plant.A) \
+            if known.platoon == plant.platoon and np.array_equal(known.A, plant.A) \
                     and np.array_equal(known.B, plant.B):
                 return K.copy()
-        names = ", ".join(f"{known.topology.value} m={known.m}" for known in self.plants)
-        same_size = any((known.topology, known.m) == (plant.topology, plant.m) for known in self.plants)
+        names = ", ".join(str(known.platoon) for known in self.plants)
+        same_shape = any(known.platoon == plant.platoon for known in self.plants)
         raise ParameterError(f"plant: expected one of the precomputed platoons ({names}); got "
-                             f"{plant.topology.value} m={plant.m}{' with other matrices' if same_size else ''}")
+                             f"{plant.platoon}{' with other matrices' if same_shape else ''}")

@@ -1,18 +1,19 @@
-"""Mixed-platoon state-space models under MPF and MSL (paper eq. 8-14).
+"""Mixed-platoon state-space models of any topology (paper eq. 8-14, generalised).
 
-A mixed platoon holds one CAV and ``m - 1`` HDVs. Its state stacks the per-vehicle
-error states ``[s~_i, v~_i]`` front to back (eq. 8-9); the input ``u`` is the CAV's
-control and the disturbance is the velocity deviation ``v~_p`` of the vehicle just
-ahead of the platoon. The output is the velocity deviation of the platoon's last
-vehicle, so ``G_m`` is the platoon's contribution to the head-to-tail string.
+A mixed platoon holds ``i`` HDVs ahead of its CAV and ``j`` behind it
+(:class:`~symplatoon.topology.Platoon`). Its state stacks the per-vehicle error states
+``[s~, v~]`` front to back (eq. 8-9); the input ``u`` is the CAV's control and the
+disturbance is the velocity deviation ``v~_p`` of the vehicle just ahead of the platoon. The
+output is the velocity deviation of the platoon's last vehicle, so ``G`` is the platoon's
+contribution to the head-to-tail string.
 
-- **MPF** ("looking ahead"): the CAV is the tail; ``dv/dt = u`` (eq. 6).
-- **MSL** ("looking behind"): the CAV is the head; ``dv/dt = HDV law + u`` (eq. 7).
+The CAV's law decides its row: ``"replace"`` (``dv/dt = u``, eq. 6; the paper's MPF, where
+the CAV is the tail) or ``"add"`` (``dv/dt = HDV law + u``, eq. 7; the paper's MSL, where the
+CAV is the head).
 """
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -20,52 +21,27 @@ import numpy as np
 import sympy as sp
 from numpy.typing import NDArray
 
-from ._validation import integer
 from .errors import ParameterError
 from .models.base import Linearization
+from .topology import Platoon, Topology
 
 if TYPE_CHECKING:  # pragma: no cover
     import control
 
-__all__ = ["Topology", "PlatoonPlant", "assemble", "assemble_symbolic", "block_pattern", "vehicle_chain"]
+__all__ = ["PlatoonPlant", "assemble", "assemble_symbolic", "block_pattern", "vehicle_chain"]
 
 
-class Topology(str, enum.Enum):
-    """Information flow topology of a mixed platoon.
-
-    Examples
-    --------
-    >>> [t.value for t in Topology]
-    ['MPF', 'MSL']
-    >>> Topology.MPF.cav_index, Topology.MSL.cav_index  # the CAV is the tail, or the head
-    (-1, 0)
-    >>> Topology.MSL == "MSL"  # a str enum: compares equal to its name
-    True
-    """
-
-    MPF = "MPF"  #: multi-predecessor following: the CAV at the tail looks ahead
-    MSL = "MSL"  #: multi-successor leading: the CAV at the head looks behind
-
-    @classmethod
-    def parse(cls, value: object) -> Topology:
-        """Accept a :class:`Topology` or its name in any case.
-
-        Examples
-        --------
-        >>> Topology.parse("msl")
-        <Topology.MSL: 'MSL'>
-        """
-        if isinstance(value, Topology):
-            return value
-        try:
-            return cls(str(value).upper())
-        except ValueError:
-            raise ParameterError(f"topology must be one of {[t.value for t in cls]}; got {value!r}") from None
-
-    @property
-    def cav_index(self) -> int:
-        """Position of the CAV inside the platoon's vehicle list (0 = front)."""
-        return -1 if self is Topology.MPF else 0
+def _platoon(platoon: Platoon | Topology) -> Platoon:
+    """The shape itself, or a topology's full-size platoon."""
+    if isinstance(platoon, Topology):
+        if not platoon.platoons:
+            raise ParameterError(f"platoon: the {platoon.name} topology forms no mixed platoon")
+        return Platoon(platoon.ahead, platoon.behind, platoon.cav_law)
+    if not isinstance(platoon, Platoon):
+        raise ParameterError(f"platoon must be a Platoon or a Topology; got {type(platoon).__name__}")
+    if platoon.size < 2 or min(platoon.ahead, platoon.behind) < 0:
+        raise ParameterError(f"platoon must hold at least one HDV; got {platoon!r}")
+    return Topology(platoon.ahead, platoon.behind, platoon.cav_law).platoons[-1]  # validates the law
 
 
 def vehicle_chain(m: int, alpha1: Any, alpha2: Any, alpha3: Any, zero: Any = 0,
@@ -99,29 +75,33 @@ def vehicle_chain(m: int, alpha1: Any, alpha2: Any, alpha3: Any, zero: Any = 0,
     return A, H, C
 
 
-def block_pattern(topology: Topology | str, m: int, alpha1: Any, alpha2: Any, alpha3: Any,
+def block_pattern(platoon: Platoon | Topology, alpha1: Any, alpha2: Any, alpha3: Any,
                   zero: Any = 0, one: Any = 1) -> tuple[list[list[Any]], list[Any], list[Any], list[Any]]:
     """The entries of A, B, H, C of eq. 10-14 as nested lists of scalars (numeric or symbolic).
 
     :func:`assemble` and :func:`assemble_symbolic` both call it; the HDV blocks come from
-    :func:`vehicle_chain`, the CAV's changes are made here.
+    :func:`vehicle_chain`, the CAV's row is changed here: the input enters its velocity row
+    (``B``), and under the ``"replace"`` law that row loses the HDV law (its entries of ``A``,
+    and of ``H`` when the CAV is the platoon's front vehicle).
 
     Examples
     --------
-    >>> A, B, H, C = block_pattern("MPF", 2, 0.9, 1.5, 0.9)
+    >>> from symplatoon.topology import Platoon
+    >>> A, B, H, C = block_pattern(Platoon(1, 0, "replace"), 0.9, 1.5, 0.9)   # MPF, m = 2
     >>> A[3], B
     ([0, 0, 0, 0], [0, 0, 0, 1])
+    >>> A, B, H, C = block_pattern(Platoon(0, 1, "replace"), 0.9, 1.5, 0.9)   # CAV in front, dv/dt = u
+    >>> A[1], B, H
+    ([0, 0, 0, 0], [0, 1, 0, 0], [1, 0, 0, 0])
     """
-    topology = Topology.parse(topology)
-    m = integer("platoon size m", m, low=2)
-    A, H, C = vehicle_chain(m, alpha1, alpha2, alpha3, zero=zero, one=one)
-    n = 2 * m
-    B = [zero] * n
-    if topology is Topology.MPF:  # tail CAV: A4 A3 in its block row, input acceleration (B2 at the end)
-        A[n - 1][n - 3], A[n - 1][n - 2], A[n - 1][n - 1] = zero, zero, zero
-        B[n - 1] = one
-    else:  # head CAV keeps the HDV law plus u (B2 at the top)
-        B[1] = one
+    platoon = _platoon(platoon)
+    A, H, C = vehicle_chain(platoon.size, alpha1, alpha2, alpha3, zero=zero, one=one)
+    row = 2 * platoon.cav_index + 1  # the CAV's velocity row
+    B = [zero] * (2 * platoon.size)
+    B[row] = one
+    if platoon.cav_law == "replace":
+        A[row] = [zero] * (2 * platoon.size)
+        H[row] = zero
     return A, B, H, C
 
 
@@ -131,9 +111,8 @@ class PlatoonPlant:
 
     Attributes
     ----------
-    topology : Topology
-    m : int
-        Platoon size (one CAV and ``m - 1`` HDVs).
+    platoon : Platoon
+        The shape: HDVs ahead of the CAV, behind it, and the CAV's law.
     A, B, H, C : ndarray
         Shapes ``(2m, 2m)``, ``(2m, 1)``, ``(2m, 1)``, ``(1, 2m)``.
     linearization : Linearization
@@ -146,9 +125,10 @@ class PlatoonPlant:
     >>> import numpy as np
     >>> from symplatoon.models import ovm
     >>> from symplatoon.design import LQRDesign
-    >>> plant = assemble("MSL", 3, ovm().linearize(15.0))
-    >>> plant.topology, plant.m, plant.n_states, plant.A.shape
-    (<Topology.MSL: 'MSL'>, 3, 6, (6, 6))
+    >>> from symplatoon.topology import Topology
+    >>> plant = assemble(Topology.msl(3), ovm().linearize(15.0))
+    >>> str(plant.platoon), plant.m, plant.n_states, plant.A.shape
+    ('0C2+', 3, 6, (6, 6))
     >>> plant.B.ravel().tolist(), plant.H.ravel().tolist()
     ([0.0, 1.0, 0.0, 0.0, 0.0, 0.0], [1.0, 0.9, 0.0, 0.0, 0.0, 0.0])
     >>> K = LQRDesign()(plant)
@@ -156,13 +136,17 @@ class PlatoonPlant:
     True
     """
 
-    topology: Topology
-    m: int
+    platoon: Platoon
     A: NDArray[np.float64]
     B: NDArray[np.float64]
     H: NDArray[np.float64]
     C: NDArray[np.float64]
     linearization: Linearization
+
+    @property
+    def m(self) -> int:
+        """Platoon size: one CAV and ``m - 1`` HDVs."""
+        return self.platoon.size
 
     @property
     def n_states(self) -> int:
@@ -182,7 +166,8 @@ class PlatoonPlant:
         Examples
         --------
         >>> from symplatoon.models import ovm
-        >>> plant = assemble("MPF", 3, ovm().linearize(15.0))
+        >>> from symplatoon.topology import Topology
+        >>> plant = assemble(Topology.mpf(3), ovm().linearize(15.0))
         >>> plant.to_control().ninputs
         2
         """
@@ -195,31 +180,35 @@ class PlatoonPlant:
                           inputs=["v_p"], outputs=["v_tail"])
 
 
-def assemble(topology: Topology | str, m: int, linearization: Linearization) -> PlatoonPlant:
-    """Build the numeric A, B, H, C of eq. 10-14 for a platoon of size ``m >= 2``.
+def assemble(platoon: Platoon | Topology, linearization: Linearization) -> PlatoonPlant:
+    """Build the numeric A, B, H, C of eq. 10-14 for a platoon shape (or a topology's full-size platoon).
 
     Examples
     --------
     >>> from symplatoon.models import ovm
-    >>> plant = assemble("MSL", 2, ovm().linearize(15.0))
+    >>> from symplatoon.topology import Platoon, Topology
+    >>> plant = assemble(Topology.msl(2), ovm().linearize(15.0))
     >>> plant.B.ravel().tolist(), plant.C.ravel().tolist()
     ([0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0])
+    >>> assemble(Platoon(1, 1, "add"), ovm().linearize(15.0)).B.ravel().tolist()  # the CAV in the middle
+    [0.0, 0.0, 0.0, 1.0, 0.0, 0.0]
     """
     if not isinstance(linearization, Linearization):
         raise ParameterError(f"linearization must be a Linearization; got {type(linearization).__name__}")
-    topology = Topology.parse(topology)
-    A, B, H, C = block_pattern(topology, m, *linearization.alphas, zero=0.0, one=1.0)
-    return PlatoonPlant(topology=topology, m=m, A=np.array(A, dtype=float),
-                        B=np.array(B, dtype=float).reshape(-1, 1), H=np.array(H, dtype=float).reshape(-1, 1),
-                        C=np.array(C, dtype=float).reshape(1, -1), linearization=linearization)
+    platoon = _platoon(platoon)
+    A, B, H, C = block_pattern(platoon, *linearization.alphas, zero=0.0, one=1.0)
+    return PlatoonPlant(platoon=platoon, A=np.array(A, dtype=float), B=np.array(B, dtype=float).reshape(-1, 1),
+                        H=np.array(H, dtype=float).reshape(-1, 1), C=np.array(C, dtype=float).reshape(1, -1),
+                        linearization=linearization)
 
 
-def assemble_symbolic(topology: Topology | str, m: int) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix, sp.Matrix]:
+def assemble_symbolic(platoon: Platoon | Topology) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix, sp.Matrix]:
     """The same matrices with ``alpha1``..``alpha3`` as sympy symbols.
 
     Examples
     --------
-    >>> A, B, H, C = assemble_symbolic("MPF", 2)
+    >>> from symplatoon.topology import Topology
+    >>> A, B, H, C = assemble_symbolic(Topology.mpf(2))
     >>> A
     Matrix([
     [      0,       -1, 0,  0],
@@ -228,5 +217,5 @@ def assemble_symbolic(topology: Topology | str, m: int) -> tuple[sp.Matrix, sp.M
     [      0,        0, 0,  0]])
     """
     a1, a2, a3 = sp.symbols("alpha_1 alpha_2 alpha_3", real=True)
-    A, B, H, C = block_pattern(topology, m, a1, a2, a3, zero=sp.Integer(0), one=sp.Integer(1))
+    A, B, H, C = block_pattern(platoon, a1, a2, a3, zero=sp.Integer(0), one=sp.Integer(1))
     return sp.Matrix(A), sp.Matrix(B), sp.Matrix(H), sp.Matrix([C])
