@@ -2,35 +2,34 @@
 
 The public API, re-exported from the sub-modules::
 
-    model -> linearize -> plant -> design -> criterion -> figure
+    model -> linearize -> topology -> plant -> design -> criterion -> figure
 
 >>> import symplatoon as sp
 >>> lin = sp.ovm().linearize(15.0)                      # alpha1..alpha3 at v* = 15 m/s
->>> plant = sp.assemble("MSL", 4, lin)                  # eq. 10-14
+>>> plant = sp.assemble(sp.Topology.msl(4), lin)       # eq. 10-14
 >>> K = sp.LQRDesign()(plant)                           # Q = I, R = 1, u = -K x
->>> sp.critical_penetration("MSL", 4).grid_critical     # Fig. 2(a) reading
+>>> sp.critical_penetration(sp.Topology.msl(4)).grid_critical     # Fig. 2(a) reading
 0.3
 
 Heavy optional dependencies (cvxpy, casadi, matplotlib) are imported only by the
 functions that need them.
 """
 
+from .composition import Decomposition, Role, decompose, random_placement
 from .design import Design, LQRDesign
 from .errors import AnalysisError, EquilibriumError, ModelError, ParameterError, SymplatoonError
 from .models import BUILTIN_MODELS, DS, S, V, CarFollowingModel, Linearization, Parameter, cacc, idm, ovm
-from .platoon import PlatoonPlant, Topology, assemble, assemble_symbolic
+from .platoon import PlatoonPlant, assemble, assemble_symbolic
+from .setup import TrafficSetup
+from .spectra import PAPER_GRID, CriterionOptions
 from .stability import (
-    PAPER_GRID,
     CriticalPenetration,
-    MixtureWeights,
-    Strategy,
     StringStabilityAnalysis,
     StringStabilityResult,
-    TrafficSetup,
     critical_penetration,
-    mixture_weights,
     string_stability,
 )
+from .topology import MixtureWeights, Platoon, Topology
 from .transfer import (
     RationalTransferFunction,
     StateSpaceResponse,
@@ -43,11 +42,11 @@ from .transfer import (
 __version__ = "0.1.0"
 
 __all__ = [
-    "AnalysisError", "BUILTIN_MODELS", "CarFollowingModel", "CriticalPenetration", "DS", "Design",
-    "EquilibriumError", "LQRDesign", "Linearization", "MixtureWeights", "ModelError", "PAPER_GRID",
-    "Parameter", "ParameterError", "PlatoonPlant", "RationalTransferFunction", "S", "StateSpaceResponse",
-    "Strategy", "StringStabilityAnalysis", "StringStabilityResult", "SymplatoonError", "Topology",
-    "TrafficSetup", "V", "assemble", "assemble_symbolic", "cacc", "car_following_transfer_function",
-    "closed_loop", "critical_penetration", "frequency_response", "idm", "mixture_weights", "ovm",
+    "AnalysisError", "BUILTIN_MODELS", "CarFollowingModel", "CriterionOptions", "CriticalPenetration", "DS",
+    "Decomposition", "Design", "EquilibriumError", "LQRDesign", "Linearization", "MixtureWeights", "ModelError",
+    "PAPER_GRID", "Parameter", "ParameterError", "Platoon", "PlatoonPlant", "RationalTransferFunction", "Role", "S",
+    "StateSpaceResponse", "StringStabilityAnalysis", "StringStabilityResult", "SymplatoonError", "Topology",
+    "TrafficSetup", "V", "assemble", "assemble_symbolic", "cacc", "car_following_transfer_function", "closed_loop",
+    "critical_penetration", "decompose", "frequency_response", "idm", "ovm", "random_placement",
     "string_stability", "symbolic_closed_loop",
 ]

@@ -36,12 +36,12 @@ class Design(Protocol):
 
     >>> import numpy as np
     >>> import synthesis
-    >>> from symplatoon.stability import TrafficSetup, critical_penetration
+    >>> from symplatoon import Topology, TrafficSetup, critical_penetration
     >>> def cheap_control(plant):
     ...     return synthesis.lqr(plant.A, plant.B, np.eye(plant.n_states), 0.1).K
     >>> isinstance(cheap_control, Design), isinstance(LQRDesign(), Design)
     (True, True)
-    >>> critical_penetration("MSL", 4, setup=TrafficSetup(design=cheap_control)).grid_critical
+    >>> critical_penetration(Topology.msl(4), TrafficSetup(design=cheap_control)).grid_critical
     0.2
     """
 

@@ -22,8 +22,8 @@ class SymplatoonError(Exception):
     --------
     One ``except`` clause catches every error of the package, whatever its kind:
 
-    >>> from symplatoon import ovm, mixture_weights
-    >>> for attempt in (lambda: ovm().linearize(35.0), lambda: mixture_weights(1.5, 4)):
+    >>> from symplatoon import Topology, ovm
+    >>> for attempt in (lambda: ovm().linearize(35.0), lambda: Topology.mpf(4).weights(1.5)):
     ...     try:
     ...         attempt()
     ...     except SymplatoonError as exc:
@@ -40,9 +40,9 @@ class ParameterError(SymplatoonError, ValueError):
     --------
     The message names the argument, the expected and the given value:
 
-    >>> from symplatoon import mixture_weights
+    >>> from symplatoon import Topology
     >>> try:
-    ...     mixture_weights(1.5, 4)
+    ...     Topology.mpf(4).weights(1.5)
     ... except ParameterError as exc:
     ...     print(type(exc).__name__, "-", exc)
     ParameterError - penetration rate p must be <= 1; got 1.5
@@ -96,13 +96,13 @@ class AnalysisError(SymplatoonError, RuntimeError):
     tail CAV then never reacts) is refused before any frequency response is computed:
 
     >>> import numpy as np
-    >>> from symplatoon import TrafficSetup
+    >>> from symplatoon import Topology, TrafficSetup
     >>> setup = TrafficSetup(design=lambda plant: np.zeros((1, plant.n_states)))
     >>> try:
-    ...     setup.gain(setup.plant("MPF", 2))
+    ...     setup.gain(setup.plant(Topology.mpf(2)))
     ... except AnalysisError as exc:
     ...     print(type(exc).__name__, "-", exc)
-    AnalysisError - the design does not stabilize the MPF platoon of size 2: A - B K has spectral abscissa +0 (must be < 0)
+    AnalysisError - the design does not stabilize the platoon 1C0 (size 2): A - B K has spectral abscissa +0 (must be < 0)
     >>> issubclass(AnalysisError, RuntimeError)
     True
     """

@@ -1,9 +1,9 @@
 """Sub-system spectra of a mixed flow and the one string-stability verdict rule.
 
 Both the mean-field criterion of eq. 15-16 (:mod:`symplatoon.stability`) and the exact
-analysis of one realisation (:mod:`symplatoon.traffic`) aggregate
+analysis of one realisation (:mod:`symplatoon.realisation`) aggregate
 ``sum_k w_k 20 log10 |G_k(jw)|`` over the sub-system kinds k (independent HDV ``"hdv"``,
-independent CAV ``"cav"``, mixed platoons of size ``m``); they differ only in the weights
+independent CAV ``"cav"``, mixed platoons :class:`~symplatoon.topology.Platoon`); they differ only in the weights
 ``w_k`` (``N p_k`` there, the counts of the realisation here). This module evaluates that sum
 for many weight vectors at once and applies the verdict:
 
@@ -14,80 +14,115 @@ for many weight vectors at once and applies the verdict:
   reports no peak, coefficient or magnitude (NaN);
 - then stable iff ``sum_k w_k c_k <= 0`` (``|G_k(jw)|^2 = 1 + c_k w^2 + ...``: the magnitude
   leaves 0 dB downwards at w -> 0) **and** the peak over the grid, refined around an interior
-  maximum, is at most ``tolerance_db``;
+  maximum, is at most ``tolerance_db`` (:class:`CriterionOptions`);
 - the reported peak includes the w -> 0 limit (0 dB at frequency 0).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Union
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ._validation import integer
+from ._validation import integer, real
+from .errors import ParameterError
+from .setup import TrafficSetup
+from .topology import Platoon, SubsystemKey
 from .transfer import StateSpaceResponse, car_following_state_space
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .stability import Strategy, TrafficSetup
+__all__ = ["CriterionOptions", "SubsystemKey", "subsystem_model", "subsystem_label", "describe_unstable",
+           "Evaluation", "SubsystemSpectra", "DB_PER_NEPER", "PAPER_GRID"]
 
-__all__ = ["SubsystemKey", "subsystem_models", "subsystem_label", "describe_unstable", "Evaluation",
-           "SubsystemSpectra", "DB_PER_NEPER"]
-
-#: A sub-system kind: ``"hdv"``, ``"cav"`` or a platoon size ``m``.
-SubsystemKey = Union[str, int]
 #: ``20 / ln 10``: dB per neper, so that ``20 log10 |G| = DB_PER_NEPER * ln |G|``.
 DB_PER_NEPER = 20.0 / math.log(10.0)
+#: The paper reads critical rates on this grid (10 % steps, 0 and 100 % included).
+PAPER_GRID: tuple[float, ...] = tuple(round(0.1 * k, 10) for k in range(11))
 #: Points per zoom level of the peak refinement (two levels).
 _ZOOM = 33
 
 
-def subsystem_models(setup: TrafficSetup, strategy: Strategy | str, mps: int) -> dict[SubsystemKey, StateSpaceResponse]:
-    """Closed-loop state spaces of every sub-system kind (states ``[s~, v~]`` per vehicle, front to back).
+@dataclass(frozen=True)
+class CriterionOptions:
+    """How the verdict is computed: the frequency grid and the tolerance.
 
-    ``"hdv"`` and ``"cav"`` are the single-vehicle models of eq. 20 and eq. 23; the platoon
-    sizes ``2..M`` (MPF or MSL only) use the setup's design.
+    Parameters
+    ----------
+    tolerance_db : float
+        Allowed peak above 0 dB (the default only absorbs rounding: the sum is multiplied by N).
+    omega_min, omega_max : float
+        Frequency grid bounds, rad/s.
+    n_omega : int
+        Number of logarithmically spaced grid frequencies.
 
     Examples
     --------
-    >>> from symplatoon.stability import TrafficSetup
-    >>> sorted(subsystem_models(TrafficSetup(), "MSL", 3), key=str)
-    [2, 3, 'cav', 'hdv']
+    >>> options = CriterionOptions(n_omega=17, omega_min=0.01, omega_max=1.0)
+    >>> options.omega[::4].round(4).tolist()
+    [0.01, 0.0316, 0.1, 0.3162, 1.0]
+    >>> CriterionOptions(omega_min=1.0, omega_max=0.5)
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: omega_max must be > 1; got 0.5
     """
-    from .stability import Strategy
 
-    strategy = Strategy.parse(strategy)
-    mps = integer("maximum platoon size M", mps, low=2)
-    models: dict[SubsystemKey, StateSpaceResponse] = {
-        "hdv": car_following_state_space(setup.hdv_linearization),
-        "cav": car_following_state_space(setup.cav_linearization),
-    }
-    if strategy.topology is not None:
-        models.update({m: setup.closed_loop(strategy.topology, m) for m in range(2, mps + 1)})
-    return models
+    tolerance_db: float = 1e-6
+    omega_min: float = 1e-4
+    omega_max: float = 100.0
+    n_omega: int = 2000
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "tolerance_db", real("tolerance_db", self.tolerance_db, low=0.0))
+        low = real("omega_min", self.omega_min, low=0.0, low_open=True)
+        object.__setattr__(self, "omega_min", low)
+        object.__setattr__(self, "omega_max", real("omega_max", self.omega_max, low=low, low_open=True))
+        object.__setattr__(self, "n_omega", integer("n_omega", self.n_omega, low=16))
+
+    @property
+    def omega(self) -> NDArray[np.float64]:
+        """The logarithmic frequency grid, rad/s."""
+        return np.logspace(math.log10(self.omega_min), math.log10(self.omega_max), self.n_omega)
 
 
-def subsystem_label(key: SubsystemKey, strategy: Strategy | str) -> str:
+def subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpaceResponse:
+    """Closed-loop state space of one sub-system kind (states ``[s~, v~]`` per vehicle, front to back).
+
+    ``"hdv"`` and ``"cav"`` are the single-vehicle models of eq. 20 and eq. 23; a
+    :class:`~symplatoon.topology.Platoon` uses the setup's design.
+
+    Examples
+    --------
+    >>> from symplatoon.topology import Topology
+    >>> [subsystem_model(TrafficSetup(), key).A.shape for key in Topology.msl(3).subsystems()]
+    [(2, 2), (2, 2), (4, 4), (6, 6)]
+    """
+    if key == "hdv":
+        return car_following_state_space(setup.hdv_linearization)
+    if key == "cav":
+        return car_following_state_space(setup.cav_linearization)
+    if isinstance(key, Platoon):
+        return setup.closed_loop(key)
+    raise ParameterError(f"sub-system must be 'hdv', 'cav' or a Platoon; got {key!r}")
+
+
+def subsystem_label(key: SubsystemKey) -> str:
     """How a sub-system kind is named in messages.
 
     Examples
     --------
-    >>> subsystem_label("hdv", "MSL"), subsystem_label("cav", "MSL"), subsystem_label(3, "MSL")
-    ('the independent HDV', 'the independent CAV (CACC)', 'the MSL platoon of size 3')
+    >>> subsystem_label("hdv"), subsystem_label("cav"), subsystem_label(Platoon(0, 2, "add"))
+    ('the independent HDV', 'the independent CAV (CACC)', 'the platoon 0C2+ (0 HDVs ahead of the CAV, 2 behind, law add)')
     """
-    from .stability import Strategy
-
     if key == "hdv":
         return "the independent HDV"
     if key == "cav":
         return "the independent CAV (CACC)"
-    return f"the {Strategy.parse(strategy).value} platoon of size {key}"
+    return f"the platoon {key} ({key.ahead} HDVs ahead of the CAV, {key.behind} behind, law {key.cav_law})"
 
 
-def describe_unstable(unstable: Mapping[SubsystemKey, float], strategy: Strategy | str) -> str:
+def describe_unstable(unstable: Mapping[SubsystemKey, float]) -> str:
     """The reason a flow holding the sub-systems ``unstable`` (key -> spectral abscissa) is unstable.
 
     Empty when ``unstable`` is empty. Used by every verdict of the package (mean field,
@@ -95,12 +130,12 @@ def describe_unstable(unstable: Mapping[SubsystemKey, float], strategy: Strategy
 
     Examples
     --------
-    >>> describe_unstable({"hdv": 1.4508}, "MSL")
+    >>> describe_unstable({"hdv": 1.4508})
     'the independent HDV is not internally stable (spectral abscissa +1.45)'
-    >>> describe_unstable({}, "MSL")
+    >>> describe_unstable({})
     ''
     """
-    return "; ".join(f"{subsystem_label(key, strategy)} is not internally stable (spectral abscissa {a:+.3g})"
+    return "; ".join(f"{subsystem_label(key)} is not internally stable (spectral abscissa {a:+.3g})"
                      for key, a in unstable.items())
 
 
@@ -128,9 +163,10 @@ class Evaluation:
     such platoons:
 
     >>> import numpy as np
-    >>> from symplatoon.stability import TrafficSetup
-    >>> spectra = SubsystemSpectra(TrafficSetup(), "MSL", 4)
-    >>> ev = spectra.evaluate(spectra.weight_matrix([{"hdv": 1000.0}, {"hdv": 300.0, 4: 100.0}, {4: 250.0}]))
+    >>> from symplatoon.topology import Topology
+    >>> spectra = SubsystemSpectra(TrafficSetup(), Topology.msl(4).subsystems())
+    >>> msl4 = Platoon(0, 3, "add")
+    >>> ev = spectra.evaluate(spectra.weight_matrix([{"hdv": 1000.0}, {"hdv": 300.0, msl4: 100.0}, {msl4: 250.0}]))
     >>> ev.magnitude_db.shape, ev.stable.tolist()
     ((3, 2000), [False, False, True])
     >>> np.round(ev.peak_db, 3).tolist(), np.round(ev.peak_frequency, 3).tolist()
@@ -152,7 +188,15 @@ class Evaluation:
 
 
 class SubsystemSpectra:
-    """``ln|G_k(jw)|`` of every sub-system kind on the setup's grid, computed once.
+    """``ln|G_k(jw)|`` of the given sub-system kinds on the criterion's grid, computed once.
+
+    Parameters
+    ----------
+    setup : TrafficSetup
+    keys : iterable of SubsystemKey
+        ``"hdv"``, ``"cav"`` and :class:`~symplatoon.topology.Platoon` shapes, e.g. the union of
+        :meth:`Topology.subsystems` of every topology to be analysed (each is designed once).
+    options : CriterionOptions, optional
 
     Attributes
     ----------
@@ -161,8 +205,8 @@ class SubsystemSpectra:
 
     Examples
     --------
-    >>> from symplatoon.stability import TrafficSetup
-    >>> spectra = SubsystemSpectra(TrafficSetup(), "MSL", 4)
+    >>> from symplatoon.topology import Topology
+    >>> spectra = SubsystemSpectra(TrafficSetup(), Topology.msl(4).subsystems())
     >>> ev = spectra.evaluate(spectra.weight_matrix([{"hdv": 1000.0}]))  # 1000 OVM HDVs
     >>> bool(ev.stable[0]), round(float(ev.peak_frequency[0]), 2)
     (False, 0.45)
@@ -170,16 +214,19 @@ class SubsystemSpectra:
     -0.75
     """
 
-    def __init__(self, setup: TrafficSetup, strategy: Strategy | str, mps: int) -> None:
-        from .stability import Strategy
-
+    def __init__(self, setup: TrafficSetup, keys: Iterable[SubsystemKey],
+                 options: CriterionOptions | None = None) -> None:
+        if not isinstance(setup, TrafficSetup):
+            raise ParameterError(f"setup must be a TrafficSetup; got {type(setup).__name__}")
         self.setup = setup
-        self.strategy = Strategy.parse(strategy)
-        self.models = subsystem_models(setup, self.strategy, mps)
-        self.keys: list[SubsystemKey] = list(self.models)
+        self.options = CriterionOptions() if options is None else options
+        if not isinstance(self.options, CriterionOptions):
+            raise ParameterError(f"options must be CriterionOptions; got {type(self.options).__name__}")
+        self.keys: list[SubsystemKey] = list(dict.fromkeys(keys))
+        self.models = {key: subsystem_model(setup, key) for key in self.keys}
         self.abscissae: dict[SubsystemKey, float] = {k: self.models[k].spectral_abscissa for k in self.keys}
         self._internally_stable = np.array([self.abscissae[k] < 0.0 for k in self.keys])
-        self.omega = setup.omega
+        self.omega = self.options.omega
         self.logs = self.log_magnitudes(self.omega)
         self.coefficients = np.array([self.models[k].low_frequency_coefficient if ok else 0.0
                                       for k, ok in zip(self.keys, self._internally_stable)])
@@ -201,7 +248,8 @@ class SubsystemSpectra:
         """Rows of weights in the order of :attr:`keys` (missing kinds weigh 0, unknown ones must)."""
         unknown = {k for table in tables for k, w in table.items() if w} - set(self.keys)
         if unknown:
-            raise KeyError(f"no sub-system {sorted(map(str, unknown))}; known: {[str(k) for k in self.keys]}")
+            raise ParameterError(f"sub-systems: expected some of {[str(k) for k in self.keys]}; "
+                                 f"got {sorted(map(str, unknown))}")
         return np.array([[float(table.get(k, 0.0)) for k in self.keys] for table in tables], dtype=float)
 
     def evaluate(self, weights: NDArray[np.float64], refine: bool = True) -> Evaluation:
@@ -241,5 +289,5 @@ class SubsystemSpectra:
         broken = np.array([bool(u) for u in unstable])
         for array in (magnitude, local_w, local_db, peak, frequency, coefficient):
             array[broken] = np.nan
-        stable = ~broken & (coefficient <= 0.0) & (peak <= self.setup.tolerance_db)
+        stable = ~broken & (coefficient <= 0.0) & (peak <= self.options.tolerance_db)
         return Evaluation(magnitude, local_w, local_db, peak, frequency, coefficient, stable, unstable)

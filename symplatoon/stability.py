@@ -28,296 +28,31 @@ The reported peak includes the ``w -> 0`` limit (0 dB at frequency 0).
 
 from __future__ import annotations
 
-import dataclasses
-import enum
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ._validation import integer, penetration, real
-from .design import Design, LQRDesign, PrecomputedDesign
-from synthesis.errors import SynthesisError
-
 from .errors import AnalysisError, ParameterError
-from .models.base import CarFollowingModel, Linearization
-from .models.cacc import cacc
-from .models.ovm import ovm
-from .platoon import PlatoonPlant, Topology, assemble
-from .spectra import SubsystemKey, SubsystemSpectra, describe_unstable
-from .transfer import StateSpaceResponse, car_following_state_space, closed_loop
+from .setup import TrafficSetup
+from .spectra import PAPER_GRID, CriterionOptions, SubsystemKey, SubsystemSpectra, describe_unstable
+from .topology import MixtureWeights, Topology
 
 if TYPE_CHECKING:  # pragma: no cover
     import matplotlib.axes
 
 __all__ = [
-    "Strategy",
-    "TrafficSetup",
-    "MixtureWeights",
-    "mixture_weights",
+    "PAPER_GRID",
     "StringStabilityAnalysis",
     "StringStabilityResult",
     "CriticalPenetration",
     "string_stability",
     "critical_penetration",
 ]
-
-#: The paper reads critical rates on this grid (10 % steps, 0 and 100 % included).
-PAPER_GRID: tuple[float, ...] = tuple(round(0.1 * k, 10) for k in range(11))
-
-
-class Strategy(str, enum.Enum):
-    """How the CAVs of the flow are controlled.
-
-    Examples
-    --------
-    >>> [s.value for s in Strategy]
-    ['CACC', 'MPF', 'MSL']
-    >>> Strategy.CACC.topology is None, Strategy.MSL.topology
-    (True, <Topology.MSL: 'MSL'>)
-    """
-
-    CACC = "CACC"  #: every CAV runs CACC (eq. 22); no platoons
-    MPF = "MPF"  #: mixed platoons, CAV at the tail looking ahead
-    MSL = "MSL"  #: mixed platoons, CAV at the head looking behind
-
-    @classmethod
-    def parse(cls, value: object) -> Strategy:
-        """Accept a :class:`Strategy`, a :class:`~symplatoon.platoon.Topology` or a name in any case.
-
-        Examples
-        --------
-        >>> Strategy.parse("mpf")
-        <Strategy.MPF: 'MPF'>
-        """
-        if isinstance(value, Strategy):
-            return value
-        if isinstance(value, Topology):
-            return cls(value.value)
-        try:
-            return cls(str(value).upper())
-        except ValueError:
-            raise ParameterError(f"topology must be one of {[s.value for s in cls]}; got {value!r}") from None
-
-    @property
-    def topology(self) -> Topology | None:
-        """The platoon topology, or None for pure CACC."""
-        return None if self is Strategy.CACC else Topology(self.value)
-
-
-@dataclass(frozen=True)
-class MixtureWeights:
-    """Per-vehicle probabilities of each sub-system (eq. 16).
-
-    ``platoons[m]`` is the probability that a given vehicle position ends a mixed platoon of
-    size ``m``; a platoon holds ``m`` vehicles, so :attr:`expected_vehicles` is 1.
-
-    Examples
-    --------
-    >>> w = mixture_weights(0.3, 4)
-    >>> round(w.expected_vehicles, 12)
-    1.0
-    """
-
-    p: float
-    mps: int
-    hdv: float
-    cav: float
-    platoons: dict[int, float] = field(default_factory=dict)
-
-    @property
-    def expected_vehicles(self) -> float:
-        """``p_HDV + p_CAV + sum_m m p_m``: vehicles covered per position (1 when consistent)."""
-        return self.hdv + self.cav + sum(m * w for m, w in self.platoons.items())
-
-    @property
-    def expected_cavs(self) -> float:
-        """CAVs per position (equals ``p``)."""
-        return self.cav + sum(self.platoons.values())
-
-
-def mixture_weights(p: float, mps: int, strategy: Strategy | str = Strategy.MPF) -> MixtureWeights:
-    """Sub-system probabilities for penetration ``p`` and maximum platoon size ``mps`` (eq. 16).
-
-    MPF and MSL share the same weights: ``p_M = p (1-p)^(M-1)``,
-    ``p_m = p^2 (1-p)^(m-1)`` for ``2 <= m < M``, ``p_CAV = p^2``, ``p_HDV = (1-p)^M``.
-    Pure CACC has ``p_CAV = p`` and ``p_HDV = 1 - p``.
-
-    Examples
-    --------
-    >>> w = mixture_weights(0.5, 3)
-    >>> w.hdv, w.cav, w.platoons
-    (0.125, 0.25, {2: 0.125, 3: 0.125})
-    """
-    p = penetration(p)
-    mps = integer("maximum platoon size M", mps, low=2)
-    if Strategy.parse(strategy) is Strategy.CACC:
-        return MixtureWeights(p=p, mps=mps, hdv=1.0 - p, cav=p)
-    q = 1.0 - p
-    platoons = {m: p * p * q ** (m - 1) for m in range(2, mps)}
-    platoons[mps] = p * q ** (mps - 1)
-    return MixtureWeights(p=p, mps=mps, hdv=q**mps, cav=p * p, platoons=platoons)
-
-
-def _default_hdv() -> CarFollowingModel:
-    return ovm()
-
-
-def _default_cav() -> CarFollowingModel:
-    return cacc()
-
-
-@dataclass(frozen=True, eq=False)
-class TrafficSetup:
-    """Everything the linear analysis depends on (defaults: the paper's Table I, v* = 15 m/s).
-
-    Parameters
-    ----------
-    hdv : CarFollowingModel
-        Model of every HDV (independent or inside a platoon); also the MSL CAV's base law.
-    cav : CarFollowingModel
-        Model of the independent CAVs (CACC).
-    v_eq : float
-        Equilibrium velocity v*, m/s.
-    n_vehicles : int
-        N, the number of vehicles behind the head vehicle.
-    design : Design
-        Callable giving the platoon CAV's gain; :class:`~symplatoon.design.LQRDesign` by default.
-    tolerance_db : float
-        Allowed peak above 0 dB for the verdict.
-    omega_min, omega_max : float
-        Frequency grid bounds, rad/s.
-    n_omega : int
-        Number of logarithmically spaced grid frequencies.
-
-    Examples
-    --------
-    >>> setup = TrafficSetup()
-    >>> round(setup.hdv_linearization.alpha2, 12), setup.n_vehicles
-    (1.5, 1000)
-    """
-
-    hdv: CarFollowingModel = field(default_factory=_default_hdv)
-    cav: CarFollowingModel = field(default_factory=_default_cav)
-    v_eq: float = 15.0
-    n_vehicles: int = 1000
-    design: Design = field(default_factory=LQRDesign)
-    tolerance_db: float = 1e-6
-    omega_min: float = 1e-4
-    omega_max: float = 100.0
-    n_omega: int = 2000
-
-    def __post_init__(self) -> None:
-        for name in ("hdv", "cav"):
-            if not isinstance(getattr(self, name), CarFollowingModel):
-                raise ParameterError(f"{name} must be a CarFollowingModel; got {type(getattr(self, name)).__name__}")
-        if not callable(self.design):
-            raise ParameterError(f"design must be callable plant -> K; got {self.design!r}")
-        object.__setattr__(self, "v_eq", real("v_eq", self.v_eq, low=0.0, low_open=True))
-        object.__setattr__(self, "n_vehicles", integer("n_vehicles", self.n_vehicles, low=1))
-        object.__setattr__(self, "tolerance_db", real("tolerance_db", self.tolerance_db, low=0.0))
-        low = real("omega_min", self.omega_min, low=0.0, low_open=True)
-        high = real("omega_max", self.omega_max, low=low, low_open=True)
-        object.__setattr__(self, "omega_min", low)
-        object.__setattr__(self, "omega_max", high)
-        object.__setattr__(self, "n_omega", integer("n_omega", self.n_omega, low=16))
-
-    @cached_property
-    def hdv_linearization(self) -> Linearization:
-        """alpha1..alpha3 of the HDV model at v*."""
-        return self.hdv.linearize(self.v_eq)
-
-    @cached_property
-    def cav_linearization(self) -> Linearization:
-        """alpha1..alpha3 of the independent-CAV model at v*."""
-        return self.cav.linearize(self.v_eq)
-
-    @property
-    def omega(self) -> NDArray[np.float64]:
-        """The logarithmic frequency grid, rad/s."""
-        return np.logspace(math.log10(self.omega_min), math.log10(self.omega_max), self.n_omega)
-
-    def plant(self, topology: Topology | str, m: int) -> PlatoonPlant:
-        """The open-loop platoon of size ``m``."""
-        return assemble(topology, m, self.hdv_linearization)
-
-    def gain(self, plant: PlatoonPlant) -> NDArray[np.float64]:
-        """The design's gain for ``plant``, checked for shape and closed-loop stability.
-
-        Raises
-        ------
-        AnalysisError
-            One line naming the platoon, when the design fails (e.g. an MPF platoon of HDVs
-            that are not internally stable is not stabilizable: its CAV cannot reach the HDV
-            modes ahead of it) or returns a gain that leaves ``A - B K`` unstable.
-
-        Examples
-        --------
-        >>> from symplatoon.models import S, V, CarFollowingModel
-        >>> setup = TrafficSetup(hdv=CarFollowingModel("repelled", 1 / S - V / 10, {}))
-        >>> setup.gain(setup.plant("MPF", 2))
-        Traceback (most recent call last):
-        ...
-        symplatoon.errors.AnalysisError: LQRDesign failed for the MPF platoon of size 2: (A, B) is not stabilizable: unstable modes [(1.450833+0j)] are unreachable from B (the repelled HDVs are not internally stable at v* = 15 m/s: spectral abscissa +1.45)
-        """
-        where = f"the {plant.topology.value} platoon of size {plant.m}"
-        try:
-            K = np.asarray(self.design(plant), dtype=float)
-        except (SynthesisError, np.linalg.LinAlgError) as exc:
-            raise AnalysisError(f"{_design_name(self.design)} failed for {where}: {exc}{self._hdv_note()}") from exc
-        if K.size != plant.n_states or not np.all(np.isfinite(K)):
-            raise AnalysisError(f"design returned an invalid gain of shape {K.shape} for {where}")
-        try:
-            closed_loop(plant, K)
-        except AnalysisError as exc:
-            raise AnalysisError(f"{_design_name(self.design)} does not stabilize {where}: "
-                                f"{str(exc).partition(': ')[2]}{self._hdv_note()}") from None
-        return K.reshape(1, -1)
-
-    def _hdv_note(self) -> str:
-        """`` (the X HDVs are not internally stable ...)`` when they are not, else empty."""
-        abscissa = car_following_state_space(self.hdv_linearization).spectral_abscissa
-        if abscissa < 0.0:
-            return ""
-        return (f" (the {self.hdv.name} HDVs are not internally stable at v* = {self.v_eq:g} m/s: "
-                f"spectral abscissa {abscissa:+.3g})")
-
-    def precomputed(self, topologies: Iterable[Topology | str], mps: int) -> TrafficSetup:
-        """This setup with its design run once for every platoon ``m = 2..mps`` of ``topologies``.
-
-        Returns a copy whose design is a :class:`~symplatoon.design.PrecomputedDesign`: the
-        analysis and the simulator then look the gains up instead of solving again (worth it
-        for the LMI and non-smooth designs, which take 0.1-10 s per platoon).
-
-        Examples
-        --------
-        >>> from symplatoon.design import HinfDesign
-        >>> setup = TrafficSetup(design=HinfDesign()).precomputed(["MPF", "MSL"], 4)
-        >>> len(setup.design.plants), setup.design.seconds > 0
-        (6, True)
-        >>> bool((setup.gain(setup.plant("MSL", 4)) == setup.design.gains[-1]).all())
-        True
-        """
-        mps = integer("mps", mps, low=2)
-        plants = [self.plant(topology, m) for topology in topologies for m in range(2, mps + 1)]
-        return dataclasses.replace(self, design=PrecomputedDesign.of(self.gain, plants))
-
-    def closed_loop(self, topology: Topology | str, m: int) -> StateSpaceResponse:
-        """``G_m`` as a closed-loop state space under the setup's design."""
-        plant = self.plant(topology, m)
-        return closed_loop(plant, self.gain(plant))
-
-
-def _design_name(design: Design) -> str:
-    """The class name of a design object, ``design f`` for a function ``f``, ``the design`` for a lambda."""
-    name = getattr(design, "__name__", None)
-    if isinstance(name, str):
-        return f"design {name}" if name.isidentifier() else "the design"
-    return type(design).__name__
 
 
 def _finite_or_none(value: float | None) -> float | None:
@@ -331,9 +66,7 @@ class StringStabilityResult:
 
     Attributes
     ----------
-    strategy : Strategy
-    mps : int
-        Maximum platoon size M.
+    topology : Topology
     p : float
         Penetration rate.
     omega : ndarray
@@ -353,13 +86,13 @@ class StringStabilityResult:
     weights : MixtureWeights
     unstable_subsystems : dict
         Sub-systems of positive weight that are not internally stable (``"hdv"``, ``"cav"`` or
-        a platoon size), mapped to their spectral abscissae; the flow is then unstable.
+        a :class:`~symplatoon.topology.Platoon`), mapped to their spectral abscissae; the flow is then unstable.
 
     Examples
     --------
     MSL with M = 4 is string unstable at 20 % penetration and stable at 30 %:
 
-    >>> analysis = StringStabilityAnalysis("MSL", 4)
+    >>> analysis = StringStabilityAnalysis(Topology.msl(4))
     >>> result = analysis.at(0.2)
     >>> result.stable, round(result.peak_db, 3), round(result.peak_frequency, 2)
     (False, 1.612, 0.14)
@@ -375,15 +108,14 @@ class StringStabilityResult:
 
     >>> from symplatoon.models import S, V, CarFollowingModel
     >>> setup = TrafficSetup(hdv=CarFollowingModel("repelled", 1 / S - V / 10, {}))
-    >>> result = string_stability("MSL", 4, 0.0, setup)
+    >>> result = string_stability(Topology.msl(4), 0.0, setup)
     >>> result.stable, result.unstable_subsystems.keys(), result.peak_db
     (False, dict_keys(['hdv']), nan)
     >>> result.reason
     'the independent HDV is not internally stable (spectral abscissa +1.45)'
     """
 
-    strategy: Strategy
-    mps: int
+    topology: Topology
     p: float
     omega: NDArray[np.float64] = field(repr=False)
     magnitude_db: NDArray[np.float64] = field(repr=False)
@@ -396,13 +128,18 @@ class StringStabilityResult:
     unstable_subsystems: dict[SubsystemKey, float] = field(default_factory=dict)
 
     @property
+    def mps(self) -> int:
+        """The topology's maximum platoon size."""
+        return self.topology.size
+
+    @property
     def reason(self) -> str:
         """Which sub-systems are not internally stable (empty when all are)."""
-        return describe_unstable(self.unstable_subsystems, self.strategy)
+        return describe_unstable(self.unstable_subsystems)
 
     def to_dict(self) -> dict[str, Any]:
         """Scalars only, JSON-ready (NaN figures become None)."""
-        return {"strategy": self.strategy.value, "mps": self.mps, "p": self.p,
+        return {**self.topology.to_dict(), "p": self.p,
                 "peak_db": _finite_or_none(self.peak_db), "peak_frequency": _finite_or_none(self.peak_frequency),
                 "stable": self.stable, "low_frequency_coefficient": _finite_or_none(self.low_frequency_coefficient),
                 "tolerance_db": self.tolerance_db,
@@ -418,7 +155,7 @@ class StringStabilityResult:
         from .plotting import plot_magnitude
 
         if self.unstable_subsystems:
-            raise AnalysisError(f"no magnitude to plot for {self.strategy.value}, M = {self.mps}, "
+            raise AnalysisError(f"no magnitude to plot for {self.topology.label}, "
                                 f"p = {self.p:g}: {self.reason}")
 
         return plot_magnitude(self, ax=ax, **kwargs)
@@ -446,7 +183,7 @@ class CriticalPenetration:
 
     Examples
     --------
-    >>> result = critical_penetration("MSL", 4)
+    >>> result = critical_penetration(Topology.msl(4))
     >>> round(result.critical, 3), result.grid_critical, result.monotone, result.reason
     (0.225, 0.3, True, '')
     >>> result.peak_db_at_critical, result.to_dict()["critical_penetration"] == result.critical
@@ -457,15 +194,14 @@ class CriticalPenetration:
 
     >>> from symplatoon.models import S, V, CarFollowingModel
     >>> setup = TrafficSetup(hdv=CarFollowingModel("repelled", 1 / S - V / 10, {}))
-    >>> result = critical_penetration("MSL", 4, setup)
+    >>> result = critical_penetration(Topology.msl(4), setup)
     >>> result.critical, result.unstable_subsystems.keys()
     (1.0, dict_keys(['hdv']))
     >>> result.reason
     'unstable below the critical rate: the independent HDV is not internally stable (spectral abscissa +1.45)'
     """
 
-    strategy: Strategy
-    mps: int
+    topology: Topology
     critical: float | None
     grid_critical: float | None
     grid: tuple[float, ...]
@@ -475,9 +211,14 @@ class CriticalPenetration:
     reason: str = ""
     unstable_subsystems: dict[SubsystemKey, float] = field(default_factory=dict)
 
+    @property
+    def mps(self) -> int:
+        """The topology's maximum platoon size."""
+        return self.topology.size
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary."""
-        return {"topology": self.strategy.value, "mps": self.mps, "critical_penetration": self.critical,
+        return {**self.topology.to_dict(), "critical_penetration": self.critical,
                 "grid_critical_penetration": self.grid_critical, "peak_db_at_critical": self.peak_db_at_critical,
                 "monotone": self.monotone, "resolution": self.resolution, "grid": list(self.grid),
                 "reason": self.reason,
@@ -485,50 +226,64 @@ class CriticalPenetration:
 
 
 class StringStabilityAnalysis:
-    """Sub-system spectra of one strategy, computed once and reused for every ``p`` and ``M``.
+    """Sub-system spectra of one topology, computed once and reused for every ``p`` (and ``M``).
 
     Parameters
     ----------
-    strategy : Strategy or str
-        ``"CACC"``, ``"MPF"`` or ``"MSL"``.
-    max_mps : int
-        Largest maximum platoon size that will be asked for (platoons ``2..max_mps`` are designed).
-    setup : TrafficSetup
+    topology : Topology
+        A one-sided topology (MPF, MSL) covers every smaller maximum platoon size too:
+        :meth:`at` takes ``mps <= topology.size``.
+    setup : TrafficSetup, optional
+    options : CriterionOptions, optional
+        Frequency grid and tolerance.
+    spectra : SubsystemSpectra, optional
+        Spectra to share with other analyses (they must hold this topology's sub-systems;
+        their setup and options are used).
 
     Examples
     --------
-    >>> analysis = StringStabilityAnalysis("MSL", 4)
-    >>> analysis.at(0.3, 4).stable, analysis.at(0.2, 4).stable
-    (True, False)
+    >>> analysis = StringStabilityAnalysis(Topology.msl(6))
+    >>> analysis.at(0.3, 4).stable, analysis.at(0.2, 4).stable, analysis.at(0.2).stable
+    (True, False, True)
+    >>> StringStabilityAnalysis(Topology.mpf(4)).at(0.4).topology
+    Topology(ahead=3, behind=0, cav_law='replace')
     """
 
-    def __init__(self, strategy: Strategy | str, max_mps: int, setup: TrafficSetup | None = None) -> None:
-        self.strategy = Strategy.parse(strategy)
-        self.max_mps = integer("maximum platoon size M", max_mps, low=2)
-        self.setup = setup if setup is not None else TrafficSetup()
-        if not isinstance(self.setup, TrafficSetup):
-            raise ParameterError(f"setup must be a TrafficSetup; got {type(self.setup).__name__}")
-        self.spectra = SubsystemSpectra(self.setup, self.strategy, self.max_mps)
-        self.omega = self.spectra.omega
+    def __init__(self, topology: Topology, setup: TrafficSetup | None = None, *,
+                 options: CriterionOptions | None = None, spectra: SubsystemSpectra | None = None) -> None:
+        if not isinstance(topology, Topology):
+            raise ParameterError(f"topology must be a Topology (e.g. Topology.msl(4)); got {topology!r}")
+        self.topology = topology
+        if spectra is None:
+            spectra = SubsystemSpectra(TrafficSetup() if setup is None else setup, self.topology.subsystems(), options)
+        elif not isinstance(spectra, SubsystemSpectra):
+            raise ParameterError(f"spectra must be SubsystemSpectra; got {type(spectra).__name__}")
+        missing = [str(k) for k in self.topology.subsystems() if k not in spectra.models]
+        if missing:
+            raise ParameterError(f"spectra: expected the sub-systems of {self.topology.label}; missing {missing}")
+        self.spectra = spectra
+        self.setup = spectra.setup
+        self.options = spectra.options
+        self.omega = spectra.omega
 
-    def _table(self, weights: MixtureWeights) -> dict[SubsystemKey, float]:
-        """Eq. 15's exponents ``N p_k`` by sub-system kind."""
-        n = self.setup.n_vehicles
-        table: dict[SubsystemKey, float] = {"hdv": n * weights.hdv, "cav": n * weights.cav}
-        table.update({m: n * w for m, w in weights.platoons.items()})
-        return table
+    def resolve(self, mps: int | None = None) -> Topology:
+        """The topology analysed at maximum platoon size ``mps`` (None: the analysis's own)."""
+        if mps is None:
+            return self.topology
+        topology = self.topology.resized(mps)
+        if topology.size > self.topology.size:
+            raise ParameterError(f"M must be <= {self.topology.size} for this analysis; got {mps}")
+        return topology
 
     def weights(self, p: float, mps: int | None = None) -> MixtureWeights:
-        """Eq. 16 for this strategy."""
-        mps = self.max_mps if mps is None else integer("maximum platoon size M", mps, low=2)
-        if mps > self.max_mps and self.strategy is not Strategy.CACC:
-            raise ParameterError(f"M must be <= {self.max_mps} for this analysis; got {mps}")
-        return mixture_weights(p, mps, self.strategy)
+        """The mixture weights (eq. 16 generalised, :meth:`Topology.weights`)."""
+        return self.resolve(mps).weights(p)
 
     def at(self, p: float, mps: int | None = None, refine: bool = True) -> StringStabilityResult:
-        """Aggregate magnitude, peak and verdict at penetration ``p`` and maximum platoon size ``mps``."""
+        """Aggregate magnitude, peak and verdict at penetration ``p`` (and maximum platoon size ``mps``)."""
         weights = self.weights(p, mps)
-        ev = self.spectra.evaluate(self.spectra.weight_matrix([self._table(weights)]), refine=refine)
+        ev = self.spectra.evaluate(self.spectra.weight_matrix([weights.table(self.setup.n_vehicles)]),
+                                   refine=refine)
         omega, magnitude = self.omega, ev.magnitude_db[0]
         extra = ~np.isnan(ev.local_omega[0])
         if extra.any():
@@ -537,10 +292,10 @@ class StringStabilityAnalysis:
             order = np.argsort(omega, kind="stable")
             omega, magnitude = omega[order], magnitude[order]
         return StringStabilityResult(
-            strategy=self.strategy, mps=weights.mps, p=weights.p, omega=omega, magnitude_db=magnitude,
+            topology=weights.topology, p=weights.p, omega=omega, magnitude_db=magnitude,
             peak_db=float(ev.peak_db[0]), peak_frequency=float(ev.peak_frequency[0]),
             low_frequency_coefficient=float(ev.low_frequency_coefficient[0]), stable=bool(ev.stable[0]),
-            tolerance_db=self.setup.tolerance_db, weights=weights, unstable_subsystems=ev.unstable_subsystems[0])
+            tolerance_db=self.options.tolerance_db, weights=weights, unstable_subsystems=ev.unstable_subsystems[0])
 
     def is_stable(self, p: float, mps: int | None = None) -> bool:
         """The verdict alone."""
@@ -556,10 +311,10 @@ class StringStabilityAnalysis:
 
         Examples
         --------
-        >>> StringStabilityAnalysis("MPF", 4).critical_penetration(4).grid_critical
+        >>> StringStabilityAnalysis(Topology.mpf(6)).critical_penetration(4).grid_critical
         0.4
         """
-        mps = self.max_mps if mps is None else mps
+        topology = self.resolve(mps)
         resolution = real("resolution", resolution, low=0.0, low_open=True, high=0.5)
         grid = tuple(sorted(penetration(g, "grid value") for g in grid))
         scan_p = np.linspace(0.0, 1.0, integer("scan", scan, low=3))
@@ -572,10 +327,10 @@ class StringStabilityAnalysis:
         notes = [] if monotone else [
             f"verdict is not monotone in p ({switches} switches on a {scan}-point scan); "
             "critical is the first stable rate"]
-        internal = describe_unstable(unstable, self.strategy)
+        internal = describe_unstable(unstable)
         if not verdicts.any():
             reason = f"not string stable for any p in [0, 1] (scan of {scan} rates)" + (f": {internal}" if internal else "")
-            return CriticalPenetration(self.strategy, mps, None, grid_critical, grid, None, monotone, resolution,
+            return CriticalPenetration(topology, None, grid_critical, grid, None, monotone, resolution,
                                        reason=reason, unstable_subsystems=unstable)
         if internal:
             notes.insert(0, f"unstable below the critical rate: {internal}")
@@ -591,30 +346,36 @@ class StringStabilityAnalysis:
                 else:
                     low = mid
             critical = round(high, 10)
-        return CriticalPenetration(self.strategy, mps, critical, grid_critical, grid,
-                                   self.at(critical, mps).peak_db, monotone, resolution, "; ".join(notes), unstable)
+        return CriticalPenetration(topology, critical, grid_critical, grid, self.at(critical, mps).peak_db,
+                                   monotone, resolution, "; ".join(notes), unstable)
 
 
-def string_stability(strategy: Strategy | str, mps: int, p: float,
-                     setup: TrafficSetup | None = None) -> StringStabilityResult:
+def string_stability(topology: Topology, p: float, setup: TrafficSetup | None = None, *,
+                     options: CriterionOptions | None = None) -> StringStabilityResult:
     """One-shot :meth:`StringStabilityAnalysis.at`.
 
     Examples
     --------
-    >>> result = string_stability("MSL", 6, 0.2)
+    >>> result = string_stability(Topology.msl(6), 0.2)
     >>> result.stable, result.peak_frequency
     (True, 0.0)
+    >>> string_stability(Topology.lcc(1, 2, "add"), 0.2).stable  # M = 4 too, the CAV one place further back
+    False
     """
-    return StringStabilityAnalysis(strategy, mps, setup).at(p, mps)
+    return StringStabilityAnalysis(topology, setup, options=options).at(p)
 
 
-def critical_penetration(strategy: Strategy | str, mps: int, setup: TrafficSetup | None = None,
-                         grid: Sequence[float] = PAPER_GRID, resolution: float = 1e-4) -> CriticalPenetration:
+def critical_penetration(topology: Topology, setup: TrafficSetup | None = None, *,
+                         grid: Sequence[float] = PAPER_GRID, resolution: float = 1e-4,
+                         options: CriterionOptions | None = None) -> CriticalPenetration:
     """One-shot :meth:`StringStabilityAnalysis.critical_penetration`.
 
     Examples
     --------
-    >>> critical_penetration("CACC", 4).grid_critical
+    >>> critical_penetration(Topology.cacc()).grid_critical
     0.5
+    >>> critical_penetration(Topology.lcc(3, 0)).critical == critical_penetration(Topology.mpf(4)).critical
+    True
     """
-    return StringStabilityAnalysis(strategy, mps, setup).critical_penetration(mps, grid, resolution)
+    return StringStabilityAnalysis(topology, setup, options=options).critical_penetration(grid=grid,
+                                                                                           resolution=resolution)

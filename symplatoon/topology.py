@@ -288,6 +288,26 @@ class Topology:
         return {"topology": self.name, "ahead": self.ahead, "behind": self.behind, "cav_law": self.cav_law,
                 "mps": self.size}
 
+    def resized(self, mps: int) -> Topology:
+        """The same kind of topology at maximum platoon size ``mps``.
+
+        A one-sided topology grows or shrinks its one side (MPF and MSL families); CACC has no
+        size; a two-sided one only has its own size.
+
+        Examples
+        --------
+        >>> Topology.mpf(6).resized(3), Topology.cacc().resized(5) == Topology.cacc()
+        (Topology(ahead=2, behind=0, cav_law='replace'), True)
+        """
+        mps = _mps(mps)
+        if self.size == 1 or mps == self.size:
+            return self
+        if self.behind == 0:
+            return Topology(mps - 1, 0, self.cav_law)
+        if self.ahead == 0:
+            return Topology(0, mps - 1, self.cav_law)
+        raise ParameterError(f"mps: a two-sided topology ({self.label}) has only its own size {self.size}; got {mps}")
+
     def splits(self) -> Iterator[Topology]:
         """Every topology of the same size and law, from all-ahead to all-behind.
 

@@ -24,7 +24,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from .errors import AnalysisError, ParameterError
 from .models.base import Linearization
-from .platoon import Topology, assemble_symbolic, vehicle_chain
+from .platoon import assemble_symbolic, vehicle_chain
+from .topology import Platoon, Topology
 
 if TYPE_CHECKING:  # pragma: no cover
     import control
@@ -356,7 +357,7 @@ class StateSpaceResponse:
         >>> from symplatoon.models import ovm
         >>> from symplatoon.platoon import assemble
         >>> from symplatoon.design import LQRDesign
-        >>> plant = assemble("MSL", 4, ovm().linearize(15.0))
+        >>> plant = assemble(Topology.msl(4), ovm().linearize(15.0))
         >>> G = closed_loop(plant, LQRDesign()(plant)).transfer_function()
         >>> G.num.size, G.den.size  # relative degree m = 4: no rounding-noise leading terms
         (5, 9)
@@ -394,17 +395,18 @@ def closed_loop(plant: PlatoonPlant, K: ArrayLike) -> StateSpaceResponse:
     >>> from symplatoon.models import ovm
     >>> from symplatoon.platoon import assemble
     >>> from symplatoon.design import LQRDesign
-    >>> plant = assemble("MSL", 3, ovm().linearize(15.0))
+    >>> from symplatoon.topology import Topology
+    >>> plant = assemble(Topology.msl(3), ovm().linearize(15.0))
     >>> round(closed_loop(plant, LQRDesign()(plant)).dc_gain, 12)
     1.0
-    >>> closed_loop(assemble("MPF", 2, ovm().linearize(15.0)), [[0.0, 0.0, 0.0, 0.0]])
+    >>> closed_loop(assemble(Topology.mpf(2), ovm().linearize(15.0)), [[0.0, 0.0, 0.0, 0.0]])
     Traceback (most recent call last):
     ...
-    symplatoon.errors.AnalysisError: gain K does not stabilize the MPF platoon of size 2: A - B K has spectral abscissa +0 (must be < 0)
+    symplatoon.errors.AnalysisError: gain K does not stabilize the platoon 1C0 (size 2): A - B K has spectral abscissa +0 (must be < 0)
     """
     loop = StateSpaceResponse(A=plant.closed_loop(K), H=plant.H, C=plant.C)
     if not loop.is_internally_stable:
-        raise AnalysisError(f"gain K does not stabilize the {plant.topology.value} platoon of size {plant.m}: "
+        raise AnalysisError(f"gain K does not stabilize the platoon {plant.platoon} (size {plant.m}): "
                             f"A - B K has spectral abscissa {loop.spectral_abscissa:+.3g} (must be < 0)")
     return loop
 
@@ -424,8 +426,8 @@ def car_following_state_space(linearization: Linearization) -> StateSpaceRespons
                               C=np.array(C, dtype=float).reshape(1, 2))
 
 
-def symbolic_closed_loop(topology: Topology | str, m: int, simplify: bool = True) -> tuple[sp.Expr, tuple[sp.Symbol, ...]]:
-    """``G_m(s)`` with ``alpha1..3`` and the gain entries ``k_1..k_2m`` as sympy symbols.
+def symbolic_closed_loop(platoon: Platoon | Topology, simplify: bool = True) -> tuple[sp.Expr, tuple[sp.Symbol, ...]]:
+    """``G(s)`` of a platoon shape with ``alpha1..3`` and the gain entries ``k_1..k_2m`` as sympy symbols.
 
     Returns the rational expression and the gain symbols. Practical for ``m <= 3``. With
     ``simplify=True`` numerator and denominator are expanded and their polynomial gcd is
@@ -435,11 +437,12 @@ def symbolic_closed_loop(topology: Topology | str, m: int, simplify: bool = True
 
     Examples
     --------
-    >>> G, k = symbolic_closed_loop("MSL", 2)
+    >>> G, k = symbolic_closed_loop(Topology.msl(2))
     >>> sp.simplify(G.subs(sp.Symbol("s"), 0))
     1
     """
-    A, B, H, C = assemble_symbolic(topology, m)
+    A, B, H, C = assemble_symbolic(platoon)
+    m = A.shape[0] // 2
     s = sp.Symbol("s")
     gains = sp.symbols(f"k_1:{2 * m + 1}", real=True)
     K = sp.Matrix([list(gains)])

@@ -1,0 +1,193 @@
+"""The physical traffic setup shared by the linear analysis and the nonlinear simulator.
+
+:class:`TrafficSetup` holds what both branches need and nothing of either: the HDV and
+independent-CAV models, the equilibrium velocity, the number of vehicles, the platoon CAV's
+design, and from those the linearizations, the platoon plants and their gains. The
+criterion's own options (frequency grid, tolerance) live with the criterion
+(:class:`symplatoon.spectra.CriterionOptions`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._validation import integer, real
+from .design import Design, LQRDesign, PrecomputedDesign
+from .errors import AnalysisError, ParameterError
+from .models.base import CarFollowingModel, Linearization
+from .models.cacc import cacc
+from .models.ovm import ovm
+from .platoon import PlatoonPlant, assemble
+from .topology import Platoon, Topology
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .transfer import StateSpaceResponse
+
+__all__ = ["TrafficSetup"]
+
+
+def _default_hdv() -> CarFollowingModel:
+    return ovm()
+
+
+def _default_cav() -> CarFollowingModel:
+    return cacc()
+
+
+@dataclass(frozen=True, eq=False)
+class TrafficSetup:
+    """Models, equilibrium, flow size and design (defaults: the paper's Table I, v* = 15 m/s).
+
+    Parameters
+    ----------
+    hdv : CarFollowingModel
+        Model of every HDV (independent or inside a platoon); also the base law of a CAV
+        under the ``"add"`` law.
+    cav : CarFollowingModel
+        Model of the independent CAVs (CACC).
+    v_eq : float
+        Equilibrium velocity v*, m/s.
+    n_vehicles : int
+        N, the number of vehicles behind the head vehicle.
+    design : Design
+        Callable giving the platoon CAV's gain; :class:`~symplatoon.design.LQRDesign` by default.
+
+    Examples
+    --------
+    >>> setup = TrafficSetup()
+    >>> round(setup.hdv_linearization.alpha2, 12), setup.n_vehicles
+    (1.5, 1000)
+    >>> setup.gain(setup.plant(Topology.msl(3).platoons[-1])).shape
+    (1, 6)
+    """
+
+    hdv: CarFollowingModel = field(default_factory=_default_hdv)
+    cav: CarFollowingModel = field(default_factory=_default_cav)
+    v_eq: float = 15.0
+    n_vehicles: int = 1000
+    design: Design = field(default_factory=LQRDesign)
+
+    def __post_init__(self) -> None:
+        for name in ("hdv", "cav"):
+            if not isinstance(getattr(self, name), CarFollowingModel):
+                raise ParameterError(f"{name} must be a CarFollowingModel; got {type(getattr(self, name)).__name__}")
+        if not callable(self.design):
+            raise ParameterError(f"design must be callable plant -> K; got {self.design!r}")
+        object.__setattr__(self, "v_eq", real("v_eq", self.v_eq, low=0.0, low_open=True))
+        object.__setattr__(self, "n_vehicles", integer("n_vehicles", self.n_vehicles, low=1))
+
+    @cached_property
+    def hdv_linearization(self) -> Linearization:
+        """alpha1..alpha3 of the HDV model at v*."""
+        return self.hdv.linearize(self.v_eq)
+
+    @cached_property
+    def cav_linearization(self) -> Linearization:
+        """alpha1..alpha3 of the independent-CAV model at v*."""
+        return self.cav.linearize(self.v_eq)
+
+    def plant(self, platoon: Platoon | Topology) -> PlatoonPlant:
+        """The open-loop plant of a platoon shape (or of a topology's full-size platoon)."""
+        return assemble(platoon, self.hdv_linearization)
+
+    def gain(self, plant: PlatoonPlant) -> NDArray[np.float64]:
+        """The design's gain for ``plant``, checked for shape and closed-loop stability.
+
+        Raises
+        ------
+        AnalysisError
+            One line naming the platoon, when the design fails (e.g. a platoon whose CAV
+            replaces its law cannot reach the modes of the HDVs ahead of it, so with HDVs that
+            are not internally stable it is not stabilizable) or returns a gain that leaves
+            ``A - B K`` unstable.
+
+        Examples
+        --------
+        >>> from symplatoon.models import S, V, CarFollowingModel
+        >>> setup = TrafficSetup(hdv=CarFollowingModel("repelled", 1 / S - V / 10, {}))
+        >>> setup.gain(setup.plant(Topology.mpf(2)))
+        Traceback (most recent call last):
+        ...
+        symplatoon.errors.AnalysisError: LQRDesign failed for the platoon 1C0 (size 2): (A, B) is not stabilizable: unstable modes [(1.450833+0j)] are unreachable from B (the repelled HDVs are not internally stable at v* = 15 m/s: spectral abscissa +1.45)
+        """
+        from synthesis.errors import SynthesisError
+
+        from .transfer import closed_loop
+
+        where = f"the platoon {plant.platoon} (size {plant.m})"
+        try:
+            K = np.asarray(self.design(plant), dtype=float)
+        except (SynthesisError, np.linalg.LinAlgError) as exc:
+            raise AnalysisError(f"{_design_name(self.design)} failed for {where}: {exc}{self._hdv_note()}") from exc
+        if K.size != plant.n_states or not np.all(np.isfinite(K)):
+            raise AnalysisError(f"design returned an invalid gain of shape {K.shape} for {where}")
+        try:
+            closed_loop(plant, K)
+        except AnalysisError as exc:
+            raise AnalysisError(f"{_design_name(self.design)} does not stabilize {where}: "
+                                f"{str(exc).partition(': ')[2]}{self._hdv_note()}") from None
+        return K.reshape(1, -1)
+
+    def _hdv_note(self) -> str:
+        """`` (the X HDVs are not internally stable ...)`` when they are not, else empty."""
+        from .transfer import car_following_state_space
+
+        abscissa = car_following_state_space(self.hdv_linearization).spectral_abscissa
+        if abscissa < 0.0:
+            return ""
+        return (f" (the {self.hdv.name} HDVs are not internally stable at v* = {self.v_eq:g} m/s: "
+                f"spectral abscissa {abscissa:+.3g})")
+
+    def precomputed(self, topologies: Iterable[Topology]) -> TrafficSetup:
+        """This setup with its design run once for every platoon shape of ``topologies``.
+
+        Returns a copy whose design is a :class:`~symplatoon.design.PrecomputedDesign`: the
+        analysis and the simulator then look the gains up instead of solving again (worth it
+        for the LMI and non-smooth designs, which take 0.1-10 s per platoon).
+
+        Examples
+        --------
+        >>> from symplatoon.design import HinfDesign
+        >>> setup = TrafficSetup(design=HinfDesign()).precomputed([Topology.mpf(4), Topology.msl(4)])
+        >>> len(setup.design.plants), setup.design.seconds > 0
+        (6, True)
+        >>> bool((setup.gain(setup.plant(Topology.msl(4))) == setup.design.gains[-1]).all())
+        True
+        """
+        shapes = dict.fromkeys(shape for topology in topologies for shape in _topology(topology).platoons)
+        plants = [self.plant(shape) for shape in shapes]
+        return dataclasses.replace(self, design=PrecomputedDesign.of(self.gain, plants))
+
+    def closed_loop(self, platoon: Platoon | Topology) -> StateSpaceResponse:
+        """The platoon's closed loop ``(A - BK, H, C)`` under the setup's design.
+
+        Examples
+        --------
+        >>> round(float(TrafficSetup().closed_loop(Topology.mpf(2)).dc_gain), 12)
+        1.0
+        """
+        from .transfer import closed_loop
+
+        plant = self.plant(platoon)
+        return closed_loop(plant, self.gain(plant))
+
+
+def _design_name(design: Design) -> str:
+    """The class name of a design object, ``design f`` for a function ``f``, ``the design`` for a lambda."""
+    name = getattr(design, "__name__", None)
+    if isinstance(name, str):
+        return f"design {name}" if name.isidentifier() else "the design"
+    return type(design).__name__
+
+
+def _topology(value: object) -> Topology:
+    if not isinstance(value, Topology):
+        raise ParameterError(f"topologies must hold Topology objects; got {type(value).__name__}")
+    return value
