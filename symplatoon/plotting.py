@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -49,8 +49,8 @@ def plot_magnitude(result: StringStabilityResult, ax: matplotlib.axes.Axes | Non
     --------
     >>> import matplotlib
     >>> matplotlib.use("Agg")
-    >>> from symplatoon.stability import string_stability
-    >>> ax = plot_magnitude(string_stability("MSL", 4, 0.3))
+    >>> from symplatoon import Topology, string_stability
+    >>> ax = plot_magnitude(string_stability(Topology.msl(4), 0.3))
     >>> ax.get_xscale()
     'log'
     """
@@ -60,7 +60,7 @@ def plot_magnitude(result: StringStabilityResult, ax: matplotlib.axes.Axes | Non
         _, ax = plt.subplots(figsize=(5, 3.5))
     mask = result.omega > 0
     ax.semilogx(result.omega[mask], result.magnitude_db[mask],
-                label=label or f"{result.strategy.value}, p = {result.p:.0%}", **line_kwargs)
+                label=label or f"{result.topology.label}, p = {result.p:.0%}", **line_kwargs)
     if shade:
         top = max(10.0, float(np.nanmax(result.magnitude_db)) * 1.1)
         shade_stability_regions(ax, -max(10.0, 0.5 * top), top)
@@ -69,18 +69,18 @@ def plot_magnitude(result: StringStabilityResult, ax: matplotlib.axes.Axes | Non
     return ax
 
 
-def fig2_panel(analyses: Mapping[str, StringStabilityAnalysis], mps: int,
+def fig2_panel(analyses: Sequence[StringStabilityAnalysis], mps: int | None = None,
                rates: Sequence[float] = tuple(k / 10 for k in range(1, 10)),
                omega_range: tuple[float, float] = (1e-3, 10.0),
                db_range: tuple[float, float] = (-40.0, 150.0)) -> matplotlib.figure.Figure:
-    """One Fig. 2 panel: aggregate Bode magnitudes for each strategy at each rate, for one M.
+    """One Fig. 2 panel: aggregate Bode magnitudes for each topology at each rate, one axis per analysis.
 
     Parameters
     ----------
-    analyses : mapping strategy name -> StringStabilityAnalysis
-        Typically CACC, MPF and MSL, each with ``max_mps >= mps``.
-    mps : int
-        Maximum platoon size of the panel.
+    analyses : sequence of StringStabilityAnalysis
+        Typically CACC, MPF and MSL, each covering ``mps``.
+    mps : int, optional
+        Maximum platoon size of the panel (each analysis's own when None).
     rates : sequence of float
         Penetration rates, one curve each (colour-coded).
     omega_range, db_range : (float, float)
@@ -90,17 +90,18 @@ def fig2_panel(analyses: Mapping[str, StringStabilityAnalysis], mps: int,
     --------
     >>> import matplotlib
     >>> matplotlib.use("Agg")
-    >>> from symplatoon.stability import StringStabilityAnalysis
-    >>> fig = fig2_panel({"MSL": StringStabilityAnalysis("MSL", 4)}, 4, rates=(0.2, 0.3))
-    >>> len(fig.axes)
-    1
+    >>> from symplatoon import StringStabilityAnalysis, Topology
+    >>> fig = fig2_panel([StringStabilityAnalysis(Topology.cacc()), StringStabilityAnalysis(Topology.msl(6))], 4,
+    ...                  rates=(0.2, 0.3))
+    >>> [ax.get_title() for ax in fig.axes]
+    ['CACC', 'MSL (M = 4)']
     """
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(analyses), figsize=(4.2 * len(analyses), 3.6), sharey=True,
                              squeeze=False, layout="constrained")
     colors = plt.get_cmap("viridis")(np.linspace(0.0, 0.9, len(rates)))
-    for ax, (name, analysis) in zip(axes[0], analyses.items()):
+    for ax, analysis in zip(axes[0], analyses):
         shade_stability_regions(ax, *db_range)
         for color, p in zip(colors, rates):
             result = analysis.at(p, mps)
@@ -109,7 +110,7 @@ def fig2_panel(analyses: Mapping[str, StringStabilityAnalysis], mps: int,
             ax.semilogx(result.omega[keep], result.magnitude_db[keep], style, color=color, lw=1.4)
         ax.axhline(0.0, color="k", lw=0.8)
         ax.set_xlim(*omega_range)
-        ax.set_title(f"{name}, M = {mps}")
+        ax.set_title(analysis.resolve(mps).label)
         ax.set_xlabel("frequency (rad/s)")
         ax.grid(True, which="both", alpha=0.3)
     axes[0][0].set_ylabel("aggregate magnitude (dB)")
@@ -117,6 +118,6 @@ def fig2_panel(analyses: Mapping[str, StringStabilityAnalysis], mps: int,
 
     handles = [Line2D([], [], color=color, lw=1.4, label=f"{p:.0%}") for color, p in zip(colors, rates)]
     fig.legend(handles=handles, title="penetration", fontsize=7, title_fontsize=8, loc="outside right center")
-    fig.suptitle(f"String stability of mixed traffic, N = {next(iter(analyses.values())).setup.n_vehicles} "
+    fig.suptitle(f"String stability of mixed traffic, N = {analyses[0].setup.n_vehicles} "
                  "(dark grey: stable region, light grey: unstable; dashed curve: string unstable)", fontsize=10)
     return fig

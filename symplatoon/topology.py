@@ -51,7 +51,7 @@ Examples
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal, NamedTuple, Union
 
@@ -61,11 +61,14 @@ from numpy.typing import NDArray
 from ._validation import integer, penetration
 from .errors import ParameterError
 
-__all__ = ["CAV_LAWS", "CavLaw", "Platoon", "SubsystemKey", "Topology", "MixtureWeights", "TOPOLOGY_NAMES"]
+__all__ = ["CAV_LAWS", "CavLaw", "Platoon", "SubsystemKey", "Topology", "MixtureWeights", "TOPOLOGY_COLUMNS",
+           "TOPOLOGY_NAMES"]
 
 #: How the CAV's input enters its dynamics.
 CavLaw = Literal["replace", "add"]
 CAV_LAWS: tuple[str, ...] = ("replace", "add")
+#: The keys that name a topology in every JSON object and CSV table (:meth:`Topology.to_dict`).
+TOPOLOGY_COLUMNS: tuple[str, ...] = ("topology", "ahead", "behind", "cav_law", "mps")
 #: Names accepted by :meth:`Topology.parse`.
 TOPOLOGY_NAMES: tuple[str, ...] = ("CACC", "MPF", "MSL", "LCC")
 
@@ -268,6 +271,11 @@ class Topology:
         return f"{self.name} (M = {self.size})"
 
     @property
+    def additive(self) -> bool:
+        """Whether the CAV's input adds to the HDV law (``cav_law == "add"``)."""
+        return self.cav_law == "add"
+
+    @property
     def platoons(self) -> tuple[Platoon, ...]:
         """Every mixed-platoon shape this topology forms: ``i <= a``, ``j <= b``, ``i + j >= 1``."""
         return tuple(Platoon(i, j, self.cav_law) for i in range(self.ahead + 1) for j in range(self.behind + 1)
@@ -307,6 +315,24 @@ class Topology:
         if self.ahead == 0:
             return Topology(0, mps - 1, self.cav_law)
         raise ParameterError(f"mps: a two-sided topology ({self.label}) has only its own size {self.size}; got {mps}")
+
+    @classmethod
+    def from_dict(cls, row: Mapping[str, Any]) -> Topology:
+        """The inverse of :meth:`to_dict` (extra keys ignored; name and size must agree).
+
+        Examples
+        --------
+        >>> Topology.from_dict({"topology": "LCC", "ahead": 1, "behind": 2, "cav_law": "add", "mps": 4})
+        Topology(ahead=1, behind=2, cav_law='add')
+        """
+        try:
+            topology = cls(int(row["ahead"]), int(row["behind"]), str(row["cav_law"]))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ParameterError(f"row: expected the keys {list(TOPOLOGY_COLUMNS)}; got {dict(row)!r}") from exc
+        if (row.get("topology", topology.name), int(row.get("mps", topology.size))) != (topology.name, topology.size):
+            raise ParameterError(f"row: topology {row.get('topology')!r} with mps {row.get('mps')!r} does not match "
+                                 f"ahead={topology.ahead}, behind={topology.behind}, cav_law={topology.cav_law!r}")
+        return topology
 
     def splits(self) -> Iterator[Topology]:
         """Every topology of the same size and law, from all-ahead to all-behind.

@@ -1,7 +1,8 @@
 """Nonlinear mixed-traffic simulation: batched engine, head-vehicle scenarios, metrics, figures.
 
+>>> from symplatoon import Topology
 >>> from symplatoon.simulation import simulate, SimulationConfig
->>> result = simulate("MSL", 6, 0.2, seed=0, n_vehicles=40, config=SimulationConfig(duration=60.0))
+>>> result = simulate(Topology.msl(6), 0.2, seed=0, n_vehicles=40, config=SimulationConfig(duration=60.0))
 >>> bool(result.collision[0]), result.peak_deviation.shape
 (False, (1, 41))
 """

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..traffic import Decomposition, Role
+from ..composition import Decomposition, Role
 
 __all__ = ["BatchLayout", "RowTables", "build_layout", "initial_positions", "row_tables"]
 
@@ -40,7 +40,7 @@ class BatchLayout:
     platoon_cols: NDArray[np.intp]  #: state-buffer index of every gain entry
     platoon_weights: NDArray[np.float64]  #: -K entries
     platoon_offset: NDArray[np.float64]  #: K [s*, v*] per platoon
-    additive: bool  #: MSL: the control adds to the HDV law; MPF: it replaces it
+    additive: bool  #: the control adds to the HDV law (``cav_law='add'``) instead of replacing it
 
     @property
     def n_platoons(self) -> int:
@@ -50,7 +50,8 @@ class BatchLayout:
 
 def build_layout(decompositions: Sequence[Decomposition], gains: NDArray[np.float64], s_hdv: float,
                  s_cav: float, v_eq: float) -> BatchLayout:
-    """Tables for ``decompositions`` (same N, strategy and M); ``gains[m, :2m]`` is ``K`` of size ``m``."""
+    """Tables for ``decompositions`` (same N and topology); ``gains[i, j, :2m]`` is ``K`` of the platoon
+    with ``i`` HDVs ahead of its CAV and ``j`` behind (``m = i + j + 1``)."""
     rows = len(decompositions)
     n = decompositions[0].n_vehicles
     roles = np.stack([d.roles for d in decompositions])
@@ -59,16 +60,19 @@ def build_layout(decompositions: Sequence[Decomposition], gains: NDArray[np.floa
     base = np.arange(rows) * n
     first = np.concatenate([d.platoon_first + b for d, b in zip(decompositions, base)]).astype(np.intp) - 1
     cav = np.concatenate([d.platoon_cav + b for d, b in zip(decompositions, base)]).astype(np.intp) - 1
-    size = np.concatenate([d.platoon_size for d in decompositions]).astype(np.intp)
+    ahead = np.concatenate([d.platoon_ahead for d in decompositions]).astype(np.intp)
+    behind = np.concatenate([d.platoon_behind for d in decompositions]).astype(np.intp)
+    size = ahead + behind + 1
     member_platoon = np.repeat(np.arange(size.size), size)
     position = np.arange(member_platoon.size) - np.repeat(np.cumsum(size) - size, size)
     member_gap = first[member_platoon] + position  # index into the (B, N) arrays
     member_velocity = rows * n + member_gap + member_gap // n + 1  # index into the buffer's v part
-    k_gap = gains[size[member_platoon], 2 * position]
-    k_velocity = gains[size[member_platoon], 2 * position + 1]
+    shape = (ahead[member_platoon], behind[member_platoon])
+    k_gap = gains[shape + (2 * position,)]
+    k_velocity = gains[shape + (2 * position + 1,)]
     offset = (np.bincount(member_platoon, weights=k_gap * s_eq.ravel()[member_gap], minlength=size.size)
               + np.bincount(member_platoon, weights=k_velocity * v_eq, minlength=size.size))
-    additive = bool(decompositions[0].strategy.value == "MSL")
+    additive = decompositions[0].topology.additive
     return BatchLayout(
         n_rows=rows, n_vehicles=n, s_eq=s_eq, cacc_gap=cacc, cacc_velocity=cacc + cacc // n + 1,
         platoon_gap=cav, platoon_rows=np.concatenate([member_platoon, member_platoon]),

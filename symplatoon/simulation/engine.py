@@ -2,13 +2,14 @@
 
 Vehicles ``0..N`` drive on one lane; vehicle 0 follows a prescribed velocity profile
 (:mod:`~symplatoon.simulation.scenarios`). Every follower's law comes from the decomposition of
-its realisation (:func:`symplatoon.traffic.decompose`):
+its realisation (:func:`symplatoon.composition.decompose`, the topology's rule):
 
 - HDVs: the HDV ``CarFollowingModel``, evaluated by ``model.acceleration_function()`` (the
   vectorised callable generated from the model's sympy expression);
 - independent CAVs: the CAV model (CACC, eq. 22) the same way;
 - platoon CAVs: ``u = -K x`` on the deviations ``x = [s - s*, v - v*]`` of their platoon's
-  members, with ``K`` from the setup's design; MPF: acceleration ``= u``; MSL: HDV law ``+ u``.
+  members, with ``K`` from the setup's design; acceleration ``= u`` under the ``"replace"`` law
+  (MPF), HDV law ``+ u`` under ``"add"`` (MSL).
 
 Accelerations are clipped to ``acceleration_bounds`` and velocities kept ``>= 0``.
 
@@ -47,8 +48,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validation import integer, real
 from ..errors import ModelError, ParameterError
-from ..stability import Strategy, TrafficSetup
-from ..traffic import Decomposition, decompose, random_placement
+from ..composition import Decomposition, decompose, random_placement
+from ..setup import TrafficSetup
+from ..topology import Topology
 from ._layout import BatchLayout, build_layout, initial_positions, row_tables
 from .metrics import METRIC_NAMES, MetricAccumulator
 from .scenarios import HeadProfile, PaperPerturbation
@@ -72,7 +74,7 @@ class Status:
     first follower hits the head, which stops the run:
 
     >>> from symplatoon.simulation import EmergencyBraking
-    >>> result = simulate("CACC", 4, 0.0, seed=0, n_vehicles=5, profile=EmergencyBraking(),
+    >>> result = simulate(Topology.cacc(), 0.0, seed=0, n_vehicles=5, profile=EmergencyBraking(),
     ...                   config=SimulationConfig(duration=30.0))
     >>> bool(result.status[0] == Status.COLLISION), int(result.stop_vehicle[0]), round(float(result.stop_time[0]), 1)
     (True, 1, 12.8)
@@ -190,7 +192,7 @@ class SimulationResult:
     Two placements of 20 vehicles under the paper's perturbation (eq. 30, a 3 m/s dip):
 
     >>> import numpy as np
-    >>> result = simulate("MSL", 6, 0.2, seed=0, n_vehicles=20, n_runs=2, config=SimulationConfig(duration=30.0))
+    >>> result = simulate(Topology.msl(6), 0.2, seed=0, n_vehicles=20, n_runs=2, config=SimulationConfig(duration=30.0))
     >>> result.n_runs, result.sd.shape, result.peak_deviation.shape, result.failed.tolist()
     (2, (2,), (2, 21), [False, False])
     >>> np.round(result.peak_deviation[:, 0], 3).tolist()  # the head's dip
@@ -202,8 +204,7 @@ class SimulationResult:
     ('ok', 4, 14.3)
     """
 
-    strategy: Strategy
-    mps: int
+    topology: Topology
     v_eq: float
     config: SimulationConfig
     decompositions: tuple[Decomposition, ...] = field(repr=False)
@@ -242,11 +243,9 @@ class SimulationResult:
         index = integer("index", index, low=0)
         if index >= self.n_runs:
             raise ParameterError(f"index must be < {self.n_runs}; got {index}")
-        row: dict[str, Any] = {"strategy": self.strategy.value, "mps": self.mps,
-                               "cavs": int(self.decompositions[index].cav.sum())}
+        row: dict[str, Any] = {**self.topology.to_dict(), "cavs": int(self.decompositions[index].cav.sum())}
         for name in METRIC_NAMES:
             row[name] = _finite_or_none(getattr(self, name)[index])
-        row["peak_amplification"] = row["amplification"]
         row["collision"] = bool(self.collision[index])
         row["status"] = ("ok", "collision", "non-finite")[int(self.status[index])]
         row["stop_vehicle"] = None if self.stop_vehicle[index] < 0 else int(self.stop_vehicle[index])
@@ -310,29 +309,28 @@ class _Block:
 
 
 class Simulator:
-    """Simulate one strategy and maximum platoon size over any batch of placements.
+    """Simulate one topology over any batch of placements.
 
     Parameters
     ----------
-    strategy : {"CACC", "MPF", "MSL"}
-    mps : int
-        Maximum platoon size M.
+    topology : Topology
     setup : TrafficSetup, optional
         HDV and CAV models, v*, and the platoon design (default: the paper's).
     config : SimulationConfig, optional
 
     Examples
     --------
-    >>> sim = Simulator("MSL", 6, config=SimulationConfig(duration=30.0))
+    >>> sim = Simulator(Topology.msl(6), config=SimulationConfig(duration=30.0))
     >>> result = sim.run(random_placement(20, 0.2, seed=0, n_runs=3))
     >>> result.sd.shape, bool(result.failed.any())
     ((3,), False)
     """
 
-    def __init__(self, strategy: Strategy | str, mps: int, setup: TrafficSetup | None = None,
+    def __init__(self, topology: Topology, setup: TrafficSetup | None = None,
                  config: SimulationConfig | None = None) -> None:
-        self.strategy = Strategy.parse(strategy)
-        self.mps = integer("maximum platoon size M", mps, low=2)
+        if not isinstance(topology, Topology):
+            raise ParameterError(f"topology must be a Topology (e.g. Topology.msl(4)); got {topology!r}")
+        self.topology = topology
         self.setup = TrafficSetup() if setup is None else setup
         self.config = SimulationConfig() if config is None else config
         if not isinstance(self.setup, TrafficSetup):
@@ -344,10 +342,9 @@ class Simulator:
         self._cav = self.setup.cav.acceleration_function()
         self._s_hdv = self.setup.hdv_linearization.s_eq
         self._s_cav = self.setup.cav_linearization.s_eq
-        self._gains = np.zeros((self.mps + 1, 2 * self.mps))
-        if self.strategy.topology is not None:
-            for m in range(2, self.mps + 1):
-                self._gains[m, :2 * m] = self.setup.gain(self.setup.plant(self.strategy.topology, m)).ravel()
+        self._gains = np.zeros((topology.ahead + 1, topology.behind + 1, 2 * topology.size))
+        for shape in topology.platoons:
+            self._gains[shape.ahead, shape.behind, :2 * shape.size] = self.setup.gain(self.setup.plant(shape)).ravel()
         self._compiled = self._compile_laws()
         #: The backend that runs: "numba" or "numpy" (``config.backend`` resolved).
         self.backend: Literal["numpy", "numba"] = "numpy" if self._compiled is None else "numba"
@@ -382,12 +379,12 @@ class Simulator:
                 array = array[None, :]
             if array.ndim != 2 or array.shape[0] < 1:
                 raise ParameterError(f"placements must have shape (B, N) or (N,); got {array.shape}")
-            items = [decompose(row, self.strategy, self.mps) for row in array]
+            items = [decompose(row, self.topology) for row in array]
         for d in items:
-            if d.strategy is not self.strategy or d.mps != self.mps or d.n_vehicles != items[0].n_vehicles:
+            if d.topology != self.topology or d.n_vehicles != items[0].n_vehicles:
                 raise ParameterError(
-                    f"every decomposition must be {self.strategy.value} with M = {self.mps} and "
-                    f"N = {items[0].n_vehicles}; got {d.strategy.value}, M = {d.mps}, N = {d.n_vehicles}")
+                    f"every decomposition must be of {self.topology.label} with N = {items[0].n_vehicles}; "
+                    f"got {d.topology.label}, N = {d.n_vehicles}")
         return items
 
     def _head(self, profile: HeadProfile, times: NDArray[np.float64], *, starts: bool = True) -> NDArray[np.float64]:
@@ -611,23 +608,23 @@ class _Outputs:
     def result(self, simulator: Simulator, decompositions: list[Decomposition]) -> SimulationResult:
         m = self.metrics
         return SimulationResult(
-            strategy=simulator.strategy, mps=simulator.mps, v_eq=simulator.v_eq, config=self.cfg,
+            topology=simulator.topology, v_eq=simulator.v_eq, config=self.cfg,
             decompositions=tuple(decompositions), sd=m["sd"], mad=m["mad"], sd_normalized=m["sd_normalized"],
             mad_normalized=m["mad_normalized"], amplification=m["amplification"], min_gap=m["min_gap"],
             min_time_headway=m["min_time_headway"], peak_deviation=m["peak_deviation"], status=self.status,
             stop_vehicle=self.stop_vehicle, stop_time=self.stop_time, t=self.t, x=self.x, v=self.v)
 
 
-def simulate(strategy: Strategy | str, mps: int, p: float, *, seed: int | np.random.Generator, n_runs: int = 1,
+def simulate(topology: Topology, p: float, *, seed: int | np.random.Generator, n_runs: int = 1,
              n_vehicles: int = 100, setup: TrafficSetup | None = None, config: SimulationConfig | None = None,
              profile: HeadProfile | None = None, method: Literal["count", "bernoulli"] = "count") -> SimulationResult:
-    """Random placements at penetration ``p`` (see :func:`~symplatoon.traffic.random_placement`), simulated.
+    """Random placements at penetration ``p`` (see :func:`~symplatoon.composition.random_placement`), simulated.
 
     Examples
     --------
-    >>> result = simulate("MPF", 4, 0.3, seed=0, n_vehicles=30, config=SimulationConfig(duration=40.0))
+    >>> result = simulate(Topology.mpf(4), 0.3, seed=0, n_vehicles=30, config=SimulationConfig(duration=40.0))
     >>> result.summary()["collision"], result.n_runs
     (False, 1)
     """
     placements = random_placement(n_vehicles, p, seed=seed, n_runs=n_runs, method=method)
-    return Simulator(strategy, mps, setup, config).run(placements, profile)
+    return Simulator(topology, setup, config).run(placements, profile)

@@ -2,7 +2,7 @@
 
 For a small sinusoidal head perturbation the simulated steady-state amplitude of the last
 vehicle divided by the head's is ``|G(j w)|`` for the continuous dynamics, the product of the
-realisation's sub-system transfer functions (:func:`symplatoon.traffic.string_frequency_response`).
+realisation's sub-system transfer functions (:func:`symplatoon.realisation.string_frequency_response`).
 A finely integrated run (``dt = 0.01`` s, or RK4) matches it.
 
 The default scheme, semi-implicit Euler at ``dt = 0.1`` s, is itself a linear discrete-time
@@ -28,8 +28,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validation import real
 from ..errors import ParameterError
-from ..stability import TrafficSetup
-from ..traffic import Decomposition, string_frequency_response, subsystem_models
+from ..composition import Decomposition
+from ..setup import TrafficSetup
 
 __all__ = ["semi_implicit_euler_response", "discrete_string_response", "predicted_amplification"]
 
@@ -71,18 +71,19 @@ def discrete_string_response(decomposition: Decomposition, omega: ArrayLike, dt:
 
     Examples
     --------
-    >>> from symplatoon.traffic import decompose
-    >>> d = decompose([0] * 50, "CACC", 2)
+    >>> from symplatoon import Topology, decompose
+    >>> d = decompose([0] * 50, Topology.cacc())
     >>> g = discrete_string_response(d, [0.3], 0.1)
     >>> round(float(abs(g[0])), 3)
     2.086
     """
+    from ..spectra import subsystem_model  # the linear branch, imported only when a prediction is asked for
+
     setup = TrafficSetup() if setup is None else setup
-    models = subsystem_models(setup, decomposition.strategy, decomposition.mps)
     response = np.ones(np.atleast_1d(omega).size, dtype=complex)
     for key, count in decomposition.counts().items():
         if count:
-            model = models[key]
+            model = subsystem_model(setup, key)
             response *= semi_implicit_euler_response(model.A, model.H, model.C, omega, dt) ** count
     return response
 
@@ -93,13 +94,15 @@ def predicted_amplification(decomposition: Decomposition, omega: float, *, dt: f
 
     Examples
     --------
-    >>> from symplatoon.traffic import decompose
-    >>> d = decompose([0] * 50, "CACC", 2)
+    >>> from symplatoon import Topology, decompose
+    >>> d = decompose([0] * 50, Topology.cacc())
     >>> continuous = predicted_amplification(d, 0.3)
     >>> discrete = predicted_amplification(d, 0.3, dt=0.1)
     >>> round(continuous, 3), round(1 - discrete / continuous, 2)
     (2.328, 0.1)
     """
+    from ..realisation import string_frequency_response
+
     omega = real("omega", omega, low=0.0)
     if dt is None:
         return float(abs(string_frequency_response(decomposition, [omega], setup)[0]))

@@ -1,6 +1,6 @@
 """Reproduction of the paper's Sec. IV: Fig. 3, Fig. 4 and their tables.
 
-Placements are shared between strategies (the same CAV positions under CACC, MPF and MSL) and
+Placements are shared between topologies (the same CAV positions under CACC, MPF and MSL) and
 drawn from ``numpy.random.default_rng([seed, i])`` for the ``i``-th penetration rate, so every
 number is reproducible from ``seed``.
 """
@@ -14,19 +14,26 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .._validation import integer
-from ..stability import Strategy, TrafficSetup
-from ..traffic import random_placement
 from .._files import atomic_path
+from .._validation import integer
+from ..composition import random_placement
+from ..setup import TrafficSetup
+from ..topology import TOPOLOGY_COLUMNS, Topology
 from .engine import SimulationConfig, SimulationResult, Simulator
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas
 
-__all__ = ["PENETRATIONS", "figure3_runs", "figure4_runs", "figure4_summary", "reproduce_figures"]
+__all__ = ["PENETRATIONS", "FIG3_TOPOLOGIES", "FIG4_TOPOLOGIES", "figure3_runs", "figure4_runs", "figure4_summary",
+           "reproduce_figures"]
 
 #: Fig. 4's penetration rates.
 PENETRATIONS: tuple[float, ...] = tuple(round(0.1 * k, 10) for k in range(1, 10))
+#: Fig. 3's rows: CACC, MPF and MSL with M = 6.
+FIG3_TOPOLOGIES: tuple[Topology, ...] = (Topology.cacc(), Topology.mpf(6), Topology.msl(6))
+#: Fig. 4's curves: CACC, then MPF and MSL with M = 4, 6, 8.
+FIG4_TOPOLOGIES: tuple[Topology, ...] = (Topology.cacc(),) + tuple(
+    family(m) for family in (Topology.mpf, Topology.msl) for m in (4, 6, 8))
 
 
 def _placements(n_vehicles: int, rates: Sequence[float], placements: int, seed: int) -> np.ndarray:
@@ -34,10 +41,15 @@ def _placements(n_vehicles: int, rates: Sequence[float], placements: int, seed: 
                            for i, p in enumerate(rates)])
 
 
-def figure3_runs(*, seed: int = 0, rates: Sequence[float] = (0.1, 0.2), mps: int = 6,
-                 setup: TrafficSetup | None = None,
-                 config: SimulationConfig | None = None) -> dict[tuple[str, float], SimulationResult]:
-    """One recorded run per (strategy, rate) of Fig. 3, the same placement for the three strategies.
+def _labels(frame: pandas.DataFrame) -> list[str]:
+    """The topology label of every row of a table carrying :data:`~symplatoon.topology.TOPOLOGY_COLUMNS`."""
+    return [Topology.from_dict(row).label for row in frame[list(TOPOLOGY_COLUMNS)].to_dict("records")]
+
+
+def figure3_runs(*, seed: int = 0, rates: Sequence[float] = (0.1, 0.2),
+                 topologies: Sequence[Topology] = FIG3_TOPOLOGIES, setup: TrafficSetup | None = None,
+                 config: SimulationConfig | None = None) -> dict[tuple[Topology, float], SimulationResult]:
+    """One recorded run per (topology, rate) of Fig. 3, the same placement for every topology.
 
     The string has 100 vehicles; ``config`` defaults to the paper's (150 s, recorded).
 
@@ -46,40 +58,40 @@ def figure3_runs(*, seed: int = 0, rates: Sequence[float] = (0.1, 0.2), mps: int
     A short run at one rate (a shared ``setup`` linearizes the models once):
 
     >>> runs = figure3_runs(rates=(0.2,), setup=TrafficSetup(), config=SimulationConfig(duration=20.0, record=True))
-    >>> sorted(runs)
-    [('CACC', 0.2), ('MPF', 0.2), ('MSL', 0.2)]
-    >>> runs[("MSL", 0.2)].v.shape  # (samples, one run, head + 100 vehicles)
+    >>> [(t.label, p) for t, p in runs]
+    [('CACC', 0.2), ('MPF (M = 6)', 0.2), ('MSL (M = 6)', 0.2)]
+    >>> runs[(Topology.msl(6), 0.2)].v.shape  # (samples, one run, head + 100 vehicles)
     (201, 1, 101)
-    >>> placements = [runs[(s, 0.2)].decompositions[0].cav for s in ("CACC", "MPF", "MSL")]
+    >>> placements = [run.decompositions[0].cav for run in runs.values()]
     >>> [int(cav.sum()) for cav in placements], bool((placements[0] == placements[2]).all())
     ([20, 20, 20], True)
     """
     config = SimulationConfig(record=True) if config is None else config
     cav = _placements(100, rates, 1, seed)
     results = {}
-    for strategy in Strategy:
-        simulator = Simulator(strategy, mps, setup, config)
+    for topology in topologies:
+        simulator = Simulator(topology, setup, config)
         for row, p in zip(cav, rates):
-            results[(strategy.value, p)] = simulator.run(row)
+            results[(topology, p)] = simulator.run(row)
     return results
 
 
 def figure4_runs(*, placements: int = 20, seed: int = 0, rates: Sequence[float] = PENETRATIONS,
-                 mps: Sequence[int] = (4, 6, 8), setup: TrafficSetup | None = None,
+                 topologies: Sequence[Topology] = FIG4_TOPOLOGIES, setup: TrafficSetup | None = None,
                  config: SimulationConfig | None = None) -> pandas.DataFrame:
-    """One row per simulated run of Fig. 4 (CACC once per rate: it has no platoons, so no M).
+    """One row per simulated run of Fig. 4 (the topology in :data:`~symplatoon.topology.TOPOLOGY_COLUMNS`).
 
-    Every rate gets ``placements`` random placements of 100 vehicles, shared by the strategies.
+    Every rate gets ``placements`` random placements of 100 vehicles, shared by the topologies.
 
     Examples
     --------
-    >>> runs = figure4_runs(placements=2, rates=(0.2, 0.4), mps=(4,), setup=TrafficSetup(),
-    ...                     config=SimulationConfig(duration=40.0))
-    >>> runs.shape, list(runs.columns)
-    ((12, 9), ['strategy', 'mps', 'penetration', 'placement', 'sd', 'mad', 'amplification', 'min_gap', 'collision'])
-    >>> runs.groupby("strategy").size().to_dict(), int(runs["mps"].isna().sum())
-    ({'CACC': 4, 'MPF': 4, 'MSL': 4}, 4)
-    >>> runs.loc[runs["strategy"] == "MSL", "sd"].round(3).tolist()
+    >>> runs = figure4_runs(placements=2, rates=(0.2, 0.4), topologies=FIG4_TOPOLOGIES[:2] + FIG4_TOPOLOGIES[4:5],
+    ...                     setup=TrafficSetup(), config=SimulationConfig(duration=40.0))
+    >>> runs.shape, list(runs.columns)[5:]
+    ((12, 13), ['penetration', 'placement', 'sd', 'mad', 'amplification', 'min_gap', 'collision', 'n_vehicles'])
+    >>> runs.groupby("topology").size().to_dict(), sorted(set(runs["mps"]))
+    ({'CACC': 4, 'MPF': 4, 'MSL': 4}, [1, 4])
+    >>> runs.loc[runs["topology"] == "MSL", "sd"].round(3).tolist()
     [5.68, 5.462, 5.342, 5.6]
     """
     import pandas
@@ -88,37 +100,37 @@ def figure4_runs(*, placements: int = 20, seed: int = 0, rates: Sequence[float] 
     cav = _placements(100, rates, placements, seed)
     p_column = np.repeat(np.asarray(rates, dtype=float), placements)
     frames = []
-    for strategy, m in [(Strategy.CACC, max(mps))] + [(s, m) for s in (Strategy.MPF, Strategy.MSL) for m in mps]:
-        result = Simulator(strategy, m, setup, config).run(cav)
-        frame = pandas.DataFrame({"strategy": strategy.value, "mps": np.nan if strategy is Strategy.CACC else m,
-                                  "penetration": p_column, "placement": np.tile(np.arange(placements), len(rates)),
+    for topology in topologies:
+        result = Simulator(topology, setup, config).run(cav)
+        frame = pandas.DataFrame({**topology.to_dict(), "penetration": p_column,
+                                  "placement": np.tile(np.arange(placements), len(rates)),
                                   "sd": result.sd, "mad": result.mad, "amplification": result.amplification,
-                                  "min_gap": result.min_gap, "collision": result.collision})
+                                  "min_gap": result.min_gap, "collision": result.collision, "n_vehicles": 100})
         frames.append(frame)
     return pandas.concat(frames, ignore_index=True)
 
 
 def figure4_summary(runs: pandas.DataFrame) -> pandas.DataFrame:
-    """Mean, standard deviation and 10 / 90 % quantiles of SD and MAD per (strategy, M, rate).
+    """Mean, standard deviation and 10 / 90 % quantiles of SD and MAD per (topology, rate).
 
     Also the number of ``runs`` and of ``collisions`` per point.
 
     Examples
     --------
-    >>> runs = figure4_runs(placements=2, rates=(0.2, 0.4), mps=(4,), setup=TrafficSetup(),
-    ...                     config=SimulationConfig(duration=40.0))
+    >>> runs = figure4_runs(placements=2, rates=(0.2, 0.4), topologies=FIG4_TOPOLOGIES[:2] + FIG4_TOPOLOGIES[4:5],
+    ...                     setup=TrafficSetup(), config=SimulationConfig(duration=40.0))
     >>> summary = figure4_summary(runs)
-    >>> columns = ["strategy", "mps", "penetration", "runs", "collisions", "sd_mean"]
+    >>> columns = ["topology", "mps", "penetration", "runs", "collisions", "sd_mean"]
     >>> print(summary[columns].round(3).to_string(index=False))
-    strategy  mps  penetration  runs  collisions  sd_mean
-        CACC  NaN          0.2     2           0    6.620
-        CACC  NaN          0.4     2           0    6.087
-         MPF  4.0          0.2     2           0    6.379
-         MPF  4.0          0.4     2           0    5.890
-         MSL  4.0          0.2     2           0    5.571
-         MSL  4.0          0.4     2           0    5.471
+    topology  mps  penetration  runs  collisions  sd_mean
+        CACC    1          0.2     2           0    6.620
+        CACC    1          0.4     2           0    6.087
+         MPF    4          0.2     2           0    6.379
+         MPF    4          0.4     2           0    5.890
+         MSL    4          0.2     2           0    5.571
+         MSL    4          0.4     2           0    5.471
     """
-    grouped = runs.groupby(["strategy", "mps", "penetration"], sort=False, dropna=False)
+    grouped = runs.groupby([*TOPOLOGY_COLUMNS, "penetration"], sort=False, dropna=False)
     columns = {}
     for metric in ("sd", "mad"):
         columns[f"{metric}_mean"] = grouped[metric].mean()
@@ -133,8 +145,7 @@ def figure4_summary(runs: pandas.DataFrame) -> pandas.DataFrame:
 
 
 def _text_table(summary: pandas.DataFrame) -> str:
-    pivot = summary.assign(label=[s if s == "CACC" else f"{s} M={int(m)}" for s, m in zip(summary["strategy"],
-                                                                                        summary["mps"])])
+    pivot = summary.assign(label=_labels(summary))
     lines = []
     for metric in ("sd", "mad"):
         table = pivot.pivot(index="penetration", columns="label", values=f"{metric}_mean")
@@ -185,7 +196,7 @@ def reproduce_figures(out_dir: Path, *, placements: int = 20, seed: int = 0) -> 
     out_dir.mkdir(parents=True, exist_ok=True)
     runs3 = figure3_runs(seed=seed)
     paths = [_save_figure(figure3(runs3), out_dir / "fig3.png")]
-    table3 = pandas.DataFrame([{"strategy": s, "penetration": p, **r.summary()} for (s, p), r in runs3.items()])
+    table3 = pandas.DataFrame([{**r.summary(), "penetration": p} for (_, p), r in runs3.items()])
     paths.append(_save_text(table3.to_csv(index=False), out_dir / "fig3.csv"))
     runs4 = figure4_runs(placements=placements, seed=seed)
     summary = figure4_summary(runs4)

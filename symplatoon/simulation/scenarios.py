@@ -31,6 +31,7 @@ class HeadProfile(Protocol):
     at t = 5 s:
 
     >>> import numpy as np
+    >>> from symplatoon import Topology
     >>> from symplatoon.simulation import SimulationConfig, simulate
     >>> class Step:
     ...     v_eq = 15.0
@@ -38,7 +39,7 @@ class HeadProfile(Protocol):
     ...         return np.where(t < 5.0, 15.0, 14.0)
     >>> isinstance(Step(), HeadProfile), isinstance(PaperPerturbation(), HeadProfile)
     (True, True)
-    >>> result = simulate("MSL", 4, 0.25, seed=0, n_vehicles=8, profile=Step(),
+    >>> result = simulate(Topology.msl(4), 0.25, seed=0, n_vehicles=8, profile=Step(),
     ...                   config=SimulationConfig(duration=40.0))
     >>> result.summary()["status"], round(float(result.peak_deviation[0, 0]), 3)
     ('ok', 1.0)
