@@ -44,10 +44,10 @@ def timed(simulator: Simulator, placements: np.ndarray, repeat: int = 1) -> tupl
 def python_loop(n: int, steps: int, seed: int = 0) -> float:
     """Vehicle-steps per second of a per-vehicle loop (semi-implicit Euler, same laws and gains)."""
     setup = TrafficSetup()
-    d = decompose(random_placement(n, 0.2, seed=seed), "MSL", 6)
+    d = decompose(random_placement(n, 0.2, seed=seed), Topology.msl(6))
     hdv = sp.lambdify((S, DS, V), setup.hdv.numeric_acceleration, "math")
     cav = sp.lambdify((S, DS, V), setup.cav.numeric_acceleration, "math")
-    gains = {m: setup.gain(setup.plant("MSL", m)).ravel() for m in range(2, 7)}
+    gains = {m: setup.gain(setup.plant(Topology.msl(m))).ravel() for m in range(2, 7)}
     platoons = {cav_i: (first, size) for cav_i, first, size in d.platoons}
     s_eq, v_eq, dt = setup.hdv_linearization.s_eq, setup.v_eq, 0.1
     head = PaperPerturbation().velocity(np.arange(steps + 1) * dt)

@@ -57,7 +57,7 @@ def show(lhs, expr):
 # $\dot{\tilde v}_i = \alpha_1 \tilde s_i - \alpha_2 \tilde v_i + \alpha_3 \tilde v_{i-1}$.
 
 # %%
-A_mpf, B_mpf, H_mpf, C_mpf = sp.assemble_symbolic("MPF", M)
+A_mpf, B_mpf, H_mpf, C_mpf = sp.assemble_symbolic(Topology.mpf(M))
 show(r"A_{MPF}", A_mpf)
 show(r"\left[B_{MPF}\;H_{MPF}\right]", B_mpf.row_join(H_mpf))
 show(r"C", C_mpf)
@@ -68,7 +68,7 @@ show(r"C", C_mpf)
 # HDV law and $u$ enters there, upstream of every HDV.
 
 # %%
-A_msl, B_msl, H_msl, C_msl = sp.assemble_symbolic("MSL", M)
+A_msl, B_msl, H_msl, C_msl = sp.assemble_symbolic(Topology.msl(M))
 show(r"A_{MSL}", A_msl)
 show(r"\left[B_{MSL}\;H_{MSL}\right]", B_msl.row_join(H_msl))
 

@@ -149,7 +149,7 @@ for (name, m), (G, gains) in {**{(n, 2): g for n, g in G2.items()}, **{(n, 3): g
 # $(A - BK)\,x + H\,\tilde v_p = 0$ for an MSL platoon of two shows exactly that:
 
 # %%
-A, B, H, C = sp.assemble_symbolic("MSL", 2)
+A, B, H, C = sp.assemble_symbolic(Topology.msl(2))
 K = sympy.Matrix([G2["MSL"][1]])
 steady = sympy.simplify((A - B * K).LUsolve(-H))
 show(r"x_{ss} / \tilde v_p = [\tilde s_1, \tilde v_1, \tilde s_2, \tilde v_2]^\top", steady.T)

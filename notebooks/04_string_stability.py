@@ -119,7 +119,7 @@ rows = []
 for tolerance_db in (0.0, 1e-6, 1.0):
     for omega_min in (1e-4, 1e-2, 1e-1):
         setup = sp.TrafficSetup(tolerance_db=tolerance_db, omega_min=omega_min)
-        crit = sp.StringStabilityAnalysis("MSL", 4, setup).critical_penetration(4)
+        crit = sp.StringStabilityAnalysis(Topology.msl(4), setup).critical_penetration(4)
         rows.append({"tolerance_db": tolerance_db, "omega_min": omega_min, "strict": crit.critical,
                      "10% grid": crit.grid_critical})
 robust = pd.DataFrame(rows)

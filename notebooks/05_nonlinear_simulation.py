@@ -56,7 +56,7 @@ setup = sp.TrafficSetup()  # the paper's models at v* = 15 m/s; shared, so they 
 # amplification of the peak velocity deviation, the smallest gap and the collision check.
 
 # %%
-run = simulate("MSL", 6, 0.2, seed=0, n_vehicles=100, setup=setup, config=SimulationConfig(duration=150.0))
+run = simulate(Topology.msl(6), 0.2, seed=0, n_vehicles=100, setup=setup, config=SimulationConfig(duration=150.0))
 run.summary()
 
 # %% [markdown]
@@ -166,15 +166,15 @@ at_02
 
 # %%
 OMEGA, DURATION = 0.3, 200.0
-strings = {"50 HDVs": decompose(np.zeros(50, bool), "MSL", 6),
-           "MSL M=6, p=0.2": decompose(random_placement(50, 0.2, seed=3), "MSL", 6)}
+strings = {"50 HDVs": decompose(np.zeros(50, bool), Topology.msl(6)),
+           "MSL M=6, p=0.2": decompose(random_placement(50, 0.2, seed=3), Topology.msl(6))}
 head = Sinusoid(setup.v_eq, 0.01, OMEGA)
 
 
 def simulated_amplification(**settings):
     """Steady-state |v~_N| / |v~_0| at OMEGA of every string, under SimulationConfig(**settings)."""
     config = SimulationConfig(duration=DURATION, record=True, **settings)
-    result = Simulator("MSL", 6, setup, config).run(list(strings.values()), head)
+    result = Simulator(Topology.msl(6), setup, config).run(list(strings.values()), head)
     amplitude = harmonic_amplitude(result.t, result.v - result.v_eq, OMEGA, t_start=DURATION - 4 * 2 * np.pi / OMEGA)
     return amplitude[:, -1] / amplitude[:, 0]
 
@@ -234,7 +234,7 @@ placements = random_placement(100, 0.2, seed=7, n_runs=20)
 backends = ("numpy", "numba") if importlib.util.find_spec("numba") else ("numpy",)  # numba: pip install ".[fast]"
 results, seconds = {}, {}
 for backend in backends:
-    simulator = Simulator("MPF", 6, setup, SimulationConfig(backend=backend))
+    simulator = Simulator(Topology.mpf(6), setup, SimulationConfig(backend=backend))
     start = time.perf_counter()
     results[backend] = simulator.run(placements)
     seconds[backend] = time.perf_counter() - start

@@ -227,7 +227,7 @@ for (topology, name), case in cases.items():
     assert not result.collision.any()
     rows.append({"topology": topology, "design": name, "SD": result.sd.mean(), "MAD": result.mad.mean(),
                  "critical p (M = 6)": crit[(MAX_M, topology, name)], "stable at p = 0.2": verdict[(topology, name)]})
-cacc = Simulator("CACC", MAX_M, setup=setup).run(placements)
+cacc = Simulator(Topology.cacc(), setup=setup).run(placements)
 rows.append({"topology": "CACC", "design": "-", "SD": cacc.sd.mean(), "MAD": cacc.mad.mean()})
 simulated = pd.DataFrame(rows).set_index(["topology", "design"])
 simulated.round(3)

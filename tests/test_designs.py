@@ -36,7 +36,7 @@ def test_hinf_designs_stabilize_and_keep_unit_dc_gain(topology, paper_lin):
 
 
 def test_structured_pattern_uses_nearest_vehicles(paper_lin):
-    mpf, msl = assemble("MPF", 4, paper_lin), assemble("MSL", 4, paper_lin)
+    mpf, msl = assemble(Topology.mpf(4), paper_lin), assemble(Topology.msl(4), paper_lin)
     assert StructuredHinfDesign(neighbours=1).pattern(mpf).astype(int).tolist() == [[0, 0, 0, 0, 1, 1, 1, 1]]
     assert StructuredHinfDesign(neighbours=2).pattern(msl).astype(int).tolist() == [[1, 1, 1, 1, 1, 1, 0, 0]]
     assert StructuredHinfDesign(neighbours=9).pattern(msl).all()
@@ -59,7 +59,7 @@ def test_designs_validate_their_parameters():
 
 def test_any_design_plugs_into_the_criterion():
     setup = TrafficSetup(design=HinfDesign())
-    result = StringStabilityAnalysis("MPF", 3, setup).critical_penetration(3)
+    result = StringStabilityAnalysis(Topology.mpf(3), setup).critical_penetration(3)
     assert result.critical is not None and 0.0 <= result.critical <= 1.0
 
 
@@ -126,24 +126,24 @@ def test_precomputed_design_survives_pickling_for_worker_processes():
 
     setup = TrafficSetup(design=HinfDesign()).precomputed(["MSL"], 3)
     config = SimulationConfig(duration=10.0, backend="numpy")
-    used = Simulator("MSL", 3, setup, config).run([0, 1, 0, 0, 1, 0])  # fills the models' cached callables
+    used = Simulator(Topology.msl(3), setup, config).run([0, 1, 0, 0, 1, 0])  # fills the models' cached callables
     copy = pickle.loads(pickle.dumps(setup))
-    plant = setup.plant("MSL", 3)
+    plant = setup.plant(Topology.msl(3))
     assert np.array_equal(copy.gain(plant), setup.gain(plant))
-    assert Simulator("MSL", 3, copy, config).run([0, 1, 0, 0, 1, 0]).sd[0] == used.sd[0]
+    assert Simulator(Topology.msl(3), copy, config).run([0, 1, 0, 0, 1, 0]).sd[0] == used.sd[0]
 
 
 def test_precomputed_design_refuses_other_plants(paper_lin):
     from symplatoon.design import PrecomputedDesign
     from symplatoon.models import ovm
 
-    design = PrecomputedDesign.of(LQRDesign(), [assemble("MSL", m, paper_lin) for m in (2, 3)])
+    design = PrecomputedDesign.of(LQRDesign(), [assemble(Topology.msl(m), paper_lin) for m in (2, 3)])
     with pytest.raises(ParameterError, match=r"got MSL m=4$"):
-        design(assemble("MSL", 4, paper_lin))
+        design(assemble(Topology.msl(4), paper_lin))
     with pytest.raises(ParameterError, match=r"got MPF m=2$"):
-        design(assemble("MPF", 2, paper_lin))
+        design(assemble(Topology.mpf(2), paper_lin))
     with pytest.raises(ParameterError, match="MSL m=3 with other matrices"):
-        design(assemble("MSL", 3, ovm().linearize(20.0)))
+        design(assemble(Topology.msl(3), ovm().linearize(20.0)))
     with pytest.raises(ParameterError, match="gains: expected one per plant"):
         PrecomputedDesign(design.plants, design.gains[:1])
     with pytest.raises(ParameterError, match=r"gains\[1\]: expected 6 entries; got 4"):

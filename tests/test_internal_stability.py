@@ -65,7 +65,7 @@ def test_unstable_hdv_critical_rate_is_one_with_a_reason(strategy, unstable_hdv)
 def test_mpf_with_unstable_hdvs_is_a_one_line_analysis_error(unstable_hdv):
     """The tail CAV cannot reach the HDV modes ahead of it: LQR has no solution."""
     with pytest.raises(AnalysisError) as info:
-        StringStabilityAnalysis("MPF", 3, unstable_hdv)
+        StringStabilityAnalysis(Topology.mpf(3), unstable_hdv)
     message = str(info.value)
     assert "\n" not in message
     assert message.startswith("LQRDesign failed for the MPF platoon of size 2: (A, B) is not stabilizable")
@@ -80,16 +80,16 @@ def test_design_raising_linalg_error_names_the_platoon():
 
     setup = TrafficSetup(design=broken)
     with pytest.raises(AnalysisError, match=r"^design broken failed for the MSL platoon of size 3: singular matrix$"):
-        setup.gain(setup.plant("MSL", 3))
+        setup.gain(setup.plant(Topology.msl(3)))
 
 
 def test_unstable_cav_makes_every_flow_with_cavs_unstable():
     setup = TrafficSetup(cav=repelled())
-    result = critical_penetration("CACC", 4, setup)
+    result = critical_penetration(Topology.cacc(), setup)
     assert result.critical is None  # p = 0: OVM HDVs, string unstable; p > 0: an unstable CAV
     assert result.reason == ("not string stable for any p in [0, 1] (scan of 101 rates): "
                              "the independent CAV (CACC) is not internally stable (spectral abscissa +1.45)")
-    assert string_stability("CACC", 4, 0.0, setup).unstable_subsystems == {}  # no CAV at p = 0
+    assert string_stability(Topology.cacc(), 0.0, setup).unstable_subsystems == {}  # no CAV at p = 0
 
 
 def test_rows_without_the_unstable_subsystem_keep_their_figures(unstable_hdv):
@@ -117,7 +117,7 @@ def test_marginal_mode_counts_as_unstable():
 
 
 def test_paper_setup_has_no_unstable_subsystem():
-    analysis = StringStabilityAnalysis("MSL", 4)
+    analysis = StringStabilityAnalysis(Topology.msl(4))
     assert all(a < 0 for a in analysis.spectra.abscissae.values())
     result = analysis.critical_penetration(4)
     assert result.unstable_subsystems == {} and result.reason == ""
@@ -161,6 +161,6 @@ def test_cli_critical_mpf_is_one_line_on_stderr(cli_with_unstable_hdv, capsys):
 
 
 def test_plot_refuses_a_flow_without_magnitudes(unstable_hdv):
-    result = string_stability("MSL", 4, 0.0, unstable_hdv)
+    result = string_stability(Topology.msl(4), 0.0, unstable_hdv)
     with pytest.raises(AnalysisError, match=re.escape(f"no magnitude to plot for MSL, M = 4, p = 0: {REASON}")):
         result.plot()

@@ -57,7 +57,7 @@ def test_bryson_rule():
 
 
 def test_bryson_design_changes_gain(paper_lin):
-    plant = assemble("MSL", 3, paper_lin)
+    plant = assemble(Topology.msl(3), paper_lin)
     loose = LQRDesign(u_max=4.0)(plant)
     tight = LQRDesign(u_max=0.25)(plant)
     assert np.linalg.norm(loose) > np.linalg.norm(tight)
@@ -88,7 +88,7 @@ def test_shape_errors():
 
 
 def test_direct_weights(paper_lin):
-    plant = assemble("MPF", 3, paper_lin)
+    plant = assemble(Topology.mpf(3), paper_lin)
     K = LQRDesign(state_weights=(2.0, 0.5), input_weight=3.0)(plant)
     P = scipy.linalg.solve_continuous_are(plant.A, plant.B, np.diag([2.0, 0.5] * 3), [[3.0]])
     np.testing.assert_allclose(K, plant.B.T @ P / 3.0, rtol=1e-9)

@@ -44,11 +44,11 @@ def test_paper_setup_agrees_with_numpy(strategy, hdv):
 
 
 def test_selected_backend():
-    assert Simulator("MSL", 6, config=SimulationConfig(backend="numba")).backend == "numba"
-    assert Simulator("MSL", 6, config=SimulationConfig()).backend == "numba"  # auto
-    assert Simulator("MSL", 6, config=SimulationConfig(backend="numpy")).backend == "numpy"
-    assert Simulator("MSL", 6, config=SimulationConfig(record=True)).backend == "numpy"
-    assert Simulator("MSL", 6, config=SimulationConfig(integrator="rk4")).backend == "numpy"
+    assert Simulator(Topology.msl(6), config=SimulationConfig(backend="numba")).backend == "numba"
+    assert Simulator(Topology.msl(6), config=SimulationConfig()).backend == "numba"  # auto
+    assert Simulator(Topology.msl(6), config=SimulationConfig(backend="numpy")).backend == "numpy"
+    assert Simulator(Topology.msl(6), config=SimulationConfig(record=True)).backend == "numpy"
+    assert Simulator(Topology.msl(6), config=SimulationConfig(integrator="rk4")).backend == "numpy"
 
 
 def test_collisions_agree():
@@ -71,12 +71,12 @@ def test_non_finite_states_agree():
 
 def test_numba_is_deterministic_and_thread_independent():
     placements = random_placement(60, 0.2, seed=4, n_runs=5)
-    runs = [Simulator("MPF", 6, config=SimulationConfig(backend="numba", threads=t)).run(placements)
+    runs = [Simulator(Topology.mpf(6), config=SimulationConfig(backend="numba", threads=t)).run(placements)
             for t in (1, 1, 2)]
     for other in runs[1:]:
         for name in (*METRIC_NAMES, "peak_deviation"):
             assert np.array_equal(getattr(runs[0], name), getattr(other, name), equal_nan=True), name
-    single = Simulator("MPF", 6, config=SimulationConfig(backend="numba")).run(placements[2])
+    single = Simulator(Topology.mpf(6), config=SimulationConfig(backend="numba")).run(placements[2])
     assert single.sd[0] == runs[0].sd[2] and single.mad[0] == runs[0].mad[2]
 
 
@@ -103,9 +103,9 @@ def test_auto_falls_back_to_numpy_when_a_model_does_not_compile(monkeypatch):
         raise ModelError(f"model {self.name}: numba cannot compile the acceleration")
 
     monkeypatch.setattr(CarFollowingModel, "compiled_acceleration", refuse)
-    assert Simulator("MSL", 4).backend == "numpy"
+    assert Simulator(Topology.msl(4)).backend == "numpy"
     with pytest.raises(ModelError):
-        Simulator("MSL", 4, config=SimulationConfig(backend="numba"))
+        Simulator(Topology.msl(4), config=SimulationConfig(backend="numba"))
 
 
 @pytest.mark.parametrize("make", [
@@ -121,11 +121,11 @@ def test_bad_backend_settings_raise(make):
 def test_no_numba_needed():
     code = ("import sys; import symplatoon; assert 'numba' not in sys.modules; sys.modules['numba'] = None\n"
             "from symplatoon.simulation import SimulationConfig, Simulator\n"
-            "sim = Simulator('MSL', 4, config=SimulationConfig(duration=5.0))\n"
+            "sim = Simulator(Topology.msl(4), config=SimulationConfig(duration=5.0))\n"
             "assert sim.backend == 'numpy' and not sim.run([0, 1, 0, 0]).failed.any()\n"
             "assert 'numba' not in sys.modules or sys.modules['numba'] is None\n"
             "from symplatoon import ModelError\n"
-            "try:\n    Simulator('MSL', 4, config=SimulationConfig(backend='numba'))\n"
+            "try:\n    Simulator(Topology.msl(4), config=SimulationConfig(backend='numba'))\n"
             "except ModelError as exc:\n    assert 'symplatoon[fast]' in str(exc)\n"
             "else:\n    raise AssertionError('backend numba without numba must raise ModelError')")
     subprocess.run([sys.executable, "-c", code], check=True)

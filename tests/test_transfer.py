@@ -118,11 +118,11 @@ def test_closed_loop_refuses_a_destabilising_gain(paper_lin):
     """Before: the frequency response of an unstable loop came back without a word."""
     from symplatoon import AnalysisError
 
-    mpf = assemble("MPF", 2, paper_lin)
+    mpf = assemble(Topology.mpf(2), paper_lin)
     with pytest.raises(AnalysisError, match=r"gain K does not stabilize the MPF platoon of size 2: "
                                             r"A - B K has spectral abscissa \+0 \(must be < 0\)"):
         closed_loop(mpf, np.zeros((1, 4)))  # the tail CAV never reacts: a double integrator
-    msl = assemble("MSL", 3, paper_lin)
+    msl = assemble(Topology.msl(3), paper_lin)
     K = -5.0 * LQRDesign()(msl)  # the wrong sign of u = -K x
     assert np.linalg.eigvals(msl.closed_loop(K)).real.max() > 0
     with pytest.raises(AnalysisError, match="MSL platoon of size 3"):

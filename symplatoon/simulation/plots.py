@@ -37,7 +37,7 @@ def plot_velocity_field(result: SimulationResult, index: int = 0, ax: matplotlib
     >>> import matplotlib
     >>> matplotlib.use("Agg")
     >>> from symplatoon.simulation import simulate, SimulationConfig
-    >>> r = simulate("MSL", 6, 0.2, seed=0, n_vehicles=20, config=SimulationConfig(duration=30.0, record=True))
+    >>> r = simulate(Topology.msl(6), 0.2, seed=0, n_vehicles=20, config=SimulationConfig(duration=30.0, record=True))
     >>> plot_velocity_field(r).get_xlabel()
     'time (s)'
     """

@@ -52,9 +52,9 @@ def test_hand_written_placements(cars, strategy, mps, expected):
 
 
 def test_platoon_members_and_cav_position():
-    d = decompose(placement("hhhhChhhhhC"), "MPF", 3)
+    d = decompose(placement("hhhhChhhhhC"), Topology.mpf(3))
     assert d.platoons == ((5, 3, 3), (11, 9, 3))  # (cav, first, size): MPF CAV is the tail
-    d = decompose(placement("hChhhhChh"), "MSL", 4)
+    d = decompose(placement("hChhhhChh"), Topology.msl(4))
     assert d.platoons == ((2, 2, 4), (7, 7, 3))  # MSL CAV is the head of its platoon
     assert d.counts() == {"hdv": 2, "cav": 0, 2: 0, 3: 1, 4: 1}
     assert d.roles[0] == Role.HDV and d.roles[1] == Role.PLATOON_CAV and d.roles[2] == Role.PLATOON_HDV
@@ -75,7 +75,7 @@ def test_eq16_matches_empirical_frequencies(strategy, p, mps):
 
 def test_cacc_frequencies():
     cav = random_placement(10_000, 0.3, seed=1)
-    assert decompose(cav, "CACC", 4).frequencies() == {"hdv": 0.7, "cav": 0.3, 2: 0.0, 3: 0.0, 4: 0.0}
+    assert decompose(cav, Topology.cacc()).frequencies() == {"hdv": 0.7, "cav": 0.3, 2: 0.0, 3: 0.0, 4: 0.0}
 
 
 def test_random_placement_count_bernoulli_and_determinism():
@@ -93,7 +93,7 @@ def test_random_placement_count_bernoulli_and_determinism():
     lambda: random_placement(10, 1.5, seed=0),
     lambda: random_placement(10, 0.5, seed=-1),
     lambda: random_placement(10, 0.5, seed=0, method="poisson"),
-    lambda: decompose([], "MPF", 3),
+    lambda: decompose([], Topology.mpf(3)),
     lambda: decompose([0, 2, 1], "MPF", 3),
     lambda: decompose([0, 1], "MPF", 1),
     lambda: decompose([0, 1], "ABC", 3),
@@ -106,15 +106,15 @@ def test_bad_input_raises_parameter_error(call):
 def test_realisation_product_equals_mean_field_when_counts_equal_expectations(paper_setup):
     """With exactly N p CAVs under CACC, the counts are the eq. 16 weights times N."""
     setup = TrafficSetup(n_vehicles=100)
-    d = decompose(random_placement(100, 0.3, seed=0), "CACC", 4)
+    d = decompose(random_placement(100, 0.3, seed=0), Topology.cacc())
     exact = string_stability_of(d, setup)
-    mean_field = StringStabilityAnalysis("CACC", 4, setup).at(0.3, 4, refine=False)
+    mean_field = StringStabilityAnalysis(Topology.cacc(), setup).at(0.3, 4, refine=False)
     assert np.allclose(exact.magnitude_db, mean_field.magnitude_db, atol=1e-9)
     assert exact.stable == mean_field.stable
 
 
 def test_string_response_is_product_of_subsystems(paper_setup):
-    d = decompose(placement("hChhhCCh"), "MSL", 3)
+    d = decompose(placement("hChhhCCh"), Topology.msl(3))
     models = subsystem_models(paper_setup, "MSL", 3)
     omega = np.array([0.05, 0.3, 1.0])
     assert d.describe() == "hPpphCPp"
@@ -124,7 +124,7 @@ def test_string_response_is_product_of_subsystems(paper_setup):
 
 
 def test_all_hdv_string_peak_matches_closed_form():
-    d = decompose(np.zeros(50, bool), "MPF", 4)
+    d = decompose(np.zeros(50, bool), Topology.mpf(4))
     result = string_stability_of(d, TrafficSetup(n_vehicles=50))
     a1, a2, a3 = 0.3 * math.pi, 1.5, 0.9
     w = np.logspace(-3, 1, 200001)
@@ -135,8 +135,8 @@ def test_all_hdv_string_peak_matches_closed_form():
 
 def test_monte_carlo_against_mean_field():
     setup = TrafficSetup(n_vehicles=1000)
-    unstable = monte_carlo_stability("MSL", 6, 0.1, placements=40, seed=0, setup=setup)
-    stable = monte_carlo_stability("MSL", 6, 0.3, placements=40, seed=0, setup=setup)
+    unstable = monte_carlo_stability(Topology.msl(6), 0.1, placements=40, seed=0, setup=setup)
+    stable = monte_carlo_stability(Topology.msl(6), 0.3, placements=40, seed=0, setup=setup)
     assert not unstable.mean_field.stable and unstable.stable_fraction == 0.0
     assert stable.mean_field.stable and stable.stable_fraction > 0.5
     # the mean-field peak sits inside the Monte-Carlo distribution of exact peaks
