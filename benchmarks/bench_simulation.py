@@ -26,6 +26,7 @@ import sympy as sp
 from symplatoon import DS, S, TrafficSetup, V
 from symplatoon.simulation import PaperPerturbation, SimulationConfig, Simulator
 from symplatoon.traffic import Role, decompose, random_placement
+from symplatoon.topology import Topology
 
 
 def timed(simulator: Simulator, placements: np.ndarray, repeat: int = 1) -> tuple[float, float]:

@@ -37,6 +37,7 @@ from IPython.display import Math, display
 
 import symplatoon as sp
 import synthesis
+from symplatoon.topology import Topology
 
 M = 3
 lin = sp.ovm().linearize(15.0)  # Table I at v* = 15 m/s

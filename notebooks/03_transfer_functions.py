@@ -32,6 +32,7 @@ import sympy
 from IPython.display import Math, display
 
 import symplatoon as sp
+from symplatoon.topology import Topology
 
 s = sympy.Symbol("s")
 w = sympy.Symbol("omega", positive=True)

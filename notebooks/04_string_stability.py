@@ -32,6 +32,7 @@ import pandas as pd
 
 import symplatoon as sp
 import symplatoon.plotting
+from symplatoon.topology import Topology
 
 plt.rcParams["figure.dpi"] = 72  # keeps the committed notebook small
 

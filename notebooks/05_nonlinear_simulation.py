@@ -43,6 +43,7 @@ from symplatoon.simulation import (SimulationConfig, Simulator, Sinusoid, harmon
 from symplatoon.simulation.plots import figure3, figure4
 from symplatoon.simulation.reproduce import figure3_runs, figure4_runs, figure4_summary
 from symplatoon.traffic import decompose, random_placement, string_frequency_response, string_stability_of
+from symplatoon.topology import Topology
 
 plt.rcParams["figure.dpi"] = 72  # keeps the committed notebook small
 setup = sp.TrafficSetup()  # the paper's models at v* = 15 m/s; shared, so they are linearized once

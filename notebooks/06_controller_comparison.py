@@ -42,6 +42,7 @@ import synthesis
 from symplatoon.design import H2Design, HinfDesign, LQRDesign, StructuredHinfDesign
 from symplatoon.simulation import Simulator
 from symplatoon.traffic import random_placement
+from symplatoon.topology import Topology
 
 plt.rcParams["figure.dpi"] = 72  # keeps the committed notebook small
 setup = sp.TrafficSetup()  # OVM HDVs at v* = 15 m/s, N = 1000

@@ -11,6 +11,7 @@ from symplatoon import ParameterError, StringStabilityAnalysis, TrafficSetup, as
 from symplatoon.cli import main
 from symplatoon.design import H2Design, HinfDesign, LQRDesign, StructuredHinfDesign
 from symplatoon.transfer import closed_loop
+from symplatoon.topology import Topology
 
 KEYS = {"design", "topology", "hinf_norm", "peak_frequency", "effort_h2", "critical_penetration", "seconds"}
 

@@ -24,6 +24,7 @@ from symplatoon.models import S, V, CarFollowingModel
 from symplatoon.spectra import SubsystemSpectra
 from symplatoon.traffic import decompose, string_stability_of
 from symplatoon.transfer import StateSpaceResponse
+from symplatoon.topology import Topology
 
 REASON = "the independent HDV is not internally stable (spectral abscissa +1.45)"
 POLE = (-0.1 + math.sqrt(0.01 + 9.0)) / 2  # s^2 + 0.1 s - 2.25 = 0

@@ -9,6 +9,7 @@ import scipy.linalg
 
 import synthesis
 from symplatoon import LQRDesign, assemble
+from symplatoon.topology import Topology
 
 
 @pytest.mark.parametrize("topology", ["MPF", "MSL"])

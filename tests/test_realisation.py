@@ -1,4 +1,5 @@
-"""Platoon decomposition (Sec. II-A), eq. 16 against empirical frequencies, and the exact linear analysis."""
+"""Platoon decomposition (Sec. II-A) of the paper's topologies, eq. 16 against empirical frequencies, and the
+exact linear analysis of realisations (the general rule is checked in test_topology.py)."""
 
 from __future__ import annotations
 
@@ -7,16 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from symplatoon import ParameterError, StringStabilityAnalysis, TrafficSetup, mixture_weights
-from symplatoon.traffic import (
-    Role,
-    decompose,
-    monte_carlo_stability,
-    random_placement,
-    string_frequency_response,
-    string_stability_of,
-    subsystem_models,
-)
+from symplatoon import ParameterError, Platoon, StringStabilityAnalysis, TrafficSetup
+from symplatoon.composition import Role, decompose, random_placement
+from symplatoon.realisation import monte_carlo_stability, string_frequency_response, string_stability_of
+from symplatoon.spectra import subsystem_model
+from symplatoon.topology import Topology
+
+MPF, MSL, CACC = Topology.mpf, Topology.msl, lambda mps: Topology.cacc()
 
 
 def placement(text):
@@ -25,48 +23,49 @@ def placement(text):
 
 
 # Legend of describe(): h independent HDV, p platoon HDV, C independent CAV, P platoon CAV.
-@pytest.mark.parametrize("cars, strategy, mps, expected", [
+@pytest.mark.parametrize("cars, family, mps, expected", [
     # MPF: a CAV takes up to M - 1 HDVs immediately ahead of it.
-    ("hhChhhhChC", "MPF", 2, "hpPhhhpPpP"),
-    ("hhChhhhChC", "MPF", 3, "ppPhhppPpP"),
-    ("hhChhhhChC", "MPF", 6, "ppPppppPpP"),
-    ("ChhCCh", "MPF", 4, "CppPCh"),  # vehicle 1 has no HDV ahead: independent; CAV behind a CAV: independent
+    ("hhChhhhChC", MPF, 2, "hpPhhhpPpP"),
+    ("hhChhhhChC", MPF, 3, "ppPhhppPpP"),
+    ("hhChhhhChC", MPF, 6, "ppPppppPpP"),
+    ("ChhCCh", MPF, 4, "CppPCh"),  # vehicle 1 has no HDV ahead: independent; CAV behind a CAV: independent
     # MSL: a CAV takes up to M - 1 HDVs immediately behind it.
-    ("hhChhhhChC", "MSL", 2, "hhPphhhPpC"),
-    ("hhChhhhChC", "MSL", 3, "hhPpphhPpC"),
-    ("hhChhhhChC", "MSL", 6, "hhPppppPpC"),  # last vehicle CAV: independent
-    ("ChhCCh", "MSL", 4, "PppCPp"),  # CAV followed by a CAV: independent
-    ("CCCC", "MSL", 3, "CCCC"),
-    ("hhhh", "MPF", 3, "hhhh"),
-    ("hhChC", "CACC", 6, "hhChC"),
+    ("hhChhhhChC", MSL, 2, "hhPphhhPpC"),
+    ("hhChhhhChC", MSL, 3, "hhPpphhPpC"),
+    ("hhChhhhChC", MSL, 6, "hhPppppPpC"),  # last vehicle CAV: independent
+    ("ChhCCh", MSL, 4, "PppCPp"),  # CAV followed by a CAV: independent
+    ("CCCC", MSL, 3, "CCCC"),
+    ("hhhh", MPF, 3, "hhhh"),
+    ("hhChC", CACC, 6, "hhChC"),
 ])
-def test_hand_written_placements(cars, strategy, mps, expected):
-    d = decompose(placement(cars), strategy, mps)
+def test_hand_written_placements(cars, family, mps, expected):
+    d = decompose(placement(cars), family(mps))
     assert d.describe() == expected
     assert d.platoon_size.max(initial=0) <= mps
     # the sub-systems partition 1..N into consecutive blocks
     firsts = [first for first, _ in d.subsystems()]
-    sizes = [key if isinstance(key, int) else 1 for _, key in d.subsystems()]
+    sizes = [key.size if isinstance(key, Platoon) else 1 for _, key in d.subsystems()]
     assert firsts == list(np.cumsum([1] + sizes[:-1]))
     assert sum(sizes) == len(cars)
 
 
 def test_platoon_members_and_cav_position():
     d = decompose(placement("hhhhChhhhhC"), Topology.mpf(3))
-    assert d.platoons == ((5, 3, 3), (11, 9, 3))  # (cav, first, size): MPF CAV is the tail
-    d = decompose(placement("hChhhhChh"), Topology.msl(4))
-    assert d.platoons == ((2, 2, 4), (7, 7, 3))  # MSL CAV is the head of its platoon
-    assert d.counts() == {"hdv": 2, "cav": 0, 2: 0, 3: 1, 4: 1}
+    assert (d.platoon_cav.tolist(), d.platoon_first.tolist(), d.platoon_size.tolist()) == ([5, 11], [3, 9], [3, 3])
+    d = decompose(placement("hChhhhChh"), Topology.msl(4))  # the MSL CAV is the head of its platoon
+    assert (d.platoon_cav.tolist(), d.platoon_first.tolist(), d.platoon_size.tolist()) == ([2, 7], [2, 7], [4, 3])
+    assert d.counts() == {"hdv": 2, "cav": 0, Platoon(0, 1, "add"): 0, Platoon(0, 2, "add"): 1,
+                          Platoon(0, 3, "add"): 1}
     assert d.roles[0] == Role.HDV and d.roles[1] == Role.PLATOON_CAV and d.roles[2] == Role.PLATOON_HDV
 
 
-@pytest.mark.parametrize("strategy", ["MPF", "MSL"])
+@pytest.mark.parametrize("family", [MPF, MSL])
 @pytest.mark.parametrize("p, mps", [(0.2, 6), (0.5, 3), (0.35, 8)])
-def test_eq16_matches_empirical_frequencies(strategy, p, mps):
+def test_eq16_matches_empirical_frequencies(family, p, mps):
     n = 400_000
     cav = random_placement(n, p, seed=12345, method="bernoulli")
-    freq = decompose(cav, strategy, mps).frequencies()
-    w = mixture_weights(p, mps, strategy)
+    freq = decompose(cav, family(mps)).frequencies()
+    w = family(mps).weights(p)
     expected = {"hdv": w.hdv, "cav": w.cav, **w.platoons}
     for key, value in expected.items():
         sigma = math.sqrt(value * (1 - value) / n)
@@ -75,7 +74,7 @@ def test_eq16_matches_empirical_frequencies(strategy, p, mps):
 
 def test_cacc_frequencies():
     cav = random_placement(10_000, 0.3, seed=1)
-    assert decompose(cav, Topology.cacc()).frequencies() == {"hdv": 0.7, "cav": 0.3, 2: 0.0, 3: 0.0, 4: 0.0}
+    assert decompose(cav, Topology.cacc()).frequencies() == {"hdv": 0.7, "cav": 0.3}
 
 
 def test_random_placement_count_bernoulli_and_determinism():
@@ -94,9 +93,9 @@ def test_random_placement_count_bernoulli_and_determinism():
     lambda: random_placement(10, 0.5, seed=-1),
     lambda: random_placement(10, 0.5, seed=0, method="poisson"),
     lambda: decompose([], Topology.mpf(3)),
-    lambda: decompose([0, 2, 1], "MPF", 3),
-    lambda: decompose([0, 1], "MPF", 1),
-    lambda: decompose([0, 1], "ABC", 3),
+    lambda: decompose([0, 2, 1], Topology.mpf(3)),
+    lambda: decompose([0, 1], "MPF"),
+    lambda: string_stability_of([0, 1]),
 ])
 def test_bad_input_raises_parameter_error(call):
     with pytest.raises(ParameterError):
@@ -108,18 +107,18 @@ def test_realisation_product_equals_mean_field_when_counts_equal_expectations(pa
     setup = TrafficSetup(n_vehicles=100)
     d = decompose(random_placement(100, 0.3, seed=0), Topology.cacc())
     exact = string_stability_of(d, setup)
-    mean_field = StringStabilityAnalysis(Topology.cacc(), setup).at(0.3, 4, refine=False)
+    mean_field = StringStabilityAnalysis(Topology.cacc(), setup).at(0.3, refine=False)
     assert np.allclose(exact.magnitude_db, mean_field.magnitude_db, atol=1e-9)
     assert exact.stable == mean_field.stable
 
 
 def test_string_response_is_product_of_subsystems(paper_setup):
     d = decompose(placement("hChhhCCh"), Topology.msl(3))
-    models = subsystem_models(paper_setup, "MSL", 3)
     omega = np.array([0.05, 0.3, 1.0])
     assert d.describe() == "hPpphCPp"
-    expected = (models["hdv"].frequency_response(omega) ** 2 * models[3].frequency_response(omega)
-                * models["cav"].frequency_response(omega) * models[2].frequency_response(omega))
+    g = {key: subsystem_model(paper_setup, key).frequency_response(omega)
+         for key in ("hdv", "cav", Platoon(0, 1, "add"), Platoon(0, 2, "add"))}
+    expected = g["hdv"] ** 2 * g[Platoon(0, 2, "add")] * g["cav"] * g[Platoon(0, 1, "add")]
     assert np.allclose(string_frequency_response(d, omega, paper_setup), expected, rtol=1e-12)
 
 

@@ -19,6 +19,7 @@ from symplatoon.simulation import (
     trajectory_metrics,
 )
 from symplatoon.traffic import decompose, random_placement
+from symplatoon.topology import Topology
 
 SHORT = SimulationConfig(duration=40.0, record=True)
 

@@ -13,6 +13,7 @@ from symplatoon import DS, CarFollowingModel, ModelError, ParameterError, S, Tra
 from symplatoon.models import cacc, ovm
 from symplatoon.simulation import METRIC_NAMES, EmergencyBraking, SimulationConfig, Simulator, Status
 from symplatoon.traffic import random_placement
+from symplatoon.topology import Topology
 
 numba = pytest.importorskip("numba")
 

@@ -9,6 +9,7 @@ import sympy as sp
 
 from symplatoon import LQRDesign, assemble, car_following_transfer_function, closed_loop, symbolic_closed_loop
 from symplatoon.transfer import RationalTransferFunction, frequency_response
+from symplatoon.topology import Topology
 
 OMEGA = np.logspace(-4, 2, 600)
 
