@@ -19,14 +19,14 @@ KEYS = {"design", "topology", "hinf_norm", "peak_frequency", "effort_h2", "criti
 @pytest.mark.parametrize("topology", ["MPF", "MSL"])
 def test_h2_design_reproduces_lqr(topology, paper_lin):
     for m in (2, 5, 8):
-        plant = assemble(topology, m, paper_lin)
+        plant = assemble(Topology.parse(topology, m), paper_lin)
         K, reference = H2Design()(plant), LQRDesign()(plant)
         assert np.linalg.norm(K - reference) <= 1e-4 * np.linalg.norm(reference)
 
 
 @pytest.mark.parametrize("topology", ["MPF", "MSL"])
 def test_hinf_designs_stabilize_and_keep_unit_dc_gain(topology, paper_lin):
-    plant = assemble(topology, 4, paper_lin)
+    plant = assemble(Topology.parse(topology, 4), paper_lin)
     for design in (HinfDesign(), StructuredHinfDesign(neighbours=1),
                    StructuredHinfDesign(neighbours=1, method="nonsmooth", max_iter=20)):
         K = design(plant)
@@ -102,7 +102,7 @@ class CountingDesign:
 
 def test_precomputed_design_runs_the_design_once_and_gives_the_same_answers():
     from symplatoon.simulation import SimulationConfig, Simulator
-    from symplatoon.traffic import random_placement
+    from symplatoon.composition import random_placement
 
     counting = CountingDesign()
     setup = TrafficSetup(design=counting).precomputed(["MPF", "MSL"], 5)
@@ -110,13 +110,13 @@ def test_precomputed_design_runs_the_design_once_and_gives_the_same_answers():
     reference = TrafficSetup()
     for topology in ("MPF", "MSL"):
         for m in range(2, 6):
-            assert np.array_equal(setup.gain(setup.plant(topology, m)), reference.gain(reference.plant(topology, m)))
-        assert (StringStabilityAnalysis(topology, 5, setup).critical_penetration(5).critical
-                == StringStabilityAnalysis(topology, 5, reference).critical_penetration(5).critical)
+            assert np.array_equal(setup.gain(setup.plant(Topology.parse(topology, m))), reference.gain(reference.plant(Topology.parse(topology, m))))
+        assert (StringStabilityAnalysis(Topology.parse(topology, 5), setup).critical_penetration(5).critical
+                == StringStabilityAnalysis(Topology.parse(topology, 5), reference).critical_penetration(5).critical)
         config = SimulationConfig(duration=20.0, backend="numpy")
         placement = random_placement(30, 0.3, seed=3)
-        assert Simulator(topology, 5, setup, config).run(placement).sd[0] == \
-            Simulator(topology, 5, reference, config).run(placement).sd[0]
+        assert Simulator(Topology.parse(topology, 5), setup, config).run(placement).sd[0] == \
+            Simulator(Topology.parse(topology, 5), reference, config).run(placement).sd[0]
     assert counting.calls == 8  # the analyses and simulators only looked the gains up
 
 

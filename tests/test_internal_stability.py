@@ -41,7 +41,7 @@ def unstable_hdv() -> TrafficSetup:
 
 @pytest.mark.parametrize("strategy", ["CACC", "MSL"])
 def test_unstable_hdv_is_not_string_stable_at_p_zero(strategy, unstable_hdv):
-    result = string_stability(strategy, 4, 0.0, unstable_hdv)
+    result = string_stability(Topology.parse(strategy, 4), 0.0, unstable_hdv)
     assert result.stable is False  # was True, peak 0 dB
     assert list(result.unstable_subsystems) == ["hdv"]
     assert result.unstable_subsystems["hdv"] == pytest.approx(POLE, rel=1e-9)
@@ -56,7 +56,7 @@ def test_unstable_hdv_is_not_string_stable_at_p_zero(strategy, unstable_hdv):
 @pytest.mark.parametrize("strategy", ["CACC", "MSL"])
 def test_unstable_hdv_critical_rate_is_one_with_a_reason(strategy, unstable_hdv):
     """Independent HDVs have weight (1 - p)^M > 0 (MSL) or 1 - p (CACC) below p = 1."""
-    result = critical_penetration(strategy, 4, unstable_hdv)
+    result = critical_penetration(Topology.parse(strategy, 4), unstable_hdv)
     assert result.critical == 1.0 and result.grid_critical == 1.0  # was 0.0
     assert result.reason == f"unstable below the critical rate: {REASON}"
     assert list(result.unstable_subsystems) == ["hdv"]

@@ -15,7 +15,7 @@ from symplatoon.topology import Topology
 @pytest.mark.parametrize("topology", ["MPF", "MSL"])
 @pytest.mark.parametrize("m", range(2, 9))
 def test_platoon_gain_matches_scipy_and_control(topology, m, paper_lin):
-    plant = assemble(topology, m, paper_lin)
+    plant = assemble(Topology.parse(topology, m), paper_lin)
     K = LQRDesign()(plant)
     Q, R = np.eye(2 * m), np.eye(1)
     P = scipy.linalg.solve_continuous_are(plant.A, plant.B, Q, R)

@@ -18,7 +18,7 @@ from symplatoon.simulation import (
     simulate,
     trajectory_metrics,
 )
-from symplatoon.traffic import decompose, random_placement
+from symplatoon.composition import decompose, random_placement
 from symplatoon.topology import Topology
 
 SHORT = SimulationConfig(duration=40.0, record=True)
@@ -27,7 +27,7 @@ SHORT = SimulationConfig(duration=40.0, record=True)
 @pytest.mark.parametrize("strategy", ["CACC", "MPF", "MSL"])
 def test_equilibrium_is_kept_with_a_constant_head(strategy):
     cfg = SimulationConfig(duration=20.0, record=True)
-    result = Simulator(strategy, 4, config=cfg).run(random_placement(30, 0.3, seed=0),
+    result = Simulator(Topology.parse(strategy, 4), config=cfg).run(random_placement(30, 0.3, seed=0),
                                                    CustomProfile(lambda t: np.full_like(t, 15.0)))
     assert np.allclose(result.v, 15.0, atol=1e-9)
     gaps = result.x[:, 0, :-1] - result.x[:, 0, 1:] - 5.0
@@ -129,7 +129,7 @@ def test_profiles():
     lambda: Simulator(Topology.mpf(1)),
     lambda: Simulator("XYZ", 4),
     lambda: Simulator(Topology.msl(4)).run(np.zeros((2, 3, 4), bool)),
-    lambda: Simulator(Topology.msl(4)).run(decompose([0, 1], "MPF", 4)),
+    lambda: Simulator(Topology.msl(4)).run(decompose([0, 1], Topology.mpf(4))),
     lambda: Simulator(Topology.msl(4)).run([0, 1], Sinusoid(14.0, 1.0, 0.3)),  # does not start at v*
     lambda: Simulator(Topology.msl(4)).run([0, 1], CustomProfile(lambda t: 15.0 + t)),  # leaves [0, v_max] of OVM
     lambda: Simulator(Topology.msl(4)).run([0, 1], CustomProfile(lambda t: np.where(t > 5, np.nan, 15.0))),

@@ -12,7 +12,7 @@ import sympy as sp
 from symplatoon import DS, CarFollowingModel, ModelError, ParameterError, S, TrafficSetup, V, idm
 from symplatoon.models import cacc, ovm
 from symplatoon.simulation import METRIC_NAMES, EmergencyBraking, SimulationConfig, Simulator, Status
-from symplatoon.traffic import random_placement
+from symplatoon.composition import random_placement
 from symplatoon.topology import Topology
 
 numba = pytest.importorskip("numba")
@@ -21,8 +21,8 @@ PAPER = random_placement(100, 0.2, seed=11, n_runs=6)  # N = 100, p = 0.2, T = 1
 SETUPS = {"OVM": None, "IDM": TrafficSetup(hdv=idm(), v_eq=15.0)}
 
 
-def run_both(strategy, mps, placements, setup=None, profile=None, **config):
-    results = [Simulator(strategy, mps, setup, SimulationConfig(backend=backend, **config)).run(placements, profile)
+def run_both(topology, placements, setup=None, profile=None, **config):
+    results = [Simulator(topology, setup, SimulationConfig(backend=backend, **config)).run(placements, profile)
                for backend in ("numpy", "numba")]
     return results
 
@@ -39,7 +39,7 @@ def assert_agree(reference, fast):
 @pytest.mark.parametrize("hdv", sorted(SETUPS))
 @pytest.mark.parametrize("strategy", ["CACC", "MPF", "MSL"])
 def test_paper_setup_agrees_with_numpy(strategy, hdv):
-    reference, fast = run_both(strategy, 6, PAPER, SETUPS[hdv])
+    reference, fast = run_both(Topology.parse(strategy, 6), PAPER, SETUPS[hdv])
     assert not reference.failed.any()
     assert_agree(reference, fast)
 
@@ -56,7 +56,7 @@ def test_collisions_agree():
     placements = random_placement(40, 0.3, seed=0, n_runs=4)
     braking = EmergencyBraking(15.0, deceleration=8.0, start=5.0, hold=30.0)
     for strategy in ("CACC", "MPF", "MSL"):
-        reference, fast = run_both(strategy, 4, placements, profile=braking, duration=40.0)
+        reference, fast = run_both(Topology.parse(strategy, 4), placements, profile=braking, duration=40.0)
         assert reference.collision.any()
         assert_agree(reference, fast)
 
@@ -65,7 +65,7 @@ def test_non_finite_states_agree():
     # undefined (NaN) below a 16 m gap: must stop the realisation, as the numpy engine does
     fragile = CarFollowingModel("fragile", 0.6 * (sp.sqrt(S - 16) * 15 - V) + 0.9 * DS, {}, spacing_range=(16, 100))
     setup = TrafficSetup(hdv=fragile, v_eq=15.0)
-    reference, fast = run_both("MSL", 3, random_placement(12, 0.25, seed=1, n_runs=3), setup, duration=30.0)
+    reference, fast = run_both(Topology.msl(3), random_placement(12, 0.25, seed=1, n_runs=3), setup, duration=30.0)
     assert (reference.status == Status.NON_FINITE).all()
     assert_agree(reference, fast)
 
@@ -122,6 +122,7 @@ def test_bad_backend_settings_raise(make):
 def test_no_numba_needed():
     code = ("import sys; import symplatoon; assert 'numba' not in sys.modules; sys.modules['numba'] = None\n"
             "from symplatoon.simulation import SimulationConfig, Simulator\n"
+            "from symplatoon import Topology\n"
             "sim = Simulator(Topology.msl(4), config=SimulationConfig(duration=5.0))\n"
             "assert sim.backend == 'numpy' and not sim.run([0, 1, 0, 0]).failed.any()\n"
             "assert 'numba' not in sys.modules or sys.modules['numba'] is None\n"

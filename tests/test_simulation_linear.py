@@ -13,7 +13,9 @@ from symplatoon.simulation import (
     predicted_amplification,
     semi_implicit_euler_response,
 )
-from symplatoon.traffic import decompose, random_placement, subsystem_models
+from symplatoon.composition import decompose, random_placement
+from symplatoon.spectra import subsystem_model
+from symplatoon.topology import Topology
 from symplatoon.transfer import frequency_response
 
 OMEGA = 0.3
@@ -29,13 +31,13 @@ def steady_amplification(result):
 
 def placements(strategy):
     """An all-HDV string of 50 vehicles and a mixed one at p = 0.2."""
-    return [decompose(np.zeros(50, bool), strategy, 6), decompose(random_placement(50, 0.2, seed=3), strategy, 6)]
+    return [decompose(np.zeros(50, bool), Topology.parse(strategy, 6)), decompose(random_placement(50, 0.2, seed=3), Topology.parse(strategy, 6))]
 
 
 def run(strategy, **config):
     decompositions = placements(strategy)
     cfg = SimulationConfig(duration=DURATION, record=True, **config)
-    result = Simulator(strategy, 6, config=cfg).run(decompositions, Sinusoid(15.0, 0.01, OMEGA))
+    result = Simulator(Topology.parse(strategy, 6), config=cfg).run(decompositions, Sinusoid(15.0, 0.01, OMEGA))
     return decompositions, steady_amplification(result)
 
 
@@ -63,7 +65,7 @@ def test_default_scheme_matches_the_discrete_prediction_and_shows_the_10_percent
 
 def test_discrete_response_tends_to_the_continuous_one(paper_setup):
     omega = np.array([0.0, 0.1, 0.3, 1.0])
-    for model in subsystem_models(paper_setup, "MPF", 4).values():
+    for model in (subsystem_model(paper_setup, key) for key in Topology.mpf(4).subsystems()):
         exact = frequency_response(model.A, model.H, model.C, omega)
         assert np.allclose(semi_implicit_euler_response(model.A, model.H, model.C, omega, 1e-5), exact, rtol=1e-4)
         assert semi_implicit_euler_response(model.A, model.H, model.C, [0.0], 0.1)[0] == pytest.approx(1.0)

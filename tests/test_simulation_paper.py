@@ -10,7 +10,7 @@ import pytest
 from symplatoon.cli import main
 from symplatoon.simulation import Simulator
 from symplatoon.simulation.reproduce import figure4_runs, figure4_summary, reproduce_figures
-from symplatoon.traffic import random_placement
+from symplatoon.composition import random_placement
 
 RATES = (0.1, 0.2, 0.4)
 
@@ -22,7 +22,7 @@ def paper_runs():
                           for i, p in enumerate(RATES)])
     out = {}
     for strategy in ("CACC", "MPF", "MSL"):
-        result = Simulator(strategy, 6).run(cav)
+        result = Simulator(Topology.parse(strategy, 6)).run(cav)
         assert not result.failed.any()
         out[strategy] = {"sd": result.sd.reshape(len(RATES), 20).mean(axis=1),
                          "mad": result.mad.reshape(len(RATES), 20).mean(axis=1)}

@@ -15,7 +15,7 @@ OMEGA = np.logspace(-4, 2, 600)
 
 
 def lqr_closed_loop(topology, m, lin):
-    plant = assemble(topology, m, lin)
+    plant = assemble(Topology.parse(topology, m), lin)
     return plant, closed_loop(plant, LQRDesign()(plant))
 
 
@@ -76,7 +76,7 @@ def test_hdv_transfer_function_is_eq_20(paper_lin):
 @pytest.mark.parametrize("topology", ["MPF", "MSL"])
 @pytest.mark.parametrize("m", [2, 3])
 def test_symbolic_path_matches_numeric(topology, m, paper_lin):
-    G, gains = symbolic_closed_loop(topology, m)
+    G, gains = symbolic_closed_loop(Topology.parse(topology, m))
     plant, cl = lqr_closed_loop(topology, m, paper_lin)
     K = LQRDesign()(plant).ravel()
     a1, a2, a3 = sp.symbols("alpha_1 alpha_2 alpha_3", real=True)
@@ -120,13 +120,13 @@ def test_closed_loop_refuses_a_destabilising_gain(paper_lin):
     from symplatoon import AnalysisError
 
     mpf = assemble(Topology.mpf(2), paper_lin)
-    with pytest.raises(AnalysisError, match=r"gain K does not stabilize the MPF platoon of size 2: "
+    with pytest.raises(AnalysisError, match=r"gain K does not stabilize the platoon 1C0 \(size 2\): "
                                             r"A - B K has spectral abscissa \+0 \(must be < 0\)"):
         closed_loop(mpf, np.zeros((1, 4)))  # the tail CAV never reacts: a double integrator
     msl = assemble(Topology.msl(3), paper_lin)
     K = -5.0 * LQRDesign()(msl)  # the wrong sign of u = -K x
     assert np.linalg.eigvals(msl.closed_loop(K)).real.max() > 0
-    with pytest.raises(AnalysisError, match="MSL platoon of size 3"):
+    with pytest.raises(AnalysisError, match=r"platoon 0C2\+ \(size 3\)"):
         closed_loop(msl, K)
     loop = closed_loop(msl, LQRDesign()(msl))
     assert loop.is_internally_stable and loop.spectral_abscissa < 0
