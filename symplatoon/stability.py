@@ -301,6 +301,20 @@ class StringStabilityAnalysis:
         """The verdict alone."""
         return self.at(p, mps).stable
 
+    def verdicts(self, rates: Sequence[float], mps: int | None = None) -> tuple[NDArray[np.bool_],
+                                                                               tuple[dict[SubsystemKey, float], ...]]:
+        """Verdicts at many rates in one evaluation, and the internally unstable sub-systems of each.
+
+        Examples
+        --------
+        >>> StringStabilityAnalysis(Topology.msl(4)).verdicts([0.2, 0.3])[0].tolist()
+        [False, True]
+        """
+        topology = self.resolve(mps)
+        n = self.setup.n_vehicles
+        ev = self.spectra.evaluate(self.spectra.weight_matrix([topology.weights(p).table(n) for p in rates]))
+        return ev.stable, ev.unstable_subsystems
+
     def critical_penetration(self, mps: int | None = None, grid: Sequence[float] = PAPER_GRID,
                              resolution: float = 1e-4, scan: int = 101) -> CriticalPenetration:
         """Smallest ``p`` in [0, 1] with a string-stable flow (bisection to ``resolution``).
@@ -318,12 +332,12 @@ class StringStabilityAnalysis:
         resolution = real("resolution", resolution, low=0.0, low_open=True, high=0.5)
         grid = tuple(sorted(penetration(g, "grid value") for g in grid))
         scan_p = np.linspace(0.0, 1.0, integer("scan", scan, low=3))
-        scanned = [self.at(p, mps) for p in scan_p]
-        verdicts = np.array([result.stable for result in scanned])
-        unstable = {k: a for result in scanned for k, a in result.unstable_subsystems.items()}
+        stable, culprits = self.verdicts(np.concatenate([scan_p, grid]), mps)
+        verdicts = stable[:scan_p.size]
+        unstable = {k: a for found in culprits[:scan_p.size] for k, a in found.items()}
         switches = int(np.count_nonzero(verdicts[1:] != verdicts[:-1]))
         monotone = switches <= 1 and (switches == 0 or not verdicts[0])
-        grid_critical = next((g for g in grid if self.is_stable(g, mps)), None)
+        grid_critical = next((g for g, ok in zip(grid, stable[scan_p.size:]) if ok), None)
         notes = [] if monotone else [
             f"verdict is not monotone in p ({switches} switches on a {scan}-point scan); "
             "critical is the first stable rate"]

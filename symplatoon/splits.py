@@ -1,0 +1,119 @@
+"""Where should the CAV sit in its platoon? Critical rates of every look-ahead / look-behind split.
+
+For a maximum platoon size ``M`` the CAV may monitor ``a`` HDVs ahead and ``b = M - 1 - a``
+behind, under either law (``"replace"``: ``dv/dt = u``; ``"add"``: ``dv/dt = HDV law + u``).
+:func:`split_study` computes the strict and the 10 %-grid critical penetration rates of all
+``2M`` topologies, sharing one set of sub-system spectra (every platoon shape is designed and
+evaluated once). The endpoints are the paper's MPF (``a = M - 1``, replace) and MSL
+(``a = 0``, add).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from ._validation import max_platoon_size
+from .setup import TrafficSetup
+from .spectra import PAPER_GRID, CriterionOptions, SubsystemSpectra
+from .stability import CriticalPenetration, StringStabilityAnalysis
+from .topology import CAV_LAWS, Topology
+
+if TYPE_CHECKING:  # pragma: no cover
+    import matplotlib.figure
+    import pandas
+
+__all__ = ["SplitStudy", "split_study", "plot_splits"]
+
+
+@dataclass(frozen=True)
+class SplitStudy:
+    """Critical penetration rates of every split ``a + b = M - 1`` under both CAV laws.
+
+    Attributes
+    ----------
+    mps : int
+    rows : tuple of CriticalPenetration
+        ``2M`` rows: the ``"replace"`` law first, then ``"add"``; within a law from
+        all-ahead (``a = M - 1``) to all-behind (``a = 0``).
+
+    Examples
+    --------
+    >>> study = split_study(3)
+    >>> [(r.topology.ahead, r.topology.cav_law, round(r.critical, 4)) for r in study.rows]
+    [(2, 'replace', 0.3573), (1, 'replace', 0.3848), (0, 'replace', 1.0), (2, 'add', 0.3573), (1, 'add', 0.3848), (0, 'add', 0.2799)]
+    >>> study.best.topology.label, study.to_dict()[-1]["best"]
+    ('MSL (M = 3)', True)
+    """
+
+    mps: int
+    rows: tuple[CriticalPenetration, ...]
+
+    @property
+    def best(self) -> CriticalPenetration:
+        """The split with the lowest strict critical rate (ties: the first; None ranks last)."""
+        return min(self.rows, key=lambda row: 2.0 if row.critical is None else row.critical)
+
+    def to_dict(self) -> list[dict[str, Any]]:
+        """One JSON object per split: the topology keys, both critical rates and ``best``."""
+        best = self.best
+        return [{**row.topology.to_dict(), "critical_penetration": row.critical,
+                 "grid_critical_penetration": row.grid_critical, "best": row is best, "reason": row.reason}
+                for row in self.rows]
+
+    def to_frame(self) -> pandas.DataFrame:
+        """:meth:`to_dict` as a table."""
+        import pandas
+
+        return pandas.DataFrame(self.to_dict())
+
+
+def split_study(mps: int, setup: TrafficSetup | None = None, *, options: CriterionOptions | None = None,
+                grid: Sequence[float] = PAPER_GRID, resolution: float = 1e-4) -> SplitStudy:
+    """Critical rates of the ``2M`` topologies with ``a + b = M - 1`` (see :class:`SplitStudy`).
+
+    Examples
+    --------
+    >>> rows = split_study(4).rows
+    >>> rows[0].topology.name, round(rows[0].critical, 4), rows[-1].topology.name, round(rows[-1].critical, 4)
+    ('MPF', 0.3427, 'MSL', 0.2254)
+    """
+    mps = max_platoon_size(mps)
+    topologies = [split for law in CAV_LAWS for split in Topology(mps - 1, 0, law).splits()]  # type: ignore[arg-type]
+    keys = [key for topology in topologies for key in topology.subsystems()]
+    spectra = SubsystemSpectra(TrafficSetup() if setup is None else setup, keys, options)
+    rows = tuple(StringStabilityAnalysis(topology, spectra=spectra).critical_penetration(grid=grid, resolution=resolution)
+                 for topology in topologies)
+    return SplitStudy(mps, rows)
+
+
+def plot_splits(studies: Sequence[SplitStudy]) -> matplotlib.figure.Figure:
+    """Strict critical rate against the number of HDVs ahead of the CAV, one curve per M, one axis per law.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> fig = plot_splits([split_study(2), split_study(3)])
+    >>> [ax.get_title() for ax in fig.axes]
+    ['CAV law "replace" (dv/dt = u)', 'CAV law "add" (dv/dt = HDV law + u)']
+    """
+    import matplotlib.pyplot as plt
+
+    titles = {"replace": 'CAV law "replace" (dv/dt = u)', "add": 'CAV law "add" (dv/dt = HDV law + u)'}
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True, layout="constrained")
+    colors = plt.get_cmap("viridis")(range(0, 256, max(1, 256 // max(1, len(studies)))))
+    for color, study in zip(colors, studies):
+        for ax, law in zip(axes, CAV_LAWS):
+            rows = [row for row in study.rows if row.topology.cav_law == law]
+            ahead = [row.topology.ahead for row in rows]
+            rate = [float("nan") if row.critical is None else row.critical for row in rows]
+            ax.plot(ahead, rate, "o-", color=color, lw=1.2, ms=3, label=f"M = {study.mps}")
+    for ax, law in zip(axes, CAV_LAWS):
+        ax.set(title=titles[law], xlabel="HDVs monitored ahead of the CAV, a (b = M - 1 - a behind)")
+        ax.grid(True, alpha=0.3)
+    axes[0].set_ylabel("critical penetration rate (strict)")
+    axes[1].legend(fontsize=7, ncol=2)
+    fig.suptitle("Where the CAV looks: a = M - 1 is MPF (replace), a = 0 is MSL (add)", fontsize=10)
+    return fig
