@@ -6,7 +6,9 @@ default, or a dask.distributed cluster (``Client(address).get_executor()``). Eve
 run becomes one CSV row, appended in one write as soon as its task returns, so an
 interrupted sweep loses no finished row; the same call resumes by skipping the runs
 whose row is already in the file (a torn last line is dropped and the file rewritten
-atomically).
+atomically). A file holding runs of another sweep (other settings, or grid points outside
+this sweep's grid) is refused before anything is run, so one file never mixes two
+configurations. The workers of the local process pool exit when the sweep process dies.
 """
 
 from __future__ import annotations
@@ -16,8 +18,11 @@ import io
 import itertools
 import json
 import os
+import signal
+import sys
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -119,8 +124,10 @@ class SweepSpec:
         object.__setattr__(self, "penetrations", tuple(penetration(p) for p in self.penetrations))
         object.__setattr__(self, "seeds", tuple(integer("seed", s, low=0) for s in self.seeds))
         for name in ("strategies", "mps", "penetrations", "seeds"):
-            if not getattr(self, name):
+            values = getattr(self, name)
+            if not values:
                 raise ParameterError(f"{name} must not be empty")
+            _distinct(name, values)
         object.__setattr__(self, "n_vehicles", integer("n_vehicles", self.n_vehicles, low=1))
         object.__setattr__(self, "dt", real("dt", self.dt, low=0.0, low_open=True))
         object.__setattr__(self, "duration", real("duration", self.duration, low=self.dt))
@@ -128,6 +135,17 @@ class SweepSpec:
         if self.integrator not in ("euler", "rk4"):
             raise ParameterError(f"integrator must be 'euler' or 'rk4'; got {self.integrator!r}")
         object.__setattr__(self, "hdv_params", {str(k): real(f"hdv parameter {k}", v) for k, v in self.hdv_params.items()})
+
+    def _settings(self) -> dict[str, str]:
+        """The inputs shared by every run, formatted as in the CSV."""
+        return {"n_vehicles": str(self.n_vehicles), "duration": _format(self.duration), "dt": _format(self.dt),
+                "integrator": self.integrator, "hdv": self.hdv,
+                "hdv_params": json.dumps(self.hdv_params, sort_keys=True), "v_eq": _format(self.v_eq)}
+
+    def _grid(self) -> dict[str, set[str]]:
+        """The CSV column of each grid axis -> its values, formatted as in the CSV."""
+        return {"strategy": set(self.strategies), "mps": {str(m) for m in self.mps},
+                "penetration": {_format(p) for p in self.penetrations}, "seed": {str(k) for k in self.seeds}}
 
     @property
     def n_runs(self) -> int:
@@ -142,6 +160,26 @@ class SweepSpec:
         return [RunTask(s, m, p, group, self.n_vehicles, self.duration, self.dt, self.integrator, self.hdv, params,
                         self.v_eq)
                 for s, m, p, group in itertools.product(self.strategies, self.mps, self.penetrations, seeds)]
+
+
+def _distinct(name: str, values: Sequence[Any]) -> None:
+    """Raise :class:`ParameterError` when a value of the grid axis ``name`` is given more than once.
+
+    A repeated value would run the same grid point twice and write its rows twice.
+
+    Examples
+    --------
+    >>> _distinct("--mps", [4, 6])
+    >>> _distinct("--mps", [4, 6, 4])
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: --mps: 4 is given twice; give each value once
+    """
+    seen: set[Any] = set()
+    for value in values:
+        if value in seen:
+            raise ParameterError(f"{name}: {value!r} is given twice; give each value once")
+        seen.add(value)
 
 
 def run_tasks(task: RunTask) -> list[dict[str, Any]]:
@@ -229,15 +267,90 @@ def _csv_line(row: dict[str, Any]) -> str:
     return buffer.getvalue()
 
 
-def _prepare(path: Path) -> set[tuple[str, ...]]:
-    """Done keys; (re)writes the file atomically when it is new or ends in a torn line."""
+def _shown(values: list[str], limit: int = 5) -> str:
+    return ", ".join(values[:limit]) + (f" and {len(values) - limit} more" if len(values) > limit else "")
+
+
+def _differences(spec: SweepSpec, rows: list[dict[str, str]]) -> list[str]:
+    """How the rows of a file disagree with ``spec``: other settings, or grid points outside its grid."""
+    found = []
+    for column, expected in spec._settings().items():
+        other = list(dict.fromkeys(r[column] for r in rows if r[column] != expected))
+        if other:
+            found.append(f"{column} is {_shown(other)} in the file, {expected} in this sweep")
+    for column, grid in spec._grid().items():
+        outside = list(dict.fromkeys(r[column] for r in rows if r[column] not in grid))
+        if outside:
+            found.append(f"{column} {_shown(outside)} in the file is not in this sweep")
+    return found
+
+
+def _prepare(path: Path, spec: SweepSpec) -> set[tuple[str, ...]]:
+    """Done keys; refuses rows of another sweep; (re)writes the file atomically when it is new or torn."""
     from ._files import atomic_write_text
 
     rows = read_rows(path)
+    differences = _differences(spec, rows)
+    if differences:
+        raise ParameterError(f"{path} holds runs of another sweep ({'; '.join(differences)}); resume with the "
+                             "settings the file was made with, or write to another file")
     clean = ",".join(COLUMNS) + "\n" + "".join(_csv_line(r) for r in rows)
     if not path.exists() or path.read_text(encoding="utf-8") != clean:
         atomic_write_text(path, clean)
     return {_key(r) for r in rows}
+
+
+def _set_parent_death_signal() -> None:
+    """Linux: the kernel sends SIGKILL to this process when the thread that forked it dies."""
+    if not sys.platform.startswith("linux"):  # pragma: no cover - other systems rely on the watchdog
+        return
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):  # pragma: no cover - no prctl in this libc
+        pass
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # pragma: no cover - the pid now belongs to another user's process
+        return True
+    return True
+
+
+def _watch_parent(parent: int, creator: int, period: float) -> None:
+    while os.getppid() == parent and _running(creator):
+        time.sleep(period)
+    os._exit(1)  # pragma: no cover - runs in an orphaned worker, which then is gone
+
+
+def _exit_with_parent(creator: int, period: float = 0.5) -> None:
+    """Initializer of the local pool's workers: exit when the sweep process ``creator`` dies, even by SIGKILL.
+
+    Without it an orphaned worker waits on the task queue forever (its siblings keep the
+    pool's pipes open). Two mechanisms: on Linux ``prctl(PR_SET_PDEATHSIG)``, which fires
+    when the thread that forked the worker ends (the pool forks from the thread calling
+    :func:`run_sweep`, which outlives the pool); and on any POSIX system a daemon thread
+    that polls whether the parent changed or ``creator`` is gone. The second matters with
+    the ``forkserver`` start method (Python 3.14's default): there the parent is the fork
+    server, which outlives the sweep while any of its children holds its liveness pipe.
+    """
+    _set_parent_death_signal()
+    if not _running(creator):
+        os._exit(1)  # pragma: no cover - the sweep died while this worker started
+    threading.Thread(target=_watch_parent, args=(os.getppid(), creator, period), name="symplatoon-parent-watch",
+                     daemon=True).start()
+
+
+def _local_pool(workers: int | None) -> ProcessPoolExecutor:
+    """A process pool (of the default start method) whose workers exit when this process dies."""
+    return ProcessPoolExecutor(max_workers=workers or os.cpu_count(), initializer=_exit_with_parent,
+                               initargs=(os.getpid(),))
 
 
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
@@ -264,6 +377,12 @@ def run_sweep(spec: SweepSpec, path: Path, *, executor: Executor | None = None, 
               progress: Callable[[int, int], None] | None = None) -> dict[str, int]:
     """Run every run of ``spec`` whose row is not yet in ``path``; returns counts of done / skipped runs.
 
+    Every row already in ``path`` must be a run of ``spec``: the same ``n_vehicles``,
+    ``duration``, ``dt``, ``integrator``, ``hdv``, ``hdv_params`` and ``v_eq``, and a strategy,
+    M, penetration and seed of its grid (so a grid may grow on resume, not shrink); otherwise
+    :class:`ParameterError` names the differences and nothing is run or written. Without an
+    ``executor`` the runs go to a local process pool whose workers exit if this process dies.
+
     Examples
     --------
     >>> import tempfile, pathlib
@@ -277,9 +396,14 @@ def run_sweep(spec: SweepSpec, path: Path, *, executor: Executor | None = None, 
     >>> with ThreadPoolExecutor(1) as pool:
     ...     run_sweep(spec, out, executor=pool)
     {'total': 2, 'skipped': 2, 'ran': 0}
+    >>> from dataclasses import replace
+    >>> run_sweep(replace(spec, n_vehicles=12), out)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: ... (n_vehicles is 10 in the file, 12 in this sweep); ...
     """
     path = Path(path)
-    done = _prepare(path)
+    done = _prepare(path, spec)
     tasks = []
     for task in spec.tasks(chunk):
         pending = tuple(seed for seed, key in zip(task.seeds, task.keys()) if key not in done)
@@ -292,7 +416,7 @@ def run_sweep(spec: SweepSpec, path: Path, *, executor: Executor | None = None, 
     if not tasks:
         return counts
     own = executor is None
-    pool = ProcessPoolExecutor(max_workers=workers or os.cpu_count()) if executor is None else executor
+    pool = _local_pool(workers) if executor is None else executor
     futures: list[Future[list[dict[str, Any]]]] = []
     handle = os.open(path, os.O_WRONLY | os.O_APPEND)
     try:
