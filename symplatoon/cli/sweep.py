@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from concurrent.futures import Executor
 from pathlib import Path
 
 from ..errors import ParameterError
-from ..sweep import SweepSpec, run_sweep
+from ..stability import Strategy
+from ..sweep import SweepSpec, _distinct, run_sweep
 from ._common import parse_assignments, print_json
 from .simulate import add_run_arguments
 
+_TOPOLOGIES = ["CACC", "MPF", "MSL"]
+_MPS = [4, 6, 8]
 _RATES = [round(0.1 * k, 10) for k in range(1, 10)]
 
 
@@ -20,17 +24,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "sweep", help="simulate a grid of penetration rates, M, topologies and seeds into a CSV",
         description="One CSV row per run (inputs, seed, SD, MAD, peak amplification, collision, seconds), "
                     "appended as runs finish. Re-running the same command resumes: runs whose row is "
-                    "already in the file are skipped.")
-    parser.add_argument("--out", type=Path, required=True, metavar="CSV", help="the sweep table (created or resumed)")
-    parser.add_argument("--topology", nargs="+", default=["CACC", "MPF", "MSL"], help="topologies (default: all)")
-    parser.add_argument("--mps", nargs="+", type=int, default=[4, 6, 8], metavar="M", help="maximum platoon sizes")
+                    "already in the file are skipped; a file made with other settings is refused.")
+    parser.add_argument("--out", required=True, metavar="CSV",
+                        help="the sweep table (created or resumed; its folder must exist)")
+    parser.add_argument("--topology", nargs="+", default=_TOPOLOGIES, metavar="NAME",
+                        help=f"topologies, each once (default: {' '.join(_TOPOLOGIES)})")
+    parser.add_argument("--mps", nargs="+", type=int, default=_MPS, metavar="M",
+                        help=f"maximum platoon sizes, each once (default: {' '.join(map(str, _MPS))})")
     parser.add_argument("--penetration", nargs="+", type=float, default=_RATES, metavar="P",
-                        help="penetration rates (default: 0.1 ... 0.9)")
+                        help="penetration rates, each once (default: 0.1 0.2 ... 0.9)")
     parser.add_argument("--seeds", type=int, default=20, metavar="K", help="seeds per grid point (default: 20)")
     parser.add_argument("--first-seed", type=int, default=0, metavar="S", help="first seed (default: 0)")
     add_run_arguments(parser)
     parser.add_argument("--workers", type=int, metavar="W", help="local worker processes (default: CPU count)")
-    parser.add_argument("--scheduler", metavar="ADDRESS", help="run on a dask.distributed scheduler at ADDRESS")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="run on a dask.distributed scheduler at ADDRESS (default: the local process pool)")
     parser.add_argument("--chunk", type=int, default=4, metavar="C", help="seeds per task (default: 4)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     parser.add_argument("--json", action="store_true", help="print the run counts as JSON")
@@ -46,7 +54,27 @@ def _progress(done: int, total: int) -> None:
     sys.stderr.flush()
 
 
+def _output_file(text: str, option: str) -> Path:
+    """``text`` as a file to create or append to, checked before any work (its folder must exist)."""
+    if not text.strip():
+        raise ParameterError(f"{option}: expected a file path; got an empty string")
+    path = Path(text)
+    if path.is_dir():
+        raise ParameterError(f"{option} {text}: is a folder; expected a file path")
+    folder = path.parent
+    if not folder.is_dir():
+        what = "is not a folder" if folder.exists() else "does not exist"
+        raise ParameterError(f"{option} {text}: the folder {folder} {what}")
+    if not os.access(folder, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise ParameterError(f"{option} {text}: not writable (permission denied)")
+    return path
+
+
 def run(args: argparse.Namespace) -> int:
+    args.out = _output_file(args.out, "--out")
+    _distinct("--topology", [Strategy.parse(name).value for name in args.topology])
+    _distinct("--mps", args.mps)
+    _distinct("--penetration", args.penetration)
     if args.seeds < 1 or args.first_seed < 0:
         raise ParameterError(f"--seeds must be >= 1 and --first-seed >= 0; got {args.seeds}, {args.first_seed}")
     if args.workers is not None and args.workers < 1:
