@@ -2,14 +2,23 @@
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
+from pathlib import Path
 
 import pytest
 
+import symplatoon.cli.sweep as cli_sweep
 from symplatoon import ParameterError
-from symplatoon.cli import main
+from symplatoon.cli import build_parser, main
 from symplatoon.sweep import COLUMNS, SweepSpec, read_rows, run_sweep
 
 SMALL = dict(strategies=("MSL", "CACC"), mps=(4,), penetrations=(0.2, 0.5), seeds=(0, 1, 2), n_vehicles=10,
@@ -99,22 +108,25 @@ def test_cli_bad_input_exit_2(tmp_path, capsys, argv):
     assert code == 2 and capsys.readouterr().err.startswith("symplatoon: error: ")
 
 
-def test_ctrl_c_stops_the_process_pool_sweep_at_once_and_it_resumes(tmp_path):
-    import os
-    import signal
-    import subprocess
-    import sys
-    import time
+def _sweep_command(out, seeds):
+    """A process-pool sweep of ``2 * seeds`` one-run tasks (about 0.25 s each, mostly the set-up)."""
+    return [sys.executable, "-m", "symplatoon", "sweep", "--out", str(out), "--topology", "MSL", "--mps", "4",
+            "--penetration", "0.2", "0.4", "--seeds", str(seeds), "--n-vehicles", "10", "--duration", "5",
+            "--workers", "2", "--chunk", "1", "--no-progress"]
 
+
+def _wait_for_rows(out, rows, process, timeout=120.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and process.poll() is None and len(read_rows(out)) < rows:
+        time.sleep(0.05)
+
+
+def test_ctrl_c_stops_the_process_pool_sweep_at_once_and_it_resumes(tmp_path):
     out = tmp_path / "sweep.csv"
-    command = [sys.executable, "-m", "symplatoon", "sweep", "--out", str(out), "--topology", "MSL", "--mps", "4",
-               "--penetration", "0.2", "0.4", "--seeds", "60", "--n-vehicles", "30", "--duration", "60",
-               "--workers", "2", "--chunk", "1", "--no-progress"]
+    command = _sweep_command(out, seeds=6)
     # a new session, as a terminal's foreground job: Ctrl-C reaches the whole process group
     sweep = subprocess.Popen(command, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and (not out.exists() or len(out.read_text().splitlines()) < 4):
-        time.sleep(0.1)
+    _wait_for_rows(out, 3, sweep)
     os.killpg(sweep.pid, signal.SIGINT)
     try:
         sweep.wait(timeout=30)
@@ -126,6 +138,150 @@ def test_ctrl_c_stops_the_process_pool_sweep_at_once_and_it_resumes(tmp_path):
     with pytest.raises(ProcessLookupError):  # no worker outlived the sweep
         os.killpg(sweep.pid, 0)
     finished = len(read_rows(out))
-    assert 3 <= finished < 120
-    resumed = subprocess.run([*command, "--json"], capture_output=True, text=True, check=True)
-    assert json.loads(resumed.stdout)["skipped"] == finished and len(read_rows(out)) == 120
+    assert 3 <= finished < 12
+    # the same settings in bigger tasks on one worker (neither is a setting of the sweep): less set-up work
+    resumed = subprocess.run([*command, "--chunk", "6", "--workers", "1", "--json"], capture_output=True, text=True,
+                             check=True)
+    assert json.loads(resumed.stdout)["skipped"] == finished and len(read_rows(out)) == 12
+
+
+def _stat(pid):
+    """(state, parent pid, start time) of a process from /proc, or None when there is none."""
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    fields = text[text.rindex(")") + 2:].split()
+    return fields[0], int(fields[1]), fields[19]
+
+
+def _descendants(pid):
+    """{pid: start time} of the processes below ``pid`` (the start time tells a reused pid apart)."""
+    parents = {}
+    for entry in os.listdir("/proc"):
+        stat = _stat(entry) if entry.isdigit() else None
+        if stat is not None:
+            parents[int(entry)] = stat
+    found, todo = {}, [pid]
+    while todo:
+        parent = todo.pop()
+        for child, (_, ppid, started) in parents.items():
+            if ppid == parent and child not in found:
+                found[child] = started
+                todo.append(child)
+    return found
+
+
+def _alive(pid, started):
+    stat = _stat(pid)
+    return stat is not None and stat[2] == started and stat[0] not in "ZX"  # a zombie is dead, just not reaped
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="finds the workers through /proc")
+@pytest.mark.parametrize("start_method", ["default", "forkserver"])  # forkserver: the default from Python 3.14
+def test_the_workers_exit_when_the_sweep_is_killed(tmp_path, start_method):
+    out = tmp_path / "sweep.csv"
+    command = _sweep_command(out, seeds=200)  # minutes of work
+    if start_method != "default":  # the fork server is the workers' parent, not the sweep
+        command[1:3] = ["-c", f"import multiprocessing, sys; multiprocessing.set_start_method({start_method!r}); "
+                              "from symplatoon.cli import main; sys.exit(main(sys.argv[1:]))"]
+    sweep = subprocess.Popen(command, stderr=subprocess.DEVNULL)
+    workers = {}
+    try:
+        _wait_for_rows(out, 1, sweep)  # the workers are up and working
+        workers = _descendants(sweep.pid)
+        assert sweep.poll() is None and len(workers) >= 2
+        sweep.kill()
+        sweep.wait(timeout=10)
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and any(_alive(pid, started) for pid, started in workers.items()):
+            time.sleep(0.05)
+        assert [pid for pid, started in workers.items() if _alive(pid, started)] == []
+    finally:
+        if sweep.poll() is None:  # pragma: no cover - a failure before the kill
+            sweep.kill()
+            sweep.wait(timeout=10)
+        for pid, started in workers.items():  # without the fix: the orphans, by pid
+            if _alive(pid, started):  # pragma: no cover
+                os.kill(pid, signal.SIGKILL)
+
+
+def test_repeated_grid_values_are_refused(tmp_path, capsys):
+    with pytest.raises(ParameterError, match=r"mps: 4 is given twice"):
+        SweepSpec(mps=(4, 6, 4))
+    with pytest.raises(ParameterError, match=r"strategies: 'MSL' is given twice"):
+        SweepSpec(strategies=("MSL", "msl"))
+    out = tmp_path / "x.csv"
+    for option, values, shown in (("--mps", ["4", "4"], "4"), ("--penetration", ["0.2", "0.5", "0.20"], "0.2"),
+                                  ("--topology", ["MSL", "msl"], "'MSL'")):
+        assert main(["sweep", "--out", str(out), option, *values, "--duration", "2"]) == 2
+        assert capsys.readouterr().err == f"symplatoon: error: {option}: {shown} is given twice; give each value once\n"
+    assert not out.exists()
+
+
+def test_resume_with_other_settings_is_refused_and_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "sweep.csv"
+    spec = SweepSpec(**{**SMALL, "strategies": ("MSL",), "seeds": (0, 1)})
+    with ThreadPoolExecutor(1) as pool:
+        run_sweep(spec, out, executor=pool)
+        text = out.read_text()
+        for other, message in ((replace(spec, n_vehicles=12), "n_vehicles is 10 in the file, 12 in this sweep"),
+                               (replace(spec, duration=6.0, dt=0.05), "duration is 5.0 in the file, 6.0 in this sweep; "
+                                                                      "dt is 0.1 in the file, 0.05 in this sweep"),
+                               (replace(spec, hdv_params={"alpha": 0.5}), 'hdv_params is {} in the file, '
+                                                                         '{"alpha": 0.5} in this sweep'),
+                               (replace(spec, seeds=(1, 2)), "seed 0 in the file is not in this sweep"),
+                               (replace(spec, penetrations=(0.2,)), "penetration 0.5 in the file is not in this sweep")):
+            with pytest.raises(ParameterError, match="holds runs of another sweep") as error:
+                run_sweep(other, out, executor=pool)
+            assert message in str(error.value)
+            assert out.read_text() == text  # nothing appended or rewritten
+        # the same settings resume; a grid may grow
+        assert run_sweep(spec, out, executor=pool) == {"total": 4, "skipped": 4, "ran": 0}
+        assert run_sweep(replace(spec, seeds=(0, 1, 2)), out, executor=pool)["ran"] == 2
+    argv = ["sweep", "--out", str(out), "--topology", "MSL", "--mps", "4", "--penetration", "0.2", "0.5", "--seeds", "3",
+            "--n-vehicles", "10", "--duration", "5"]
+    text = out.read_text()
+    assert main([*argv, "--n-vehicles", "30", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("symplatoon: error: ") and err.count("\n") == 1 and "n_vehicles is 10 in the file, 30" in err
+    assert out.read_text() == text
+
+
+@pytest.mark.parametrize("case", ["empty", "folder", "missing folder", "parent is a file", "read-only folder",
+                                  "read-only file"])
+def test_cli_bad_output_path_exit_2_before_any_work(tmp_path, capsys, monkeypatch, case):
+    def no_work(*args, **kwargs):  # pragma: no cover - the failure this test is about
+        raise AssertionError("the sweep started")
+
+    monkeypatch.setattr(cli_sweep, "run_sweep", no_work)
+    (tmp_path / "file").write_text("x")
+    (tmp_path / "ro").mkdir()
+    (tmp_path / "ro.csv").write_text(",".join(COLUMNS) + "\n")
+    out = {"empty": "", "folder": str(tmp_path), "missing folder": str(tmp_path / "no" / "s.csv"),
+           "parent is a file": str(tmp_path / "file" / "s.csv"), "read-only folder": str(tmp_path / "ro" / "s.csv"),
+           "read-only file": str(tmp_path / "ro.csv")}[case]
+    denied = {"read-only folder": tmp_path / "ro", "read-only file": tmp_path / "ro.csv"}.get(case)
+    if denied is not None:
+        os.chmod(denied, 0o555 if denied.is_dir() else 0o444)
+        if os.access(denied, os.W_OK):  # root: permission bits do not bind, so the system says no instead
+            access = os.access
+            monkeypatch.setattr(os, "access", lambda path, mode: str(path) != str(denied) and access(path, mode))
+    try:
+        code = main(["sweep", "--out", out, "--seeds", "1"])
+    finally:
+        os.chmod(tmp_path / "ro", 0o755)
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith("symplatoon: error: --out") and err.count("\n") == 1
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["file", "ro", "ro.csv"]
+    assert (tmp_path / "ro.csv").read_text() == ",".join(COLUMNS) + "\n"
+
+
+def test_sweep_help_gives_every_default():
+    subcommands = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    sweep = subcommands.choices["sweep"]
+    with_default = [a for a in sweep._actions if a.default not in (None, False, argparse.SUPPRESS) and a.help]
+    assert {a.dest for a in with_default} >= {"mps", "topology", "penetration", "seeds", "chunk", "n_vehicles"}
+    assert [a.dest for a in with_default if "default" not in a.help] == []
+    text = sweep.format_help()
+    assert "(default: 4 6 8)" in text and "(default: CACC MPF MSL)" in text and "(default: 20)" in text
