@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ._validation import integer, penetration, real
+from ._validation import integer, max_platoon_size, penetration, real
 from .design import Design, LQRDesign, PrecomputedDesign
 from .errors import AnalysisError, ParameterError
 from .models.base import CarFollowingModel, Linearization
@@ -402,7 +402,7 @@ class StringStabilityAnalysis:
 
     def __init__(self, strategy: Strategy | str, max_mps: int, setup: TrafficSetup | None = None) -> None:
         self.strategy = Strategy.parse(strategy)
-        self.max_mps = integer("maximum platoon size M", max_mps, low=2)
+        self.max_mps = max_platoon_size(max_mps)
         self.setup = setup if setup is not None else TrafficSetup()
         if not isinstance(self.setup, TrafficSetup):
             raise ParameterError(f"setup must be a TrafficSetup; got {type(self.setup).__name__}")

@@ -45,7 +45,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validation import integer, real
+from .._validation import integer, max_platoon_size, real
 from ..errors import ModelError, ParameterError
 from ..stability import Strategy, TrafficSetup
 from ..traffic import Decomposition, decompose, random_placement
@@ -332,7 +332,7 @@ class Simulator:
     def __init__(self, strategy: Strategy | str, mps: int, setup: TrafficSetup | None = None,
                  config: SimulationConfig | None = None) -> None:
         self.strategy = Strategy.parse(strategy)
-        self.mps = integer("maximum platoon size M", mps, low=2)
+        self.mps = max_platoon_size(mps)
         self.setup = TrafficSetup() if setup is None else setup
         self.config = SimulationConfig() if config is None else config
         if not isinstance(self.setup, TrafficSetup):

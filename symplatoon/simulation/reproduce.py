@@ -8,7 +8,7 @@ number is reproducible from ``seed``.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -66,10 +66,12 @@ def figure3_runs(*, seed: int = 0, rates: Sequence[float] = (0.1, 0.2), mps: int
 
 def figure4_runs(*, placements: int = 20, seed: int = 0, rates: Sequence[float] = PENETRATIONS,
                  mps: Sequence[int] = (4, 6, 8), setup: TrafficSetup | None = None,
-                 config: SimulationConfig | None = None) -> pandas.DataFrame:
+                 config: SimulationConfig | None = None,
+                 progress: Callable[[str], None] | None = None) -> pandas.DataFrame:
     """One row per simulated run of Fig. 4 (CACC once per rate: it has no platoons, so no M).
 
     Every rate gets ``placements`` random placements of 100 vehicles, shared by the strategies.
+    ``progress``, if given, is called with one line before each (strategy, M).
 
     Examples
     --------
@@ -88,7 +90,11 @@ def figure4_runs(*, placements: int = 20, seed: int = 0, rates: Sequence[float] 
     cav = _placements(100, rates, placements, seed)
     p_column = np.repeat(np.asarray(rates, dtype=float), placements)
     frames = []
-    for strategy, m in [(Strategy.CACC, max(mps))] + [(s, m) for s in (Strategy.MPF, Strategy.MSL) for m in mps]:
+    cases = [(Strategy.CACC, max(mps))] + [(s, m) for s in (Strategy.MPF, Strategy.MSL) for m in mps]
+    for index, (strategy, m) in enumerate(cases, start=1):
+        if progress is not None:
+            label = strategy.value if strategy is Strategy.CACC else f"{strategy.value} M={m}"
+            progress(f"simulating Fig. 4 ({index}/{len(cases)}: {label}, {len(cav)} runs)")
         result = Simulator(strategy, m, setup, config).run(cav)
         frame = pandas.DataFrame({"strategy": strategy.value, "mps": np.nan if strategy is Strategy.CACC else m,
                                   "penetration": p_column, "placement": np.tile(np.arange(placements), len(rates)),
@@ -159,8 +165,11 @@ def _save_text(text: str, path: Path) -> Path:
     return path
 
 
-def reproduce_figures(out_dir: Path, *, placements: int = 20, seed: int = 0) -> list[Path]:
+def reproduce_figures(out_dir: Path, *, placements: int = 20, seed: int = 0,
+                      progress: Callable[[str], None] | None = None) -> list[Path]:
     """Write Fig. 3 and Fig. 4 (PNG), their CSV tables and a text summary into ``out_dir``.
+
+    ``progress``, if given, is called with one line per stage (the CLI prints them on stderr).
 
     Returns the written paths: ``fig3.png``, ``fig3.csv`` (one row per panel), ``fig4.png``,
     ``fig4_runs.csv`` (one row per run), ``fig4.csv`` (mean / std / quantiles per point) and
@@ -183,11 +192,13 @@ def reproduce_figures(out_dir: Path, *, placements: int = 20, seed: int = 0) -> 
     started = time.perf_counter()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    if progress is not None:
+        progress("simulating Fig. 3")
     runs3 = figure3_runs(seed=seed)
     paths = [_save_figure(figure3(runs3), out_dir / "fig3.png")]
     table3 = pandas.DataFrame([{"strategy": s, "penetration": p, **r.summary()} for (s, p), r in runs3.items()])
     paths.append(_save_text(table3.to_csv(index=False), out_dir / "fig3.csv"))
-    runs4 = figure4_runs(placements=placements, seed=seed)
+    runs4 = figure4_runs(placements=placements, seed=seed, progress=progress)
     summary = figure4_summary(runs4)
     paths.append(_save_figure(figure4(summary), out_dir / "fig4.png"))
     paths.append(_save_text(runs4.to_csv(index=False), out_dir / "fig4_runs.csv"))
