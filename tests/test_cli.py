@@ -66,7 +66,17 @@ def test_stability_command(capsys):
     (["linearize", "--model", "cacc", "--param", "kd", "--v-eq", "15"], "expects NAME=VALUE; got 'kd'"),
     (["linearize", "--model", "ovm", "--param", "alpha=x", "--v-eq", "15"], "expected a number; got 'x'"),
     (["linearize", "--model", "ovm", "--v-eq", "31"], "no equilibrium at v = 31"),
-    (["critical", "--topology", "MPF", "--mps", "1"], "M must be >= 2; got 1"),
+    (["critical", "--topology", "MPF", "--mps", "1"], "--mps must be >= 2; got 1"),
+    (["critical", "--topology", "MSL", "--mps", "500"], "--mps must be <= 50; got 500 (every platoon 2..M"),
+    (["stability", "--topology", "MSL", "--mps", "51", "--penetration", "0.2"], "--mps must be <= 50; got 51"),
+    (["simulate", "--topology", "MSL", "--mps", "51", "--penetration", "0.2"], "--mps must be <= 50; got 51"),
+    (["compare-controllers", "--mps", "51"], "--mps must be <= 50; got 51"),
+    (["linearize", "--model", "ovm", "--param", "alpha=0.5", "--param", "alpha=0.6", "--v-eq", "15"],
+     "--param alpha is given twice (0.5 and 0.6)"),
+    (["critical", "--topology", "MSL", "--mps", "4", "--hdv-param", "v_max=30", "--hdv-param", " v_max=25"],
+     "--hdv-param v_max is given twice (30 and 25)"),
+    (["critical", "--topology", "CACC", "--mps", "4", "--cav-param", "kp=0.4", "--cav-param", "kp=0.4"],
+     "--cav-param kp is given twice"),
     (["critical", "--topology", "ring", "--mps", "4"], "topology must be one of"),
     (["critical", "--topology", "MSL", "--mps", "4", "--hdv", "cacc"], "--hdv must be ovm or idm"),
     (["critical", "--topology", "MSL", "--mps", "4", "--v-eq", "45"], "no equilibrium at v = 45"),
@@ -102,6 +112,9 @@ def test_reproduce(tmp_path, capsys):
     out_dir = tmp_path / "results"
     code, out, err = run(capsys, "reproduce", "--out", str(out_dir))
     assert code == 0, err
+    stages = err.splitlines()  # progress, one line per stage, on stderr only
+    assert stages[0].startswith("symplatoon: linear analysis") and "simulating Fig. 3" in stages[2]
+    assert stages[-1].startswith("symplatoon: simulating Fig. 4 (7/7: MSL M=8") and len(stages) == 10
     assert "M=4 MSL 30%: ok, M=4 MPF 40%: ok, M=4 CACC 50%: ok, M=6 MSL 20%: ok, M=8 MSL 20%: ok" in out
     for name in ("fig2_M4.png", "fig2_M6.png", "fig2_M8.png", "critical_penetration.csv", "critical_penetration.json"):
         assert (out_dir / name).stat().st_size > 100
@@ -123,6 +136,33 @@ def test_reproduce_into_a_file_fails_cleanly(tmp_path, capsys):
     assert code == 2 and "--out must be a folder" in err
     assert target.read_text() == "keep me"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"]
+
+
+def test_the_bound_on_m_holds_for_the_library_too():
+    from symplatoon import StringStabilityAnalysis
+    from symplatoon._validation import MAX_MPS
+    from symplatoon.errors import ParameterError
+    from symplatoon.simulation import Simulator
+
+    for build in (StringStabilityAnalysis, Simulator):
+        with pytest.raises(ParameterError, match=f"maximum platoon size M must be <= {MAX_MPS}; got {MAX_MPS + 1} "
+                                                 r"\(every platoon 2..M is designed and evaluated, a cost growing"):
+            build("MSL", MAX_MPS + 1)
+
+
+def test_progress_goes_to_stderr_and_json_stays_clean(capsys, monkeypatch):
+    from symplatoon.cli import critical
+
+    monkeypatch.setattr(critical, "QUIET_MPS", 3)  # report stages from M = 4 on (normally above M = 20)
+    code, out, err = run(capsys, "critical", "--topology", "MSL", "--mps", "4", "--json")
+    assert code == 0 and json.loads(out)["grid_critical_penetration"] == pytest.approx(0.3)
+    assert err.splitlines() == ["symplatoon: designing and evaluating the MSL platoons 2..4 (cost grows about as M^4)",
+                                "symplatoon: searching the critical penetration rate"]
+
+
+def test_small_problems_print_no_progress(capsys):
+    code, _, err = run(capsys, "stability", "--topology", "MSL", "--mps", "4", "--penetration", "0.3")
+    assert code == 0 and err == ""
 
 
 def test_help_lists_every_command():

@@ -4,6 +4,9 @@ Each sub-command lives in its own module exposing ``register(subparsers)``; the
 module sets ``func`` on its parser, a callable ``func(args) -> int``. Errors of the
 package's own hierarchy (and argparse usage errors) become one line on stderr and
 exit status 2, never a traceback.
+
+Registering a sub-command must stay light: the modules import numpy, scipy, sympy and the
+analysis inside ``run``, so ``symplatoon --help`` does not pay for them.
 """
 
 from __future__ import annotations
@@ -12,8 +15,6 @@ import argparse
 import sys
 from collections.abc import Sequence
 from typing import NoReturn
-
-from synthesis.errors import SynthesisError
 
 from ..errors import SymplatoonError
 from . import compare, critical, linearize, reproduce, simulate, stability, sweep
@@ -70,12 +71,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         return int(args.func(args))
-    except (SymplatoonError, SynthesisError) as exc:
+    except Exception as exc:
+        if not _is_own_error(exc):
+            raise
         print(f"symplatoon: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("symplatoon: interrupted", file=sys.stderr)
         return 130
+
+
+def _is_own_error(exc: BaseException) -> bool:
+    """An error of symplatoon's or synthesis' hierarchy (synthesis is not imported just to ask)."""
+    if isinstance(exc, SymplatoonError):
+        return True
+    errors = sys.modules.get("synthesis.errors")  # only an imported synthesis can have raised
+    return errors is not None and isinstance(exc, errors.SynthesisError)
 
 
 if __name__ == "__main__":  # pragma: no cover

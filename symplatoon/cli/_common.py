@@ -1,20 +1,45 @@
-"""Argument helpers shared by the sub-commands (one place for NAME=VALUE parsing and model lookup)."""
+"""Argument helpers shared by the sub-commands: NAME=VALUE parsing, model lookup, output paths, progress.
+
+Only the standard library is imported here at module level: the models and the analysis
+(sympy, numpy, scipy) are imported by the helpers that build them, so that registering the
+sub-commands, and ``symplatoon --help``, stays fast.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
 import math
+import os
+import sys
+import tempfile
 from collections.abc import Iterable
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from ..errors import ParameterError
-from ..models import CarFollowingModel, model_from_name
-from ..stability import TrafficSetup
+
+if TYPE_CHECKING:
+    from ..models import CarFollowingModel
+    from ..stability import TrafficSetup
+
+#: Above this maximum platoon size the analysis takes seconds (it grows about as M^4), so the
+#: commands report their stages on stderr; at or below it they stay silent.
+QUIET_MPS = 20
 
 
 def parse_assignments(items: Iterable[str] | None, option: str) -> dict[str, float]:
-    """``["alpha=0.5", ...]`` -> ``{"alpha": 0.5}``; malformed items raise :class:`ParameterError`."""
+    """``["alpha=0.5", ...]`` -> ``{"alpha": 0.5}``; malformed or repeated names raise :class:`ParameterError`.
+
+    Examples
+    --------
+    >>> parse_assignments(["alpha=0.5", "v_max=25"], "--hdv-param")
+    {'alpha': 0.5, 'v_max': 25.0}
+    >>> parse_assignments(["alpha=0.5", "alpha=0.6"], "--hdv-param")
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: --hdv-param alpha is given twice (0.5 and 0.6); give each parameter once
+    """
     values: dict[str, float] = {}
     for item in items or ():
         name, sep, text = item.partition("=")
@@ -27,12 +52,17 @@ def parse_assignments(items: Iterable[str] | None, option: str) -> dict[str, flo
             raise ParameterError(f"{option} {name}: expected a number; got {text!r}") from None
         if not math.isfinite(value):
             raise ParameterError(f"{option} {name}: expected a finite number; got {text!r}")
+        if name in values:
+            raise ParameterError(f"{option} {name} is given twice ({values[name]:g} and {value:g}); "
+                                 "give each parameter once")
         values[name] = value
     return values
 
 
 def build_model(name: str, assignments: Iterable[str] | None, option: str) -> CarFollowingModel:
     """A built-in model with ``NAME=VALUE`` overrides."""
+    from ..models import model_from_name
+
     return model_from_name(name, parse_assignments(assignments, option))
 
 
@@ -40,9 +70,10 @@ def add_hdv_arguments(parser: argparse.ArgumentParser) -> None:
     """``--hdv``, ``--hdv-param`` and ``--v-eq``."""
     parser.add_argument("--hdv", default="ovm", help="HDV car-following model: ovm or idm (default: ovm)")
     parser.add_argument("--hdv-param", action="append", metavar="NAME=VALUE",
-                        help="override an HDV model parameter (repeatable)")
+                        help="override an HDV model parameter (repeatable, once per name)")
     parser.add_argument("--cav-param", action="append", metavar="NAME=VALUE",
-                        help="override a parameter of the independent CAVs' CACC law: kp, kd, t_h, s0, dt (repeatable)")
+                        help="override a parameter of the independent CAVs' CACC law: kp, kd, t_h, s0, dt "
+                             "(repeatable, once per name)")
     parser.add_argument("--v-eq", type=float, default=15.0, metavar="V", help="equilibrium velocity v*, m/s (default: 15)")
 
 
@@ -54,11 +85,136 @@ def hdv_from_args(args: argparse.Namespace) -> CarFollowingModel:
 
 
 def setup_from_args(args: argparse.Namespace, **options: Any) -> TrafficSetup:
-    """The :class:`TrafficSetup` of ``--hdv``, ``--hdv-param``, ``--cav-param`` and ``--v-eq`` (plus ``options``)."""
+    """The :class:`TrafficSetup` of ``--hdv``, ``--hdv-param``, ``--cav-param`` and ``--v-eq`` (plus ``options``).
+
+    Both linearizations are computed here, so a model without equilibrium fails before any
+    progress line is printed.
+    """
+    from ..stability import TrafficSetup
+
     cav = build_model("cacc", getattr(args, "cav_param", None), "--cav-param")
-    return TrafficSetup(hdv=hdv_from_args(args), cav=cav, v_eq=args.v_eq, **options)
+    setup = TrafficSetup(hdv=hdv_from_args(args), cav=cav, v_eq=args.v_eq, **options)
+    for linearization in ("hdv_linearization", "cav_linearization"):
+        getattr(setup, linearization)  # cached: a model without equilibrium fails now, not mid-way
+    return setup
 
 
 def print_json(payload: Any) -> None:
     """One JSON object on stdout (NaN is not JSON: callers pass None instead)."""
     print(json.dumps(payload, indent=2, allow_nan=False))
+
+
+def progress(message: str) -> None:
+    """Report a stage of long work: one line ``symplatoon: message`` on stderr (stdout keeps the results).
+
+    Examples
+    --------
+    >>> import contextlib, io
+    >>> err = io.StringIO()
+    >>> with contextlib.redirect_stderr(err):
+    ...     progress("analysing platoons 2..40")
+    >>> err.getvalue()
+    'symplatoon: analysing platoons 2..40\\n'
+    """
+    print(f"symplatoon: {message}", file=sys.stderr, flush=True)
+
+
+def _raw(path: str | os.PathLike[str], option: str, kind: str) -> str:
+    text = os.fspath(path)
+    if not isinstance(text, str) or not text.strip():
+        raise ParameterError(f"{option} must name a {kind}; got {text!r}")
+    return text
+
+
+def _probe(folder: Path, option: str, path: str) -> None:
+    """Fail unless an entry can be created in the existing folder ``folder`` (leaves nothing behind).
+
+    ``os.access`` alone is not enough: it says yes to root everywhere, even in /proc.
+    """
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ParameterError(f"{option} {path}: cannot create files in {folder} (permission denied)")
+    try:
+        probe = tempfile.mkdtemp(prefix=".symplatoon-probe-", dir=folder)
+    except OSError as exc:
+        raise ParameterError(f"{option} {path}: cannot create files in {folder} ({exc.strerror})") from None
+    os.rmdir(probe)
+
+
+def _existing_parent(target: Path, option: str, path: str) -> Path:
+    if target.is_symlink():  # and it does not exist: a dangling link
+        raise ParameterError(f"{option} {path}: is a link to the missing {os.readlink(target)}")
+    parent = target.parent
+    if not parent.exists():
+        raise ParameterError(f"{option} {path}: the parent folder {parent} does not exist")
+    if not parent.is_dir():
+        raise ParameterError(f"{option} {path}: {parent} is not a folder")
+    return parent
+
+
+def output_directory(path: str | os.PathLike[str], option: str) -> Path:
+    """Check an output folder before any work starts and return it; creates nothing.
+
+    ``path`` is accepted if it is an existing folder we can write into, or if it does not exist
+    and its parent is an existing folder we can write into (the command creates the folder
+    itself, but never its missing parents: a mistyped parent is an error, not a new tree).
+    Anything else raises :class:`ParameterError` naming ``option``: the empty string, an
+    existing file, a missing parent, a parent that is a file, an unwritable location.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> base = pathlib.Path(tempfile.mkdtemp())
+    >>> output_directory(base / "results", "--out") == base / "results"
+    True
+    >>> (base / "results").exists()
+    False
+    >>> output_directory("", "--out")
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: --out must name a folder; got ''
+    """
+    text = _raw(path, option, "folder")
+    target = Path(text)
+    if target.exists():
+        if not target.is_dir():
+            raise ParameterError(f"{option} must be a folder; got the file {target}")
+        _probe(target, option, text)
+        return target
+    _probe(_existing_parent(target, option, text), option, text)
+    return target
+
+
+def output_file(path: str | os.PathLike[str], option: str) -> Path:
+    """Check an output file before any work starts and return it; creates nothing.
+
+    ``path`` is accepted if its parent is an existing folder we can write into and ``path``
+    itself is either absent or an existing regular file we may overwrite (or append to).
+    Anything else raises :class:`ParameterError` naming ``option``: the empty string, a name
+    ending in a path separator, an existing folder, a missing parent, a parent that is a file,
+    an unwritable location. Pass the option's raw string: ``argparse``'s ``type=Path`` turns
+    ``""`` into ``"."``.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> base = pathlib.Path(tempfile.mkdtemp())
+    >>> output_file(base / "sweep.csv", "--out").name
+    'sweep.csv'
+    >>> output_file(base, "--out")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: --out must be a file; got the folder ...
+    """
+    text = _raw(path, option, "file")
+    if text.endswith(("/", os.sep)):
+        raise ParameterError(f"{option} must name a file; got the folder name {text!r}")
+    target = Path(text)
+    if target.is_dir():
+        raise ParameterError(f"{option} must be a file; got the folder {target}")
+    if target.exists():
+        if not target.is_file():
+            raise ParameterError(f"{option} must be a regular file; got {target}")
+        if not os.access(target, os.W_OK):
+            raise ParameterError(f"{option} {text}: cannot write to {target} (permission denied)")
+    _probe(_existing_parent(target, option, text), option, text)
+    return target

@@ -10,21 +10,41 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import synthesis
-
-from .._validation import integer
-from ..design import Design, H2Design, HinfDesign, LQRDesign, StructuredHinfDesign
+from .._validation import MAX_MPS, integer, max_platoon_size
 from ..errors import ParameterError
-from ..platoon import Topology
-from ..stability import StringStabilityAnalysis, TrafficSetup
-from ..transfer import closed_loop
-from ._common import add_hdv_arguments, print_json, setup_from_args
+from ._common import add_hdv_arguments, print_json, progress, setup_from_args
 
-__all__ = ["DesignRow", "compare_designs", "default_designs", "register", "run"]
+if TYPE_CHECKING:
+    from ..design import Design
+    from ..platoon import Topology
+    from ..stability import StringStabilityAnalysis, TrafficSetup
+
+__all__ = ["DESIGNS", "DesignRow", "compare_designs", "default_designs", "design_names", "register", "run"]
+
+#: The registry of compared designs: name (``{k}`` stands for ``--neighbours``), class in
+#: :mod:`symplatoon.design`, keyword arguments. Names are listed without importing the designs.
+DESIGNS: tuple[tuple[str, str, dict[str, Any]], ...] = (
+    ("LQR", "LQRDesign", {}),
+    ("H2", "H2Design", {}),
+    ("Hinf", "HinfDesign", {}),
+    ("Hinf-k{k}-convex", "StructuredHinfDesign", {"method": "block-lyapunov"}),
+    ("Hinf-k{k}-nonsmooth", "StructuredHinfDesign", {"method": "nonsmooth"}),
+)
+
+
+def design_names(neighbours: int | str = 1) -> list[str]:
+    """The registry's design names for ``neighbours`` (a string such as ``"K"`` gives the templates).
+
+    Examples
+    --------
+    >>> design_names(2)
+    ['LQR', 'H2', 'Hinf', 'Hinf-k2-convex', 'Hinf-k2-nonsmooth']
+    """
+    return [name.format(k=neighbours) for name, _, _ in DESIGNS]
 
 
 def default_designs(neighbours: int = 1) -> dict[str, Design]:
@@ -35,14 +55,14 @@ def default_designs(neighbours: int = 1) -> dict[str, Design]:
     >>> list(default_designs())
     ['LQR', 'H2', 'Hinf', 'Hinf-k1-convex', 'Hinf-k1-nonsmooth']
     """
+    from .. import design
+
     k = integer("neighbours", neighbours, low=0)
-    return {
-        "LQR": LQRDesign(),
-        "H2": H2Design(),
-        "Hinf": HinfDesign(),
-        f"Hinf-k{k}-convex": StructuredHinfDesign(neighbours=k, method="block-lyapunov"),
-        f"Hinf-k{k}-nonsmooth": StructuredHinfDesign(neighbours=k, method="nonsmooth"),
-    }
+    designs = {}
+    for name, class_name, options in DESIGNS:
+        factory: Callable[..., Design] = getattr(design, class_name)
+        designs[name.format(k=k)] = factory(**options, neighbours=k) if "{k}" in name else factory(**options)
+    return designs
 
 
 @dataclass(frozen=True)
@@ -64,28 +84,39 @@ class DesignRow:
 
 
 def compare_designs(designs: Mapping[str, Design], topologies: Iterable[Topology | str], mps: int,
-                    setup: TrafficSetup | None = None) -> list[tuple[DesignRow, StringStabilityAnalysis]]:
+                    setup: TrafficSetup | None = None, *, progress: Callable[[str], None] | None = None,
+                    ) -> list[tuple[DesignRow, StringStabilityAnalysis]]:
     """Design every platoon ``m = 2..mps`` with each design and evaluate it.
 
     Returns the rows and, for each, the analysis (whose ``.at(p, mps)`` gives the aggregate
-    Bode magnitude without redesigning).
+    Bode magnitude without redesigning). ``progress``, if given, is called with one line
+    before each (design, topology).
     """
-    mps = integer("--mps", mps, low=2)
+    import synthesis
+
+    from ..platoon import Topology
+    from ..stability import StringStabilityAnalysis, TrafficSetup
+    from ..transfer import closed_loop
+
+    mps = max_platoon_size(mps, "--mps")
     setup = setup if setup is not None else TrafficSetup()
+    parsed = [Topology.parse(t) for t in topologies]
+    jobs = [(topology, name, design) for topology in parsed for name, design in designs.items()]
     out = []
-    for topology in (Topology.parse(t) for t in topologies):
-        for name, design in designs.items():
-            designed = dataclasses.replace(setup, design=design).precomputed([topology], mps)
-            analysis = StringStabilityAnalysis(topology.value, mps, designed)
-            plant = setup.plant(topology, mps)
-            gain = designed.gain(plant)
-            loop = closed_loop(plant, gain)
-            norm = synthesis.hinf_norm(loop.A, loop.H, loop.C)
-            effort = synthesis.h2_norm(loop.A, loop.H, -gain)
-            critical = analysis.critical_penetration(mps).critical
-            out.append((DesignRow(design=name, topology=topology.value, mps=mps, hinf_norm=norm.norm,
-                                  peak_frequency=norm.peak_frequency, effort_h2=effort,
-                                  critical_penetration=critical, seconds=designed.design.seconds), analysis))
+    for index, (topology, name, design) in enumerate(jobs, start=1):
+        if progress is not None:
+            progress(f"designing {name} for the {topology.value} platoons 2..{mps} ({index}/{len(jobs)})")
+        designed = dataclasses.replace(setup, design=design).precomputed([topology], mps)
+        analysis = StringStabilityAnalysis(topology.value, mps, designed)
+        plant = setup.plant(topology, mps)
+        gain = designed.gain(plant)
+        loop = closed_loop(plant, gain)
+        norm = synthesis.hinf_norm(loop.A, loop.H, loop.C)
+        effort = synthesis.h2_norm(loop.A, loop.H, -gain)
+        critical = analysis.critical_penetration(mps).critical
+        out.append((DesignRow(design=name, topology=topology.value, mps=mps, hinf_norm=norm.norm,
+                              peak_frequency=norm.peak_frequency, effort_h2=effort,
+                              critical_penetration=critical, seconds=designed.design.seconds), analysis))
     return out
 
 
@@ -105,11 +136,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "compare-controllers", help="compare LQR, H2, H-infinity and structured designs",
         description="For each design and topology: ||G_M||inf and its peak frequency, the H2 norm "
                     "from v_p to u, the strict critical penetration rate and the design time.")
-    parser.add_argument("--mps", type=int, required=True, metavar="M", help="maximum platoon size M >= 2")
+    parser.add_argument("--mps", type=int, required=True, metavar="M", help=f"maximum platoon size, 2 <= M <= {MAX_MPS}")
     parser.add_argument("--topology", nargs="+", default=["MPF", "MSL"], metavar="T",
                         help="MPF and/or MSL (default: both)")
     parser.add_argument("--design", action="append", metavar="NAME",
-                        help="compare only these designs (repeatable; default: all)")
+                        help=f"compare only these designs (repeatable; default: all): {', '.join(design_names('K'))}, "
+                             "where K is --neighbours")
     parser.add_argument("--neighbours", type=int, default=1, metavar="K",
                         help="vehicles the structured CAV may use besides itself (default: 1)")
     add_hdv_arguments(parser)
@@ -118,7 +150,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    mps = integer("--mps", args.mps, low=2)
+    from ..platoon import Topology
+
+    mps = max_platoon_size(args.mps, "--mps")
     topologies = [Topology.parse(t) for t in args.topology]
     designs = default_designs(args.neighbours)
     if args.design:
@@ -127,7 +161,7 @@ def run(args: argparse.Namespace) -> int:
             raise ParameterError(f"--design: unknown {unknown}; expected some of {list(designs)}")
         designs = {name: designs[name] for name in args.design}
     setup = setup_from_args(args)
-    rows = [row for row, _ in compare_designs(designs, topologies, mps, setup)]
+    rows = [row for row, _ in compare_designs(designs, topologies, mps, setup, progress=progress)]
     if args.json:
         print_json({"mps": mps, "hdv": setup.hdv.name, "v_eq": setup.v_eq,
                     "results": [row.to_dict() for row in rows]})

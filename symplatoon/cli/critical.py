@@ -4,17 +4,17 @@ from __future__ import annotations
 
 import argparse
 
-from ..stability import StringStabilityAnalysis
-from ._common import add_hdv_arguments, print_json, setup_from_args
+from .._validation import MAX_MPS, max_platoon_size
+from ._common import QUIET_MPS, add_hdv_arguments, print_json, progress, setup_from_args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "critical", help="critical CAV penetration rate for string stability",
         description="Smallest penetration rate p in [0, 1] whose mixed flow is string stable "
-                    "(bisection to 1e-4), and the first stable rate on the paper's 10%% grid.")
+                    "(bisection to 1e-4), and the first stable rate on the paper's 10% grid.")
     parser.add_argument("--topology", required=True, help="MPF, MSL or CACC")
-    parser.add_argument("--mps", type=int, required=True, metavar="M", help="maximum platoon size M >= 2")
+    parser.add_argument("--mps", type=int, required=True, metavar="M", help=f"maximum platoon size, 2 <= M <= {MAX_MPS}")
     add_hdv_arguments(parser)
     parser.add_argument("--n-vehicles", type=int, default=1000, metavar="N", help="vehicles in the flow (default: 1000)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -22,8 +22,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..stability import Strategy, StringStabilityAnalysis
+
+    mps = max_platoon_size(args.mps, "--mps")
+    strategy = Strategy.parse(args.topology)
     setup = setup_from_args(args, n_vehicles=args.n_vehicles)
-    result = StringStabilityAnalysis(args.topology, args.mps, setup).critical_penetration(args.mps)
+    if mps > QUIET_MPS:
+        progress(f"designing and evaluating the {strategy.value} platoons 2..{mps} (cost grows about as M^4)")
+    analysis = StringStabilityAnalysis(strategy, mps, setup)
+    if mps > QUIET_MPS:
+        progress("searching the critical penetration rate")
+    result = analysis.critical_penetration(mps)
     lin = setup.hdv_linearization
     if args.json:
         payload = result.to_dict()

@@ -11,9 +11,15 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from ..errors import ParameterError
-from ..stability import CriticalPenetration, StringStabilityAnalysis, TrafficSetup
+from ._common import output_directory, progress
+
+if TYPE_CHECKING:
+    from ..stability import CriticalPenetration, StringStabilityAnalysis, TrafficSetup
+
+#: A progress reporter: called with one line per stage.
+Progress = Callable[[str], None]
 
 #: What the paper reads off Fig. 2 on its 10 % grid (Sec. III-C), shown next to our numbers.
 PAPER_FIG2_READING: dict[tuple[int, str], float] = {
@@ -30,12 +36,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Paper setup (Table I, v* = 15 m/s): the linear analysis (N = 1000) writes fig2_M4/6/8.png, "
                     "critical_penetration.csv and .json; the nonlinear simulations (N = 100, 20 placements per "
                     "point) write fig3.png/.csv and fig4.png/.csv/_runs.csv/.txt. All go to DIR; tables are printed.")
-    parser.add_argument("--out", default="results", metavar="DIR", help="output folder (default: results/)")
+    parser.add_argument("--out", default="results", metavar="DIR",
+                        help="output folder, created if missing; its parent must exist (default: results/)")
     parser.set_defaults(func=run)
 
 
 def critical_table(setup: TrafficSetup) -> tuple[dict[str, StringStabilityAnalysis], list[CriticalPenetration]]:
     """Analyses per strategy and the critical rates for every (M, strategy) of the table."""
+    from ..stability import StringStabilityAnalysis
+
     analyses = {name: StringStabilityAnalysis(name, max(TABLE_MPS), setup) for name in STRATEGIES}
     rows = [analyses[name].critical_penetration(mps) for mps in TABLE_MPS for name in STRATEGIES]
     return analyses, rows
@@ -73,7 +82,7 @@ def _csv(rows: list[CriticalPenetration]) -> str:
     return buffer.getvalue()
 
 
-def write_linear_outputs(folder: Path, setup: TrafficSetup) -> tuple[list[Path], str]:
+def write_linear_outputs(folder: Path, setup: TrafficSetup, report: Progress | None = None) -> tuple[list[Path], str]:
     """Fig. 2 panels, CSV and JSON of the critical rates, into ``folder``; returns paths and the table."""
     import matplotlib
 
@@ -82,7 +91,11 @@ def write_linear_outputs(folder: Path, setup: TrafficSetup) -> tuple[list[Path],
 
     from ..plotting import fig2_panel
 
+    if report is not None:
+        report(f"linear analysis: designing {', '.join(STRATEGIES)} platoons 2..{max(TABLE_MPS)}, critical rates")
     analyses, rows = critical_table(setup)
+    if report is not None:
+        report("drawing Fig. 2")
     written = []
     for mps in FIG2_MPS:
         fig = fig2_panel(analyses, mps)
@@ -100,33 +113,35 @@ def write_linear_outputs(folder: Path, setup: TrafficSetup) -> tuple[list[Path],
     return written, format_table(rows)
 
 
-def write_simulation_outputs(folder: Path, setup: TrafficSetup) -> tuple[list[Path], str]:
+def write_simulation_outputs(folder: Path, setup: TrafficSetup,
+                             report: Progress | None = None) -> tuple[list[Path], str]:
     """Fig. 3 and Fig. 4 of the nonlinear simulations (paper Sec. IV, 20 placements per point)."""
     from ..simulation import reproduce_figures
 
-    written = reproduce_figures(folder, placements=20, seed=0)
+    written = reproduce_figures(folder, placements=20, seed=0, progress=report)
     table = folder / "fig4.txt"
     return written, table.read_text(encoding="utf-8").rstrip() if table.exists() else ""
 
 
-#: Stages of ``reproduce``: each writes into a staging folder and returns (paths, text to print).
-STAGES: tuple[Callable[[Path, TrafficSetup], tuple[list[Path], str]], ...] = (
+#: Stages of ``reproduce``: each writes into a staging folder, reports its steps to the optional
+#: progress callable and returns (paths, text to print).
+STAGES: tuple[Callable[[Path, TrafficSetup, Progress | None], tuple[list[Path], str]], ...] = (
     write_linear_outputs, write_simulation_outputs)
 
 
 def run(args: argparse.Namespace) -> int:
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ParameterError(f"--out must be a folder; got the file {out}")
+    from ..stability import TrafficSetup
+
+    out = output_directory(args.out, "--out")  # before any work: a bad --out fails in a second, not in a minute
     start = time.perf_counter()
     setup = TrafficSetup()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=".symplatoon-", dir=out.parent))
+    # Stage next to the result (inside it if it exists), so the final moves are renames on one file system.
+    staging = Path(tempfile.mkdtemp(prefix=".symplatoon-", dir=out if out.is_dir() else out.parent))
     try:
         outputs: list[Path] = []
         texts = []
         for stage in STAGES:
-            paths, text = stage(staging, setup)
+            paths, text = stage(staging, setup, progress)
             outputs += paths
             texts.append(text)
         out.mkdir(exist_ok=True)

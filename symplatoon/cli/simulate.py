@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
+from .._validation import MAX_MPS, max_platoon_size, penetration
+from ._common import QUIET_MPS, add_hdv_arguments, output_directory, print_json, progress, setup_from_args
 
-from ..simulation import SimulationConfig, SimulationResult, Simulator
-from .._files import atomic_path
-from ..traffic import random_placement
-from ._common import add_hdv_arguments, print_json, setup_from_args
+if TYPE_CHECKING:
+    from ..simulation import SimulationResult
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -20,11 +20,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "random positions, and print SD, MAD (eq. 31-32), the head-to-tail peak amplification "
                     "and the safety figures.")
     parser.add_argument("--topology", required=True, help="MPF, MSL or CACC")
-    parser.add_argument("--mps", type=int, required=True, metavar="M", help="maximum platoon size M >= 2")
+    parser.add_argument("--mps", type=int, required=True, metavar="M", help=f"maximum platoon size, 2 <= M <= {MAX_MPS}")
     parser.add_argument("--penetration", type=float, required=True, metavar="P", help="CAV penetration rate in [0, 1]")
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="placement seed (default: 0)")
     add_run_arguments(parser)
-    parser.add_argument("--out", type=Path, metavar="DIR", help="write trajectories.npz and velocity.png into DIR")
+    parser.add_argument("--out", metavar="DIR",
+                        help="write trajectories.npz and velocity.png into DIR (created if missing; its parent must exist)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
 
@@ -39,18 +40,28 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..simulation import SimulationConfig, Simulator
+    from ..traffic import random_placement
+
+    mps = max_platoon_size(args.mps, "--mps")
+    p = penetration(args.penetration, "--penetration")
+    out = None if args.out is None else output_directory(args.out, "--out")
     setup = setup_from_args(args, n_vehicles=args.n_vehicles)
     config = SimulationConfig(duration=args.duration, dt=args.dt, integrator=args.integrator,
-                              record=args.out is not None)
-    simulator = Simulator(args.topology, args.mps, setup, config)
-    placement = random_placement(setup.n_vehicles, args.penetration, seed=args.seed)
+                              record=out is not None)
+    if mps > QUIET_MPS:
+        progress(f"designing the platoons 2..{mps}")
+    simulator = Simulator(args.topology, mps, setup, config)
+    placement = random_placement(setup.n_vehicles, p, seed=args.seed)
+    if mps > QUIET_MPS:
+        progress(f"simulating {setup.n_vehicles} vehicles for {config.duration:g} s")
     result = simulator.run(placement)
     summary = result.summary()
     summary.update(penetration=args.penetration, seed=args.seed, n_vehicles=setup.n_vehicles, hdv=setup.hdv.name,
                    v_eq=setup.v_eq, dt=config.dt, duration=config.duration, integrator=config.integrator,
                    placement=result.decompositions[0].describe())
-    if args.out is not None:
-        summary["files"] = [str(p) for p in _write_outputs(result, Path(args.out))]
+    if out is not None:
+        summary["files"] = [str(path) for path in _write_outputs(result, out)]
     if args.json:
         print_json(summary)
         return 0
@@ -69,11 +80,14 @@ def run(args: argparse.Namespace) -> int:
 
 def _write_outputs(result: SimulationResult, out: Path) -> list[Path]:
     import matplotlib
+    import numpy as np
+
+    from .._files import atomic_path
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    out.mkdir(parents=True, exist_ok=True)
+    out.mkdir(exist_ok=True)  # its parent was checked by output_directory before the run
     npz = out / "trajectories.npz"
     with atomic_path(npz) as temporary:
         assert result.x is not None and result.v is not None  # recorded: config.record is set with --out

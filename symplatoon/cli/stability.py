@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from .._validation import penetration
-from ..stability import StringStabilityAnalysis
-from ._common import add_hdv_arguments, print_json, setup_from_args
+from .._validation import MAX_MPS, max_platoon_size, penetration
+from ._common import QUIET_MPS, add_hdv_arguments, print_json, progress, setup_from_args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -14,7 +13,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "stability", help="string-stability verdict of a mixed flow at one penetration rate",
         description="Peak of N * sum_k p_k 20 log10 |G_k(jw)| over frequency (eq. 15-16) and the verdict.")
     parser.add_argument("--topology", required=True, help="MPF, MSL or CACC")
-    parser.add_argument("--mps", type=int, required=True, metavar="M", help="maximum platoon size M >= 2")
+    parser.add_argument("--mps", type=int, required=True, metavar="M", help=f"maximum platoon size, 2 <= M <= {MAX_MPS}")
     parser.add_argument("--penetration", type=float, required=True, metavar="P", help="CAV penetration rate in [0, 1]")
     add_hdv_arguments(parser)
     parser.add_argument("--n-vehicles", type=int, default=1000, metavar="N", help="vehicles in the flow (default: 1000)")
@@ -23,9 +22,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..stability import Strategy, StringStabilityAnalysis
+
+    mps = max_platoon_size(args.mps, "--mps")
     p = penetration(args.penetration, "--penetration")
+    strategy = Strategy.parse(args.topology)
     setup = setup_from_args(args, n_vehicles=args.n_vehicles)
-    result = StringStabilityAnalysis(args.topology, args.mps, setup).at(p, args.mps)
+    if mps > QUIET_MPS:
+        progress(f"designing and evaluating the {strategy.value} platoons 2..{mps} (cost grows about as M^4)")
+    result = StringStabilityAnalysis(strategy, mps, setup).at(p, mps)
     if args.json:
         print_json(result.to_dict())
         return 0
