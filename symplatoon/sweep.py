@@ -28,7 +28,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from ._validation import integer, penetration, real
+from ._validation import integer, max_platoon_size, penetration, real
 from .errors import ParameterError
 from .stability import Strategy
 
@@ -120,7 +120,7 @@ class SweepSpec:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "strategies", tuple(Strategy.parse(s).value for s in self.strategies))
-        object.__setattr__(self, "mps", tuple(integer("maximum platoon size M", m, low=2) for m in self.mps))
+        object.__setattr__(self, "mps", tuple(max_platoon_size(m) for m in self.mps))
         object.__setattr__(self, "penetrations", tuple(penetration(p) for p in self.penetrations))
         object.__setattr__(self, "seeds", tuple(integer("seed", s, low=0) for s in self.seeds))
         for name in ("strategies", "mps", "penetrations", "seeds"):

@@ -41,8 +41,6 @@ def test_building_the_parser_imports_no_numerical_library():
     assert _heavy_modules_after_building_the_parser(_SWEEP_STAND_IN) == ""
 
 
-@pytest.mark.xfail(strict=True, reason="symplatoon/cli/sweep.py imports symplatoon.sweep, hence the whole analysis, "
-                                       "at module level; remove this mark once that import moves into its run()")
 def test_building_the_full_parser_imports_no_numerical_library():
     assert _heavy_modules_after_building_the_parser() == ""
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-import symplatoon.cli.sweep as cli_sweep
+import symplatoon.sweep
 from symplatoon import ParameterError
 from symplatoon.cli import build_parser, main
 from symplatoon.sweep import COLUMNS, SweepSpec, read_rows, run_sweep
@@ -254,7 +254,7 @@ def test_cli_bad_output_path_exit_2_before_any_work(tmp_path, capsys, monkeypatc
     def no_work(*args, **kwargs):  # pragma: no cover - the failure this test is about
         raise AssertionError("the sweep started")
 
-    monkeypatch.setattr(cli_sweep, "run_sweep", no_work)
+    monkeypatch.setattr(symplatoon.sweep, "run_sweep", no_work)
     (tmp_path / "file").write_text("x")
     (tmp_path / "ro").mkdir()
     (tmp_path / "ro.csv").write_text(",".join(COLUMNS) + "\n")

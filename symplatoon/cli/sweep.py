@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-from concurrent.futures import Executor
-from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import ParameterError
-from ..stability import Strategy
-from ..sweep import SweepSpec, _distinct, run_sweep
-from ._common import parse_assignments, print_json
+from ._common import output_file, parse_assignments, print_json
 from .simulate import add_run_arguments
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..sweep import SweepSpec
 
 _TOPOLOGIES = ["CACC", "MPF", "MSL"]
 _MPS = [4, 6, 8]
@@ -54,24 +53,11 @@ def _progress(done: int, total: int) -> None:
     sys.stderr.flush()
 
 
-def _output_file(text: str, option: str) -> Path:
-    """``text`` as a file to create or append to, checked before any work (its folder must exist)."""
-    if not text.strip():
-        raise ParameterError(f"{option}: expected a file path; got an empty string")
-    path = Path(text)
-    if path.is_dir():
-        raise ParameterError(f"{option} {text}: is a folder; expected a file path")
-    folder = path.parent
-    if not folder.is_dir():
-        what = "is not a folder" if folder.exists() else "does not exist"
-        raise ParameterError(f"{option} {text}: the folder {folder} {what}")
-    if not os.access(folder, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise ParameterError(f"{option} {text}: not writable (permission denied)")
-    return path
-
-
 def run(args: argparse.Namespace) -> int:
-    args.out = _output_file(args.out, "--out")
+    args.out = output_file(args.out, "--out")
+    from ..stability import Strategy
+    from ..sweep import SweepSpec, _distinct, run_sweep
+
     _distinct("--topology", [Strategy.parse(name).value for name in args.topology])
     _distinct("--mps", args.mps)
     _distinct("--penetration", args.penetration)
@@ -98,6 +84,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _on_cluster(spec: SweepSpec, args: argparse.Namespace, progress) -> dict[str, int]:  # type: ignore[no-untyped-def]
+    from concurrent.futures import Executor
+
+    from ..sweep import run_sweep
+
     try:
         from distributed import Client
     except ImportError:
