@@ -210,3 +210,177 @@ def test_closed_form_equilibrium_in_a_worker_thread():
         ovm_result = pool.submit(lambda: ovm().equilibrium(15.0)).result()
     assert idm_method == "closed form"
     assert ovm_result[1] == "numeric" and ovm_result[0] == pytest.approx(17.0, abs=1e-10)
+
+
+# -- user models: every malformed law is one line naming the argument, expected and actual ----------
+def _one_line(exc_info, *fragments):
+    message = str(exc_info.value)
+    assert "\n" not in message and len(message) < 300, message
+    for fragment in fragments:
+        assert fragment in message, message
+
+
+@pytest.mark.parametrize("text, reason", [
+    ("hello world(", "was never closed"),
+    ("S +* 2", "invalid syntax"),
+    ("import os", "invalid syntax"),
+    ("", "empty"),
+    ("lambda: 1", "lambda is not allowed"),
+    ("s if v else 1", "use Piecewise"),
+    ("s[0]", "indexing is not allowed"),
+    ("f(s) - v", "unknown function 'f'"),
+    ("Integral(s, v)", "unknown function 'Integral'"),
+    ("sin", "must be called"),
+    ("sin(s, v)", "argument"),
+    ("'s' - v", "not a real number"),
+    ("2j*s - v", "not a real number"),
+    ("s % 2", "Mod is not allowed"),
+    ("log(s, base=2)", "positional arguments only"),
+    ("9**9**9**9", "too large"),
+    ("(" * 300 + "s" + ")" * 300, "nested"),
+])
+def test_string_that_is_not_a_formula(text, reason):
+    with pytest.raises(ModelError) as info:
+        CarFollowingModel("user", text, {"k": 1.0})
+    _one_line(info, "model user: acceleration must be a formula in s, ds, v and the parameters; got", reason)
+
+
+def test_string_is_parsed_without_eval(tmp_path):
+    marker = tmp_path / "pwned"
+    for attack in (f"__import__('pathlib').Path({str(marker)!r}).touch()",
+                   "().__class__.__bases__[0].__subclasses__()",
+                   f"Piecewise((open({str(marker)!r}, 'w'), True))"):
+        with pytest.raises(ModelError, match="acceleration must be a formula"):
+            CarFollowingModel("user", attack, {})
+    assert not marker.exists()
+
+
+def test_string_formulas_match_sympy_expressions():
+    text = CarFollowingModel("t", "Piecewise((0, s < 2), (k*(s - 2 - t_h*v)^2/10, True)) + lam*ds",
+                             {"k": 1.0, "t_h": 1.5, "lam": 0.5})
+    k, th, lam = sp.symbols("k t_h lam")
+    obj = CarFollowingModel("o", sp.Piecewise((0, S < 2), (k * (S - 2 - th * V) ** 2 / 10, True)) + lam * DS,
+                            {"k": 1.0, "t_h": 1.5, "lam": 0.5})
+    assert sp.simplify(text.acceleration - obj.acceleration) == 0
+    assert "V" in CarFollowingModel("p", "k*(V*tanh(s) - v)", {"k": 1.0, "V": 20.0}).values
+
+
+@pytest.mark.parametrize("acceleration, fragments", [
+    ("1", ["must depend on the gap s at ds = 0", "got f(s, 0, v) = '1'"]),
+    ("0", ["must depend on the gap s", "f(s, 0, v) = '0'"]),
+    ("V - V", ["must depend on the gap s", "f(s, 0, v) = '0'"]),
+    ("0*S", ["must depend on the gap s", "f(s, 0, v) = '0'"]),
+    ("(S - S)", ["must depend on the gap s", "f(s, 0, v) = '0'"]),
+    (V - V, ["must depend on the gap s", "f(s, 0, v) = '0'"]),
+    (0 * S, ["must depend on the gap s"]),
+    ("k*(20 - v)", ["must depend on the gap s", "'20.0 - 1.0*v'"]),
+    ("ds*s", ["must depend on the gap s", "f(s, 0, v) = '0'"]),
+])
+def test_law_without_the_gap_is_refused_at_construction(acceleration, fragments):
+    with pytest.raises(ModelError) as info:
+        CarFollowingModel("flat", acceleration, {"k": 1.0})
+    _one_line(info, "model flat:", *fragments)
+
+
+@pytest.mark.parametrize("acceleration, params, fragments", [
+    ("S - V", {}, ["symbols ['S', 'V']", "the states are spelled s, ds, v"]),
+    ("k*(s - v) + I", {"k": 1.0}, ["must be real", "imaginary unit I"]),
+    (sp.I * S - V, {}, ["must be real"]),
+    ("1/0 + s", {}, ["must be finite", "zoo"]),
+    ("nan*s", {}, ["must be finite", "nan"]),
+    ("oo*s - v", {}, ["must be finite", "oo"]),
+    ("s/(k - 1) - v", {"k": 1.0}, ["with the parameter values must be finite", "zoo"]),
+    (None, {}, ["must be a sympy expression or a string formula", "NoneType None"]),
+    ([S, V], {}, ["must be a sympy expression or a string formula", "list [s, v]"]),
+    ("(s, v)", {}, ["must be a scalar expression", "tuple"]),
+    ("s > v", {}, ["must be a scalar expression", "StrictGreaterThan"]),
+    (True, {}, ["must be a scalar expression", "BooleanTrue"]),
+    (sp.Matrix([S]), {}, ["must be a scalar expression", "Matrix"]),
+    (sp.Function("g")(S) - V, {}, ["undefined ['g']"]),
+    (sp.Derivative(S**2, S) - V, {}, ["unevaluated Derivative", ".doit()"]),
+    (sp.Integral(S, (S, 0, 1)) + S - V, {}, ["unevaluated Integral"]),
+])
+def test_malformed_acceleration_is_one_line(acceleration, params, fragments):
+    with pytest.raises(ModelError) as info:
+        CarFollowingModel("user", acceleration, params)
+    _one_line(info, "model user: acceleration", *fragments)
+
+
+def test_long_acceleration_is_truncated_in_messages():
+    long_law = " + ".join(f"sin({i}*s)" for i in range(1, 200)) + " + I"
+    with pytest.raises(ModelError) as info:
+        CarFollowingModel("long", long_law, {})
+    _one_line(info, "must be real", "...'")
+
+
+@pytest.mark.parametrize("kwargs, error, fragments", [
+    ({"spacing_range": (0, 1, 2)}, ModelError, ["spacing_range must be a pair (low, high); got (0, 1, 2)"]),
+    ({"spacing_range": (0, "s")}, ModelError, ["spacing_range bounds must be real numbers or expressions in the parameters"]),
+    ({"spacing_range": (0, float("nan"))}, ModelError, ["spacing_range bounds", "'nan'"]),
+    ({"spacing_range": (5, 2)}, ModelError, ["spacing_range must be (low, high) with low < high; got (5, 2)"]),
+    ({"velocity_range": (0, "v max")}, ModelError, ["velocity_range must be a formula in the parameters", "'v max'"]),
+    ({"velocity_range": ("k", 0.5)}, ParameterError, ["velocity_range must be (low, high) with low < high",
+                                                       "got (k, 0.5) = (1, 0.5)"]),
+    ({"constraints": ("k",)}, ModelError, ["constraints must be conditions on the parameters ['k']", "got 'k'"]),
+    ({"constraints": ("k > s",)}, ModelError, ["constraints must be conditions", "got 'k > s'"]),
+    ({"constraints": ("k > 2",)}, ParameterError, ["parameters must satisfy k > 2; got k=1"]),
+])
+def test_malformed_ranges_and_constraints(kwargs, error, fragments):
+    with pytest.raises(error) as info:
+        CarFollowingModel("user", "k*(s - v)", {"k": 1.0}, **kwargs)
+    _one_line(info, "model user:", *fragments)
+    assert CarFollowingModel("ok", "k*(s - v)", {"k": 1.0, "lo": 1.0}, spacing_range=("lo", "oo"),
+                             constraints=("k > 0",)).spacing_interval == (1.0, math.inf)
+
+
+@pytest.mark.parametrize("parameters, error, fragment", [
+    (None, ModelError, "parameters must be a mapping name -> value or a tuple of Parameter; got None"),
+    ([("k", 1.0)], ModelError, "got [('k', 1.0)]"),
+    ({1: 2.0}, ModelError, "parameter name must be an identifier other than s, ds, v; got 1"),
+    ({"k": float("nan")}, ParameterError, "parameter k must be finite; got nan"),
+    ({"k": "1"}, ParameterError, "parameter k must be a real number; got '1'"),
+    ({"k": 1j}, ParameterError, "parameter k must be a real number; got 1j"),
+])
+def test_malformed_parameters(parameters, error, fragment):
+    with pytest.raises(error) as info:
+        CarFollowingModel("user", "k*(s - v)", parameters)
+    _one_line(info, fragment)
+
+
+def test_law_whose_every_gap_is_an_equilibrium_is_one_line():
+    """sin^2 + cos^2 - 1 depends on s on paper only: found flat when the equilibrium is sought."""
+    flat = CarFollowingModel("trig", "k*(sin(s)**2 + cos(s)**2 - 1) + ds", {"k": 1.0})
+    with pytest.raises(EquilibriumError) as info:
+        flat.linearize(10.0)
+    _one_line(info, "model trig has no unique equilibrium at v = 10 m/s", "for every gap tried",
+              "undetermined")
+
+
+def test_many_equilibria_are_listed_briefly(monkeypatch):
+    import symplatoon.models.base as base
+
+    monkeypatch.setattr(base, "_solve_within", lambda *args: None)  # the numeric root finder's list
+    wavy = CarFollowingModel("wavy", "sin(s) - v/100", {}, spacing_range=(0, 200))
+    with pytest.raises(EquilibriumError) as info:
+        wavy.equilibrium(10.0)
+    _one_line(info, "model wavy has", "and 59 more")
+
+
+@pytest.mark.parametrize("law", ["cbrt(s - 2*v)", "sqrt(s - 2*v)"])
+@pytest.mark.parametrize("backend", ["sympy", "casadi"])
+def test_non_differentiable_equilibrium(law, backend):
+    with pytest.raises(EquilibriumError) as info:
+        CarFollowingModel("kink", law, {}).linearize(10.0, backend=backend)
+    _one_line(info, "model kink", "equilibrium s = 20 m, v = 10 m/s")
+
+
+def test_function_numpy_cannot_evaluate_is_a_model_error():
+    model = CarFollowingModel("zeta", 0.6 * (15 + sp.zeta(S) - V) + 0.9 * DS, {})
+    with pytest.raises(ModelError) as info:
+        model.linearize(10.0)
+    _one_line(info, "model zeta: acceleration", "cannot be evaluated with numpy", "zeta")
+
+
+def test_bad_backend_is_refused_before_the_equilibrium_search():
+    with pytest.raises(ParameterError, match="backend must be 'sympy' or 'casadi'; got 'jax'"):
+        ovm().linearize(35.0, backend="jax")  # no equilibrium at 35 m/s: the backend is reported first

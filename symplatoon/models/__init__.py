@@ -9,12 +9,12 @@ from collections.abc import Callable, Mapping
 from types import MappingProxyType
 
 from ..errors import ParameterError
-from .base import DS, S, V, CarFollowingModel, Linearization, Parameter
+from .base import DS, STRING_FUNCTIONS, S, V, CarFollowingModel, Linearization, Parameter
 from .cacc import cacc
 from .idm import idm
 from .ovm import ovm
 
-__all__ = ["BUILTIN_MODELS", "DS", "S", "V", "CarFollowingModel", "Linearization", "Parameter",
+__all__ = ["BUILTIN_MODELS", "DS", "S", "STRING_FUNCTIONS", "V", "CarFollowingModel", "Linearization", "Parameter",
            "cacc", "idm", "model_from_name", "ovm"]
 
 #: Built-in model factories by their command-line name (read-only).

@@ -22,13 +22,14 @@ import sympy as sp
 
 from .._validation import real
 from ..errors import EquilibriumError, ModelError, ParameterError
+from ._parse import STRING_FUNCTIONS, clip, parse_expression
 
 if TYPE_CHECKING:  # pragma: no cover
     import casadi
 
     from ..transfer import RationalTransferFunction
 
-__all__ = ["S", "DS", "V", "Parameter", "Linearization", "CarFollowingModel"]
+__all__ = ["S", "DS", "V", "STRING_FUNCTIONS", "Parameter", "Linearization", "CarFollowingModel"]
 
 #: Gap to the preceding vehicle (bumper to bumper), m.
 S = sp.Symbol("s", real=True)
@@ -43,6 +44,12 @@ _STATE_NAMES = {"s": S, "ds": DS, "v": V}
 _RESIDUAL = 1e-8
 #: Time budget of ``sympy.solve`` for a closed-form equilibrium; past it the numeric root is used.
 _SOLVE_SECONDS = 5.0
+#: Numbers that make an acceleration law non-finite wherever they appear.
+_NON_FINITE = (sp.nan, sp.zoo, sp.oo, -sp.oo)
+#: Operations sympy leaves unevaluated, which no numeric backend can print.
+_UNEVALUATED = (sp.Derivative, sp.Integral, sp.Sum, sp.Product, sp.Limit, sp.Subs)
+#: Roots listed in a message before the rest are only counted.
+_ROOTS_SHOWN = 5
 
 
 class _SolveTimeout(Exception):
@@ -102,7 +109,7 @@ class Parameter:
     description: str = ""
 
     def __post_init__(self) -> None:
-        if not self.name.isidentifier() or self.name in _STATE_NAMES:
+        if not isinstance(self.name, str) or not self.name.isidentifier() or self.name in _STATE_NAMES:
             raise ModelError(f"parameter name must be an identifier other than s, ds, v; got {self.name!r}")
         value = real(f"parameter {self.name}", self.value, low=self.lower, high=self.upper,
                      low_open=self.lower_open)
@@ -171,10 +178,33 @@ class Linearization:
 def _as_parameters(parameters: Mapping[str, float] | tuple[Parameter, ...]) -> tuple[Parameter, ...]:
     if isinstance(parameters, Mapping):
         return tuple(Parameter(name, value) for name, value in parameters.items())
-    result = tuple(parameters)
-    if not all(isinstance(p, Parameter) for p in result):
-        raise ModelError("parameters must be a mapping name -> value or a tuple of Parameter")
+    result = tuple(parameters) if isinstance(parameters, (tuple, list)) else None
+    if result is None or not all(isinstance(p, Parameter) for p in result):
+        raise ModelError("parameters must be a mapping name -> value or a tuple of Parameter; "
+                         f"got {clip(repr(parameters))}")
     return result
+
+
+def _to_sympy(model: str, argument: str, value: Any, names: Any, of: str) -> sp.Basic:
+    """``value`` as a sympy object: strings through :func:`parse_expression`, others by strict sympify."""
+    if isinstance(value, str):
+        return parse_expression(value, f"model {model}: {argument}", names, of)
+    try:
+        return sp.sympify(value, strict=True)
+    except (sp.SympifyError, TypeError, ValueError):
+        raise ModelError(f"model {model}: {argument} must be a sympy expression or a string formula "
+                         f"in {of}; got {type(value).__name__} {clip(repr(value))}") from None
+
+
+def _is_scalar(expr: sp.Basic) -> bool:
+    return isinstance(expr, sp.Expr) and not getattr(expr, "is_Matrix", False)
+
+
+def _format_roots(roots: list[float]) -> str:
+    """``s = [r1, ..., r5] and N more`` for messages (a flat law can have thousands of roots)."""
+    shown = ", ".join(f"{r:.6g}" for r in roots[:_ROOTS_SHOWN])
+    more = f" and {len(roots) - _ROOTS_SHOWN} more" if len(roots) > _ROOTS_SHOWN else ""
+    return f"s = [{shown}]{more}"
 
 
 @lru_cache(maxsize=128)
@@ -202,9 +232,11 @@ class CarFollowingModel:
     ----------
     name : str
         Short name used in messages and tables.
-    acceleration : sympy expression
+    acceleration : sympy expression or str
         In the symbols named ``s``, ``ds``, ``v`` (use :data:`S`, :data:`DS`, :data:`V`)
-        and one symbol per parameter (matched by name).
+        and one symbol per parameter (matched by name). A string is parsed without ``eval``
+        (see :mod:`symplatoon.models._parse`): numbers, names, ``+ - * / ** ^``, comparisons,
+        tuples and the functions of :data:`STRING_FUNCTIONS` only.
     parameters : mapping or tuple of Parameter
         Parameter values, with their admissible ranges when given as :class:`Parameter`.
     spacing_range : (low, high)
@@ -218,6 +250,18 @@ class CarFollowingModel:
     description : str
         One line for documentation.
 
+    Raises
+    ------
+    ModelError
+        At construction, for what is known before any equilibrium is sought: an unparsable
+        string or one using another construct, a non-scalar acceleration, symbols that are
+        neither states nor parameters, undefined functions or unevaluated integrals and
+        derivatives, an imaginary unit or a non-finite number, and a law that at ``ds = 0``
+        does not depend on the gap (its equilibrium gap would be undetermined); malformed
+        ranges or constraints.
+    ParameterError
+        A parameter value out of its range, or the constraints violated.
+
     Examples
     --------
     A full velocity difference (FVD) model in three lines:
@@ -230,6 +274,17 @@ class CarFollowingModel:
     >>> lin = fvd.linearize(10.0)
     >>> round(lin.alpha3, 6), round(lin.alpha2, 6)
     (0.5, 0.91)
+
+    The same law can be given as a string; a law without the gap is refused at once:
+
+    >>> fvd_text = CarFollowingModel("FVD", "k*(v0*(tanh(s/b - sc) + tanh(sc))/2 - v) + lam*ds", fvd.values)
+    >>> round(fvd_text.linearize(10.0).alpha2, 6)
+    0.91
+    >>> try:
+    ...     CarFollowingModel("cruise", "k*(20 - v)", {"k": 0.5})
+    ... except ModelError as exc:
+    ...     print(exc)
+    model cruise: acceleration must depend on the gap s at ds = 0, or its equilibrium gap (f(s, 0, v) = 0) is undetermined; got f(s, 0, v) = '10.0 - 0.5*v'
     """
 
     name: str
@@ -246,26 +301,104 @@ class CarFollowingModel:
         if len(set(names)) != len(names):
             raise ModelError(f"model {self.name}: duplicate parameter names {names}")
         object.__setattr__(self, "parameters", parameters)
-        try:
-            expr = sp.sympify(self.acceleration)
-        except (sp.SympifyError, TypeError) as exc:
-            raise ModelError(f"model {self.name}: acceleration is not a sympy expression") from exc
-        canonical = self._canonical_symbols()
-        unknown = sorted(str(sym) for sym in expr.free_symbols if str(sym) not in canonical)
-        if unknown:
-            raise ModelError(
-                f"model {self.name}: acceleration uses symbols {unknown} that are neither s, ds, v "
-                f"nor parameters {names}"
-            )
-        object.__setattr__(self, "acceleration", self._canonicalize(expr))
-        object.__setattr__(self, "spacing_range", tuple(self._canonicalize(sp.sympify(b)) for b in self.spacing_range))
-        object.__setattr__(self, "velocity_range", tuple(self._canonicalize(sp.sympify(b)) for b in self.velocity_range))
-        object.__setattr__(self, "constraints", tuple(self._canonicalize(sp.sympify(c)) for c in self.constraints))
+        object.__setattr__(self, "acceleration", self._validated_acceleration(self.acceleration))
+        object.__setattr__(self, "spacing_range", self._validated_range("spacing_range", self.spacing_range))
+        object.__setattr__(self, "velocity_range", self._validated_range("velocity_range", self.velocity_range))
+        object.__setattr__(self, "constraints", tuple(self._validated_constraint(c) for c in self.constraints))
         for constraint in self.constraints:
             holds = constraint.subs(self.symbol_values)
             if holds is not sp.true:
                 values = ", ".join(f"{sym}={self.values[str(sym)]:g}" for sym in sorted(constraint.free_symbols, key=str))
                 raise ParameterError(f"model {self.name}: parameters must satisfy {constraint}; got {values}")
+        for argument in ("spacing_range", "velocity_range"):
+            self._check_interval(argument)
+        self._check_numeric_acceleration()
+
+    # -- validation -------------------------------------------------------------------------
+    def _validated_acceleration(self, value: Any) -> sp.Expr:
+        """The acceleration parsed, checked for what is known before any equilibrium, canonicalized."""
+        expr = _to_sympy(self.name, "acceleration", value, self._canonical_symbols(),
+                         "s, ds, v and the parameters")
+        if not _is_scalar(expr):
+            raise ModelError(f"model {self.name}: acceleration must be a scalar expression in s, ds, v; "
+                             f"got {type(expr).__name__} {clip(expr)!r}")
+        canonical = self._canonical_symbols()
+        unknown = sorted(str(sym) for sym in expr.free_symbols if str(sym) not in canonical)
+        if unknown:
+            hint = (" (the states are spelled s, ds, v)"
+                    if set(unknown) & {"S", "DS", "V"} and isinstance(value, str) else "")
+            raise ModelError(
+                f"model {self.name}: acceleration uses symbols {unknown} that are neither s, ds, v "
+                f"nor parameters {[p.name for p in self.parameters]}{hint}"
+            )
+        undefined = sorted({str(call.func) for call in expr.atoms(sp.core.function.AppliedUndef)})
+        if undefined:
+            raise ModelError(f"model {self.name}: acceleration must use defined sympy functions only; "
+                             f"got the undefined {undefined} in {clip(expr)!r}")
+        unevaluated = sorted({type(node).__name__ for node in sp.preorder_traversal(expr)
+                              if isinstance(node, _UNEVALUATED)})
+        if unevaluated:
+            raise ModelError(f"model {self.name}: acceleration must be a closed-form expression; got "
+                             f"an unevaluated {', '.join(unevaluated)} in {clip(expr)!r} (call .doit() first?)")
+        self._check_real_finite(expr, "")
+        return self._canonicalize(expr)
+
+    def _check_real_finite(self, expr: sp.Basic, qualifier: str) -> None:
+        if expr.has(sp.I):
+            raise ModelError(f"model {self.name}: acceleration{qualifier} must be real; got {clip(expr)!r}, "
+                             "which contains the imaginary unit I")
+        present = [str(number) for number in _NON_FINITE if expr.has(number)]
+        if present:
+            raise ModelError(f"model {self.name}: acceleration{qualifier} must be finite; got {clip(expr)!r}, "
+                             f"which contains {', '.join(present)}")
+
+    def _check_numeric_acceleration(self) -> None:
+        """With the parameter values: still real and finite, and the gap still matters at rest."""
+        self._check_real_finite(self.numeric_acceleration, " with the parameter values")
+        at_rest = self.numeric_acceleration.subs(DS, 0)
+        if S not in at_rest.free_symbols:
+            raise ModelError(
+                f"model {self.name}: acceleration must depend on the gap s at ds = 0, or its equilibrium gap "
+                f"(f(s, 0, v) = 0) is undetermined; got f(s, 0, v) = {clip(at_rest)!r}"
+            )
+
+    def _validated_range(self, argument: str, bounds: Any) -> tuple[sp.Expr, sp.Expr]:
+        try:
+            low, high = bounds
+        except (TypeError, ValueError):
+            raise ModelError(f"model {self.name}: {argument} must be a pair (low, high); "
+                             f"got {clip(repr(bounds))}") from None
+        parameters = set(self.symbols)
+        result = []
+        for bound in (low, high):
+            expr = _to_sympy(self.name, argument, bound, parameters, "the parameters")
+            unknown = sorted(str(sym) for sym in expr.free_symbols if str(sym) not in parameters)
+            if not _is_scalar(expr) or unknown or expr.has(sp.I, sp.nan, sp.zoo):
+                raise ModelError(f"model {self.name}: {argument} bounds must be real numbers or expressions "
+                                 f"in the parameters {sorted(parameters)}; got {clip(expr)!r}")
+            result.append(self._canonicalize(expr))
+        return result[0], result[1]
+
+    def _check_interval(self, argument: str) -> None:
+        low, high = self._range(getattr(self, argument))
+        if not low < high:
+            bounds = getattr(self, argument)
+            symbolic = any(b.free_symbols for b in bounds)
+            values = f" = ({low:g}, {high:g})" if symbolic else ""
+            raise (ParameterError if symbolic else ModelError)(
+                f"model {self.name}: {argument} must be (low, high) with low < high; "
+                f"got ({', '.join(clip(sp.sstr(b, full_prec=False), 40) for b in bounds)}){values}")
+
+    def _validated_constraint(self, constraint: Any) -> sp.Basic:
+        parameters = set(self.symbols)
+        expr = _to_sympy(self.name, "constraints", constraint, parameters, "the parameters")
+        unknown = sorted(str(sym) for sym in expr.free_symbols if str(sym) not in parameters)
+        condition = getattr(expr, "is_Relational", False) or isinstance(
+            expr, (sp.logic.boolalg.BooleanFunction, sp.logic.boolalg.BooleanAtom))
+        if not condition or unknown:
+            raise ModelError(f"model {self.name}: constraints must be conditions on the parameters "
+                             f"{sorted(parameters)} (such as s_max > s_min); got {clip(expr)!r}")
+        return self._canonicalize(expr)
 
     # -- parameters -------------------------------------------------------------------------
     def _canonical_symbols(self) -> dict[str, sp.Symbol]:
@@ -365,7 +498,25 @@ class CarFollowingModel:
     # -- numeric callables ------------------------------------------------------------------
     @cached_property
     def _numpy_acceleration(self) -> Callable[..., Any]:
-        return sp.lambdify(_STATE, self.numeric_acceleration, modules="numpy")
+        return self._lambdify(self.numeric_acceleration, "numpy")
+
+    def _lambdify(self, expr: Any, module: str) -> Callable[..., Any]:
+        """``sympy.lambdify`` in (s, ds, v), tried once: a function the printer does not know fails here."""
+        try:
+            function = sp.lambdify(_STATE, expr, modules=module)
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                try:
+                    function(*(np.ones(1) if module == "numpy" else 1.0 for _ in _STATE))
+                except NameError:
+                    raise
+                except Exception:  # noqa: BLE001, S110 - a domain error at the probe point is legitimate
+                    pass
+            return function
+        except Exception as exc:  # noqa: BLE001 - sympy printers raise many kinds
+            reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise ModelError(f"model {self.name}: acceleration {clip(self.acceleration)!r} cannot be "
+                             f"evaluated with {module} ({clip(reason)})") from exc
 
     def acceleration_function(self) -> Callable[[Any, Any, Any], np.ndarray]:
         """A vectorised numpy callable ``f(s, ds, v)`` that broadcasts its arguments.
@@ -472,7 +623,7 @@ class CarFollowingModel:
                     candidates.append(s_eq)
         if len(candidates) > 1:
             raise EquilibriumError(
-                f"model {self.name} has several equilibria at v = {v:g} m/s: s = {sorted(candidates)}"
+                f"model {self.name} has several equilibria at v = {v:g} m/s: {_format_roots(sorted(candidates))}"
             )
         if candidates:
             return candidates[0], "closed form"
@@ -485,9 +636,10 @@ class CarFollowingModel:
             if len(roots) == 1:
                 return roots[0]
             if len(roots) > 1:
+                self._check_not_flat(v, low, upper)
                 raise EquilibriumError(
                     f"model {self.name} has no unique equilibrium at v = {v:g} m/s: f(s, 0, v) = 0 at "
-                    f"s = {np.round(roots, 6).tolist()}"
+                    f"{_format_roots(roots)}"
                 )
             if math.isfinite(high) or upper > 1e6:
                 raise EquilibriumError(
@@ -495,6 +647,18 @@ class CarFollowingModel:
                     f"for {low:g} < s < {high:g} m"
                 )
             upper = low + 4.0 * (upper - low)
+
+    def _check_not_flat(self, v: float, low: float, high: float) -> None:
+        """Raise if ``f(s, 0, v)`` is zero (to :data:`_RESIDUAL`) at every gap of the grid."""
+        grid = np.linspace(low, high, 4001)[1:-1]
+        with np.errstate(all="ignore"):
+            f = np.asarray(self.acceleration_function()(grid, 0.0, v))
+        finite = f[np.isfinite(f)]
+        if finite.size > grid.size // 2 and np.all(np.abs(finite) <= _RESIDUAL):
+            raise EquilibriumError(
+                f"model {self.name} has no unique equilibrium at v = {v:g} m/s: f(s, 0, v) = 0 (to {_RESIDUAL:g}) "
+                f"for every gap tried, {low:g} < s < {high:g} m, so the equilibrium gap is undetermined"
+            )
 
     def _roots_between(self, low: float, high: float, v: float) -> list[float]:
         """Sign changes of ``f(s, 0, v)`` on a fine grid of the open interval, polished by Brent."""
@@ -524,7 +688,7 @@ class CarFollowingModel:
     # -- linearization ----------------------------------------------------------------------
     @cached_property
     def _numeric_partials(self) -> Callable[..., Any]:
-        return sp.lambdify(_STATE, list(self.partial_derivatives(numeric=True)), modules="math")
+        return self._lambdify(list(self.partial_derivatives(numeric=True)), "math")
 
     def linearize(self, v: float, backend: Literal["sympy", "casadi"] = "sympy") -> Linearization:
         """Linearize at the equilibrium of velocity ``v`` (paper eq. 4-5).
@@ -543,13 +707,23 @@ class CarFollowingModel:
         >>> round(lin.alpha1 / math.pi, 12), round(lin.alpha2, 12), round(lin.alpha3, 12)
         (0.3, 1.5, 0.9)
         """
-        s_eq, method = self.equilibrium(v)
-        if backend == "sympy":
-            f_s, f_ds, f_v = (float(d) for d in self._numeric_partials(s_eq, 0.0, v))
-        elif backend == "casadi":
-            f_s, f_ds, f_v = self._casadi_partials(s_eq, v)
-        else:
+        if backend not in ("sympy", "casadi"):
             raise ParameterError(f"backend must be 'sympy' or 'casadi'; got {backend!r}")
+        s_eq, method = self.equilibrium(v)
+        try:
+            if backend == "sympy":
+                f_s, f_ds, f_v = (float(d) for d in self._numeric_partials(s_eq, 0.0, v))
+            else:
+                f_s, f_ds, f_v = self._casadi_partials(s_eq, v)
+        except (ValueError, ZeroDivisionError, OverflowError, TypeError) as exc:
+            if isinstance(exc, ModelError):
+                raise
+            raise EquilibriumError(f"model {self.name}: the derivatives of the acceleration cannot be evaluated "
+                                   f"at its equilibrium s = {s_eq:g} m, v = {v:g} m/s ({clip(exc)})") from exc
+        if not all(math.isfinite(d) for d in (f_s, f_ds, f_v)):
+            raise EquilibriumError(
+                f"model {self.name} is not differentiable at its equilibrium s = {s_eq:g} m, v = {v:g} m/s: "
+                f"(f_s, f_ds, f_v) = ({f_s:g}, {f_ds:g}, {f_v:g}); expected finite derivatives")
         return Linearization(alpha1=f_s, alpha2=f_ds - f_v, alpha3=f_ds, s_eq=s_eq, v_eq=v,
                              model=self.name, equilibrium_method=method)
 
