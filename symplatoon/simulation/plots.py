@@ -6,7 +6,7 @@ non-interactive backend (the CLI and :func:`~symplatoon.simulation.reproduce_fig
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -20,9 +20,48 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from .engine import SimulationResult
 
-__all__ = ["plot_velocity_field", "figure3", "figure4"]
+__all__ = ["plot_velocity_field", "velocity_limits", "figure3", "figure4", "VELOCITY_CMAP"]
 
 _STYLE = {"CACC": ("k", "o"), "MPF": ("C0", "s"), "MSL": ("C3", "^")}
+#: Colour map of every velocity field (Fig. 3 and ``simulate --out``'s ``velocity.png``).
+VELOCITY_CMAP = "jet"
+#: Half-width of the colour scale when no velocity leaves the equilibrium, m/s.
+_FLAT_HALF_WIDTH = 1.0
+
+
+def velocity_limits(results: Iterable[SimulationResult]) -> tuple[float, float]:
+    """Colour limits shared by velocity fields: ``v* -/+`` the largest ``|v - v*|`` recorded.
+
+    Symmetric about the equilibrium velocity, so ``v*`` always gets the middle colour of
+    :data:`VELOCITY_CMAP` and one run looks the same alone (``simulate --out``) as in Fig. 3.
+    NaN samples (after a stop) are ignored; results without trajectories are skipped.
+
+    Examples
+    --------
+    >>> from symplatoon.simulation import simulate, SimulationConfig
+    >>> r = simulate("MSL", 6, 0.2, seed=0, n_vehicles=20, config=SimulationConfig(duration=30.0, record=True))
+    >>> low, high = velocity_limits([r])
+    >>> round(low, 6), round(high, 6)  # the head's 3 m/s dip around v* = 15 m/s
+    (12.0, 18.0)
+    """
+    centres, spread = [], 0.0
+    for result in results:
+        if result.v is None:
+            continue
+        deviation = np.abs(np.asarray(result.v, dtype=float) - result.v_eq)
+        finite = deviation[np.isfinite(deviation)]
+        centres.append(float(result.v_eq))
+        spread = max(spread, float(finite.max()) if finite.size else 0.0)
+    if not centres:
+        raise ParameterError("velocity_limits needs results with trajectories; simulate with "
+                             "SimulationConfig(record=True)")
+    spread = spread if spread > 0.0 else _FLAT_HALF_WIDTH
+    return min(centres) - spread, max(centres) + spread
+
+
+def _describe(strategy: str, mps: int) -> str:
+    """``"MSL, M = 6"``; CACC has no platoons, hence no M."""
+    return strategy if strategy == "CACC" else f"{strategy}, M = {mps}"
 
 
 def plot_velocity_field(result: SimulationResult, index: int = 0, ax: matplotlib.axes.Axes | None = None,
@@ -30,7 +69,10 @@ def plot_velocity_field(result: SimulationResult, index: int = 0, ax: matplotlib
                         vmax: float | None = None) -> matplotlib.axes.Axes:
     """Heat map of velocity over time (x) and vehicle index (y, head at the bottom).
 
-    Black triangles just right of the map mark the CAVs' positions in the string.
+    Black triangles just right of the map mark the CAVs' positions in the string. The colour
+    scale is :data:`VELOCITY_CMAP` between ``vmin`` and ``vmax``, by default
+    :func:`velocity_limits` of this result (the logic of Fig. 3). Without ``ax`` the figure
+    is new and uses the constrained layout, so no label is clipped when it is saved.
 
     Examples
     --------
@@ -38,17 +80,23 @@ def plot_velocity_field(result: SimulationResult, index: int = 0, ax: matplotlib
     >>> matplotlib.use("Agg")
     >>> from symplatoon.simulation import simulate, SimulationConfig
     >>> r = simulate("MSL", 6, 0.2, seed=0, n_vehicles=20, config=SimulationConfig(duration=30.0, record=True))
-    >>> plot_velocity_field(r).get_xlabel()
-    'time (s)'
+    >>> ax = plot_velocity_field(r)
+    >>> ax.get_xlabel(), ax.get_title()
+    ('time (s)', 'MSL, M = 6, 4 CAVs of 20')
+    >>> ax.images[0].get_clim() == velocity_limits([r]), ax.figure.get_layout_engine() is not None
+    (True, True)
     """
     import matplotlib.pyplot as plt
 
     if result.v is None or result.t is None:
         raise ParameterError("the result has no trajectories; simulate with SimulationConfig(record=True)")
-    ax = plt.subplots(figsize=(6, 3.5))[1] if ax is None else ax
+    ax = plt.subplots(figsize=(6, 3.5), layout="constrained")[1] if ax is None else ax
+    if vmin is None or vmax is None:
+        low, high = velocity_limits([result])
+        vmin, vmax = (low if vmin is None else vmin), (high if vmax is None else vmax)
     v = result.v[:, index, :]
     n = v.shape[1] - 1
-    image = ax.imshow(v.T, origin="lower", aspect="auto", cmap="jet", interpolation="nearest",
+    image = ax.imshow(v.T, origin="lower", aspect="auto", cmap=VELOCITY_CMAP, interpolation="nearest",
                       extent=(float(result.t[0]), float(result.t[-1]), -0.5, n + 0.5), vmin=vmin, vmax=vmax)
     ax.figure.colorbar(image, ax=ax, label="velocity (m/s)")
     cavs = np.flatnonzero(result.decompositions[index].cav) + 1
@@ -59,7 +107,7 @@ def plot_velocity_field(result: SimulationResult, index: int = 0, ax: matplotlib
     if cavs.size:
         ax.legend(loc="lower right", fontsize=7, markerscale=1.5, framealpha=0.8)
     ax.set(xlabel="time (s)", ylabel="vehicle index",
-           title=title or f"{result.strategy.value}, M = {result.mps}, {cavs.size} CAVs of {n}")
+           title=title or f"{_describe(result.strategy.value, result.mps)}, {cavs.size} CAVs of {n}")
     return ax
 
 
@@ -67,7 +115,8 @@ def figure3(results: Mapping[tuple[str, float], SimulationResult]) -> matplotlib
     """Paper Fig. 3: one velocity field per (strategy, penetration), strategies as rows, rates as columns.
 
     ``results`` needs recorded trajectories (:func:`~symplatoon.simulation.reproduce.figure3_runs`
-    gives them); all panels share one colour scale.
+    gives them); all panels share one colour scale, :func:`velocity_limits` of all the results.
+    Titles give M for the platoon strategies only (CACC has no platoons).
 
     Examples
     --------
@@ -80,8 +129,10 @@ def figure3(results: Mapping[tuple[str, float], SimulationResult]) -> matplotlib
     >>> runs = figure3_runs(rates=(0.2,), setup=TrafficSetup(), config=SimulationConfig(duration=20.0, record=True))
     >>> fig = figure3(runs)
     >>> [ax.get_title() for ax in fig.axes[:3]]  # each panel also has a colour bar
-    ['CACC with 20% penetration rate (M = 6)', 'MPF with 20% penetration rate (M = 6)',
+    ['CACC with 20% penetration rate', 'MPF with 20% penetration rate (M = 6)',
      'MSL with 20% penetration rate (M = 6)']
+    >>> fig.axes[0].images[0].get_clim() == velocity_limits(runs.values())
+    True
     >>> plt.close(fig)
     """
     import matplotlib.pyplot as plt
@@ -90,18 +141,26 @@ def figure3(results: Mapping[tuple[str, float], SimulationResult]) -> matplotlib
     rates = sorted({key[1] for key in results})
     fig, axes = plt.subplots(len(strategies), len(rates), figsize=(6 * len(rates), 3.2 * len(strategies)),
                              squeeze=False, constrained_layout=True)
-    values = [r.v for r in results.values() if r.v is not None]
-    low = min(float(np.nanmin(v)) for v in values)
-    high = max(float(np.nanmax(v)) for v in values)
+    low, high = velocity_limits(results.values())
     for (strategy, p), result in results.items():
         ax = axes[strategies.index(strategy), rates.index(p)]
+        platoons = "" if strategy == "CACC" else f" (M = {result.mps})"
         plot_velocity_field(result, ax=ax, vmin=low, vmax=high,
-                            title=f"{strategy} with {p:.0%} penetration rate (M = {result.mps})")
+                            title=f"{strategy} with {p:.0%} penetration rate{platoons}")
     return fig
+
+
+#: Axis labels of Fig. 4. Eq. 31-32 sum over every time sample (they are not time averages), so
+#: the numbers are velocities times the number of samples (MAD) or its square root (SD).
+_FIGURE4_LABELS = {"sd": "SD (m/s × √samples, eq. 31)", "mad": "MAD (m/s × samples, eq. 32)"}
 
 
 def figure4(summary: pandas.DataFrame) -> matplotlib.figure.Figure:
     """Paper Fig. 4 from :func:`~symplatoon.simulation.reproduce.figure4_summary`: mean with a 10-90 % band.
+
+    Lines are the means over the placements of each point; the shaded band spans the 10 % to
+    90 % quantiles over the same placements (the legend says how many). SD and MAD are eq.
+    31-32 as printed: sums over all time samples, hence the units of the axis labels.
 
     Examples
     --------
@@ -118,15 +177,21 @@ def figure4(summary: pandas.DataFrame) -> matplotlib.figure.Figure:
     ['SD index comparison', 'MAD index comparison']
     >>> [line.get_label() for line in fig.axes[0].get_lines()]
     ['CACC', 'MPF, M = 4', 'MSL, M = 4']
+    >>> [text.get_text() for text in fig.axes[0].get_legend().get_texts()][-1]
+    'band: 10-90 % quantiles of 2 placements'
+    >>> [ax.get_ylabel() for ax in fig.axes]
+    ['SD (m/s × √samples, eq. 31)', 'MAD (m/s × samples, eq. 32)']
     >>> plt.close(fig)
     """
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
 
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), constrained_layout=True)
-    for ax, metric, label in zip(axes, ("sd", "mad"), ("SD (m/s)", "MAD (m/s)")):
+    for ax, metric in zip(axes, ("sd", "mad")):
+        label = _FIGURE4_LABELS[metric]
         for (strategy, mps), group in summary.groupby(["strategy", "mps"], sort=False, dropna=False):
             color, marker = _STYLE.get(str(strategy), ("C2", "x"))
-            name = str(strategy) if strategy == "CACC" else f"{strategy}, M = {int(mps)}"
+            name = str(strategy) if strategy == "CACC" else _describe(str(strategy), int(mps))
             style: dict[str, Any] = {"color": color, "marker": marker, "label": name}
             if strategy != "CACC":
                 style["linestyle"] = {4: ":", 6: "--", 8: "-"}.get(int(mps), "-.")
@@ -135,5 +200,15 @@ def figure4(summary: pandas.DataFrame) -> matplotlib.figure.Figure:
             ax.fill_between(group["penetration"], group[f"{metric}_q10"], group[f"{metric}_q90"], color=color, alpha=0.08)
         ax.set(xlabel="CAV penetration rate", ylabel=label, title=f"{metric.upper()} index comparison")
         ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda x, _: f"{x:.0%}"))
-    axes[0].legend(fontsize=8, ncol=2)
+    handles = axes[0].get_legend_handles_labels()[0]
+    band = Patch(color="0.5", alpha=0.25, label=f"band: 10-90 % quantiles of {_placements(summary)}")
+    axes[0].legend(handles=[*handles, band], fontsize=8, ncol=2)
     return fig
+
+
+def _placements(summary: pandas.DataFrame) -> str:
+    """``"20 placements"`` (or ``"18-20 placements"``) from the ``runs`` column of the summary."""
+    if "runs" not in summary or summary["runs"].isna().all():
+        return "the placements"
+    low, high = int(summary["runs"].min()), int(summary["runs"].max())
+    return f"{low} placements" if low == high else f"{low}-{high} placements"
