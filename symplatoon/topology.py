@@ -58,7 +58,7 @@ from typing import Any, Literal, NamedTuple, Union
 import numpy as np
 from numpy.typing import NDArray
 
-from ._validation import integer, penetration
+from ._validation import integer, max_platoon_size, penetration
 from .errors import ParameterError
 
 __all__ = ["CAV_LAWS", "CavLaw", "Platoon", "SubsystemKey", "Topology", "MixtureWeights", "TOPOLOGY_COLUMNS",
@@ -146,6 +146,8 @@ class Topology:
             raise ParameterError(f"cav_law must be one of {list(CAV_LAWS)}; got {self.cav_law!r}")
         if self.ahead == self.behind == 0:
             object.__setattr__(self, "cav_law", "replace")
+        else:
+            max_platoon_size(self.size, "ahead + behind + 1")
 
     # -- construction ------------------------------------------------------------------
     @classmethod
@@ -451,4 +453,4 @@ class MixtureWeights:
 
 
 def _mps(mps: object) -> int:
-    return integer("maximum platoon size M", mps, low=2)
+    return max_platoon_size(mps)

@@ -46,7 +46,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validation import integer, real
+from .._validation import integer, max_platoon_size, real
 from ..errors import ModelError, ParameterError
 from ..composition import Decomposition, decompose, random_placement
 from ..setup import TrafficSetup
