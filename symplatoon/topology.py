@@ -53,13 +53,14 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal, NamedTuple, Union
-
-import numpy as np
-from numpy.typing import NDArray
+from typing import TYPE_CHECKING, Any, Literal, NamedTuple, Union
 
 from ._validation import integer, max_platoon_size, penetration
 from .errors import ParameterError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import numpy as np
+    from numpy.typing import NDArray
 
 __all__ = ["CAV_LAWS", "CavLaw", "Platoon", "SubsystemKey", "Topology", "MixtureWeights", "TOPOLOGY_COLUMNS",
            "TOPOLOGY_NAMES"]
@@ -367,10 +368,13 @@ class Topology:
         --------
         Vehicles 1..9 with CAVs at 3, 5 and 6, one slot ahead and one behind:
 
+        >>> import numpy as np
         >>> ahead, behind = Topology(1, 1).claims(np.array([3, 5, 6]), 9)
         >>> ahead.tolist(), behind.tolist()
         ([1, 0, 0], [1, 0, 1])
         """
+        import numpy as np  # the rest of the module is plain Python (the command line imports it)
+
         positions = np.asarray(positions, dtype=np.int64)
         gaps_ahead = positions - np.concatenate(([0], positions[:-1])) - 1
         gaps_behind = np.concatenate((positions[1:], [n_vehicles + 1])) - positions - 1

@@ -18,10 +18,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..errors import ParameterError
+from ..topology import CAV_LAWS, TOPOLOGY_NAMES, Topology
 
 if TYPE_CHECKING:
     from ..models import CarFollowingModel
-    from ..stability import TrafficSetup
+    from ..setup import TrafficSetup
 
 #: Above this maximum platoon size the analysis takes seconds (it grows about as M^4), so the
 #: commands report their stages on stderr; at or below it they stay silent.
@@ -77,6 +78,49 @@ def add_hdv_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--v-eq", type=float, default=15.0, metavar="V", help="equilibrium velocity v*, m/s (default: 15)")
 
 
+def add_topology_arguments(parser: argparse.ArgumentParser, *, several: bool = False) -> None:
+    """``--topology`` (one, or ``several``), ``--mps``, ``--ahead``, ``--behind`` and ``--cav-law``."""
+    from .._validation import MAX_MPS
+
+    names = ", ".join(TOPOLOGY_NAMES)
+    if several:
+        parser.add_argument("--topology", nargs="+", default=["CACC", "MPF", "MSL"], metavar="NAME",
+                            help=f"topologies among {names}, each once (default: CACC MPF MSL)")
+        parser.add_argument("--mps", nargs="+", type=int, default=[4, 6, 8], metavar="M",
+                            help=f"maximum platoon sizes of MPF and MSL, each once, 2 <= M <= {MAX_MPS} "
+                                 "(default: 4 6 8)")
+    else:
+        parser.add_argument("--topology", required=True, metavar="NAME",
+                            help=f"{names}: LCC takes --ahead and --behind, MPF and MSL take --mps")
+        parser.add_argument("--mps", type=int, metavar="M",
+                            help=f"maximum platoon size, 2 <= M <= {MAX_MPS} (MPF, MSL; with LCC it must equal "
+                                 "ahead + behind + 1; CACC forms no platoon)")
+    parser.add_argument("--ahead", type=int, metavar="A", help="LCC: HDVs the CAV monitors ahead of it")
+    parser.add_argument("--behind", type=int, metavar="B", help="LCC: HDVs the CAV monitors behind it")
+    parser.add_argument("--cav-law", choices=CAV_LAWS, metavar="LAW",
+                        help="LCC: replace (dv/dt = u) or add (dv/dt = HDV law + u) (default: replace)")
+
+
+def topology_from_args(args: argparse.Namespace, name: str | None = None, mps: int | None = None) -> Topology:
+    """The :class:`Topology` of ``--topology`` (or ``name``) with ``--mps`` (or ``mps``) and the LCC options.
+
+    Examples
+    --------
+    >>> args = argparse.Namespace(topology="LCC", mps=None, ahead=1, behind=2, cav_law="add")
+    >>> topology_from_args(args).label
+    'LCC (1 ahead, 2 behind, add)'
+    >>> topology_from_args(argparse.Namespace(topology="msl", mps=4, ahead=None, behind=None, cav_law=None))
+    Topology(ahead=0, behind=3, cav_law='add')
+    """
+    from .._validation import max_platoon_size
+
+    mps = args.mps if mps is None else mps
+    if mps is not None:
+        mps = max_platoon_size(mps, "--mps")
+    return Topology.parse(args.topology if name is None else name, mps, ahead=args.ahead, behind=args.behind,
+                          cav_law=args.cav_law)
+
+
 def hdv_from_args(args: argparse.Namespace) -> CarFollowingModel:
     """The HDV model the arguments describe (only OVM and IDM are HDV models)."""
     if args.hdv.lower() not in ("ovm", "idm"):
@@ -90,7 +134,7 @@ def setup_from_args(args: argparse.Namespace, **options: Any) -> TrafficSetup:
     Both linearizations are computed here, so a model without equilibrium fails before any
     progress line is printed.
     """
-    from ..stability import TrafficSetup
+    from ..setup import TrafficSetup
 
     cav = build_model("cacc", getattr(args, "cav_param", None), "--cav-param")
     setup = TrafficSetup(hdv=hdv_from_args(args), cav=cav, v_eq=args.v_eq, **options)

@@ -1,11 +1,11 @@
-"""``symplatoon critical``: the strict critical penetration rate of one strategy and M."""
+"""``symplatoon critical``: the strict critical penetration rate of one topology."""
 
 from __future__ import annotations
 
 import argparse
 
-from .._validation import MAX_MPS, max_platoon_size
-from ._common import QUIET_MPS, add_hdv_arguments, print_json, progress, setup_from_args
+from ._common import QUIET_MPS, add_hdv_arguments, add_topology_arguments, print_json, progress, setup_from_args, \
+    topology_from_args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -13,8 +13,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "critical", help="critical CAV penetration rate for string stability",
         description="Smallest penetration rate p in [0, 1] whose mixed flow is string stable "
                     "(bisection to 1e-4), and the first stable rate on the paper's 10% grid.")
-    parser.add_argument("--topology", required=True, help="MPF, MSL or CACC")
-    parser.add_argument("--mps", type=int, required=True, metavar="M", help=f"maximum platoon size, 2 <= M <= {MAX_MPS}")
+    add_topology_arguments(parser)
     add_hdv_arguments(parser)
     parser.add_argument("--n-vehicles", type=int, default=1000, metavar="N", help="vehicles in the flow (default: 1000)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -22,30 +21,30 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..stability import Strategy, StringStabilityAnalysis
+    from ..stability import StringStabilityAnalysis
 
-    mps = max_platoon_size(args.mps, "--mps")
-    strategy = Strategy.parse(args.topology)
+    topology = topology_from_args(args)
     setup = setup_from_args(args, n_vehicles=args.n_vehicles)
-    if mps > QUIET_MPS:
-        progress(f"designing and evaluating the {strategy.value} platoons 2..{mps} (cost grows about as M^4)")
-    analysis = StringStabilityAnalysis(strategy, mps, setup)
-    if mps > QUIET_MPS:
+    if topology.size > QUIET_MPS:
+        progress(f"designing and evaluating the {len(topology.platoons)} platoons of {topology.label} "
+                 "(cost grows about as M^4)")
+    analysis = StringStabilityAnalysis(topology, setup)
+    if topology.size > QUIET_MPS:
         progress("searching the critical penetration rate")
-    result = analysis.critical_penetration(mps)
+    result = analysis.critical_penetration()
     lin = setup.hdv_linearization
     if args.json:
         payload = result.to_dict()
         payload.update(alphas={"alpha1": lin.alpha1, "alpha2": lin.alpha2, "alpha3": lin.alpha3},
                        s_eq=lin.s_eq, v_eq=lin.v_eq, hdv=setup.hdv.name, n_vehicles=setup.n_vehicles,
-                       tolerance_db=setup.tolerance_db)
+                       tolerance_db=analysis.options.tolerance_db)
         print_json(payload)
         return 0
     if result.critical is None:
-        print(f"{result.strategy.value}, M = {result.mps}: no penetration rate p <= 1 is string stable ({result.reason})")
+        print(f"{topology.label}: no penetration rate p <= 1 is string stable ({result.reason})")
         return 0
     grid = "none" if result.grid_critical is None else f"{result.grid_critical:.0%}"
-    print(f"{result.strategy.value}, M = {result.mps}, {setup.hdv.name} HDVs at v* = {setup.v_eq:g} m/s:")
+    print(f"{topology.label}, {setup.hdv.name} HDVs at v* = {setup.v_eq:g} m/s:")
     print(f"  critical penetration rate = {result.critical:.4f} (peak {result.peak_db_at_critical:.2e} dB)")
     print(f"  first stable rate on the 10% grid = {grid}")
     if result.reason:

@@ -4,16 +4,16 @@ from __future__ import annotations
 
 import argparse
 
-from .._validation import MAX_MPS, max_platoon_size, penetration
-from ._common import QUIET_MPS, add_hdv_arguments, print_json, progress, setup_from_args
+from .._validation import penetration
+from ._common import QUIET_MPS, add_hdv_arguments, add_topology_arguments, print_json, progress, setup_from_args, \
+    topology_from_args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "stability", help="string-stability verdict of a mixed flow at one penetration rate",
         description="Peak of N * sum_k p_k 20 log10 |G_k(jw)| over frequency (eq. 15-16) and the verdict.")
-    parser.add_argument("--topology", required=True, help="MPF, MSL or CACC")
-    parser.add_argument("--mps", type=int, required=True, metavar="M", help=f"maximum platoon size, 2 <= M <= {MAX_MPS}")
+    add_topology_arguments(parser)
     parser.add_argument("--penetration", type=float, required=True, metavar="P", help="CAV penetration rate in [0, 1]")
     add_hdv_arguments(parser)
     parser.add_argument("--n-vehicles", type=int, default=1000, metavar="N", help="vehicles in the flow (default: 1000)")
@@ -22,25 +22,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..stability import Strategy, StringStabilityAnalysis
+    from ..stability import StringStabilityAnalysis
 
-    mps = max_platoon_size(args.mps, "--mps")
+    topology = topology_from_args(args)
     p = penetration(args.penetration, "--penetration")
-    strategy = Strategy.parse(args.topology)
     setup = setup_from_args(args, n_vehicles=args.n_vehicles)
-    if mps > QUIET_MPS:
-        progress(f"designing and evaluating the {strategy.value} platoons 2..{mps} (cost grows about as M^4)")
-    result = StringStabilityAnalysis(strategy, mps, setup).at(p, mps)
+    if topology.size > QUIET_MPS:
+        progress(f"designing and evaluating the {len(topology.platoons)} platoons of {topology.label} "
+                 "(cost grows about as M^4)")
+    result = StringStabilityAnalysis(topology, setup).at(p)
     if args.json:
         print_json(result.to_dict())
         return 0
     verdict = "string stable" if result.stable else "string unstable"
     if result.unstable_subsystems:
-        print(f"{result.strategy.value}, M = {result.mps}, p = {result.p:.4g}: unstable")
+        print(f"{topology.label}, p = {result.p:.4g}: unstable")
         print(f"  {result.reason}, so the flow is unstable whatever its frequency response")
         return 0
     where = "the w -> 0 limit" if result.peak_frequency == 0.0 else f"w = {result.peak_frequency:.4g} rad/s"
-    print(f"{result.strategy.value}, M = {result.mps}, p = {result.p:.4g}: {verdict}")
+    print(f"{topology.label}, p = {result.p:.4g}: {verdict}")
     print(f"  peak {result.peak_db:.6g} dB at {where}; low-frequency coefficient "
           f"{result.low_frequency_coefficient:.4g} (tolerance {result.tolerance_db:g} dB)")
     return 0
