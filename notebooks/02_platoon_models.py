@@ -25,8 +25,11 @@
 # * **MPF** ("looking ahead"): the CAV is the *tail* and $\dot v = u$.
 # * **MSL** ("looking behind"): the CAV is the *head* and keeps the HDV law plus $u$.
 #
-# This notebook writes out both for $m = 3$ with symbolic $\alpha$'s, shows what each CAV can
-# control, and computes the LQR gains of the paper (eq. 24-28) under Bryson's rule.
+# In symplatoon both are `sp.Topology` objects: `sp.Topology.mpf(M)` lets the CAV monitor
+# $M - 1$ HDVs ahead of it and replaces its law, `sp.Topology.msl(M)` lets it monitor $M - 1$
+# HDVs behind it and adds to its law. This notebook writes out both for $m = 3$ with symbolic
+# $\alpha$'s, shows what each CAV can control, and computes the LQR gains of the paper
+# (eq. 24-28) under Bryson's rule.
 
 # %%
 import control
@@ -37,9 +40,9 @@ from IPython.display import Math, display
 
 import symplatoon as sp
 import synthesis
-from symplatoon.topology import Topology
 
 M = 3
+mpf, msl = sp.Topology.mpf(M), sp.Topology.msl(M)  # the two paper topologies with platoons of three
 lin = sp.ovm().linearize(15.0)  # Table I at v* = 15 m/s
 states = [f"{q}~{i}" for i in range(1, M + 1) for q in ("s", "v")]
 
@@ -52,13 +55,14 @@ def show(lhs, expr):
 # %% [markdown]
 # ## The block matrices of eq. 10-14
 #
-# `sp.assemble_symbolic(topology, m)` returns $A, B, H, C$ as sympy matrices in
-# $\alpha_1, \alpha_2, \alpha_3$ (the numeric `sp.assemble` uses the same block-pattern
-# function). Every HDV row pair is $\dot{\tilde s}_i = \tilde v_{i-1} - \tilde v_i$,
+# `sp.assemble_symbolic(topology)` returns $A, B, H, C$ of the topology's full-size platoon
+# (or of any `sp.Platoon` shape) as sympy matrices in $\alpha_1, \alpha_2, \alpha_3$ (the
+# numeric `sp.assemble` uses the same block-pattern function). Every HDV row pair is
+# $\dot{\tilde s}_i = \tilde v_{i-1} - \tilde v_i$,
 # $\dot{\tilde v}_i = \alpha_1 \tilde s_i - \alpha_2 \tilde v_i + \alpha_3 \tilde v_{i-1}$.
 
 # %%
-A_mpf, B_mpf, H_mpf, C_mpf = sp.assemble_symbolic(Topology.mpf(M))
+A_mpf, B_mpf, H_mpf, C_mpf = sp.assemble_symbolic(mpf)
 show(r"A_{MPF}", A_mpf)
 show(r"\left[B_{MPF}\;H_{MPF}\right]", B_mpf.row_join(H_mpf))
 show(r"C", C_mpf)
@@ -69,7 +73,7 @@ show(r"C", C_mpf)
 # HDV law and $u$ enters there, upstream of every HDV.
 
 # %%
-A_msl, B_msl, H_msl, C_msl = sp.assemble_symbolic(Topology.msl(M))
+A_msl, B_msl, H_msl, C_msl = sp.assemble_symbolic(msl)
 show(r"A_{MSL}", A_msl)
 show(r"\left[B_{MSL}\;H_{MSL}\right]", B_msl.row_join(H_msl))
 
@@ -116,9 +120,10 @@ print(f"alpha1 - alpha2 alpha3 + alpha3^2 at Table I: {lin.alpha1 - lin.alpha2 *
 # The same numerically, with `control.ctrb` at Table I:
 
 # %%
-plants = {name: sp.assemble(name, M, lin) for name in ("MPF", "MSL")}
-for name, plant in plants.items():
-    print(f"{name}: rank ctrb(A, B) = {np.linalg.matrix_rank(control.ctrb(plant.A, plant.B))} of {plant.n_states}")
+plants = {topology: sp.assemble(topology, lin) for topology in (mpf, msl)}
+for topology, plant in plants.items():
+    rank = np.linalg.matrix_rank(control.ctrb(plant.A, plant.B))
+    print(f"{topology.name} (platoon {plant.platoon}): rank ctrb(A, B) = {rank} of {plant.n_states}")
 
 # %% [markdown]
 # **PBH test.** A mode $\lambda$ of $A$ is uncontrollable iff $\operatorname{rank}[A - \lambda I,\ B] < n$.
@@ -131,10 +136,11 @@ for name, plant in plants.items():
 # $s^2 + \alpha_2 s + \alpha_1$, each twice.
 
 # %%
-for name, plant in plants.items():
+for topology, plant in plants.items():
     sigma = 1.0 + np.abs(np.linalg.eigvals(plant.A)).max()
     shifted = synthesis.uncontrollable_unstable_modes(plant.A + sigma * np.eye(plant.n_states), plant.B)
-    print(f"{name}: uncontrollable unstable modes {synthesis.uncontrollable_unstable_modes(plant.A, plant.B)}, "
+    unstable = synthesis.uncontrollable_unstable_modes(plant.A, plant.B)
+    print(f"{topology.name}: uncontrollable unstable modes {unstable}, "
           f"all uncontrollable modes {np.round(np.array(shifted) - sigma, 4).tolist()}")
 print("roots of s^2 + alpha2 s + alpha1:", np.round(np.roots([1.0, lin.alpha2, lin.alpha1]), 4).tolist())
 
@@ -145,7 +151,7 @@ print("roots of s^2 + alpha2 s + alpha1:", np.round(np.roots([1.0, lin.alpha2, l
 # open-loop MPF matrix.
 
 # %%
-print(np.sort_complex(np.linalg.eigvals(plants["MPF"].A)))
+print(np.sort_complex(np.linalg.eigvals(plants[mpf].A)))
 
 # %% [markdown]
 # ## LQR gains under Bryson's rule
@@ -159,15 +165,15 @@ print(np.sort_complex(np.linalg.eigvals(plants["MPF"].A)))
 # %%
 design = sp.LQRDesign(spacing_max=2.0, velocity_max=1.0, u_max=2.0)
 rows = {}
-for name, plant in plants.items():
+for topology, plant in plants.items():
     Q, R = design.weights(plant)
     Q_b, R_b = synthesis.bryson(np.tile([2.0, 1.0], M), 2.0)
     assert np.array_equal(Q, Q_b) and np.array_equal(R, R_b)
     result = synthesis.lqr(plant.A, plant.B, Q, R)
     assert np.allclose(result.K, design(plant))
-    rows[f"{name}, Table I (Q = I, R = 1)"] = sp.LQRDesign()(plant).ravel()
-    rows[f"{name}, Bryson (2 m, 1 m/s, 2 m/s²)"] = result.K.ravel()
-    print(f"{name}: Riccati residual {result.riccati_residual:.1e}, closed-loop poles "
+    rows[f"{topology.name}, Table I (Q = I, R = 1)"] = sp.LQRDesign()(plant).ravel()
+    rows[f"{topology.name}, Bryson (2 m, 1 m/s, 2 m/s²)"] = result.K.ravel()
+    print(f"{topology.name}: Riccati residual {result.riccati_residual:.1e}, closed-loop poles "
           f"{np.round(np.sort_complex(result.closed_loop_poles), 3).tolist()}")
 pd.DataFrame(rows, index=states).T.round(4)
 

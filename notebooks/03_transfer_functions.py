@@ -32,7 +32,6 @@ import sympy
 from IPython.display import Math, display
 
 import symplatoon as sp
-from symplatoon.topology import Topology
 
 s = sympy.Symbol("s")
 w = sympy.Symbol("omega", positive=True)
@@ -46,11 +45,13 @@ def show(lhs, expr):
     display(Math(rf"{lhs} = {sympy.latex(expr)}"))
 
 
-def closed_form(topology, m):
-    """``G_m(s)``: numerator factored, HDV factors ``s^2 + alpha2 s + alpha1`` divided out of the denominator."""
-    # simplify=False: sympy's factorization of the whole ratio (the default) is randomized and
-    # takes from 0.05 s to minutes on the MSL denominators (see the notebooks README).
-    G, gains = sp.symbolic_closed_loop(topology, m, simplify=False)
+def closed_form(topology):
+    """``G_m(s)`` of the topology's full-size platoon: numerator factored, HDV factors
+    ``s^2 + alpha2 s + alpha1`` divided out of the denominator."""
+    # simplify=False: the raw adjugate / determinant ratio; the default cancels its gcd, which
+    # we do not need since we factor the numerator and divide out the HDV factors ourselves
+    # (factoring the whole ratio with sympy.factor is avoided: see the notebooks README).
+    G, gains = sp.symbolic_closed_loop(topology, simplify=False)
     num, den = (sympy.expand(p) for p in sympy.fraction(G))
     power = 0
     while (division := sympy.div(den, HDV, s))[1] == 0:
@@ -61,13 +62,15 @@ def closed_form(topology, m):
 # %% [markdown]
 # ## Mixed platoons in closed form
 #
-# `sp.symbolic_closed_loop(topology, m)` builds $C\,\mathrm{adj}(sI - A + BK)\,H / \det(sI - A + BK)$
-# with $\alpha_1..\alpha_3$ and $k_1..k_{2m}$ as symbols (practical for $m \le 3$). For $m = 2$:
+# `sp.symbolic_closed_loop(topology)` builds $C\,\mathrm{adj}(sI - A + BK)\,H / \det(sI - A + BK)$
+# for the topology's full-size platoon (or for any `sp.Platoon` shape), with $\alpha_1..\alpha_3$
+# and $k_1..k_{2m}$ as symbols (practical for $m \le 3$). For $m = 2$, i.e. `sp.Topology.mpf(2)`
+# and `sp.Topology.msl(2)`:
 
 # %%
-G2 = {name: closed_form(name, 2) for name in ("MPF", "MSL")}
-for name, (G, gains) in G2.items():
-    show(rf"G_{{{name},2}}(s)", G)
+G2 = {topology: closed_form(topology) for topology in (sp.Topology.mpf(2), sp.Topology.msl(2))}
+for topology, (G, gains) in G2.items():
+    show(rf"G_{{{topology.name},2}}(s)", G)
 
 # %% [markdown]
 # For MPF and $m = 3$ the denominator contains $(s^2 + \alpha_2 s + \alpha_1)^2$ whatever the
@@ -75,10 +78,11 @@ for name, (G, gains) in G2.items():
 # the closed loop. Only the CAV's own factor depends on $K$ -- and only on its own two gains.
 
 # %%
-G3 = {name: closed_form(name, 3) for name in ("MPF", "MSL")}
-show(r"G_{MPF,3}(s)", G3["MPF"][0])
-print("MSL, m = 3: numerator degree", sympy.degree(sympy.fraction(G3["MSL"][0])[0], s),
-      "/ denominator degree", sympy.degree(sympy.expand(sympy.fraction(G3["MSL"][0])[1]), s))
+G3 = {topology.resized(3): closed_form(topology.resized(3)) for topology in G2}
+G_msl3 = G3[sp.Topology.msl(3)][0]
+show(r"G_{MPF,3}(s)", G3[sp.Topology.mpf(3)][0])
+print("MSL, m = 3: numerator degree", sympy.degree(sympy.fraction(G_msl3)[0], s),
+      "/ denominator degree", sympy.degree(sympy.expand(sympy.fraction(G_msl3)[1]), s))
 
 # %% [markdown]
 # The symbolic form agrees with the numeric state space (`sp.closed_loop`, evaluated by a
@@ -87,14 +91,14 @@ print("MSL, m = 3: numerator degree", sympy.degree(sympy.fraction(G3["MSL"][0])[
 # %%
 lin = sp.ovm().linearize(15.0)
 omega = np.array([0.05, 0.3, 1.0, 4.0])
-for name, (G, gains) in G3.items():
-    plant = sp.assemble(name, 3, lin)
+for topology, (G, gains) in G3.items():
+    plant = sp.assemble(topology, lin)
     K = sp.LQRDesign()(plant)
     values = dict(zip(gains, K.ravel()))
     values.update(dict(zip(alpha, lin.alphas)))
     G_num = sympy.lambdify(s, G.subs(values), "numpy")
     error = np.abs(G_num(1j * omega) - sp.closed_loop(plant, K).frequency_response(omega)).max()
-    print(f"{name}, m = 3: max |symbolic - state space| = {error:.1e}")
+    print(f"{topology.name}, m = 3: max |symbolic - state space| = {error:.1e}")
     assert error < 1e-10
 
 # %% [markdown]
@@ -139,8 +143,8 @@ for model in (sp.ovm(), sp.cacc()):
 
 # %%
 show("G_{HDV}(0)", G_hdv.subs(s, 0))
-for (name, m), (G, gains) in {**{(n, 2): g for n, g in G2.items()}, **{(n, 3): g for n, g in G3.items()}}.items():
-    show(rf"G_{{{name},{m}}}(0)", sympy.cancel(G.subs(s, 0)))
+for topology, (G, gains) in {**G2, **G3}.items():
+    show(rf"G_{{{topology.name},{topology.size}}}(0)", sympy.cancel(G.subs(s, 0)))
 
 # %% [markdown]
 # The physical reason: at a steady state every derivative vanishes, and
@@ -150,8 +154,8 @@ for (name, m), (G, gains) in {**{(n, 2): g for n, g in G2.items()}, **{(n, 3): g
 # $(A - BK)\,x + H\,\tilde v_p = 0$ for an MSL platoon of two shows exactly that:
 
 # %%
-A, B, H, C = sp.assemble_symbolic(Topology.msl(2))
-K = sympy.Matrix([G2["MSL"][1]])
+A, B, H, C = sp.assemble_symbolic(sp.Topology.msl(2))
+K = sympy.Matrix([G2[sp.Topology.msl(2)][1]])
 steady = sympy.simplify((A - B * K).LUsolve(-H))
 show(r"x_{ss} / \tilde v_p = [\tilde s_1, \tilde v_1, \tilde s_2, \tilde v_2]^\top", steady.T)
 
@@ -182,10 +186,11 @@ show("c_{HDV}", sympy.factor(series.coeff(w, 2)))
 # %%
 rows = []
 subsystems = [("HDV", lin.transfer_function()), ("CACC", sp.cacc().linearize(15.0).transfer_function())]
-for name in ("MPF", "MSL"):
-    for m in (2, 3, 4):
-        plant = sp.assemble(name, m, lin)
-        subsystems.append((f"{name}, m = {m}", sp.closed_loop(plant, sp.LQRDesign()(plant))))
+for topology in (sp.Topology.mpf(4), sp.Topology.msl(4)):
+    for shape in topology.platoons:  # the platoon shapes of sizes m = 2, 3, 4
+        plant = sp.assemble(shape, lin)
+        loop = sp.closed_loop(plant, sp.LQRDesign()(plant))
+        subsystems.append((f"{topology.name}, m = {shape.size} ({shape})", loop))
 for label, G in subsystems:
     g = G.taylor()
     rational = G.transfer_function() if hasattr(G, "transfer_function") else G
