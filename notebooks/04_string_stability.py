@@ -32,19 +32,23 @@ import pandas as pd
 
 import symplatoon as sp
 import symplatoon.plotting
-from symplatoon.topology import Topology
+from symplatoon.spectra import SubsystemSpectra
 
 plt.rcParams["figure.dpi"] = 72  # keeps the committed notebook small
 
 # %% [markdown]
 # ## Fig. 2
 #
-# `sp.StringStabilityAnalysis(strategy, 8)` designs the LQR gain of every platoon size up to 8 and
-# computes each sub-system's frequency response once; every $(p, M)$ afterwards is a weighted sum.
-# One panel per $M$; solid curves are string stable, dashed ones are not.
+# A topology is an `sp.Topology`: `sp.Topology.cacc()` (no platoons), `sp.Topology.mpf(M)` and
+# `sp.Topology.msl(M)`. `sp.StringStabilityAnalysis(sp.Topology.msl(8))` designs the LQR gain of
+# every platoon the topology forms (sizes 2..8) and computes each sub-system's frequency response
+# once; every $(p, M)$ afterwards is a weighted sum. A one-sided topology (MPF, MSL) covers every
+# smaller $M$ too: `analysis.at(p, M)` with $M \le 8$. One panel per $M$; solid curves are string
+# stable, dashed ones are not.
 
 # %%
-analyses = {name: sp.StringStabilityAnalysis(name, 8) for name in ("CACC", "MPF", "MSL")}
+topologies = (sp.Topology.cacc(), sp.Topology.mpf(8), sp.Topology.msl(8))
+analyses = [sp.StringStabilityAnalysis(topology) for topology in topologies]
 for M in (4, 6, 8):
     fig = symplatoon.plotting.fig2_panel(analyses, M)
     plt.show()
@@ -57,16 +61,16 @@ for M in (4, 6, 8):
 # on the paper's 10 % grid -- the number one reads off Fig. 2.
 
 # %%
-paper = {(4, "MSL"): 0.3, (4, "MPF"): 0.4, (4, "CACC"): 0.5, (6, "MSL"): 0.2, (8, "MSL"): 0.2}
+paper = {(4, "MSL"): 0.3, (4, "MPF"): 0.4, (4, "CACC"): 0.5, (6, "MSL"): 0.2, (8, "MSL"): 0.2}  # (M, topology)
 rows = []
 for M in (4, 6, 8):
-    for name, analysis in analyses.items():
-        crit = analysis.critical_penetration(M)
-        rows.append({"M": M, "strategy": name, "strict": crit.critical, "10% grid": crit.grid_critical,
-                     "paper (Fig. 2)": paper.get((M, name)), "monotone": crit.monotone})
+    for analysis in analyses:
+        crit = analysis.critical_penetration(M)  # crit.topology: MPF(M), MSL(M) or CACC
+        rows.append({"M": M, "topology": crit.topology.name, "strict": crit.critical, "10% grid": crit.grid_critical,
+                     "paper (Fig. 2)": paper.get((M, crit.topology.name)), "monotone": crit.monotone})
 table = pd.DataFrame(rows)
 assert all(row["10% grid"] == row["paper (Fig. 2)"] for row in rows if row["paper (Fig. 2)"] is not None)
-table.pivot(index="M", columns="strategy", values=["strict", "10% grid", "paper (Fig. 2)"])
+table.pivot(index="M", columns="topology", values=["strict", "10% grid", "paper (Fig. 2)"])
 
 # %% [markdown]
 # Every reading of the paper is reproduced. The strict rates say more than the 10 % grid can:
@@ -82,7 +86,7 @@ table.pivot(index="M", columns="strategy", values=["strict", "10% grid", "paper 
 # leaves. MSL, $M = 4$:
 
 # %%
-msl = analyses["MSL"]
+msl = analyses[2]  # MSL, analysed up to M = 8; used at M = 4 below
 p_crit = msl.critical_penetration(4).critical
 rates = [0.20, 0.22, 0.225, round(p_crit, 4), 0.25]
 rows = []
@@ -111,16 +115,17 @@ pd.DataFrame(rows)
 # decides the low-frequency side analytically (the sign of $\sum_k p_k c_k$) and uses the grid and
 # `tolerance_db` (default $10^{-6}$ dB, a rounding allowance) only for interior peaks.
 #
-# First the library's verdict: the strict critical rate does **not** move when the tolerance is
-# raised to 1 dB or the grid starts a thousand times higher (`sp.TrafficSetup(tolerance_db=...,
-# omega_min=...)`).
+# Both are options of the criterion, not of the traffic: `sp.CriterionOptions(tolerance_db=...,
+# omega_min=...)`, passed to the analysis as `options=`. First the library's verdict: the strict
+# critical rate does **not** move when the tolerance is raised to 1 dB or the grid starts a
+# thousand times higher.
 
 # %%
 rows = []
 for tolerance_db in (0.0, 1e-6, 1.0):
     for omega_min in (1e-4, 1e-2, 1e-1):
-        setup = sp.TrafficSetup(tolerance_db=tolerance_db, omega_min=omega_min)
-        crit = sp.StringStabilityAnalysis(Topology.msl(4), setup).critical_penetration(4)
+        options = sp.CriterionOptions(tolerance_db=tolerance_db, omega_min=omega_min)
+        crit = sp.StringStabilityAnalysis(sp.Topology.msl(4), options=options).critical_penetration()
         rows.append({"tolerance_db": tolerance_db, "omega_min": omega_min, "strict": crit.critical,
                      "10% grid": crit.grid_critical})
 robust = pd.DataFrame(rows)
@@ -153,3 +158,50 @@ grid_only = pd.DataFrame(
 grid_only.index.name = "tolerance_db"
 print(f"analytic (library) strict rate: {p_crit:.4f}")
 grid_only
+
+# %% [markdown]
+# ## Beyond MPF and MSL
+#
+# MPF and MSL are the two extremes of one family. With leading cruise control a CAV may monitor
+# $a$ HDVs ahead of it and $b$ behind it, with either law for its input ("replace":
+# $\dot v = u$; "add": $\dot v = f_{HDV} + u$): `sp.Topology.lcc(a, b, law)`, maximum platoon
+# size $M = a + b + 1$. MPF($M$) is $(M - 1, 0, \text{replace})$ and MSL($M$) is
+# $(0, M - 1, \text{add})$. The topology decides which platoon shapes form and how often
+# (`topology.weights(p)`, eq. 16 generalised); the LQR weights stay $Q = I$, $R = 1$.
+#
+# Every split $a + b = 3$ ($M = 4$) under both laws: eight topologies whose analyses share one
+# `SubsystemSpectra`, built on the union of their sub-systems, so each platoon shape is designed
+# once.
+
+# %%
+splits = [sp.Topology.lcc(a, 3 - a, law) for law in ("replace", "add") for a in (3, 2, 1, 0)]
+spectra = SubsystemSpectra(sp.TrafficSetup(), [key for topology in splits for key in topology.subsystems()])
+rows = []
+for topology in splits:
+    crit = sp.StringStabilityAnalysis(topology, spectra=spectra).critical_penetration()
+    rows.append({"ahead": topology.ahead, "behind": topology.behind, "law": topology.cav_law,
+                 "topology": topology.label, "strict": crit.critical, "10% grid": crit.grid_critical,
+                 "monotone": crit.monotone})
+lcc = pd.DataFrame(rows)
+print(f"{len(spectra.keys) - 2} platoon shapes designed once for {len(splits)} topologies")
+strict = lcc.set_index(["ahead", "behind", "law"])["strict"]
+assert splits[0] == sp.Topology.mpf(4) and splits[-1] == sp.Topology.msl(4)
+assert strict[(3, 0, "replace")] == table.set_index(["M", "topology"]).loc[(4, "MPF"), "strict"]
+assert strict[(0, 3, "add")] == table.set_index(["M", "topology"]).loc[(4, "MSL"), "strict"]
+assert lcc["monotone"].all()
+lcc.pivot(index=["ahead", "behind"], columns="law", values="strict").sort_index(ascending=[False, True])[["replace", "add"]]
+
+# %% [markdown]
+# The two endpoints are the paper's topologies and give back their rates (MPF 34.3 %, MSL
+# 22.5 %). In between, under either law the critical rate falls as the monitored HDVs move from
+# ahead of the CAV to behind it, and at every split the replacing law needs fewer CAVs than the
+# additive one -- so, on this linear mean-field criterion and with these LQR weights, a CAV at the
+# head of its platoon that replaces its own law (0 ahead, 3 behind, "replace") needs only about
+# 10 %, fewer than either paper topology.
+
+# %%
+for law in ("replace", "add"):
+    by_behind = strict.xs(law, level="law").sort_index(level="behind")
+    assert by_behind.is_monotonic_decreasing, law
+assert all(strict[(a, 3 - a, "replace")] < strict[(a, 3 - a, "add")] for a in range(4))
+assert strict.idxmin() == (0, 3, "replace") and strict.min() < min(strict[(3, 0, "replace")], strict[(0, 3, "add")])
