@@ -39,14 +39,14 @@ import pandas as pd
 
 import symplatoon as sp
 import synthesis
+from symplatoon.composition import random_placement
 from symplatoon.design import H2Design, HinfDesign, LQRDesign, StructuredHinfDesign
 from symplatoon.simulation import Simulator
-from symplatoon.traffic import random_placement
-from symplatoon.topology import Topology
 
 plt.rcParams["figure.dpi"] = 72  # keeps the committed notebook small
 setup = sp.TrafficSetup()  # OVM HDVs at v* = 15 m/s, N = 1000
 MAX_M = 6
+mpf, msl = sp.Topology.mpf(MAX_M), sp.Topology.msl(MAX_M)  # their platoons: sizes m = 2..6
 
 # %% [markdown]
 # ## Designing the platoons once
@@ -54,31 +54,33 @@ MAX_M = 6
 # `TrafficSetup.gain` calls the design every time a platoon is needed, and both the analysis and
 # the simulator ask for every size $m = 2..M$. The LMI designs take a fraction of a second per
 # platoon, the non-smooth search a few seconds per topology, so each design is run once per
-# platoon: `TrafficSetup.precomputed(topologies, M)` returns the setup with a
-# `PrecomputedDesign`, which looks the gains up (and refuses a plant it was not computed for).
+# platoon: `TrafficSetup.precomputed(topologies)` returns the setup with a `PrecomputedDesign`
+# holding the gains of every platoon shape those topologies form (for `sp.Topology.mpf(6)`:
+# the MPF platoons of sizes 2..6), which looks the gains up (and refuses a plant it was not
+# computed for).
 #
 # The non-smooth structured design is run once, on MPF, where it matters (on MSL the LQR stays
 # the best design, see `docs/controllers.md`).
 
 # %%
 def designed(design, topology):
-    """``setup`` with ``design`` run once for the ``topology`` platoons m = 2..MAX_M."""
-    return dataclasses.replace(setup, design=design).precomputed([topology], MAX_M)
+    """``setup`` with ``design`` run once for every platoon of ``topology`` (m = 2..MAX_M)."""
+    return dataclasses.replace(setup, design=design).precomputed([topology])
 
 
 designs = {"LQR": LQRDesign(), "H2": H2Design(), "Hinf": HinfDesign(),
            "Hinf k=1 convex": StructuredHinfDesign(neighbours=1, method="block-lyapunov")}
-cases = {("MPF", name): designed(design, "MPF") for name, design in designs.items()}
-cases[("MPF", "Hinf k=1 nonsmooth")] = designed(StructuredHinfDesign(neighbours=1, method="nonsmooth"), "MPF")
-cases.update({("MSL", name): designed(design, "MSL") for name, design in designs.items()})
+cases = {(mpf, name): designed(design, mpf) for name, design in designs.items()}
+cases[(mpf, "Hinf k=1 nonsmooth")] = designed(StructuredHinfDesign(neighbours=1, method="nonsmooth"), mpf)
+cases.update({(msl, name): designed(design, msl) for name, design in designs.items()})
 
 
 def gain(key, m):
     """The gain of case ``key`` for its topology's platoon of size ``m`` (a look-up)."""
-    return cases[key].gain(setup.plant(key[0], m))
+    return cases[key].gain(setup.plant(key[0].resized(m)))
 
 
-pd.Series({f"{t} {n}": case.design.seconds for (t, n), case in cases.items()}, name="design time m = 2..6 (s)").round(2)
+pd.Series({f"{t.name} {n}": case.design.seconds for (t, n), case in cases.items()}, name="design time m = 2..6 (s)").round(2)
 
 # %% [markdown]
 # The structured gains really are sparse: an MPF CAV with $k = 1$ uses only its own gap and
@@ -88,8 +90,8 @@ pd.Series({f"{t} {n}": case.design.seconds for (t, n), case in cases.items()}, n
 # independent route to the same controller.
 
 # %%
-print(np.round(gain(("MPF", "Hinf k=1 nonsmooth"), 4), 3))
-for topology in ("MPF", "MSL"):
+print(np.round(gain((mpf, "Hinf k=1 nonsmooth"), 4), 3))
+for topology in (mpf, msl):
     for m in range(2, MAX_M + 1):
         K_h2, K_lqr = gain((topology, "H2"), m), gain((topology, "LQR"), m)
         assert np.linalg.norm(K_h2 - K_lqr) <= 1e-4 * np.linalg.norm(K_lqr)  # the LMI solver's accuracy
@@ -100,16 +102,17 @@ for topology in ("MPF", "MSL"):
 # For every design: the platoon's H-infinity norm $\|G_M\|_\infty$ (`synthesis.hinf_norm`,
 # Hamiltonian bisection, on `sp.closed_loop(plant, K)`) and where it peaks, the control effort
 # (H2 norm from $v_p$ to $u = -Kx$), and the strict critical penetration rate of the mixed flow
-# (`sp.StringStabilityAnalysis(topology, 6, setup).critical_penetration(M)` on the precomputed setup).
+# (`sp.StringStabilityAnalysis(topology, setup).critical_penetration(M)` with the topology of
+# size 6 and the precomputed setup; the MPF and MSL analyses cover every $M \le 6$).
 
 # %%
-analyses = {key: sp.StringStabilityAnalysis(key[0], MAX_M, case) for key, case in cases.items()}
+analyses = {key: sp.StringStabilityAnalysis(key[0], case) for key, case in cases.items()}
 rows = []
 for M in (4, 6):
     for (topology, name), case in cases.items():
-        loop = case.closed_loop(topology, M)
+        loop = case.closed_loop(topology.resized(M))
         norm = synthesis.hinf_norm(loop.A, loop.H, loop.C)
-        rows.append({"M": M, "topology": topology, "design": name, "||G_M||inf": norm.norm,
+        rows.append({"M": M, "topology": topology.name, "design": name, "||G_M||inf": norm.norm,
                      "peak at (rad/s)": norm.peak_frequency, "G_M(0)": loop.dc_gain,
                      "effort (H2, v_p -> u)": synthesis.h2_norm(loop.A, loop.H, -gain((topology, name), M)),
                      "critical p": analyses[(topology, name)].critical_penetration(M).critical})
@@ -161,16 +164,16 @@ omega = np.logspace(-3, 1, 400)
 hdv = sp.car_following_transfer_function(setup.hdv_linearization)
 fig, axes = plt.subplots(1, 2, figsize=(11, 3.6), sharey=True)
 coefficients = {"one HDV": hdv.low_frequency_coefficient}
-for ax, topology in zip(axes, ("MPF", "MSL")):
+for ax, topology in zip(axes, (mpf, msl)):
     ax.semilogx(omega, hdv.magnitude_db(omega), "k--", label="one HDV")
     for (t, name), case in cases.items():
         if t == topology and name != "H2":  # H2 = LQR
-            loop = case.closed_loop(topology, MAX_M)
+            loop = case.closed_loop(topology)  # the full-size platoon, m = MAX_M
             assert abs(loop.dc_gain - 1.0) < 1e-9
-            coefficients[f"{topology} {name}"] = loop.low_frequency_coefficient
+            coefficients[f"{topology.name} {name}"] = loop.low_frequency_coefficient
             ax.semilogx(omega, loop.magnitude_db(omega), label=name)
     ax.axhline(0.0, color="k", lw=0.8)
-    ax.set(title=f"{topology} platoon, m = {MAX_M}", xlabel="frequency (rad/s)", ylim=(-8, 2.5))
+    ax.set(title=f"{topology.name} platoon, m = {MAX_M}", xlabel="frequency (rad/s)", ylim=(-8, 2.5))
     ax.legend(fontsize=8)
 axes[0].set_ylabel("|G(jw)| (dB)")
 plt.show()
@@ -199,7 +202,7 @@ pd.Series(coefficients, name="low-frequency coefficient c").round(3)
 P = 0.2
 fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
 verdict = {}
-for ax, topology in zip(axes, ("MPF", "MSL")):
+for ax, topology in zip(axes, (mpf, msl)):
     for (t, name), analysis in analyses.items():
         result = analysis.at(P, MAX_M)
         verdict[(t, name)] = result.stable
@@ -207,16 +210,16 @@ for ax, topology in zip(axes, ("MPF", "MSL")):
             ax.semilogx(result.omega, result.magnitude_db, "-" if result.stable else "--",
                         label=f"{name} (peak {result.peak_db:.3g} dB)")
     ax.axhline(0.0, color="k", lw=0.8)
-    ax.set(title=f"{topology}, M = {MAX_M}, p = {P}", xlabel="frequency (rad/s)", xlim=(1e-3, 10), ylim=(-400, 200))
+    ax.set(title=f"{topology.label}, p = {P}", xlabel="frequency (rad/s)", xlim=(1e-3, 10), ylim=(-400, 200))
     ax.legend(fontsize=8)
 axes[0].set_ylabel("aggregate magnitude (dB)")
 plt.show()
-assert [key for key, stable in verdict.items() if stable] == [("MPF", "Hinf k=1 nonsmooth"), ("MSL", "LQR"), ("MSL", "H2")]
+assert [key for key, stable in verdict.items() if stable] == [(mpf, "Hinf k=1 nonsmooth"), (msl, "LQR"), (msl, "H2")]
 
 # %% [markdown]
 # ## In simulation
 #
-# The nonlinear simulator takes the same setups: `Simulator(strategy, M, setup=...)`.
+# The nonlinear simulator takes the same setups: `Simulator(topology, setup=...)`.
 # Five random placements of 100 vehicles at $p = 0.2$, shared by every design, under the paper's
 # head perturbation (eq. 30); the mean SD and MAD (eq. 31-32), with pure CACC for reference.
 
@@ -224,11 +227,12 @@ assert [key for key, stable in verdict.items() if stable] == [("MPF", "Hinf k=1 
 placements = random_placement(100, P, seed=0, n_runs=5)
 rows = []
 for (topology, name), case in cases.items():
-    result = Simulator(topology, MAX_M, setup=case).run(placements)
+    result = Simulator(topology, setup=case).run(placements)
     assert not result.collision.any()
-    rows.append({"topology": topology, "design": name, "SD": result.sd.mean(), "MAD": result.mad.mean(),
-                 "critical p (M = 6)": crit[(MAX_M, topology, name)], "stable at p = 0.2": verdict[(topology, name)]})
-cacc = Simulator(Topology.cacc(), setup=setup).run(placements)
+    rows.append({"topology": topology.name, "design": name, "SD": result.sd.mean(), "MAD": result.mad.mean(),
+                 "critical p (M = 6)": crit[(MAX_M, topology.name, name)],
+                 "stable at p = 0.2": verdict[(topology, name)]})
+cacc = Simulator(sp.Topology.cacc(), setup=setup).run(placements)
 rows.append({"topology": "CACC", "design": "-", "SD": cacc.sd.mean(), "MAD": cacc.mad.mean()})
 simulated = pd.DataFrame(rows).set_index(["topology", "design"])
 simulated.round(3)
@@ -241,8 +245,8 @@ simulated.round(3)
 # than pure CACC.
 
 # %%
-for topology in ("MPF", "MSL"):
-    block = simulated.loc[topology].drop(index="H2").sort_values("critical p (M = 6)")
-    assert block["SD"].is_monotonic_increasing and block["MAD"].is_monotonic_increasing, topology
+for topology in (mpf, msl):
+    block = simulated.loc[topology.name].drop(index="H2").sort_values("critical p (M = 6)")
+    assert block["SD"].is_monotonic_increasing and block["MAD"].is_monotonic_increasing, topology.label
 assert simulated["SD"].idxmin() == ("MPF", "Hinf k=1 nonsmooth")
 assert simulated.loc[("MSL", "Hinf k=1 convex"), "SD"] > cacc.sd.mean()
