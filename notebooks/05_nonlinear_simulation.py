@@ -41,9 +41,9 @@ import symplatoon as sp
 from symplatoon.simulation import (SimulationConfig, Simulator, Sinusoid, harmonic_amplitude,
                                    predicted_amplification, simulate)
 from symplatoon.simulation.plots import figure3, figure4
+from symplatoon.composition import decompose, random_placement
+from symplatoon.realisation import string_frequency_response, string_stability_of
 from symplatoon.simulation.reproduce import figure3_runs, figure4_runs, figure4_summary
-from symplatoon.traffic import decompose, random_placement, string_frequency_response, string_stability_of
-from symplatoon.topology import Topology
 
 plt.rcParams["figure.dpi"] = 72  # keeps the committed notebook small
 setup = sp.TrafficSetup()  # the paper's models at v* = 15 m/s; shared, so they are linearized once
@@ -51,21 +51,23 @@ setup = sp.TrafficSetup()  # the paper's models at v* = 15 m/s; shared, so they 
 # %% [markdown]
 # ## One run
 #
-# `simulate(strategy, M, p, seed=...)` draws a random placement of $\mathrm{round}(pN)$ CAVs and
-# integrates it under the paper's perturbation. The result holds the indexes of eq. 31-32 (SD and
-# MAD, summed over all samples and vehicles as the paper prints them), the head-to-tail
-# amplification of the peak velocity deviation, the smallest gap and the collision check.
+# `simulate(topology, p, seed=...)` draws a random placement of $\mathrm{round}(pN)$ CAVs and
+# integrates it under the paper's perturbation, here with `sp.Topology.msl(6)`. The result holds
+# the indexes of eq. 31-32 (SD and MAD, summed over all samples and vehicles as the paper prints
+# them), the head-to-tail amplification of the peak velocity deviation, the smallest gap and the
+# collision check.
 
 # %%
-run = simulate(Topology.msl(6), 0.2, seed=0, n_vehicles=100, setup=setup, config=SimulationConfig(duration=150.0))
+run = simulate(sp.Topology.msl(6), 0.2, seed=0, n_vehicles=100, setup=setup, config=SimulationConfig(duration=150.0))
 run.summary()
 
 # %% [markdown]
 # ## Fig. 3: velocity fields, $M = 6$
 #
 # `figure3_runs` simulates one placement of 100 vehicles at 10 % and 20 %, the **same placement**
-# for CACC, MPF and MSL, and records the trajectories; `figure3` draws them on one colour scale
-# (head at the bottom, white marks at the right edge: the CAVs).
+# for CACC, MPF and MSL, and records the trajectories (a dict keyed by `(topology, p)`); `figure3`
+# draws them on one colour scale (head at the bottom, black triangles just right of each map: the
+# CAVs).
 
 # %%
 runs3 = figure3_runs(setup=setup)
@@ -73,26 +75,26 @@ fig = figure3(runs3)
 plt.show()
 
 # %% [markdown]
-# The paper reads Fig. 3 as: at 10 % none of the three strategies is string stable; at 20 % MSL
+# The paper reads Fig. 3 as: at 10 % none of the three topologies is string stable; at 20 % MSL
 # is, MPF and CACC are not; and at either rate MPF and MSL damp the wave better than CACC, MSL
 # most. A 100-vehicle string hit by one short dip does not show string (in)stability by itself
-# (the dip is broadband and every strategy shrinks its peak over 100 vehicles), so the table
+# (the dip is broadband and every topology shrinks its peak over 100 vehicles), so the table
 # puts two numbers next to each panel: the SD of the simulated velocities, and the exact linear
 # verdict of that very placement (`string_stability_of`: the product of its sub-systems'
 # transfer functions, no mean-field approximation).
 
 # %%
 rows = []
-for (strategy, p), result in runs3.items():
+for (topology, p), result in runs3.items():
     exact = string_stability_of(result.decompositions[0], setup)
-    rows.append({"strategy": strategy, "p": p, "SD": result.sd[0], "MAD": result.mad[0],
+    rows.append({"topology": topology.name, "p": p, "SD": result.sd[0], "MAD": result.mad[0],
                  "peak amplification": result.amplification[0], "collision": bool(result.collision[0]),
                  "linear peak (dB)": exact.peak_db, "linear verdict": "stable" if exact.stable else "unstable"})
 table3 = pd.DataFrame(rows)
 for p in (0.1, 0.2):
-    sd = table3[table3["p"] == p].set_index("strategy")["SD"]
+    sd = table3[table3["p"] == p].set_index("topology")["SD"]
     assert sd["MSL"] < sd["MPF"] < sd["CACC"]
-verdicts = table3.set_index(["strategy", "p"])["linear verdict"]
+verdicts = table3.set_index(["topology", "p"])["linear verdict"]
 assert (verdicts == "stable").sum() == 1 and verdicts[("MSL", 0.2)] == "stable"
 assert not table3["collision"].any()
 table3
@@ -104,9 +106,10 @@ table3
 # ## Fig. 4: SD and MAD against the penetration rate
 #
 # `figure4_runs` simulates every rate of 10 %..90 % with `placements` random placements (shared by
-# the strategies), CACC once and MPF / MSL for $M = 4, 6, 8$; `figure4_summary` gives the mean,
-# standard deviation and 10-90 % band per point. The numba backend (when installed) runs these
-# batches; its first call compiles the loop.
+# the topologies), CACC once and MPF / MSL for $M = 4, 6, 8$, one row per run with the topology
+# columns (`topology`, `ahead`, `behind`, `cav_law`, `mps`; CACC has `mps` 1); `figure4_summary`
+# gives the mean, standard deviation and 10-90 % band per point. The numba backend (when
+# installed) runs these batches; its first call compiles the loop.
 
 # %%
 PLACEMENTS = 5
@@ -114,7 +117,7 @@ runs4 = figure4_runs(placements=PLACEMENTS, seed=0, setup=setup)
 summary = figure4_summary(runs4)
 fig = figure4(summary)
 plt.show()
-label = [s if s == "CACC" else f"{s} M={int(m)}" for s, m in zip(summary["strategy"], summary["mps"])]
+label = [sp.Topology.from_dict(row).label for row in summary.to_dict("records")]  # "CACC", "MPF (M = 4)", ...
 sd_table = summary.assign(curve=label).pivot(index="penetration", columns="curve", values="sd_mean")
 mad_table = summary.assign(curve=label).pivot(index="penetration", columns="curve", values="mad_mean")
 sd_table.round(2)
@@ -125,7 +128,7 @@ sd_table.round(2)
 # 1. SD and MAD decrease as the penetration rate grows (every curve);
 # 2. MSL damps better than MPF, and both better than CACC (here at every $M$ and every rate up
 #    to 80 %, in particular MSL < MPF < CACC at $p = 0.2$, $M = 6$; at 90 % nearly every CAV follows
-#    a CAV, so the strategies hardly differ: MPF and MSL are within 0.5 % of each other, and on
+#    a CAV, so the topologies hardly differ: MPF and MSL are within 0.5 % of each other, and on
 #    MAD MPF is marginally lower);
 # 3. a larger $M$ lowers SD and MAD, for MPF and MSL alike;
 # 4. beyond $M = 6$ MPF gains little, less than MSL does.
@@ -144,8 +147,8 @@ for table in (sd_table, mad_table):
     assert np.allclose(msl[~upto_80], mpf[~upto_80], rtol=5e-3), "2. ... and within 0.5 % at 90 %"
     assert (np.diff(mpf, axis=1) <= 1e-12).all() and (np.diff(msl, axis=1) <= 1e-12).all(), "3. larger M helps"
     assert mpf[0, 1] - mpf[0, 2] < msl[0, 1] - msl[0, 2], "4. at 10 %, MPF gains less than MSL from M = 6 to 8"
-at_02 = pd.DataFrame({"SD": sd_table.loc[0.2, ["CACC", "MPF M=6", "MSL M=6"]],
-                      "MAD": mad_table.loc[0.2, ["CACC", "MPF M=6", "MSL M=6"]]})
+at_02 = pd.DataFrame({"SD": sd_table.loc[0.2, ["CACC", "MPF (M = 6)", "MSL (M = 6)"]],
+                      "MAD": mad_table.loc[0.2, ["CACC", "MPF (M = 6)", "MSL (M = 6)"]]})
 assert at_02["SD"].is_monotonic_decreasing and at_02["MAD"].is_monotonic_decreasing
 assert summary["collisions"].sum() == 0
 at_02
@@ -167,15 +170,16 @@ at_02
 
 # %%
 OMEGA, DURATION = 0.3, 200.0
-strings = {"50 HDVs": decompose(np.zeros(50, bool), Topology.msl(6)),
-           "MSL M=6, p=0.2": decompose(random_placement(50, 0.2, seed=3), Topology.msl(6))}
+msl6 = sp.Topology.msl(6)
+strings = {"50 HDVs": decompose(np.zeros(50, bool), msl6),
+           "MSL M=6, p=0.2": decompose(random_placement(50, 0.2, seed=3), msl6)}
 head = Sinusoid(setup.v_eq, 0.01, OMEGA)
 
 
 def simulated_amplification(**settings):
     """Steady-state |v~_N| / |v~_0| at OMEGA of every string, under SimulationConfig(**settings)."""
     config = SimulationConfig(duration=DURATION, record=True, **settings)
-    result = Simulator(Topology.msl(6), setup, config).run(list(strings.values()), head)
+    result = Simulator(msl6, setup, config).run(list(strings.values()), head)
     amplitude = harmonic_amplitude(result.t, result.v - result.v_eq, OMEGA, t_start=DURATION - 4 * 2 * np.pi / OMEGA)
     return amplitude[:, -1] / amplitude[:, 0]
 
@@ -217,7 +221,7 @@ relative.round(4)  # relative differences in %
 
 # %% [markdown]
 # So the paper's $\Delta t = 0.1$ s slightly under-states how much an unstable string amplifies
-# (at this frequency); the conclusions of Fig. 3 and Fig. 4 compare strategies under the same
+# (at this frequency); the conclusions of Fig. 3 and Fig. 4 compare topologies under the same
 # scheme and are not affected, but a quantitative comparison with the linear criterion should
 # use RK4 or a finer step.
 #
@@ -235,7 +239,7 @@ placements = random_placement(100, 0.2, seed=7, n_runs=20)
 backends = ("numpy", "numba") if importlib.util.find_spec("numba") else ("numpy",)  # numba: pip install ".[fast]"
 results, seconds = {}, {}
 for backend in backends:
-    simulator = Simulator(Topology.mpf(6), setup, SimulationConfig(backend=backend))
+    simulator = Simulator(sp.Topology.mpf(6), setup, SimulationConfig(backend=backend))
     start = time.perf_counter()
     results[backend] = simulator.run(placements)
     seconds[backend] = time.perf_counter() - start
