@@ -51,7 +51,7 @@ Examples
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal, NamedTuple, Union
 
@@ -240,6 +240,22 @@ class Topology:
             raise ParameterError(f"mps must equal ahead + behind + 1 = {topology.size} for "
                                  f"{topology.name}; got {mps}")
         return topology
+
+    @classmethod
+    def named(cls, name: object, sizes: Iterable[int], *, ahead: int | None = None, behind: int | None = None,
+              cav_law: str | None = None) -> list[Topology]:
+        """Every topology a name stands for: MPF and MSL at each of ``sizes``, CACC once, LCC from its slots.
+
+        Examples
+        --------
+        >>> [t.label for t in Topology.named("MSL", [4, 6])], Topology.named("CACC", [4, 6])
+        (['MSL (M = 4)', 'MSL (M = 6)'], [Topology(ahead=0, behind=0, cav_law='replace')])
+        >>> Topology.named("LCC", [4, 6], ahead=1, behind=1)
+        [Topology(ahead=1, behind=1, cav_law='replace')]
+        """
+        if str(getattr(name, "value", name)).upper() == "LCC":
+            return [cls.parse(name, ahead=ahead, behind=behind, cav_law=cav_law)]
+        return list(dict.fromkeys(cls.parse(name, size) for size in sizes))
 
     # -- facts -------------------------------------------------------------------------
     @property

@@ -121,6 +121,33 @@ def topology_from_args(args: argparse.Namespace, name: str | None = None, mps: i
                           cav_law=args.cav_law)
 
 
+def topologies_from_args(args: argparse.Namespace, sizes: Iterable[int]) -> list[Topology]:
+    """Every topology of ``--topology NAME ...``: MPF and MSL at each size, CACC once, LCC from its options.
+
+    A repeated topology is an error (it would run, or print, the same case twice).
+
+    Examples
+    --------
+    >>> args = argparse.Namespace(topology=["CACC", "MSL"], ahead=None, behind=None, cav_law=None)
+    >>> [t.label for t in topologies_from_args(args, [4, 6])]
+    ['CACC', 'MSL (M = 4)', 'MSL (M = 6)']
+    """
+    found: list[Topology] = []
+    for name in args.topology:
+        for topology in Topology.named(name, [_size(size) for size in sizes], ahead=args.ahead, behind=args.behind,
+                                       cav_law=args.cav_law):
+            if topology in found:
+                raise ParameterError(f"--topology: {topology.label} is given twice; give each topology once")
+            found.append(topology)
+    return found
+
+
+def _size(value: int) -> int:
+    from .._validation import max_platoon_size
+
+    return max_platoon_size(value, "--mps")
+
+
 def hdv_from_args(args: argparse.Namespace) -> CarFollowingModel:
     """The HDV model the arguments describe (only OVM and IDM are HDV models)."""
     if args.hdv.lower() not in ("ovm", "idm"):

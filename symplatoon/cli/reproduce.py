@@ -16,7 +16,8 @@ from typing import TYPE_CHECKING
 from ._common import output_directory, progress
 
 if TYPE_CHECKING:
-    from ..stability import CriticalPenetration, StringStabilityAnalysis, TrafficSetup
+    from ..setup import TrafficSetup
+    from ..stability import CriticalPenetration, StringStabilityAnalysis
 
 #: A progress reporter: called with one line per stage.
 Progress = Callable[[str], None]
@@ -27,7 +28,8 @@ PAPER_FIG2_READING: dict[tuple[int, str], float] = {
 }
 FIG2_MPS = (4, 6, 8)
 TABLE_MPS = tuple(range(2, 11))
-STRATEGIES = ("CACC", "MPF", "MSL")
+#: The table's columns: the paper's three topologies (MPF and MSL at every M of the table).
+COLUMNS = ("CACC", "MPF", "MSL")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -41,12 +43,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def critical_table(setup: TrafficSetup) -> tuple[dict[str, StringStabilityAnalysis], list[CriticalPenetration]]:
-    """Analyses per strategy and the critical rates for every (M, strategy) of the table."""
+def critical_table(setup: TrafficSetup) -> tuple[list[StringStabilityAnalysis],
+                                                 dict[tuple[int, str], CriticalPenetration]]:
+    """One analysis per column (the largest M of the table) and the critical rate of every (M, column)."""
     from ..stability import StringStabilityAnalysis
+    from ..topology import Topology
 
-    analyses = {name: StringStabilityAnalysis(name, max(TABLE_MPS), setup) for name in STRATEGIES}
-    rows = [analyses[name].critical_penetration(mps) for mps in TABLE_MPS for name in STRATEGIES]
+    analyses = [StringStabilityAnalysis(Topology.parse(name, max(TABLE_MPS)), setup) for name in COLUMNS]
+    rows = {(mps, name): analysis.critical_penetration(mps)
+            for mps in TABLE_MPS for name, analysis in zip(COLUMNS, analyses)}
     return analyses, rows
 
 
@@ -54,13 +59,12 @@ def _percent(value: float | None, digits: int = 2) -> str:
     return "none" if value is None else f"{100 * value:.{digits}f}%"
 
 
-def format_table(rows: list[CriticalPenetration]) -> str:
+def format_table(by_key: dict[tuple[int, str], CriticalPenetration]) -> str:
     """Human-readable table: strict critical rate and first stable rate on the 10 % grid."""
-    by_key = {(r.mps, r.strategy.value): r for r in rows}
     lines = ["critical CAV penetration rate: strict (bisection, 1e-4) / first stable on the 10% grid",
-             f"{'M':>3} " + "".join(f"{name:>20}" for name in STRATEGIES)]
-    for mps in sorted({r.mps for r in rows}):
-        cells = [f"{_percent(by_key[mps, n].critical)} / {_percent(by_key[mps, n].grid_critical, 0)}" for n in STRATEGIES]
+             f"{'M':>3} " + "".join(f"{name:>20}" for name in COLUMNS)]
+    for mps in sorted({mps for mps, _ in by_key}):
+        cells = [f"{_percent(by_key[mps, n].critical)} / {_percent(by_key[mps, n].grid_critical, 0)}" for n in COLUMNS]
         lines.append(f"{mps:>3} " + "".join(f"{cell:>20}" for cell in cells))
     checks = []
     for (mps, name), expected in PAPER_FIG2_READING.items():
@@ -70,13 +74,15 @@ def format_table(rows: list[CriticalPenetration]) -> str:
     return "\n".join(lines)
 
 
-def _csv(rows: list[CriticalPenetration]) -> str:
+def _csv(rows: dict[tuple[int, str], CriticalPenetration]) -> str:
+    from ..topology import TOPOLOGY_COLUMNS
+
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["mps", "strategy", "critical_penetration", "grid_critical_penetration",
+    writer.writerow(["M", *TOPOLOGY_COLUMNS, "critical_penetration", "grid_critical_penetration",
                      "peak_db_at_critical", "monotone", "reason"])
-    for r in rows:
-        writer.writerow([r.mps, r.strategy.value, "" if r.critical is None else f"{r.critical:.6f}",
+    for (mps, _), r in rows.items():
+        writer.writerow([mps, *r.topology.to_dict().values(), "" if r.critical is None else f"{r.critical:.6f}",
                          "" if r.grid_critical is None else f"{r.grid_critical:.2f}",
                          "" if r.peak_db_at_critical is None else f"{r.peak_db_at_critical:.3e}", r.monotone, r.reason])
     return buffer.getvalue()
@@ -92,7 +98,7 @@ def write_linear_outputs(folder: Path, setup: TrafficSetup, report: Progress | N
     from ..plotting import fig2_panel
 
     if report is not None:
-        report(f"linear analysis: designing {', '.join(STRATEGIES)} platoons 2..{max(TABLE_MPS)}, critical rates")
+        report(f"linear analysis: designing {', '.join(COLUMNS)} platoons 2..{max(TABLE_MPS)}, critical rates")
     analyses, rows = critical_table(setup)
     if report is not None:
         report("drawing Fig. 2")
@@ -106,8 +112,9 @@ def write_linear_outputs(folder: Path, setup: TrafficSetup, report: Progress | N
     (folder / "critical_penetration.csv").write_text(_csv(rows), encoding="utf-8")
     payload = {"setup": {"hdv": setup.hdv.name, "hdv_parameters": setup.hdv.values, "cav": setup.cav.name,
                          "cav_parameters": setup.cav.values, "v_eq": setup.v_eq, "n_vehicles": setup.n_vehicles,
-                         "tolerance_db": setup.tolerance_db, "alphas": setup.hdv_linearization.to_dict()},
-               "rows": [r.to_dict() for r in rows]}
+                         "tolerance_db": analyses[0].options.tolerance_db,
+                         "alphas": setup.hdv_linearization.to_dict()},
+               "rows": [{"M": mps, **r.to_dict()} for (mps, _), r in rows.items()]}
     (folder / "critical_penetration.json").write_text(json.dumps(payload, indent=2, allow_nan=False), encoding="utf-8")
     written += [folder / "critical_penetration.csv", folder / "critical_penetration.json"]
     return written, format_table(rows)
@@ -130,7 +137,7 @@ STAGES: tuple[Callable[[Path, TrafficSetup, Progress | None], tuple[list[Path], 
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..stability import TrafficSetup
+    from ..setup import TrafficSetup
 
     out = output_directory(args.out, "--out")  # before any work: a bad --out fails in a second, not in a minute
     start = time.perf_counter()

@@ -6,8 +6,9 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .._validation import MAX_MPS, max_platoon_size, penetration
-from ._common import QUIET_MPS, add_hdv_arguments, output_directory, print_json, progress, setup_from_args
+from .._validation import penetration
+from ._common import QUIET_MPS, add_hdv_arguments, add_topology_arguments, output_directory, print_json, progress, \
+    setup_from_args, topology_from_args
 
 if TYPE_CHECKING:
     from ..simulation import SimulationResult
@@ -17,10 +18,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "simulate", help="simulate one random placement (nonlinear, head vehicle of eq. 30)",
         description="Simulate N vehicles behind a head vehicle that follows eq. 30, with round(p N) CAVs at "
-                    "random positions, and print SD, MAD (eq. 31-32), the head-to-tail peak amplification "
+                    "random positions, and print SD, MAD (eq. 31-32), the head-to-tail amplification (peak over time) "
                     "and the safety figures.")
-    parser.add_argument("--topology", required=True, help="MPF, MSL or CACC")
-    parser.add_argument("--mps", type=int, required=True, metavar="M", help=f"maximum platoon size, 2 <= M <= {MAX_MPS}")
+    add_topology_arguments(parser)
     parser.add_argument("--penetration", type=float, required=True, metavar="P", help="CAV penetration rate in [0, 1]")
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="placement seed (default: 0)")
     add_run_arguments(parser)
@@ -40,20 +40,20 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..composition import random_placement
     from ..simulation import SimulationConfig, Simulator
-    from ..traffic import random_placement
 
-    mps = max_platoon_size(args.mps, "--mps")
+    topology = topology_from_args(args)
     p = penetration(args.penetration, "--penetration")
     out = None if args.out is None else output_directory(args.out, "--out")
     setup = setup_from_args(args, n_vehicles=args.n_vehicles)
     config = SimulationConfig(duration=args.duration, dt=args.dt, integrator=args.integrator,
                               record=out is not None)
-    if mps > QUIET_MPS:
-        progress(f"designing the platoons 2..{mps}")
-    simulator = Simulator(args.topology, mps, setup, config)
+    if topology.size > QUIET_MPS:
+        progress(f"designing the {len(topology.platoons)} platoons of {topology.label}")
+    simulator = Simulator(topology, setup, config)
     placement = random_placement(setup.n_vehicles, p, seed=args.seed)
-    if mps > QUIET_MPS:
+    if topology.size > QUIET_MPS:
         progress(f"simulating {setup.n_vehicles} vehicles for {config.duration:g} s")
     result = simulator.run(placement)
     summary = result.summary()
@@ -65,9 +65,9 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(summary)
         return 0
-    print(f"{summary['strategy']}, M = {summary['mps']}, p = {args.penetration:g} ({summary['cavs']} CAVs of "
+    print(f"{topology.label}, p = {args.penetration:g} ({summary['cavs']} CAVs of "
           f"{setup.n_vehicles}), {setup.hdv.name} HDVs, seed {args.seed}:")
-    for name in ("sd", "mad", "sd_normalized", "mad_normalized", "peak_amplification", "min_gap", "min_time_headway"):
+    for name in ("sd", "mad", "sd_normalized", "mad_normalized", "amplification", "min_gap", "min_time_headway"):
         value = summary[name]
         print(f"  {name:<19}= {'n/a' if value is None else f'{value:.6g}'}")
     state = summary["status"] if summary["stop_vehicle"] is None else \

@@ -1,0 +1,81 @@
+"""``symplatoon split``: the critical penetration rate of every look-ahead / look-behind split of one M."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from .._validation import MAX_MPS, max_platoon_size
+from ._common import add_hdv_arguments, output_file, print_json, progress, setup_from_args
+
+if TYPE_CHECKING:
+    from ..setup import TrafficSetup
+    from ..splits import SplitStudy
+
+#: The maximum platoon sizes of the ``--figure``.
+FIGURE_MPS = tuple(range(2, 11))
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "split", help="critical penetration rate of every split a + b = M - 1 under both CAV laws",
+        description="The CAV monitors a HDVs ahead and b = M - 1 - a behind; its input replaces its law "
+                    "(dv/dt = u) or adds to the HDV law (dv/dt = f + u). Prints the strict and 10% grid "
+                    "critical rates of all 2M topologies (a = M - 1 with replace is MPF, a = 0 with add is "
+                    "MSL) and marks the best one.")
+    parser.add_argument("--mps", type=int, required=True, metavar="M", help=f"maximum platoon size, 2 <= M <= {MAX_MPS}")
+    add_hdv_arguments(parser)
+    parser.add_argument("--n-vehicles", type=int, default=1000, metavar="N", help="vehicles in the flow (default: 1000)")
+    parser.add_argument("--figure", metavar="PNG",
+                        help="also draw the critical rate against the split for M = 2..10 into PNG (about 30 s)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..splits import split_study
+
+    mps = max_platoon_size(args.mps, "--mps")
+    figure = None if args.figure is None else output_file(args.figure, "--figure")
+    setup = setup_from_args(args, n_vehicles=args.n_vehicles)
+    study = split_study(mps, setup)
+    if figure is not None:
+        _write_figure(figure, setup, study)
+    rows = study.to_dict()
+    if args.json:
+        print_json({"mps": mps, "hdv": setup.hdv.name, "v_eq": setup.v_eq, "n_vehicles": setup.n_vehicles,
+                    "rows": rows, **({"figure": str(figure)} if figure is not None else {})})
+        return 0
+    print(f"Splits of M = {mps}, {setup.hdv.name} HDVs at v* = {setup.v_eq:g} m/s: critical penetration rate, "
+          "strict / first stable on the 10% grid")
+    print(f"  {'ahead':>5} {'behind':>6}  {'law':<8} {'strict':>8} {'grid':>6}  topology")
+    for row, result in zip(rows, study.rows):
+        strict = "none" if row["critical_penetration"] is None else f"{row['critical_penetration']:.4f}"
+        grid = "none" if row["grid_critical_penetration"] is None else f"{row['grid_critical_penetration']:.0%}"
+        mark = "  <- best" if row["best"] else ""
+        print(f"  {row['ahead']:>5} {row['behind']:>6}  {row['cav_law']:<8} {strict:>8} {grid:>6}  "
+              f"{result.topology.label}{mark}")
+    if figure is not None:
+        print(f"wrote {figure}")
+    return 0
+
+
+def _write_figure(path: Path, setup: TrafficSetup, study: SplitStudy) -> None:
+    """Fig.: the strict critical rate against the split for every M of :data:`FIGURE_MPS` (written atomically)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .._files import atomic_path
+    from ..splits import plot_splits, split_study
+
+    studies = []
+    for mps in FIGURE_MPS:
+        progress(f"splits of M = {mps} for the figure")
+        studies.append(study if mps == study.mps else split_study(mps, setup))
+    fig = plot_splits(studies)
+    with atomic_path(path) as temporary:
+        fig.savefig(temporary, dpi=130, format="png")
+    plt.close(fig)
