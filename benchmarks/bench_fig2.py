@@ -5,11 +5,20 @@ the 2000-point frequency grid from 1e-4 to 1e2 rad/s, LQR designs included.
 
 - symplatoon: one ``StringStabilityAnalysis`` per strategy (LQR + batched solves for the
   platoons m = 2..8, once), then ``at(p, M)`` for the 27 (M, p) pairs, peak refinement included.
-- python-control: for every (strategy, M, p), every sub-system of the mixture is rebuilt with
-  ``control.lqr`` / ``control.ss`` / ``control.tf`` and evaluated by ``control.frequency_response``.
+- python-control, fair: what a competent python-control user writes. The HDV and CAV responses
+  once, then per strategy one ``control.lqr`` and one ``control.frequency_response`` per platoon
+  size m = 2..8 (14 LQR designs in all); every (M, p) is a weighted sum of these stored
+  log-magnitudes.
+- python-control, naive: for every (strategy, M, p), every sub-system of the mixture is rebuilt
+  with ``control.lqr`` / ``control.ss`` / ``control.tf`` and evaluated by
+  ``control.frequency_response`` (kept to show what the reuse itself is worth).
 
-Both routes print the largest difference of the grid peaks, so the ratio compares equal work.
-Run: ``python benchmarks/bench_fig2.py [--repeat 3]``. Timings are not asserted anywhere.
+The script checks (``assert``, this is not a test) that the three routes give the same grid
+peaks to 1e-9 (relative), the same verdict for all 81 points and the same first stable rate
+on the 10 % grid for every (strategy, M). Run: ``python benchmarks/bench_fig2.py [--repeat 3]``
+(best of ``repeat`` for symplatoon and the fair route, of ``repeat - 1`` for the naive one; the
+routes take turns, so that a load from other jobs weighs on all of them alike).
+Timings are not asserted anywhere.
 """
 
 from __future__ import annotations
@@ -26,47 +35,114 @@ from symplatoon import StringStabilityAnalysis, TrafficSetup, mixture_weights
 MPS = (4, 6, 8)
 STRATEGIES = ("CACC", "MPF", "MSL")
 RATES = tuple(k / 10 for k in range(1, 10))
+#: Relative agreement required between the grid peaks of the routes.
+PEAK_AGREEMENT = 1e-9
 
 
 def symplatoon_route(setup: TrafficSetup, refine: bool = True) -> dict:
-    peaks = {}
+    """Peak (dB) and verdict per (strategy, M, p)."""
+    out = {}
     for strategy in STRATEGIES:
         analysis = StringStabilityAnalysis(strategy, max(MPS), setup)
         for mps in MPS:
             for p in RATES:
-                peaks[strategy, mps, p] = analysis.at(p, mps, refine=refine).magnitude_db.max()
-    return peaks
+                result = analysis.at(p, mps, refine=refine)
+                out[strategy, mps, p] = (result.magnitude_db.max(), result.stable)
+    return out
 
 
-def control_route(setup: TrafficSetup) -> dict:
-    omega = setup.omega
+def _log_mag(sys, omega):
+    """Natural log of |G(jw)| on ``omega``."""
+    return np.log(np.abs(np.asarray(control.frequency_response(sys, omega).complex).ravel()))
+
+
+def _hdv_cav(setup: TrafficSetup):
     hdv, cav = setup.hdv_linearization, setup.cav_linearization
+    return (control.tf([hdv.alpha3, hdv.alpha1], [1, hdv.alpha2, hdv.alpha1]),
+            control.tf([cav.alpha3, cav.alpha1], [1, cav.alpha2, cav.alpha1]))
 
-    def log_mag(sys):
-        return np.log(np.abs(np.asarray(control.frequency_response(sys, omega).complex).ravel()))
 
-    peaks = {}
+def _platoon(setup: TrafficSetup, strategy: str, m: int):
+    """Closed loop of one platoon of size m under the LQR gain (Q = I, R = 1)."""
+    plant = setup.plant(strategy, m)
+    gain, _, _ = control.lqr(plant.A, plant.B, np.eye(2 * m), np.eye(1))
+    return control.ss(plant.A - plant.B @ gain, plant.H, plant.C, 0)
+
+
+def _verdict(peak_db: float, setup: TrafficSetup) -> bool:
+    """Grid verdict: the aggregate (with its 0 dB limit at w -> 0) never exceeds the tolerance."""
+    return max(peak_db, 0.0) <= setup.tolerance_db
+
+
+def fair_control_route(setup: TrafficSetup) -> dict:
+    """Every sub-system's response computed once and reused across M and p."""
+    omega, scale = setup.omega, setup.n_vehicles * 20 / math.log(10)
+    hdv_tf, cav_tf = _hdv_cav(setup)
+    hdv, cav = _log_mag(hdv_tf, omega), _log_mag(cav_tf, omega)
+    out = {}
+    for strategy in STRATEGIES:
+        platoons = {}
+        for mps in MPS:
+            for p in RATES:
+                w = mixture_weights(p, mps, strategy)
+                total = w.hdv * hdv + w.cav * cav
+                for m, weight in w.platoons.items():
+                    if m not in platoons:
+                        platoons[m] = _log_mag(_platoon(setup, strategy, m), omega)
+                    total = total + weight * platoons[m]
+                peak = float((scale * total).max())
+                out[strategy, mps, p] = (peak, _verdict(peak, setup))
+    return out
+
+
+def naive_control_route(setup: TrafficSetup) -> dict:
+    """Every sub-system rebuilt and evaluated again for every (strategy, M, p)."""
+    omega, scale = setup.omega, setup.n_vehicles * 20 / math.log(10)
+    out = {}
     for strategy in STRATEGIES:
         for mps in MPS:
             for p in RATES:
                 w = mixture_weights(p, mps, strategy)
-                total = w.hdv * log_mag(control.tf([hdv.alpha3, hdv.alpha1], [1, hdv.alpha2, hdv.alpha1]))
-                total += w.cav * log_mag(control.tf([cav.alpha3, cav.alpha1], [1, cav.alpha2, cav.alpha1]))
+                hdv_tf, cav_tf = _hdv_cav(setup)
+                total = w.hdv * _log_mag(hdv_tf, omega) + w.cav * _log_mag(cav_tf, omega)
                 for m, weight in w.platoons.items():
-                    plant = setup.plant(strategy, m)
-                    K, _, _ = control.lqr(plant.A, plant.B, np.eye(2 * m), np.eye(1))
-                    total += weight * log_mag(control.ss(plant.A - plant.B @ K, plant.H, plant.C, 0))
-                peaks[strategy, mps, p] = (setup.n_vehicles * 20 / math.log(10) * total).max()
-    return peaks
+                    total = total + weight * _log_mag(_platoon(setup, strategy, m), omega)
+                peak = float((scale * total).max())
+                out[strategy, mps, p] = (peak, _verdict(peak, setup))
+    return out
 
 
-def best_of(repeat: int, func, *args):
-    times, result = [], None
-    for _ in range(repeat):
-        start = time.perf_counter()
-        result = func(*args)
-        times.append(time.perf_counter() - start)
-    return min(times), result
+def grid_critical(route: dict) -> dict:
+    """First stable rate on the 10 % grid per (strategy, M), None when there is none."""
+    return {(s, m): next((p for p in RATES if route[s, m, p][1]), None) for s in STRATEGIES for m in MPS}
+
+
+def check_agreement(name: str, route: dict, grid_route: dict, refined_route: dict) -> float:
+    """Assert that ``route`` matches symplatoon; return the largest relative peak difference."""
+    diff = max(abs(grid_route[k][0] - route[k][0]) / max(1.0, abs(route[k][0])) for k in route)
+    assert diff < PEAK_AGREEMENT, f"{name}: grid peaks differ from symplatoon's by {diff:.1e} (relative)"
+    verdicts = {k: refined_route[k][1] for k in route}
+    differing = [k for k in route if route[k][1] != verdicts[k]]
+    assert not differing, f"{name}: verdicts differ from symplatoon's at {differing}"
+    assert grid_critical(route) == grid_critical(refined_route), f"{name}: grid critical rates differ"
+    return diff
+
+
+def interleaved_best_of(repeat: int, routes: dict, setup: TrafficSetup) -> tuple[dict, dict]:
+    """Best wall time and result per route, the routes taking turns so that they share the machine's load.
+
+    The naive route runs ``max(1, repeat - 1)`` times (it is the slow one).
+    """
+    times: dict = {name: [] for name in routes}
+    results: dict = {}
+    for turn in range(repeat):
+        for name, func in routes.items():
+            if name == "naive" and turn >= max(1, repeat - 1):
+                continue
+            start = time.perf_counter()
+            results[name] = func(setup)
+            times[name].append(time.perf_counter() - start)
+    return {name: min(t) for name, t in times.items()}, results
 
 
 def main() -> None:
@@ -75,17 +151,24 @@ def main() -> None:
     args = parser.parse_args()
     setup = TrafficSetup()
     setup.hdv_linearization, setup.cav_linearization  # symbolic linearization is not part of the timing
-    ours, our_peaks = best_of(args.repeat, symplatoon_route, setup)
-    theirs, their_peaks = best_of(max(1, args.repeat - 1), control_route, setup)
-    grid_peaks = symplatoon_route(setup, refine=False)  # same grid as the peer route, untimed
-    diff = max(abs(grid_peaks[k] - their_peaks[k]) / max(1.0, abs(their_peaks[k])) for k in grid_peaks)
-    gain = max(our_peaks[k] - grid_peaks[k] for k in grid_peaks)
+    times, routes = interleaved_best_of(
+        args.repeat, {"symplatoon": symplatoon_route, "fair": fair_control_route, "naive": naive_control_route}, setup)
+    ours, fair, naive = times["symplatoon"], times["fair"], times["naive"]
+    our_route, fair_route, naive_route = routes["symplatoon"], routes["fair"], routes["naive"]
+    grid_route = symplatoon_route(setup, refine=False)  # same grid as the python-control routes, untimed
+    diffs = {name: check_agreement(name, route, grid_route, our_route)
+             for name, route in (("fair", fair_route), ("naive", naive_route))}
+    gain = max(our_route[k][0] - grid_route[k][0] for k in grid_route)
+    critical = grid_critical(our_route)
     print(f"Fig. 2 analysis: {len(MPS)} M x {len(STRATEGIES)} strategies x {len(RATES)} rates, "
-          f"{setup.n_omega} frequencies, LQR included")
-    print(f"  symplatoon      {ours:8.3f} s")
-    print(f"  python-control  {theirs:8.3f} s")
-    print(f"  ratio           {theirs / ours:8.1f} x faster")
-    print(f"  grid peaks, largest relative difference between the routes: {diff:.1e}")
+          f"{setup.n_omega} frequencies, LQR included (best of {args.repeat})")
+    print(f"  symplatoon                        {ours:8.3f} s")
+    print(f"  python-control, responses reused  {fair:8.3f} s   ratio {fair / ours:6.1f}x")
+    print(f"  python-control, rebuilt per point {naive:8.3f} s   ratio {naive / ours:6.1f}x")
+    print(f"  grid peaks, largest relative difference to symplatoon: fair {diffs['fair']:.1e}, "
+          f"naive {diffs['naive']:.1e}")
+    print(f"  verdicts agree at all {len(our_route)} points; first stable rate on the 10 % grid: "
+          + ", ".join(f"{s} M={m} {'none' if p is None else f'{p:.0%}'}" for (s, m), p in critical.items()))
     print(f"  peak refinement raised a grid peak by at most {gain:.2e} dB")
 
 
