@@ -1,6 +1,16 @@
-"""Shared fixtures: the paper's linearization and setup, built once per session."""
+"""Shared fixtures: the paper's linearization and setup, and the ``reproduce`` pipeline, built once per session.
+
+Tests that take several seconds each (the ``reproduce`` pipeline, the notebooks) are marked
+``slow``; they run in the default ``python -m pytest``, and ``-m "not slow"`` leaves them out
+for a quick loop.
+"""
 
 from __future__ import annotations
+
+import io
+from contextlib import redirect_stderr, redirect_stdout
+from dataclasses import dataclass
+from pathlib import Path
 
 import matplotlib
 import pytest
@@ -8,6 +18,11 @@ import pytest
 matplotlib.use("Agg")
 
 from symplatoon import TrafficSetup, ovm  # noqa: E402
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "slow: takes several seconds (reproduce pipeline, notebooks); "
+                                       "runs by default, deselect with -m 'not slow'")
 
 
 @pytest.fixture(scope="session")
@@ -20,3 +35,58 @@ def paper_lin():
 def paper_setup():
     """The paper's setup (Table I, v* = 15 m/s, N = 1000, LQR with Q = I, R = 1)."""
     return TrafficSetup()
+
+
+@dataclass(frozen=True)
+class FiguresCall:
+    """One call of ``reproduce_figures``: what it returned and what its folder held around it."""
+
+    names: tuple[str, ...]  #: names of the returned paths, in order
+    sizes: dict[str, int]  #: size in bytes of each returned file when the call returned
+    before: frozenset[str]  #: names in the folder just before the call
+    after: frozenset[str]  #: names in the folder just after it
+    fig4_text: str  #: content of the written fig4.txt
+
+
+@dataclass(frozen=True)
+class Reproduction:
+    """``symplatoon reproduce --out <parent>/results``: exit status, printed text and files."""
+
+    code: int
+    out: str
+    err: str
+    parent: Path  #: the folder that holds ``out_dir`` (and would hold a leftover staging folder)
+    out_dir: Path
+    figures_calls: tuple[FiguresCall, ...]  #: every ``reproduce_figures`` call made by the command
+
+
+@pytest.fixture(scope="session")
+def reproduction(tmp_path_factory):
+    """The whole ``reproduce`` command (Fig. 2, the critical table, Fig. 3 and Fig. 4), run once.
+
+    It is the slowest pipeline of the suite, so the CLI test and the ``reproduce_figures`` test
+    share this one run; ``reproduce_figures`` is observed (not replaced) to record its result.
+    """
+    import symplatoon.simulation as simulation
+
+    real = simulation.reproduce_figures
+    calls: list[FiguresCall] = []
+
+    def observed(out_dir, *args, **kwargs):
+        folder = Path(out_dir)
+        before = frozenset(p.name for p in folder.iterdir()) if folder.is_dir() else frozenset()
+        paths = real(out_dir, *args, **kwargs)
+        calls.append(FiguresCall(names=tuple(p.name for p in paths), sizes={p.name: p.stat().st_size for p in paths},
+                                 before=before, after=frozenset(p.name for p in folder.iterdir()),
+                                 fig4_text=(folder / "fig4.txt").read_text(encoding="utf-8")))
+        return paths
+
+    from symplatoon.cli import main
+
+    parent = tmp_path_factory.mktemp("reproduce")
+    out, err = io.StringIO(), io.StringIO()
+    with pytest.MonkeyPatch.context() as patch, redirect_stdout(out), redirect_stderr(err):
+        patch.setattr(simulation, "reproduce_figures", observed)
+        code = main(["reproduce", "--out", str(parent / "results")])
+    return Reproduction(code=code, out=out.getvalue(), err=err.getvalue(), parent=parent,
+                        out_dir=parent / "results", figures_calls=tuple(calls))

@@ -98,9 +98,9 @@ def test_entry_points(tmp_path, launcher):
     assert ok.returncode == 0 and json.loads(ok.stdout)["s_eq"] == pytest.approx(17.0)
 
 
-def test_reproduce(tmp_path, capsys):
-    out_dir = tmp_path / "results"
-    code, out, err = run(capsys, "reproduce", "--out", str(out_dir))
+@pytest.mark.slow
+def test_reproduce(reproduction):
+    code, out, err, out_dir = reproduction.code, reproduction.out, reproduction.err, reproduction.out_dir
     assert code == 0, err
     assert "M=4 MSL 30%: ok, M=4 MPF 40%: ok, M=4 CACC 50%: ok, M=6 MSL 20%: ok, M=8 MSL 20%: ok" in out
     for name in ("fig2_M4.png", "fig2_M6.png", "fig2_M8.png", "critical_penetration.csv", "critical_penetration.json"):
@@ -113,7 +113,7 @@ def test_reproduce(tmp_path, capsys):
     assert grid[6, "MSL"] == 0.2 and grid[8, "MSL"] == 0.2
     csv_lines = (out_dir / "critical_penetration.csv").read_text().splitlines()
     assert len(csv_lines) == 28 and csv_lines[0].startswith("mps,strategy,critical_penetration")
-    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".symplatoon-")]
+    assert not [p for p in reproduction.parent.iterdir() if p.name.startswith(".symplatoon-")]
 
 
 def test_reproduce_into_a_file_fails_cleanly(tmp_path, capsys):

@@ -33,6 +33,7 @@ def test_notebooks_exist():
     assert [p.name[:3] for p in SOURCES] == ["01_", "02_", "03_", "04_", "05_", "06_"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("source", SOURCES, ids=[p.stem for p in SOURCES])
 def test_notebook_executes(source, tmp_path):
     notebook = build.load(source)

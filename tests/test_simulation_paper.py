@@ -9,32 +9,34 @@ import pytest
 
 from symplatoon.cli import main
 from symplatoon.simulation import Simulator
-from symplatoon.simulation.reproduce import figure4_runs, figure4_summary, reproduce_figures
+from symplatoon.simulation.reproduce import figure4_runs, figure4_summary
 from symplatoon.traffic import random_placement
 
 RATES = (0.1, 0.2, 0.4)
 
 
 @pytest.fixture(scope="module")
-def paper_runs():
+def paper_runs(paper_setup):
     """20 placements per rate, shared by the three strategies (N = 100, T = 150 s, dt = 0.1 s, eq. 30)."""
     cav = np.concatenate([random_placement(100, p, seed=np.random.default_rng([7, i]), n_runs=20)
                           for i, p in enumerate(RATES)])
     out = {}
     for strategy in ("CACC", "MPF", "MSL"):
-        result = Simulator(strategy, 6).run(cav)
+        result = Simulator(strategy, 6, paper_setup).run(cav)  # one linearization for the three
         assert not result.failed.any()
         out[strategy] = {"sd": result.sd.reshape(len(RATES), 20).mean(axis=1),
                          "mad": result.mad.reshape(len(RATES), 20).mean(axis=1)}
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("metric", ["sd", "mad"])
 def test_ranking_msl_mpf_cacc_at_20_percent(paper_runs, metric):
     at = RATES.index(0.2)
     assert paper_runs["MSL"][metric][at] < paper_runs["MPF"][metric][at] < paper_runs["CACC"][metric][at]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("strategy", ["CACC", "MPF", "MSL"])
 @pytest.mark.parametrize("metric", ["sd", "mad"])
 def test_sd_mad_decrease_with_penetration(paper_runs, strategy, metric):
@@ -49,12 +51,14 @@ def test_figure4_table_shape():
     assert (summary["sd_q10"] <= summary["sd_mean"] + 1e-12).all()
 
 
-def test_reproduce_figures_writes_everything(tmp_path):
-    paths = reproduce_figures(tmp_path, placements=1, seed=3)
-    assert [p.name for p in paths] == ["fig3.png", "fig3.csv", "fig4.png", "fig4_runs.csv", "fig4.csv", "fig4.txt"]
-    assert all(p.stat().st_size > 0 for p in paths)
-    assert sorted(f.name for f in tmp_path.iterdir()) == sorted(p.name for p in paths)  # no temporary left
-    assert "SD (mean over placements)" in (tmp_path / "fig4.txt").read_text()
+@pytest.mark.slow
+def test_reproduce_figures_writes_everything(reproduction):
+    """The ``reproduce_figures`` call made by ``symplatoon reproduce`` (shared session run, 20 placements)."""
+    (call,) = reproduction.figures_calls
+    assert list(call.names) == ["fig3.png", "fig3.csv", "fig4.png", "fig4_runs.csv", "fig4.csv", "fig4.txt"]
+    assert all(size > 0 for size in call.sizes.values())
+    assert sorted(call.after - call.before) == sorted(call.names)  # no temporary left
+    assert "SD (mean over placements)" in call.fig4_text
 
 
 def test_simulate_command_json_and_files(capsys, tmp_path):
