@@ -5,6 +5,8 @@ the 2000-point frequency grid from 1e-4 to 1e2 rad/s, LQR designs included.
 
 - symplatoon: one ``StringStabilityAnalysis`` per strategy (LQR + batched solves for the
   platoons m = 2..8, once), then ``at(p, M)`` for the 27 (M, p) pairs, peak refinement included.
+  Timed also without the refinement (grid peaks only, the python-control routes' work); the
+  ratios are printed against both.
 - python-control, fair: what a competent python-control user writes. The HDV and CAV responses
   once, then per strategy one ``control.lqr`` and one ``control.frequency_response`` per platoon
   size m = 2..8 (14 LQR designs in all); every (M, p) is a weighted sum of these stored
@@ -26,6 +28,7 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from functools import partial
 
 import control
 import numpy as np
@@ -152,19 +155,23 @@ def main() -> None:
     setup = TrafficSetup()
     setup.hdv_linearization, setup.cav_linearization  # symbolic linearization is not part of the timing
     times, routes = interleaved_best_of(
-        args.repeat, {"symplatoon": symplatoon_route, "fair": fair_control_route, "naive": naive_control_route}, setup)
-    ours, fair, naive = times["symplatoon"], times["fair"], times["naive"]
-    our_route, fair_route, naive_route = routes["symplatoon"], routes["fair"], routes["naive"]
-    grid_route = symplatoon_route(setup, refine=False)  # same grid as the python-control routes, untimed
+        args.repeat, {"symplatoon": symplatoon_route, "grid": partial(symplatoon_route, refine=False),
+                      "fair": fair_control_route, "naive": naive_control_route}, setup)
+    ours, grid, fair, naive = times["symplatoon"], times["grid"], times["fair"], times["naive"]
+    our_route, grid_route = routes["symplatoon"], routes["grid"]  # grid: the python-control routes' grid
+    fair_route, naive_route = routes["fair"], routes["naive"]
     diffs = {name: check_agreement(name, route, grid_route, our_route)
              for name, route in (("fair", fair_route), ("naive", naive_route))}
     gain = max(our_route[k][0] - grid_route[k][0] for k in grid_route)
     critical = grid_critical(our_route)
     print(f"Fig. 2 analysis: {len(MPS)} M x {len(STRATEGIES)} strategies x {len(RATES)} rates, "
           f"{setup.n_omega} frequencies, LQR included (best of {args.repeat})")
-    print(f"  symplatoon                        {ours:8.3f} s")
-    print(f"  python-control, responses reused  {fair:8.3f} s   ratio {fair / ours:6.1f}x")
-    print(f"  python-control, rebuilt per point {naive:8.3f} s   ratio {naive / ours:6.1f}x")
+    print(f"  symplatoon                        {ours:8.3f} s   (peak refinement included)")
+    print(f"  symplatoon, grid peaks only       {grid:8.3f} s   (the work the python-control routes do)")
+    print(f"  python-control, responses reused  {fair:8.3f} s   ratio {fair / ours:5.1f}x "
+          f"(grid peaks only: {fair / grid:.1f}x)")
+    print(f"  python-control, rebuilt per point {naive:8.3f} s   ratio {naive / ours:5.1f}x "
+          f"(grid peaks only: {naive / grid:.1f}x)")
     print(f"  grid peaks, largest relative difference to symplatoon: fair {diffs['fair']:.1e}, "
           f"naive {diffs['naive']:.1e}")
     print(f"  verdicts agree at all {len(our_route)} points; first stable rate on the 10 % grid: "
