@@ -43,7 +43,7 @@ def main() -> None:
           f"{'H2 Clarabel':>11} {'LQR Riccati':>11} {'H2/LQR':>7}")
     for topology in ("MPF", "MSL"):
         for m in range(2, 11):
-            plant = assemble(topology, m, lin)
+            plant = assemble(Topology.parse(topology, m), lin)
             Q, R = LQRDesign().weights(plant)
             gp = synthesis.GeneralizedPlant.from_weights(A=plant.A, Bw=plant.H, Bu=plant.B, Q=Q, R=R)
             hinf = best_of(args.repeat, lambda: synthesis.hinf_synthesis(gp, solver="CLARABEL"))

@@ -89,13 +89,13 @@ def main() -> None:
     if args.repeat < 1 or args.threads < 1:
         parser.error(f"--repeat and --threads must be >= 1; got {args.repeat} and {args.threads}")
     started = time.perf_counter()
-    fast = {s: Simulator(s, 6, config=SimulationConfig(threads=args.threads, backend="numba")) for s in ("MSL", "MPF")}
+    fast = {s: Simulator(Topology.parse(s, 6), config=SimulationConfig(threads=args.threads, backend="numba")) for s in ("MSL", "MPF")}
     for simulator in fast.values():  # one row runs the serial loop, several the prange loop
         simulator.run(random_placement(100, 0.2, seed=0))
         simulator.run(random_placement(100, 0.2, seed=0, n_runs=2))
     print(f"numba JIT compile (or cache load) of the laws and the loop, both strategies: "
           f"{time.perf_counter() - started:.2f} s")
-    reference = {s: Simulator(s, 6, config=SimulationConfig(threads=args.threads, backend="numpy"))
+    reference = {s: Simulator(Topology.parse(s, 6), config=SimulationConfig(threads=args.threads, backend="numpy"))
                  for s in ("MSL", "MPF")}
     reference["MSL"].run(random_placement(100, 0.2, seed=0))  # warm-up (lambdify, caches)
     loop = python_loop(100, 300)

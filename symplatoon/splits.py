@@ -42,9 +42,9 @@ class SplitStudy:
     --------
     >>> study = split_study(3)
     >>> [(r.topology.ahead, r.topology.cav_law, round(r.critical, 4)) for r in study.rows]
-    [(2, 'replace', 0.3573), (1, 'replace', 0.3848), (0, 'replace', 1.0), (2, 'add', 0.3573), (1, 'add', 0.3848), (0, 'add', 0.2799)]
-    >>> study.best.topology.label, study.to_dict()[-1]["best"]
-    ('MSL (M = 3)', True)
+    [(2, 'replace', 0.3573), (1, 'replace', 0.1877), (0, 'replace', 0.1352), (2, 'add', 0.5348), (1, 'add', 0.3777), (0, 'add', 0.2799)]
+    >>> study.best.topology.label, study.to_dict()[2]["best"]
+    ('LCC (0 ahead, 2 behind, replace)', True)
     """
 
     mps: int

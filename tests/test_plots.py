@@ -87,11 +87,11 @@ def test_single_velocity_field_keeps_its_labels_inside_the_figure(runs3):
 
 
 def test_velocity_limits_ignores_nan_and_needs_trajectories():
-    result = simulate("MSL", 6, 0.2, seed=0, n_vehicles=10, config=SimulationConfig(duration=20.0, record=True))
+    result = simulate(Topology.msl(6), 0.2, seed=0, n_vehicles=10, config=SimulationConfig(duration=20.0, record=True))
     low, high = velocity_limits([result])
     result.v[-1, 0, 3] = np.nan
     assert velocity_limits([result]) == (low, high)
-    bare = simulate("MSL", 6, 0.2, seed=0, n_vehicles=10, config=SimulationConfig(duration=20.0))
+    bare = simulate(Topology.msl(6), 0.2, seed=0, n_vehicles=10, config=SimulationConfig(duration=20.0))
     with pytest.raises(ParameterError, match="record=True"):
         velocity_limits([bare])
 
