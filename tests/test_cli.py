@@ -82,7 +82,15 @@ def test_stability_command(capsys):
     (["critical", "--topology", "MSL", "--mps", "4", "--v-eq", "45"], "no equilibrium at v = 45"),
     (["stability", "--topology", "MSL", "--mps", "4", "--penetration", "1.5"], "--penetration must be <= 1; got 1.5"),
     (["stability", "--topology", "MSL", "--mps", "4", "--penetration", "-0.1"], "--penetration must be >= 0"),
-    (["critical", "--topology", "MSL"], "required"),
+    (["critical", "--topology", "MSL"], "topology MSL needs the maximum platoon size"),
+    (["critical", "--topology", "LCC", "--ahead", "1"], "topology LCC needs ahead and behind"),
+    (["critical", "--topology", "LCC", "--ahead", "1", "--behind", "2", "--mps", "5"],
+     "mps must equal ahead + behind + 1 = 4 for LCC; got 5"),
+    (["critical", "--topology", "MSL", "--mps", "4", "--ahead", "1"], "for the LCC topology only"),
+    (["critical", "--topology", "LCC", "--ahead", "-1", "--behind", "2"], "ahead must be >= 0; got -1"),
+    (["critical", "--topology", "LCC", "--ahead", "30", "--behind", "30"], "ahead + behind + 1 must be <= 50"),
+    (["critical", "--topology", "ring", "--mps", "4"], "topology must be one of"),
+    (["split", "--mps", "1"], "--mps must be >= 2; got 1"),
     (["frobnicate"], "invalid choice"),
     (["linearize", "--model", "ovm", "--v-eq", "fast"], "invalid float value"),
 ])
@@ -114,18 +122,18 @@ def test_reproduce(reproduction):
     assert code == 0, err
     stages = err.splitlines()  # progress, one line per stage, on stderr only
     assert stages[0].startswith("symplatoon: linear analysis") and "simulating Fig. 3" in stages[2]
-    assert stages[-1].startswith("symplatoon: simulating Fig. 4 (7/7: MSL M=8") and len(stages) == 10
+    assert stages[-1].startswith("symplatoon: simulating Fig. 4 (7/7: MSL (M = 8)") and len(stages) == 10
     assert "M=4 MSL 30%: ok, M=4 MPF 40%: ok, M=4 CACC 50%: ok, M=6 MSL 20%: ok, M=8 MSL 20%: ok" in out
     for name in ("fig2_M4.png", "fig2_M6.png", "fig2_M8.png", "critical_penetration.csv", "critical_penetration.json"):
         assert (out_dir / name).stat().st_size > 100
     assert (out_dir / "fig2_M4.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     rows = json.loads((out_dir / "critical_penetration.json").read_text())["rows"]
     assert len(rows) == 27
-    grid = {(r["mps"], r["topology"]): r["grid_critical_penetration"] for r in rows}
+    grid = {(r["M"], r["topology"]): r["grid_critical_penetration"] for r in rows}
     assert grid[4, "MSL"] == 0.3 and grid[4, "MPF"] == 0.4 and grid[4, "CACC"] == 0.5
     assert grid[6, "MSL"] == 0.2 and grid[8, "MSL"] == 0.2
     csv_lines = (out_dir / "critical_penetration.csv").read_text().splitlines()
-    assert len(csv_lines) == 28 and csv_lines[0].startswith("mps,strategy,critical_penetration")
+    assert len(csv_lines) == 28 and csv_lines[0].startswith("M,topology,ahead,behind,cav_law,mps,critical_penetration")
     assert not [p for p in reproduction.parent.iterdir() if p.name.startswith(".symplatoon-")]
 
 
@@ -139,15 +147,14 @@ def test_reproduce_into_a_file_fails_cleanly(tmp_path, capsys):
 
 
 def test_the_bound_on_m_holds_for_the_library_too():
-    from symplatoon import StringStabilityAnalysis
+    from symplatoon import Topology
     from symplatoon._validation import MAX_MPS
     from symplatoon.errors import ParameterError
-    from symplatoon.simulation import Simulator
 
-    for build in (StringStabilityAnalysis, Simulator):
-        with pytest.raises(ParameterError, match=f"maximum platoon size M must be <= {MAX_MPS}; got {MAX_MPS + 1} "
+    for build in (Topology.msl, Topology.mpf, lambda m: Topology.lcc(m - 2, 1)):  # every analysis takes a Topology
+        with pytest.raises(ParameterError, match=f"must be <= {MAX_MPS}; got {MAX_MPS + 1} "
                                                  r"\(every platoon 2..M is designed and evaluated, a cost growing"):
-            build("MSL", MAX_MPS + 1)
+            build(MAX_MPS + 1)
 
 
 def test_progress_goes_to_stderr_and_json_stays_clean(capsys, monkeypatch):
@@ -156,7 +163,8 @@ def test_progress_goes_to_stderr_and_json_stays_clean(capsys, monkeypatch):
     monkeypatch.setattr(critical, "QUIET_MPS", 3)  # report stages from M = 4 on (normally above M = 20)
     code, out, err = run(capsys, "critical", "--topology", "MSL", "--mps", "4", "--json")
     assert code == 0 and json.loads(out)["grid_critical_penetration"] == pytest.approx(0.3)
-    assert err.splitlines() == ["symplatoon: designing and evaluating the MSL platoons 2..4 (cost grows about as M^4)",
+    assert err.splitlines() == ["symplatoon: designing and evaluating the 3 platoons of MSL (M = 4) "
+                                "(cost grows about as M^4)",
                                 "symplatoon: searching the critical penetration rate"]
 
 

@@ -80,10 +80,20 @@ def test_compare_controllers_json(capsys):
         assert h2[topology]["critical_penetration"] == pytest.approx(lqr[topology]["critical_penetration"], abs=1e-3)
 
 
+def test_compare_controllers_takes_lcc(capsys):
+    assert main(["compare-controllers", "--mps", "3", "--topology", "LCC", "--ahead", "1", "--behind", "1",
+                 "--design", "LQR", "--json"]) == 0
+    row, = json.loads(capsys.readouterr().out)["results"]
+    assert (row["topology"], row["ahead"], row["behind"], row["cav_law"], row["mps"]) == ("LCC", 1, 1, "replace", 3)
+    from symplatoon import critical_penetration
+    assert row["critical_penetration"] == critical_penetration(Topology.lcc(1, 1)).critical
+
+
 def test_compare_controllers_text_and_bad_input(capsys):
     assert main(["compare-controllers", "--mps", "2", "--topology", "msl", "--design", "LQR"]) == 0
     assert "LQR" in capsys.readouterr().out
-    for argv in (["--mps", "1"], ["--mps", "3", "--topology", "XYZ"], ["--mps", "3", "--design", "PID"]):
+    for argv in (["--mps", "1"], ["--mps", "3", "--topology", "XYZ"], ["--mps", "3", "--design", "PID"],
+                 ["--mps", "3", "--topology", "MSL", "msl"], ["--mps", "3", "--topology", "CACC"]):
         assert main(["compare-controllers", *argv]) == 2
         err = capsys.readouterr().err
         assert err.startswith("symplatoon: error:") and err.count("\n") == 1
@@ -105,7 +115,7 @@ def test_precomputed_design_runs_the_design_once_and_gives_the_same_answers():
     from symplatoon.composition import random_placement
 
     counting = CountingDesign()
-    setup = TrafficSetup(design=counting).precomputed(["MPF", "MSL"], 5)
+    setup = TrafficSetup(design=counting).precomputed([Topology.mpf(5), Topology.msl(5)])
     assert counting.calls == 8 and setup.design.seconds > 0.0
     reference = TrafficSetup()
     for topology in ("MPF", "MSL"):
@@ -125,7 +135,7 @@ def test_precomputed_design_survives_pickling_for_worker_processes():
 
     from symplatoon.simulation import SimulationConfig, Simulator
 
-    setup = TrafficSetup(design=HinfDesign()).precomputed(["MSL"], 3)
+    setup = TrafficSetup(design=HinfDesign()).precomputed([Topology.msl(3)])
     config = SimulationConfig(duration=10.0, backend="numpy")
     used = Simulator(Topology.msl(3), setup, config).run([0, 1, 0, 0, 1, 0])  # fills the models' cached callables
     copy = pickle.loads(pickle.dumps(setup))
@@ -139,11 +149,11 @@ def test_precomputed_design_refuses_other_plants(paper_lin):
     from symplatoon.models import ovm
 
     design = PrecomputedDesign.of(LQRDesign(), [assemble(Topology.msl(m), paper_lin) for m in (2, 3)])
-    with pytest.raises(ParameterError, match=r"got MSL m=4$"):
+    with pytest.raises(ParameterError, match=r"got 0C3\+$"):
         design(assemble(Topology.msl(4), paper_lin))
-    with pytest.raises(ParameterError, match=r"got MPF m=2$"):
+    with pytest.raises(ParameterError, match=r"got 1C0$"):
         design(assemble(Topology.mpf(2), paper_lin))
-    with pytest.raises(ParameterError, match="MSL m=3 with other matrices"):
+    with pytest.raises(ParameterError, match=r"0C2\+ with other matrices"):
         design(assemble(Topology.msl(3), ovm().linearize(20.0)))
     with pytest.raises(ParameterError, match="gains: expected one per plant"):
         PrecomputedDesign(design.plants, design.gains[:1])
@@ -151,6 +161,6 @@ def test_precomputed_design_refuses_other_plants(paper_lin):
         PrecomputedDesign(design.plants, (design.gains[0], design.gains[0]))
     with pytest.raises(ParameterError, match=r"plants\[0\]: expected a PlatoonPlant"):
         PrecomputedDesign(("MSL",), design.gains[:1])
-    with pytest.raises(ParameterError, match="mps"):
-        TrafficSetup().precomputed(["MSL"], 1)
+    with pytest.raises(ParameterError, match="topologies must hold Topology objects"):
+        TrafficSetup().precomputed(["MSL"])
     assert not design.gains[0].flags.writeable and design(design.plants[0]).flags.writeable

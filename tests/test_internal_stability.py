@@ -22,7 +22,8 @@ from symplatoon.cli import main
 from symplatoon.cli import stability as stability_cli
 from symplatoon.models import S, V, CarFollowingModel
 from symplatoon.spectra import SubsystemSpectra
-from symplatoon.traffic import decompose, string_stability_of
+from symplatoon.composition import decompose
+from symplatoon.realisation import string_stability_of
 from symplatoon.transfer import StateSpaceResponse
 from symplatoon.topology import Topology
 
@@ -69,10 +70,10 @@ def test_mpf_with_unstable_hdvs_is_a_one_line_analysis_error(unstable_hdv):
         StringStabilityAnalysis(Topology.mpf(3), unstable_hdv)
     message = str(info.value)
     assert "\n" not in message
-    assert message.startswith("LQRDesign failed for the MPF platoon of size 2: (A, B) is not stabilizable")
+    assert message.startswith("LQRDesign failed for the platoon 1C0 (size 2): (A, B) is not stabilizable")
     assert message.endswith("(the repelled HDVs are not internally stable at v* = 15 m/s: spectral abscissa +1.45)")
-    with pytest.raises(AnalysisError, match="MPF platoon of size 2"):
-        unstable_hdv.precomputed(["MPF"], 3)  # the precomputing path names the platoon too
+    with pytest.raises(AnalysisError, match=r"platoon 1C0 \(size 2\)"):
+        unstable_hdv.precomputed([Topology.mpf(3)])  # the precomputing path names the platoon too
 
 
 def test_design_raising_linalg_error_names_the_platoon():
@@ -80,7 +81,7 @@ def test_design_raising_linalg_error_names_the_platoon():
         raise np.linalg.LinAlgError("singular matrix")
 
     setup = TrafficSetup(design=broken)
-    with pytest.raises(AnalysisError, match=r"^design broken failed for the MSL platoon of size 3: singular matrix$"):
+    with pytest.raises(AnalysisError, match=r"^design broken failed for the platoon 0C2\+ \(size 3\): singular matrix$"):
         setup.gain(setup.plant(Topology.msl(3)))
 
 
@@ -94,20 +95,21 @@ def test_unstable_cav_makes_every_flow_with_cavs_unstable():
 
 
 def test_rows_without_the_unstable_subsystem_keep_their_figures(unstable_hdv):
-    spectra = SubsystemSpectra(unstable_hdv, "MSL", 4)
-    assert spectra.abscissae["hdv"] > 0 and all(spectra.abscissae[m] < 0 for m in (2, 3, 4))
-    ev = spectra.evaluate(spectra.weight_matrix([{4: 250.0}, {"hdv": 1e-9, 4: 250.0}]))
+    spectra = SubsystemSpectra(unstable_hdv, Topology.msl(4).subsystems())
+    assert spectra.abscissae["hdv"] > 0 and all(spectra.abscissae[shape] < 0 for shape in Topology.msl(4).platoons)
+    msl4 = Topology.msl(4).platoons[-1]
+    ev = spectra.evaluate(spectra.weight_matrix([{msl4: 250.0}, {"hdv": 1e-9, msl4: 250.0}]))
     assert ev.unstable_subsystems[0] == {} and list(ev.unstable_subsystems[1]) == ["hdv"]
     assert np.isfinite(ev.magnitude_db[0]).all() and np.isfinite(ev.peak_db[0])
-    assert ev.stable.tolist() == [bool(ev.peak_db[0] <= unstable_hdv.tolerance_db
+    assert ev.stable.tolist() == [bool(ev.peak_db[0] <= spectra.options.tolerance_db
                                        and ev.low_frequency_coefficient[0] <= 0), False]
 
 
 def test_realisation_names_its_unstable_subsystem(unstable_hdv):
-    free = string_stability_of(decompose([0, 1, 0, 0, 0], "MSL", 4), unstable_hdv)
+    free = string_stability_of(decompose([0, 1, 0, 0, 0], Topology.msl(4)), unstable_hdv)
     assert free.stable is False and free.reason == REASON
     assert json.loads(json.dumps(free.to_dict(), allow_nan=False))["unstable_subsystems"].keys() == {"hdv"}
-    grabbed = string_stability_of(decompose([1, 0, 0, 0], "MSL", 4), unstable_hdv)
+    grabbed = string_stability_of(decompose([1, 0, 0, 0], Topology.msl(4)), unstable_hdv)
     assert grabbed.unstable_subsystems == {} and math.isfinite(grabbed.peak_db)
 
 
@@ -137,7 +139,7 @@ def cli_with_unstable_hdv(monkeypatch):
 def test_cli_stability_reports_the_unstable_hdv(cli_with_unstable_hdv, capsys):
     assert main(["stability", "--topology", "MSL", "--mps", "4", "--penetration", "0"]) == 0
     out = capsys.readouterr().out
-    assert out.splitlines() == ["MSL, M = 4, p = 0: unstable",
+    assert out.splitlines() == ["MSL (M = 4), p = 0: unstable",
                                 f"  {REASON}, so the flow is unstable whatever its frequency response"]
     assert main(["stability", "--topology", "MSL", "--mps", "4", "--penetration", "0", "--json"]) == 0
     payload = json.loads(capsys.readouterr().out)
@@ -158,10 +160,10 @@ def test_cli_critical_mpf_is_one_line_on_stderr(cli_with_unstable_hdv, capsys):
     assert main(["critical", "--topology", "MPF", "--mps", "3"]) == 2
     out, err = capsys.readouterr()
     assert out == "" and len(err.splitlines()) == 1
-    assert err.startswith("symplatoon: error: LQRDesign failed for the MPF platoon of size 2: ")
+    assert err.startswith("symplatoon: error: LQRDesign failed for the platoon 1C0 (size 2): ")
 
 
 def test_plot_refuses_a_flow_without_magnitudes(unstable_hdv):
     result = string_stability(Topology.msl(4), 0.0, unstable_hdv)
-    with pytest.raises(AnalysisError, match=re.escape(f"no magnitude to plot for MSL, M = 4, p = 0: {REASON}")):
+    with pytest.raises(AnalysisError, match=re.escape(f"no magnitude to plot for MSL (M = 4), p = 0: {REASON}")):
         result.plot()

@@ -14,7 +14,8 @@ from symplatoon.errors import ParameterError  # noqa: E402
 from symplatoon.simulation import SimulationConfig, simulate  # noqa: E402
 from symplatoon.simulation.plots import VELOCITY_CMAP, figure3, figure4, velocity_limits  # noqa: E402
 from symplatoon.simulation.reproduce import figure3_runs, figure4_runs, figure4_summary  # noqa: E402
-from symplatoon.stability import TrafficSetup  # noqa: E402
+from symplatoon.setup import TrafficSetup  # noqa: E402
+from symplatoon.topology import Topology  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -40,9 +41,9 @@ def _maps(fig):
 
 def test_figure3_titles_give_m_for_platoons_only(fig3):
     titles = [ax.get_title() for ax in _maps(fig3)]
-    assert titles == ["CACC with 10% penetration rate", "CACC with 20% penetration rate",
-                      "MPF with 10% penetration rate (M = 6)", "MPF with 20% penetration rate (M = 6)",
-                      "MSL with 10% penetration rate (M = 6)", "MSL with 20% penetration rate (M = 6)"]
+    assert titles == ["CACC, 10% penetration rate", "CACC, 20% penetration rate",
+                      "MPF (M = 6), 10% penetration rate", "MPF (M = 6), 20% penetration rate",
+                      "MSL (M = 6), 10% penetration rate", "MSL (M = 6), 20% penetration rate"]
 
 
 def test_figure3_shares_one_scale_centred_on_the_equilibrium(fig3, runs3):
@@ -58,9 +59,9 @@ def test_figure3_shares_one_scale_centred_on_the_equilibrium(fig3, runs3):
 
 def test_single_velocity_field_uses_the_figure3_scale_logic(runs3):
     """velocity.png (``result.plot()``, as ``simulate --out`` draws it) and a one-panel Fig. 3 agree."""
-    result = runs3[("MSL", 0.2)]
+    result = runs3[(Topology.msl(6), 0.2)]
     ax = result.plot()
-    alone = figure3({("MSL", 0.2): result})
+    alone = figure3({(Topology.msl(6), 0.2): result})
     try:
         image, panel = ax.images[0], _maps(alone)[0].images[0]
         assert image.get_clim() == panel.get_clim() == velocity_limits([result])
@@ -71,7 +72,7 @@ def test_single_velocity_field_uses_the_figure3_scale_logic(runs3):
 
 
 def test_single_velocity_field_keeps_its_labels_inside_the_figure(runs3):
-    ax = runs3[("CACC", 0.1)].plot()
+    ax = runs3[(Topology.cacc(), 0.1)].plot()
     try:
         fig = ax.figure
         fig.canvas.draw()
@@ -98,7 +99,8 @@ def test_velocity_limits_ignores_nan_and_needs_trajectories():
 
 @pytest.fixture(scope="module")
 def fig4(setup):
-    runs = figure4_runs(placements=3, rates=(0.2, 0.4), mps=(4, 6), setup=setup,
+    topologies = (Topology.cacc(), Topology.mpf(4), Topology.mpf(6), Topology.msl(4), Topology.msl(6))
+    runs = figure4_runs(placements=3, rates=(0.2, 0.4), topologies=topologies, setup=setup,
                         config=SimulationConfig(duration=30.0))
     summary = figure4_summary(runs)
     fig = figure4(summary)
@@ -112,9 +114,9 @@ def test_figure4_states_its_bands_and_units(fig4):
     assert sd.get_ylabel() == "SD (m/s × √samples, eq. 31)"
     assert mad.get_ylabel() == "MAD (m/s × samples, eq. 32)"
     legend = [text.get_text() for text in sd.get_legend().get_texts()]
-    assert legend == ["CACC", "MPF, M = 4", "MPF, M = 6", "MSL, M = 4", "MSL, M = 6",
+    assert legend == ["CACC", "MPF (M = 4)", "MPF (M = 6)", "MSL (M = 4)", "MSL (M = 6)",
                       "band: 10-90 % quantiles of 3 placements"]
     # and the bands are those quantiles: the CACC band of the SD panel spans q10..q90
-    cacc = summary[summary["strategy"] == "CACC"]
+    cacc = summary[summary["mps"] == 1]  # the CACC rows: no platoon
     band = sd.collections[0].get_paths()[0].vertices[:, 1]
     assert band.min() == pytest.approx(cacc["sd_q10"].min()) and band.max() == pytest.approx(cacc["sd_q90"].max())

@@ -11,6 +11,7 @@ from symplatoon.cli import main
 from symplatoon.simulation import Simulator
 from symplatoon.composition import random_placement
 from symplatoon.simulation.reproduce import figure4_runs, figure4_summary
+from symplatoon.topology import Topology
 
 RATES = (0.1, 0.2, 0.4)
 
@@ -44,8 +45,8 @@ def test_sd_mad_decrease_with_penetration(paper_runs, strategy, metric):
 
 
 def test_figure4_table_shape():
-    runs = figure4_runs(placements=2, rates=(0.3, 0.6), mps=(4,))
-    assert len(runs) == 3 * 2 * 2 and set(runs["strategy"]) == {"CACC", "MPF", "MSL"}
+    runs = figure4_runs(placements=2, rates=(0.3, 0.6), topologies=(Topology.cacc(), Topology.mpf(4), Topology.msl(4)))
+    assert len(runs) == 3 * 2 * 2 and set(runs["topology"]) == {"CACC", "MPF", "MSL"}
     summary = figure4_summary(runs)
     assert len(summary) == 6 and (summary["runs"] == 2).all()
     assert (summary["sd_q10"] <= summary["sd_mean"] + 1e-12).all()
@@ -67,8 +68,9 @@ def test_simulate_command_json_and_files(capsys, tmp_path):
     out, err = capsys.readouterr()
     assert code == 0 and err == ""
     payload = json.loads(out)
-    for key in ("sd", "mad", "peak_amplification", "collision"):
+    for key in ("topology", "ahead", "behind", "cav_law", "mps", "sd", "mad", "amplification", "collision"):
         assert key in payload
+    assert "peak_amplification" not in payload  # one name per value: amplification
     assert payload["collision"] is False and payload["cavs"] == 6
     data = np.load(tmp_path / "trajectories.npz")
     assert data["t"].shape == (401,) and data["x"].shape == (401, 31) and data["v"].shape == (401, 31)
