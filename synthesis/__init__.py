@@ -15,6 +15,7 @@ from .errors import (
     SolverError,
     SolverUnavailableError,
     SynthesisError,
+    SynthesisWarning,
     UnboundedError,
 )
 from .lmi import (
@@ -54,6 +55,7 @@ __all__ = [
     "SolverUnavailableError",
     "StructuredHinfResult",
     "SynthesisError",
+    "SynthesisWarning",
     "UnboundedError",
     "bryson",
     "h2_norm",

@@ -18,6 +18,7 @@ __all__ = [
     "InaccurateError",
     "SolverUnavailableError",
     "ArgumentError",
+    "SynthesisWarning",
 ]
 
 
@@ -233,4 +234,21 @@ class ArgumentError(SynthesisError, ValueError):
     ArgumentError - tol must be in (0, 0.01); got 0.5
     >>> issubclass(ArgumentError, ValueError)
     True
+    """
+
+
+class SynthesisWarning(UserWarning):
+    """A routine of :mod:`synthesis` took a documented fallback (for example the Riccati route
+    of :func:`synthesis.hinf_synthesis` failed and the LMI was solved instead).
+
+    Examples
+    --------
+    >>> import warnings
+    >>> issubclass(SynthesisWarning, UserWarning)
+    True
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     warnings.warn("the Riccati route failed; solved the LMI instead", SynthesisWarning)
+    >>> caught[0].category.__name__
+    'SynthesisWarning'
     """

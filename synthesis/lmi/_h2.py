@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import scipy.linalg
 from numpy.typing import NDArray
 
+from .._riccati import h2_riccati, regular
+from .._scaling import Scaling, balance, lmi_scaling
 from ..errors import ArgumentError, DimensionError
 from ..norms import h2_norm
 from ..plant import ClosedLoop, GeneralizedPlant, psd_sqrt
+from ._route import run_route
 from ._solve import TIGHT_OPTIONS, Certificate, SolveInfo, certify, check_margin, solve_program
 
 __all__ = ["H2Result", "h2_synthesis"]
@@ -60,6 +65,7 @@ class H2Result:
     X: NDArray[np.float64]
     solve: SolveInfo
     certificate: Certificate
+    method: str = "lmi"
 
     @property
     def closed_loop_poles(self) -> NDArray[np.complex128]:
@@ -69,7 +75,7 @@ class H2Result:
 
 def h2_synthesis(plant: GeneralizedPlant, *, solver: str | None = None,
                  solver_options: Mapping[str, Any] | None = None, margin: float = 1e-8,
-                 regularization: float = 1e-2) -> H2Result:
+                 regularization: float = 1e-2, method: str = "auto") -> H2Result:
     """H2-optimal state feedback ``u = -K x`` for a :class:`~synthesis.plant.GeneralizedPlant`.
 
     Solves::
@@ -127,22 +133,63 @@ def h2_synthesis(plant: GeneralizedPlant, *, solver: str | None = None,
     >>> np.round(result.K, 4).tolist(), result.solve.status
     ([[1.0, 1.7321]], 'optimal')
     """
-    import cvxpy as cp
-
     if not isinstance(plant, GeneralizedPlant):
         raise ArgumentError(f"plant must be a GeneralizedPlant; got {type(plant).__name__}")
     margin = check_margin(margin)
     if not (0.0 <= float(regularization) < 1e3):
         raise ArgumentError(f"regularization must be in [0, 1000); got {regularization!r}")
-    A, Bw, Bu, Cz, Dzu = plant.A, plant.Bw, plant.Bu, plant.Cz, plant.Dzu
-    n, nu = plant.n_states, plant.n_inputs
-    R = Dzu.T @ Dzu
-    if np.linalg.matrix_rank(R) < nu:
-        raise DimensionError(f"matrix Dzu must have full column rank {nu} for the H2 problem; got rank "
-                             f"{np.linalg.matrix_rank(R)}")
-    R_half = psd_sqrt(R, "Dzu'Dzu")
+    nu = plant.n_inputs
+    rank = np.linalg.matrix_rank(plant.Dzu.T @ plant.Dzu)
+    if rank < nu:
+        raise DimensionError(f"matrix Dzu must have full column rank {nu} for the H2 problem; got rank {rank}")
+    scaling = balance(plant)
+    return run_route(
+        method, plant, lambda: _h2_riccati(plant, scaling, margin, float(regularization)),
+        lambda: _h2_lmi(plant, lmi_scaling(plant)[0], margin, float(regularization), solver, solver_options),
+        solver=solver, solver_options=solver_options, what="H2 synthesis")
+
+
+def _rho(Bw: NDArray[np.float64], regularization: float) -> float:
     scale = float(np.linalg.norm(Bw, 2)) ** 2 if Bw.size else 0.0
-    rho = float(regularization) * (scale if scale > 0.0 else 1.0)
+    return regularization * (scale if scale > 0.0 else 1.0)
+
+
+def _h2_riccati(plant: GeneralizedPlant, scaling: Scaling, margin: float, regularization: float) -> H2Result:
+    """CARE in the scaled coordinates; the certificate is the regularized closed-loop Gramian."""
+    start = time.perf_counter()
+    scaled = scaling.plant(plant)
+    data = regular(scaled)
+    K_scaled = data.gain(h2_riccati(data))
+    K, scaled_loop = scaling.gain(K_scaled), scaled.closed_loop(K_scaled)
+    # A X + X A' + Bw Bw' + (rho + margin) I = 0, solved as its congruent image in scaled coordinates
+    W = plant.Bw @ plant.Bw.T + (_rho(plant.Bw, regularization) + margin) * np.eye(plant.n_states)
+    X = scaling.lyapunov(scipy.linalg.solve_continuous_lyapunov(
+        scaled_loop.A, -(scaling.T_inv @ W @ scaling.T_inv.T) * scaling.sw**2))
+    elapsed = time.perf_counter() - start
+    info = SolveInfo(solver="RICCATI", status="optimal", solve_time=elapsed, wall_time=elapsed, iterations=None)
+    return _result(plant, K, X, margin, info, "riccati")
+
+
+def _result(plant: GeneralizedPlant, K: NDArray[np.float64], X: NDArray[np.float64], margin: float,
+            info: SolveInfo, method: str) -> H2Result:
+    loop = plant.closed_loop(K)
+    lyapunov = loop.A @ X + X @ loop.A.T + plant.Bw @ plant.Bw.T
+    certificate = certify(X, lyapunov, margin, "H2 Lyapunov")
+    bound = float(np.sqrt(max(float(np.trace(loop.C @ X @ loop.C.T)), 0.0)))
+    return H2Result(K=K, cost=h2_norm(loop.A, loop.B, loop.C), bound=bound,
+                    closed_loop=loop, X=X, solve=info, certificate=certificate, method=method)
+
+
+def _h2_lmi(plant: GeneralizedPlant, scaling: Scaling, margin: float, regularization: float,
+            solver: str | None, solver_options: Mapping[str, Any] | None) -> H2Result:
+    """The SDP on the scaled plant; the gain and ``X`` are mapped back and certified in the original coordinates."""
+    import cvxpy as cp
+
+    scaled = scaling.plant(plant)
+    A, Bw, Bu, Cz, Dzu = scaled.A, scaled.Bw, scaled.Bu, scaled.Cz, scaled.Dzu
+    n, nu = scaled.n_states, scaled.n_inputs
+    R_half = psd_sqrt(Dzu.T @ Dzu, "Dzu'Dzu")
+    rho = _rho(Bw, regularization)
 
     X = cp.Variable((n, n), symmetric=True)
     Z = cp.Variable((nu, n))
@@ -158,12 +205,8 @@ def h2_synthesis(plant: GeneralizedPlant, *, solver: str | None = None,
 
     def verify(info: SolveInfo) -> H2Result:
         Xv = (X.value + X.value.T) / 2
-        K = np.linalg.solve(Xv, Z.value.T).T
-        loop = plant.closed_loop(K)
-        lyapunov = loop.A @ Xv + Xv @ loop.A.T + Bw @ Bw.T
-        certificate = certify(Xv, lyapunov, margin, "H2 Lyapunov")
-        bound = float(np.sqrt(max(float(np.trace(loop.C @ Xv @ loop.C.T)), 0.0)))
-        return H2Result(K=K, cost=h2_norm(loop.A, loop.B, loop.C), bound=bound, closed_loop=loop, X=Xv,
-                        solve=info, certificate=certificate)
+        K = scaling.gain(np.linalg.solve(Xv, Z.value.T).T)
+        X_original = scaling.lyapunov(Xv)
+        return _result(plant, K, (X_original + X_original.T) / 2, margin, info, "lmi")
 
     return solve_program(problem, verify, solver=solver, solver_options=solver_options, defaults=TIGHT_OPTIONS)

@@ -13,6 +13,7 @@ designs (block-diagonal ``X``, ``Z`` restricted to a pattern).
 
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
@@ -20,11 +21,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._riccati import hinf_level, hinf_riccati, regular
+from .._scaling import Scaling, balance, lmi_scaling
 from .._validation import as_matrix
-from ..errors import ArgumentError, InaccurateError, InfeasibleError
+from ..errors import ArgumentError, InaccurateError, InfeasibleError, NotStableError, SolverError
 from ..lqr import uncontrollable_unstable_modes
 from ..norms import hinf_norm
 from ..plant import ClosedLoop, GeneralizedPlant
+from ._route import run_route
 from ._solve import Certificate, SolveInfo, certify, check_margin, solve_program
 
 __all__ = ["HinfResult", "LMIBound", "hinf_synthesis", "hinf_lmi_bound", "BRLProgram", "certified_gamma", "check_bound", "solve_brl"]
@@ -62,7 +66,7 @@ class HinfResult:
     >>> from synthesis import GeneralizedPlant, hinf_synthesis
     >>> plant = GeneralizedPlant.from_weights(A=-1.0, Bw=1.0, Bu=1.0, Q=1.0, R=1.0)
     >>> result = hinf_synthesis(plant)
-    >>> round(float(result.K[0, 0]), 3), round(result.gamma, 5), round(result.achieved, 5), result.peak_frequency
+    >>> round(float(result.K[0, 0]), 2), round(result.gamma, 5), round(result.achieved, 5), result.peak_frequency
     (1.0, 0.70711, 0.70711, 0.0)
     >>> backed = hinf_synthesis(plant, backoff=0.1)
     >>> round(backed.gamma_optimal, 5), round(backed.gamma / backed.gamma_optimal, 4)
@@ -80,6 +84,7 @@ class HinfResult:
     X: NDArray[np.float64]
     solve: SolveInfo
     certificate: Certificate
+    method: str = "lmi"
 
     @property
     def closed_loop_poles(self) -> NDArray[np.complex128]:
@@ -234,28 +239,48 @@ def _check_plant(plant: object) -> GeneralizedPlant:
 
 def hinf_synthesis(plant: GeneralizedPlant, *, solver: str | None = None,
                    solver_options: Mapping[str, Any] | None = None, margin: float = 1e-8,
-                   backoff: float = 0.0) -> HinfResult:
-    """H-infinity state feedback ``u = -K x`` minimizing ``gamma`` (bounded real lemma).
+                   backoff: float = 0.0, method: str = "auto") -> HinfResult:
+    """H-infinity state feedback ``u = -K x`` minimizing ``gamma``.
 
-    Minimizes ``g = gamma^2`` subject to the bounded-real-lemma block at ``(X, Z = K X)``
-    being ``<= -margin I`` and ``X >= margin I``. The returned ``gamma`` is certified by the
-    eigenvalues of that block recomputed at the returned ``K``.
+    Two routes, chosen by ``method``; both return a ``gamma`` certified by the
+    bounded-real-lemma block recomputed at the returned ``K`` and ``X`` (eigenvalue check).
+
+    ``"riccati"``
+        Bisection on ``gamma`` with the H-infinity Riccati equation as the existence test
+        (see :mod:`synthesis._riccati`), on the balanced plant. The gain is the central one at
+        the level; the certificate is ``X_lmi = gamma^2 X_ric^-1``. Needs ``Dzu`` of full
+        column rank.
+    ``"lmi"``
+        Minimizes ``g = gamma^2`` subject to the bounded-real-lemma block at ``(X, Z = K X)``
+        being ``<= -margin I`` and ``X >= margin I``, on the balanced plant (diagonal state,
+        input, disturbance and output scalings; ``K`` and ``X`` are mapped back and verified
+        in the original coordinates).
+    ``"auto"`` (default)
+        The Riccati route when it applies (``Dzu`` of full column rank, ``(A, Bu)``
+        stabilizable, no ``solver`` / ``solver_options`` given), else the LMI; a failing
+        Riccati route falls back to the LMI with a :class:`~synthesis.errors.SynthesisWarning`.
+        :attr:`HinfResult.method` says which route answered.
 
     The infimum of ``gamma`` is often approached only by growing gains (the optimum is not
-    attained). ``backoff > 0`` solves a second program at the fixed level
-    ``g = (1 + backoff)^2 gamma_opt^2`` that minimizes ``lambda_max(K X K')``, trading a
-    slightly larger certified ``gamma`` for moderate gains.
+    attained). ``backoff > 0`` designs at the level ``(1 + backoff) gamma_opt`` instead: the
+    LMI minimizes ``lambda_max(K X K')`` there, the Riccati route takes the central gain
+    there; both trade a slightly larger certified ``gamma`` for moderate gains. With
+    ``backoff = 0`` the Riccati route designs at ``(1 + 2e-7) gamma_opt`` (then ``1e-6``, ``1e-5``,
+    ``1e-4``, ``1e-3``, ``1e-2`` while the certificate does not verify in floating point or is loose;
+    the last step keeps a sound but possibly loose ``gamma``, ``achieved`` is the true norm).
 
     Parameters
     ----------
     plant : GeneralizedPlant
     solver : str, optional
-        cvxpy solver name; default Clarabel, then SCS.
+        cvxpy solver name for the LMI; default Clarabel, then SCS. Giving one selects the
+        LMI under ``method="auto"``.
     solver_options : mapping, optional
     margin : float
         Margin of the strict inequalities.
     backoff : float
         Relative increase of ``gamma`` allowed to reduce the gain (``0`` = pure minimization).
+    method : {"auto", "riccati", "lmi"}
 
     Returns
     -------
@@ -265,6 +290,8 @@ def hinf_synthesis(plant: GeneralizedPlant, *, solver: str | None = None,
     ------
     InfeasibleError
         ``(A, Bu)`` is not stabilizable.
+    DimensionError
+        ``method="riccati"`` with ``Dzu`` rank deficient.
     InaccurateError, SolverError, SolverUnavailableError
         See :mod:`synthesis.lmi`.
 
@@ -272,46 +299,122 @@ def hinf_synthesis(plant: GeneralizedPlant, *, solver: str | None = None,
     --------
     For ``dx = -x + w + u``, ``z = [x; u]`` and ``u = -k x`` the norm is
     ``sqrt(1 + k^2) / (1 + k)``, smallest at ``k = 1`` with ``gamma = 1 / sqrt(2)``; the
-    certified ``gamma`` matches the closed loop's norm:
+    certified ``gamma`` matches the closed loop's norm on both routes:
 
     >>> from synthesis.plant import GeneralizedPlant
-    >>> result = hinf_synthesis(GeneralizedPlant.from_weights(A=-1.0, Bw=1.0, Bu=1.0, Q=1.0, R=1.0))
-    >>> round(result.gamma, 5), abs(result.gamma - result.achieved) < 1e-6
-    (0.70711, True)
+    >>> plant = GeneralizedPlant.from_weights(A=-1.0, Bw=1.0, Bu=1.0, Q=1.0, R=1.0)
+    >>> result = hinf_synthesis(plant)
+    >>> result.method, round(result.gamma, 5), abs(result.gamma - result.achieved) < 1e-6
+    ('riccati', 0.70711, True)
+    >>> lmi = hinf_synthesis(plant, method="lmi")
+    >>> lmi.method, round(lmi.gamma, 5), lmi.solve.solver
+    ('lmi', 0.70711, 'CLARABEL')
     """
     plant = _check_plant(plant)
-    program = BRLProgram(plant.A, plant.Bw, plant.Cz, plant.Bu, plant.Dzu, margin=check_margin(margin))
-    return solve_brl(plant, program, backoff=backoff, solver=solver, solver_options=solver_options,
-                     what="H-infinity synthesis")
-
-
-def solve_brl(plant: GeneralizedPlant, program: BRLProgram, *, backoff: float, solver: str | None,
-              solver_options: Mapping[str, Any] | None, what: str) -> HinfResult:
-    """Solve a synthesis :class:`BRLProgram` (then its backed-off version), certify, measure the norm."""
+    margin = check_margin(margin)
     if not (0.0 <= float(backoff) <= 1.0):
         raise ArgumentError(f"backoff must be in [0, 1]; got {backoff!r}")
+    scaling = balance(plant)
+
+    def lmi() -> HinfResult:
+        lmi_scaled, optimum = lmi_scaling(plant, float(backoff)) if backoff > 0.0 else (lmi_scaling(plant)[0], None)
+        return solve_brl(plant, lmi_scaled, margin=margin, backoff=backoff, solver=solver,
+                         solver_options=solver_options, what="H-infinity synthesis", optimum=optimum)
+
+    return run_route(method, plant, lambda: _hinf_riccati(plant, scaling, margin, float(backoff)), lmi,
+                     solver=solver, solver_options=solver_options, what="H-infinity synthesis")
+
+
+#: Relative steps above the bisected level tried by the Riccati route when ``backoff = 0``.
+_SHARP_STEPS = (2e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2)
+
+
+def _hinf_riccati(plant: GeneralizedPlant, scaling: Scaling, margin: float, backoff: float) -> HinfResult:
+    """Bisection on the scaled plant, central gain at the level, certificate ``gamma^2 X^-1`` checked unscaled."""
+    start = time.perf_counter()
+    data = regular(scaling.plant(plant))
+    _, high = hinf_level(data, rtol=1e-8)
+    failure: Exception = SolverError("no level tried")
+    for step in (backoff,) if backoff > 0.0 else _SHARP_STEPS:
+        level = high * (1.0 + step)
+        X = hinf_riccati(data, level)
+        if X is None:
+            failure = SolverError(
+                f"the H-infinity Riccati equation has no solution at gamma = {scaling.level(level):.6g}")
+            continue
+        K = scaling.gain(data.gain(X))
+        loop = plant.closed_loop(K)
+        try:
+            X_lmi = scaling.lyapunov(level**2 * np.linalg.inv(X))
+            gamma, certificate = certified_gamma(loop, (X_lmi + X_lmi.T) / 2, margin)
+            norm = hinf_norm(loop.A, loop.B, loop.C)
+            check_bound(gamma, norm.norm)
+            loose = gamma > scaling.level(level) * (1.0 + 10.0 * step)
+            if backoff == 0.0 and step < _SHARP_STEPS[-1] and loose:
+                # rounding at the huge gains near the optimum loosens the certificate: step up
+                raise InaccurateError(
+                    f"the certified level {gamma:.10g} is loose at gamma = {scaling.level(level):.10g}")
+        except (InaccurateError, NotStableError, np.linalg.LinAlgError) as exc:
+            failure = exc
+            continue
+        elapsed = time.perf_counter() - start
+        info = SolveInfo(solver="RICCATI", status="optimal", solve_time=elapsed, wall_time=elapsed, iterations=None)
+        return HinfResult(K=K, gamma=gamma, gamma_optimal=gamma if backoff == 0.0 else scaling.level(high),
+                          achieved=norm.norm, peak_frequency=norm.peak_frequency, closed_loop=loop,
+                          X=(X_lmi + X_lmi.T) / 2, solve=info, certificate=certificate, method="riccati")
+    raise InaccurateError(f"the Riccati route found gamma_opt ~ {scaling.level(high):.6g} but no certified gain: "
+                          f"{failure}")
+
+
+def solve_brl(plant: GeneralizedPlant, scaling: Scaling, *, margin: float, backoff: float, solver: str | None,
+              solver_options: Mapping[str, Any] | None, what: str,
+              blocks: Sequence[NDArray[np.intp]] | None = None, mask: NDArray[np.bool_] | None = None,
+              optimum: float | None = None) -> HinfResult:
+    """Solve the synthesis :class:`BRLProgram` on the scaled plant (then its backed-off version), certify unscaled.
+
+    ``optimum``, the optimal level of the scaled plant when known (the Riccati bisection), replaces
+    the first program of a backed-off design (whose answer is allowed to be inaccurate).
+    """
+    if not (0.0 <= float(backoff) <= 1.0):
+        raise ArgumentError(f"backoff must be in [0, 1]; got {backoff!r}")
+    scaled = scaling.plant(plant)
+    program = BRLProgram(scaled.A, scaled.Bw, scaled.Cz, scaled.Bu, scaled.Dzu, margin=margin, blocks=blocks,
+                         mask=mask)
 
     def verify(info: SolveInfo) -> HinfResult:
-        X, K, _ = program.values()
+        X_scaled, K_scaled, _ = program.values()
+        K = scaling.gain(K_scaled)
+        if mask is not None:
+            K[~mask] = 0.0
+        X = scaling.lyapunov(X_scaled)
         loop = plant.closed_loop(K)
-        gamma, certificate = certified_gamma(loop, X, program.margin)
-        norm = hinf_norm(loop.A, loop.B, loop.C)
+        gamma, certificate = certified_gamma(loop, (X + X.T) / 2, program.margin)
+        try:
+            norm = hinf_norm(loop.A, loop.B, loop.C)
+        except NotStableError as exc:  # only when rounding defeats the Lyapunov certificate
+            raise InaccurateError(f"the certified gain does not stabilize in floating point: {exc}") from exc
         check_bound(gamma, norm.norm)
         return HinfResult(K=K, gamma=gamma, gamma_optimal=gamma, achieved=norm.norm,
-                          peak_frequency=norm.peak_frequency, closed_loop=loop, X=X, solve=info,
-                          certificate=certificate)
+                          peak_frequency=norm.peak_frequency, closed_loop=loop, X=(X + X.T) / 2, solve=info,
+                          certificate=certificate, method="lmi")
+
+    def level(info: SolveInfo) -> float:
+        g = program.values()[2]
+        if not (np.isfinite(g) and g > 0.0):
+            raise InaccurateError(f"solver {info.solver} returned the level gamma^2 = {g!r} (expected > 0)")
+        return float(np.sqrt(g))
 
     try:
         if backoff == 0.0:
             return solve_program(program.problem(), verify, solver=solver, solver_options=solver_options)
         # Only the optimal level is needed here: the backed-off program is certified instead.
-        optimal = solve_program(program.problem(), lambda info: float(np.sqrt(program.values()[2])),
-                                solver=solver, solver_options=solver_options, accept_inaccurate=True)
+        optimal = optimum if optimum is not None else solve_program(
+            program.problem(), level, solver=solver, solver_options=solver_options, accept_inaccurate=True)
         backed = solve_program(program.problem(((1.0 + float(backoff)) * optimal) ** 2), verify,
                                solver=solver, solver_options=solver_options)
     except InfeasibleError as exc:
         raise explain_infeasible(exc, plant.A, plant.Bu, what) from exc
-    return replace(backed, gamma_optimal=optimal)
+    return replace(backed, gamma_optimal=scaling.level(optimal))
 
 
 def hinf_lmi_bound(A: ArrayLike, B: ArrayLike, C: ArrayLike, *, solver: str | None = None,

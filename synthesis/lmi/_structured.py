@@ -32,7 +32,8 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import ArgumentError, DimensionError
 from ..norms import HinfNorm, hinf_norm
 from ..plant import ClosedLoop, GeneralizedPlant
-from ._hinf import BRLProgram, check_bound, hinf_lmi_bound, solve_brl
+from .._scaling import balance
+from ._hinf import check_bound, hinf_lmi_bound, solve_brl
 from ._solve import Certificate, SolveInfo, check_margin
 
 __all__ = ["METHODS", "StructuredHinfResult", "structured_hinf_synthesis", "hinf_gradient"]
@@ -261,10 +262,9 @@ def structured_hinf_synthesis(plant: GeneralizedPlant, pattern: ArrayLike, *, me
         if not np.all(np.linalg.eigvals(plant.closed_loop(K0).A).real < 0.0):
             raise ArgumentError("initial gain does not stabilize the plant")
     else:
-        program = BRLProgram(plant.A, plant.Bw, plant.Cz, plant.Bu, plant.Dzu, margin=margin,
-                             blocks=state_groups(mask), mask=mask)
-        convex = solve_brl(plant, program, backoff=backoff, solver=solver, solver_options=solver_options,
-                           what="structured H-infinity (block-diagonal Lyapunov)")
+        convex = solve_brl(plant, balance(plant), margin=margin, backoff=backoff, solver=solver,
+                           solver_options=solver_options, what="structured H-infinity (block-diagonal Lyapunov)",
+                           blocks=state_groups(mask), mask=mask)
         if method == "block-lyapunov":
             return StructuredHinfResult(
                 K=convex.K, pattern=mask, method=method, bound=convex.gamma, achieved=convex.achieved,

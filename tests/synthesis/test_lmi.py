@@ -13,8 +13,11 @@ from synthesis import (
     GeneralizedPlant,
     InaccurateError,
     InfeasibleError,
+    SolverError,
     SolverUnavailableError,
+    SynthesisWarning,
     UnboundedError,
+    h2_norm,
     h2_synthesis,
     hinf_lmi_bound,
     hinf_norm,
@@ -215,3 +218,58 @@ def test_bad_arguments():
         h2_synthesis(GeneralizedPlant(A=-1.0, Bw=1.0, Bu=1.0, Cz=1.0, Dzu=0.0))
     with pytest.raises(TypeError):
         hinf_synthesis(plant, "CLARABEL")  # type: ignore[misc]
+
+
+@pytest.mark.parametrize("topology", ["MPF", "MSL"])
+def test_riccati_and_lmi_routes_agree_on_platoons(topology, platoon_plant):
+    for m in (2, 4, 6):
+        plant = platoon_plant(topology, m)
+        h2r, h2l = h2_synthesis(plant, method="riccati"), h2_synthesis(plant, method="lmi")
+        assert (h2r.method, h2l.method) == ("riccati", "lmi")
+        loop = h2r.closed_loop
+        assert h2r.cost == h2_norm(loop.A, loop.B, loop.C)
+        assert h2r.cost == pytest.approx(h2l.cost, rel=1e-6)
+        hr, hl = hinf_synthesis(plant, method="riccati"), hinf_synthesis(plant, method="lmi")
+        _assert_certified(hr)
+        assert hr.gamma == pytest.approx(hl.gamma, rel=2e-6)
+        assert hr.achieved == hinf_norm(hr.closed_loop.A, hr.closed_loop.B, hr.closed_loop.C).norm
+
+
+@pytest.mark.parametrize("seed", [4, 10])
+def test_riccati_gamma_matches_slicot_hinfsyn(seed):
+    control = pytest.importorskip("control")
+    pytest.importorskip("slycot")
+    from synthesis_helpers import conditioned_plant
+
+    plant, _ = conditioned_plant(seed)
+    n, nw, nu, nz = plant.n_states, plant.n_disturbances, plant.n_inputs, plant.n_outputs
+    delta = 1e-4  # hinfsyn needs a measurement noise y = x + delta v; its level tends to ours as delta -> 0
+    system = control.ss(plant.A, np.hstack([plant.Bw, np.zeros((n, n)), -plant.Bu]), np.vstack([plant.Cz, np.eye(n)]),
+                        np.block([[np.zeros((nz, nw + n)), -plant.Dzu],
+                                  [np.zeros((n, nw)), delta * np.eye(n), np.zeros((n, nu))]]))
+    reference = control.hinfsyn(system, n, nu)[2]
+    assert hinf_synthesis(plant, method="riccati").gamma == pytest.approx(reference, rel=1e-4)
+
+
+def test_method_argument_and_fallback_warning(monkeypatch):
+    plant = GeneralizedPlant.from_weights(A=-1.0, Bw=1.0, Bu=1.0, Q=1.0, R=1.0)
+    assert hinf_synthesis(plant).method == "riccati" and h2_synthesis(plant).method == "riccati"
+    assert hinf_synthesis(plant, solver="CLARABEL").method == "lmi"  # naming a solver asks for the SDP
+    with pytest.raises(ArgumentError, match="method"):
+        hinf_synthesis(plant, method="newton")
+    singular = GeneralizedPlant(A=-1.0, Bw=1.0, Bu=1.0, Cz=[[1.0], [0.0]], Dzu=[[0.0], [0.0]])
+    assert hinf_synthesis(singular).method == "lmi"  # Dzu rank deficient: no Riccati route
+    with pytest.raises(DimensionError, match="Dzu"):
+        hinf_synthesis(singular, method="riccati")
+    import synthesis.lmi._hinf as hinf_module
+
+    def broken(*args, **kwargs):
+        raise SolverError("pretend the bisection failed")
+
+    monkeypatch.setattr(hinf_module, "hinf_level", broken)
+    with pytest.warns(SynthesisWarning, match="Riccati route"):
+        result = hinf_synthesis(plant)
+    assert result.method == "lmi" and result.gamma == pytest.approx(np.sqrt(0.5), rel=1e-6)
+    with pytest.raises(SolverError, match="pretend"):
+        hinf_synthesis(plant, method="riccati")
+
