@@ -1,8 +1,9 @@
-"""Time the H-infinity and H2 LMIs on platoon plants m = 2..10 (states 4..20).
+"""Time the H-infinity and H2 syntheses on platoon plants m = 2..10 (states 4..20): LMI against Riccati route.
 
-Peers in the same run: the Riccati LQR for the H2 LMI (same gain, see tests) and SCS for the
-H-infinity LMI. Target: m = 8 under 1 s with Clarabel. Best of ``--repeat`` runs; ``nan`` marks
-a solve that raised (SCS cannot certify the MSL optimum, which needs gains of order 1e7).
+Each design is timed by both routes of :func:`synthesis.hinf_synthesis` / :func:`synthesis.h2_synthesis`
+(``method="lmi"`` with Clarabel, ``method="riccati"``; both certified), plus SCS for the H-infinity
+LMI. Target: m = 8 under 1 s with Clarabel. Best of ``--repeat`` runs; ``nan`` marks a solve that
+raised (SCS cannot certify the MSL optimum, which needs gains of order 1e7).
 
     python benchmarks/bench_lmi.py [--repeat 3] [--no-scs]
 """
@@ -39,20 +40,20 @@ def main() -> None:
     args = parser.parse_args()
     lin = ovm().linearize(15.0)
     synthesis.hinf_synthesis(synthesis.GeneralizedPlant.from_weights(A=-1.0, Bw=1.0, Bu=1.0, Q=1.0, R=1.0))  # warm-up
-    print(f"{'topology':<8} {'m':>2} {'n':>3} {'Hinf Clarabel':>13} {'Hinf SCS':>9} {'SCS/Clar':>8} "
-          f"{'H2 Clarabel':>11} {'LQR Riccati':>11} {'H2/LQR':>7}")
+    print(f"{'topology':<8} {'m':>2} {'n':>3} {'Hinf LMI':>9} {'Hinf Ric':>9} {'LMI/Ric':>7} {'Hinf SCS':>9} "
+          f"{'H2 LMI':>8} {'H2 Ric':>8} {'LMI/Ric':>7}")
     for topology in ("MPF", "MSL"):
         for m in range(2, 11):
             plant = assemble(topology, m, lin)
             Q, R = LQRDesign().weights(plant)
             gp = synthesis.GeneralizedPlant.from_weights(A=plant.A, Bw=plant.H, Bu=plant.B, Q=Q, R=R)
-            hinf = best_of(args.repeat, lambda: synthesis.hinf_synthesis(gp, solver="CLARABEL"))
+            hinf = best_of(args.repeat, lambda: synthesis.hinf_synthesis(gp, solver="CLARABEL", method="lmi"))
+            hinf_ric = best_of(args.repeat, lambda: synthesis.hinf_synthesis(gp, method="riccati"))
             scs = float("nan") if args.no_scs else best_of(1, lambda: synthesis.hinf_synthesis(gp, solver="SCS"))
-            h2 = best_of(args.repeat, lambda: synthesis.h2_synthesis(gp, solver="CLARABEL"))
-            riccati = best_of(args.repeat, lambda: synthesis.lqr(plant.A, plant.B, Q, R))
-            print(f"{topology:<8} {m:>2} {2 * m:>3} {hinf:>12.3f}s {scs:>8.3f}s {scs / hinf:>8.1f} "
-                  f"{h2:>10.3f}s {riccati:>10.4f}s {h2 / riccati:>7.0f}")
-
+            h2 = best_of(args.repeat, lambda: synthesis.h2_synthesis(gp, solver="CLARABEL", method="lmi"))
+            h2_ric = best_of(args.repeat, lambda: synthesis.h2_synthesis(gp, method="riccati"))
+            print(f"{topology:<8} {m:>2} {2 * m:>3} {hinf:>8.3f}s {hinf_ric:>8.4f}s {hinf / hinf_ric:>7.0f} {scs:>8.3f}s "
+                  f"{h2:>7.3f}s {h2_ric:>7.4f}s {h2 / h2_ric:>7.0f}")
 
 if __name__ == "__main__":
     main()

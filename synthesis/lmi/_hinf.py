@@ -69,8 +69,8 @@ class HinfResult:
     >>> round(float(result.K[0, 0]), 2), round(result.gamma, 5), round(result.achieved, 5), result.peak_frequency
     (1.0, 0.70711, 0.70711, 0.0)
     >>> backed = hinf_synthesis(plant, backoff=0.1)
-    >>> round(backed.gamma_optimal, 5), round(backed.gamma / backed.gamma_optimal, 4)
-    (0.70711, 1.1)
+    >>> backed.method, round(backed.gamma_optimal, 5), round(backed.gamma / backed.gamma_optimal, 4)
+    ('lmi', 0.70711, 1.1)
     >>> bool(backed.K[0, 0] < result.K[0, 0]), bool(backed.achieved <= backed.gamma)
     (True, True)
     """
@@ -256,9 +256,12 @@ def hinf_synthesis(plant: GeneralizedPlant, *, solver: str | None = None,
         input, disturbance and output scalings; ``K`` and ``X`` are mapped back and verified
         in the original coordinates).
     ``"auto"`` (default)
-        The Riccati route when it applies (``Dzu`` of full column rank, ``(A, Bu)``
-        stabilizable, no ``solver`` / ``solver_options`` given), else the LMI; a failing
-        Riccati route falls back to the LMI with a :class:`~synthesis.errors.SynthesisWarning`.
+        When the Riccati route applies (``Dzu`` of full column rank, ``(A, Bu)``
+        stabilizable, no ``solver`` / ``solver_options`` given): with ``backoff = 0`` the
+        Riccati route, with ``backoff > 0`` the LMI at the Riccati-bisected optimum, on
+        coordinates balanced by the H-infinity Riccati solution (the minimal-gain design
+        below); either falls back to the other route with a
+        :class:`~synthesis.errors.SynthesisWarning`. Otherwise the LMI.
         :attr:`HinfResult.method` says which route answered.
 
     The infimum of ``gamma`` is often approached only by growing gains (the optimum is not
@@ -322,7 +325,8 @@ def hinf_synthesis(plant: GeneralizedPlant, *, solver: str | None = None,
                          solver_options=solver_options, what="H-infinity synthesis", optimum=optimum)
 
     return run_route(method, plant, lambda: _hinf_riccati(plant, scaling, margin, float(backoff)), lmi,
-                     solver=solver, solver_options=solver_options, what="H-infinity synthesis")
+                     solver=solver, solver_options=solver_options, what="H-infinity synthesis",
+                     prefer_lmi=backoff > 0.0)
 
 
 #: Relative steps above the bisected level tried by the Riccati route when ``backoff = 0``.

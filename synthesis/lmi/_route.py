@@ -1,12 +1,13 @@
 """Choosing between the Riccati route and the LMI route of an unstructured state-feedback design.
 
 ``method="auto"`` (the default of :func:`~synthesis.lmi.h2_synthesis` and
-:func:`~synthesis.lmi.hinf_synthesis`) takes the Riccati route when it applies -- ``Dzu`` of
-full column rank, ``(A, Bu)`` stabilizable, and neither ``solver`` nor ``solver_options``
-given (naming a solver asks for the SDP) -- and falls back to the LMI, with a
-:class:`~synthesis.errors.SynthesisWarning`, when the Riccati route raises a
-:class:`~synthesis.errors.SolverError`. Otherwise it solves the LMI. The result's ``method``
-field says which route produced it.
+:func:`~synthesis.lmi.hinf_synthesis`) uses both routes when the Riccati route applies --
+``Dzu`` of full column rank, ``(A, Bu)`` stabilizable, and neither ``solver`` nor
+``solver_options`` given (naming a solver asks for the SDP): it runs the preferred one
+(the Riccati route, except for a backed-off H-infinity design, whose minimal-gain answer only
+the LMI gives) and, when that raises a :class:`~synthesis.errors.SolverError`, the other one,
+with a :class:`~synthesis.errors.SynthesisWarning`. Otherwise it solves the LMI. The result's
+``method`` field says which route produced it.
 """
 
 from __future__ import annotations
@@ -55,7 +56,8 @@ def _riccati_applies(plant: GeneralizedPlant, solver: str | None, solver_options
 
 
 def run_route(method: str, plant: GeneralizedPlant, riccati: Callable[[], T], lmi: Callable[[], T], *,
-              solver: str | None, solver_options: Mapping[str, Any] | None, what: str) -> T:
+              solver: str | None, solver_options: Mapping[str, Any] | None, what: str,
+              prefer_lmi: bool = False) -> T:
     """Run ``riccati()`` or ``lmi()`` as ``method`` asks (see the module documentation)."""
     method = check_route(method)
     if method == "lmi":
@@ -64,9 +66,11 @@ def run_route(method: str, plant: GeneralizedPlant, riccati: Callable[[], T], lm
         return riccati()
     if not _riccati_applies(plant, solver, solver_options):
         return lmi()
+    first, second = (lmi, riccati) if prefer_lmi else (riccati, lmi)
+    names = ("LMI", "Riccati route") if prefer_lmi else ("Riccati route", "LMI")
     try:
-        return riccati()
+        return first()
     except SolverError as exc:
-        warnings.warn(f"the Riccati route of the {what} failed ({exc}); solving the LMI instead",
+        warnings.warn(f"the {names[0]} of the {what} failed ({exc}); using the {names[1]} instead",
                       SynthesisWarning, stacklevel=3)
-        return lmi()
+        return second()
