@@ -1,14 +1,16 @@
 """Resumable parameter sweeps of the simulator over any ``concurrent.futures.Executor``.
 
-A sweep is the product penetration x M x strategy x seed. Runs are grouped in small tasks
-(same strategy, M and penetration) that an executor runs anywhere: a local process pool by
-default, or a dask.distributed cluster (``Client(address).get_executor()``). Every finished
-run becomes one CSV row, appended in one write as soon as its task returns, so an
-interrupted sweep loses no finished row; the same call resumes by skipping the runs
+A sweep is the product topology x penetration x seed (a topology is a
+:class:`~symplatoon.topology.Topology`: MPF or MSL at some M, CACC, or any LCC). Runs are
+grouped in small tasks (same topology and penetration) that an executor runs anywhere: a
+local process pool by default, or a dask.distributed cluster (``Client(address).get_executor()``).
+Every finished run becomes one CSV row, appended in one write as soon as its task returns,
+so an interrupted sweep loses no finished row; the same call resumes by skipping the runs
 whose row is already in the file (a torn last line is dropped and the file rewritten
 atomically). A file holding runs of another sweep (other settings, or grid points outside
 this sweep's grid) is refused before anything is run, so one file never mixes two
-configurations. The workers of the local process pool exit when the sweep process dies.
+configurations; so is a file of the older format, with a ``strategy`` column. The workers of
+the local process pool exit when the sweep process dies.
 """
 
 from __future__ import annotations
@@ -22,23 +24,25 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from ._validation import integer, max_platoon_size, penetration, real
+from ._validation import integer, penetration, real
 from .errors import ParameterError
-from .stability import Strategy
+from .topology import TOPOLOGY_COLUMNS, Topology
 
 __all__ = ["SweepSpec", "RunTask", "COLUMNS", "run_tasks", "run_sweep", "read_rows"]
 
-#: Columns of the sweep CSV, inputs first.
-COLUMNS = ("strategy", "mps", "penetration", "seed", "n_vehicles", "duration", "dt", "integrator", "hdv",
-           "hdv_params", "v_eq", "cavs", "sd", "mad", "sd_normalized", "mad_normalized", "peak_amplification",
-           "min_gap", "min_time_headway", "collision", "status", "stop_time", "seconds")
-_KEY = COLUMNS[:11]
+#: The inputs every run of a sweep shares, as CSV columns.
+SETTINGS = ("n_vehicles", "duration", "dt", "integrator", "hdv", "hdv_params", "cav_params", "v_eq")
+#: Columns of the sweep CSV, inputs first: the topology, the grid point, the settings, then the results.
+COLUMNS = (*TOPOLOGY_COLUMNS, "penetration", "seed", *SETTINGS, "cavs", "sd", "mad", "sd_normalized",
+           "mad_normalized", "amplification", "min_gap", "min_time_headway", "collision", "status", "stop_time",
+           "seconds")
+_KEY = COLUMNS[:len(TOPOLOGY_COLUMNS) + 2 + len(SETTINGS)]
 
 
 @dataclass(frozen=True)
@@ -50,18 +54,19 @@ class RunTask:
     Examples
     --------
     >>> import pickle
-    >>> spec = SweepSpec(strategies=("MSL",), mps=(4,), penetrations=(0.2,), seeds=(0, 1, 2), n_vehicles=10)
+    >>> spec = SweepSpec(topologies=(Topology.msl(4),), penetrations=(0.2,), seeds=(0, 1, 2), n_vehicles=10)
     >>> task = spec.tasks(chunk=2)[0]
-    >>> task.strategy, task.mps, task.penetration, task.seeds
-    ('MSL', 4, 0.2, (0, 1))
+    >>> task.ahead, task.behind, task.cav_law, task.penetration, task.seeds
+    (0, 3, 'add', 0.2, (0, 1))
     >>> task.keys()[0]  # the CSV key of the first run: the inputs, formatted as in the file
-    ('MSL', '4', '0.2', '0', '10', '150.0', '0.1', 'euler', 'ovm', '{}', '15.0')
+    ('MSL', '0', '3', 'add', '4', '0.2', '0', '10', '150.0', '0.1', 'euler', 'ovm', '{}', '{}', '15.0')
     >>> pickle.loads(pickle.dumps(task)) == task
     True
     """
 
-    strategy: str
-    mps: int
+    ahead: int
+    behind: int
+    cav_law: str
     penetration: float
     seeds: tuple[int, ...]
     n_vehicles: int
@@ -70,17 +75,23 @@ class RunTask:
     integrator: str
     hdv: str
     hdv_params: tuple[tuple[str, float], ...]
+    cav_params: tuple[tuple[str, float], ...]
     v_eq: float
+
+    @property
+    def topology(self) -> Topology:
+        """The task's :class:`~symplatoon.topology.Topology`."""
+        return Topology(self.ahead, self.behind, self.cav_law)  # type: ignore[arg-type]
 
     def keys(self) -> list[tuple[str, ...]]:
         """The CSV key of every run of the task."""
         return [_key({**self._inputs(), "seed": seed}) for seed in self.seeds]
 
     def _inputs(self) -> dict[str, Any]:
-        values = asdict(self)
-        values.pop("seeds")
-        values["hdv_params"] = json.dumps(dict(self.hdv_params), sort_keys=True)
-        return values
+        return {**self.topology.to_dict(), "penetration": self.penetration, "n_vehicles": self.n_vehicles,
+                "duration": self.duration, "dt": self.dt, "integrator": self.integrator, "hdv": self.hdv,
+                "hdv_params": json.dumps(dict(self.hdv_params), sort_keys=True),
+                "cav_params": json.dumps(dict(self.cav_params), sort_keys=True), "v_eq": self.v_eq}
 
 
 def _key(row: dict[str, Any]) -> tuple[str, ...]:
@@ -95,19 +106,30 @@ def _format(value: Any) -> str:
     return str(value)
 
 
+#: The default topologies: CACC (once), then MPF and MSL at M = 4, 6, 8.
+DEFAULT_TOPOLOGIES: tuple[Topology, ...] = (Topology.cacc(), *(Topology.mpf(m) for m in (4, 6, 8)),
+                                            *(Topology.msl(m) for m in (4, 6, 8)))
+
+
 @dataclass(frozen=True)
 class SweepSpec:
     """Inputs of a sweep (validated; the defaults are the paper's Sec. IV set-up).
 
+    ``topologies`` are :class:`~symplatoon.topology.Topology` values (or ``"CACC"``, the one
+    name that needs no size); ``hdv_params`` and ``cav_params`` override parameters of the
+    HDV model and of the independent CAVs' CACC law.
+
     Examples
     --------
-    >>> spec = SweepSpec(strategies=("MSL",), mps=(4, 6), penetrations=(0.1, 0.2), seeds=(0, 1, 2))
+    >>> spec = SweepSpec(topologies=(Topology.msl(4), Topology.msl(6), Topology.lcc(1, 1)),
+    ...                  penetrations=(0.1, 0.2), seeds=(0, 1, 2))
     >>> spec.n_runs, len(spec.tasks(chunk=2))
-    (12, 8)
+    (18, 12)
+    >>> len(SweepSpec().topologies), SweepSpec().topologies[0].label  # CACC once, MPF and MSL at M = 4, 6, 8
+    (7, 'CACC')
     """
 
-    strategies: tuple[str, ...] = ("CACC", "MPF", "MSL")
-    mps: tuple[int, ...] = (4, 6, 8)
+    topologies: tuple[Topology, ...] = DEFAULT_TOPOLOGIES
     penetrations: tuple[float, ...] = tuple(round(0.1 * k, 10) for k in range(1, 10))
     seeds: tuple[int, ...] = (0,)
     n_vehicles: int = 100
@@ -116,50 +138,67 @@ class SweepSpec:
     integrator: str = "euler"
     hdv: str = "ovm"
     hdv_params: dict[str, float] = field(default_factory=dict)
+    cav_params: dict[str, float] = field(default_factory=dict)
     v_eq: float = 15.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "strategies", tuple(Strategy.parse(s).value for s in self.strategies))
-        object.__setattr__(self, "mps", tuple(max_platoon_size(m) for m in self.mps))
+        object.__setattr__(self, "topologies", tuple(Topology.parse(t) for t in self.topologies))
         object.__setattr__(self, "penetrations", tuple(penetration(p) for p in self.penetrations))
         object.__setattr__(self, "seeds", tuple(integer("seed", s, low=0) for s in self.seeds))
-        for name in ("strategies", "mps", "penetrations", "seeds"):
+        for name in ("topologies", "penetrations", "seeds"):
             values = getattr(self, name)
             if not values:
                 raise ParameterError(f"{name} must not be empty")
-            _distinct(name, values)
+            _distinct(name, [t.label for t in values] if name == "topologies" else values)
         object.__setattr__(self, "n_vehicles", integer("n_vehicles", self.n_vehicles, low=1))
         object.__setattr__(self, "dt", real("dt", self.dt, low=0.0, low_open=True))
         object.__setattr__(self, "duration", real("duration", self.duration, low=self.dt))
         object.__setattr__(self, "v_eq", real("v_eq", self.v_eq, low=0.0, low_open=True))
         if self.integrator not in ("euler", "rk4"):
             raise ParameterError(f"integrator must be 'euler' or 'rk4'; got {self.integrator!r}")
-        object.__setattr__(self, "hdv_params", {str(k): real(f"hdv parameter {k}", v) for k, v in self.hdv_params.items()})
+        for name, model in (("hdv_params", "hdv"), ("cav_params", "cav")):
+            values = getattr(self, name)
+            object.__setattr__(self, name, {str(k): real(f"{model} parameter {k}", v) for k, v in values.items()})
 
     def _settings(self) -> dict[str, str]:
         """The inputs shared by every run, formatted as in the CSV."""
         return {"n_vehicles": str(self.n_vehicles), "duration": _format(self.duration), "dt": _format(self.dt),
                 "integrator": self.integrator, "hdv": self.hdv,
-                "hdv_params": json.dumps(self.hdv_params, sort_keys=True), "v_eq": _format(self.v_eq)}
+                "hdv_params": json.dumps(self.hdv_params, sort_keys=True),
+                "cav_params": json.dumps(self.cav_params, sort_keys=True), "v_eq": _format(self.v_eq)}
 
-    def _grid(self) -> dict[str, set[str]]:
-        """The CSV column of each grid axis -> its values, formatted as in the CSV."""
-        return {"strategy": set(self.strategies), "mps": {str(m) for m in self.mps},
-                "penetration": {_format(p) for p in self.penetrations}, "seed": {str(k) for k in self.seeds}}
+    def _grid(self) -> dict[tuple[str, ...], set[tuple[str, ...]]]:
+        """The CSV columns of each grid axis -> its values, formatted as in the CSV."""
+        return {TOPOLOGY_COLUMNS: {_topology_key(t.to_dict()) for t in self.topologies},
+                ("penetration",): {(_format(p),) for p in self.penetrations},
+                ("seed",): {(str(k),) for k in self.seeds}}
 
     @property
     def n_runs(self) -> int:
-        """Runs in the sweep (CACC counts once per M as well, so rows stay one per grid point)."""
-        return len(self.strategies) * len(self.mps) * len(self.penetrations) * len(self.seeds)
+        """Runs in the sweep: one per topology, penetration and seed."""
+        return len(self.topologies) * len(self.penetrations) * len(self.seeds)
 
     def tasks(self, chunk: int = 4) -> list[RunTask]:
         """The runs grouped ``chunk`` seeds at a time."""
         chunk = integer("chunk", chunk, low=1)
         seeds = [self.seeds[i:i + chunk] for i in range(0, len(self.seeds), chunk)]
-        params = tuple(sorted(self.hdv_params.items()))
-        return [RunTask(s, m, p, group, self.n_vehicles, self.duration, self.dt, self.integrator, self.hdv, params,
-                        self.v_eq)
-                for s, m, p, group in itertools.product(self.strategies, self.mps, self.penetrations, seeds)]
+        hdv_params = tuple(sorted(self.hdv_params.items()))
+        cav_params = tuple(sorted(self.cav_params.items()))
+        return [RunTask(t.ahead, t.behind, t.cav_law, p, group, self.n_vehicles, self.duration, self.dt,
+                        self.integrator, self.hdv, hdv_params, cav_params, self.v_eq)
+                for t, p, group in itertools.product(self.topologies, self.penetrations, seeds)]
+
+
+def _topology_key(row: Mapping[str, Any]) -> tuple[str, ...]:
+    return tuple(_format(row[name]) for name in TOPOLOGY_COLUMNS)
+
+
+def _topology_shown(row: Mapping[str, str]) -> str:
+    """A file row's topology as its label, or its raw columns when they name no topology."""
+    try:
+        return Topology.from_dict(row).label
+    except (ParameterError, ValueError):
+        return ", ".join(f"{name}={row[name]}" for name in TOPOLOGY_COLUMNS)
 
 
 def _distinct(name: str, values: Sequence[Any]) -> None:
@@ -189,7 +228,7 @@ def run_tasks(task: RunTask) -> list[dict[str, Any]]:
 
     Examples
     --------
-    >>> spec = SweepSpec(strategies=("MSL",), mps=(4,), penetrations=(0.2,), seeds=(0, 1), n_vehicles=10,
+    >>> spec = SweepSpec(topologies=(Topology.msl(4),), penetrations=(0.2,), seeds=(0, 1), n_vehicles=10,
     ...                  duration=30.0)
     >>> rows = run_tasks(spec.tasks()[0])
     >>> [(row["seed"], row["cavs"], row["status"], round(row["sd"], 3)) for row in rows]
@@ -197,15 +236,16 @@ def run_tasks(task: RunTask) -> list[dict[str, Any]]:
     >>> set(rows[0]) == set(COLUMNS)  # one value per CSV column
     True
     """
+    from .composition import random_placement
     from .models import model_from_name
+    from .setup import TrafficSetup
     from .simulation import SimulationConfig, Simulator
-    from .stability import TrafficSetup
-    from .traffic import random_placement
 
     hdv = model_from_name(task.hdv, dict(task.hdv_params))
-    setup = TrafficSetup(hdv=hdv, v_eq=task.v_eq, n_vehicles=task.n_vehicles)
+    cav = model_from_name("cacc", dict(task.cav_params))
+    setup = TrafficSetup(hdv=hdv, cav=cav, v_eq=task.v_eq, n_vehicles=task.n_vehicles)
     config = SimulationConfig(duration=task.duration, dt=task.dt, integrator=task.integrator)  # type: ignore[arg-type]
-    simulator = Simulator(task.strategy, task.mps, setup, config)
+    simulator = Simulator(task.topology, setup, config)
     rows = []
     for seed in task.seeds:
         started = time.perf_counter()
@@ -229,17 +269,26 @@ def read_rows(path: Path) -> list[dict[str, str]]:
     >>> path = pathlib.Path(tempfile.mkdtemp()) / "sweep.csv"
     >>> read_rows(path)
     []
-    >>> spec = SweepSpec(strategies=("MSL",), mps=(4,), penetrations=(0.2,), seeds=(0, 1), n_vehicles=10,
+    >>> spec = SweepSpec(topologies=(Topology.msl(4),), penetrations=(0.2,), seeds=(0, 1), n_vehicles=10,
     ...                  duration=5.0)
     >>> with ThreadPoolExecutor(1) as pool:
     ...     _ = run_sweep(spec, path, executor=pool)
     >>> rows = read_rows(path)
-    >>> len(rows), rows[0]["strategy"], rows[0]["seed"], rows[0]["status"]
-    (2, 'MSL', '0', 'ok')
+    >>> len(rows), rows[0]["topology"], rows[0]["behind"], rows[0]["mps"], rows[0]["seed"], rows[0]["status"]
+    (2, 'MSL', '3', '4', '0', 'ok')
     >>> with open(path, "a", encoding="utf-8") as handle:  # an interrupted write
-    ...     _ = handle.write("MSL,4,0.2")
+    ...     _ = handle.write("MSL,0,3,add,4,0.2")
     >>> len(read_rows(path))
     2
+
+    A table of the older format (a ``strategy`` column, before topologies) is refused:
+
+    >>> old = pathlib.Path(tempfile.mkdtemp()) / "old.csv"
+    >>> _ = old.write_text("strategy,mps,penetration,seed\\n")
+    >>> read_rows(old)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: .../old.csv was written by an older symplatoon (...) and cannot be resumed: write this sweep to a new file (--out)
     """
     path = Path(path)
     if not path.exists():
@@ -248,7 +297,12 @@ def read_rows(path: Path) -> list[dict[str, str]]:
     lines = text.splitlines(keepends=True)
     if not lines:
         return []
-    if lines[0].rstrip("\r\n").split(",") != list(COLUMNS):
+    header = lines[0].rstrip("\r\n").split(",")
+    if "strategy" in header:
+        raise ParameterError(f"{path} was written by an older symplatoon (it has a strategy column; sweep tables "
+                             f"now start with {','.join(TOPOLOGY_COLUMNS)}) and cannot be resumed: write this "
+                             "sweep to a new file (--out)")
+    if header != list(COLUMNS):
         raise ParameterError(f"{path} is not a sweep table: expected the header {','.join(COLUMNS)}")
     rows = []
     for line in lines[1:]:
@@ -278,10 +332,14 @@ def _differences(spec: SweepSpec, rows: list[dict[str, str]]) -> list[str]:
         other = list(dict.fromkeys(r[column] for r in rows if r[column] != expected))
         if other:
             found.append(f"{column} is {_shown(other)} in the file, {expected} in this sweep")
-    for column, grid in spec._grid().items():
-        outside = list(dict.fromkeys(r[column] for r in rows if r[column] not in grid))
-        if outside:
-            found.append(f"{column} {_shown(outside)} in the file is not in this sweep")
+    for columns, grid in spec._grid().items():
+        outside = [r for r in rows if tuple(r[c] for c in columns) not in grid]
+        if columns == TOPOLOGY_COLUMNS:
+            shown = [_topology_shown(r) for r in outside]
+        else:
+            shown = [r[columns[0]] for r in outside]
+        if shown:
+            found.append(f"{columns[0]} {_shown(list(dict.fromkeys(shown)))} in the file is not in this sweep")
     return found
 
 
@@ -378,9 +436,9 @@ def run_sweep(spec: SweepSpec, path: Path, *, executor: Executor | None = None, 
     """Run every run of ``spec`` whose row is not yet in ``path``; returns counts of done / skipped runs.
 
     Every row already in ``path`` must be a run of ``spec``: the same ``n_vehicles``,
-    ``duration``, ``dt``, ``integrator``, ``hdv``, ``hdv_params`` and ``v_eq``, and a strategy,
-    M, penetration and seed of its grid (so a grid may grow on resume, not shrink); otherwise
-    :class:`ParameterError` names the differences and nothing is run or written. Without an
+    ``duration``, ``dt``, ``integrator``, ``hdv``, ``hdv_params``, ``cav_params`` and ``v_eq``, and
+    a topology, penetration and seed of its grid (so a grid may grow on resume, not shrink);
+    otherwise :class:`ParameterError` names the differences and nothing is run or written. Without an
     ``executor`` the runs go to a local process pool whose workers exit if this process dies.
 
     Examples
@@ -388,7 +446,7 @@ def run_sweep(spec: SweepSpec, path: Path, *, executor: Executor | None = None, 
     >>> import tempfile, pathlib
     >>> from concurrent.futures import ThreadPoolExecutor
     >>> out = pathlib.Path(tempfile.mkdtemp()) / "sweep.csv"
-    >>> spec = SweepSpec(strategies=("MSL",), mps=(4,), penetrations=(0.2,), seeds=(0, 1), n_vehicles=10,
+    >>> spec = SweepSpec(topologies=(Topology.msl(4),), penetrations=(0.2,), seeds=(0, 1), n_vehicles=10,
     ...                  duration=5.0)
     >>> with ThreadPoolExecutor(1) as pool:
     ...     run_sweep(spec, out, executor=pool)
@@ -401,6 +459,10 @@ def run_sweep(spec: SweepSpec, path: Path, *, executor: Executor | None = None, 
     Traceback (most recent call last):
     ...
     symplatoon.errors.ParameterError: ... (n_vehicles is 10 in the file, 12 in this sweep); ...
+    >>> run_sweep(replace(spec, topologies=(Topology.msl(6),)), out)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: ... (topology MSL (M = 4) in the file is not in this sweep); ...
     """
     path = Path(path)
     done = _prepare(path, spec)

@@ -20,8 +20,10 @@ import symplatoon.sweep
 from symplatoon import ParameterError
 from symplatoon.cli import build_parser, main
 from symplatoon.sweep import COLUMNS, SweepSpec, read_rows, run_sweep
+from symplatoon.topology import TOPOLOGY_COLUMNS, Topology
 
-SMALL = dict(strategies=("MSL", "CACC"), mps=(4,), penetrations=(0.2, 0.5), seeds=(0, 1, 2), n_vehicles=10,
+MSL4 = Topology.msl(4)
+SMALL = dict(topologies=(MSL4, Topology.cacc()), penetrations=(0.2, 0.5), seeds=(0, 1, 2), n_vehicles=10,
              duration=5.0)
 
 
@@ -33,9 +35,19 @@ def test_rows_and_resume(tmp_path):
         assert run_sweep(spec, out, executor=pool) == {"total": 12, "skipped": 12, "ran": 0}
     rows = read_rows(out)
     assert len(rows) == 12 and list(rows[0]) == list(COLUMNS)
-    assert {(r["strategy"], r["penetration"], r["seed"]) for r in rows} == {
-        (s, repr(p), str(k)) for s in ("MSL", "CACC") for p in (0.2, 0.5) for k in (0, 1, 2)}
+    assert COLUMNS[:len(TOPOLOGY_COLUMNS) + 2] == (*TOPOLOGY_COLUMNS, "penetration", "seed")
+    assert "amplification" in COLUMNS and "peak_amplification" not in COLUMNS
+    assert {(r["topology"], r["mps"], r["penetration"], r["seed"]) for r in rows} == {
+        (name, m, repr(p), str(k)) for name, m in (("MSL", "4"), ("CACC", "1")) for p in (0.2, 0.5) for k in (0, 1, 2)}
+    assert {Topology.from_dict(r) for r in rows} == {MSL4, Topology.cacc()}
     assert all(r["collision"] == "False" and float(r["seconds"]) > 0 for r in rows)
+
+
+def test_default_grid_has_cacc_once():
+    spec = SweepSpec()
+    assert spec.topologies == (Topology.cacc(), *(Topology.mpf(m) for m in (4, 6, 8)),
+                               *(Topology.msl(m) for m in (4, 6, 8)))
+    assert spec.n_runs == 7 * 9 * 1 and len(spec.tasks()) == 7 * 9
 
 
 def test_interrupted_sweep_keeps_finished_rows_and_resumes(tmp_path):
@@ -58,11 +70,11 @@ def test_interrupted_sweep_keeps_finished_rows_and_resumes(tmp_path):
 
 def test_torn_last_line_is_dropped(tmp_path):
     out = tmp_path / "sweep.csv"
-    spec = SweepSpec(**{**SMALL, "strategies": ("MSL",), "penetrations": (0.2,)})
+    spec = SweepSpec(**{**SMALL, "topologies": (MSL4,), "penetrations": (0.2,)})
     with ThreadPoolExecutor(1) as pool:
         run_sweep(spec, out, executor=pool)
         text = out.read_text()
-        out.write_text(text[: text.rindex("\n", 0, len(text) - 1) + 1] + "MSL,4,0.2,2,10,5.0")  # killed mid-row
+        out.write_text(text[: text.rindex("\n", 0, len(text) - 1) + 1] + "MSL,0,3,add,4,0.2,2,10,5.0")  # killed mid-row
         assert len(read_rows(out)) == 2
         assert run_sweep(spec, out, executor=pool)["ran"] == 1
     rows = list(csv.reader(out.read_text().splitlines()))
@@ -72,8 +84,57 @@ def test_torn_last_line_is_dropped(tmp_path):
 def test_not_a_sweep_table(tmp_path):
     out = tmp_path / "other.csv"
     out.write_text("a,b\n1,2\n")
-    with pytest.raises(ParameterError):
+    with pytest.raises(ParameterError, match="is not a sweep table"):
         run_sweep(SweepSpec(**SMALL), out)
+
+
+#: The header of a sweep table written before topologies (strategy and M instead of the topology columns).
+OLD_HEADER = ("strategy,mps,penetration,seed,n_vehicles,duration,dt,integrator,hdv,hdv_params,v_eq,cavs,sd,mad,"
+              "sd_normalized,mad_normalized,peak_amplification,min_gap,min_time_headway,collision,status,stop_time,"
+              "seconds")
+
+
+def test_a_table_of_the_old_format_is_refused_and_nothing_is_written(tmp_path, capsys):
+    out = tmp_path / "old.csv"
+    text = OLD_HEADER + "\nMSL,4,0.2,0,10,5.0,0.1,euler,ovm,{},15.0,2,1.0,1.0,1.0,1.0,1.0,20.0,1.0,False,ok,,0.1\n"
+    out.write_text(text)
+    with ThreadPoolExecutor(1) as pool, pytest.raises(ParameterError, match="written by an older symplatoon") as error:
+        run_sweep(SweepSpec(**SMALL), out, executor=pool)
+    assert "new file" in str(error.value) and "\n" not in str(error.value)
+    assert out.read_text() == text
+    code = main(["sweep", "--out", str(out), "--topology", "MSL", "--mps", "4", "--penetration", "0.2", "--seeds", "1",
+                 "--n-vehicles", "10", "--duration", "5", "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith(f"symplatoon: error: {out} was written by an older symplatoon")
+    assert err.count("\n") == 1 and "--out" in err
+    assert out.read_text() == text and sorted(p.name for p in tmp_path.iterdir()) == ["old.csv"]
+
+
+def test_an_lcc_topology_sweeps(tmp_path, capsys):
+    out = tmp_path / "lcc.csv"
+    argv = ["sweep", "--out", str(out), "--topology", "LCC", "--ahead", "1", "--behind", "1", "--penetration", "0.3",
+            "--seeds", "2", "--n-vehicles", "10", "--duration", "5", "--workers", "1", "--no-progress", "--json"]
+    assert main(argv) == 0
+    assert json.loads(capsys.readouterr().out)["ran"] == 2
+    rows = read_rows(out)
+    assert len(rows) == 2
+    assert {tuple(r[c] for c in TOPOLOGY_COLUMNS) for r in rows} == {("LCC", "1", "1", "replace", "3")}
+    assert {r["seed"] for r in rows} == {"0", "1"} and all(r["status"] == "ok" for r in rows)
+    assert main(argv) == 0 and json.loads(capsys.readouterr().out)["skipped"] == 2  # resumes on the new columns
+    # another law is another topology: refused on resume, named by its label
+    assert main([*argv, "--cav-law", "add"]) == 2
+    err = capsys.readouterr().err
+    assert "topology LCC (1 ahead, 1 behind, replace) in the file is not in this sweep" in err
+
+
+def test_lcc_library_sweep_next_to_the_paper_topologies(tmp_path):
+    out = tmp_path / "mixed.csv"
+    spec = SweepSpec(topologies=(Topology.lcc(1, 2, "add"), Topology.mpf(3)), penetrations=(0.2,), seeds=(0,),
+                     n_vehicles=10, duration=5.0)
+    with ThreadPoolExecutor(1) as pool:
+        assert run_sweep(spec, out, executor=pool)["ran"] == 2
+    assert [tuple(r[c] for c in TOPOLOGY_COLUMNS) for r in sorted(read_rows(out), key=lambda r: r["topology"])] == [
+        ("LCC", "1", "2", "add", "4"), ("MPF", "2", "0", "replace", "3")]
 
 
 def test_cli_with_the_default_process_pool(tmp_path, capsys):
@@ -101,11 +162,13 @@ def test_cli_on_a_dask_cluster(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv", [
     ["--seeds", "0"], ["--penetration", "1.1"], ["--mps", "1"], ["--topology", "XX"], ["--dt", "0"],
-    ["--hdv", "cacc"], ["--workers", "0"],
+    ["--hdv", "cacc"], ["--workers", "0"], ["--topology", "LCC"], ["--topology", "LCC", "--ahead", "1"],
+    ["--hdv-param", "nothing=1"], ["--cav-param", "nothing=1"],
 ])
 def test_cli_bad_input_exit_2(tmp_path, capsys, argv):
     code = main(["sweep", "--out", str(tmp_path / "x.csv"), "--duration", "2", *argv])
     assert code == 2 and capsys.readouterr().err.startswith("symplatoon: error: ")
+    assert not (tmp_path / "x.csv").exists()
 
 
 def _sweep_command(out, seeds):
@@ -207,21 +270,26 @@ def test_the_workers_exit_when_the_sweep_is_killed(tmp_path, start_method):
 
 
 def test_repeated_grid_values_are_refused(tmp_path, capsys):
-    with pytest.raises(ParameterError, match=r"mps: 4 is given twice"):
-        SweepSpec(mps=(4, 6, 4))
-    with pytest.raises(ParameterError, match=r"strategies: 'MSL' is given twice"):
-        SweepSpec(strategies=("MSL", "msl"))
+    with pytest.raises(ParameterError, match=r"topologies: 'MSL \(M = 4\)' is given twice"):
+        SweepSpec(topologies=(Topology.msl(4), Topology.msl(6), Topology(0, 3, "add")))
+    with pytest.raises(ParameterError, match=r"penetrations: 0.2 is given twice"):
+        SweepSpec(penetrations=(0.2, 0.5, 0.2))
+    with pytest.raises(ParameterError, match=r"seeds: 1 is given twice"):
+        SweepSpec(seeds=(0, 1, 1))
     out = tmp_path / "x.csv"
-    for option, values, shown in (("--mps", ["4", "4"], "4"), ("--penetration", ["0.2", "0.5", "0.20"], "0.2"),
-                                  ("--topology", ["MSL", "msl"], "'MSL'")):
+    for option, values, shown in (("--mps", ["4", "4"], "4"), ("--penetration", ["0.2", "0.5", "0.20"], "0.2")):
         assert main(["sweep", "--out", str(out), option, *values, "--duration", "2"]) == 2
         assert capsys.readouterr().err == f"symplatoon: error: {option}: {shown} is given twice; give each value once\n"
+    for values, shown in ((["MSL", "msl"], "MSL (M = 4)"), (["CACC", "cacc"], "CACC")):
+        assert main(["sweep", "--out", str(out), "--topology", *values, "--duration", "2"]) == 2
+        assert capsys.readouterr().err == (f"symplatoon: error: --topology: {shown} is given twice; "
+                                           "give each topology once\n")
     assert not out.exists()
 
 
 def test_resume_with_other_settings_is_refused_and_writes_nothing(tmp_path, capsys):
     out = tmp_path / "sweep.csv"
-    spec = SweepSpec(**{**SMALL, "strategies": ("MSL",), "seeds": (0, 1)})
+    spec = SweepSpec(**{**SMALL, "topologies": (MSL4,), "seeds": (0, 1)})
     with ThreadPoolExecutor(1) as pool:
         run_sweep(spec, out, executor=pool)
         text = out.read_text()
@@ -230,6 +298,12 @@ def test_resume_with_other_settings_is_refused_and_writes_nothing(tmp_path, caps
                                                                       "dt is 0.1 in the file, 0.05 in this sweep"),
                                (replace(spec, hdv_params={"alpha": 0.5}), 'hdv_params is {} in the file, '
                                                                          '{"alpha": 0.5} in this sweep'),
+                               (replace(spec, cav_params={"kp": 0.5}), 'cav_params is {} in the file, '
+                                                                       '{"kp": 0.5} in this sweep'),
+                               (replace(spec, topologies=(Topology.msl(6),)),
+                                "topology MSL (M = 4) in the file is not in this sweep"),
+                               (replace(spec, topologies=(Topology.lcc(0, 3),)),
+                                "topology MSL (M = 4) in the file is not in this sweep"),
                                (replace(spec, seeds=(1, 2)), "seed 0 in the file is not in this sweep"),
                                (replace(spec, penetrations=(0.2,)), "penetration 0.5 in the file is not in this sweep")):
             with pytest.raises(ParameterError, match="holds runs of another sweep") as error:
@@ -245,6 +319,8 @@ def test_resume_with_other_settings_is_refused_and_writes_nothing(tmp_path, caps
     assert main([*argv, "--n-vehicles", "30", "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("symplatoon: error: ") and err.count("\n") == 1 and "n_vehicles is 10 in the file, 30" in err
+    assert main([*argv, "--cav-param", "kp=0.5", "--no-progress"]) == 2  # --cav-param is a setting of the sweep too
+    assert 'cav_params is {} in the file, {"kp": 0.5} in this sweep' in capsys.readouterr().err
     assert out.read_text() == text
 
 

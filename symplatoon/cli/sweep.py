@@ -1,4 +1,4 @@
-"""``symplatoon sweep``: simulate penetration x M x topology x seeds into a resumable CSV."""
+"""``symplatoon sweep``: simulate topologies x penetration rates x seeds into a resumable CSV."""
 
 from __future__ import annotations
 
@@ -7,29 +7,26 @@ import sys
 from typing import TYPE_CHECKING
 
 from ..errors import ParameterError
-from ._common import output_file, parse_assignments, print_json
+from ._common import add_topology_arguments, build_model, output_file, parse_assignments, print_json, \
+    topologies_from_args
 from .simulate import add_run_arguments
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..sweep import SweepSpec
 
-_TOPOLOGIES = ["CACC", "MPF", "MSL"]
-_MPS = [4, 6, 8]
 _RATES = [round(0.1 * k, 10) for k in range(1, 10)]
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "sweep", help="simulate a grid of penetration rates, M, topologies and seeds into a CSV",
-        description="One CSV row per run (inputs, seed, SD, MAD, peak amplification, collision, seconds), "
-                    "appended as runs finish. Re-running the same command resumes: runs whose row is "
-                    "already in the file are skipped; a file made with other settings is refused.")
+        "sweep", help="simulate a grid of topologies, penetration rates and seeds into a CSV",
+        description="One CSV row per run (topology, penetration, seed, settings, SD, MAD, amplification, "
+                    "collision, seconds), appended as runs finish. The topologies are MPF and MSL at each --mps, "
+                    "CACC once, and LCC from --ahead, --behind and --cav-law. Re-running the same command resumes: "
+                    "runs whose row is already in the file are skipped; a file made with other settings is refused.")
     parser.add_argument("--out", required=True, metavar="CSV",
                         help="the sweep table (created or resumed; its folder must exist)")
-    parser.add_argument("--topology", nargs="+", default=_TOPOLOGIES, metavar="NAME",
-                        help=f"topologies, each once (default: {' '.join(_TOPOLOGIES)})")
-    parser.add_argument("--mps", nargs="+", type=int, default=_MPS, metavar="M",
-                        help=f"maximum platoon sizes, each once (default: {' '.join(map(str, _MPS))})")
+    add_topology_arguments(parser, several=True)
     parser.add_argument("--penetration", nargs="+", type=float, default=_RATES, metavar="P",
                         help="penetration rates, each once (default: 0.1 0.2 ... 0.9)")
     parser.add_argument("--seeds", type=int, default=20, metavar="K", help="seeds per grid point (default: 20)")
@@ -55,11 +52,10 @@ def _progress(done: int, total: int) -> None:
 
 def run(args: argparse.Namespace) -> int:
     args.out = output_file(args.out, "--out")
-    from ..stability import Strategy
     from ..sweep import SweepSpec, _distinct, run_sweep
 
-    _distinct("--topology", [Strategy.parse(name).value for name in args.topology])
-    _distinct("--mps", args.mps)
+    _distinct("--mps", args.mps)  # Topology.named would merge a repeated size silently
+    topologies = topologies_from_args(args, args.mps)
     _distinct("--penetration", args.penetration)
     if args.seeds < 1 or args.first_seed < 0:
         raise ParameterError(f"--seeds must be >= 1 and --first-seed >= 0; got {args.seeds}, {args.first_seed}")
@@ -67,10 +63,14 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f"--workers must be >= 1; got {args.workers}")
     if args.hdv.lower() not in ("ovm", "idm"):
         raise ParameterError(f"--hdv must be ovm or idm; got {args.hdv!r}")
-    spec = SweepSpec(strategies=tuple(args.topology), mps=tuple(args.mps), penetrations=tuple(args.penetration),
+    hdv_params = parse_assignments(args.hdv_param, "--hdv-param")
+    cav_params = parse_assignments(args.cav_param, "--cav-param")
+    build_model(args.hdv, args.hdv_param, "--hdv-param")  # an unknown parameter fails here, before the file is made
+    build_model("cacc", args.cav_param, "--cav-param")
+    spec = SweepSpec(topologies=tuple(topologies), penetrations=tuple(args.penetration),
                      seeds=tuple(range(args.first_seed, args.first_seed + args.seeds)), n_vehicles=args.n_vehicles,
                      duration=args.duration, dt=args.dt, integrator=args.integrator, hdv=args.hdv.lower(),
-                     hdv_params=parse_assignments(args.hdv_param, "--hdv-param"), v_eq=args.v_eq)
+                     hdv_params=hdv_params, cav_params=cav_params, v_eq=args.v_eq)
     progress = None if args.no_progress else _progress
     if args.scheduler:
         counts = _on_cluster(spec, args, progress)
