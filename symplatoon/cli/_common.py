@@ -139,6 +139,13 @@ def topologies_from_args(args: argparse.Namespace, sizes: Iterable[int]) -> list
             if topology in found:
                 raise ParameterError(f"--topology: {topology.label} is given twice; give each topology once")
             found.append(topology)
+    slots = {"--ahead": args.ahead, "--behind": args.behind, "--cav-law": args.cav_law}
+    given = [option for option, value in slots.items() if value is not None]
+    if given and Topology.parse("LCC", ahead=args.ahead if args.ahead is not None else 0,
+                                behind=args.behind if args.behind is not None else 0,
+                                cav_law=args.cav_law) not in found:
+        raise ParameterError(f"{', '.join(given)}: given, but --topology {' '.join(args.topology)} has no LCC "
+                             "to apply them to")
     return found
 
 
