@@ -13,7 +13,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from symplatoon.cli.compare import compare_designs, default_designs, format_table
+from symplatoon.cli.compare import format_table
+from symplatoon.comparison import compare_designs, default_designs
+from symplatoon.topology import Topology
 
 
 def main() -> None:
@@ -31,7 +33,7 @@ def main() -> None:
     designs = default_designs()
     evaluated = {}
     for mps in args.mps:
-        rows = compare_designs(designs, ("MPF", "MSL"), mps)
+        rows = compare_designs(designs, (Topology.mpf(mps), Topology.msl(mps)))
         print(f"M = {mps}")
         for line in format_table([row for row, _ in rows]):
             print("  " + line)
@@ -40,15 +42,15 @@ def main() -> None:
     mps = args.mps[-1]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     top = 10.0
-    for ax, topology in zip(axes, ("MPF", "MSL")):
+    for ax, topology in zip(axes, (Topology.mpf(mps), Topology.msl(mps))):
         for row, analysis in evaluated[mps]:
             if row.topology == topology:
-                result = analysis.at(args.penetration, mps)
+                result = analysis.at(args.penetration)
                 top = max(top, 1.3 * result.peak_db)
                 ax.semilogx(result.omega, result.magnitude_db, label=f"{row.design} (peak {result.peak_db:.2g} dB)")
         ax.axhline(0.0, color="k", lw=0.8)
         ax.set_xlim(1e-3, 10.0)  # above ~2 rad/s every curve falls by thousands of dB
-        ax.set(title=f"{topology}, M = {mps}, p = {args.penetration:g}", xlabel="frequency (rad/s)")
+        ax.set(title=f"{topology.label}, p = {args.penetration:g}", xlabel="frequency (rad/s)")
         ax.legend(fontsize=8)
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_ylabel("aggregate magnitude (dB)")

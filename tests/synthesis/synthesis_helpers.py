@@ -8,6 +8,7 @@ from synthesis import GeneralizedPlant
 
 from symplatoon.design import LQRDesign
 from symplatoon.platoon import assemble
+from symplatoon.topology import Topology
 
 
 def random_stable(rng: np.random.Generator, n: int, inputs: int, outputs: int,
@@ -24,7 +25,7 @@ def random_stable(rng: np.random.Generator, n: int, inputs: int, outputs: int,
 
 def platoon_generalized(topology: str, m: int, lin) -> GeneralizedPlant:
     """Disturbance H (velocity ahead), control B, z = [x; u] with the paper's Q = I, R = 1."""
-    plant = assemble(topology, m, lin)
+    plant = assemble(Topology.parse(topology, m), lin)
     Q, R = LQRDesign().weights(plant)
     return GeneralizedPlant.from_weights(A=plant.A, Bw=plant.H, Bu=plant.B, Q=Q, R=R)
 

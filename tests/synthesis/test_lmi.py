@@ -27,6 +27,7 @@ from synthesis import (
 )
 from synthesis.lmi import hinf_gradient
 from synthesis.lmi._solve import solve_program
+from symplatoon.topology import Topology
 
 
 def _random_plant(seed: int) -> tuple[GeneralizedPlant, np.ndarray, np.ndarray]:
@@ -110,7 +111,7 @@ def test_lmi_bound_of_a_fixed_system():
 
 def _nearest_pattern(topology: str, m: int, k: int) -> np.ndarray:
     vehicles = np.arange(m)
-    cav = m - 1 if topology == "MPF" else 0
+    cav = Topology.parse(topology, m).ahead  # the CAV's place in its platoon
     return np.repeat(np.abs(vehicles - cav) <= k, 2).reshape(1, -1)
 
 

@@ -10,6 +10,7 @@ from synthesis import ArgumentError, NotStableError, h2_norm, hinf_norm, max_sin
 
 from symplatoon.design import LQRDesign
 from symplatoon.platoon import assemble
+from symplatoon.topology import Topology
 from symplatoon.transfer import closed_loop
 
 from synthesis_helpers import random_stable
@@ -42,7 +43,7 @@ def test_random_systems_agree_with_slycot_and_sweep(seed):
 def test_platoon_closed_loops(topology, paper_lin):
     """MPF keeps repeated, defective HDV eigenvalues: the Hamiltonian iteration must not care."""
     for m in range(2, 9):
-        plant = assemble(topology, m, paper_lin)
+        plant = assemble(Topology.parse(topology, m), paper_lin)
         loop = closed_loop(plant, LQRDesign()(plant))
         result = hinf_norm(loop.A, loop.H, loop.C)
         reference, _ = control.linfnorm(loop.to_control())
