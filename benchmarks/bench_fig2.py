@@ -1,23 +1,23 @@
 """Benchmark: the full Fig. 2 analysis, symplatoon vs the same numbers through python-control.
 
-Fig. 2 = 3 values of M (4, 6, 8) x 3 strategies (CACC, MPF, MSL) x 9 penetration rates, on
+Fig. 2 = 3 values of M (4, 6, 8) x 3 topologies (CACC, MPF, MSL) x 9 penetration rates, on
 the 2000-point frequency grid from 1e-4 to 1e2 rad/s, LQR designs included.
 
-- symplatoon: one ``StringStabilityAnalysis`` per strategy (LQR + batched solves for the
+- symplatoon: one ``StringStabilityAnalysis`` per topology at M = 8 (LQR + batched solves for the
   platoons m = 2..8, once), then ``at(p, M)`` for the 27 (M, p) pairs, peak refinement included.
   Timed also without the refinement (grid peaks only, the python-control routes' work); the
   ratios are printed against both.
 - python-control, fair: what a competent python-control user writes. The HDV and CAV responses
-  once, then per strategy one ``control.lqr`` and one ``control.frequency_response`` per platoon
+  once, then per topology one ``control.lqr`` and one ``control.frequency_response`` per platoon
   size m = 2..8 (14 LQR designs in all); every (M, p) is a weighted sum of these stored
   log-magnitudes.
-- python-control, naive: for every (strategy, M, p), every sub-system of the mixture is rebuilt
+- python-control, naive: for every (topology, M, p), every sub-system of the mixture is rebuilt
   with ``control.lqr`` / ``control.ss`` / ``control.tf`` and evaluated by
   ``control.frequency_response`` (kept to show what the reuse itself is worth).
 
 The script checks (``assert``, this is not a test) that the three routes give the same grid
 peaks to 1e-9 (relative), the same verdict for all 81 points and the same first stable rate
-on the 10 % grid for every (strategy, M). Run: ``python benchmarks/bench_fig2.py [--repeat 3]``
+on the 10 % grid for every (topology, M). Run: ``python benchmarks/bench_fig2.py [--repeat 3]``
 (best of ``repeat`` for symplatoon and the fair route, of ``repeat - 1`` for the naive one; the
 routes take turns, so that a load from other jobs weighs on all of them alike).
 Timings are not asserted anywhere.
@@ -33,20 +33,23 @@ from functools import partial
 import control
 import numpy as np
 
-from symplatoon import StringStabilityAnalysis, TrafficSetup, mixture_weights
+from symplatoon import CriterionOptions, StringStabilityAnalysis, Topology, TrafficSetup
 
 MPS = (4, 6, 8)
-STRATEGIES = ("CACC", "MPF", "MSL")
+#: The three columns of Fig. 2 at the largest M; smaller M by ``Topology.resized``.
+TOPOLOGIES = (Topology.cacc(), Topology.mpf(max(MPS)), Topology.msl(max(MPS)))
+STRATEGIES = tuple(t.name for t in TOPOLOGIES)
+OPTIONS = CriterionOptions()
 RATES = tuple(k / 10 for k in range(1, 10))
 #: Relative agreement required between the grid peaks of the routes.
 PEAK_AGREEMENT = 1e-9
 
 
 def symplatoon_route(setup: TrafficSetup, refine: bool = True) -> dict:
-    """Peak (dB) and verdict per (strategy, M, p)."""
+    """Peak (dB) and verdict per (topology name, M, p)."""
     out = {}
-    for strategy in STRATEGIES:
-        analysis = StringStabilityAnalysis(strategy, max(MPS), setup)
+    for strategy, topology in zip(STRATEGIES, TOPOLOGIES):
+        analysis = StringStabilityAnalysis(topology, setup)
         for mps in MPS:
             for p in RATES:
                 result = analysis.at(p, mps, refine=refine)
@@ -65,34 +68,34 @@ def _hdv_cav(setup: TrafficSetup):
             control.tf([cav.alpha3, cav.alpha1], [1, cav.alpha2, cav.alpha1]))
 
 
-def _platoon(setup: TrafficSetup, strategy: str, m: int):
-    """Closed loop of one platoon of size m under the LQR gain (Q = I, R = 1)."""
-    plant = setup.plant(strategy, m)
-    gain, _, _ = control.lqr(plant.A, plant.B, np.eye(2 * m), np.eye(1))
+def _platoon(setup: TrafficSetup, shape):
+    """Closed loop of one platoon shape under the LQR gain (Q = I, R = 1)."""
+    plant = setup.plant(shape)
+    gain, _, _ = control.lqr(plant.A, plant.B, np.eye(plant.n_states), np.eye(1))
     return control.ss(plant.A - plant.B @ gain, plant.H, plant.C, 0)
 
 
 def _verdict(peak_db: float, setup: TrafficSetup) -> bool:
     """Grid verdict: the aggregate (with its 0 dB limit at w -> 0) never exceeds the tolerance."""
-    return max(peak_db, 0.0) <= setup.tolerance_db
+    return max(peak_db, 0.0) <= OPTIONS.tolerance_db
 
 
 def fair_control_route(setup: TrafficSetup) -> dict:
     """Every sub-system's response computed once and reused across M and p."""
-    omega, scale = setup.omega, setup.n_vehicles * 20 / math.log(10)
+    omega, scale = OPTIONS.omega, setup.n_vehicles * 20 / math.log(10)
     hdv_tf, cav_tf = _hdv_cav(setup)
     hdv, cav = _log_mag(hdv_tf, omega), _log_mag(cav_tf, omega)
     out = {}
-    for strategy in STRATEGIES:
+    for strategy, topology in zip(STRATEGIES, TOPOLOGIES):
         platoons = {}
         for mps in MPS:
             for p in RATES:
-                w = mixture_weights(p, mps, strategy)
+                w = topology.resized(mps).weights(p)
                 total = w.hdv * hdv + w.cav * cav
-                for m, weight in w.platoons.items():
-                    if m not in platoons:
-                        platoons[m] = _log_mag(_platoon(setup, strategy, m), omega)
-                    total = total + weight * platoons[m]
+                for shape, weight in w.platoons.items():
+                    if shape not in platoons:
+                        platoons[shape] = _log_mag(_platoon(setup, shape), omega)
+                    total = total + weight * platoons[shape]
                 peak = float((scale * total).max())
                 out[strategy, mps, p] = (peak, _verdict(peak, setup))
     return out
@@ -100,23 +103,23 @@ def fair_control_route(setup: TrafficSetup) -> dict:
 
 def naive_control_route(setup: TrafficSetup) -> dict:
     """Every sub-system rebuilt and evaluated again for every (strategy, M, p)."""
-    omega, scale = setup.omega, setup.n_vehicles * 20 / math.log(10)
+    omega, scale = OPTIONS.omega, setup.n_vehicles * 20 / math.log(10)
     out = {}
-    for strategy in STRATEGIES:
+    for strategy, topology in zip(STRATEGIES, TOPOLOGIES):
         for mps in MPS:
             for p in RATES:
-                w = mixture_weights(p, mps, strategy)
+                w = topology.resized(mps).weights(p)
                 hdv_tf, cav_tf = _hdv_cav(setup)
                 total = w.hdv * _log_mag(hdv_tf, omega) + w.cav * _log_mag(cav_tf, omega)
-                for m, weight in w.platoons.items():
-                    total = total + weight * _log_mag(_platoon(setup, strategy, m), omega)
+                for shape, weight in w.platoons.items():
+                    total = total + weight * _log_mag(_platoon(setup, shape), omega)
                 peak = float((scale * total).max())
                 out[strategy, mps, p] = (peak, _verdict(peak, setup))
     return out
 
 
 def grid_critical(route: dict) -> dict:
-    """First stable rate on the 10 % grid per (strategy, M), None when there is none."""
+    """First stable rate on the 10 % grid per (topology, M), None when there is none."""
     return {(s, m): next((p for p in RATES if route[s, m, p][1]), None) for s in STRATEGIES for m in MPS}
 
 
@@ -164,8 +167,8 @@ def main() -> None:
              for name, route in (("fair", fair_route), ("naive", naive_route))}
     gain = max(our_route[k][0] - grid_route[k][0] for k in grid_route)
     critical = grid_critical(our_route)
-    print(f"Fig. 2 analysis: {len(MPS)} M x {len(STRATEGIES)} strategies x {len(RATES)} rates, "
-          f"{setup.n_omega} frequencies, LQR included (best of {args.repeat})")
+    print(f"Fig. 2 analysis: {len(MPS)} M x {len(STRATEGIES)} topologies x {len(RATES)} rates, "
+          f"{OPTIONS.n_omega} frequencies, LQR included (best of {args.repeat})")
     print(f"  symplatoon                        {ours:8.3f} s   (peak refinement included)")
     print(f"  symplatoon, grid peaks only       {grid:8.3f} s   (the work the python-control routes do)")
     print(f"  python-control, responses reused  {fair:8.3f} s   ratio {fair / ours:5.1f}x "

@@ -25,7 +25,7 @@ import sympy as sp
 
 from symplatoon import DS, S, TrafficSetup, V
 from symplatoon.simulation import PaperPerturbation, SimulationConfig, Simulator
-from symplatoon.traffic import Role, decompose, random_placement
+from symplatoon.composition import Role, decompose, random_placement
 from symplatoon.topology import Topology
 
 
@@ -48,8 +48,8 @@ def python_loop(n: int, steps: int, seed: int = 0) -> float:
     d = decompose(random_placement(n, 0.2, seed=seed), Topology.msl(6))
     hdv = sp.lambdify((S, DS, V), setup.hdv.numeric_acceleration, "math")
     cav = sp.lambdify((S, DS, V), setup.cav.numeric_acceleration, "math")
-    gains = {m: setup.gain(setup.plant(Topology.msl(m))).ravel() for m in range(2, 7)}
-    platoons = {cav_i: (first, size) for cav_i, first, size in d.platoons}
+    gains = {shape.size: setup.gain(setup.plant(shape)).ravel() for shape in Topology.msl(6).platoons}
+    platoons = {int(c): (int(first), int(size)) for c, first, size in zip(d.platoon_cav, d.platoon_first, d.platoon_size)}
     s_eq, v_eq, dt = setup.hdv_linearization.s_eq, setup.v_eq, 0.1
     head = PaperPerturbation().velocity(np.arange(steps + 1) * dt)
     x = [-(17.0 + 5.0) * i for i in range(n + 1)]

@@ -74,6 +74,12 @@ def max_platoon_size(value: object, name: str = "maximum platoon size M") -> int
     return integer(name, value, low=2, high=MAX_MPS, why=_MAX_MPS_REASON)
 
 
+#: The paper reads critical rates on this grid (10 % steps, 0 and 100 % included).
+PAPER_GRID: tuple[float, ...] = tuple(round(0.1 * k, 10) for k in range(11))
+#: Its interior, 10 % to 90 %: the rates of Fig. 2's curves, Fig. 4 and the default sweep.
+PENETRATIONS: tuple[float, ...] = PAPER_GRID[1:-1]
+
+
 def penetration(value: object, name: str = "penetration rate p") -> float:
     """A CAV penetration rate in [0, 1]."""
     return real(name, value, low=0.0, high=1.0)

@@ -15,7 +15,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 import synthesis
-import synthesis.lmi
 
 from ._validation import integer, real
 from .errors import ParameterError
@@ -248,8 +247,10 @@ class StructuredHinfDesign(_WeightedDesign):
         object.__setattr__(self, "neighbours", integer("neighbours", self.neighbours, low=0))
         object.__setattr__(self, "max_iter", integer("max_iter", self.max_iter, low=1))
         object.__setattr__(self, "backoff", real("backoff", self.backoff, low=0.0, high=1.0))
-        if self.method not in synthesis.lmi.METHODS:
-            raise ParameterError(f"method must be one of {list(synthesis.lmi.METHODS)}; got {self.method!r}")
+        from synthesis.lmi import METHODS
+
+        if self.method not in METHODS:
+            raise ParameterError(f"method must be one of {list(METHODS)}; got {self.method!r}")
 
     def pattern(self, plant: PlatoonPlant) -> NDArray[np.bool_]:
         """Boolean ``(1, 2m)`` mask of the states the CAV may use."""

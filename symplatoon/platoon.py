@@ -132,7 +132,7 @@ class PlatoonPlant:
     >>> plant.B.ravel().tolist(), plant.H.ravel().tolist()
     ([0.0, 1.0, 0.0, 0.0, 0.0, 0.0], [1.0, 0.9, 0.0, 0.0, 0.0, 0.0])
     >>> K = LQRDesign()(plant)
-    >>> bool(np.all(np.linalg.eigvals(plant.closed_loop(K)).real < 0))  # A - B K is Hurwitz
+    >>> bool(np.all(np.linalg.eigvals(plant.closed_loop_matrix(K)).real < 0))  # A - B K is Hurwitz
     True
     """
 
@@ -153,7 +153,7 @@ class PlatoonPlant:
         """Number of states, ``2 m``."""
         return 2 * self.m
 
-    def closed_loop(self, K: NDArray[np.float64]) -> NDArray[np.float64]:
+    def closed_loop_matrix(self, K: NDArray[np.float64]) -> NDArray[np.float64]:
         """``A - B K`` for the gain ``K`` of shape (1, 2m) (``u = -K x``)."""
         K = np.asarray(K, dtype=float).reshape(1, -1)
         if K.shape[1] != self.n_states:
@@ -176,7 +176,7 @@ class PlatoonPlant:
         if K is None:
             return control.ss(self.A, np.hstack([self.B, self.H]), self.C, np.zeros((1, 2)),
                               inputs=["u", "v_p"], outputs=["v_tail"])
-        return control.ss(self.closed_loop(K), self.H, self.C, np.zeros((1, 1)),
+        return control.ss(self.closed_loop_matrix(K), self.H, self.C, np.zeros((1, 1)),
                           inputs=["v_p"], outputs=["v_tail"])
 
 

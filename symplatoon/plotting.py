@@ -7,6 +7,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ._validation import PENETRATIONS
+
 if TYPE_CHECKING:  # pragma: no cover
     import matplotlib.axes
     import matplotlib.figure
@@ -70,7 +72,7 @@ def plot_magnitude(result: StringStabilityResult, ax: matplotlib.axes.Axes | Non
 
 
 def fig2_panel(analyses: Sequence[StringStabilityAnalysis], mps: int | None = None,
-               rates: Sequence[float] = tuple(k / 10 for k in range(1, 10)),
+               rates: Sequence[float] = PENETRATIONS,
                omega_range: tuple[float, float] = (1e-3, 10.0),
                db_range: tuple[float, float] = (-40.0, 150.0)) -> matplotlib.figure.Figure:
     """One Fig. 2 panel: aggregate Bode magnitudes for each topology at each rate, one axis per analysis.

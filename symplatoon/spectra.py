@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ._validation import integer, real
+from ._validation import PAPER_GRID, integer, real
 from .errors import ParameterError
 from .setup import TrafficSetup
 from .topology import Platoon, SubsystemKey
@@ -38,8 +38,6 @@ __all__ = ["CriterionOptions", "SubsystemKey", "subsystem_model", "subsystem_lab
 
 #: ``20 / ln 10``: dB per neper, so that ``20 log10 |G| = DB_PER_NEPER * ln |G|``.
 DB_PER_NEPER = 20.0 / math.log(10.0)
-#: The paper reads critical rates on this grid (10 % steps, 0 and 100 % included).
-PAPER_GRID: tuple[float, ...] = tuple(round(0.1 * k, 10) for k in range(11))
 #: Points per zoom level of the peak refinement (two levels).
 _ZOOM = 33
 

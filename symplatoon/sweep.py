@@ -30,7 +30,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from ._validation import integer, penetration, real
+from ._validation import PENETRATIONS, integer, penetration, real
 from .errors import ParameterError
 from .topology import TOPOLOGY_COLUMNS, Topology
 
@@ -130,7 +130,7 @@ class SweepSpec:
     """
 
     topologies: tuple[Topology, ...] = DEFAULT_TOPOLOGIES
-    penetrations: tuple[float, ...] = tuple(round(0.1 * k, 10) for k in range(1, 10))
+    penetrations: tuple[float, ...] = PENETRATIONS
     seeds: tuple[int, ...] = (0,)
     n_vehicles: int = 100
     duration: float = 150.0

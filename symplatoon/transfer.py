@@ -388,7 +388,7 @@ def closed_loop(plant: PlatoonPlant, K: ArrayLike) -> StateSpaceResponse:
         If ``A - B K`` is not Hurwitz (spectral abscissa ``>= 0``, no margin): the frequency
         response of an unstable loop is not its response to a disturbance, and every analysis
         of the package would misread it. (To inspect such a loop anyway, build
-        ``StateSpaceResponse(plant.closed_loop(K), plant.H, plant.C)`` yourself.)
+        ``StateSpaceResponse(plant.closed_loop_matrix(K), plant.H, plant.C)`` yourself.)
 
     Examples
     --------
@@ -404,7 +404,7 @@ def closed_loop(plant: PlatoonPlant, K: ArrayLike) -> StateSpaceResponse:
     ...
     symplatoon.errors.AnalysisError: gain K does not stabilize the platoon 1C0 (size 2): A - B K has spectral abscissa +0 (must be < 0)
     """
-    loop = StateSpaceResponse(A=plant.closed_loop(K), H=plant.H, C=plant.C)
+    loop = StateSpaceResponse(A=plant.closed_loop_matrix(K), H=plant.H, C=plant.C)
     if not loop.is_internally_stable:
         raise AnalysisError(f"gain K does not stabilize the platoon {plant.platoon} (size {plant.m}): "
                             f"A - B K has spectral abscissa {loop.spectral_abscissa:+.3g} (must be < 0)")

@@ -125,4 +125,4 @@ def test_bad_arguments(paper_lin):
     with pytest.raises(ParameterError, match="Linearization"):
         assemble(Topology.mpf(3), (1.0, 2.0, 3.0))
     with pytest.raises(ParameterError, match=r"shape \(1, 6\)"):
-        assemble(Topology.mpf(3), paper_lin).closed_loop(np.ones(4))
+        assemble(Topology.mpf(3), paper_lin).closed_loop_matrix(np.ones(4))

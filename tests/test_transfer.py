@@ -125,7 +125,7 @@ def test_closed_loop_refuses_a_destabilising_gain(paper_lin):
         closed_loop(mpf, np.zeros((1, 4)))  # the tail CAV never reacts: a double integrator
     msl = assemble(Topology.msl(3), paper_lin)
     K = -5.0 * LQRDesign()(msl)  # the wrong sign of u = -K x
-    assert np.linalg.eigvals(msl.closed_loop(K)).real.max() > 0
+    assert np.linalg.eigvals(msl.closed_loop_matrix(K)).real.max() > 0
     with pytest.raises(AnalysisError, match=r"platoon 0C2\+ \(size 3\)"):
         closed_loop(msl, K)
     loop = closed_loop(msl, LQRDesign()(msl))

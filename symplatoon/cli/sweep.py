@@ -6,6 +6,7 @@ import argparse
 import sys
 from typing import TYPE_CHECKING
 
+from .._validation import PENETRATIONS
 from ..errors import ParameterError
 from ._common import add_topology_arguments, build_model, output_file, parse_assignments, print_json, \
     topologies_from_args
@@ -14,7 +15,7 @@ from .simulate import add_run_arguments
 if TYPE_CHECKING:  # pragma: no cover
     from ..sweep import SweepSpec
 
-_RATES = [round(0.1 * k, 10) for k in range(1, 10)]
+_RATES = list(PENETRATIONS)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

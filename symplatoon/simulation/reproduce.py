@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .._files import atomic_path
-from .._validation import integer
+from .._validation import PENETRATIONS, integer
 from ..composition import random_placement
 from ..setup import TrafficSetup
 from ..topology import TOPOLOGY_COLUMNS, Topology
@@ -24,11 +24,9 @@ from .engine import SimulationConfig, SimulationResult, Simulator
 if TYPE_CHECKING:  # pragma: no cover
     import pandas
 
-__all__ = ["PENETRATIONS", "FIG3_TOPOLOGIES", "FIG4_TOPOLOGIES", "figure3_runs", "figure4_runs", "figure4_summary",
+__all__ = ["FIG3_TOPOLOGIES", "FIG4_TOPOLOGIES", "figure3_runs", "figure4_runs", "figure4_summary",
            "reproduce_figures"]
 
-#: Fig. 4's penetration rates.
-PENETRATIONS: tuple[float, ...] = tuple(round(0.1 * k, 10) for k in range(1, 10))
 #: Fig. 3's rows: CACC, MPF and MSL with M = 6.
 FIG3_TOPOLOGIES: tuple[Topology, ...] = (Topology.cacc(), Topology.mpf(6), Topology.msl(6))
 #: Fig. 4's curves: CACC, then MPF and MSL with M = 4, 6, 8.
@@ -93,7 +91,7 @@ def figure4_runs(*, placements: int = 20, seed: int = 0, rates: Sequence[float] 
     ((12, 13), ['penetration', 'placement', 'sd', 'mad', 'amplification', 'min_gap', 'collision', 'n_vehicles'])
     >>> runs.groupby("topology").size().to_dict(), sorted(set(runs["mps"]))
     ({'CACC': 4, 'MPF': 4, 'MSL': 4}, [1, 4])
-    >>> runs.loc[runs["topology"] == "MSL", "sd"].round(3).tolist()
+    >>> runs.set_index("topology").loc["MSL", "sd"].round(3).tolist()
     [5.68, 5.462, 5.342, 5.6]
     """
     import pandas
