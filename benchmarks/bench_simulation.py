@@ -25,7 +25,8 @@ import sympy as sp
 
 from symplatoon import DS, S, TrafficSetup, V
 from symplatoon.simulation import PaperPerturbation, SimulationConfig, Simulator
-from symplatoon.traffic import Role, decompose, random_placement
+from symplatoon.composition import Role, decompose, random_placement
+from symplatoon.topology import Topology
 
 
 def timed(simulator: Simulator, placements: np.ndarray, repeat: int = 1) -> tuple[float, float]:
@@ -44,11 +45,11 @@ def timed(simulator: Simulator, placements: np.ndarray, repeat: int = 1) -> tupl
 def python_loop(n: int, steps: int, seed: int = 0) -> float:
     """Vehicle-steps per second of a per-vehicle loop (semi-implicit Euler, same laws and gains)."""
     setup = TrafficSetup()
-    d = decompose(random_placement(n, 0.2, seed=seed), "MSL", 6)
+    d = decompose(random_placement(n, 0.2, seed=seed), Topology.msl(6))
     hdv = sp.lambdify((S, DS, V), setup.hdv.numeric_acceleration, "math")
     cav = sp.lambdify((S, DS, V), setup.cav.numeric_acceleration, "math")
-    gains = {m: setup.gain(setup.plant("MSL", m)).ravel() for m in range(2, 7)}
-    platoons = {cav_i: (first, size) for cav_i, first, size in d.platoons}
+    gains = {shape.size: setup.gain(setup.plant(shape)).ravel() for shape in Topology.msl(6).platoons}
+    platoons = {int(c): (int(first), int(size)) for c, first, size in zip(d.platoon_cav, d.platoon_first, d.platoon_size)}
     s_eq, v_eq, dt = setup.hdv_linearization.s_eq, setup.v_eq, 0.1
     head = PaperPerturbation().velocity(np.arange(steps + 1) * dt)
     x = [-(17.0 + 5.0) * i for i in range(n + 1)]
@@ -88,13 +89,13 @@ def main() -> None:
     if args.repeat < 1 or args.threads < 1:
         parser.error(f"--repeat and --threads must be >= 1; got {args.repeat} and {args.threads}")
     started = time.perf_counter()
-    fast = {s: Simulator(s, 6, config=SimulationConfig(threads=args.threads, backend="numba")) for s in ("MSL", "MPF")}
+    fast = {s: Simulator(Topology.parse(s, 6), config=SimulationConfig(threads=args.threads, backend="numba")) for s in ("MSL", "MPF")}
     for simulator in fast.values():  # one row runs the serial loop, several the prange loop
         simulator.run(random_placement(100, 0.2, seed=0))
         simulator.run(random_placement(100, 0.2, seed=0, n_runs=2))
     print(f"numba JIT compile (or cache load) of the laws and the loop, both strategies: "
           f"{time.perf_counter() - started:.2f} s")
-    reference = {s: Simulator(s, 6, config=SimulationConfig(threads=args.threads, backend="numpy"))
+    reference = {s: Simulator(Topology.parse(s, 6), config=SimulationConfig(threads=args.threads, backend="numpy"))
                  for s in ("MSL", "MPF")}
     reference["MSL"].run(random_placement(100, 0.2, seed=0))  # warm-up (lambdify, caches)
     loop = python_loop(100, 300)

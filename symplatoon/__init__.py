@@ -2,13 +2,13 @@
 
 The public API, re-exported from the sub-modules::
 
-    model -> linearize -> plant -> design -> criterion -> figure
+    model -> linearize -> topology -> plant -> design -> criterion -> figure
 
 >>> import symplatoon as sp
 >>> lin = sp.ovm().linearize(15.0)                      # alpha1..alpha3 at v* = 15 m/s
->>> plant = sp.assemble("MSL", 4, lin)                  # eq. 10-14
+>>> plant = sp.assemble(sp.Topology.msl(4), lin)       # eq. 10-14
 >>> K = sp.LQRDesign()(plant)                           # Q = I, R = 1, u = -K x
->>> sp.critical_penetration("MSL", 4).grid_critical     # Fig. 2(a) reading
+>>> sp.critical_penetration(sp.Topology.msl(4)).grid_critical     # Fig. 2(a) reading
 0.3
 
 Heavy optional dependencies (cvxpy, casadi, matplotlib) are imported only by the
@@ -21,22 +21,21 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
+    from .composition import Decomposition, Role, decompose, random_placement
     from .design import Design, LQRDesign
     from .errors import AnalysisError, EquilibriumError, ModelError, ParameterError, SymplatoonError
     from .models import BUILTIN_MODELS, DS, S, V, CarFollowingModel, Linearization, Parameter, cacc, idm, ovm
-    from .platoon import PlatoonPlant, Topology, assemble, assemble_symbolic
+    from .platoon import PlatoonPlant, assemble, assemble_symbolic
+    from .setup import TrafficSetup
+    from .spectra import PAPER_GRID, CriterionOptions
     from .stability import (
-        PAPER_GRID,
         CriticalPenetration,
-        MixtureWeights,
-        Strategy,
         StringStabilityAnalysis,
         StringStabilityResult,
-        TrafficSetup,
         critical_penetration,
-        mixture_weights,
         string_stability,
     )
+    from .topology import MixtureWeights, Platoon, Topology
     from .transfer import (
         RationalTransferFunction,
         StateSpaceResponse,
@@ -49,14 +48,17 @@ if TYPE_CHECKING:
 #: Public name -> sub-module defining it. The sub-modules (and numpy, scipy, sympy with them) are
 #: imported on first use, so ``python -m symplatoon --help`` and ``import symplatoon.errors`` stay light.
 _EXPORTS: dict[str, str] = {
+    **dict.fromkeys(["Decomposition", "Role", "decompose", "random_placement"], "composition"),
     **dict.fromkeys(["Design", "LQRDesign"], "design"),
     **dict.fromkeys(["AnalysisError", "EquilibriumError", "ModelError", "ParameterError", "SymplatoonError"], "errors"),
     **dict.fromkeys(["BUILTIN_MODELS", "DS", "S", "V", "CarFollowingModel", "Linearization", "Parameter", "cacc",
                      "idm", "ovm"], "models"),
-    **dict.fromkeys(["PlatoonPlant", "Topology", "assemble", "assemble_symbolic"], "platoon"),
-    **dict.fromkeys(["PAPER_GRID", "CriticalPenetration", "MixtureWeights", "Strategy", "StringStabilityAnalysis",
-                     "StringStabilityResult", "TrafficSetup", "critical_penetration", "mixture_weights",
-                     "string_stability"], "stability"),
+    **dict.fromkeys(["PlatoonPlant", "assemble", "assemble_symbolic"], "platoon"),
+    **dict.fromkeys(["TrafficSetup"], "setup"),
+    **dict.fromkeys(["PAPER_GRID", "CriterionOptions"], "spectra"),
+    **dict.fromkeys(["CriticalPenetration", "StringStabilityAnalysis", "StringStabilityResult",
+                     "critical_penetration", "string_stability"], "stability"),
+    **dict.fromkeys(["MixtureWeights", "Platoon", "Topology"], "topology"),
     **dict.fromkeys(["RationalTransferFunction", "StateSpaceResponse", "car_following_transfer_function",
                      "closed_loop", "frequency_response", "symbolic_closed_loop"], "transfer"),
 }
@@ -86,11 +88,11 @@ def __dir__() -> list[str]:
 __version__ = "0.1.0"
 
 __all__ = [
-    "AnalysisError", "BUILTIN_MODELS", "CarFollowingModel", "CriticalPenetration", "DS", "Design",
-    "EquilibriumError", "LQRDesign", "Linearization", "MixtureWeights", "ModelError", "PAPER_GRID",
-    "Parameter", "ParameterError", "PlatoonPlant", "RationalTransferFunction", "S", "StateSpaceResponse",
-    "Strategy", "StringStabilityAnalysis", "StringStabilityResult", "SymplatoonError", "Topology",
-    "TrafficSetup", "V", "assemble", "assemble_symbolic", "cacc", "car_following_transfer_function",
-    "closed_loop", "critical_penetration", "frequency_response", "idm", "mixture_weights", "ovm",
+    "AnalysisError", "BUILTIN_MODELS", "CarFollowingModel", "CriterionOptions", "CriticalPenetration", "DS",
+    "Decomposition", "Design", "EquilibriumError", "LQRDesign", "Linearization", "MixtureWeights", "ModelError",
+    "PAPER_GRID", "Parameter", "ParameterError", "Platoon", "PlatoonPlant", "RationalTransferFunction", "Role", "S",
+    "StateSpaceResponse", "StringStabilityAnalysis", "StringStabilityResult", "SymplatoonError", "Topology",
+    "TrafficSetup", "V", "assemble", "assemble_symbolic", "cacc", "car_following_transfer_function", "closed_loop",
+    "critical_penetration", "decompose", "frequency_response", "idm", "ovm", "random_placement",
     "string_stability", "symbolic_closed_loop",
 ]

@@ -11,6 +11,7 @@ from symplatoon import ParameterError, StringStabilityAnalysis, TrafficSetup, as
 from symplatoon.cli import main
 from symplatoon.design import H2Design, HinfDesign, LQRDesign, StructuredHinfDesign
 from symplatoon.transfer import closed_loop
+from symplatoon.topology import Topology
 
 KEYS = {"design", "topology", "hinf_norm", "peak_frequency", "effort_h2", "critical_penetration", "seconds"}
 
@@ -18,14 +19,14 @@ KEYS = {"design", "topology", "hinf_norm", "peak_frequency", "effort_h2", "criti
 @pytest.mark.parametrize("topology", ["MPF", "MSL"])
 def test_h2_design_reproduces_lqr(topology, paper_lin):
     for m in (2, 5, 8):
-        plant = assemble(topology, m, paper_lin)
+        plant = assemble(Topology.parse(topology, m), paper_lin)
         K, reference = H2Design()(plant), LQRDesign()(plant)
         assert np.linalg.norm(K - reference) <= 1e-4 * np.linalg.norm(reference)
 
 
 @pytest.mark.parametrize("topology", ["MPF", "MSL"])
 def test_hinf_designs_stabilize_and_keep_unit_dc_gain(topology, paper_lin):
-    plant = assemble(topology, 4, paper_lin)
+    plant = assemble(Topology.parse(topology, 4), paper_lin)
     for design in (HinfDesign(), StructuredHinfDesign(neighbours=1),
                    StructuredHinfDesign(neighbours=1, method="nonsmooth", max_iter=20)):
         K = design(plant)
@@ -36,7 +37,7 @@ def test_hinf_designs_stabilize_and_keep_unit_dc_gain(topology, paper_lin):
 
 
 def test_structured_pattern_uses_nearest_vehicles(paper_lin):
-    mpf, msl = assemble("MPF", 4, paper_lin), assemble("MSL", 4, paper_lin)
+    mpf, msl = assemble(Topology.mpf(4), paper_lin), assemble(Topology.msl(4), paper_lin)
     assert StructuredHinfDesign(neighbours=1).pattern(mpf).astype(int).tolist() == [[0, 0, 0, 0, 1, 1, 1, 1]]
     assert StructuredHinfDesign(neighbours=2).pattern(msl).astype(int).tolist() == [[1, 1, 1, 1, 1, 1, 0, 0]]
     assert StructuredHinfDesign(neighbours=9).pattern(msl).all()
@@ -59,7 +60,7 @@ def test_designs_validate_their_parameters():
 
 def test_any_design_plugs_into_the_criterion():
     setup = TrafficSetup(design=HinfDesign())
-    result = StringStabilityAnalysis("MPF", 3, setup).critical_penetration(3)
+    result = StringStabilityAnalysis(Topology.mpf(3), setup).critical_penetration(3)
     assert result.critical is not None and 0.0 <= result.critical <= 1.0
 
 
@@ -79,10 +80,20 @@ def test_compare_controllers_json(capsys):
         assert h2[topology]["critical_penetration"] == pytest.approx(lqr[topology]["critical_penetration"], abs=1e-3)
 
 
+def test_compare_controllers_takes_lcc(capsys):
+    assert main(["compare-controllers", "--mps", "3", "--topology", "LCC", "--ahead", "1", "--behind", "1",
+                 "--design", "LQR", "--json"]) == 0
+    row, = json.loads(capsys.readouterr().out)["results"]
+    assert (row["topology"], row["ahead"], row["behind"], row["cav_law"], row["mps"]) == ("LCC", 1, 1, "replace", 3)
+    from symplatoon import critical_penetration
+    assert row["critical_penetration"] == critical_penetration(Topology.lcc(1, 1)).critical
+
+
 def test_compare_controllers_text_and_bad_input(capsys):
     assert main(["compare-controllers", "--mps", "2", "--topology", "msl", "--design", "LQR"]) == 0
     assert "LQR" in capsys.readouterr().out
-    for argv in (["--mps", "1"], ["--mps", "3", "--topology", "XYZ"], ["--mps", "3", "--design", "PID"]):
+    for argv in (["--mps", "1"], ["--mps", "3", "--topology", "XYZ"], ["--mps", "3", "--design", "PID"],
+                 ["--mps", "3", "--topology", "MSL", "msl"], ["--mps", "3", "--topology", "CACC"]):
         assert main(["compare-controllers", *argv]) == 2
         err = capsys.readouterr().err
         assert err.startswith("symplatoon: error:") and err.count("\n") == 1
@@ -101,21 +112,21 @@ class CountingDesign:
 
 def test_precomputed_design_runs_the_design_once_and_gives_the_same_answers():
     from symplatoon.simulation import SimulationConfig, Simulator
-    from symplatoon.traffic import random_placement
+    from symplatoon.composition import random_placement
 
     counting = CountingDesign()
-    setup = TrafficSetup(design=counting).precomputed(["MPF", "MSL"], 5)
+    setup = TrafficSetup(design=counting).precomputed([Topology.mpf(5), Topology.msl(5)])
     assert counting.calls == 8 and setup.design.seconds > 0.0
     reference = TrafficSetup()
     for topology in ("MPF", "MSL"):
         for m in range(2, 6):
-            assert np.array_equal(setup.gain(setup.plant(topology, m)), reference.gain(reference.plant(topology, m)))
-        assert (StringStabilityAnalysis(topology, 5, setup).critical_penetration(5).critical
-                == StringStabilityAnalysis(topology, 5, reference).critical_penetration(5).critical)
+            assert np.array_equal(setup.gain(setup.plant(Topology.parse(topology, m))), reference.gain(reference.plant(Topology.parse(topology, m))))
+        assert (StringStabilityAnalysis(Topology.parse(topology, 5), setup).critical_penetration(5).critical
+                == StringStabilityAnalysis(Topology.parse(topology, 5), reference).critical_penetration(5).critical)
         config = SimulationConfig(duration=20.0, backend="numpy")
         placement = random_placement(30, 0.3, seed=3)
-        assert Simulator(topology, 5, setup, config).run(placement).sd[0] == \
-            Simulator(topology, 5, reference, config).run(placement).sd[0]
+        assert Simulator(Topology.parse(topology, 5), setup, config).run(placement).sd[0] == \
+            Simulator(Topology.parse(topology, 5), reference, config).run(placement).sd[0]
     assert counting.calls == 8  # the analyses and simulators only looked the gains up
 
 
@@ -124,32 +135,32 @@ def test_precomputed_design_survives_pickling_for_worker_processes():
 
     from symplatoon.simulation import SimulationConfig, Simulator
 
-    setup = TrafficSetup(design=HinfDesign()).precomputed(["MSL"], 3)
+    setup = TrafficSetup(design=HinfDesign()).precomputed([Topology.msl(3)])
     config = SimulationConfig(duration=10.0, backend="numpy")
-    used = Simulator("MSL", 3, setup, config).run([0, 1, 0, 0, 1, 0])  # fills the models' cached callables
+    used = Simulator(Topology.msl(3), setup, config).run([0, 1, 0, 0, 1, 0])  # fills the models' cached callables
     copy = pickle.loads(pickle.dumps(setup))
-    plant = setup.plant("MSL", 3)
+    plant = setup.plant(Topology.msl(3))
     assert np.array_equal(copy.gain(plant), setup.gain(plant))
-    assert Simulator("MSL", 3, copy, config).run([0, 1, 0, 0, 1, 0]).sd[0] == used.sd[0]
+    assert Simulator(Topology.msl(3), copy, config).run([0, 1, 0, 0, 1, 0]).sd[0] == used.sd[0]
 
 
 def test_precomputed_design_refuses_other_plants(paper_lin):
     from symplatoon.design import PrecomputedDesign
     from symplatoon.models import ovm
 
-    design = PrecomputedDesign.of(LQRDesign(), [assemble("MSL", m, paper_lin) for m in (2, 3)])
-    with pytest.raises(ParameterError, match=r"got MSL m=4$"):
-        design(assemble("MSL", 4, paper_lin))
-    with pytest.raises(ParameterError, match=r"got MPF m=2$"):
-        design(assemble("MPF", 2, paper_lin))
-    with pytest.raises(ParameterError, match="MSL m=3 with other matrices"):
-        design(assemble("MSL", 3, ovm().linearize(20.0)))
+    design = PrecomputedDesign.of(LQRDesign(), [assemble(Topology.msl(m), paper_lin) for m in (2, 3)])
+    with pytest.raises(ParameterError, match=r"got 0C3\+$"):
+        design(assemble(Topology.msl(4), paper_lin))
+    with pytest.raises(ParameterError, match=r"got 1C0$"):
+        design(assemble(Topology.mpf(2), paper_lin))
+    with pytest.raises(ParameterError, match=r"0C2\+ with other matrices"):
+        design(assemble(Topology.msl(3), ovm().linearize(20.0)))
     with pytest.raises(ParameterError, match="gains: expected one per plant"):
         PrecomputedDesign(design.plants, design.gains[:1])
     with pytest.raises(ParameterError, match=r"gains\[1\]: expected 6 entries; got 4"):
         PrecomputedDesign(design.plants, (design.gains[0], design.gains[0]))
     with pytest.raises(ParameterError, match=r"plants\[0\]: expected a PlatoonPlant"):
         PrecomputedDesign(("MSL",), design.gains[:1])
-    with pytest.raises(ParameterError, match="mps"):
-        TrafficSetup().precomputed(["MSL"], 1)
+    with pytest.raises(ParameterError, match="topologies must hold Topology objects"):
+        TrafficSetup().precomputed(["MSL"])
     assert not design.gains[0].flags.writeable and design(design.plants[0]).flags.writeable

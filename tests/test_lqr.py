@@ -9,12 +9,13 @@ import scipy.linalg
 
 import synthesis
 from symplatoon import LQRDesign, assemble
+from symplatoon.topology import Topology
 
 
 @pytest.mark.parametrize("topology", ["MPF", "MSL"])
 @pytest.mark.parametrize("m", range(2, 9))
 def test_platoon_gain_matches_scipy_and_control(topology, m, paper_lin):
-    plant = assemble(topology, m, paper_lin)
+    plant = assemble(Topology.parse(topology, m), paper_lin)
     K = LQRDesign()(plant)
     Q, R = np.eye(2 * m), np.eye(1)
     P = scipy.linalg.solve_continuous_are(plant.A, plant.B, Q, R)
@@ -57,7 +58,7 @@ def test_bryson_rule():
 
 
 def test_bryson_design_changes_gain(paper_lin):
-    plant = assemble("MSL", 3, paper_lin)
+    plant = assemble(Topology.msl(3), paper_lin)
     loose = LQRDesign(u_max=4.0)(plant)
     tight = LQRDesign(u_max=0.25)(plant)
     assert np.linalg.norm(loose) > np.linalg.norm(tight)
@@ -88,7 +89,7 @@ def test_shape_errors():
 
 
 def test_direct_weights(paper_lin):
-    plant = assemble("MPF", 3, paper_lin)
+    plant = assemble(Topology.mpf(3), paper_lin)
     K = LQRDesign(state_weights=(2.0, 0.5), input_weight=3.0)(plant)
     P = scipy.linalg.solve_continuous_are(plant.A, plant.B, np.diag([2.0, 0.5] * 3), [[3.0]])
     np.testing.assert_allclose(K, plant.B.T @ P / 3.0, rtol=1e-9)

@@ -12,7 +12,8 @@ import sympy as sp
 from symplatoon import DS, CarFollowingModel, ModelError, ParameterError, S, TrafficSetup, V, idm
 from symplatoon.models import cacc, ovm
 from symplatoon.simulation import METRIC_NAMES, EmergencyBraking, SimulationConfig, Simulator, Status
-from symplatoon.traffic import random_placement
+from symplatoon.composition import random_placement
+from symplatoon.topology import Topology
 
 numba = pytest.importorskip("numba")
 
@@ -20,8 +21,8 @@ PAPER = random_placement(100, 0.2, seed=11, n_runs=6)  # N = 100, p = 0.2, T = 1
 SETUPS = {"OVM": None, "IDM": TrafficSetup(hdv=idm(), v_eq=15.0)}
 
 
-def run_both(strategy, mps, placements, setup=None, profile=None, **config):
-    results = [Simulator(strategy, mps, setup, SimulationConfig(backend=backend, **config)).run(placements, profile)
+def run_both(topology, placements, setup=None, profile=None, **config):
+    results = [Simulator(topology, setup, SimulationConfig(backend=backend, **config)).run(placements, profile)
                for backend in ("numpy", "numba")]
     return results
 
@@ -38,24 +39,24 @@ def assert_agree(reference, fast):
 @pytest.mark.parametrize("hdv", sorted(SETUPS))
 @pytest.mark.parametrize("strategy", ["CACC", "MPF", "MSL"])
 def test_paper_setup_agrees_with_numpy(strategy, hdv):
-    reference, fast = run_both(strategy, 6, PAPER, SETUPS[hdv])
+    reference, fast = run_both(Topology.parse(strategy, 6), PAPER, SETUPS[hdv])
     assert not reference.failed.any()
     assert_agree(reference, fast)
 
 
 def test_selected_backend():
-    assert Simulator("MSL", 6, config=SimulationConfig(backend="numba")).backend == "numba"
-    assert Simulator("MSL", 6, config=SimulationConfig()).backend == "numba"  # auto
-    assert Simulator("MSL", 6, config=SimulationConfig(backend="numpy")).backend == "numpy"
-    assert Simulator("MSL", 6, config=SimulationConfig(record=True)).backend == "numpy"
-    assert Simulator("MSL", 6, config=SimulationConfig(integrator="rk4")).backend == "numpy"
+    assert Simulator(Topology.msl(6), config=SimulationConfig(backend="numba")).backend == "numba"
+    assert Simulator(Topology.msl(6), config=SimulationConfig()).backend == "numba"  # auto
+    assert Simulator(Topology.msl(6), config=SimulationConfig(backend="numpy")).backend == "numpy"
+    assert Simulator(Topology.msl(6), config=SimulationConfig(record=True)).backend == "numpy"
+    assert Simulator(Topology.msl(6), config=SimulationConfig(integrator="rk4")).backend == "numpy"
 
 
 def test_collisions_agree():
     placements = random_placement(40, 0.3, seed=0, n_runs=4)
     braking = EmergencyBraking(15.0, deceleration=8.0, start=5.0, hold=30.0)
     for strategy in ("CACC", "MPF", "MSL"):
-        reference, fast = run_both(strategy, 4, placements, profile=braking, duration=40.0)
+        reference, fast = run_both(Topology.parse(strategy, 4), placements, profile=braking, duration=40.0)
         assert reference.collision.any()
         assert_agree(reference, fast)
 
@@ -64,19 +65,19 @@ def test_non_finite_states_agree():
     # undefined (NaN) below a 16 m gap: must stop the realisation, as the numpy engine does
     fragile = CarFollowingModel("fragile", 0.6 * (sp.sqrt(S - 16) * 15 - V) + 0.9 * DS, {}, spacing_range=(16, 100))
     setup = TrafficSetup(hdv=fragile, v_eq=15.0)
-    reference, fast = run_both("MSL", 3, random_placement(12, 0.25, seed=1, n_runs=3), setup, duration=30.0)
+    reference, fast = run_both(Topology.msl(3), random_placement(12, 0.25, seed=1, n_runs=3), setup, duration=30.0)
     assert (reference.status == Status.NON_FINITE).all()
     assert_agree(reference, fast)
 
 
 def test_numba_is_deterministic_and_thread_independent():
     placements = random_placement(60, 0.2, seed=4, n_runs=5)
-    runs = [Simulator("MPF", 6, config=SimulationConfig(backend="numba", threads=t)).run(placements)
+    runs = [Simulator(Topology.mpf(6), config=SimulationConfig(backend="numba", threads=t)).run(placements)
             for t in (1, 1, 2)]
     for other in runs[1:]:
         for name in (*METRIC_NAMES, "peak_deviation"):
             assert np.array_equal(getattr(runs[0], name), getattr(other, name), equal_nan=True), name
-    single = Simulator("MPF", 6, config=SimulationConfig(backend="numba")).run(placements[2])
+    single = Simulator(Topology.mpf(6), config=SimulationConfig(backend="numba")).run(placements[2])
     assert single.sd[0] == runs[0].sd[2] and single.mad[0] == runs[0].mad[2]
 
 
@@ -103,9 +104,9 @@ def test_auto_falls_back_to_numpy_when_a_model_does_not_compile(monkeypatch):
         raise ModelError(f"model {self.name}: numba cannot compile the acceleration")
 
     monkeypatch.setattr(CarFollowingModel, "compiled_acceleration", refuse)
-    assert Simulator("MSL", 4).backend == "numpy"
+    assert Simulator(Topology.msl(4)).backend == "numpy"
     with pytest.raises(ModelError):
-        Simulator("MSL", 4, config=SimulationConfig(backend="numba"))
+        Simulator(Topology.msl(4), config=SimulationConfig(backend="numba"))
 
 
 @pytest.mark.parametrize("make", [
@@ -121,11 +122,12 @@ def test_bad_backend_settings_raise(make):
 def test_no_numba_needed():
     code = ("import sys; import symplatoon; assert 'numba' not in sys.modules; sys.modules['numba'] = None\n"
             "from symplatoon.simulation import SimulationConfig, Simulator\n"
-            "sim = Simulator('MSL', 4, config=SimulationConfig(duration=5.0))\n"
+            "from symplatoon import Topology\n"
+            "sim = Simulator(Topology.msl(4), config=SimulationConfig(duration=5.0))\n"
             "assert sim.backend == 'numpy' and not sim.run([0, 1, 0, 0]).failed.any()\n"
             "assert 'numba' not in sys.modules or sys.modules['numba'] is None\n"
             "from symplatoon import ModelError\n"
-            "try:\n    Simulator('MSL', 4, config=SimulationConfig(backend='numba'))\n"
+            "try:\n    Simulator(Topology.msl(4), config=SimulationConfig(backend='numba'))\n"
             "except ModelError as exc:\n    assert 'symplatoon[fast]' in str(exc)\n"
             "else:\n    raise AssertionError('backend numba without numba must raise ModelError')")
     subprocess.run([sys.executable, "-c", code], check=True)

@@ -9,12 +9,13 @@ import sympy as sp
 
 from symplatoon import LQRDesign, assemble, car_following_transfer_function, closed_loop, symbolic_closed_loop
 from symplatoon.transfer import RationalTransferFunction, frequency_response
+from symplatoon.topology import Topology
 
 OMEGA = np.logspace(-4, 2, 600)
 
 
 def lqr_closed_loop(topology, m, lin):
-    plant = assemble(topology, m, lin)
+    plant = assemble(Topology.parse(topology, m), lin)
     return plant, closed_loop(plant, LQRDesign()(plant))
 
 
@@ -75,7 +76,7 @@ def test_hdv_transfer_function_is_eq_20(paper_lin):
 @pytest.mark.parametrize("topology", ["MPF", "MSL"])
 @pytest.mark.parametrize("m", [2, 3])
 def test_symbolic_path_matches_numeric(topology, m, paper_lin):
-    G, gains = symbolic_closed_loop(topology, m)
+    G, gains = symbolic_closed_loop(Topology.parse(topology, m))
     plant, cl = lqr_closed_loop(topology, m, paper_lin)
     K = LQRDesign()(plant).ravel()
     a1, a2, a3 = sp.symbols("alpha_1 alpha_2 alpha_3", real=True)
@@ -118,14 +119,14 @@ def test_closed_loop_refuses_a_destabilising_gain(paper_lin):
     """Before: the frequency response of an unstable loop came back without a word."""
     from symplatoon import AnalysisError
 
-    mpf = assemble("MPF", 2, paper_lin)
-    with pytest.raises(AnalysisError, match=r"gain K does not stabilize the MPF platoon of size 2: "
+    mpf = assemble(Topology.mpf(2), paper_lin)
+    with pytest.raises(AnalysisError, match=r"gain K does not stabilize the platoon 1C0 \(size 2\): "
                                             r"A - B K has spectral abscissa \+0 \(must be < 0\)"):
         closed_loop(mpf, np.zeros((1, 4)))  # the tail CAV never reacts: a double integrator
-    msl = assemble("MSL", 3, paper_lin)
+    msl = assemble(Topology.msl(3), paper_lin)
     K = -5.0 * LQRDesign()(msl)  # the wrong sign of u = -K x
-    assert np.linalg.eigvals(msl.closed_loop(K)).real.max() > 0
-    with pytest.raises(AnalysisError, match="MSL platoon of size 3"):
+    assert np.linalg.eigvals(msl.closed_loop_matrix(K)).real.max() > 0
+    with pytest.raises(AnalysisError, match=r"platoon 0C2\+ \(size 3\)"):
         closed_loop(msl, K)
     loop = closed_loop(msl, LQRDesign()(msl))
     assert loop.is_internally_stable and loop.spectral_abscissa < 0

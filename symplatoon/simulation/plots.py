@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import ParameterError
+from ..topology import TOPOLOGY_COLUMNS, Topology
 
 if TYPE_CHECKING:  # pragma: no cover
     import matplotlib.axes
@@ -23,6 +24,8 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["plot_velocity_field", "velocity_limits", "figure3", "figure4", "VELOCITY_CMAP"]
 
 _STYLE = {"CACC": ("k", "o"), "MPF": ("C0", "s"), "MSL": ("C3", "^")}
+#: Fig. 4 line style by maximum platoon size (CACC, size 1, solid).
+_LINESTYLE = {1: "-", 4: ":", 6: "--", 8: "-"}
 #: Colour map of every velocity field (Fig. 3 and ``simulate --out``'s ``velocity.png``).
 VELOCITY_CMAP = "jet"
 #: Half-width of the colour scale when no velocity leaves the equilibrium, m/s.
@@ -39,7 +42,7 @@ def velocity_limits(results: Iterable[SimulationResult]) -> tuple[float, float]:
     Examples
     --------
     >>> from symplatoon.simulation import simulate, SimulationConfig
-    >>> r = simulate("MSL", 6, 0.2, seed=0, n_vehicles=20, config=SimulationConfig(duration=30.0, record=True))
+    >>> r = simulate(Topology.msl(6), 0.2, seed=0, n_vehicles=20, config=SimulationConfig(duration=30.0, record=True))
     >>> low, high = velocity_limits([r])
     >>> round(low, 6), round(high, 6)  # the head's 3 m/s dip around v* = 15 m/s
     (12.0, 18.0)
@@ -59,11 +62,6 @@ def velocity_limits(results: Iterable[SimulationResult]) -> tuple[float, float]:
     return min(centres) - spread, max(centres) + spread
 
 
-def _describe(strategy: str, mps: int) -> str:
-    """``"MSL, M = 6"``; CACC has no platoons, hence no M."""
-    return strategy if strategy == "CACC" else f"{strategy}, M = {mps}"
-
-
 def plot_velocity_field(result: SimulationResult, index: int = 0, ax: matplotlib.axes.Axes | None = None,
                         title: str | None = None, vmin: float | None = None,
                         vmax: float | None = None) -> matplotlib.axes.Axes:
@@ -78,11 +76,12 @@ def plot_velocity_field(result: SimulationResult, index: int = 0, ax: matplotlib
     --------
     >>> import matplotlib
     >>> matplotlib.use("Agg")
+    >>> from symplatoon import Topology
     >>> from symplatoon.simulation import simulate, SimulationConfig
-    >>> r = simulate("MSL", 6, 0.2, seed=0, n_vehicles=20, config=SimulationConfig(duration=30.0, record=True))
+    >>> r = simulate(Topology.msl(6), 0.2, seed=0, n_vehicles=20, config=SimulationConfig(duration=30.0, record=True))
     >>> ax = plot_velocity_field(r)
     >>> ax.get_xlabel(), ax.get_title()
-    ('time (s)', 'MSL, M = 6, 4 CAVs of 20')
+    ('time (s)', 'MSL (M = 6), 4 CAVs of 20')
     >>> ax.images[0].get_clim() == velocity_limits([r]), ax.figure.get_layout_engine() is not None
     (True, True)
     """
@@ -107,16 +106,16 @@ def plot_velocity_field(result: SimulationResult, index: int = 0, ax: matplotlib
     if cavs.size:
         ax.legend(loc="lower right", fontsize=7, markerscale=1.5, framealpha=0.8)
     ax.set(xlabel="time (s)", ylabel="vehicle index",
-           title=title or f"{_describe(result.strategy.value, result.mps)}, {cavs.size} CAVs of {n}")
+           title=title or f"{result.topology.label}, {cavs.size} CAVs of {n}")
     return ax
 
 
-def figure3(results: Mapping[tuple[str, float], SimulationResult]) -> matplotlib.figure.Figure:
-    """Paper Fig. 3: one velocity field per (strategy, penetration), strategies as rows, rates as columns.
+def figure3(results: Mapping[tuple[Topology, float], SimulationResult]) -> matplotlib.figure.Figure:
+    """Paper Fig. 3: one velocity field per (topology, penetration), topologies as rows, rates as columns.
 
     ``results`` needs recorded trajectories (:func:`~symplatoon.simulation.reproduce.figure3_runs`
     gives them); all panels share one colour scale, :func:`velocity_limits` of all the results.
-    Titles give M for the platoon strategies only (CACC has no platoons).
+    Titles name the topology by its label (M for the platoon topologies only: CACC has no platoons).
 
     Examples
     --------
@@ -129,24 +128,21 @@ def figure3(results: Mapping[tuple[str, float], SimulationResult]) -> matplotlib
     >>> runs = figure3_runs(rates=(0.2,), setup=TrafficSetup(), config=SimulationConfig(duration=20.0, record=True))
     >>> fig = figure3(runs)
     >>> [ax.get_title() for ax in fig.axes[:3]]  # each panel also has a colour bar
-    ['CACC with 20% penetration rate', 'MPF with 20% penetration rate (M = 6)',
-     'MSL with 20% penetration rate (M = 6)']
+    ['CACC, 20% penetration rate', 'MPF (M = 6), 20% penetration rate', 'MSL (M = 6), 20% penetration rate']
     >>> fig.axes[0].images[0].get_clim() == velocity_limits(runs.values())
     True
     >>> plt.close(fig)
     """
     import matplotlib.pyplot as plt
 
-    strategies = list(dict.fromkeys(key[0] for key in results))
+    topologies = list(dict.fromkeys(key[0] for key in results))
     rates = sorted({key[1] for key in results})
-    fig, axes = plt.subplots(len(strategies), len(rates), figsize=(6 * len(rates), 3.2 * len(strategies)),
+    fig, axes = plt.subplots(len(topologies), len(rates), figsize=(6 * len(rates), 3.2 * len(topologies)),
                              squeeze=False, constrained_layout=True)
     low, high = velocity_limits(results.values())
-    for (strategy, p), result in results.items():
-        ax = axes[strategies.index(strategy), rates.index(p)]
-        platoons = "" if strategy == "CACC" else f" (M = {result.mps})"
-        plot_velocity_field(result, ax=ax, vmin=low, vmax=high,
-                            title=f"{strategy} with {p:.0%} penetration rate{platoons}")
+    for (topology, p), result in results.items():
+        ax = axes[topologies.index(topology), rates.index(p)]
+        plot_velocity_field(result, ax=ax, vmin=low, vmax=high, title=f"{topology.label}, {p:.0%} penetration rate")
     return fig
 
 
@@ -170,13 +166,14 @@ def figure4(summary: pandas.DataFrame) -> matplotlib.figure.Figure:
     >>> from symplatoon.simulation import SimulationConfig
     >>> from symplatoon.simulation.reproduce import figure4_runs, figure4_summary
     >>> from symplatoon.stability import TrafficSetup
-    >>> runs = figure4_runs(placements=2, rates=(0.2, 0.4), mps=(4,), setup=TrafficSetup(),
-    ...                     config=SimulationConfig(duration=30.0))
+    >>> from symplatoon import Topology
+    >>> runs = figure4_runs(placements=2, rates=(0.2, 0.4), setup=TrafficSetup(), config=SimulationConfig(duration=30.0),
+    ...                     topologies=(Topology.cacc(), Topology.mpf(4), Topology.msl(4)))
     >>> fig = figure4(figure4_summary(runs))
     >>> [ax.get_title() for ax in fig.axes]
     ['SD index comparison', 'MAD index comparison']
     >>> [line.get_label() for line in fig.axes[0].get_lines()]
-    ['CACC', 'MPF, M = 4', 'MSL, M = 4']
+    ['CACC', 'MPF (M = 4)', 'MSL (M = 4)']
     >>> [text.get_text() for text in fig.axes[0].get_legend().get_texts()][-1]
     'band: 10-90 % quantiles of 2 placements'
     >>> [ax.get_ylabel() for ax in fig.axes]
@@ -189,12 +186,11 @@ def figure4(summary: pandas.DataFrame) -> matplotlib.figure.Figure:
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), constrained_layout=True)
     for ax, metric in zip(axes, ("sd", "mad")):
         label = _FIGURE4_LABELS[metric]
-        for (strategy, mps), group in summary.groupby(["strategy", "mps"], sort=False, dropna=False):
-            color, marker = _STYLE.get(str(strategy), ("C2", "x"))
-            name = str(strategy) if strategy == "CACC" else _describe(str(strategy), int(mps))
-            style: dict[str, Any] = {"color": color, "marker": marker, "label": name}
-            if strategy != "CACC":
-                style["linestyle"] = {4: ":", 6: "--", 8: "-"}.get(int(mps), "-.")
+        for key, group in summary.groupby(list(TOPOLOGY_COLUMNS), sort=False):
+            topology = Topology.from_dict(dict(zip(TOPOLOGY_COLUMNS, key)))
+            color, marker = _STYLE.get(topology.name, ("C2", "x"))
+            style: dict[str, Any] = {"color": color, "marker": marker, "label": topology.label,
+                                     "linestyle": _LINESTYLE.get(topology.size, "-.")}
             group = group.sort_values("penetration")
             ax.plot(group["penetration"], group[f"{metric}_mean"], **style)
             ax.fill_between(group["penetration"], group[f"{metric}_q10"], group[f"{metric}_q90"], color=color, alpha=0.08)
