@@ -18,6 +18,7 @@ import synthesis
 from symplatoon.design import LQRDesign
 from symplatoon.models import ovm
 from symplatoon.platoon import assemble
+from symplatoon.topology import Topology
 
 
 def best_of(repeat: int, run: Callable[[], object]) -> float:

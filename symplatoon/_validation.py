@@ -80,6 +80,20 @@ PAPER_GRID: tuple[float, ...] = tuple(round(0.1 * k, 10) for k in range(11))
 PENETRATIONS: tuple[float, ...] = PAPER_GRID[1:-1]
 
 
+def json_number(value: object) -> float | None:
+    """``value`` as a float for JSON, or None where it is NaN or infinite (JSON has neither).
+
+    Examples
+    --------
+    >>> json_number(1), json_number(float("nan")), json_number(None)
+    (1.0, None, None)
+    """
+    if value is None:
+        return None
+    number = float(value)  # type: ignore[arg-type]
+    return number if math.isfinite(number) else None
+
+
 def penetration(value: object, name: str = "penetration rate p") -> float:
     """A CAV penetration rate in [0, 1]."""
     return real(name, value, low=0.0, high=1.0)

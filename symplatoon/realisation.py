@@ -10,14 +10,13 @@ of :mod:`symplatoon.spectra`.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validation import penetration
+from ._validation import json_number, penetration
 from .composition import Decomposition, decompose, random_placement
 from .errors import ParameterError
 from .setup import TrafficSetup
@@ -125,12 +124,9 @@ class RealisationStability:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready scalars (NaN figures become None)."""
-        def finite(x: float) -> float | None:
-            return x if math.isfinite(x) else None
-
         return {**self.topology.to_dict(), "counts": {str(k): v for k, v in self.counts.items()},
-                "peak_db": finite(self.peak_db), "peak_frequency": finite(self.peak_frequency), "stable": self.stable,
-                "low_frequency_coefficient": finite(self.low_frequency_coefficient),
+                "peak_db": json_number(self.peak_db), "peak_frequency": json_number(self.peak_frequency), "stable": self.stable,
+                "low_frequency_coefficient": json_number(self.low_frequency_coefficient),
                 "tolerance_db": self.tolerance_db,
                 "unstable_subsystems": {str(k): a for k, a in self.unstable_subsystems.items()}, "reason": self.reason}
 

@@ -28,7 +28,6 @@ The reported peak includes the ``w -> 0`` limit (0 dB at frequency 0).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -36,7 +35,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ._validation import integer, penetration, real
+from ._validation import integer, json_number, penetration, real
 from .errors import AnalysisError, ParameterError
 from .setup import TrafficSetup
 from .spectra import PAPER_GRID, CriterionOptions, SubsystemKey, SubsystemSpectra, describe_unstable
@@ -53,11 +52,6 @@ __all__ = [
     "string_stability",
     "critical_penetration",
 ]
-
-
-def _finite_or_none(value: float | None) -> float | None:
-    """JSON has no NaN: the peaks of a flow with an internally unstable sub-system become None."""
-    return None if value is None or not math.isfinite(value) else value
 
 
 @dataclass(frozen=True)
@@ -140,8 +134,8 @@ class StringStabilityResult:
     def to_dict(self) -> dict[str, Any]:
         """Scalars only, JSON-ready (NaN figures become None)."""
         return {**self.topology.to_dict(), "p": self.p,
-                "peak_db": _finite_or_none(self.peak_db), "peak_frequency": _finite_or_none(self.peak_frequency),
-                "stable": self.stable, "low_frequency_coefficient": _finite_or_none(self.low_frequency_coefficient),
+                "peak_db": json_number(self.peak_db), "peak_frequency": json_number(self.peak_frequency),
+                "stable": self.stable, "low_frequency_coefficient": json_number(self.low_frequency_coefficient),
                 "tolerance_db": self.tolerance_db,
                 "unstable_subsystems": {str(k): a for k, a in self.unstable_subsystems.items()},
                 "reason": self.reason}

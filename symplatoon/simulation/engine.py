@@ -37,7 +37,6 @@ it is installed, the scheme is Euler, nothing is recorded and both models compil
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -46,7 +45,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validation import integer, max_platoon_size, real
+from .._validation import integer, json_number, real
 from ..errors import ModelError, ParameterError
 from ..composition import Decomposition, decompose, random_placement
 from ..setup import TrafficSetup
@@ -245,11 +244,11 @@ class SimulationResult:
             raise ParameterError(f"index must be < {self.n_runs}; got {index}")
         row: dict[str, Any] = {**self.topology.to_dict(), "cavs": int(self.decompositions[index].cav.sum())}
         for name in METRIC_NAMES:
-            row[name] = _finite_or_none(getattr(self, name)[index])
+            row[name] = json_number(getattr(self, name)[index])
         row["collision"] = bool(self.collision[index])
         row["status"] = ("ok", "collision", "non-finite")[int(self.status[index])]
         row["stop_vehicle"] = None if self.stop_vehicle[index] < 0 else int(self.stop_vehicle[index])
-        row["stop_time"] = _finite_or_none(self.stop_time[index])
+        row["stop_time"] = json_number(self.stop_time[index])
         return row
 
     def to_frame(self) -> pandas.DataFrame:
@@ -271,11 +270,6 @@ def _numba_importable() -> bool:
     except ImportError:
         return False
     return True
-
-
-def _finite_or_none(value: Any) -> float | None:
-    value = float(value)
-    return value if math.isfinite(value) else None
 
 
 class _Block:
