@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from symplatoon import ParameterError, StringStabilityAnalysis, TrafficSetup, assemble
+from symplatoon import ParameterError, Platoon, StringStabilityAnalysis, TrafficSetup, assemble
 from symplatoon.cli import main
 from symplatoon.design import H2Design, HinfDesign, LQRDesign, StructuredHinfDesign
 from symplatoon.transfer import closed_loop
@@ -34,6 +34,22 @@ def test_hinf_designs_stabilize_and_keep_unit_dc_gain(topology, paper_lin):
         loop = closed_loop(plant, K)
         assert np.all(np.linalg.eigvals(loop.A).real < 0)
         assert loop.dc_gain == pytest.approx(1.0, abs=1e-9)  # why ||G_m||inf >= 1 for every design
+
+
+@pytest.mark.parametrize("shape", [Platoon(1, 2, "add"), Platoon(2, 1, "replace")], ids=str)
+def test_every_design_stabilizes_lcc_platoons(shape, paper_lin):
+    plant = assemble(shape, paper_lin)
+    lqr = LQRDesign()(plant)
+    assert np.linalg.norm(H2Design()(plant) - lqr) <= 1e-4 * np.linalg.norm(lqr)  # H2 = LQR on any shape
+    pattern = StructuredHinfDesign(neighbours=1).pattern(plant).astype(int).ravel().tolist()
+    cav = 2 * shape.ahead  # the CAV in the middle: itself and one vehicle on each side
+    assert pattern == [int(abs(k // 2 - shape.ahead) <= 1) for k in range(2 * shape.size)] and pattern[cav] == 1
+    for design in (HinfDesign(), StructuredHinfDesign(neighbours=1)):
+        K = design(plant)
+        loop = closed_loop(plant, K)  # refuses a gain that does not stabilize
+        assert loop.dc_gain == pytest.approx(1.0, abs=1e-9)
+        if isinstance(design, StructuredHinfDesign):
+            assert np.all(K.ravel()[np.array(pattern) == 0] == 0.0)
 
 
 def test_structured_pattern_uses_nearest_vehicles(paper_lin):

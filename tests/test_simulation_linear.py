@@ -29,15 +29,21 @@ def steady_amplification(result):
     return amplitude[:, -1] / amplitude[:, 0]
 
 
-def placements(strategy):
+#: The paper's topologies at M = 6 and two leading-cruise-control splits (both laws).
+TOPOLOGIES = {"MPF": Topology.mpf(6), "MSL": Topology.msl(6), "CACC": Topology.cacc(),
+              "LCC-2-3-replace": Topology.lcc(2, 3, "replace"), "LCC-1-2-add": Topology.lcc(1, 2, "add")}
+
+
+def placements(name):
     """An all-HDV string of 50 vehicles and a mixed one at p = 0.2."""
-    return [decompose(np.zeros(50, bool), Topology.parse(strategy, 6)), decompose(random_placement(50, 0.2, seed=3), Topology.parse(strategy, 6))]
+    topology = TOPOLOGIES[name]
+    return [decompose(np.zeros(50, bool), topology), decompose(random_placement(50, 0.2, seed=3), topology)]
 
 
-def run(strategy, **config):
-    decompositions = placements(strategy)
+def run(name, **config):
+    decompositions = placements(name)
     cfg = SimulationConfig(duration=DURATION, record=True, **config)
-    result = Simulator(Topology.parse(strategy, 6), config=cfg).run(decompositions, Sinusoid(15.0, 0.01, OMEGA))
+    result = Simulator(TOPOLOGIES[name], config=cfg).run(decompositions, Sinusoid(15.0, 0.01, OMEGA))
     return decompositions, steady_amplification(result)
 
 
@@ -47,14 +53,14 @@ def test_fine_euler_matches_the_continuous_product_within_2_percent():
         assert value == pytest.approx(predicted_amplification(d, OMEGA), rel=0.02)
 
 
-@pytest.mark.parametrize("strategy", ["MPF", "CACC"])
+@pytest.mark.parametrize("strategy", ["MPF", "CACC", "LCC-2-3-replace", "LCC-1-2-add"])
 def test_rk4_at_the_paper_step_matches_the_continuous_product_within_2_percent(strategy):
     decompositions, simulated = run(strategy, dt=0.1, integrator="rk4")
     for d, value in zip(decompositions, simulated):
         assert value == pytest.approx(predicted_amplification(d, OMEGA), rel=0.02)
 
 
-@pytest.mark.parametrize("strategy", ["MSL", "MPF"])
+@pytest.mark.parametrize("strategy", ["MSL", "MPF", "LCC-1-2-add"])
 def test_default_scheme_matches_the_discrete_prediction_and_shows_the_10_percent_gap(strategy):
     decompositions, simulated = run(strategy, dt=0.1)
     for d, value in zip(decompositions, simulated):
