@@ -39,7 +39,8 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser (used by :func:`main` and by the help tests)."""
     parser = _Parser(prog="symplatoon",
-                     description="String stability of mixed traffic: MPF (looking ahead) vs MSL (looking behind).")
+                     description="String stability of mixed traffic: where the CAV looks, ahead (MPF), behind (MSL) "
+                                 "or both (LCC), and which penetration rate makes the flow string stable.")
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     subparsers.required = True
