@@ -82,7 +82,7 @@ class RealisationStability:
 
     Examples
     --------
-    One CAV in every group of four vehicles, placed so that each strategy forms 25 full
+    One CAV in every group of four vehicles, placed so that each topology forms 25 full
     platoons of size 4: the MSL string is string stable, the MPF string is not (with M = 4,
     MPF needs about 40 % of CAVs, see :func:`~symplatoon.stability.critical_penetration`):
 
