@@ -1,4 +1,4 @@
-"""Car-following models: the base class and the built-in OVM, IDM and CACC.
+"""Car-following models: the base class and the built-in OVM, IDM, CACC and range policy.
 
 ``BUILTIN_MODELS`` maps the command-line names to the factories.
 """
@@ -13,13 +13,14 @@ from .base import DS, STRING_FUNCTIONS, S, V, CarFollowingModel, Linearization, 
 from .cacc import cacc
 from .idm import idm
 from .ovm import ovm
+from .range_policy import range_policy
 
 __all__ = ["BUILTIN_MODELS", "DS", "S", "STRING_FUNCTIONS", "V", "CarFollowingModel", "Linearization", "Parameter",
-           "cacc", "idm", "model_from_name", "ovm"]
+           "cacc", "idm", "model_from_name", "ovm", "range_policy"]
 
 #: Built-in model factories by their command-line name (read-only).
 BUILTIN_MODELS: MappingProxyType[str, Callable[..., CarFollowingModel]] = MappingProxyType(
-    {"ovm": ovm, "idm": idm, "cacc": cacc}
+    {"ovm": ovm, "idm": idm, "cacc": cacc, "range": range_policy}
 )
 
 
