@@ -1,8 +1,8 @@
 """The physical traffic setup shared by the linear analysis and the nonlinear simulator.
 
 :class:`TrafficSetup` holds what both branches need and nothing of either: the HDV and
-independent-CAV models, the equilibrium velocity, the number of vehicles, the platoon CAV's
-design, and from those the linearizations, the platoon plants and their gains. The
+independent-CAV models, the equilibrium velocity, the number of vehicles, the delays
+(:class:`~symplatoon.delays.Delays`), the platoon CAV's design, and from those the linearizations, the platoon plants and their gains. The
 criterion's own options (frequency grid, tolerance) live with the criterion
 (:class:`symplatoon.spectra.CriterionOptions`).
 """
@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._validation import integer, real
+from .delays import Delays
 from .design import Design, LQRDesign, PrecomputedDesign
 from .errors import AnalysisError, ParameterError
 from .models.base import CarFollowingModel, Linearization
@@ -58,6 +59,10 @@ class TrafficSetup:
         N, the number of vehicles behind the head vehicle.
     design : Design
         Callable giving the platoon CAV's gain; :class:`~symplatoon.design.LQRDesign` by default.
+        It is computed on the delay-free model and evaluated with :attr:`delays`.
+    delays : Delays
+        Reaction, communication and actuation delays (all zero by default, which is today's
+        delay-free analysis, bit for bit).
 
     Examples
     --------
@@ -66,6 +71,8 @@ class TrafficSetup:
     (1.5, 1000)
     >>> setup.gain(setup.plant(Topology.msl(3).platoons[-1])).shape
     (1, 6)
+    >>> TrafficSetup(delays=Delays(hdv=0.6)).delays.hdv
+    0.6
     """
 
     hdv: CarFollowingModel = field(default_factory=_default_hdv)
@@ -73,11 +80,14 @@ class TrafficSetup:
     v_eq: float = 15.0
     n_vehicles: int = 1000
     design: Design = field(default_factory=LQRDesign)
+    delays: Delays = field(default_factory=Delays)
 
     def __post_init__(self) -> None:
         for name in ("hdv", "cav"):
             if not isinstance(getattr(self, name), CarFollowingModel):
                 raise ParameterError(f"{name} must be a CarFollowingModel; got {type(getattr(self, name)).__name__}")
+        if not isinstance(self.delays, Delays):
+            raise ParameterError(f"delays must be a Delays (e.g. Delays(hdv=0.6)); got {type(self.delays).__name__}")
         if not callable(self.design):
             raise ParameterError(f"design must be callable plant -> K; got {self.design!r}")
         object.__setattr__(self, "v_eq", real("v_eq", self.v_eq, low=0.0, low_open=True))

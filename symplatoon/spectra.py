@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._validation import PAPER_GRID, integer, real
+from .delays import DelayedStateSpace, delayed_subsystem_model
 from .errors import ParameterError
 from .setup import TrafficSetup
 from .topology import Platoon, SubsystemKey
@@ -84,11 +85,13 @@ class CriterionOptions:
         return np.logspace(math.log10(self.omega_min), math.log10(self.omega_max), self.n_omega)
 
 
-def subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpaceResponse:
+def subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpaceResponse | DelayedStateSpace:
     """Closed-loop state space of one sub-system kind (states ``[s~, v~]`` per vehicle, front to back).
 
     ``"hdv"`` and ``"cav"`` are the single-vehicle models of eq. 20 and eq. 23; a
-    :class:`~symplatoon.topology.Platoon` uses the setup's design.
+    :class:`~symplatoon.topology.Platoon` uses the setup's design. With positive delays in the
+    setup, the delayed model (:func:`~symplatoon.delays.delayed_subsystem_model`), whose
+    internal stability is that of its characteristic quasi-polynomial.
 
     Examples
     --------
@@ -96,6 +99,8 @@ def subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpaceRespons
     >>> [subsystem_model(TrafficSetup(), key).A.shape for key in Topology.msl(3).subsystems()]
     [(2, 2), (2, 2), (4, 4), (6, 6)]
     """
+    if setup.delays.any:
+        return delayed_subsystem_model(setup, key)
     if key == "hdv":
         return car_following_state_space(setup.hdv_linearization)
     if key == "cav":

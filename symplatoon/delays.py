@@ -1,0 +1,320 @@
+"""Time delays: human reaction time, V2V communication delay, actuation delay.
+
+**Delayed models.** A vehicle's kinematics ``ds~_i/dt = v~_{i-1} - v~_i`` carry no delay. Its
+acceleration acts on delayed information:
+
+- an HDV (Orosz's form): ``dv~_i/dt(t) = a1 s~_i(t - tau) - a2 v~_i(t - tau) + a3 v~_{i-1}(t - tau)``;
+- the independent CAV (CACC) with ``sigma`` on the same three terms;
+- a platoon's CAV: its feedback ``-K x`` on the *other* vehicles' states is delayed by
+  ``sigma`` (V2V data), on its own two states by ``actuation``. Under the ``"add"`` law its
+  HDV part ``a1 s~ - a2 v~ + a3 v~_ahead`` is delayed by ``tau``, like an HDV's: the
+  additive law keeps the human-like base law and only adds the connected feedback, so it
+  reacts to it as a human would (a modelling choice; with ``tau = sigma`` nothing depends on it).
+
+Each sub-system becomes ``dx/dt = sum_k A_k x(t - tau_k) + sum_k H_k v~_p(t - tau_k)``,
+``y = C x`` (:class:`DelayedStateSpace`), split row by row from the same block pattern as
+the delay-free model (:func:`~symplatoon.platoon.block_pattern`), so the HDV blocks are
+written once. Its frequency response
+``C (jw I - sum_k A_k e^{-jw tau_k})^-1 sum_k H_k e^{-jw tau_k}`` is exact (no Pade).
+
+The designs are computed on the delay-free model and evaluated with the delays. With every
+delay of a sub-system zero, :func:`delayed_subsystem_model` returns today's
+:class:`~symplatoon.transfer.StateSpaceResponse`, so zero delays reproduce every number bit
+for bit.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._validation import real
+from .errors import ParameterError
+from .platoon import block_pattern, vehicle_chain
+from .quasipolynomial import DEFAULT_NODES, rightmost_roots
+from .topology import Platoon, SubsystemKey
+from .transfer import StateSpaceResponse, _check_omega, low_frequency_coefficient
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .setup import TrafficSetup
+
+__all__ = ["Delays", "DelayedStateSpace", "delayed_subsystem_model"]
+
+#: Frequencies per batched solve.
+_CHUNK = 2048
+
+
+@dataclass(frozen=True)
+class Delays:
+    """Delays of the traffic setup, s (all zero by default).
+
+    Parameters
+    ----------
+    hdv : float
+        Human reaction time ``tau`` (HDVs, and the HDV part of a CAV under the ``"add"`` law).
+    cav : float
+        Communication delay ``sigma`` (the independent CAV, and a platoon CAV's feedback on
+        the other vehicles' states).
+    actuation : float
+        Delay of a platoon CAV's feedback on its own states.
+
+    Examples
+    --------
+    >>> Delays(hdv=0.6).any, Delays().any
+    (True, False)
+    >>> Delays(cav=-0.1)
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: cav delay must be >= 0; got -0.1
+    """
+
+    hdv: float = 0.0
+    cav: float = 0.0
+    actuation: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("hdv", "cav", "actuation"):
+            object.__setattr__(self, name, real(f"{name} delay", getattr(self, name), low=0.0))
+
+    @property
+    def any(self) -> bool:
+        """Whether some delay is positive."""
+        return bool(self.hdv or self.cav or self.actuation)
+
+    def to_dict(self) -> dict[str, float]:
+        """``{"hdv": tau, "cav": sigma, "actuation": ...}``."""
+        return {"hdv": self.hdv, "cav": self.cav, "actuation": self.actuation}
+
+
+Term = tuple[float, NDArray[np.float64], NDArray[np.float64]]
+
+
+@dataclass(frozen=True, eq=False)
+class DelayedStateSpace:
+    """``dx/dt = sum_k A_k x(t - tau_k) + H_k v(t - tau_k)``, ``y = C x`` (SISO, retarded).
+
+    Attributes
+    ----------
+    terms : tuple of (delay, A_k, H_k)
+        Distinct delays in increasing order; ``A_k`` is (n, n), ``H_k`` is (n, 1).
+    C : ndarray, shape (1, n)
+
+    Examples
+    --------
+    Orosz's range-policy HDV with a reaction time of 0.6 s (the delay literature's case):
+
+    >>> from symplatoon.models import range_policy
+    >>> G = DelayedStateSpace.car_following(range_policy().linearize(15.0), 0.6)
+    >>> [delay for delay, _, _ in G.terms]
+    [0.0, 0.6]
+    >>> omega = np.linspace(0.3, 0.5, 2001)
+    >>> magnitude = np.abs(G.frequency_response(omega))
+    >>> round(float(magnitude.max()), 5), round(float(omega[magnitude.argmax()]), 4)
+    (1.09506, 0.4153)
+    >>> G.is_internally_stable, round(G.dc_gain, 12)
+    (True, 1.0)
+    """
+
+    terms: tuple[Term, ...]
+    C: NDArray[np.float64]
+
+    def __post_init__(self) -> None:
+        C = np.atleast_2d(np.asarray(self.C, dtype=float))
+        n = C.shape[1]
+        merged: dict[float, list[NDArray[np.float64]]] = {}
+        for delay, A, H in self.terms:
+            delay = real("delay", delay, low=0.0)
+            A = np.asarray(A, dtype=float)
+            H = np.asarray(H, dtype=float).reshape(-1, 1)
+            if A.shape != (n, n) or H.shape != (n, 1):
+                raise ParameterError(f"delay term at {delay:g} s: expected A of shape {(n, n)} and H of {n} rows; "
+                                     f"got {A.shape} and {H.shape}")
+            if delay in merged:
+                merged[delay] = [merged[delay][0] + A, merged[delay][1] + H]
+            else:
+                merged[delay] = [A, H]
+        if 0.0 not in merged:
+            merged[0.0] = [np.zeros((n, n)), np.zeros((n, 1))]
+        terms = tuple((d, *merged[d]) for d in sorted(merged))
+        object.__setattr__(self, "terms", terms)
+        object.__setattr__(self, "C", C)
+
+    @classmethod
+    def car_following(cls, linearization: object, delay: float) -> DelayedStateSpace:
+        """One vehicle of linearized law (eq. 5) reacting after ``delay`` (HDV: tau, CACC: sigma).
+
+        Examples
+        --------
+        >>> from symplatoon.models import ovm
+        >>> G = DelayedStateSpace.car_following(ovm().linearize(15.0), 0.0)
+        >>> bool(np.allclose(G.frequency_response([0.45]), G.delay_free.frequency_response([0.45]), atol=1e-14))
+        True
+        """
+        A, H, C = vehicle_chain(1, *linearization.alphas)  # type: ignore[attr-defined]
+        return cls(_split_rows(np.array(A, dtype=float), np.array(H, dtype=float).reshape(-1, 1), delay),
+                   np.array(C, dtype=float).reshape(1, -1))
+
+    @property
+    def n_states(self) -> int:
+        """Dimension of ``x``."""
+        return self.C.shape[1]
+
+    @property
+    def max_delay(self) -> float:
+        """The largest delay of the terms."""
+        return self.terms[-1][0]
+
+    @property
+    def delay_free(self) -> StateSpaceResponse:
+        """The same system with every delay set to zero: ``(sum A_k, sum H_k, C)``."""
+        return StateSpaceResponse(A=sum(A for _, A, _ in self.terms), H=sum(H for _, _, H in self.terms), C=self.C)
+
+    def frequency_response(self, omega: ArrayLike) -> NDArray[np.complex128]:
+        """``C (jw I - sum A_k e^{-jw tau_k})^-1 sum H_k e^{-jw tau_k}``, batched solves over ``omega``."""
+        omega = _check_omega(omega)
+        n = self.n_states
+        out = np.empty(omega.size, dtype=complex)
+        c = self.C.reshape(n)
+        for start in range(0, omega.size, _CHUNK):
+            jw = 1j * omega[start:start + _CHUNK]
+            matrix = jw[:, None, None] * np.eye(n)
+            rhs = np.zeros((jw.size, n, 1), dtype=complex)
+            for delay, A, H in self.terms:
+                phase = np.exp(-jw * delay)[:, None, None] if delay else 1.0
+                matrix = matrix - phase * A
+                rhs = rhs + phase * H
+            out[start:start + jw.size] = np.linalg.solve(matrix, rhs)[:, :, 0] @ c
+        return out
+
+    def magnitude_db(self, omega: ArrayLike) -> NDArray[np.float64]:
+        """``20 log10 |G(j w)|``."""
+        return 20.0 * np.log10(np.abs(self.frequency_response(omega)))
+
+    def taylor(self, order: int = 3) -> NDArray[np.float64]:
+        """Coefficients ``g_k`` of ``G(s) = sum g_k s^k`` at ``s = 0``, the delays included.
+
+        With ``Delta(s) = sum_k M_k s^k`` and ``N(s) = sum_k N_k s^k`` (``e^{-s tau}`` expanded,
+        ``M_0 = -sum A_k``, ``M_1 = I + sum tau_k A_k``, ``M_k = -sum A_k (-tau_k)^k / k!``,
+        ``N_k = sum H_k (-tau_k)^k / k!``), ``Delta y = N`` gives
+        ``M_0 y_k = N_k - sum_{i>=1} M_i y_{k-i}`` and ``g_k = C y_k``.
+
+        Examples
+        --------
+        The delayed HDV, ``G = (a3 s + a1) / (s^2 e^{s tau} + a2 s + a1)``, has
+        ``|G(jw)|^2 = 1 + (a3^2 - a2^2 + 2 a1) / a1^2 w^2 + ...`` whatever tau:
+
+        >>> from symplatoon.models import range_policy
+        >>> lin = range_policy().linearize(15.0)
+        >>> a1, a2, a3 = lin.alphas
+        >>> G = DelayedStateSpace.car_following(lin, 0.6)
+        >>> bool(abs(G.low_frequency_coefficient - (a3**2 - a2**2 + 2 * a1) / a1**2) < 1e-12)
+        True
+        """
+        import math
+
+        n = self.n_states
+        M = []
+        N = []
+        for k in range(order):
+            Mk = -sum(A * (-d) ** k for d, A, _ in self.terms) / math.factorial(k)
+            if k == 1:
+                Mk = Mk + np.eye(n)
+            M.append(Mk)
+            N.append(sum(H * (-d) ** k for d, _, H in self.terms) / math.factorial(k))
+        ys: list[NDArray[np.float64]] = []
+        g = np.empty(order)
+        for k in range(order):
+            rhs = N[k] - sum((M[i] @ ys[k - i] for i in range(1, k + 1)), np.zeros((n, 1)))
+            ys.append(np.linalg.solve(M[0], rhs))
+            g[k] = float((self.C @ ys[k])[0, 0])
+        return g
+
+    @property
+    def dc_gain(self) -> float:
+        """``G(0)``."""
+        return float(self.taylor(1)[0])
+
+    @property
+    def low_frequency_coefficient(self) -> float:
+        """``c`` in ``|G(jw)|^2 = g0^2 + c w^2 + ...``; see :func:`~symplatoon.transfer.low_frequency_coefficient`."""
+        return low_frequency_coefficient(self.taylor())
+
+    def rightmost_roots(self, nodes: int = DEFAULT_NODES) -> NDArray[np.complex128]:
+        """Rightmost roots of ``det(s I - sum A_k e^{-s tau_k})``; see :func:`~symplatoon.quasipolynomial.rightmost_roots`."""
+        return rightmost_roots([(d, A) for d, A, _ in self.terms], nodes)
+
+    @cached_property
+    def spectral_abscissa(self) -> float:
+        """``max Re(s)`` over the characteristic roots (internally stable iff ``< 0``)."""
+        return float(self.rightmost_roots()[0].real)
+
+    @property
+    def is_internally_stable(self) -> bool:
+        """Whether every characteristic root has a strictly negative real part."""
+        return self.spectral_abscissa < 0.0
+
+
+def _split_rows(A: NDArray[np.float64], H: NDArray[np.float64], law_delay: float,
+                velocity_rows: Sequence[int] | None = None) -> list[Term]:
+    """Kinematic rows (even) undelayed, the law's velocity rows (odd) delayed by ``law_delay``."""
+    n = A.shape[0]
+    rows = np.zeros(n, dtype=bool)
+    rows[list(range(1, n, 2)) if velocity_rows is None else list(velocity_rows)] = True
+    mask = rows[:, None]
+    return [(0.0, np.where(mask, 0.0, A), np.where(mask, 0.0, H)),
+            (law_delay, np.where(mask, A, 0.0), np.where(mask, H, 0.0))]
+
+
+def _platoon_model(setup: TrafficSetup, platoon: Platoon) -> DelayedStateSpace:
+    """A platoon's delayed closed loop under the setup's (delay-free) design."""
+    plant = setup.plant(platoon)
+    K = setup.gain(plant)
+    lin = setup.hdv_linearization
+    A, _, H, _ = block_pattern(plant.platoon, *lin.alphas)
+    terms = _split_rows(np.array(A, dtype=float), np.array(H, dtype=float).reshape(-1, 1), setup.delays.hdv)
+    feedback = -plant.B @ K  # only the CAV's velocity row
+    own = np.zeros(plant.n_states, dtype=bool)
+    own[2 * plant.platoon.cav_index:2 * plant.platoon.cav_index + 2] = True
+    zero_h = np.zeros((plant.n_states, 1))
+    terms.append((setup.delays.actuation, np.where(own[None, :], feedback, 0.0), zero_h))
+    terms.append((setup.delays.cav, np.where(own[None, :], 0.0, feedback), zero_h))
+    return DelayedStateSpace(tuple(terms), plant.C)
+
+
+def delayed_subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpaceResponse | DelayedStateSpace:
+    """The closed loop of one sub-system kind with the setup's delays (module docs).
+
+    Returns today's :class:`~symplatoon.transfer.StateSpaceResponse` when none of the delays
+    that act on this sub-system is positive.
+
+    Examples
+    --------
+    >>> from symplatoon.setup import TrafficSetup
+    >>> setup = TrafficSetup(delays=Delays(hdv=0.5))
+    >>> type(delayed_subsystem_model(setup, "hdv")).__name__, type(delayed_subsystem_model(setup, "cav")).__name__
+    ('DelayedStateSpace', 'StateSpaceResponse')
+    >>> model = delayed_subsystem_model(setup, Platoon(0, 2, "add"))
+    >>> [delay for delay, _, _ in model.terms], round(model.dc_gain, 12)
+    ([0.0, 0.5], 1.0)
+    """
+    from .transfer import car_following_state_space
+
+    delays = setup.delays
+    if key == "hdv":
+        if not delays.hdv:
+            return car_following_state_space(setup.hdv_linearization)
+        return DelayedStateSpace.car_following(setup.hdv_linearization, delays.hdv)
+    if key == "cav":
+        if not delays.cav:
+            return car_following_state_space(setup.cav_linearization)
+        return DelayedStateSpace.car_following(setup.cav_linearization, delays.cav)
+    if isinstance(key, Platoon):
+        if not delays.any:
+            return setup.closed_loop(key)
+        return _platoon_model(setup, key)
+    raise ParameterError(f"sub-system must be 'hdv', 'cav' or a Platoon; got {key!r}")
