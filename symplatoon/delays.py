@@ -28,7 +28,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -37,58 +36,14 @@ from ._validation import real
 from .errors import ParameterError
 from .platoon import block_pattern, vehicle_chain
 from .quasipolynomial import DEFAULT_NODES, rightmost_roots
+from .setup import Delays, TrafficSetup
 from .topology import Platoon, SubsystemKey
 from .transfer import StateSpaceResponse, _check_omega, low_frequency_coefficient
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .setup import TrafficSetup
 
 __all__ = ["Delays", "DelayedStateSpace", "delayed_subsystem_model"]
 
 #: Frequencies per batched solve.
 _CHUNK = 2048
-
-
-@dataclass(frozen=True)
-class Delays:
-    """Delays of the traffic setup, s (all zero by default).
-
-    Parameters
-    ----------
-    hdv : float
-        Human reaction time ``tau`` (HDVs, and the HDV part of a CAV under the ``"add"`` law).
-    cav : float
-        Communication delay ``sigma`` (the independent CAV, and a platoon CAV's feedback on
-        the other vehicles' states).
-    actuation : float
-        Delay of a platoon CAV's feedback on its own states.
-
-    Examples
-    --------
-    >>> Delays(hdv=0.6).any, Delays().any
-    (True, False)
-    >>> Delays(cav=-0.1)
-    Traceback (most recent call last):
-    ...
-    symplatoon.errors.ParameterError: cav delay must be >= 0; got -0.1
-    """
-
-    hdv: float = 0.0
-    cav: float = 0.0
-    actuation: float = 0.0
-
-    def __post_init__(self) -> None:
-        for name in ("hdv", "cav", "actuation"):
-            object.__setattr__(self, name, real(f"{name} delay", getattr(self, name), low=0.0))
-
-    @property
-    def any(self) -> bool:
-        """Whether some delay is positive."""
-        return bool(self.hdv or self.cav or self.actuation)
-
-    def to_dict(self) -> dict[str, float]:
-        """``{"hdv": tau, "cav": sigma, "actuation": ...}``."""
-        return {"hdv": self.hdv, "cav": self.cav, "actuation": self.actuation}
 
 
 Term = tuple[float, NDArray[np.float64], NDArray[np.float64]]

@@ -2,7 +2,7 @@
 
 :class:`TrafficSetup` holds what both branches need and nothing of either: the HDV and
 independent-CAV models, the equilibrium velocity, the number of vehicles, the delays
-(:class:`~symplatoon.delays.Delays`), the platoon CAV's design, and from those the linearizations, the platoon plants and their gains. The
+(:class:`Delays`), the platoon CAV's design, and from those the linearizations, the platoon plants and their gains. The
 criterion's own options (frequency grid, tolerance) live with the criterion
 (:class:`symplatoon.spectra.CriterionOptions`).
 """
@@ -19,7 +19,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._validation import integer, real
-from .delays import Delays
 from .design import Design, LQRDesign, PrecomputedDesign
 from .errors import AnalysisError, ParameterError
 from .models.base import CarFollowingModel, Linearization
@@ -31,7 +30,49 @@ from .topology import Platoon, Topology
 if TYPE_CHECKING:  # pragma: no cover
     from .transfer import StateSpaceResponse
 
-__all__ = ["TrafficSetup"]
+__all__ = ["Delays", "TrafficSetup"]
+
+
+@dataclass(frozen=True)
+class Delays:
+    """Delays of the traffic setup, s (all zero by default).
+
+    Parameters
+    ----------
+    hdv : float
+        Human reaction time ``tau`` (HDVs, and the HDV part of a CAV under the ``"add"`` law).
+    cav : float
+        Communication delay ``sigma`` (the independent CAV, and a platoon CAV's feedback on
+        the other vehicles' states).
+    actuation : float
+        Delay of a platoon CAV's feedback on its own states.
+
+    Examples
+    --------
+    >>> Delays(hdv=0.6).any, Delays().any
+    (True, False)
+    >>> Delays(cav=-0.1)
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: cav delay must be >= 0; got -0.1
+    """
+
+    hdv: float = 0.0
+    cav: float = 0.0
+    actuation: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("hdv", "cav", "actuation"):
+            object.__setattr__(self, name, real(f"{name} delay", getattr(self, name), low=0.0))
+
+    @property
+    def any(self) -> bool:
+        """Whether some delay is positive."""
+        return bool(self.hdv or self.cav or self.actuation)
+
+    def to_dict(self) -> dict[str, float]:
+        """``{"hdv": tau, "cav": sigma, "actuation": ...}``."""
+        return {"hdv": self.hdv, "cav": self.cav, "actuation": self.actuation}
 
 
 def _default_hdv() -> CarFollowingModel:

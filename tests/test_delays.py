@@ -237,3 +237,10 @@ def test_an_hdv_past_its_stability_limit_makes_the_flow_unstable():
     setup = TrafficSetup(hdv=range_policy(), delays=Delays(hdv=2.0))
     result = StringStabilityAnalysis(Topology.mpf(3), setup, options=CriterionOptions(n_omega=400)).at(0.1)
     assert "hdv" in result.unstable_subsystems and np.isnan(result.peak_db)
+
+
+def test_the_simulator_refuses_delays_it_cannot_model_yet():
+    from symplatoon.simulation import Simulator
+
+    with pytest.raises(ParameterError, match="no delay buffers yet"):
+        Simulator(Topology.msl(3), TrafficSetup(delays=Delays(hdv=0.5)))

@@ -329,6 +329,9 @@ class Simulator:
         self.config = SimulationConfig() if config is None else config
         if not isinstance(self.setup, TrafficSetup):
             raise ParameterError(f"setup must be a TrafficSetup; got {type(self.setup).__name__}")
+        if self.setup.delays.any:
+            raise ParameterError(f"setup.delays: the simulator has no delay buffers yet, it needs zero delays; "
+                                 f"got {self.setup.delays}")
         if not isinstance(self.config, SimulationConfig):
             raise ParameterError(f"config must be a SimulationConfig; got {type(self.config).__name__}")
         self.v_eq = self.setup.v_eq
