@@ -244,3 +244,80 @@ def test_the_simulator_refuses_delays_it_cannot_model_yet():
 
     with pytest.raises(ParameterError, match="no delay buffers yet"):
         Simulator(Topology.msl(3), TrafficSetup(delays=Delays(hdv=0.5)))
+
+
+# -- critical delay and the command line ----------------------------------------------------------
+
+def test_critical_reaction_time_of_a_pure_hdv_flow_matches_the_closed_form_condition():
+    """|G(jw)| <= 1 for all w iff w^2 + a2^2 - a3^2 - 2 a1 cos(w tau) - 2 a2 w sin(w tau) >= 0."""
+    from symplatoon.critical_delay import critical_delay
+
+    hdv = range_policy(alpha=0.4, beta=0.25, kappa=0.3)
+    a1, a2, a3 = hdv.linearize(15.0).alphas
+    w = np.linspace(1e-4, 5.0, 200001)
+
+    def stable(tau):
+        return bool(np.all(w**2 + a2**2 - a3**2 - 2 * a1 * np.cos(w * tau) - 2 * a2 * w * np.sin(w * tau) >= 0))
+
+    low, high = 0.0, 3.0
+    while high - low > 1e-6:
+        low, high = ((low + high) / 2, high) if stable((low + high) / 2) else (low, (low + high) / 2)
+    result = critical_delay(Topology.mpf(3), 0.0, TrafficSetup(hdv=hdv), resolution=1e-4)
+    assert result.critical == pytest.approx(low, abs=2e-4)
+    assert result.to_dict()["critical_delay"] == result.critical
+
+
+def test_critical_delay_is_none_when_the_flow_is_unstable_without_delay():
+    from symplatoon.critical_delay import critical_delay
+
+    result = critical_delay(Topology.msl(4), 0.1, which="cav", options=CriterionOptions(n_omega=300))
+    assert result.critical is None and "delay 0" in result.reason
+
+
+def test_response_command_gives_the_published_peak(capsys):
+    import json
+
+    from symplatoon.cli import main
+
+    assert main(["response", "--subsystem", "hdv", "--hdv", "range", "--hdv-param", "kappa=0.6", "--hdv-param",
+                 "alpha=0.4", "--hdv-param", "beta=0.25", "--hdv-delay", "0.6", "--json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert round(payload["peak_magnitude"], 5) == 1.09506 and round(payload["peak_frequency"], 4) == 0.4153
+    assert payload["plant_stable"] and not payload["string_stable"] and payload["spectral_abscissa"] < 0
+
+
+def test_critical_delay_command_prints_the_key(capsys):
+    import json
+
+    from symplatoon.cli import main
+
+    assert main(["critical-delay", "--topology", "MPF", "--mps", "3", "--penetration", "0.6", "--which", "cav",
+                 "--resolution", "0.05", "--json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["which"] == "cav" and payload["critical_delay"] > 0
+
+
+@pytest.mark.parametrize("argv", [
+    ["critical", "--topology", "MSL", "--mps", "4", "--hdv-delay", "-0.5"],
+    ["stability", "--topology", "MSL", "--mps", "4", "--penetration", "0.5", "--cav-delay", "nan"],
+    ["split", "--mps", "3", "--hdv-delay", "abc"],
+    ["critical-delay", "--topology", "MSL", "--mps", "4", "--penetration", "0.5", "--hdv-delay", "0.2"],
+])
+def test_bad_delays_are_one_line_and_exit_2(capsys, argv):
+    from symplatoon.cli import main
+
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "delay" in err
+
+
+def test_delays_change_the_critical_rate_on_the_command_line(capsys):
+    import json
+
+    from symplatoon.cli import main
+
+    rates = []
+    for tau in ("0", "0.4"):
+        assert main(["critical", "--topology", "MSL", "--mps", "4", "--hdv-delay", tau, "--json"]) == 0
+        rates.append(json.loads(capsys.readouterr().out)["critical_penetration"])
+    assert rates[0] == pytest.approx(0.2254, abs=1e-4) and rates[1] > rates[0] + 0.05

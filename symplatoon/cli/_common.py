@@ -69,13 +69,42 @@ def build_model(name: str, assignments: Iterable[str] | None, option: str) -> Ca
 
 def add_hdv_arguments(parser: argparse.ArgumentParser) -> None:
     """``--hdv``, ``--hdv-param`` and ``--v-eq``."""
-    parser.add_argument("--hdv", default="ovm", help="HDV car-following model: ovm or idm (default: ovm)")
+    parser.add_argument("--hdv", default="ovm", help="HDV car-following model: ovm, idm or range (Orosz's range "
+                        "policy: alpha, beta, kappa, h_st, v_max) (default: ovm)")
     parser.add_argument("--hdv-param", action="append", metavar="NAME=VALUE",
                         help="override an HDV model parameter (repeatable, once per name)")
     parser.add_argument("--cav-param", action="append", metavar="NAME=VALUE",
                         help="override a parameter of the independent CAVs' CACC law: kp, kd, t_h, s0, dt "
                              "(repeatable, once per name)")
     parser.add_argument("--v-eq", type=float, default=15.0, metavar="V", help="equilibrium velocity v*, m/s (default: 15)")
+
+
+def add_delay_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--hdv-delay`` and ``--cav-delay`` (the linear analysis only: the simulator has no delay buffers yet)."""
+    parser.add_argument("--hdv-delay", type=float, default=0.0, metavar="TAU",
+                        help="human reaction time tau, s: HDVs act on their own and their predecessor's states "
+                             "tau seconds old (default: 0)")
+    parser.add_argument("--cav-delay", type=float, default=0.0, metavar="SIGMA",
+                        help="V2V communication delay sigma, s: of the independent CAVs (CACC) and of a platoon "
+                             "CAV's feedback on the other vehicles' states (default: 0)")
+
+
+def delays_from_args(args: argparse.Namespace) -> dict[str, float]:
+    """``{"hdv": tau, "cav": sigma}`` of ``--hdv-delay`` / ``--cav-delay``, checked (0 where not registered).
+
+    Examples
+    --------
+    >>> delays_from_args(argparse.Namespace(hdv_delay=0.6, cav_delay=0.0))
+    {'hdv': 0.6, 'cav': 0.0}
+    >>> delays_from_args(argparse.Namespace(hdv_delay=-1.0, cav_delay=0.0))
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: --hdv-delay must be >= 0; got -1
+    """
+    from .._validation import real
+
+    return {"hdv": real("--hdv-delay", getattr(args, "hdv_delay", 0.0), low=0.0),
+            "cav": real("--cav-delay", getattr(args, "cav_delay", 0.0), low=0.0)}
 
 
 def add_topology_arguments(parser: argparse.ArgumentParser, *, several: bool = False) -> None:
@@ -157,21 +186,22 @@ def _size(value: int) -> int:
 
 def hdv_from_args(args: argparse.Namespace) -> CarFollowingModel:
     """The HDV model the arguments describe (only OVM and IDM are HDV models)."""
-    if args.hdv.lower() not in ("ovm", "idm"):
-        raise ParameterError(f"--hdv must be ovm or idm; got {args.hdv!r}")
+    if args.hdv.lower() not in ("ovm", "idm", "range"):
+        raise ParameterError(f"--hdv must be ovm, idm or range; got {args.hdv!r}")
     return build_model(args.hdv, args.hdv_param, "--hdv-param")
 
 
 def setup_from_args(args: argparse.Namespace, **options: Any) -> TrafficSetup:
-    """The :class:`TrafficSetup` of ``--hdv``, ``--hdv-param``, ``--cav-param`` and ``--v-eq`` (plus ``options``).
+    """The :class:`TrafficSetup` of ``--hdv``, ``--hdv-param``, ``--cav-param``, ``--v-eq`` and the delays (plus ``options``).
 
     Both linearizations are computed here, so a model without equilibrium fails before any
     progress line is printed.
     """
-    from ..setup import TrafficSetup
+    from ..setup import Delays, TrafficSetup
 
+    delays = Delays(**delays_from_args(args))
     cav = build_model("cacc", getattr(args, "cav_param", None), "--cav-param")
-    setup = TrafficSetup(hdv=hdv_from_args(args), cav=cav, v_eq=args.v_eq, **options)
+    setup = TrafficSetup(hdv=hdv_from_args(args), cav=cav, v_eq=args.v_eq, **{"delays": delays, **options})
     for linearization in ("hdv_linearization", "cav_linearization"):
         getattr(setup, linearization)  # cached: a model without equilibrium fails now, not mid-way
     return setup

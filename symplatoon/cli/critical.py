@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import QUIET_MPS, add_hdv_arguments, add_topology_arguments, print_json, progress, setup_from_args, \
-    topology_from_args
+from ._common import QUIET_MPS, add_delay_arguments, add_hdv_arguments, add_topology_arguments, print_json, \
+    progress, setup_from_args, topology_from_args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -15,6 +15,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "(bisection to 1e-4), and the first stable rate on the paper's 10% grid.")
     add_topology_arguments(parser)
     add_hdv_arguments(parser)
+    add_delay_arguments(parser)
     parser.add_argument("--n-vehicles", type=int, default=1000, metavar="N", help="vehicles in the flow (default: 1000)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
@@ -37,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
         payload = result.to_dict()
         payload.update(alphas={"alpha1": lin.alpha1, "alpha2": lin.alpha2, "alpha3": lin.alpha3},
                        s_eq=lin.s_eq, v_eq=lin.v_eq, hdv=setup.hdv.name, n_vehicles=setup.n_vehicles,
-                       tolerance_db=analysis.options.tolerance_db)
+                       tolerance_db=analysis.options.tolerance_db, delays=setup.delays.to_dict())
         print_json(payload)
         return 0
     if result.critical is None:

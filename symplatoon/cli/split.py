@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .._validation import MAX_MPS, max_platoon_size
-from ._common import add_hdv_arguments, output_file, print_json, progress, setup_from_args
+from ._common import add_delay_arguments, add_hdv_arguments, output_file, print_json, progress, setup_from_args
 
 if TYPE_CHECKING:
     from ..setup import TrafficSetup
@@ -26,6 +26,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "MSL) and marks the best one.")
     parser.add_argument("--mps", type=int, required=True, metavar="M", help=f"maximum platoon size, 2 <= M <= {MAX_MPS}")
     add_hdv_arguments(parser)
+    add_delay_arguments(parser)
     parser.add_argument("--n-vehicles", type=int, default=1000, metavar="N", help="vehicles in the flow (default: 1000)")
     parser.add_argument("--figure", metavar="PNG",
                         help="also draw the critical rate against the split for M = 2..10 into PNG (about 30 s)")
@@ -45,6 +46,7 @@ def run(args: argparse.Namespace) -> int:
     rows = study.to_dict()
     if args.json:
         print_json({"mps": mps, "hdv": setup.hdv.name, "v_eq": setup.v_eq, "n_vehicles": setup.n_vehicles,
+                    "delays": setup.delays.to_dict(),
                     "rows": rows, **({"figure": str(figure)} if figure is not None else {})})
         return 0
     print(f"Splits of M = {mps}, {setup.hdv.name} HDVs at v* = {setup.v_eq:g} m/s: critical penetration rate, "

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 
 from .._validation import penetration
-from ._common import QUIET_MPS, add_hdv_arguments, add_topology_arguments, print_json, progress, setup_from_args, \
-    topology_from_args
+from ._common import QUIET_MPS, add_delay_arguments, add_hdv_arguments, add_topology_arguments, print_json, \
+    progress, setup_from_args, topology_from_args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -16,6 +16,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_topology_arguments(parser)
     parser.add_argument("--penetration", type=float, required=True, metavar="P", help="CAV penetration rate in [0, 1]")
     add_hdv_arguments(parser)
+    add_delay_arguments(parser)
     parser.add_argument("--n-vehicles", type=int, default=1000, metavar="N", help="vehicles in the flow (default: 1000)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
@@ -32,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
                  "(cost grows about as M^4)")
     result = StringStabilityAnalysis(topology, setup).at(p)
     if args.json:
-        print_json(result.to_dict())
+        print_json({**result.to_dict(), "delays": setup.delays.to_dict()})
         return 0
     verdict = "string stable" if result.stable else "string unstable"
     if result.unstable_subsystems:
