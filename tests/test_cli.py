@@ -78,7 +78,7 @@ def test_stability_command(capsys):
     (["critical", "--topology", "CACC", "--mps", "4", "--cav-param", "kp=0.4", "--cav-param", "kp=0.4"],
      "--cav-param kp is given twice"),
     (["critical", "--topology", "ring", "--mps", "4"], "topology must be one of"),
-    (["critical", "--topology", "MSL", "--mps", "4", "--hdv", "cacc"], "--hdv must be ovm or idm"),
+    (["critical", "--topology", "MSL", "--mps", "4", "--hdv", "cacc"], "--hdv must be ovm, idm or range"),
     (["critical", "--topology", "MSL", "--mps", "4", "--v-eq", "45"], "no equilibrium at v = 45"),
     (["stability", "--topology", "MSL", "--mps", "4", "--penetration", "1.5"], "--penetration must be <= 1; got 1.5"),
     (["stability", "--topology", "MSL", "--mps", "4", "--penetration", "-0.1"], "--penetration must be >= 0"),
