@@ -1,8 +1,8 @@
 """The physical traffic setup shared by the linear analysis and the nonlinear simulator.
 
 :class:`TrafficSetup` holds what both branches need and nothing of either: the HDV and
-independent-CAV models, the equilibrium velocity, the number of vehicles, the platoon CAV's
-design, and from those the linearizations, the platoon plants and their gains. The
+independent-CAV models, the equilibrium velocity, the number of vehicles, the delays
+(:class:`Delays`), the platoon CAV's design, and from those the linearizations, the platoon plants and their gains. The
 criterion's own options (frequency grid, tolerance) live with the criterion
 (:class:`symplatoon.spectra.CriterionOptions`).
 """
@@ -30,7 +30,49 @@ from .topology import Platoon, Topology
 if TYPE_CHECKING:  # pragma: no cover
     from .transfer import StateSpaceResponse
 
-__all__ = ["TrafficSetup"]
+__all__ = ["Delays", "TrafficSetup"]
+
+
+@dataclass(frozen=True)
+class Delays:
+    """Delays of the traffic setup, s (all zero by default).
+
+    Parameters
+    ----------
+    hdv : float
+        Human reaction time ``tau`` (HDVs, and the HDV part of a CAV under the ``"add"`` law).
+    cav : float
+        Communication delay ``sigma`` (the independent CAV, and a platoon CAV's feedback on
+        the other vehicles' states).
+    actuation : float
+        Delay of a platoon CAV's feedback on its own states.
+
+    Examples
+    --------
+    >>> Delays(hdv=0.6).any, Delays().any
+    (True, False)
+    >>> Delays(cav=-0.1)
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: cav delay must be >= 0; got -0.1
+    """
+
+    hdv: float = 0.0
+    cav: float = 0.0
+    actuation: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("hdv", "cav", "actuation"):
+            object.__setattr__(self, name, real(f"{name} delay", getattr(self, name), low=0.0))
+
+    @property
+    def any(self) -> bool:
+        """Whether some delay is positive."""
+        return bool(self.hdv or self.cav or self.actuation)
+
+    def to_dict(self) -> dict[str, float]:
+        """``{"hdv": tau, "cav": sigma, "actuation": ...}``."""
+        return {"hdv": self.hdv, "cav": self.cav, "actuation": self.actuation}
 
 
 def _default_hdv() -> CarFollowingModel:
@@ -58,6 +100,10 @@ class TrafficSetup:
         N, the number of vehicles behind the head vehicle.
     design : Design
         Callable giving the platoon CAV's gain; :class:`~symplatoon.design.LQRDesign` by default.
+        It is computed on the delay-free model and evaluated with :attr:`delays`.
+    delays : Delays
+        Reaction, communication and actuation delays (all zero by default, which is today's
+        delay-free analysis, bit for bit).
 
     Examples
     --------
@@ -66,6 +112,8 @@ class TrafficSetup:
     (1.5, 1000)
     >>> setup.gain(setup.plant(Topology.msl(3).platoons[-1])).shape
     (1, 6)
+    >>> TrafficSetup(delays=Delays(hdv=0.6)).delays.hdv
+    0.6
     """
 
     hdv: CarFollowingModel = field(default_factory=_default_hdv)
@@ -73,11 +121,14 @@ class TrafficSetup:
     v_eq: float = 15.0
     n_vehicles: int = 1000
     design: Design = field(default_factory=LQRDesign)
+    delays: Delays = field(default_factory=Delays)
 
     def __post_init__(self) -> None:
         for name in ("hdv", "cav"):
             if not isinstance(getattr(self, name), CarFollowingModel):
                 raise ParameterError(f"{name} must be a CarFollowingModel; got {type(getattr(self, name)).__name__}")
+        if not isinstance(self.delays, Delays):
+            raise ParameterError(f"delays must be a Delays (e.g. Delays(hdv=0.6)); got {type(self.delays).__name__}")
         if not callable(self.design):
             raise ParameterError(f"design must be callable plant -> K; got {self.design!r}")
         object.__setattr__(self, "v_eq", real("v_eq", self.v_eq, low=0.0, low_open=True))
