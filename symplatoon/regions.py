@@ -283,7 +283,7 @@ class RegionMap:
         from matplotlib.patches import Patch
 
         if ax is None:
-            _, ax = plt.subplots(figsize=(5.0, 4.5))
+            _, ax = plt.subplots(figsize=(5.0, 4.8), layout="constrained")
         extent = (self.mu[0], self.mu[-1], self.k[0], self.k[-1])
         ax.imshow(self.string_stable.T, origin="lower", extent=extent, aspect="auto", cmap="Blues",
                   vmin=0.0, vmax=1.6, interpolation="nearest")
@@ -297,10 +297,11 @@ class RegionMap:
                         hatches=["///"])
         ax.set_xlabel(f"$\\mu_{{{self.vary}}}$")
         ax.set_ylabel(f"$k_{{{self.vary}}}$")
-        ax.set_title(f"{self.platoon}: string stable {self.string_stable_fraction:.2%}", fontsize=10)
+        ax.set_title(f"{self.platoon}, vehicle {self.vary}: string stable {self.string_stable_fraction:.2%}, "
+                     f"both {self.both_fraction:.2%}", fontsize=9)
         ax.legend(handles=[Patch(facecolor=plt.get_cmap("Blues")(1 / 1.6), label="string stable"),
                            Patch(facecolor="white", edgecolor="0.3", hatch="///", label="plant unstable")],
-                  loc="upper right", fontsize=8)
+                  loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, fontsize=8, frameon=False)
         return ax
 
 
