@@ -17,10 +17,10 @@ from collections.abc import Sequence
 from typing import NoReturn
 
 from ..errors import SymplatoonError
-from . import compare, critical, linearize, reproduce, simulate, split, stability, sweep
+from . import compare, critical, lcc, linearize, region, reproduce, simulate, split, stability, sweep
 
 #: Sub-command modules, in the order they appear in ``--help``.
-COMMANDS = (reproduce, critical, stability, split, linearize, simulate, sweep, compare)
+COMMANDS = (reproduce, critical, stability, split, lcc, region, linearize, simulate, sweep, compare)
 
 __all__ = ["build_parser", "main", "COMMANDS"]
 

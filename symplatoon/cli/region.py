@@ -1,0 +1,91 @@
+"""``symplatoon region``: the string- and plant-stable regions of one monitored vehicle's gains."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from ..errors import ParameterError
+from ._common import output_directory, print_json
+from .lcc import add_model_arguments, add_platoon_arguments, linearization_from_args, parse_gains, platoon_shape
+
+if TYPE_CHECKING:
+    from ..regions import RegionMap
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "region", help="LCC gain-region map: where (mu, k) of one monitored vehicle is string / plant stable",
+        description="Grid the gains (mu, k) of vehicle --vary (both ends of each range included), the other "
+                    "--gain values fixed, and decide string and plant stability at every point exactly.")
+    add_platoon_arguments(parser)
+    parser.add_argument("--vary", type=int, required=True, metavar="ID", help="the vehicle whose gains are gridded")
+    parser.add_argument("--mu-range", type=float, nargs=2, required=True, metavar=("LO", "HI"), help="range of mu")
+    parser.add_argument("--k-range", type=float, nargs=2, required=True, metavar=("LO", "HI"), help="range of k")
+    parser.add_argument("--step", type=float, required=True, metavar="S", help="grid step of both ranges")
+    add_model_arguments(parser)
+    parser.add_argument("--out", metavar="DIR", help="write region.npz and region.png into DIR (created if missing; "
+                                                     "its parent must exist)")
+    parser.add_argument("--force", action="store_true", help="allow a grid of more than 1e8 points")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..lcc import StaticGainDesign
+    from ..platoon import assemble
+    from ..regions import MAX_POINTS, axis_size, grid_axis, region_map
+    from ..topology import Platoon
+
+    ahead, behind = platoon_shape(args)
+    gains = parse_gains(args.gain, ahead, behind)
+    if not -ahead <= args.vary <= behind:
+        raise ParameterError(f"--vary {args.vary}: outside the platoon ({ahead} ahead, {behind} behind): expected "
+                             f"an id in {-ahead}..{behind}")
+    if args.vary in gains:
+        raise ParameterError(f"--gain {args.vary}: is the varied vehicle (--vary {args.vary}); its gains run over "
+                             "the grid")
+    sizes = [axis_size(*args.mu_range, args.step, name="--mu-range"),
+             axis_size(*args.k_range, args.step, name="--k-range")]
+    if sizes[0] * sizes[1] > MAX_POINTS and not args.force:
+        raise ParameterError(f"--step {args.step:g}: the grid has {sizes[0]} x {sizes[1]} = {sizes[0] * sizes[1]:.3g} "
+                             f"points, more than {MAX_POINTS:.0e}; pass --force to run it anyway")
+    out = None if args.out is None else output_directory(args.out, "--out")
+    lin = linearization_from_args(args)
+    plant = assemble(Platoon(ahead, behind, "add"), lin)
+    region = region_map(plant, args.vary, grid_axis(*args.mu_range, args.step, name="--mu-range"),
+                        grid_axis(*args.k_range, args.step, name="--k-range"), StaticGainDesign(gains))
+    payload = region.to_dict()
+    if out is not None:
+        payload["files"] = [str(path) for path in _write(region, out)]
+    if args.json:
+        payload.update(hdv=args.hdv, v_eq=lin.v_eq)
+        print_json(payload)
+        return 0
+    print(f"LCC {ahead} ahead, {behind} behind: vehicle {args.vary}'s (mu, k) over "
+          f"{region.mu.size} x {region.k.size} = {region.points} points in {region.seconds:.2f} s")
+    print(f"  string stable  {region.string_stable_fraction:.4f}")
+    print(f"  plant stable   {region.plant_stable_fraction:.4f}")
+    print(f"  both           {region.both_fraction:.4f}")
+    for path in payload.get("files", []):
+        print(f"  wrote {path}")
+    return 0
+
+
+def _write(region: RegionMap, out: Path) -> list[Path]:
+    import matplotlib
+
+    from .._files import atomic_path
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(exist_ok=True)  # its parent was checked by output_directory before the run
+    npz, png = out / "region.npz", out / "region.png"
+    region.save(npz)
+    ax = region.plot()
+    with atomic_path(png) as temporary:
+        ax.figure.savefig(temporary, dpi=120)
+    plt.close(ax.figure)
+    return [npz, png]
