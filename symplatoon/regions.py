@@ -19,7 +19,7 @@ grid point is decided exactly from the affine structure of :class:`~symplatoon.l
 
 Chunks of ``mu`` rows are independent tasks, so a map runs on any
 ``concurrent.futures.Executor`` (a dask cluster's ``client.get_executor()`` included); each chunk
-holds at most ``chunk_points`` points, which bounds the memory (about 1 kB per point with the
+holds at most ``chunk_points`` points, which bounds the memory (about 3 kB per point with the
 default grid of 251 frequencies).
 """
 
