@@ -52,8 +52,12 @@ _UNEVALUATED = (sp.Derivative, sp.Integral, sp.Sum, sp.Product, sp.Limit, sp.Sub
 _ROOTS_SHOWN = 5
 
 
-class _SolveTimeout(Exception):
-    """Raised by the SIGALRM handler of :func:`_solve_within` to stop ``sympy.solve``."""
+class _SolveTimeout(BaseException):
+    """Raised by the SIGALRM handler of :func:`_solve_within` to stop ``sympy.solve``.
+
+    A ``BaseException`` (like ``KeyboardInterrupt``): parts of sympy catch ``Exception`` and
+    carry on, which swallowed an ``Exception``-based timeout and let a solve run for minutes.
+    """
 
 
 def _solve_within(expr: sp.Expr, symbol: sp.Symbol, seconds: float) -> list[Any] | None:
@@ -72,22 +76,30 @@ def _solve_within(expr: sp.Expr, symbol: sp.Symbol, seconds: float) -> list[Any]
     if not bounded and not sp.together(expr).as_numer_denom()[0].is_polynomial(symbol):
         return None
 
+    armed = [True]
+
     def alarm(signum: int, frame: Any) -> None:
-        raise _SolveTimeout
+        if armed[0]:
+            raise _SolveTimeout
 
     previous = signal.signal(signal.SIGALRM, alarm) if bounded else None
-    if bounded:
-        signal.setitimer(signal.ITIMER_REAL, seconds)
+    if bounded:  # then every 0.1 s, in case a bare ``except`` in sympy swallowed the first alarm
+        signal.setitimer(signal.ITIMER_REAL, seconds, 0.1)
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            return list(sp.solve(expr, symbol))
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                roots = list(sp.solve(expr, symbol))
+        finally:
+            armed[0] = False
+            if bounded:
+                signal.setitimer(signal.ITIMER_REAL, 0)
     except (_SolveTimeout, NotImplementedError, ValueError, TypeError, AttributeError):
         return None
     finally:
         if bounded:
-            signal.setitimer(signal.ITIMER_REAL, 0)
             signal.signal(signal.SIGALRM, previous)
+    return roots
 
 
 @dataclass(frozen=True)
