@@ -38,7 +38,7 @@ from .platoon import block_pattern, vehicle_chain
 from .quasipolynomial import DEFAULT_NODES, rightmost_roots
 from .setup import Delays, TrafficSetup
 from .topology import Platoon, SubsystemKey
-from .transfer import StateSpaceResponse, _check_omega, low_frequency_coefficient
+from .transfer import SisoResponse, StateSpaceResponse, _check_omega
 
 __all__ = ["Delays", "DelayedStateSpace", "delayed_subsystem_model"]
 
@@ -50,7 +50,7 @@ Term = tuple[float, NDArray[np.float64], NDArray[np.float64]]
 
 
 @dataclass(frozen=True, eq=False)
-class DelayedStateSpace:
+class DelayedStateSpace(SisoResponse):
     """``dx/dt = sum_k A_k x(t - tau_k) + H_k v(t - tau_k)``, ``y = C x`` (SISO, retarded).
 
     Attributes
@@ -146,10 +146,6 @@ class DelayedStateSpace:
             out[start:start + jw.size] = np.linalg.solve(matrix, rhs)[:, :, 0] @ c
         return out
 
-    def magnitude_db(self, omega: ArrayLike) -> NDArray[np.float64]:
-        """``20 log10 |G(j w)|``."""
-        return 20.0 * np.log10(np.abs(self.frequency_response(omega)))
-
     def taylor(self, order: int = 3) -> NDArray[np.float64]:
         """Coefficients ``g_k`` of ``G(s) = sum g_k s^k`` at ``s = 0``, the delays included.
 
@@ -189,16 +185,6 @@ class DelayedStateSpace:
             g[k] = float((self.C @ ys[k])[0, 0])
         return g
 
-    @property
-    def dc_gain(self) -> float:
-        """``G(0)``."""
-        return float(self.taylor(1)[0])
-
-    @property
-    def low_frequency_coefficient(self) -> float:
-        """``c`` in ``|G(jw)|^2 = g0^2 + c w^2 + ...``; see :func:`~symplatoon.transfer.low_frequency_coefficient`."""
-        return low_frequency_coefficient(self.taylor())
-
     def rightmost_roots(self, nodes: int = DEFAULT_NODES) -> NDArray[np.complex128]:
         """Rightmost roots of ``det(s I - sum A_k e^{-s tau_k})``; see :func:`~symplatoon.quasipolynomial.rightmost_roots`."""
         return rightmost_roots([(d, A) for d, A, _ in self.terms], nodes)
@@ -207,11 +193,6 @@ class DelayedStateSpace:
     def spectral_abscissa(self) -> float:
         """``max Re(s)`` over the characteristic roots (internally stable iff ``< 0``)."""
         return float(self.rightmost_roots()[0].real)
-
-    @property
-    def is_internally_stable(self) -> bool:
-        """Whether every characteristic root has a strictly negative real part."""
-        return self.spectral_abscissa < 0.0
 
 
 def _split_rows(A: NDArray[np.float64], H: NDArray[np.float64], law_delay: float,

@@ -34,6 +34,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "RationalTransferFunction",
+    "SisoResponse",
     "StateSpaceResponse",
     "car_following_state_space",
     "car_following_transfer_function",
@@ -267,8 +268,57 @@ def car_following_transfer_function(linearization: Linearization) -> RationalTra
     return RationalTransferFunction([a3, a1], [1.0, a2, a1])
 
 
+class SisoResponse:
+    """The shared parent of the sub-system models: what follows from ``frequency_response``,
+    ``taylor`` and ``spectral_abscissa``, written once.
+
+    A subclass (:class:`StateSpaceResponse`; :class:`symplatoon.delays.DelayedStateSpace` with
+    delays) provides those three; the criterion only uses this interface.
+
+    Examples
+    --------
+    >>> from symplatoon.models import ovm
+    >>> G = car_following_state_space(ovm().linearize(15.0))
+    >>> isinstance(G, SisoResponse), round(G.dc_gain, 12), G.is_internally_stable
+    (True, 1.0, True)
+    """
+
+    spectral_abscissa: float
+
+    def frequency_response(self, omega: ArrayLike) -> NDArray[np.complex128]:  # pragma: no cover - abstract
+        """``G(j omega)``."""
+        raise NotImplementedError
+
+    def taylor(self, order: int = 3) -> NDArray[np.float64]:  # pragma: no cover - abstract
+        """Coefficients ``g_k`` of ``G(s) = sum g_k s^k`` at ``s = 0``."""
+        raise NotImplementedError
+
+    def magnitude_db(self, omega: ArrayLike) -> NDArray[np.float64]:
+        """``20 log10 |G(j w)|``."""
+        return 20.0 * np.log10(np.abs(self.frequency_response(omega)))
+
+    @property
+    def dc_gain(self) -> float:
+        """``G(0)``."""
+        return float(self.taylor(1)[0])
+
+    @property
+    def low_frequency_coefficient(self) -> float:
+        """``c`` in ``|G(jw)|^2 = g0^2 + c w^2 + ...``; see :func:`low_frequency_coefficient`."""
+        return low_frequency_coefficient(self.taylor())
+
+    @property
+    def is_internally_stable(self) -> bool:
+        """Whether every characteristic root has a strictly negative real part.
+
+        Only then is ``G(jw)`` the steady-state response to a sinusoidal disturbance; the
+        string-stability verdicts require it of every sub-system they weigh.
+        """
+        return self.spectral_abscissa < 0.0
+
+
 @dataclass(frozen=True, eq=False)
-class StateSpaceResponse:
+class StateSpaceResponse(SisoResponse):
     """A closed-loop SISO sub-system ``(A_cl, H, C)`` with accurate evaluation helpers.
 
     Attributes
@@ -300,15 +350,6 @@ class StateSpaceResponse:
         """``max Re(eig(A))``; see :func:`spectral_abscissa`."""
         return spectral_abscissa(self.A)
 
-    @property
-    def is_internally_stable(self) -> bool:
-        """Whether every eigenvalue of ``A`` has a strictly negative real part.
-
-        Only then is ``G(jw)`` the steady-state response to a sinusoidal disturbance; the
-        string-stability verdicts require it of every sub-system they weigh.
-        """
-        return self.spectral_abscissa < 0.0
-
     @cached_property
     def _hessenberg(self) -> tuple[NDArray[np.float64], NDArray[np.complex128], NDArray[np.float64]]:
         return _hessenberg_form(self.A, self.H, self.C)
@@ -316,10 +357,6 @@ class StateSpaceResponse:
     def frequency_response(self, omega: ArrayLike) -> NDArray[np.complex128]:
         """``C (j w I - A)^-1 H`` (Hessenberg form computed once; no eigendecomposition)."""
         return _hessenberg_response(*self._hessenberg, _check_omega(omega))
-
-    def magnitude_db(self, omega: ArrayLike) -> NDArray[np.float64]:
-        """``20 log10 |G(j w)|``."""
-        return 20.0 * np.log10(np.abs(self.frequency_response(omega)))
 
     def taylor(self, order: int = 3) -> NDArray[np.float64]:
         """``g_k = -C A^-(k+1) H``, the Taylor coefficients of ``G`` at ``s = 0``."""
@@ -329,16 +366,6 @@ class StateSpaceResponse:
             x = np.linalg.solve(self.A, x)
             g[k] = -float((self.C @ x)[0, 0])
         return g
-
-    @property
-    def dc_gain(self) -> float:
-        """``G(0) = -C A^-1 H``."""
-        return float(self.taylor(1)[0])
-
-    @property
-    def low_frequency_coefficient(self) -> float:
-        """See :func:`low_frequency_coefficient`."""
-        return low_frequency_coefficient(self.taylor())
 
     def transfer_function(self) -> RationalTransferFunction:
         """Rational form: ``den = det(sI - A)``, ``num = det(sI - A + H C) - det(sI - A)``.
