@@ -107,6 +107,13 @@ def delays_from_args(args: argparse.Namespace) -> dict[str, float]:
             "cav": real("--cav-delay", getattr(args, "cav_delay", 0.0), low=0.0)}
 
 
+def add_flow_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of every mean-field analysis: the HDV and CAV models, the delays and ``--n-vehicles``."""
+    add_hdv_arguments(parser)
+    add_delay_arguments(parser)
+    parser.add_argument("--n-vehicles", type=int, default=1000, metavar="N", help="vehicles in the flow (default: 1000)")
+
+
 def add_topology_arguments(parser: argparse.ArgumentParser, *, several: bool = False) -> None:
     """``--topology`` (one, or ``several``), ``--mps``, ``--ahead``, ``--behind`` and ``--cav-law``."""
     from .._validation import MAX_MPS

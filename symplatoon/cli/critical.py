@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import QUIET_MPS, add_delay_arguments, add_hdv_arguments, add_topology_arguments, print_json, \
-    progress, setup_from_args, topology_from_args
+from ._common import QUIET_MPS, add_flow_arguments, add_topology_arguments, print_json, progress, setup_from_args, \
+    topology_from_args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -14,9 +14,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Smallest penetration rate p in [0, 1] whose mixed flow is string stable "
                     "(bisection to 1e-4), and the first stable rate on the paper's 10% grid.")
     add_topology_arguments(parser)
-    add_hdv_arguments(parser)
-    add_delay_arguments(parser)
-    parser.add_argument("--n-vehicles", type=int, default=1000, metavar="N", help="vehicles in the flow (default: 1000)")
+    add_flow_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
 

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import add_delay_arguments, add_hdv_arguments, add_topology_arguments, print_json, setup_from_args, \
-    topology_from_args
+from ._common import add_flow_arguments, add_topology_arguments, print_json, setup_from_args, topology_from_args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -20,9 +19,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="hdv: the human reaction time tau; cav: the V2V delay sigma (default: hdv)")
     parser.add_argument("--max-delay", type=float, default=3.0, metavar="S", help="search bound, s (default: 3)")
     parser.add_argument("--resolution", type=float, default=1e-3, metavar="S", help="bisection resolution, s (default: 1e-3)")
-    add_hdv_arguments(parser)
-    add_delay_arguments(parser)
-    parser.add_argument("--n-vehicles", type=int, default=1000, metavar="N", help="vehicles in the flow (default: 1000)")
+    add_flow_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
 

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .._validation import MAX_MPS, max_platoon_size
-from ._common import add_delay_arguments, add_hdv_arguments, output_file, print_json, progress, setup_from_args
+from ._common import add_flow_arguments, output_file, print_json, progress, setup_from_args
 
 if TYPE_CHECKING:
     from ..setup import TrafficSetup
@@ -25,9 +25,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "critical rates of all 2M topologies (a = M - 1 with replace is MPF, a = 0 with add is "
                     "MSL) and marks the best one.")
     parser.add_argument("--mps", type=int, required=True, metavar="M", help=f"maximum platoon size, 2 <= M <= {MAX_MPS}")
-    add_hdv_arguments(parser)
-    add_delay_arguments(parser)
-    parser.add_argument("--n-vehicles", type=int, default=1000, metavar="N", help="vehicles in the flow (default: 1000)")
+    add_flow_arguments(parser)
     parser.add_argument("--figure", metavar="PNG",
                         help="also draw the critical rate against the split for M = 2..10 into PNG (about 30 s)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 
 from .._validation import penetration
-from ._common import QUIET_MPS, add_delay_arguments, add_hdv_arguments, add_topology_arguments, print_json, \
-    progress, setup_from_args, topology_from_args
+from ._common import QUIET_MPS, add_flow_arguments, add_topology_arguments, print_json, progress, setup_from_args, \
+    topology_from_args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -15,9 +15,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Peak of N * sum_k p_k 20 log10 |G_k(jw)| over frequency (eq. 15-16) and the verdict.")
     add_topology_arguments(parser)
     parser.add_argument("--penetration", type=float, required=True, metavar="P", help="CAV penetration rate in [0, 1]")
-    add_hdv_arguments(parser)
-    add_delay_arguments(parser)
-    parser.add_argument("--n-vehicles", type=int, default=1000, metavar="N", help="vehicles in the flow (default: 1000)")
+    add_flow_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
 
