@@ -7,8 +7,9 @@ import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
-__all__ = ["atomic_path", "atomic_write_text"]
+__all__ = ["atomic_path", "atomic_write_text", "save_figure"]
 
 
 @contextmanager
@@ -37,7 +38,29 @@ def atomic_path(path: Path) -> Iterator[Path]:
         temporary.unlink(missing_ok=True)
 
 
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` (UTF-8) to ``path`` through :func:`atomic_path`."""
+def atomic_write_text(path: Path, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` through :func:`atomic_path`; returns ``path``."""
     with atomic_path(Path(path)) as temporary:
         temporary.write_text(text, encoding="utf-8")
+    return Path(path)
+
+
+def save_figure(figure: Any, path: Path, dpi: int = 120, **savefig: Any) -> Path:
+    """Save a matplotlib figure to ``path`` through :func:`atomic_path`, close it, return ``path``.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import matplotlib.pyplot as plt
+    >>> path = save_figure(plt.figure(), pathlib.Path(tempfile.mkdtemp()) / "f.png")
+    >>> path.read_bytes()[:4], plt.get_fignums()
+    (b'\x89PNG', [])
+    """
+    import matplotlib.pyplot as plt
+
+    with atomic_path(Path(path)) as temporary:
+        figure.savefig(temporary, dpi=dpi, **savefig)
+    plt.close(figure)
+    return Path(path)

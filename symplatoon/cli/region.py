@@ -76,16 +76,11 @@ def run(args: argparse.Namespace) -> int:
 def _write(region: RegionMap, out: Path) -> list[Path]:
     import matplotlib
 
-    from .._files import atomic_path
+    from .._files import save_figure
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     out.mkdir(exist_ok=True)  # its parent was checked by output_directory before the run
-    npz, png = out / "region.npz", out / "region.png"
+    npz = out / "region.npz"
     region.save(npz)
-    ax = region.plot()
-    with atomic_path(png) as temporary:
-        ax.figure.savefig(temporary, dpi=120)
-    plt.close(ax.figure)
-    return [npz, png]
+    return [npz, save_figure(region.plot().figure, out / "region.png")]

@@ -93,8 +93,7 @@ def write_linear_outputs(folder: Path, setup: TrafficSetup, report: Progress | N
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    from .._files import save_figure
     from ..plotting import fig2_panel
 
     if report is not None:
@@ -102,13 +101,7 @@ def write_linear_outputs(folder: Path, setup: TrafficSetup, report: Progress | N
     analyses, rows = critical_table(setup)
     if report is not None:
         report("drawing Fig. 2")
-    written = []
-    for mps in FIG2_MPS:
-        fig = fig2_panel(analyses, mps)
-        path = folder / f"fig2_M{mps}.png"
-        fig.savefig(path, dpi=130)
-        plt.close(fig)
-        written.append(path)
+    written = [save_figure(fig2_panel(analyses, mps), folder / f"fig2_M{mps}.png", dpi=130) for mps in FIG2_MPS]
     (folder / "critical_penetration.csv").write_text(_csv(rows), encoding="utf-8")
     payload = {"setup": {"hdv": setup.hdv.name, "hdv_parameters": setup.hdv.values, "cav": setup.cav.name,
                          "cav_parameters": setup.cav.values, "v_eq": setup.v_eq, "n_vehicles": setup.n_vehicles,

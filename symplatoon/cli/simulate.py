@@ -82,19 +82,13 @@ def _write_outputs(result: SimulationResult, out: Path) -> list[Path]:
     import matplotlib
     import numpy as np
 
-    from .._files import atomic_path
+    from .._files import atomic_path, save_figure
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     out.mkdir(exist_ok=True)  # its parent was checked by output_directory before the run
     npz = out / "trajectories.npz"
     with atomic_path(npz) as temporary:
         assert result.x is not None and result.v is not None  # recorded: config.record is set with --out
         np.savez(temporary, t=result.t, x=result.x[:, 0, :], v=result.v[:, 0, :])
-    png = out / "velocity.png"
-    ax = result.plot()
-    with atomic_path(png) as temporary:
-        ax.figure.savefig(temporary, dpi=120)
-    plt.close(ax.figure)
-    return [npz, png]
+    return [npz, save_figure(result.plot().figure, out / "velocity.png")]

@@ -66,16 +66,12 @@ def _write_figure(path: Path, setup: TrafficSetup, study: SplitStudy) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    from .._files import atomic_path
+    from .._files import save_figure
     from ..splits import plot_splits, split_study
 
     studies = []
     for mps in FIGURE_MPS:
         progress(f"splits of M = {mps} for the figure")
         studies.append(study if mps == study.mps else split_study(mps, setup))
-    fig = plot_splits(studies)
-    with atomic_path(path) as temporary:
-        fig.savefig(temporary, dpi=130, format="png")
-    plt.close(fig)
+    save_figure(plot_splits(studies), path, dpi=130, format="png")

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .._files import atomic_path
+from .._files import atomic_write_text, save_figure
 from .._validation import PENETRATIONS, integer
 from ..composition import random_placement
 from ..setup import TrafficSetup
@@ -157,21 +157,6 @@ def _text_table(summary: pandas.DataFrame) -> str:
     return "\n".join(lines)
 
 
-def _save_figure(figure: object, path: Path) -> Path:
-    import matplotlib.pyplot as plt
-
-    with atomic_path(path) as temporary:
-        figure.savefig(temporary, dpi=120)  # type: ignore[attr-defined]
-    plt.close(figure)  # type: ignore[arg-type]
-    return path
-
-
-def _save_text(text: str, path: Path) -> Path:
-    with atomic_path(path) as temporary:
-        temporary.write_text(text, encoding="utf-8")
-    return path
-
-
 def reproduce_figures(out_dir: Path, *, placements: int = 20, seed: int = 0,
                       progress: Callable[[str], None] | None = None) -> list[Path]:
     """Write Fig. 3 and Fig. 4 (PNG), their CSV tables and a text summary into ``out_dir``.
@@ -202,15 +187,15 @@ def reproduce_figures(out_dir: Path, *, placements: int = 20, seed: int = 0,
     if progress is not None:
         progress("simulating Fig. 3")
     runs3 = figure3_runs(seed=seed)
-    paths = [_save_figure(figure3(runs3), out_dir / "fig3.png")]
+    paths = [save_figure(figure3(runs3), out_dir / "fig3.png")]
     table3 = pandas.DataFrame([{**r.summary(), "penetration": p} for (_, p), r in runs3.items()])
-    paths.append(_save_text(table3.to_csv(index=False), out_dir / "fig3.csv"))
+    paths.append(atomic_write_text(out_dir / "fig3.csv", table3.to_csv(index=False)))
     runs4 = figure4_runs(placements=placements, seed=seed, progress=progress)
     summary = figure4_summary(runs4)
-    paths.append(_save_figure(figure4(summary), out_dir / "fig4.png"))
-    paths.append(_save_text(runs4.to_csv(index=False), out_dir / "fig4_runs.csv"))
-    paths.append(_save_text(summary.to_csv(index=False), out_dir / "fig4.csv"))
+    paths.append(save_figure(figure4(summary), out_dir / "fig4.png"))
+    paths.append(atomic_write_text(out_dir / "fig4_runs.csv", runs4.to_csv(index=False)))
+    paths.append(atomic_write_text(out_dir / "fig4.csv", summary.to_csv(index=False)))
     text = _text_table(summary) + f"\n{placements} placements per point, seed {seed}, " \
                                   f"{time.perf_counter() - started:.1f} s\n"
-    paths.append(_save_text(text, out_dir / "fig4.txt"))
+    paths.append(atomic_write_text(out_dir / "fig4.txt", text))
     return paths
