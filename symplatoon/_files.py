@@ -54,9 +54,10 @@ def save_figure(figure: Any, path: Path, dpi: int = 120, **savefig: Any) -> Path
     >>> import matplotlib
     >>> matplotlib.use("Agg")
     >>> import matplotlib.pyplot as plt
-    >>> path = save_figure(plt.figure(), pathlib.Path(tempfile.mkdtemp()) / "f.png")
-    >>> path.read_bytes()[:4], plt.get_fignums()
-    (b'\x89PNG', [])
+    >>> figure = plt.figure()
+    >>> path = save_figure(figure, pathlib.Path(tempfile.mkdtemp()) / "f.png")
+    >>> path.read_bytes()[:4], plt.fignum_exists(figure.number)  # written, and closed
+    (b'\x89PNG', False)
     """
     import matplotlib.pyplot as plt
 
