@@ -14,6 +14,7 @@ CAV is the head).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -50,14 +51,19 @@ def vehicle_chain(m: int, alpha1: Any, alpha2: Any, alpha3: Any, zero: Any = 0,
 
     Block diagonal ``A1``, sub-diagonal ``A2``, ``H = [H1; 0...]``, ``C = [0 ... C2]`` (eq. 11-14);
     ``m = 1`` is one HDV, whose transfer function is eq. 20. This is the single place where the
-    HDV blocks are written.
+    HDV blocks are written. Each ``alpha`` is one scalar for every vehicle, or a list/tuple of
+    ``m`` scalars, one per vehicle front to back (heterogeneous drivers).
 
     Examples
     --------
     >>> A, H, C = vehicle_chain(1, 0.9, 1.5, 0.9)
     >>> A, H, C
     ([[0, -1], [0.9, -1.5]], [1, 0.9], [0, 1])
+    >>> vehicle_chain(2, [0.9, 0.6], 1.5, [0.9, 0.8])[0][3]  # the second vehicle's own alphas
+    [0, 0.8, 0.6, -1.5]
     """
+    alpha1, alpha2, alpha3 = (_per_vehicle(name, value, m) for name, value
+                              in (("alpha1", alpha1), ("alpha2", alpha2), ("alpha3", alpha3)))
     n = 2 * m
     A = [[zero] * n for _ in range(n)]
     H = [zero] * n
@@ -65,14 +71,23 @@ def vehicle_chain(m: int, alpha1: Any, alpha2: Any, alpha3: Any, zero: Any = 0,
     for i in range(m):
         r = 2 * i
         A[r][r + 1] = -one  # s~_i' = v~_{i-1} - v~_i   (A1 row 1 and A2 row 1)
-        A[r + 1][r] = alpha1  # v~_i' = a1 s~_i - a2 v~_i + a3 v~_{i-1}  (A1 row 2)
-        A[r + 1][r + 1] = -alpha2
+        A[r + 1][r] = alpha1[i]  # v~_i' = a1 s~_i - a2 v~_i + a3 v~_{i-1}  (A1 row 2)
+        A[r + 1][r + 1] = -alpha2[i]
         if i > 0:
             A[r][r - 1] = one
-            A[r + 1][r - 1] = alpha3
-    H[0], H[1] = one, alpha3  # the first vehicle follows the one ahead of the chain (H1)
+            A[r + 1][r - 1] = alpha3[i]
+    H[0], H[1] = one, alpha3[0]  # the first vehicle follows the one ahead of the chain (H1)
     C[n - 1] = one  # output: the last vehicle's velocity (C2)
     return A, H, C
+
+
+def _per_vehicle(name: str, value: Any, m: int) -> list[Any]:
+    """``value`` repeated for ``m`` vehicles, or the list/tuple of ``m`` per-vehicle values itself."""
+    if isinstance(value, (list, tuple)):
+        if len(value) != m:
+            raise ParameterError(f"{name} must be one value or {m} values (one per vehicle); got {len(value)}")
+        return list(value)
+    return [value] * m
 
 
 def block_pattern(platoon: Platoon | Topology, alpha1: Any, alpha2: Any, alpha3: Any,
@@ -180,8 +195,13 @@ class PlatoonPlant:
                           inputs=["v_p"], outputs=["v_tail"])
 
 
-def assemble(platoon: Platoon | Topology, linearization: Linearization) -> PlatoonPlant:
+def assemble(platoon: Platoon | Topology, linearization: Linearization,
+             members: Sequence[Linearization] | None = None) -> PlatoonPlant:
     """Build the numeric A, B, H, C of eq. 10-14 for a platoon shape (or a topology's full-size platoon).
+
+    ``linearization`` is every vehicle's law (and the CAV's base law under ``"add"``);
+    ``members`` optionally gives each HDV of the platoon its own linearization (front to back,
+    ``size - 1`` of them: heterogeneous drivers), the CAV keeping ``linearization``.
 
     Examples
     --------
@@ -192,11 +212,23 @@ def assemble(platoon: Platoon | Topology, linearization: Linearization) -> Plato
     ([0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0])
     >>> assemble(Platoon(1, 1, "add"), ovm().linearize(15.0)).B.ravel().tolist()  # the CAV in the middle
     [0.0, 0.0, 0.0, 1.0, 0.0, 0.0]
+    >>> slow = ovm(alpha=0.4).linearize(15.0)
+    >>> assemble(Platoon(1, 1, "add"), ovm().linearize(15.0), [slow, slow]).A[5, 4].round(4)  # last HDV's alpha1
+    np.float64(0.6283)
     """
     if not isinstance(linearization, Linearization):
         raise ParameterError(f"linearization must be a Linearization; got {type(linearization).__name__}")
     platoon = _platoon(platoon)
-    A, B, H, C = block_pattern(platoon, *linearization.alphas, zero=0.0, one=1.0)
+    alphas: Any = linearization.alphas
+    if members is not None:
+        members = tuple(members)
+        if len(members) != platoon.size - 1 or not all(isinstance(m, Linearization) for m in members):
+            raise ParameterError(f"members must be {platoon.size - 1} Linearization objects (the HDVs of "
+                                 f"{platoon}, front to back); got {len(members)} values")
+        per_vehicle = list(members)
+        per_vehicle.insert(platoon.cav_index, linearization)
+        alphas = tuple(list(column) for column in zip(*(lin.alphas for lin in per_vehicle)))
+    A, B, H, C = block_pattern(platoon, *alphas, zero=0.0, one=1.0)
     return PlatoonPlant(platoon=platoon, A=np.array(A, dtype=float), B=np.array(B, dtype=float).reshape(-1, 1),
                         H=np.array(H, dtype=float).reshape(-1, 1), C=np.array(C, dtype=float).reshape(1, -1),
                         linearization=linearization)
