@@ -251,7 +251,7 @@ class VectorLinearizer:
     >>> VectorLinearizer(ovm()).linearize(35.0, alpha=[0.5])
     Traceback (most recent call last):
     ...
-    symplatoon.errors.EquilibriumError: driver 0 (alpha=0.5) of model OVM has no equilibrium at v = 35 m/s: admissible velocities are 0 < v < 30 m/s
+    symplatoon.errors.EquilibriumError: driver 0 (alpha=0.5) of model OVM has no equilibrium at v = 35 m/s; admissible velocities are 0 < v < 30 m/s
     """
 
     def __init__(self, model: CarFollowingModel) -> None:
