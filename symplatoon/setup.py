@@ -10,7 +10,7 @@ criterion's own options (frequency grid, tolerance) live with the criterion
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TYPE_CHECKING
@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._validation import integer, real
+from .drivers import Distribution, DriverPopulation
 from .design import Design, LQRDesign, PrecomputedDesign
 from .errors import AnalysisError, ParameterError
 from .models.base import CarFollowingModel, Linearization
@@ -104,6 +105,12 @@ class TrafficSetup:
     delays : Delays
         Reaction, communication and actuation delays (all zero by default, which is today's
         delay-free analysis, bit for bit).
+    drivers : DriverPopulation, optional
+        Heterogeneous HDV drivers around the nominal model :attr:`hdv` (see
+        :meth:`with_drivers`): the criterion then weighs each sub-system's expected
+        log-magnitude (:mod:`symplatoon.expectation`); the platoon gains stay designed on
+        :attr:`hdv`, the CAVs stay nominal. A population whose every driver is :attr:`hdv`
+        itself (zero width at its values) changes nothing. Not combined with delays yet.
 
     Examples
     --------
@@ -122,6 +129,7 @@ class TrafficSetup:
     n_vehicles: int = 1000
     design: Design = field(default_factory=LQRDesign)
     delays: Delays = field(default_factory=Delays)
+    drivers: DriverPopulation | None = None
 
     def __post_init__(self) -> None:
         for name in ("hdv", "cav"):
@@ -133,6 +141,30 @@ class TrafficSetup:
             raise ParameterError(f"design must be callable plant -> K; got {self.design!r}")
         object.__setattr__(self, "v_eq", real("v_eq", self.v_eq, low=0.0, low_open=True))
         object.__setattr__(self, "n_vehicles", integer("n_vehicles", self.n_vehicles, low=1))
+        if self.drivers is not None:
+            if not isinstance(self.drivers, DriverPopulation):
+                raise ParameterError(f"drivers must be a DriverPopulation; got {type(self.drivers).__name__}")
+            model = self.drivers.model
+            if model is not self.hdv and (model.acceleration != self.hdv.acceleration or model.values != self.hdv.values):
+                raise ParameterError(f"drivers must be a population of the setup's HDV model {self.hdv.name} "
+                                     f"{self.hdv.values}; got one of {model.name} {model.values}")
+            if self.delays.any and not self.drivers.nominal:
+                raise ParameterError("drivers: heterogeneous drivers are not supported with delays yet; "
+                                     f"got delays {self.delays.to_dict()}")
+
+    def with_drivers(self, distributions: Mapping[str, Distribution], **options: int) -> TrafficSetup:
+        """This setup with HDV drivers drawn from ``distributions`` around :attr:`hdv`.
+
+        ``options`` go to :class:`~symplatoon.drivers.DriverPopulation` (``seed``, ``samples``,
+        ``nodes``, ``max_nodes``).
+
+        Examples
+        --------
+        >>> from symplatoon.drivers import Uniform
+        >>> TrafficSetup().with_drivers({"alpha": Uniform(0.5, 0.7)}, samples=64).drivers.samples
+        64
+        """
+        return dataclasses.replace(self, drivers=DriverPopulation(self.hdv, distributions, **options))
 
     @cached_property
     def hdv_linearization(self) -> Linearization:

@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,6 +34,9 @@ from .errors import ParameterError
 from .setup import TrafficSetup
 from .topology import Platoon, SubsystemKey
 from .transfer import StateSpaceResponse, car_following_state_space
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .expectation import ExpectedSubsystem
 
 __all__ = ["CriterionOptions", "SubsystemKey", "subsystem_model", "subsystem_label", "describe_unstable",
            "Evaluation", "SubsystemSpectra", "DB_PER_NEPER", "PAPER_GRID"]
@@ -85,13 +89,15 @@ class CriterionOptions:
         return np.logspace(math.log10(self.omega_min), math.log10(self.omega_max), self.n_omega)
 
 
-def subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpaceResponse | DelayedStateSpace:
+def subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpaceResponse | DelayedStateSpace | ExpectedSubsystem:
     """Closed-loop state space of one sub-system kind (states ``[s~, v~]`` per vehicle, front to back).
 
     ``"hdv"`` and ``"cav"`` are the single-vehicle models of eq. 20 and eq. 23; a
     :class:`~symplatoon.topology.Platoon` uses the setup's design. With positive delays in the
     setup, the delayed model (:func:`~symplatoon.delays.delayed_subsystem_model`), whose
-    internal stability is that of its characteristic quasi-polynomial.
+    internal stability is that of its characteristic quasi-polynomial. With heterogeneous
+    drivers on the setup (``setup.drivers``), the HDV and the platoons are
+    :class:`~symplatoon.expectation.ExpectedSubsystem` (expectation over the drivers).
 
     Examples
     --------
@@ -99,6 +105,10 @@ def subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpaceRespons
     >>> [subsystem_model(TrafficSetup(), key).A.shape for key in Topology.msl(3).subsystems()]
     [(2, 2), (2, 2), (4, 4), (6, 6)]
     """
+    if setup.drivers is not None and not setup.drivers.nominal and key != "cav":
+        from .expectation import ExpectedSubsystem
+
+        return ExpectedSubsystem(setup, key)
     if setup.delays.any:
         return delayed_subsystem_model(setup, key)
     if key == "hdv":
@@ -230,16 +240,39 @@ class SubsystemSpectra:
         self.abscissae: dict[SubsystemKey, float] = {k: self.models[k].spectral_abscissa for k in self.keys}
         self._internally_stable = np.array([self.abscissae[k] < 0.0 for k in self.keys])
         self.omega = self.options.omega
-        self.logs = self.log_magnitudes(self.omega)
+        self.unstable_fractions: dict[SubsystemKey, float] = {
+            k: m.unstable_fraction for k, m in self.models.items() if hasattr(m, "unstable_fraction")}
+        self.logs, self.log_se = self.log_moments(self.omega)
         self.coefficients = np.array([self.models[k].low_frequency_coefficient if ok else 0.0
                                       for k, ok in zip(self.keys, self._internally_stable)])
+        self.coefficient_se = np.array([getattr(self.models[k], "coefficient_se", 0.0) if ok else 0.0
+                                        for k, ok in zip(self.keys, self._internally_stable)])
+        #: Whether some kind is a Monte Carlo expectation (its magnitudes carry a standard error).
+        self.sampled = bool(self.log_se.any() or self.coefficient_se.any())
 
     def log_magnitudes(self, omega: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``ln|G_k(j omega)|``, shape ``(K,) + omega.shape`` (0 for a kind that is not internally stable)."""
+        """``ln|G_k(j omega)|`` (its expectation over drivers, if any), shape ``(K,) + omega.shape``.
+
+        0 for a kind that is not internally stable.
+        """
+        return self.log_moments(omega)[0]
+
+    def log_moments(self, omega: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`log_magnitudes` and their Monte Carlo standard errors (0 where exact), same shapes."""
         flat = np.asarray(omega, dtype=float).ravel()
-        logs = np.stack([np.log(np.abs(self.models[k].frequency_response(flat))) if ok else np.zeros(flat.size)
-                         for k, ok in zip(self.keys, self._internally_stable)])
-        return logs.reshape((len(self.keys),) + np.shape(omega))
+        means, errors = [], []
+        for k, ok in zip(self.keys, self._internally_stable):
+            model = self.models[k]
+            if not ok:
+                mean, se = np.zeros(flat.size), np.zeros(flat.size)
+            elif hasattr(model, "log_moments"):
+                mean, se = model.log_moments(flat)
+            else:
+                mean, se = np.log(np.abs(model.frequency_response(flat))), np.zeros(flat.size)
+            means.append(mean)
+            errors.append(se)
+        shape = (len(self.keys),) + np.shape(omega)
+        return np.stack(means).reshape(shape), np.stack(errors).reshape(shape)
 
     def unstable_in(self, weights: NDArray[np.float64]) -> tuple[dict[SubsystemKey, float], ...]:
         """Per row of ``weights``: the sub-systems of non-zero weight that are not internally stable."""
@@ -255,10 +288,19 @@ class SubsystemSpectra:
                                  f"got {sorted(map(str, unknown))}")
         return np.array([[float(table.get(k, 0.0)) for k in self.keys] for table in tables], dtype=float)
 
-    def evaluate(self, weights: NDArray[np.float64], refine: bool = True) -> Evaluation:
-        """Magnitudes ``DB_PER_NEPER * weights @ logs``, peaks, coefficients and verdicts."""
+    def evaluate(self, weights: NDArray[np.float64], refine: bool = True, band: float = 0.0) -> Evaluation:
+        """Magnitudes ``DB_PER_NEPER * weights @ logs``, peaks, coefficients and verdicts.
+
+        ``band`` shifts the magnitudes and the coefficient by that many Monte Carlo standard
+        errors of the weighted sum (``sqrt(sum_k w_k^2 se_k^2)``, the kinds being sampled
+        independently): ``-2`` and ``+2`` give the optimistic and the pessimistic edge of the
+        confidence band. Without sampled kinds, or with ``band = 0``, it changes nothing.
+        """
         weights = np.atleast_2d(np.asarray(weights, dtype=float))
+        band = real("band", band) if self.sampled else 0.0
         magnitude = DB_PER_NEPER * weights @ self.logs
+        if band:
+            magnitude = magnitude + band * DB_PER_NEPER * np.sqrt(weights**2 @ self.log_se**2)
         rows_all = np.arange(weights.shape[0])
         index = np.argmax(magnitude, axis=1)
         grid_peak = magnitude[rows_all, index]
@@ -271,7 +313,11 @@ class SubsystemSpectra:
             low, high = logw[index[rows] - 1], logw[index[rows] + 1]
             for level in range(2):
                 points = 10.0 ** (low[:, None] + (high - low)[:, None] * np.linspace(0.0, 1.0, _ZOOM))
-                values = DB_PER_NEPER * np.einsum("rk,krl->rl", weights[rows], self.log_magnitudes(points))
+                logs, errors = self.log_moments(points)
+                values = DB_PER_NEPER * np.einsum("rk,krl->rl", weights[rows], logs)
+                if band:
+                    values = values + band * DB_PER_NEPER * np.sqrt(
+                        np.einsum("rk,krl->rl", weights[rows] ** 2, errors**2))
                 local_w[rows, level * _ZOOM:(level + 1) * _ZOOM] = points
                 local_db[rows, level * _ZOOM:(level + 1) * _ZOOM] = values
                 best = np.log10(points[np.arange(rows.size), np.argmax(values, axis=1)])
@@ -288,6 +334,8 @@ class SubsystemSpectra:
         at_dc = peak < 0.0  # the supremum is the w -> 0 limit
         peak[at_dc], frequency[at_dc] = 0.0, 0.0
         coefficient = weights @ self.coefficients
+        if band:
+            coefficient = coefficient + band * np.sqrt(weights**2 @ self.coefficient_se**2)
         unstable = self.unstable_in(weights)
         broken = np.array([bool(u) for u in unstable])
         for array in (magnitude, local_w, local_db, peak, frequency, coefficient):

@@ -273,11 +273,14 @@ class StringStabilityAnalysis:
         """The mixture weights (eq. 16 generalised, :meth:`Topology.weights`)."""
         return self.resolve(mps).weights(p)
 
-    def at(self, p: float, mps: int | None = None, refine: bool = True) -> StringStabilityResult:
-        """Aggregate magnitude, peak and verdict at penetration ``p`` (and maximum platoon size ``mps``)."""
+    def at(self, p: float, mps: int | None = None, refine: bool = True, band: float = 0.0) -> StringStabilityResult:
+        """Aggregate magnitude, peak and verdict at penetration ``p`` (and maximum platoon size ``mps``).
+
+        ``band``: shift by that many Monte Carlo standard errors (see :meth:`SubsystemSpectra.evaluate`).
+        """
         weights = self.weights(p, mps)
         ev = self.spectra.evaluate(self.spectra.weight_matrix([weights.table(self.setup.n_vehicles)]),
-                                   refine=refine)
+                                   refine=refine, band=band)
         omega, magnitude = self.omega, ev.magnitude_db[0]
         extra = ~np.isnan(ev.local_omega[0])
         if extra.any():
@@ -291,11 +294,12 @@ class StringStabilityAnalysis:
             low_frequency_coefficient=float(ev.low_frequency_coefficient[0]), stable=bool(ev.stable[0]),
             tolerance_db=self.options.tolerance_db, weights=weights, unstable_subsystems=ev.unstable_subsystems[0])
 
-    def is_stable(self, p: float, mps: int | None = None) -> bool:
+    def is_stable(self, p: float, mps: int | None = None, band: float = 0.0) -> bool:
         """The verdict alone."""
-        return self.at(p, mps).stable
+        return self.at(p, mps, band=band).stable
 
-    def verdicts(self, rates: Sequence[float], mps: int | None = None) -> tuple[NDArray[np.bool_],
+    def verdicts(self, rates: Sequence[float], mps: int | None = None,
+                 band: float = 0.0) -> tuple[NDArray[np.bool_],
                                                                                tuple[dict[SubsystemKey, float], ...]]:
         """Verdicts at many rates in one evaluation, and the internally unstable sub-systems of each.
 
@@ -306,16 +310,18 @@ class StringStabilityAnalysis:
         """
         topology = self.resolve(mps)
         n = self.setup.n_vehicles
-        ev = self.spectra.evaluate(self.spectra.weight_matrix([topology.weights(p).table(n) for p in rates]))
+        ev = self.spectra.evaluate(self.spectra.weight_matrix([topology.weights(p).table(n) for p in rates]),
+                                   band=band)
         return ev.stable, ev.unstable_subsystems
 
     def critical_penetration(self, mps: int | None = None, grid: Sequence[float] = PAPER_GRID,
-                             resolution: float = 1e-4, scan: int = 101) -> CriticalPenetration:
+                             resolution: float = 1e-4, scan: int = 101, band: float = 0.0) -> CriticalPenetration:
         """Smallest ``p`` in [0, 1] with a string-stable flow (bisection to ``resolution``).
 
         The verdict is first scanned on ``scan`` equally spaced rates; bisection then runs
         between the last unstable and the first stable one. ``monotone`` tells whether the
-        scan switched only once.
+        scan switched only once. ``band`` judges the magnitudes shifted by that many Monte
+        Carlo standard errors (heterogeneous drivers, see :meth:`critical_band`).
 
         Examples
         --------
@@ -326,7 +332,7 @@ class StringStabilityAnalysis:
         resolution = real("resolution", resolution, low=0.0, low_open=True, high=0.5)
         grid = tuple(sorted(penetration(g, "grid value") for g in grid))
         scan_p = np.linspace(0.0, 1.0, integer("scan", scan, low=3))
-        stable, culprits = self.verdicts(np.concatenate([scan_p, grid]), mps)
+        stable, culprits = self.verdicts(np.concatenate([scan_p, grid]), mps, band)
         verdicts = stable[:scan_p.size]
         unstable = {k: a for found in culprits[:scan_p.size] for k, a in found.items()}
         switches = int(np.count_nonzero(verdicts[1:] != verdicts[:-1]))
@@ -349,13 +355,39 @@ class StringStabilityAnalysis:
             low, high = float(scan_p[first - 1]), float(scan_p[first])
             while high - low > resolution:
                 mid = 0.5 * (low + high)
-                if self.is_stable(mid, mps):
+                if self.is_stable(mid, mps, band):
                     high = mid
                 else:
                     low = mid
             critical = round(high, 10)
-        return CriticalPenetration(topology, critical, grid_critical, grid, self.at(critical, mps).peak_db,
+        return CriticalPenetration(topology, critical, grid_critical, grid, self.at(critical, mps, band=band).peak_db,
                                    monotone, resolution, "; ".join(notes), unstable)
+
+    def critical_band(self, mps: int | None = None, sigmas: float = 2.0,
+                      resolution: float = 1e-4) -> tuple[float | None, float | None]:
+        """``(critical_penetration_low, critical_penetration_high)``: the confidence band of the critical rate.
+
+        With Monte Carlo expectations (heterogeneous drivers whose platoons are sampled), the
+        critical rates at which the aggregate magnitude and coefficient **minus** and **plus**
+        ``sigmas`` standard errors become string stable (``low <= critical <= high`` when the
+        verdicts are monotone). Without sampling both equal :meth:`critical_penetration`.
+
+        Examples
+        --------
+        >>> from symplatoon.drivers import Uniform
+        >>> setup = TrafficSetup().with_drivers({"alpha": Uniform(0.5, 0.7)}, max_nodes=9, samples=32)
+        >>> low, high = StringStabilityAnalysis(Topology.msl(4), setup).critical_band(resolution=1e-3)
+        >>> bool(0.0 < low < high < 1.0)
+        True
+        >>> StringStabilityAnalysis(Topology.msl(4)).critical_band(resolution=1e-3)
+        (0.225625, 0.225625)
+        """
+        if not self.spectra.sampled:
+            critical = self.critical_penetration(mps, resolution=resolution).critical
+            return critical, critical
+        sigmas = real("sigmas", sigmas, low=0.0)
+        return (self.critical_penetration(mps, resolution=resolution, band=-sigmas).critical,
+                self.critical_penetration(mps, resolution=resolution, band=sigmas).critical)
 
 
 def string_stability(topology: Topology, p: float, setup: TrafficSetup | None = None, *,

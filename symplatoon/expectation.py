@@ -1,0 +1,161 @@
+"""Expected log-magnitude of a sub-system kind over its drivers' parameters.
+
+With a :class:`~symplatoon.drivers.DriverPopulation` on the setup, the mean-field criterion
+weighs ``E[ln|G_k(jw)|]`` instead of ``ln|G_k(jw)|`` (eq. 15 is linear in the log-magnitudes,
+and the HDVs of a platoon are independent draws). :class:`ExpectedSubsystem` computes it:
+
+- by **tensor quadrature** over the HDVs of the sub-system (one driver's nodes from
+  :meth:`~symplatoon.drivers.DriverPopulation.driver_nodes`, to the power of the HDV count)
+  while that product is at most ``max_nodes``; the result is then deterministic (standard
+  error 0);
+- by **Monte Carlo** otherwise: ``samples`` independent sets of drivers, seeded by the
+  population's seed and the sub-system's name, with the standard error of the mean reported
+  per frequency (and for the low-frequency coefficient).
+
+The platoon CAV and its gain stay nominal: the gain is designed once on the nominal model
+(``setup.gain(setup.plant(key))``) and applied to every realisation of the HDVs; a CAV under
+the ``"add"`` law keeps the nominal HDV law as its base. The low-frequency side is the
+expectation of the Taylor coefficient ``c_k``. **Internal stability**: the kind's spectral
+abscissa is the largest over the nodes or samples, so a kind with any internally unstable
+realisation counts as unstable (the flow then is not string stable); the weighted share of
+such realisations is :attr:`ExpectedSubsystem.unstable_fraction`.
+"""
+
+from __future__ import annotations
+
+import zlib
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import ParameterError
+from .models.base import Linearization
+from .platoon import assemble
+from .setup import TrafficSetup
+from .topology import Platoon, SubsystemKey
+from .transfer import StateSpaceResponse, car_following_state_space
+
+__all__ = ["ExpectedSubsystem", "member_response"]
+
+
+def member_response(setup: TrafficSetup, key: SubsystemKey, members: Sequence[Linearization],
+                    gain: NDArray[np.float64] | None = None) -> StateSpaceResponse:
+    """Closed-loop model of one sub-system whose HDVs have their own linearizations (front to back).
+
+    ``"hdv"`` takes one linearization; a :class:`~symplatoon.topology.Platoon` takes
+    ``size - 1`` and the nominal gain (``gain``, or designed on the nominal plant). Unlike
+    :func:`~symplatoon.transfer.closed_loop`, an internally unstable result is returned, not
+    refused: the caller judges it.
+
+    Examples
+    --------
+    >>> from symplatoon.models import ovm
+    >>> slow = ovm(alpha=0.5).linearize(15.0)
+    >>> G = member_response(TrafficSetup(), Platoon(0, 2, "add"), [slow, slow])
+    >>> G.A.shape, round(float(G.dc_gain), 12), G.is_internally_stable
+    ((6, 6), 1.0, True)
+    """
+    if key == "hdv":
+        if len(members) != 1:
+            raise ParameterError(f"members: the independent HDV takes 1 linearization; got {len(members)}")
+        return car_following_state_space(members[0])
+    if not isinstance(key, Platoon):
+        raise ParameterError(f"sub-system with drivers must be 'hdv' or a Platoon; got {key!r}")
+    if gain is None:
+        gain = setup.gain(setup.plant(key))
+    plant = assemble(key, setup.hdv_linearization, members)
+    return StateSpaceResponse(A=plant.closed_loop_matrix(gain), H=plant.H, C=plant.C)
+
+
+class ExpectedSubsystem:
+    """``E[ln|G_k(jw)|]`` of one sub-system kind over the drivers of ``setup.drivers``.
+
+    Parameters
+    ----------
+    setup : TrafficSetup
+        With a population (``setup.drivers``).
+    key : "hdv" or Platoon
+
+    Attributes
+    ----------
+    method : str
+        ``"quadrature"`` or ``"monte carlo"``.
+    weights : ndarray, shape (P,)
+        Of the nodes or samples (sum 1).
+    responses : list of StateSpaceResponse
+        One closed loop per node or sample.
+    abscissae, coefficients : ndarray, shape (P,)
+        Spectral abscissa and low-frequency coefficient of each.
+
+    Examples
+    --------
+    >>> from symplatoon.drivers import Uniform
+    >>> setup = TrafficSetup().with_drivers({"alpha": Uniform(0.5, 0.7)})
+    >>> hdv = ExpectedSubsystem(setup, "hdv")
+    >>> hdv.method, hdv.weights.size, round(hdv.low_frequency_coefficient, 4)
+    ('quadrature', 3, 0.5095)
+    >>> mean, se = hdv.log_moments([0.1, 1.0])
+    >>> mean.round(5).tolist(), se.tolist()
+    ([0.00247, -0.14276], [0.0, 0.0])
+    """
+
+    def __init__(self, setup: TrafficSetup, key: SubsystemKey) -> None:
+        population = setup.drivers
+        if population is None:
+            raise ParameterError("setup must carry drivers (TrafficSetup.with_drivers) for an expectation")
+        self.key = key
+        hdvs = 1 if key == "hdv" else getattr(key, "size", 0) - 1
+        if hdvs < 1:
+            raise ParameterError(f"sub-system with drivers must be 'hdv' or a Platoon; got {key!r}")
+        values, weights = population.driver_nodes()
+        if weights.size ** hdvs <= population.max_nodes:
+            self.method = "quadrature"
+            grids = np.meshgrid(*([np.arange(weights.size)] * hdvs), indexing="ij")
+            index = np.stack([g.ravel() for g in grids], axis=1)  # (P, hdvs): one driver node per HDV
+            members = {name: column[index] for name, column in values.items()}
+            self.weights = np.prod(weights[index], axis=1)
+        else:
+            self.method = "monte carlo"
+            rng = np.random.default_rng([population.seed, zlib.crc32(str(key).encode())])
+            members = population.sample_drivers(rng, (population.samples, hdvs))
+            self.weights = np.full(population.samples, 1.0 / population.samples)
+        lins = population.linearize(setup.v_eq, members)
+        gain = None if key == "hdv" else setup.gain(setup.plant(key))
+        self.responses = [member_response(setup, key, [lins.at((p, i)) for i in range(hdvs)], gain)
+                          for p in range(self.weights.size)]
+        self.abscissae = np.array([r.spectral_abscissa for r in self.responses])
+        self.coefficients = np.array([r.low_frequency_coefficient for r in self.responses])
+
+    @property
+    def spectral_abscissa(self) -> float:
+        """The largest over the nodes or samples (the kind is internally stable iff it is < 0)."""
+        return float(self.abscissae.max())
+
+    @property
+    def unstable_fraction(self) -> float:
+        """Weighted share of the nodes or samples that are not internally stable."""
+        return float(self.weights[self.abscissae >= 0.0].sum())
+
+    def _mean_and_error(self, values: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        mean = np.tensordot(self.weights, values, axes=1)
+        if self.method == "quadrature":
+            return mean, np.zeros_like(mean)
+        return mean, np.std(values, axis=0, ddof=1) / np.sqrt(self.weights.size)
+
+    @property
+    def low_frequency_coefficient(self) -> float:
+        """``E[c_k]``."""
+        return float(self._mean_and_error(self.coefficients)[0])
+
+    @property
+    def coefficient_se(self) -> float:
+        """Standard error of :attr:`low_frequency_coefficient` (0 for quadrature)."""
+        return float(self._mean_and_error(self.coefficients)[1])
+
+    def log_moments(self, omega: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``E[ln|G(j omega)|]`` and its standard error (zeros for quadrature), shaped like ``omega``."""
+        flat = np.asarray(omega, dtype=float).ravel()
+        logs = np.stack([np.log(np.abs(r.frequency_response(flat))) for r in self.responses])
+        mean, se = self._mean_and_error(logs)
+        return mean.reshape(np.shape(omega)), se.reshape(np.shape(omega))
