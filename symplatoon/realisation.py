@@ -10,6 +10,8 @@ of :mod:`symplatoon.spectra`.
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -20,14 +22,14 @@ from ._validation import json_number, penetration
 from .composition import Decomposition, decompose, random_placement
 from .errors import ParameterError
 from .setup import TrafficSetup
-from .spectra import CriterionOptions, SubsystemKey, SubsystemSpectra, describe_unstable, subsystem_model
+from .spectra import CriterionOptions, Segment, SubsystemKey, SubsystemSpectra, describe_unstable, subsystem_model
 from .stability import StringStabilityAnalysis, StringStabilityResult
 from .topology import Topology
 
 if TYPE_CHECKING:  # pragma: no cover
     import matplotlib.axes
 
-__all__ = ["string_frequency_response", "RealisationStability", "string_stability_of", "MonteCarloStability",
+__all__ = ["segment_models", "string_frequency_response", "RealisationStability", "string_stability_of", "MonteCarloStability",
            "monte_carlo_stability"]
 
 
@@ -37,9 +39,58 @@ def _decomposition(value: object) -> Decomposition:
     return value
 
 
+def segment_models(decomposition: Decomposition, setup: TrafficSetup,
+                   hdv_parameters: Mapping[str, ArrayLike]) -> dict[Segment, Any]:
+    """Every sub-system of the string with its own HDVs' parameters (vehicles 1..N), front to back.
+
+    ``hdv_parameters`` maps parameter names of ``setup.hdv`` to arrays of shape ``(N,)``
+    (entries of CAVs are ignored); the CAVs and the platoon gains stay nominal.
+
+    Examples
+    --------
+    >>> d = decompose([0, 1, 0, 0], Topology.msl(3))
+    >>> models = segment_models(d, TrafficSetup(), {"alpha": [0.5, 0.6, 0.7, 0.8]})
+    >>> [str(segment) for segment in models]
+    ['hdv@1', '0C2+@2']
+    >>> from symplatoon.topology import Platoon
+    >>> platoon = models[Segment(2, Platoon(0, 2, "add"))]
+    >>> round(float(platoon.A[5, 4] / platoon.A[3, 2]), 12)  # alpha1 of vehicle 4 over that of vehicle 3
+    1.142857142857
+    """
+    from .drivers import VectorLinearizer
+    from .expectation import member_response
+
+    decomposition = _decomposition(decomposition)
+    n = decomposition.n_vehicles
+    arrays = {name: np.asarray(value, dtype=float) for name, value in hdv_parameters.items()}
+    wrong = {name: a.shape for name, a in arrays.items() if a.shape != (n,)}
+    if wrong:
+        raise ParameterError(f"hdv_parameters must be arrays of shape ({n},) (one value per vehicle 1..N); got {wrong}")
+    lins = VectorLinearizer(setup.hdv).linearize(setup.v_eq, **arrays)
+    nominal = dataclasses.replace(setup, drivers=None)
+    models: dict[Segment, Any] = {}
+    gains: dict[SubsystemKey, Any] = {}
+    for first, key in decomposition.subsystems():
+        if key == "cav":
+            models[Segment(first, key)] = subsystem_model(nominal, key)
+            continue
+        if key == "hdv":
+            members = [first - 1]
+        else:
+            if key not in gains:
+                gains[key] = nominal.gain(nominal.plant(key))
+            members = [first - 1 + i for i in range(key.size) if i != key.cav_index]
+        models[Segment(first, key)] = member_response(nominal, key, [lins.at(i) for i in members], gains.get(key))
+    return models
+
+
 def string_frequency_response(decomposition: Decomposition, omega: ArrayLike,
-                              setup: TrafficSetup | None = None) -> NDArray[np.complex128]:
+                              setup: TrafficSetup | None = None, *,
+                              hdv_parameters: Mapping[str, ArrayLike] | None = None) -> NDArray[np.complex128]:
     """Head-to-tail ``v~_N / v~_0`` at ``j omega``: the product of the actual sub-systems.
+
+    With ``hdv_parameters`` (per-vehicle arrays, see :func:`segment_models`) every HDV has its
+    own parameters.
 
     Examples
     --------
@@ -47,10 +98,20 @@ def string_frequency_response(decomposition: Decomposition, omega: ArrayLike,
     >>> g = string_frequency_response(d, [0.0, 0.3])
     >>> round(float(abs(g[0])), 12)
     1.0
+    >>> g = string_frequency_response(d, [0.0, 0.3], hdv_parameters={"alpha": [0.6] * 5})
+    >>> round(float(abs(g[0])), 12)
+    1.0
     """
     setup = TrafficSetup() if setup is None else setup
     omega = np.atleast_1d(np.asarray(omega, dtype=float))
     response = np.ones(omega.size, dtype=complex)
+    if hdv_parameters is not None:
+        for model in segment_models(decomposition, setup, hdv_parameters).values():
+            response *= model.frequency_response(omega)
+        return response
+    if setup.drivers is not None and not setup.drivers.nominal:
+        raise ParameterError("a setup with drivers has no single frequency response; pass hdv_parameters "
+                             "(e.g. setup.drivers.draw(N))")
     for key, count in _decomposition(decomposition).counts().items():
         if count:
             response *= subsystem_model(setup, key).frequency_response(omega) ** count
@@ -132,8 +193,15 @@ class RealisationStability:
 
 
 def string_stability_of(decomposition: Decomposition, setup: TrafficSetup | None = None, *,
-                        options: CriterionOptions | None = None) -> RealisationStability:
+                        options: CriterionOptions | None = None,
+                        hdv_parameters: Mapping[str, ArrayLike] | None = None) -> RealisationStability:
     """Exact linear string stability of one realisation (product of its sub-systems, not eq. 15).
+
+    ``hdv_parameters``: per-vehicle parameter arrays of shape ``(N,)`` (vehicles 1..N; CAV
+    entries ignored), e.g. the DeeP-LCC set; every sub-system then uses its own HDVs'
+    linearizations (:func:`segment_models`) and ``unstable_subsystems`` is keyed by
+    :class:`~symplatoon.spectra.Segment`. Without it, a setup with drivers gives the
+    expectation over the drivers of this placement.
 
     Examples
     --------
@@ -144,9 +212,14 @@ def string_stability_of(decomposition: Decomposition, setup: TrafficSetup | None
     """
     decomposition = _decomposition(decomposition)
     setup = TrafficSetup() if setup is None else setup
-    spectra = SubsystemSpectra(setup, decomposition.topology.subsystems(), options)
     counts = decomposition.counts()
-    ev = spectra.evaluate(spectra.weight_matrix([counts]))
+    if hdv_parameters is None:
+        spectra = SubsystemSpectra(setup, decomposition.topology.subsystems(), options)
+        ev = spectra.evaluate(spectra.weight_matrix([counts]))
+    else:
+        models = segment_models(decomposition, setup, hdv_parameters)
+        spectra = SubsystemSpectra(setup, (), options, models=models)
+        ev = spectra.evaluate(np.ones((1, len(models))))
     return RealisationStability(decomposition.topology, counts, spectra.omega, ev.magnitude_db[0],
                                 float(ev.peak_db[0]), float(ev.peak_frequency[0]),
                                 float(ev.low_frequency_coefficient[0]), bool(ev.stable[0]),

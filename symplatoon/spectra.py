@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,7 +38,7 @@ from .transfer import StateSpaceResponse, car_following_state_space
 if TYPE_CHECKING:  # pragma: no cover
     from .expectation import ExpectedSubsystem
 
-__all__ = ["CriterionOptions", "SubsystemKey", "subsystem_model", "subsystem_label", "describe_unstable",
+__all__ = ["CriterionOptions", "SubsystemKey", "Segment", "subsystem_model", "subsystem_label", "describe_unstable",
            "Evaluation", "SubsystemSpectra", "DB_PER_NEPER", "PAPER_GRID"]
 
 #: ``20 / ln 10``: dB per neper, so that ``20 log10 |G| = DB_PER_NEPER * ln |G|``.
@@ -120,7 +120,24 @@ def subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpaceRespons
     raise ParameterError(f"sub-system must be 'hdv', 'cav' or a Platoon; got {key!r}")
 
 
-def subsystem_label(key: SubsystemKey) -> str:
+@dataclass(frozen=True)
+class Segment:
+    """One sub-system at its place in a string (its first vehicle, 1-based): per-vehicle analyses.
+
+    Examples
+    --------
+    >>> str(Segment(5, Platoon(0, 3, "add"))), subsystem_label(Segment(2, "hdv"))
+    ('0C3+@5', 'the independent HDV at vehicle 2')
+    """
+
+    first: int
+    key: SubsystemKey
+
+    def __str__(self) -> str:
+        return f"{self.key}@{self.first}"
+
+
+def subsystem_label(key: SubsystemKey | Segment) -> str:
     """How a sub-system kind is named in messages.
 
     Examples
@@ -128,6 +145,8 @@ def subsystem_label(key: SubsystemKey) -> str:
     >>> subsystem_label("hdv"), subsystem_label("cav"), subsystem_label(Platoon(0, 2, "add"))
     ('the independent HDV', 'the independent CAV (CACC)', 'the platoon 0C2+ (0 HDVs ahead of the CAV, 2 behind, law add)')
     """
+    if isinstance(key, Segment):
+        return f"{subsystem_label(key.key)} at vehicle {key.first}"
     if key == "hdv":
         return "the independent HDV"
     if key == "cav":
@@ -210,6 +229,10 @@ class SubsystemSpectra:
         ``"hdv"``, ``"cav"`` and :class:`~symplatoon.topology.Platoon` shapes, e.g. the union of
         :meth:`Topology.subsystems` of every topology to be analysed (each is designed once).
     options : CriterionOptions, optional
+    models : mapping, optional
+        Ready sub-system models keyed by any label (e.g. :class:`Segment` for the
+        per-vehicle realisation analysis) instead of ``subsystem_model(setup, key)``; ``keys``
+        is then ignored.
 
     Attributes
     ----------
@@ -228,15 +251,19 @@ class SubsystemSpectra:
     """
 
     def __init__(self, setup: TrafficSetup, keys: Iterable[SubsystemKey],
-                 options: CriterionOptions | None = None) -> None:
+                 options: CriterionOptions | None = None, *, models: Mapping[Any, Any] | None = None) -> None:
         if not isinstance(setup, TrafficSetup):
             raise ParameterError(f"setup must be a TrafficSetup; got {type(setup).__name__}")
         self.setup = setup
         self.options = CriterionOptions() if options is None else options
         if not isinstance(self.options, CriterionOptions):
             raise ParameterError(f"options must be CriterionOptions; got {type(self.options).__name__}")
-        self.keys: list[SubsystemKey] = list(dict.fromkeys(keys))
-        self.models = {key: subsystem_model(setup, key) for key in self.keys}
+        if models is not None:
+            self.keys: list[SubsystemKey] = list(models)
+            self.models = dict(models)
+        else:
+            self.keys = list(dict.fromkeys(keys))
+            self.models = {key: subsystem_model(setup, key) for key in self.keys}
         self.abscissae: dict[SubsystemKey, float] = {k: self.models[k].spectral_abscissa for k in self.keys}
         self._internally_stable = np.array([self.abscissae[k] < 0.0 for k in self.keys])
         self.omega = self.options.omega
