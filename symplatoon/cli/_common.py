@@ -114,6 +114,67 @@ def add_flow_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--n-vehicles", type=int, default=1000, metavar="N", help="vehicles in the flow (default: 1000)")
 
 
+def add_driver_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--hdv-spread``, ``--hdv-values``, ``--samples``, ``--seed``: heterogeneous HDV drivers."""
+    parser.add_argument("--hdv-spread", action="append", metavar="NAME=LOW:HIGH",
+                        help="HDV parameter drawn per driver from U[LOW, HIGH] (repeatable; the gains stay "
+                             "designed on the nominal --hdv model)")
+    parser.add_argument("--hdv-values", action="append", metavar="NAME=V1,V2,...",
+                        help="HDV parameter per vehicle, cycled over the string (repeatable; lists of equal length)")
+    parser.add_argument("--samples", type=int, default=256, metavar="S",
+                        help="Monte Carlo samples per sub-system when quadrature is too large (default: 256)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the Monte Carlo samples (default: 0)")
+
+
+def _numbers(text: str, option: str, name: str) -> list[float]:
+    try:
+        values = [float(x) for x in text.split(",")]
+    except ValueError:
+        raise ParameterError(f"{option} {name}: expected numbers; got {text!r}") from None
+    if not all(math.isfinite(v) for v in values):
+        raise ParameterError(f"{option} {name}: expected finite numbers; got {text!r}")
+    return values
+
+
+def drivers_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    """The distributions of ``--hdv-spread NAME=LOW:HIGH`` and ``--hdv-values NAME=V1,V2,...``.
+
+    Examples
+    --------
+    >>> ns = argparse.Namespace(hdv_spread=["alpha=0.5:0.7"], hdv_values=["beta=0.8,1.0"])
+    >>> drivers_from_args(ns)
+    {'alpha': Uniform(low=0.5, high=0.7), 'beta': Fixed(values=(0.8, 1.0))}
+    >>> drivers_from_args(argparse.Namespace(hdv_spread=["alpha=0.7:0.5"], hdv_values=None))
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: --hdv-spread alpha: LOW must be <= HIGH; got 0.7:0.5
+    """
+    from ..drivers import Fixed, Uniform
+
+    table: dict[str, Any] = {}
+    for option, items in (("--hdv-spread", getattr(args, "hdv_spread", None)),
+                          ("--hdv-values", getattr(args, "hdv_values", None))):
+        for item in items or ():
+            name, sep, text = item.partition("=")
+            name = name.strip()
+            if not sep or not name:
+                raise ParameterError(f"{option} expects {'NAME=LOW:HIGH' if option == '--hdv-spread' else 'NAME=V1,V2,...'}; "
+                                     f"got {item!r}")
+            if name in table:
+                raise ParameterError(f"{option} {name}: the parameter is given twice; give it once")
+            if option == "--hdv-values":
+                table[name] = Fixed(tuple(_numbers(text, option, name)))
+                continue
+            low, colon, high = text.partition(":")
+            bounds = _numbers(low, option, name) + _numbers(high, option, name) if colon else []
+            if len(bounds) != 2:
+                raise ParameterError(f"{option} {name}: expected LOW:HIGH; got {text!r}")
+            if bounds[0] > bounds[1]:
+                raise ParameterError(f"{option} {name}: LOW must be <= HIGH; got {text}")
+            table[name] = Uniform(*bounds)
+    return table
+
+
 def add_topology_arguments(parser: argparse.ArgumentParser, *, several: bool = False) -> None:
     """``--topology`` (one, or ``several``), ``--mps``, ``--ahead``, ``--behind`` and ``--cav-law``."""
     from .._validation import MAX_MPS
@@ -211,6 +272,14 @@ def setup_from_args(args: argparse.Namespace, **options: Any) -> TrafficSetup:
     setup = TrafficSetup(hdv=hdv_from_args(args), cav=cav, v_eq=args.v_eq, **{"delays": delays, **options})
     for linearization in ("hdv_linearization", "cav_linearization"):
         getattr(setup, linearization)  # cached: a model without equilibrium fails now, not mid-way
+    distributions = drivers_from_args(args)
+    if distributions:
+        unknown = sorted(set(distributions) - set(setup.hdv.values))
+        if unknown:
+            raise ParameterError(f"--hdv-spread/--hdv-values: the {setup.hdv.name} model has no parameter "
+                                 f"{', '.join(unknown)}; expected one of {sorted(setup.hdv.values)}")
+        setup = setup.with_drivers(distributions, samples=args.samples, seed=args.seed)
+        setup.drivers.linearize(setup.v_eq, setup.drivers.driver_nodes()[0])  # a driver without equilibrium fails now
     return setup
 
 
