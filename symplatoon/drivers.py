@@ -205,6 +205,12 @@ class DriverLinearizations:
     alpha1, alpha2, alpha3, s_eq : ndarray
         As in :class:`~symplatoon.models.base.Linearization`, one entry per driver.
     v_eq : float
+
+    Examples
+    --------
+    >>> from symplatoon.models import ovm
+    >>> VectorLinearizer(ovm()).linearize(15.0, beta=[[0.8, 1.0]]).alpha3.tolist()
+    [[0.8, 1.0]]
     """
 
     alpha1: NDArray[np.float64]
