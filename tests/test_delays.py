@@ -239,13 +239,6 @@ def test_an_hdv_past_its_stability_limit_makes_the_flow_unstable():
     assert "hdv" in result.unstable_subsystems and np.isnan(result.peak_db)
 
 
-def test_the_simulator_refuses_delays_it_cannot_model_yet():
-    from symplatoon.simulation import Simulator
-
-    with pytest.raises(ParameterError, match="no delay buffers yet"):
-        Simulator(Topology.msl(3), TrafficSetup(delays=Delays(hdv=0.5)))
-
-
 # -- critical delay and the command line ----------------------------------------------------------
 
 def test_critical_reaction_time_of_a_pure_hdv_flow_matches_the_closed_form_condition():

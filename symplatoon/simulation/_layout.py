@@ -40,6 +40,7 @@ class BatchLayout:
     platoon_cols: NDArray[np.intp]  #: state-buffer index of every gain entry
     platoon_weights: NDArray[np.float64]  #: -K entries
     platoon_offset: NDArray[np.float64]  #: K [s*, v*] per platoon
+    platoon_own: NDArray[np.bool_]  #: gain entries on the CAV's own two states (delayed by ``actuation``)
     additive: bool  #: the control adds to the HDV law (``cav_law='add'``) instead of replacing it
 
     @property
@@ -73,11 +74,13 @@ def build_layout(decompositions: Sequence[Decomposition], gains: NDArray[np.floa
     offset = (np.bincount(member_platoon, weights=k_gap * s_eq.ravel()[member_gap], minlength=size.size)
               + np.bincount(member_platoon, weights=k_velocity * v_eq, minlength=size.size))
     additive = decompositions[0].topology.additive
+    own = member_gap == cav[member_platoon]
     return BatchLayout(
         n_rows=rows, n_vehicles=n, s_eq=s_eq, cacc_gap=cacc, cacc_velocity=cacc + cacc // n + 1,
         platoon_gap=cav, platoon_rows=np.concatenate([member_platoon, member_platoon]),
         platoon_cols=np.concatenate([member_gap, member_velocity]),
-        platoon_weights=-np.concatenate([k_gap, k_velocity]), platoon_offset=offset, additive=additive)
+        platoon_weights=-np.concatenate([k_gap, k_velocity]), platoon_offset=offset,
+        platoon_own=np.concatenate([own, own]), additive=additive)
 
 
 def initial_positions(layout: BatchLayout) -> NDArray[np.float64]:
@@ -106,6 +109,7 @@ class RowTables:
     index: NDArray[np.intp]  #: (E,) index into the row state z
     weight: NDArray[np.float64]  #: (E,) -K entries
     offset: NDArray[np.float64]  #: (P,) K [s*, v*]
+    own: NDArray[np.bool_]  #: (E,) entries on the CAV's own states (delayed by ``actuation``)
     y0: NDArray[np.float64]  #: (B, N + 1) initial y_i = x_i + i L
 
 
@@ -131,4 +135,4 @@ def row_tables(layout: BatchLayout) -> RowTables:
     start = np.concatenate([[0], np.cumsum(np.bincount(layout.platoon_rows, minlength=layout.n_platoons))])
     return RowTables(kind=kind.reshape(rows, n), platoon=platoon.reshape(rows, n), start=start.astype(np.intp),
                      index=index.astype(np.intp), weight=np.array(layout.platoon_weights[order], dtype=float),
-                     offset=np.array(layout.platoon_offset, dtype=float), y0=initial_positions(layout))
+                     offset=np.array(layout.platoon_offset, dtype=float), own=np.array(layout.platoon_own[order]), y0=initial_positions(layout))

@@ -24,6 +24,7 @@ and each law's callback (a fraction of a second).
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from functools import lru_cache
 from typing import Any
 
@@ -215,23 +216,56 @@ def _advance(b, y, z, ds, dev, square, accel, head, dt, v_eq, vmax, vmin):  # ty
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _accelerations(b, hdv, cav, kind, platoon, start, index, weight, offset, additive, z, ds, low, high, out):  # type: ignore[no-untyped-def]
-    """Clipped accelerations of row ``b`` from its current gaps, ds and velocities.
+def _delayed_rows(b, k, z, hist, zd, dsd, back, frac):  # type: ignore[no-untyped-def]
+    """Store sample ``k`` of row ``b`` in its ring buffer and read the delayed rows ``zd[b, c]`` and their ds.
 
-    The HDV law is evaluated for the whole row first (one vectorised call, into ``out``);
-    each vehicle then takes it, the CACC law or its platoon feedback.
+    Delay ``c`` reads ``(1 - f) z_{k-m} + f z_{k-m-1}`` (``m = back[c]``, ``f = frac[c]``; the sample
+    itself when ``f = 0``), as :class:`~symplatoon.simulation._history.DelayHistory` does; sample 0
+    fills every slot (the history before t = 0).
     """
-    n = ds.shape[1]
-    hdv(_data(z[b]), _data(ds[b]), _data(z[b, n + 1:]), _data(out[b]), n)
+    depth = hist.shape[1]
+    n = dsd.shape[2]
+    width = z.shape[1]
+    for slot in range(depth if k == 0 else 1):
+        here = slot if k == 0 else k % depth
+        for q in range(width):
+            hist[b, here, q] = z[b, q]
+    for c in range(back.size):
+        m, f = back[c], frac[c]
+        first = max(k - m, 0) % depth
+        if f == 0.0:
+            for q in range(width):
+                zd[b, c, q] = hist[b, first, q]
+        else:
+            second = max(k - m - 1, 0) % depth
+            for q in range(width):
+                zd[b, c, q] = (1.0 - f) * hist[b, first, q] + f * hist[b, second, q]
+        for j in range(n):
+            dsd[b, c, j] = zd[b, c, n + j] - zd[b, c, n + j + 1]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _accelerations(b, hdv, cav, kind, platoon, start, index, weight, offset, own, additive, zh, dsh, zc, dsc, zs, za,  # type: ignore[no-untyped-def]
+                   low, high, out):
+    """Clipped accelerations of row ``b`` from the rows the laws read.
+
+    ``zh``/``dsh`` (the HDV law), ``zc``/``dsc`` (CACC), ``zs`` (a platoon CAV's feedback on the
+    other members) and ``za`` (on its own two states) are row states ``[s, v]`` and their ds:
+    the current ones without delays, the delayed ones otherwise. The HDV law is evaluated for
+    the whole row first (one vectorised call, into ``out``); each vehicle then takes it, the
+    CACC law or its platoon feedback.
+    """
+    n = dsh.shape[0]
+    hdv(_data(zh), _data(dsh), _data(zh[n + 1:]), _data(out[b]), n)
     for j in range(n):
         role = kind[b, j]
         if role == CACC:
-            a = cav(z[b, j], ds[b, j], z[b, n + 1 + j])
+            a = cav(zc[j], dsc[j], zc[n + 1 + j])
         elif role == PLATOON:
             c = platoon[b, j]
             a = 0.0
             for e in range(start[c], start[c + 1]):
-                a += z[b, index[e]] * weight[e]
+                a += (za[index[e]] if own[e] else zs[index[e]]) * weight[e]
             a = a + offset[c]
             if additive:
                 a = a + out[b, j]
@@ -245,9 +279,9 @@ def _accelerations(b, hdv, cav, kind, platoon, start, index, weight, offset, add
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _run_row(b, hdv, cav, kind, platoon, start, index, weight, offset, additive, y, z, ds, dev, square, accel,  # type: ignore[no-untyped-def]
+def _run_row(b, hdv, cav, kind, platoon, start, index, weight, offset, own, additive, y, z, ds, dev, square, accel,  # type: ignore[no-untyped-def]
              head, dt, low, high, v_eq, sumsq, sumabs, samples, vmax, vmin, min_gap, min_headway, status,
-             stop_vehicle, stop_step):
+             stop_vehicle, stop_step, delayed, hist, zd, dsd, back, frac):
     """All steps of realisation ``b``, in the order of the numpy engine's ``_run_block``."""
     n = kind.shape[1]
     steps = head.size - 1
@@ -272,34 +306,47 @@ def _run_row(b, hdv, cav, kind, platoon, start, index, weight, offset, additive,
             return
         if k == steps:
             return
-        _accelerations(b, hdv, cav, kind, platoon, start, index, weight, offset, additive, z, ds, low, high, accel)
+        if delayed:
+            _delayed_rows(b, k, z, hist, zd, dsd, back, frac)
+            _accelerations(b, hdv, cav, kind, platoon, start, index, weight, offset, own, additive, zd[b, 0], dsd[b, 0],
+                           zd[b, 1], dsd[b, 1], zd[b, 1], zd[b, 2], low, high, accel)
+        else:
+            _accelerations(b, hdv, cav, kind, platoon, start, index, weight, offset, own, additive, z[b], ds[b], z[b],
+                           ds[b], z[b], z[b], low, high, accel)
         total, squares, gap, headway = _advance(b, y, z, ds, dev, square, accel, head[k + 1], dt, v_eq, vmax, vmin)
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _run_serial(hdv, cav, kind, platoon, start, index, weight, offset, additive, y, z, head, dt, low, high, v_eq,  # type: ignore[no-untyped-def]
-                sumsq, sumabs, samples, vmax, vmin, min_gap, min_headway, status, stop_vehicle, stop_step):
+def _run_serial(hdv, cav, kind, platoon, start, index, weight, offset, own, additive, y, z, head, dt, low, high, v_eq,  # type: ignore[no-untyped-def]
+                sumsq, sumabs, samples, vmax, vmin, min_gap, min_headway, status, stop_vehicle, stop_step, delayed,
+                hist, zd, dsd, back, frac):
     ds, dev, square, accel = np.empty(kind.shape), np.empty(kind.shape), np.empty(kind.shape), np.empty(kind.shape)
     for b in range(kind.shape[0]):
-        _run_row(b, hdv, cav, kind, platoon, start, index, weight, offset, additive, y, z, ds, dev, square, accel,
+        _run_row(b, hdv, cav, kind, platoon, start, index, weight, offset, own, additive, y, z, ds, dev, square, accel,
                  head, dt, low, high, v_eq, sumsq, sumabs, samples, vmax, vmin, min_gap, min_headway, status,
-                 stop_vehicle, stop_step)
+                 stop_vehicle, stop_step, delayed, hist, zd, dsd, back, frac)
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def _run_parallel(hdv, cav, kind, platoon, start, index, weight, offset, additive, y, z, head, dt, low, high, v_eq,  # type: ignore[no-untyped-def]
-                  sumsq, sumabs, samples, vmax, vmin, min_gap, min_headway, status, stop_vehicle, stop_step):
+def _run_parallel(hdv, cav, kind, platoon, start, index, weight, offset, own, additive, y, z, head, dt, low, high,  # type: ignore[no-untyped-def]
+                  v_eq, sumsq, sumabs, samples, vmax, vmin, min_gap, min_headway, status, stop_vehicle, stop_step,
+                  delayed, hist, zd, dsd, back, frac):
     ds, dev, square, accel = np.empty(kind.shape), np.empty(kind.shape), np.empty(kind.shape), np.empty(kind.shape)
     for b in prange(kind.shape[0]):
-        _run_row(b, hdv, cav, kind, platoon, start, index, weight, offset, additive, y, z, ds, dev, square, accel,
+        _run_row(b, hdv, cav, kind, platoon, start, index, weight, offset, own, additive, y, z, ds, dev, square, accel,
                  head, dt, low, high, v_eq, sumsq, sumabs, samples, vmax, vmin, min_gap, min_headway, status,
-                 stop_vehicle, stop_step)
+                 stop_vehicle, stop_step, delayed, hist, zd, dsd, back, frac)
 
 
 def run_euler(hdv: Any, cav: Any, tables: RowTables, additive: bool, head: NDArray[np.float64], dt: float,
-              bounds: tuple[float, float], v_eq: float,
-              threads: int) -> tuple[MetricAccumulator, NDArray[np.int8], NDArray[np.int64], NDArray[np.int64]]:
+              bounds: tuple[float, float], v_eq: float, threads: int,
+              delays: tuple[Sequence[int], Sequence[float], int] | None = None,
+              ) -> tuple[MetricAccumulator, NDArray[np.int8], NDArray[np.int64], NDArray[np.int64]]:
     """Simulate every row of ``tables``; returns the accumulator, status, stop vehicle and stop step (-1: none).
+
+    ``delays``: None (no delays), or the sample shifts ``m`` and fractions ``f`` of the HDV,
+    CAV and actuation delays (:class:`~symplatoon.simulation._history.Tap`) and the ring-buffer
+    depth; each row then keeps ``depth`` samples of its state.
 
     ``hdv`` is a :func:`~symplatoon.simulation._row_law.row_law`, ``cav`` a :func:`callback`;
     ``head`` holds the head velocity at the samples ``0..K``. ``threads = 1`` runs a serial loop (numba starts no thread pool); more
@@ -314,10 +361,17 @@ def run_euler(hdv: Any, cav: Any, tables: RowTables, additive: bool, head: NDArr
     status = np.zeros(rows, dtype=np.int8)
     stop_vehicle = np.full(rows, -1, dtype=np.int64)
     stop_step = np.full(rows, -1, dtype=np.int64)
+    if delays is None:
+        back, frac, hist, zd, dsd = np.zeros(0, np.int64), np.zeros(0), np.empty((0, 1, 0)), np.empty((0, 0, 0)), \
+            np.empty((0, 0, 0))
+    else:
+        back, frac = np.asarray(delays[0], dtype=np.int64), np.asarray(delays[1], dtype=float)
+        hist = np.empty((rows, delays[2], 2 * n + 1))
+        zd, dsd = np.empty((rows, back.size, 2 * n + 1)), np.empty((rows, back.size, n))
     arguments = (hdv, cav, tables.kind, tables.platoon, tables.start, tables.index, tables.weight, tables.offset,
-                 additive, y, z, np.ascontiguousarray(head, dtype=float), float(dt), float(bounds[0]),
+                 tables.own, additive, y, z, np.ascontiguousarray(head, dtype=float), float(dt), float(bounds[0]),
                  float(bounds[1]), float(v_eq), acc.sumsq, acc.sumabs, acc.samples, acc.vmax, acc.vmin, acc.min_gap,
-                 acc.min_headway, status, stop_vehicle, stop_step)
+                 acc.min_headway, status, stop_vehicle, stop_step, delays is not None, hist, zd, dsd, back, frac)
     threads = min(threads, numba.config.NUMBA_NUM_THREADS, rows)
     if threads <= 1:  # no thread pool at all: a later fork (process pools) stays safe
         _run_serial(*arguments)

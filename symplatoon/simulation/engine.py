@@ -18,6 +18,20 @@ Accelerations are clipped to ``acceleration_bounds`` and velocities kept ``>= 0`
 ``v_0`` sampled from its profile); ``"rk4"`` is the classical Runge-Kutta scheme on
 ``(x, v)`` with the head's velocity sampled at the stage times.
 
+**Delays.** The setup's :class:`~symplatoon.setup.Delays` act as in the linear analysis
+(:mod:`symplatoon.delays`): an HDV's law reads its own gap and velocity and its predecessor's
+velocity ``tau`` seconds old (the nonlinear law at the delayed ``(s, ds, v)``); an
+independent CAV's CACC law the same with ``sigma``; a platoon CAV's ``u = -K x`` reads the other
+members' states ``sigma`` old and its own two states ``actuation`` old, and under ``"add"`` its
+HDV part is delayed by ``tau``. Kinematics are undelayed. Each block keeps a ring buffer of its
+gaps and velocities (:mod:`~symplatoon.simulation._history`); a delay that is a multiple of
+``dt`` reads a stored sample exactly, any other is interpolated linearly between the two
+samples around it (``delay_sampling="exact"`` refuses such a delay). RK4's stages at
+``t_k + dt/2`` and ``t_k + dt`` read interpolated values too (between samples, or between the
+last sample and the stage state when the delay is shorter than the stage offset), so RK4 with
+delays is a second-order scheme. Before t = 0 the history is sample 0, the equilibrium. With
+all delays zero the delay-free code runs, bit for bit.
+
 **Batches.** ``B`` realisations advance together as ``(B, N)`` arrays, in blocks of about
 ``block_elements`` vehicles (cache-sized) that may run on several threads; the metrics are
 accumulated while stepping, full trajectories are kept only when ``record=True``.
@@ -50,6 +64,7 @@ from ..errors import ModelError, ParameterError
 from ..composition import Decomposition, decompose, random_placement
 from ..setup import TrafficSetup
 from ..topology import Topology
+from ._history import DelayHistory, Tap, tap
 from ._layout import BatchLayout, build_layout, initial_positions, row_tables
 from .metrics import METRIC_NAMES, MetricAccumulator
 from .scenarios import HeadProfile, PaperPerturbation
@@ -114,6 +129,12 @@ class SimulationConfig:
         ``"numba"``: the fused jitted loop (needs numba, ``integrator="euler"``,
         ``record=False``; ``threads`` caps its threads); ``"numpy"``: the reference engine;
         ``"auto"``: numba when it is installed, these hold and the models compile, else numpy.
+    delay_sampling : {"interpolate", "exact"}
+        How the setup's delays read the history: ``"interpolate"`` (default) reads a delay that
+        is a multiple of ``dt`` exactly and interpolates any other linearly between samples;
+        ``"exact"`` refuses (a ``ParameterError`` when the simulator is built) a delay that
+        ``dt`` does not divide, and RK4 with positive delays (its half-step stages fall between
+        samples). The default accepts every delay, and is exact whenever exactness is possible.
 
     Examples
     --------
@@ -131,6 +152,7 @@ class SimulationConfig:
     threads: int = 1
     block_elements: int = 20000
     backend: Literal["auto", "numpy", "numba"] = "auto"
+    delay_sampling: Literal["interpolate", "exact"] = "interpolate"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "dt", real("dt", self.dt, low=0.0, low_open=True))
@@ -154,6 +176,8 @@ class SimulationConfig:
         if self.backend == "numba" and (self.integrator != "euler" or self.record):
             raise ParameterError("backend 'numba' runs integrator='euler' with record=False; got "
                                  f"integrator={self.integrator!r}, record={self.record!r} (use 'numpy' or 'auto')")
+        if self.delay_sampling not in ("interpolate", "exact"):
+            raise ParameterError(f"delay_sampling must be 'interpolate' or 'exact'; got {self.delay_sampling!r}")
 
     @property
     def n_steps(self) -> int:
@@ -287,6 +311,7 @@ class _Block:
         self.length = length
         self.v[:] = v_eq
         self.y = initial_positions(layout)  # y_i = x_i + i L, so y_{i-1} - y_i is the gap
+        self.history: DelayHistory | None = None  # created at sample 0 when the setup has delays
 
     @property
     def s(self) -> NDArray[np.float64]:
@@ -329,11 +354,11 @@ class Simulator:
         self.config = SimulationConfig() if config is None else config
         if not isinstance(self.setup, TrafficSetup):
             raise ParameterError(f"setup must be a TrafficSetup; got {type(self.setup).__name__}")
-        if self.setup.delays.any:
-            raise ParameterError(f"setup.delays: the simulator has no delay buffers yet, it needs zero delays; "
-                                 f"got {self.setup.delays}")
         if not isinstance(self.config, SimulationConfig):
             raise ParameterError(f"config must be a SimulationConfig; got {type(self.config).__name__}")
+        #: Per RK4 stage (one stage for Euler): the taps of the "hdv", "cav" and "actuation" delays; None without delays.
+        self._taps = self._delay_taps()
+        self._depth = 0 if self._taps is None else 2 + max(t.back for taps in self._taps for t in taps.values())
         self.v_eq = self.setup.v_eq
         self._hdv = self.setup.hdv.acceleration_function()
         self._cav = self.setup.cav.acceleration_function()
@@ -345,6 +370,18 @@ class Simulator:
         self._compiled = self._compile_laws()
         #: The backend that runs: "numba" or "numpy" (``config.backend`` resolved).
         self.backend: Literal["numpy", "numba"] = "numpy" if self._compiled is None else "numba"
+
+    def _delay_taps(self) -> tuple[dict[str, Tap], ...] | None:
+        delays, cfg = self.setup.delays, self.config
+        if not delays.any:
+            return None
+        if cfg.delay_sampling == "exact" and cfg.integrator == "rk4":
+            raise ParameterError("delay_sampling='exact' reads stored samples only, and RK4's half-step stages fall "
+                                 f"between samples; with setup.delays = {delays} use integrator='euler' or "
+                                 "delay_sampling='interpolate'")
+        stages = (0.0, 0.5, 1.0) if cfg.integrator == "rk4" else (0.0,)
+        return tuple({name: tap(name, value, cfg.dt, cfg.delay_sampling, stage)
+                      for name, value in delays.to_dict().items()} for stage in stages)
 
     def _compile_laws(self) -> tuple[Any, Any] | None:
         """The models' numba callbacks when the numba backend is chosen, else None."""
@@ -401,25 +438,58 @@ class Simulator:
 
     # -- dynamics -----------------------------------------------------------------------------
     def _acceleration(self, block: _Block, s: NDArray[np.float64], ds: NDArray[np.float64],
-                      v: NDArray[np.float64], out: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Clipped accelerations ``(B, N)`` of the followers; ``v`` is ``(B, N + 1)``."""
+                      v: NDArray[np.float64], out: NDArray[np.float64], stage: int = 0) -> NDArray[np.float64]:
+        """Clipped accelerations ``(B, N)`` of the followers at the state ``(s, ds, v)`` (``v`` is ``(B, N + 1)``)
+        of RK4 stage ``stage`` (0 for Euler); with delays the laws read the block's history."""
         layout = block.layout
         low, high = self.config.acceleration_bounds
-        hdv = self._hdv(s, ds, v[:, 1:])
+        if block.history is None:
+            hdv_in = cav_in = (s, ds, v)
+            state = block.state if v is block.v else np.concatenate([s.reshape(-1), v.reshape(-1)])
+            platoon_values = state[layout.platoon_cols] if layout.n_platoons else None
+        else:
+            hdv_in, cav_in, platoon_values = self._delayed_inputs(block, s, v, stage)
+        hdv = self._hdv(hdv_in[0], hdv_in[1], hdv_in[2][:, 1:])
         np.clip(hdv, low, high, out=out)
         flat = out.reshape(-1)
         if layout.cacc_gap.size:
             idx = layout.cacc_gap
-            cacc = self._cav(s.reshape(-1)[idx], ds.reshape(-1)[idx], v.reshape(-1)[layout.cacc_velocity])
+            cs, cds, cv = cav_in
+            cacc = self._cav(cs.reshape(-1)[idx], cds.reshape(-1)[idx], cv.reshape(-1)[layout.cacc_velocity])
             flat[idx] = np.clip(cacc, low, high)
         if layout.n_platoons:
-            state = block.state if v is block.v else np.concatenate([s.reshape(-1), v.reshape(-1)])
-            u = np.bincount(layout.platoon_rows, weights=state[layout.platoon_cols] * layout.platoon_weights,
+            u = np.bincount(layout.platoon_rows, weights=platoon_values * layout.platoon_weights,
                             minlength=layout.n_platoons) + layout.platoon_offset
             if layout.additive:
                 u += hdv.reshape(-1)[layout.platoon_gap]
             flat[layout.platoon_gap] = np.clip(u, low, high)
         return out
+
+    def _delayed_inputs(self, block: _Block, s: NDArray[np.float64], v: NDArray[np.float64],
+                        stage: int) -> tuple[Any, Any, NDArray[np.float64] | None]:
+        """``(s, ds, v)`` read by the HDV law (tau) and the CACC law (sigma), and the platoon feedback's
+        gathered states (sigma for the other members, actuation for the CAV's own)."""
+        assert self._taps is not None and block.history is not None
+        taps, layout = self._taps[stage], block.layout
+        read: dict[Tap, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
+
+        def delayed(name: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+            key = taps[name]
+            if key not in read:
+                read[key] = block.history.read(key, s, v)  # type: ignore[union-attr]
+            return read[key]
+
+        def with_ds(name: str) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+            s_, v_ = delayed(name)
+            return s_, v_[:, :-1] - v_[:, 1:], v_
+
+        platoon_values = None
+        if layout.n_platoons:
+            cols, own = layout.platoon_cols, layout.platoon_own
+            platoon_values = np.concatenate([x.reshape(-1) for x in delayed("cav")])[cols]
+            if taps["actuation"] != taps["cav"]:
+                platoon_values[own] = np.concatenate([x.reshape(-1) for x in delayed("actuation")])[cols[own]]
+        return with_ds("hdv"), with_ds("cav") if layout.cacc_gap.size else None, platoon_values
 
     def _euler_step(self, block: _Block, head_next: float, accel: NDArray[np.float64],
                     scratch: NDArray[np.float64]) -> None:
@@ -437,8 +507,8 @@ class Simulator:
         dt = self.config.dt
         y0, v0 = block.y.copy(), block.v.copy()
 
-        def slope(y: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
-            return self._acceleration(block, y[:, :-1] - y[:, 1:], v[:, :-1] - v[:, 1:], v, accel).copy()
+        def slope(y: NDArray[np.float64], v: NDArray[np.float64], stage: int) -> NDArray[np.float64]:
+            return self._acceleration(block, y[:, :-1] - y[:, 1:], v[:, :-1] - v[:, 1:], v, accel, stage).copy()
 
         def stage(weight: float, dy: NDArray[np.float64], dv: NDArray[np.float64],
                   v_head: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -447,13 +517,13 @@ class Simulator:
             v[:, 0] = v_head
             return y0 + weight * dt * dy, v
 
-        dv1 = slope(y0, v0)
+        dv1 = slope(y0, v0, 0)
         y2, v2 = stage(0.5, v0, dv1, head_half)
-        dv2 = slope(y2, v2)
+        dv2 = slope(y2, v2, 1)
         y3, v3 = stage(0.5, v2, dv2, head_half)
-        dv3 = slope(y3, v3)
+        dv3 = slope(y3, v3, 1)
         y4, v4 = stage(1.0, v3, dv3, head_next)
-        dv4 = slope(y4, v4)
+        dv4 = slope(y4, v4, 2)
         block.y[:] = y0 + dt / 6.0 * (v0 + 2.0 * v2 + 2.0 * v3 + v4)
         block.v[:, 1:] = np.maximum(v0[:, 1:] + dt / 6.0 * (dv1 + 2.0 * dv2 + 2.0 * dv3 + dv4), 0.0)
         block.v[:, 0] = head_next
@@ -498,8 +568,12 @@ class Simulator:
 
         cfg = self.config
         layout = self._layout(decompositions)
+        delays = None
+        if self._taps is not None:
+            taps = [self._taps[0][name] for name in ("hdv", "cav", "actuation")]
+            delays = ([t.back for t in taps], [t.fraction for t in taps], self._depth)
         acc, status, vehicle, step = _numba.run_euler(*laws, row_tables(layout), layout.additive, head, cfg.dt,
-                                                      cfg.acceleration_bounds, self.v_eq, cfg.threads)
+                                                      cfg.acceleration_bounds, self.v_eq, cfg.threads, delays)
         stopped = step >= 0
         out.status[:] = status
         out.stop_vehicle[stopped] = vehicle[stopped]
@@ -522,6 +596,11 @@ class Simulator:
             block = self._check(block, k, out, gaps=True)
             if block is None:
                 return
+            if self._taps is not None:
+                if block.history is None:
+                    block.history = DelayHistory(self._depth, block.s, block.v)
+                else:
+                    block.history.push(block.s, block.v)
             if accel.shape != block.ds.shape:
                 accel, scratch = np.empty_like(block.ds), np.empty_like(block.y)
             if cfg.integrator == "euler":
@@ -564,6 +643,7 @@ class Simulator:
         new.y[:] = block.y[keep]
         new.state[:] = np.concatenate([block.s[keep].ravel(), block.v[keep].ravel()])
         new.ds[:] = block.ds[keep]
+        new.history = None if block.history is None else block.history.subset(keep)
         block.acc.subset(keep)
         new.acc = block.acc
         return new

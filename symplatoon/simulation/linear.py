@@ -23,6 +23,8 @@ discretisation, not a simulator error: the discrete prediction matches the defau
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -31,7 +33,8 @@ from ..errors import ParameterError
 from ..composition import Decomposition
 from ..setup import TrafficSetup
 
-__all__ = ["semi_implicit_euler_response", "discrete_string_response", "predicted_amplification"]
+__all__ = ["delayed_euler_response", "discrete_string_response", "linear_euler_trajectories", "predicted_amplification",
+           "semi_implicit_euler_response"]
 
 
 def semi_implicit_euler_response(A: ArrayLike, H: ArrayLike, C: ArrayLike, omega: ArrayLike,
@@ -49,20 +52,140 @@ def semi_implicit_euler_response(A: ArrayLike, H: ArrayLike, C: ArrayLike, omega
     >>> bool(np.allclose(g, frequency_response(A, H, C, [0.0, 0.3]), rtol=1e-5))
     True
     """
-    A = np.asarray(A, dtype=float)
-    n = A.shape[0]
-    if A.shape != (n, n) or n % 2:
-        raise ParameterError(f"A must be square with an even number of states; got shape {A.shape}")
-    H = np.asarray(H, dtype=float).reshape(n)
+    return delayed_euler_response([(0.0, A, H)], C, omega, dt)
+
+
+def _shift(delay: float, dt: float) -> tuple[int, float]:
+    """``delay / dt = m + f``: the delayed sample ``k - m`` weighted ``1 - f`` and ``k - m - 1`` weighted ``f``."""
+    steps = delay / dt
+    if abs(steps - round(steps)) <= 1e-9 * max(1.0, steps):
+        return int(round(steps)), 0.0
+    m = int(np.floor(steps))
+    return m, steps - m
+
+
+def delayed_euler_response(terms: Sequence[tuple[float, ArrayLike, ArrayLike]], C: ArrayLike, omega: ArrayLike,
+                           dt: float) -> NDArray[np.complex128]:
+    """Frequency response of ``dx/dt = sum_k A_k x(t - tau_k) + H_k u(t - tau_k)`` under semi-implicit Euler.
+
+    The delays are sample shifts: ``e^{-s tau}`` becomes ``z^-m ((1 - f) + f z^-1)`` with
+    ``tau / dt = m + f`` (a pure shift ``z^-m`` when ``dt`` divides ``tau``; otherwise the
+    linear interpolation between samples that the simulator uses). The kinematic (gap) rows,
+    undelayed, use the new velocities as in :func:`semi_implicit_euler_response`.
+
+    Examples
+    --------
+    A delay of three steps is the factor ``z^-3`` on the law's rows; at ``omega = 0`` the DC gain stays 1:
+
+    >>> from symplatoon.delays import DelayedStateSpace
+    >>> from symplatoon.models import ovm
+    >>> G = DelayedStateSpace.car_following(ovm().linearize(15.0), 0.3)
+    >>> g = delayed_euler_response(G.terms, G.C, [0.0, 0.3], 0.1)
+    >>> round(float(abs(g[0])), 12), bool(abs(delayed_euler_response(G.terms, G.C, [0.3], 1e-4)[0]
+    ...                                       - G.frequency_response([0.3])[0]) < 1e-3)
+    (1.0, True)
+    """
+    terms = [(real("delay", d, low=0.0), np.asarray(A, dtype=float), np.asarray(H, dtype=float)) for d, A, H in terms]
+    n = terms[0][1].shape[0]
+    if n % 2 or any(A.shape != (n, n) for _, A, _ in terms):
+        raise ParameterError(f"every A_k must be square with an even number of states; got "
+                             f"{[A.shape for _, A, _ in terms]}")
     C = np.asarray(C, dtype=float).reshape(n)
     dt = real("dt", dt, low=0.0, low_open=True)
     omega = np.atleast_1d(np.asarray(omega, dtype=float))
     z = np.exp(1j * omega * dt)[:, None, None]
     gap_rows = (np.arange(n) % 2 == 0)
     scaled = gap_rows[:, None] & ~gap_rows[None, :]
-    pencil = (z - 1.0) * np.eye(n) - dt * np.where(scaled, z * A, A)
-    rhs = dt * np.where(gap_rows, z[:, :, 0] * H, H)[:, :, None]
+    pencil = (z - 1.0) * np.eye(n)
+    rhs = np.zeros((omega.size, n, 1), dtype=complex)
+    for delay, A, H in terms:
+        m, f = _shift(delay, dt)
+        factor = z ** -m * ((1.0 - f) + f / z) if delay else 1.0
+        pencil = pencil - dt * factor * np.where(scaled, z * A, A)
+        rhs = rhs + dt * factor * np.where(gap_rows, z[:, :, 0] * H.reshape(n), H.reshape(n))[:, :, None]
     return np.linalg.solve(pencil, rhs)[:, :, 0] @ C
+
+
+def _model_terms(model: object) -> tuple[list[tuple[float, NDArray[np.float64], NDArray[np.float64]]], NDArray[np.float64]]:
+    """``(terms, C)`` of a sub-system model, delayed or not."""
+    terms = getattr(model, "terms", None)
+    if terms is None:
+        terms = [(0.0, model.A, model.H)]  # type: ignore[attr-defined]
+    return [(d, np.asarray(A, dtype=float), np.asarray(H, dtype=float).reshape(-1)) for d, A, H in terms], \
+        np.asarray(model.C, dtype=float).reshape(-1)  # type: ignore[attr-defined]
+
+
+def _delayed(history: NDArray[np.float64], k: int, m: int, f: float) -> NDArray[np.float64]:
+    """``(1 - f) x_{k-m} + f x_{k-m-1}`` of a history indexed from sample 0 (zero before it)."""
+    def sample(j: int) -> NDArray[np.float64]:
+        return history[j] if j >= 0 else np.zeros_like(history[0])
+
+    return sample(k - m) if not f else (1.0 - f) * sample(k - m) + f * sample(k - m - 1)
+
+
+def linear_euler_trajectories(decomposition: Decomposition, head_deviation: ArrayLike, dt: float,
+                              setup: TrafficSetup | None = None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Gap and velocity deviations of the linearized (delayed) string under semi-implicit Euler, step by step.
+
+    A time-domain recursion independent of the simulator: each sub-system of the realisation
+    (front to back, :meth:`~symplatoon.composition.Decomposition.subsystems`) is the linear model
+    of the linear branch (:func:`symplatoon.spectra.subsystem_model`, delayed when the setup has
+    delays), driven by the velocity deviation of the vehicle ahead of it, with
+    ``v_{k+1} = v_k + dt sum_j (A_j x + H_j u)(k - tau_j / dt)`` on the velocity rows (a delay
+    between samples interpolated linearly), then the undelayed gap rows from the new velocities.
+    Zero deviation before t = 0.
+
+    Parameters
+    ----------
+    decomposition : Decomposition
+    head_deviation : array_like, shape (K + 1,)
+        ``v_0(t_k) - v*`` of the head vehicle.
+    dt : float
+    setup : TrafficSetup, optional
+
+    Returns
+    -------
+    gaps : ndarray, shape (K + 1, N)
+        ``s_i - s*`` of the followers.
+    velocities : ndarray, shape (K + 1, N + 1)
+        ``v_i - v*``, head in column 0.
+
+    Examples
+    --------
+    A step of 1 cm/s of the head reaches the last of three HDVs, which ends 1 cm/s faster:
+
+    >>> from symplatoon import Topology, decompose
+    >>> gaps, velocities = linear_euler_trajectories(decompose([0, 0, 0], Topology.cacc()), np.full(3001, 0.01), 0.1)
+    >>> velocities.shape, round(float(velocities[-1, -1]), 6)
+    ((3001, 4), 0.01)
+    """
+    from ..spectra import subsystem_model  # the linear branch, imported only when a prediction is asked for
+
+    setup = TrafficSetup() if setup is None else setup
+    dt = real("dt", dt, low=0.0, low_open=True)
+    u = np.asarray(head_deviation, dtype=float)
+    if u.ndim != 1 or u.size < 1:
+        raise ParameterError(f"head_deviation must have shape (K + 1,); got {u.shape}")
+    samples = u.size
+    gaps, velocities = [], [u]
+    for _, key in decomposition.subsystems():
+        terms, C = _model_terms(subsystem_model(setup, key))
+        n = C.size
+        velocity = np.arange(n) % 2 == 1
+        kinematics = sum(A for _, A, _ in terms)[~velocity], sum(H for _, _, H in terms)[~velocity]
+        shifts = [_shift(d, dt) for d, _, _ in terms]
+        x = np.zeros((samples, n))
+        for k in range(samples - 1):
+            rate = np.zeros(n)
+            for (_, A, H), (m, f) in zip(terms, shifts):
+                rate += A @ _delayed(x, k, m, f) + H * _delayed(u, k, m, f)
+            x[k + 1, velocity] = x[k, velocity] + dt * rate[velocity]
+            moved = np.where(velocity, x[k + 1], x[k])  # gap rows read the new velocities
+            x[k + 1, ~velocity] = x[k, ~velocity] + dt * (kinematics[0] @ moved + kinematics[1] * u[k + 1])
+        gaps.append(x[:, ~velocity])
+        velocities.append(x[:, velocity])
+        u = x @ C
+    return np.concatenate(gaps, axis=1), np.column_stack(velocities)
 
 
 def discrete_string_response(decomposition: Decomposition, omega: ArrayLike, dt: float,
@@ -83,8 +206,8 @@ def discrete_string_response(decomposition: Decomposition, omega: ArrayLike, dt:
     response = np.ones(np.atleast_1d(omega).size, dtype=complex)
     for key, count in decomposition.counts().items():
         if count:
-            model = subsystem_model(setup, key)
-            response *= semi_implicit_euler_response(model.A, model.H, model.C, omega, dt) ** count
+            terms, C = _model_terms(subsystem_model(setup, key))
+            response *= delayed_euler_response(terms, C, omega, dt) ** count
     return response
 
 
