@@ -37,7 +37,10 @@ from .topology import TOPOLOGY_COLUMNS, Topology
 __all__ = ["SweepSpec", "RunTask", "COLUMNS", "run_tasks", "run_sweep", "read_rows"]
 
 #: The inputs every run of a sweep shares, as CSV columns.
-SETTINGS = ("n_vehicles", "duration", "dt", "integrator", "hdv", "hdv_params", "cav_params", "v_eq")
+SETTINGS = ("n_vehicles", "duration", "dt", "integrator", "hdv", "hdv_params", "cav_params", "v_eq", "hdv_delay",
+            "cav_delay", "actuation_delay")
+#: The delay settings, absent from the tables of older versions.
+_DELAY_SETTINGS = ("hdv_delay", "cav_delay", "actuation_delay")
 #: Columns of the sweep CSV, inputs first: the topology, the grid point, the settings, then the results.
 COLUMNS = (*TOPOLOGY_COLUMNS, "penetration", "seed", *SETTINGS, "cavs", "sd", "mad", "sd_normalized",
            "mad_normalized", "amplification", "min_gap", "min_time_headway", "collision", "status", "stop_time",
@@ -59,7 +62,7 @@ class RunTask:
     >>> task.ahead, task.behind, task.cav_law, task.penetration, task.seeds
     (0, 3, 'add', 0.2, (0, 1))
     >>> task.keys()[0]  # the CSV key of the first run: the inputs, formatted as in the file
-    ('MSL', '0', '3', 'add', '4', '0.2', '0', '10', '150.0', '0.1', 'euler', 'ovm', '{}', '{}', '15.0')
+    ('MSL', '0', '3', 'add', '4', '0.2', '0', '10', '150.0', '0.1', 'euler', 'ovm', '{}', '{}', '15.0', '0.0', '0.0', '0.0')
     >>> pickle.loads(pickle.dumps(task)) == task
     True
     """
@@ -77,6 +80,10 @@ class RunTask:
     hdv_params: tuple[tuple[str, float], ...]
     cav_params: tuple[tuple[str, float], ...]
     v_eq: float
+    hdv_delay: float = 0.0
+    cav_delay: float = 0.0
+    actuation_delay: float = 0.0
+    delay_sampling: str = "interpolate"
 
     @property
     def topology(self) -> Topology:
@@ -91,7 +98,8 @@ class RunTask:
         return {**self.topology.to_dict(), "penetration": self.penetration, "n_vehicles": self.n_vehicles,
                 "duration": self.duration, "dt": self.dt, "integrator": self.integrator, "hdv": self.hdv,
                 "hdv_params": json.dumps(dict(self.hdv_params), sort_keys=True),
-                "cav_params": json.dumps(dict(self.cav_params), sort_keys=True), "v_eq": self.v_eq}
+                "cav_params": json.dumps(dict(self.cav_params), sort_keys=True), "v_eq": self.v_eq,
+                **{name: getattr(self, name) for name in _DELAY_SETTINGS}}
 
 
 def _key(row: dict[str, Any]) -> tuple[str, ...]:
@@ -117,7 +125,10 @@ class SweepSpec:
 
     ``topologies`` are :class:`~symplatoon.topology.Topology` values (or ``"CACC"``, the one
     name that needs no size); ``hdv_params`` and ``cav_params`` override parameters of the
-    HDV model and of the independent CAVs' CACC law.
+    HDV model and of the independent CAVs' CACC law; ``hdv_delay``, ``cav_delay`` and
+    ``actuation_delay`` are the setup's :class:`~symplatoon.setup.Delays` (settings columns of
+    the CSV) and ``delay_sampling`` the simulator's (it changes no number, only what is refused,
+    so it is no column).
 
     Examples
     --------
@@ -140,6 +151,10 @@ class SweepSpec:
     hdv_params: dict[str, float] = field(default_factory=dict)
     cav_params: dict[str, float] = field(default_factory=dict)
     v_eq: float = 15.0
+    hdv_delay: float = 0.0
+    cav_delay: float = 0.0
+    actuation_delay: float = 0.0
+    delay_sampling: str = "interpolate"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "topologies", tuple(Topology.parse(t) for t in self.topologies))
@@ -159,13 +174,23 @@ class SweepSpec:
         for name, model in (("hdv_params", "hdv"), ("cav_params", "cav")):
             values = getattr(self, name)
             object.__setattr__(self, name, {str(k): real(f"{model} parameter {k}", v) for k, v in values.items()})
+        from .setup import Delays
+        from .simulation._history import delay_taps
+
+        delays = Delays(self.hdv_delay, self.cav_delay, self.actuation_delay)
+        if self.delay_sampling not in ("interpolate", "exact"):
+            raise ParameterError(f"delay_sampling must be 'interpolate' or 'exact'; got {self.delay_sampling!r}")
+        delay_taps(delays, self.dt, self.integrator, self.delay_sampling)  # what the runs would refuse, refused now
+        for name, value in zip(_DELAY_SETTINGS, delays.to_dict().values()):
+            object.__setattr__(self, name, value)
 
     def _settings(self) -> dict[str, str]:
         """The inputs shared by every run, formatted as in the CSV."""
         return {"n_vehicles": str(self.n_vehicles), "duration": _format(self.duration), "dt": _format(self.dt),
                 "integrator": self.integrator, "hdv": self.hdv,
                 "hdv_params": json.dumps(self.hdv_params, sort_keys=True),
-                "cav_params": json.dumps(self.cav_params, sort_keys=True), "v_eq": _format(self.v_eq)}
+                "cav_params": json.dumps(self.cav_params, sort_keys=True), "v_eq": _format(self.v_eq),
+                **{name: _format(getattr(self, name)) for name in _DELAY_SETTINGS}}
 
     def _grid(self) -> dict[tuple[str, ...], set[tuple[str, ...]]]:
         """The CSV columns of each grid axis -> its values, formatted as in the CSV."""
@@ -185,7 +210,8 @@ class SweepSpec:
         hdv_params = tuple(sorted(self.hdv_params.items()))
         cav_params = tuple(sorted(self.cav_params.items()))
         return [RunTask(t.ahead, t.behind, t.cav_law, p, group, self.n_vehicles, self.duration, self.dt,
-                        self.integrator, self.hdv, hdv_params, cav_params, self.v_eq)
+                        self.integrator, self.hdv, hdv_params, cav_params, self.v_eq, self.hdv_delay, self.cav_delay,
+                        self.actuation_delay, self.delay_sampling)
                 for t, p, group in itertools.product(self.topologies, self.penetrations, seeds)]
 
 
@@ -238,13 +264,15 @@ def run_tasks(task: RunTask) -> list[dict[str, Any]]:
     """
     from .composition import random_placement
     from .models import model_from_name
-    from .setup import TrafficSetup
+    from .setup import Delays, TrafficSetup
     from .simulation import SimulationConfig, Simulator
 
     hdv = model_from_name(task.hdv, dict(task.hdv_params))
     cav = model_from_name("cacc", dict(task.cav_params))
-    setup = TrafficSetup(hdv=hdv, cav=cav, v_eq=task.v_eq, n_vehicles=task.n_vehicles)
-    config = SimulationConfig(duration=task.duration, dt=task.dt, integrator=task.integrator)  # type: ignore[arg-type]
+    delays = Delays(task.hdv_delay, task.cav_delay, task.actuation_delay)
+    setup = TrafficSetup(hdv=hdv, cav=cav, v_eq=task.v_eq, n_vehicles=task.n_vehicles, delays=delays)
+    config = SimulationConfig(duration=task.duration, dt=task.dt, integrator=task.integrator,  # type: ignore[arg-type]
+                              delay_sampling=task.delay_sampling)  # type: ignore[arg-type]
     simulator = Simulator(task.topology, setup, config)
     rows = []
     for seed in task.seeds:
@@ -302,6 +330,9 @@ def read_rows(path: Path) -> list[dict[str, str]]:
         raise ParameterError(f"{path} was written by an older symplatoon (it has a strategy column; sweep tables "
                              f"now start with {','.join(TOPOLOGY_COLUMNS)}) and cannot be resumed: write this "
                              "sweep to a new file (--out)")
+    if header == [c for c in COLUMNS if c not in _DELAY_SETTINGS]:
+        raise ParameterError(f"{path} was written by an older symplatoon (no {', '.join(_DELAY_SETTINGS)} columns) "
+                             "and cannot be resumed: write this sweep to a new file (--out)")
     if header != list(COLUMNS):
         raise ParameterError(f"{path} is not a sweep table: expected the header {','.join(COLUMNS)}")
     rows = []
@@ -436,7 +467,8 @@ def run_sweep(spec: SweepSpec, path: Path, *, executor: Executor | None = None, 
     """Run every run of ``spec`` whose row is not yet in ``path``; returns counts of done / skipped runs.
 
     Every row already in ``path`` must be a run of ``spec``: the same ``n_vehicles``,
-    ``duration``, ``dt``, ``integrator``, ``hdv``, ``hdv_params``, ``cav_params`` and ``v_eq``, and
+    ``duration``, ``dt``, ``integrator``, ``hdv``, ``hdv_params``, ``cav_params``, ``v_eq`` and
+    delays, and
     a topology, penetration and seed of its grid (so a grid may grow on resume, not shrink);
     otherwise :class:`ParameterError` names the differences and nothing is run or written. Without an
     ``executor`` the runs go to a local process pool whose workers exit if this process dies.

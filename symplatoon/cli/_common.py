@@ -80,7 +80,7 @@ def add_hdv_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_delay_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--hdv-delay`` and ``--cav-delay`` (the linear analysis only: the simulator has no delay buffers yet)."""
+    """``--hdv-delay`` and ``--cav-delay`` (the analyses, ``simulate`` and ``sweep``)."""
     parser.add_argument("--hdv-delay", type=float, default=0.0, metavar="TAU",
                         help="human reaction time tau, s: HDVs act on their own and their predecessor's states "
                              "tau seconds old (default: 0)")

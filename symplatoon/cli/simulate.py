@@ -7,8 +7,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .._validation import penetration
-from ._common import QUIET_MPS, add_hdv_arguments, add_topology_arguments, output_directory, print_json, progress, \
-    setup_from_args, topology_from_args
+from ._common import QUIET_MPS, add_delay_arguments, add_hdv_arguments, add_topology_arguments, delays_from_args, \
+    output_directory, print_json, progress, setup_from_args, topology_from_args
 
 if TYPE_CHECKING:
     from ..simulation import SimulationResult
@@ -31,12 +31,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--n-vehicles``, ``--duration``, ``--dt``, ``--integrator`` and the HDV options (shared with ``sweep``)."""
+    """``--n-vehicles``, ``--duration``, ``--dt``, ``--integrator``, the HDV options and the delays (shared with ``sweep``)."""
     parser.add_argument("--n-vehicles", type=int, default=100, metavar="N", help="vehicles behind the head (default: 100)")
     parser.add_argument("--duration", type=float, default=150.0, metavar="T", help="simulated time, s (default: 150)")
     parser.add_argument("--dt", type=float, default=0.1, metavar="DT", help="time step, s (default: 0.1)")
     parser.add_argument("--integrator", default="euler", help="euler (semi-implicit, default) or rk4")
     add_hdv_arguments(parser)
+    add_delay_arguments(parser)
+    parser.add_argument("--delay-sampling", default="interpolate", metavar="MODE",
+                        help="interpolate (default: a delay that is a multiple of --dt reads a stored sample, any "
+                             "other is interpolated linearly between samples) or exact (refuses a delay --dt does "
+                             "not divide, and rk4 with delays)")
+
+
+def delay_columns(args: argparse.Namespace) -> dict[str, float]:
+    """``{"hdv_delay": tau, "cav_delay": sigma, ...}``: the checked delays of the options, as output keys."""
+    return {f"{name}_delay": value for name, value in delays_from_args(args).items()}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -48,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     out = None if args.out is None else output_directory(args.out, "--out")
     setup = setup_from_args(args, n_vehicles=args.n_vehicles)
     config = SimulationConfig(duration=args.duration, dt=args.dt, integrator=args.integrator,
-                              record=out is not None)
+                              record=out is not None, delay_sampling=args.delay_sampling)
     if topology.size > QUIET_MPS:
         progress(f"designing the {len(topology.platoons)} platoons of {topology.label}")
     simulator = Simulator(topology, setup, config)
@@ -59,14 +69,17 @@ def run(args: argparse.Namespace) -> int:
     summary = result.summary()
     summary.update(penetration=args.penetration, seed=args.seed, n_vehicles=setup.n_vehicles, hdv=setup.hdv.name,
                    v_eq=setup.v_eq, dt=config.dt, duration=config.duration, integrator=config.integrator,
+                   **delay_columns(args), delay_sampling=config.delay_sampling,
                    placement=result.decompositions[0].describe())
     if out is not None:
         summary["files"] = [str(path) for path in _write_outputs(result, out)]
     if args.json:
         print_json(summary)
         return 0
+    delays = "" if not setup.delays.any else \
+        ", delays " + ", ".join(f"{name} {value:g} s" for name, value in setup.delays.to_dict().items() if value)
     print(f"{topology.label}, p = {args.penetration:g} ({summary['cavs']} CAVs of "
-          f"{setup.n_vehicles}), {setup.hdv.name} HDVs, seed {args.seed}:")
+          f"{setup.n_vehicles}), {setup.hdv.name} HDVs{delays}, seed {args.seed}:")
     for name in ("sd", "mad", "sd_normalized", "mad_normalized", "amplification", "min_gap", "min_time_headway"):
         value = summary[name]
         print(f"  {name:<19}= {'n/a' if value is None else f'{value:.6g}'}")

@@ -10,7 +10,7 @@ from .._validation import PENETRATIONS
 from ..errors import ParameterError
 from ._common import add_topology_arguments, build_model, output_file, parse_assignments, print_json, \
     topologies_from_args
-from .simulate import add_run_arguments
+from .simulate import add_run_arguments, delay_columns
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..sweep import SweepSpec
@@ -71,7 +71,8 @@ def run(args: argparse.Namespace) -> int:
     spec = SweepSpec(topologies=tuple(topologies), penetrations=tuple(args.penetration),
                      seeds=tuple(range(args.first_seed, args.first_seed + args.seeds)), n_vehicles=args.n_vehicles,
                      duration=args.duration, dt=args.dt, integrator=args.integrator, hdv=args.hdv.lower(),
-                     hdv_params=hdv_params, cav_params=cav_params, v_eq=args.v_eq)
+                     hdv_params=hdv_params, cav_params=cav_params, v_eq=args.v_eq, **delay_columns(args),
+                     delay_sampling=args.delay_sampling)
     progress = None if args.no_progress else _progress
     if args.scheduler:
         counts = _on_cluster(spec, args, progress)

@@ -23,8 +23,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ParameterError
+from ..setup import Delays
 
-__all__ = ["DelayHistory", "Tap", "tap"]
+__all__ = ["DelayHistory", "Tap", "delay_taps", "tap"]
 
 #: Relative tolerance under which ``d / dt`` counts as an integer.
 _SNAP = 1e-9
@@ -69,6 +70,30 @@ def tap(name: str, delay: float, dt: float, sampling: str, stage: float = 0.0) -
         back = math.floor(q)
         return Tap(back, q - back, 0.0)
     return Tap(0, 0.0, -q / stage)
+
+
+def delay_taps(delays: Delays, dt: float, integrator: str, sampling: str) -> tuple[dict[str, Tap], ...] | None:
+    """Per integrator stage (one for Euler, three for RK4), the :class:`Tap` of each delay; None without delays.
+
+    Raises :class:`~symplatoon.errors.ParameterError` for what ``sampling='exact'`` cannot read.
+
+    Examples
+    --------
+    >>> from symplatoon.setup import Delays
+    >>> delay_taps(Delays(), 0.1, "euler", "exact") is None
+    True
+    >>> [taps["hdv"].back for taps in delay_taps(Delays(hdv=0.3), 0.1, "rk4", "interpolate")]
+    [3, 2, 2]
+    """
+    if not delays.any:
+        return None
+    if sampling == "exact" and integrator == "rk4":
+        raise ParameterError("delay_sampling='exact' reads stored samples only, and RK4's half-step stages fall "
+                             f"between samples; with setup.delays = {delays} use integrator='euler' or "
+                             "delay_sampling='interpolate'")
+    stages = (0.0, 0.5, 1.0) if integrator == "rk4" else (0.0,)
+    return tuple({name: tap(name, value, dt, sampling, stage) for name, value in delays.to_dict().items()}
+                 for stage in stages)
 
 
 class DelayHistory:

@@ -64,7 +64,7 @@ from ..errors import ModelError, ParameterError
 from ..composition import Decomposition, decompose, random_placement
 from ..setup import TrafficSetup
 from ..topology import Topology
-from ._history import DelayHistory, Tap, tap
+from ._history import DelayHistory, Tap, delay_taps
 from ._layout import BatchLayout, build_layout, initial_positions, row_tables
 from .metrics import METRIC_NAMES, MetricAccumulator
 from .scenarios import HeadProfile, PaperPerturbation
@@ -357,7 +357,7 @@ class Simulator:
         if not isinstance(self.config, SimulationConfig):
             raise ParameterError(f"config must be a SimulationConfig; got {type(self.config).__name__}")
         #: Per RK4 stage (one stage for Euler): the taps of the "hdv", "cav" and "actuation" delays; None without delays.
-        self._taps = self._delay_taps()
+        self._taps = delay_taps(self.setup.delays, self.config.dt, self.config.integrator, self.config.delay_sampling)
         self._depth = 0 if self._taps is None else 2 + max(t.back for taps in self._taps for t in taps.values())
         self.v_eq = self.setup.v_eq
         self._hdv = self.setup.hdv.acceleration_function()
@@ -370,18 +370,6 @@ class Simulator:
         self._compiled = self._compile_laws()
         #: The backend that runs: "numba" or "numpy" (``config.backend`` resolved).
         self.backend: Literal["numpy", "numba"] = "numpy" if self._compiled is None else "numba"
-
-    def _delay_taps(self) -> tuple[dict[str, Tap], ...] | None:
-        delays, cfg = self.setup.delays, self.config
-        if not delays.any:
-            return None
-        if cfg.delay_sampling == "exact" and cfg.integrator == "rk4":
-            raise ParameterError("delay_sampling='exact' reads stored samples only, and RK4's half-step stages fall "
-                                 f"between samples; with setup.delays = {delays} use integrator='euler' or "
-                                 "delay_sampling='interpolate'")
-        stages = (0.0, 0.5, 1.0) if cfg.integrator == "rk4" else (0.0,)
-        return tuple({name: tap(name, value, cfg.dt, cfg.delay_sampling, stage)
-                      for name, value in delays.to_dict().items()} for stage in stages)
 
     def _compile_laws(self) -> tuple[Any, Any] | None:
         """The models' numba callbacks when the numba backend is chosen, else None."""
