@@ -13,9 +13,8 @@ compile (or cache load) is done before timing.
 from __future__ import annotations
 
 import argparse
-import time
 
-import numpy as np
+from bench_simulation import timed  # the same timing (best of R, every realisation must finish)
 
 from symplatoon import TrafficSetup
 from symplatoon.composition import random_placement
@@ -24,18 +23,6 @@ from symplatoon.simulation import SimulationConfig, Simulator
 from symplatoon.topology import Topology
 
 DELAYS = Delays(hdv=0.25, cav=0.2, actuation=0.1)
-
-
-def best(simulator: Simulator, placements: np.ndarray, repeat: int) -> float:
-    """Best wall time of ``repeat`` runs (every realisation must finish: a stop would shorten the work)."""
-    elapsed = []
-    for _ in range(repeat):
-        started = time.perf_counter()
-        result = simulator.run(placements)
-        elapsed.append(time.perf_counter() - started)
-        if result.failed.any():
-            raise RuntimeError("a benchmark realisation stopped early")
-    return min(elapsed)
 
 
 def main() -> None:
@@ -53,8 +40,8 @@ def main() -> None:
             free.run(placements[:1]), delayed.run(placements[:1])  # compile / warm up
             times = {"free": [], "delayed": []}
             for _ in range(args.repeat):  # the two routes take turns
-                times["free"].append(best(free, placements, 1))
-                times["delayed"].append(best(delayed, placements, 1))
+                times["free"].append(timed(free, placements)[0])
+                times["delayed"].append(timed(delayed, placements)[0])
             t_free, t_delayed = min(times["free"]), min(times["delayed"])
             rate = runs * 100 * 1500 / t_delayed
             print(f"{backend:5s} {topology.label:12s} B = {runs:4d}: delay-free {t_free:7.3f} s, delayed "

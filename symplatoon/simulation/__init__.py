@@ -9,15 +9,17 @@
 
 from .engine import SimulationConfig, SimulationResult, Simulator, Status, simulate
 from .metrics import METRIC_NAMES, MetricAccumulator, harmonic_amplitude, trajectory_metrics
-from .linear import discrete_string_response, predicted_amplification, semi_implicit_euler_response
+from .linear import (delayed_euler_response, discrete_string_response, linear_euler_trajectories,
+                     predicted_amplification, semi_implicit_euler_response)
 from .plots import figure3, figure4
 from .reproduce import figure3_runs, figure4_runs, figure4_summary, reproduce_figures
 from .scenarios import CustomProfile, EmergencyBraking, HeadProfile, PaperPerturbation, Sinusoid
 
 __all__ = [
     "CustomProfile", "EmergencyBraking", "HeadProfile", "METRIC_NAMES", "MetricAccumulator", "PaperPerturbation",
-    "SimulationConfig", "SimulationResult", "Simulator", "Sinusoid", "Status", "discrete_string_response",
+    "SimulationConfig", "SimulationResult", "Simulator", "Sinusoid", "Status", "delayed_euler_response",
+    "discrete_string_response",
     "figure3", "figure3_runs", "figure4", "figure4_runs", "figure4_summary",
-    "harmonic_amplitude", "predicted_amplification", "reproduce_figures", "semi_implicit_euler_response", "simulate",
+    "harmonic_amplitude", "linear_euler_trajectories", "predicted_amplification", "reproduce_figures", "semi_implicit_euler_response", "simulate",
     "trajectory_metrics",
 ]

@@ -19,6 +19,13 @@ Per vehicle the two responses differ by ``O(w dt)`` in magnitude, which compound
 the string: over 50 OVM HDVs at 0.3 rad/s and ``dt = 0.1`` s the discrete amplification is
 about 10 % below the continuous one (see ``docs/simulation.md``). That gap is the
 discretisation, not a simulator error: the discrete prediction matches the default scheme.
+
+**Delays.** With the setup's delays each sub-system is ``sum_k A_k x(t - tau_k) + H_k u(t - tau_k)``
+(:mod:`symplatoon.delays`); the scheme reads the delayed terms ``tau_k / dt = m + f`` samples
+back (linearly interpolated when ``f > 0``, as the simulator does), which in the z-domain is the
+factor ``z^-m ((1 - f) + f z^-1)`` (:func:`delayed_euler_response`). The time-domain recursion
+:func:`linear_euler_trajectories` gives the same discrete system sample by sample, for any head
+signal: the simulator matches it to ~1e-7 of a 1e-5 m/s perturbation.
 """
 
 from __future__ import annotations
