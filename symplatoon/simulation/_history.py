@@ -104,7 +104,7 @@ class DelayHistory:
     >>> h = DelayHistory(3, np.zeros((1, 2)), np.ones((1, 3)))
     >>> h.push(np.full((1, 2), 2.0), np.full((1, 3), 4.0))
     >>> s, v = h.read(Tap(0, 0.25, 0.0)); s.tolist(), v.tolist()
-    ([[1.5]], [[3.25, 3.25, 3.25]])
+    ([[1.5, 1.5]], [[3.25, 3.25, 3.25]])
     >>> h.read(Tap(5, 0.0, 0.0))[0].tolist()  # before t = 0: sample 0
     [[0.0, 0.0]]
     """
