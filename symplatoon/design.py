@@ -7,9 +7,10 @@ string-stability analysis; :class:`LQRDesign` is the paper's choice (eq. 24-28).
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -19,6 +20,9 @@ import synthesis
 from ._validation import integer, real
 from .errors import ParameterError
 from .platoon import PlatoonPlant
+
+#: The ``format`` key of a gains file (:meth:`PrecomputedDesign.save`).
+_GAINS_FORMAT = "symplatoon-gains/1"
 
 __all__ = ["Design", "H2Design", "HinfDesign", "LQRDesign", "PrecomputedDesign", "StructuredHinfDesign"]
 
@@ -286,6 +290,8 @@ class PrecomputedDesign:
         ``gains[i]`` is the ``(1, 2m)`` gain of ``plants[i]``.
     seconds : float
         Wall time the original design took for all plants.
+    source : str
+        Where the gains come from (named when a plant is refused; set by :meth:`load`).
 
     Examples
     --------
@@ -306,6 +312,7 @@ class PrecomputedDesign:
     plants: tuple[PlatoonPlant, ...]
     gains: tuple[NDArray[np.float64], ...]
     seconds: float = 0.0
+    source: str = ""
 
     def __post_init__(self) -> None:
         plants, gains = tuple(self.plants), tuple(np.array(K, dtype=float).reshape(1, -1) for K in self.gains)
@@ -320,6 +327,8 @@ class PrecomputedDesign:
         object.__setattr__(self, "plants", plants)
         object.__setattr__(self, "gains", gains)
         object.__setattr__(self, "seconds", real("seconds", self.seconds, low=0.0))
+        if not isinstance(self.source, str):
+            raise ParameterError(f"source must be a string; got {self.source!r}")
 
     @classmethod
     def of(cls, design: Design, plants: Iterable[PlatoonPlant]) -> PrecomputedDesign:
@@ -337,4 +346,91 @@ class PrecomputedDesign:
         names = ", ".join(str(known.platoon) for known in self.plants)
         same_shape = any(known.platoon == plant.platoon for known in self.plants)
         raise ParameterError(f"plant: expected one of the precomputed platoons ({names}); got "
-                             f"{plant.platoon}{' with other matrices' if same_shape else ''}")
+                             f"{plant.platoon}{' with other matrices' if same_shape else ''}"
+                             f"{f' ({self.source})' if self.source else ''}")
+
+    def save(self, path: str | Path, metadata: Mapping[str, Any] | None = None) -> Path:
+        """Write the gains, their plants (shape, HDV linearization, ``A``, ``B``) and ``metadata`` as JSON, atomically.
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from symplatoon.models import ovm
+        >>> from symplatoon.platoon import assemble
+        >>> from symplatoon.topology import Topology
+        >>> plants = [assemble(Topology.msl(m), ovm().linearize(15.0)) for m in (2, 3)]
+        >>> path = PrecomputedDesign.of(LQRDesign(), plants).save(pathlib.Path(tempfile.mkdtemp()) / "gains.json")
+        >>> loaded = PrecomputedDesign.load(path)
+        >>> bool(np.array_equal(loaded(plants[1]), LQRDesign()(plants[1])))
+        True
+        >>> loaded(assemble(Topology.msl(3), ovm().linearize(20.0)))  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        symplatoon.errors.ParameterError: plant: ... got 0C2+ with other matrices (gains of ... made for OVM HDVs at v* = 15 m/s ...)
+        """
+        import json
+
+        from ._files import atomic_write_text
+
+        rows = [{"shape": plant.platoon.label, "ahead": plant.platoon.ahead, "behind": plant.platoon.behind,
+                 "cav_law": plant.platoon.cav_law, "gain": K.reshape(-1).tolist(),
+                 "linearization": plant.linearization.to_dict(), "A": plant.A.tolist(),
+                 "B": plant.B.reshape(-1).tolist()} for plant, K in zip(self.plants, self.gains)]
+        payload = {"format": _GAINS_FORMAT, "seconds": self.seconds, "platoons": rows,
+                   "metadata": dict(metadata or {})}
+        return atomic_write_text(Path(path), json.dumps(payload, indent=1, allow_nan=False) + "\n")
+
+    @classmethod
+    def load(cls, path: str | Path) -> PrecomputedDesign:
+        """The design saved by :meth:`save`; usable as ``TrafficSetup(design=...)``.
+
+        The plants are rebuilt from their shapes and linearizations and must reproduce the saved
+        ``A`` and ``B`` exactly; a setup with other models or another v* is then refused by the
+        look-up, with a message naming what the gains were made for. See :meth:`save`.
+
+        Examples
+        --------
+        >>> PrecomputedDesign.load("/nonexistent/gains.json")  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        symplatoon.errors.ParameterError: gains file /nonexistent/gains.json: cannot read it (...)
+        """
+        import json
+
+        from .models.base import Linearization
+        from .platoon import assemble
+        from .topology import Platoon
+
+        where = f"gains file {path}"
+        try:
+            payload = json.loads(Path(path).read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ParameterError(f"{where}: cannot read it ({exc})") from None
+        except json.JSONDecodeError as exc:
+            raise ParameterError(f"{where}: expected JSON; got a parse error ({exc})") from None
+        if not isinstance(payload, dict) or payload.get("format") != _GAINS_FORMAT:
+            found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
+            raise ParameterError(f"{where}: expected format {_GAINS_FORMAT!r}; got {found!r}")
+        plants, gains = [], []
+        try:
+            for row in payload["platoons"]:
+                lin = row["linearization"]
+                linearization = Linearization(**{k: lin[k] for k in ("alpha1", "alpha2", "alpha3", "s_eq", "v_eq")},
+                                              model=str(lin.get("model", "")))
+                plant = assemble(Platoon(int(row["ahead"]), int(row["behind"]), str(row["cav_law"])), linearization)
+                if not (np.array_equal(plant.A, np.array(row["A"], dtype=float))
+                        and np.array_equal(plant.B.reshape(-1), np.array(row["B"], dtype=float))):
+                    raise ParameterError(f"{where}: the platoon {plant.platoon}'s saved A, B differ from the ones "
+                                         "its linearization gives")
+                plants.append(plant)
+                gains.append(np.array(row["gain"], dtype=float))
+            seconds = float(payload.get("seconds", 0.0))
+        except (KeyError, TypeError, ValueError) as exc:
+            if isinstance(exc, ParameterError):
+                raise
+            raise ParameterError(f"{where}: expected platoons with shape, gain, linearization, A and B; got an "
+                                 f"error reading them ({type(exc).__name__}: {exc})") from None
+        made_for = ", ".join(dict.fromkeys(f"{p.linearization.model or 'unnamed'} HDVs at v* = {p.linearization.v_eq:g} "
+                                           f"m/s (alphas {', '.join(f'{a:.6g}' for a in p.linearization.alphas)})"
+                                           for p in plants))
+        return cls(tuple(plants), tuple(gains), seconds, source=f"gains of {where} made for {made_for}")

@@ -1,0 +1,661 @@
+"""Criterion-optimal platoon gains: the lowest critical penetration rate a topology can reach.
+
+The existing designs (LQR, H2, H-infinity) optimise a proxy and only then ask whether the
+mixed flow is string stable. Here the gains ``K_m`` of every platoon shape of a topology are
+the decision variables of a nonlinear program (CasADi, IPOPT) built on the criterion itself.
+
+**Formulation.** At a fixed penetration rate ``p`` the mixture weights ``w_k(p)`` are
+constants and the per-vehicle aggregate ``L(w) = sum_k w_k ln|G_k(jw)|`` must stay ``<= 0``.
+Every ``G_k(jw) -> 1`` as ``w -> 0``, so ``L(w) ~ (sum_k w_k c_k / 2) w^2`` there; the NLP
+therefore bounds the *normalised* aggregate
+
+    l(w) = L(w) (1 + w^2) / w^2 <= t   on a frequency grid,   sum_k w_k c_k / 2 <= t   (its w -> 0 limit),
+
+and minimises ``t`` (``t < 0``: string stable with room to spare). ``c_k`` is the exact
+second-order coefficient of ``|G_k(jw)|^2 = 1 + c_k w^2 + ...`` (the criterion's analytic
+low-frequency side), so no grid has to reach w = 0.
+
+**Closed-form responses.** ``B`` has rank one, so with a reference gain ``K0`` (the LQR gain,
+which always stabilises) and ``R0(s) = (sI - A + B K0)^-1`` the Sherman-Morrison formula gives
+
+    G(s; K) = (C R0 H + dK alpha(s)) / (1 + dK R0 B),  alpha = (C R0 H) R0 B - (C R0 B) R0 H,  dK = K - K0,
+
+a ratio of two affine functions of the gain: ``R0`` is solved once per frequency (numpy),
+and CasADi differentiates the rest exactly. The Taylor coefficients of ``G`` at ``s = 0``
+(hence ``c_k``) follow the same way from ``R0(s) = -(X + s X^2 + s^2 X^3 + ...)``,
+``X = (A - B K0)^-1``.
+
+**Internal stability with a margin.** The closed-loop characteristic polynomial
+``det(sI - A + B K)`` is affine in ``K`` (rank-one update). Shifted to ``z = s + margin``, it is
+Hurwitz iff the first column of its Routh array is positive; the NLP bounds that column
+(rows rescaled to unit norm, which keeps the signs and the magnitudes finite) below by 0, so
+every feasible gain has spectral abscissa ``<= -margin``. The spectral abscissae are checked
+again, with eigenvalues, outside the optimiser.
+
+**Search over p.** Bisection from the starting design's critical rate: at each trial ``p``
+the NLP is solved (warm start from the best gains so far) and the gains are judged by the
+ordinary criterion (:class:`~symplatoon.stability.StringStabilityAnalysis`, dense grid,
+refinement, analytic low-frequency side). If the dense criterion finds a peak the NLP's grid
+missed, that frequency joins the grid and the NLP is solved again. The reported rate is the
+verified one: :meth:`StringStabilityAnalysis.critical_penetration` of the final gains.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._validation import integer, real
+from .design import HinfDesign, LQRDesign, PrecomputedDesign, StructuredHinfDesign
+from .errors import AnalysisError, ParameterError
+from .platoon import PlatoonPlant
+from .setup import TrafficSetup
+from .topology import Platoon, Topology
+
+if TYPE_CHECKING:  # pragma: no cover
+    import casadi
+
+__all__ = ["STARTS", "OptimizationOptions", "CriterionProblem", "OptimizedGains", "optimize_gains"]
+
+#: Starting designs of :func:`optimize_gains`.
+STARTS: tuple[str, ...] = ("lqr", "hinf")
+#: IPOPT return statuses accepted as a solution.
+_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+@dataclass(frozen=True)
+class OptimizationOptions:
+    """Settings of the criterion-optimal design.
+
+    Parameters
+    ----------
+    margin : float
+        Every platoon's closed loop must have spectral abscissa ``<= -margin`` (1/s).
+    omega_min, omega_max : float
+        The NLP's logarithmic frequency grid, rad/s (the w -> 0 side is the analytic coefficient).
+    n_omega : int
+        Grid frequencies of the NLP (the verification uses the criterion's own grid).
+    gain_bound : float
+        ``|K_ij| <= gain_bound``.
+    target : float
+        The NLP stops pushing once the normalised aggregate is ``<= -target`` everywhere
+        (``t >= -target``): room for the dense verification.
+    regularization : float
+        ``rho`` of the objective ``t + rho |x - x0|^2`` (keeps each step near the previous gains).
+    trust_region : float
+        Each solve moves every gain entry by at most ``trust_region (1 + |x0_i|)``.
+    resolution : float
+        The search on p stops when its step is below this.
+    max_solves : int
+        NLP solves per search.
+    exchange_rounds : int
+        How often a peak missed by the NLP grid may be added to it at one trial rate.
+    max_iter : int
+        IPOPT iterations per solve.
+
+    Examples
+    --------
+    >>> OptimizationOptions().margin, OptimizationOptions(n_omega=60).omega.size
+    (0.1, 60)
+    >>> OptimizationOptions(margin=0.0)
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: margin must be > 0; got 0
+    """
+
+    margin: float = 0.1
+    omega_min: float = 1e-3
+    omega_max: float = 10.0
+    n_omega: int = 120
+    gain_bound: float = 100.0
+    target: float = 0.01
+    regularization: float = 1e-3
+    trust_region: float = 0.5
+    resolution: float = 1e-3
+    max_solves: int = 40
+    exchange_rounds: int = 2
+    max_iter: int = 300
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "margin", real("margin", self.margin, low=0.0, low_open=True))
+        low = real("omega_min", self.omega_min, low=0.0, low_open=True)
+        object.__setattr__(self, "omega_min", low)
+        object.__setattr__(self, "omega_max", real("omega_max", self.omega_max, low=low, low_open=True))
+        object.__setattr__(self, "n_omega", integer("n_omega", self.n_omega, low=8))
+        for name in ("gain_bound", "target", "trust_region"):
+            object.__setattr__(self, name, real(name, getattr(self, name), low=0.0, low_open=True))
+        object.__setattr__(self, "regularization", real("regularization", self.regularization, low=0.0))
+        object.__setattr__(self, "max_solves", integer("max_solves", self.max_solves, low=1))
+        object.__setattr__(self, "resolution", real("resolution", self.resolution, low=0.0, low_open=True, high=0.5))
+        object.__setattr__(self, "exchange_rounds", integer("exchange_rounds", self.exchange_rounds, low=0))
+        object.__setattr__(self, "max_iter", integer("max_iter", self.max_iter, low=1))
+
+    @property
+    def omega(self) -> NDArray[np.float64]:
+        """The NLP's grid, rad/s."""
+        return np.logspace(math.log10(self.omega_min), math.log10(self.omega_max), self.n_omega)
+
+
+class _Shape:
+    """Numeric data of one platoon around its reference gain: what makes ``G(jw; K)`` closed form."""
+
+    def __init__(self, plant: PlatoonPlant, reference: NDArray[np.float64], mask: NDArray[np.bool_],
+                 margin: float) -> None:
+        self.plant, self.reference, self.mask = plant, reference.reshape(-1), mask.reshape(-1)
+        A0 = plant.closed_loop_matrix(reference)
+        n = plant.n_states
+        self.A0, self.n = A0, n
+        B, H, C = plant.B.reshape(n), plant.H.reshape(n), plant.C.reshape(n)
+        self.B, self.H, self.C = B, H, C
+        # Taylor series of R0(s) v = -(X + s X^2 + s^2 X^3) v, X = A0^-1
+        rB, rH = [], []
+        xB, xH = B.copy(), H.copy()
+        for _ in range(3):
+            xB, xH = np.linalg.solve(A0, xB), np.linalg.solve(A0, xH)
+            rB.append(-xB)
+            rH.append(-xH)
+        a = [C @ r for r in rH]
+        b = [C @ r for r in rB]
+        self.taylor_num = [np.concatenate(([a[k]], sum(a[i] * rB[k - i] - b[i] * rH[k - i] for i in range(k + 1))))
+                           for k in range(3)]
+        self.taylor_den = [np.concatenate(([1.0 if k == 0 else 0.0], rB[k])) for k in range(3)]
+        # characteristic polynomial det(sI - A0 + B dK) = p0 + sum_j dK_j (poly(A0 - B e_j') - p0), then s = z - margin
+        p0 = np.real(np.poly(A0))
+        basis = [p0] + [np.real(np.poly(A0 - np.outer(B, np.eye(n)[j]))) - p0 for j in range(n)]
+        shift = [np.poly1d([1.0, -margin]) ** (n - i) for i in range(n + 1)]
+        self.charpoly = np.array([_compose(c, shift) for c in basis])  # (n + 1, n + 1): rows p0, e_1..e_n
+
+    def response_data(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
+        """Rows ``[C R0 H, alpha]`` (numerator) and ``[1, R0 B]`` (denominator) per frequency: (2, n + 1, F)."""
+        n = self.n
+        jw = 1j * omega[:, None, None] * np.eye(n) - self.A0
+        X = np.linalg.solve(jw, np.repeat(np.stack([self.B, self.H], axis=1)[None].astype(complex), omega.size, 0))
+        rB, rH = X[:, :, 0], X[:, :, 1]
+        a, b = rH @ self.C, rB @ self.C
+        alpha = a[:, None] * rB - b[:, None] * rH
+        num = np.concatenate([a[:, None], alpha], axis=1).T
+        den = np.concatenate([np.ones((omega.size, 1)), rB], axis=1).T
+        return np.stack([num, den])
+
+
+def _compose(coefficients: NDArray[np.float64], shift: Sequence[np.poly1d]) -> NDArray[np.float64]:
+    """Coefficients of ``p(z - margin)`` from those of ``p(s)`` (highest first); ``shift[i] = (z - margin)^(n - i)``."""
+    n = coefficients.size - 1
+    total = np.poly1d([0.0])
+    for c, power in zip(coefficients, shift):
+        total = total + c * power
+    out = np.zeros(n + 1)
+    out[n + 1 - total.coeffs.size:] = total.coeffs
+    return out
+
+
+def _routh_column(q: Any) -> list[Any]:
+    """First Routh column of the monic polynomial ``q`` (CasADi expressions), rows rescaled.
+
+    Each new row is the division-free one, ``l0 u[i+1] - u0 l[i+1]`` (``u``, ``l`` the two rows
+    above), divided by ``|u| |l|``: a positive factor, so the column is positive exactly when
+    the true Routh column is (induction on the rows), and its entries stay bounded.
+    """
+    import casadi
+
+    n = q.numel() - 1
+    rows = [[q[i] for i in range(0, n + 1, 2)], [q[i] for i in range(1, n + 1, 2)]]
+    column = []
+    for _ in range(n):
+        upper, lower = rows[-2], rows[-1]
+        column.append(lower[0])
+        width = len(upper) - 1
+        new = [lower[0] * (upper[i + 1] if i + 1 < len(upper) else 0) - upper[0] * (lower[i + 1] if i + 1 < len(lower) else 0)
+               for i in range(max(width, 1))]
+        scale = casadi.sqrt((sum(v * v for v in upper) + 1e-300) * (sum(v * v for v in lower) + 1e-300))
+        rows.append([v / scale for v in new])
+    return column
+
+
+class CriterionProblem:
+    """The NLP of the module documentation for one topology: decision variables, responses, constraints.
+
+    Parameters
+    ----------
+    topology : Topology
+        Its :attr:`~Topology.platoons` are designed together.
+    setup : TrafficSetup, optional
+        Models and v*; its design gives the reference gains ``K0`` (LQR by default).
+    options : OptimizationOptions, optional
+    structure : int, optional
+        Neighbours the CAV may feed back (the sparsity of
+        :class:`~symplatoon.design.StructuredHinfDesign`); None: full rows.
+    omega : sequence of float, optional
+        The NLP grid (default: ``options.omega``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> problem = CriterionProblem(Topology.msl(3))
+    >>> problem.n_variables, [str(s) for s in problem.shapes]
+    (10, ['0C1+', '0C2+'])
+    >>> x = problem.vector(problem.reference_gains())
+    >>> G = problem.response(Platoon(0, 2, "add"), [0.5])(x)
+    >>> from symplatoon.transfer import closed_loop
+    >>> plant = problem.plants[1]
+    >>> bool(np.isclose(G, closed_loop(plant, problem.reference_gains()[1]).frequency_response([0.5])[0]))
+    True
+    """
+
+    def __init__(self, topology: Topology, setup: TrafficSetup | None = None, *,
+                 options: OptimizationOptions | None = None, structure: int | None = None,
+                 omega: Sequence[float] | None = None) -> None:
+        if not isinstance(topology, Topology) or not topology.platoons:
+            raise ParameterError(f"topology: expected a topology that forms platoons (MPF, MSL, LCC); got {topology!r}")
+        self.topology = topology
+        self.setup = TrafficSetup() if setup is None else setup
+        if not isinstance(self.setup, TrafficSetup):
+            raise ParameterError(f"setup must be a TrafficSetup; got {type(self.setup).__name__}")
+        if self.setup.delays.any:
+            raise ParameterError(f"setup: the optimal design uses the delay-free criterion; got delays "
+                                 f"{self.setup.delays.to_dict()}")
+        self.options = OptimizationOptions() if options is None else options
+        if not isinstance(self.options, OptimizationOptions):
+            raise ParameterError(f"options must be OptimizationOptions; got {type(self.options).__name__}")
+        self.structure = None if structure is None else integer("structure", structure, low=0)
+        self.omega = np.sort(np.asarray(self.options.omega if omega is None else omega, dtype=float))
+        if self.omega.ndim != 1 or not np.all(self.omega > 0) or not np.all(np.isfinite(self.omega)):
+            raise ParameterError(f"omega: expected positive finite frequencies; got {omega!r}")
+        self.shapes: tuple[Platoon, ...] = topology.platoons
+        self.plants = tuple(self.setup.plant(shape) for shape in self.shapes)
+        masks = [np.ones(p.n_states, dtype=bool) if self.structure is None
+                 else StructuredHinfDesign(neighbours=self.structure).pattern(p).reshape(-1) for p in self.plants]
+        references = [self.setup.gain(p).reshape(-1) for p in self.plants]
+        self._shapes = [_Shape(p, K, mask, self.options.margin) for p, K, mask in zip(self.plants, references, masks)]
+        self._slices = []
+        start = 0
+        for data in self._shapes:
+            self._slices.append(slice(start, start + int(data.mask.sum())))
+            start += int(data.mask.sum())
+        self.n_variables = start
+        self._build()
+
+    # -- layout ------------------------------------------------------------------------
+    def reference_gains(self) -> list[NDArray[np.float64]]:
+        """The reference gains ``K0`` (the setup's design), one ``(1, 2m)`` row per shape."""
+        return [d.reference.reshape(1, -1).copy() for d in self._shapes]
+
+    def vector(self, gains: Sequence[NDArray[np.float64]]) -> NDArray[np.float64]:
+        """The decision vector of per-shape gain rows (entries outside the structure dropped)."""
+        if len(gains) != len(self._shapes):
+            raise ParameterError(f"gains: expected {len(self._shapes)} rows; got {len(gains)}")
+        return np.concatenate([np.asarray(K, dtype=float).reshape(-1)[d.mask] for K, d in zip(gains, self._shapes)])
+
+    def gains(self, x: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+        """Per-shape ``(1, 2m)`` gain rows of a decision vector (zeros outside the structure)."""
+        x = np.asarray(x, dtype=float).reshape(-1)
+        out = []
+        for d, sl in zip(self._shapes, self._slices):
+            K = np.zeros(d.n)
+            K[d.mask] = x[sl]
+            out.append(K.reshape(1, -1))
+        return out
+
+    def _delta(self, x: Any, index: int) -> Any:
+        """``dK = K - K0`` of shape ``index`` as a CasADi row (zeros outside the structure)."""
+        import casadi
+
+        d = self._shapes[index]
+        entries, k = [], self._slices[index].start
+        for j in range(d.n):
+            if d.mask[j]:
+                entries.append(x[k] - d.reference[j])
+                k += 1
+            else:
+                entries.append(casadi.DM(-d.reference[j]))
+        return casadi.horzcat(*entries)
+
+    # -- expressions -------------------------------------------------------------------
+    def _log_magnitude(self, x: Any, index: int, omega: NDArray[np.float64]) -> Any:
+        """``ln|G(jw; K)|`` for the grid ``omega`` (1 x F CasADi row)."""
+        import casadi
+
+        data = self._shapes[index].response_data(omega)
+        dK = casadi.horzcat(1, self._delta(x, index))
+        parts = [casadi.mtimes(dK, casadi.DM(part)) for part in (data[0].real, data[0].imag, data[1].real, data[1].imag)]
+        return 0.5 * (casadi.log(parts[0] ** 2 + parts[1] ** 2) - casadi.log(parts[2] ** 2 + parts[3] ** 2))
+
+    def _coefficient(self, x: Any, index: int) -> Any:
+        """``c`` of ``|G(jw)|^2 = 1 + c w^2 + ...`` (exact, from the Taylor coefficients)."""
+        import casadi
+
+        d = self._shapes[index]
+        dK = casadi.horzcat(1, self._delta(x, index))
+        N = [casadi.mtimes(dK, casadi.DM(v)) for v in d.taylor_num]
+        D = [casadi.mtimes(dK, casadi.DM(v)) for v in d.taylor_den]
+        g0 = N[0] / D[0]
+        g1 = (N[1] - g0 * D[1]) / D[0]
+        g2 = (N[2] - g0 * D[2] - g1 * D[1]) / D[0]
+        return g1 * g1 - 2.0 * g0 * g2
+
+    def _routh(self, x: Any, index: int) -> Any:
+        import casadi
+
+        d = self._shapes[index]
+        q = casadi.mtimes(casadi.horzcat(1, self._delta(x, index)), casadi.DM(d.charpoly))
+        return casadi.vertcat(*_routh_column(q.T))
+
+    def _build(self) -> None:
+        import casadi
+
+        from .spectra import subsystem_model
+
+        x = casadi.SX.sym("k", self.n_variables)
+        weights = casadi.SX.sym("w", 2 + len(self._shapes))  # hdv, cav, platoons (per vehicle)
+        fixed = [subsystem_model(self.setup, key) for key in ("hdv", "cav")]
+        scale = (1.0 + self.omega**2) / self.omega**2
+        aggregate = sum(weights[i] * casadi.DM(np.log(np.abs(model.frequency_response(self.omega)))).T
+                        for i, model in enumerate(fixed))
+        coefficient = sum(weights[i] * model.low_frequency_coefficient for i, model in enumerate(fixed))
+        for index in range(len(self._shapes)):
+            aggregate = aggregate + weights[2 + index] * self._log_magnitude(x, index, self.omega)
+            coefficient = coefficient + weights[2 + index] * self._coefficient(x, index)
+        normalised = casadi.vertcat(aggregate.T * casadi.DM(scale), 0.5 * coefficient)
+        self.aggregate = casadi.Function("aggregate", [x, weights], [normalised], ["k", "w"], ["l"])
+        self.stability = casadi.Function("routh", [x], [casadi.vertcat(*[self._routh(x, i) for i in
+                                                                          range(len(self._shapes))])])
+        t = casadi.SX.sym("t")
+        anchor = casadi.SX.sym("x0", self.n_variables)
+        nlp = {"x": casadi.vertcat(x, t), "p": casadi.vertcat(weights, anchor),
+               "f": t + self.options.regularization * casadi.sumsqr(x - anchor),
+               "g": casadi.vertcat(normalised - t, self.stability(x))}
+        self._n_criterion = normalised.numel()
+        self.solver = casadi.nlpsol("criterion", "ipopt", nlp, {
+            "ipopt.print_level": 0, "print_time": False, "ipopt.max_iter": self.options.max_iter,
+            "ipopt.sb": "yes"})
+
+    def response(self, shape: Platoon, omega: Sequence[float]) -> Callable[[NDArray[np.float64]], NDArray[np.complex128]]:
+        """``x -> G(j omega; K)`` of one shape through the NLP's closed form (for checks)."""
+        import casadi
+
+        index = self.shapes.index(shape)
+        omega = np.asarray(omega, dtype=float)
+        x = casadi.SX.sym("k", self.n_variables)
+        data = self._shapes[index].response_data(omega)
+        dK = casadi.horzcat(1, self._delta(x, index))
+        parts = [casadi.mtimes(dK, casadi.DM(part)) for part in (data[0].real, data[0].imag, data[1].real, data[1].imag)]
+        f = casadi.Function("G", [x], parts)
+        def evaluate(value: NDArray[np.float64]) -> NDArray[np.complex128]:
+            nr, ni, dr, di = (np.asarray(v).reshape(-1) for v in f(value))
+            return (nr + 1j * ni) / (dr + 1j * di)
+        return evaluate
+
+    def coefficient(self, shape: Platoon) -> Callable[[NDArray[np.float64]], float]:
+        """``x -> c`` of one shape through the NLP's closed form (for checks)."""
+        import casadi
+
+        x = casadi.SX.sym("k", self.n_variables)
+        f = casadi.Function("c", [x], [self._coefficient(x, self.shapes.index(shape))])
+        return lambda value: float(f(value))
+
+    def weight_vector(self, p: float) -> NDArray[np.float64]:
+        """Per-vehicle weights ``[w_HDV, w_CAV, w_shape...]`` at penetration ``p``."""
+        w = self.topology.weights(p)
+        return np.array([w.hdv, w.cav] + [w.platoons[s] for s in self.shapes])
+
+    def solve(self, p: float, x0: NDArray[np.float64]) -> tuple[NDArray[np.float64], float, str]:
+        """Minimise ``t + rho |x - x0|^2`` at penetration ``p``, in the trust region around ``x0``.
+
+        ``t >= -options.target`` and ``|x_i - x0_i| <= options.trust_region (1 + |x0_i|)``
+        (intersected with ``|x_i| <= options.gain_bound``): each solve is a local step from the
+        best gains so far. Returns ``(x, t, status)``; ``t <= 0`` means the grid criterion holds.
+
+        Raises
+        ------
+        AnalysisError
+            With IPOPT's status, unless IPOPT reports success.
+
+        Examples
+        --------
+        >>> problem = CriterionProblem(Topology.msl(2))
+        >>> x, t, status = problem.solve(0.2, problem.vector(problem.reference_gains()))
+        >>> status, t <= 0
+        ('Solve_Succeeded', True)
+        """
+        options = self.options
+        x0 = np.clip(np.asarray(x0, dtype=float).reshape(-1), -options.gain_bound, options.gain_bound)
+        weights = self.weight_vector(p)
+        t0 = max(float(np.max(np.asarray(self.aggregate(x0, weights)))), -options.target)
+        radius = options.trust_region * (1.0 + np.abs(x0))
+        n_routh = self.stability.size1_out(0)
+        result = self.solver(
+            x0=np.concatenate([x0, [t0]]), p=np.concatenate([weights, x0]),
+            lbx=np.concatenate([np.maximum(-options.gain_bound, x0 - radius), [-options.target]]),
+            ubx=np.concatenate([np.minimum(options.gain_bound, x0 + radius), [np.inf]]),
+            lbg=[-np.inf] * self._n_criterion + [0.0] * n_routh, ubg=[0.0] * self._n_criterion + [np.inf] * n_routh)
+        status = str(self.solver.stats()["return_status"])
+        if status not in _SUCCESS:
+            raise AnalysisError(f"IPOPT failed for {self.topology.label} at p = {p:.4f}: status {status}")
+        z = np.asarray(result["x"]).reshape(-1)
+        return z[:-1], float(z[-1]), status
+
+
+@dataclass(frozen=True)
+class OptimizedGains:
+    """The result of :func:`optimize_gains`: gains, verified critical rates, solver facts.
+
+    Attributes
+    ----------
+    topology : Topology
+    shapes : tuple of Platoon
+    gains : tuple of ndarray
+        ``(1, 2m)`` per shape, ``u = -K x``.
+    critical_penetration : float or None
+        Verified by :meth:`~symplatoon.stability.StringStabilityAnalysis.critical_penetration`.
+    start_critical_penetration, lqr_critical_penetration : float or None
+        Of the starting design and of LQR (same check).
+    spectral_abscissa : tuple of float
+        Per shape, eigenvalues of ``A - B K``.
+    start : str
+    structure : int or None
+    solver_status : str
+        IPOPT's status of the solve that produced :attr:`gains` (``"start"`` if none improved it).
+    trials : tuple of (float, str, bool)
+        Every NLP solve of the search: trial rate, IPOPT status, whether the gains were verified
+        string stable there.
+    seconds : float
+    setup : TrafficSetup
+
+    Examples
+    --------
+    >>> result = optimize_gains(Topology.msl(2), options=OptimizationOptions(resolution=0.02))
+    >>> result.critical_penetration < result.lqr_critical_penetration
+    True
+    >>> sorted(result.to_dict()["gains"]), result.solver_status
+    (['2'], 'Solve_Succeeded')
+    """
+
+    topology: Topology
+    shapes: tuple[Platoon, ...]
+    gains: tuple[NDArray[np.float64], ...] = field(repr=False)
+    critical_penetration: float | None
+    start_critical_penetration: float | None
+    lqr_critical_penetration: float | None
+    spectral_abscissa: tuple[float, ...]
+    start: str
+    structure: int | None
+    solver_status: str
+    trials: tuple[tuple[float, str, bool], ...]
+    seconds: float
+    setup: TrafficSetup = field(repr=False)
+
+    def design(self) -> PrecomputedDesign:
+        """The gains as a design for :class:`TrafficSetup` (``TrafficSetup(design=result.design())``)."""
+        return PrecomputedDesign(tuple(self.setup.plant(s) for s in self.shapes), self.gains, self.seconds)
+
+    def gain_map(self) -> dict[str, list[float]]:
+        """``{m: gain row}`` (keys are the shapes' labels when sizes repeat, as in two-sided topologies)."""
+        sizes = [s.size for s in self.shapes]
+        unique = len(set(sizes)) == len(sizes)
+        return {str(s.size) if unique else s.label: K.reshape(-1).tolist() for s, K in zip(self.shapes, self.gains)}
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready: the topology keys, the rates, ``gains`` (m -> row), ``spectral_abscissa`` (m -> value)."""
+        keys = list(self.gain_map())
+        return {**self.topology.to_dict(), "critical_penetration": self.critical_penetration,
+                "start": self.start, "start_critical_penetration": self.start_critical_penetration,
+                "lqr_critical_penetration": self.lqr_critical_penetration, "structure": self.structure,
+                "gains": self.gain_map(), "spectral_abscissa": dict(zip(keys, self.spectral_abscissa)),
+                "solver_status": self.solver_status, "solves": len(self.trials), "seconds": self.seconds,
+                "hdv": self.setup.hdv.name, "v_eq": self.setup.v_eq}
+
+    def save(self, path: str | Path) -> Path:
+        """Write the gains file (:meth:`PrecomputedDesign.save`, with :meth:`to_dict` as metadata)."""
+        return self.design().save(path, metadata=self.to_dict())
+
+
+def _verified_critical(topology: Topology, setup: TrafficSetup, design: Any) -> float | None:
+    from .stability import StringStabilityAnalysis
+
+    return StringStabilityAnalysis(topology, dataclasses.replace(setup, design=design)).critical_penetration().critical
+
+
+def _start_gains(start: str, structure: int | None, setup: TrafficSetup,
+                 plants: Sequence[PlatoonPlant]) -> list[NDArray[np.float64]]:
+    if start == "lqr":
+        design: Any = LQRDesign()
+        gains = [design(p) for p in plants]
+        if structure is not None:
+            masks = [StructuredHinfDesign(neighbours=structure).pattern(p) for p in plants]
+            gains = [np.where(mask, K, 0.0) for K, mask in zip(gains, masks)]
+        return gains
+    design = HinfDesign() if structure is None else StructuredHinfDesign(neighbours=structure)
+    designed = dataclasses.replace(setup, design=design)
+    return [designed.gain(p) for p in plants]
+
+
+def optimize_gains(topology: Topology, setup: TrafficSetup | None = None, *, start: str = "lqr",
+                   structure: int | None = None, options: OptimizationOptions | None = None,
+                   progress: Callable[[str], None] | None = None) -> OptimizedGains:
+    """Platoon gains of ``topology`` that minimise its verified critical penetration rate.
+
+    Parameters
+    ----------
+    topology : Topology
+    setup : TrafficSetup, optional
+        Models and v* (its design is ignored: the LQR gain is the reference ``K0``).
+    start : {"lqr", "hinf"}
+        Starting gains: LQR (``Q = I``, ``R = 1``) or the H-infinity design (structured if
+        ``structure`` is given).
+    structure : int, optional
+        Neighbours the CAV may use (the pattern of :class:`~symplatoon.design.StructuredHinfDesign`).
+    options : OptimizationOptions, optional
+    progress : callable, optional
+        Called with one line per trial rate.
+
+    Examples
+    --------
+    >>> result = optimize_gains(Topology.mpf(2), options=OptimizationOptions(resolution=0.02))
+    >>> round(result.lqr_critical_penetration, 4), result.critical_penetration < 0.3
+    (0.366, True)
+    >>> max(result.spectral_abscissa) <= -0.01
+    True
+    """
+    clock = time.perf_counter()
+    if start not in STARTS:
+        raise ParameterError(f"start must be one of {list(STARTS)}; got {start!r}")
+    setup = dataclasses.replace(TrafficSetup() if setup is None else setup, design=LQRDesign())
+    problem = CriterionProblem(topology, setup, options=options, structure=structure)
+    options = problem.options
+    plants = problem.plants
+    lqr = _verified_critical(topology, setup, PrecomputedDesign(plants, tuple(problem.reference_gains())))
+    start_gains = _start_gains(start, problem.structure, setup, plants)
+    try:
+        start_critical = _verified_critical(topology, setup, PrecomputedDesign(plants, tuple(start_gains)))
+    except AnalysisError:  # a masked LQR gain that does not stabilise some platoon
+        start_critical = None
+    say = progress or (lambda message: None)
+    verify = _Verifier(topology, setup, plants)
+    best_x, best_status = problem.vector(start_gains), "start"
+    trials: list[tuple[float, str, bool]] = []
+
+    def attempt(p: float, x0: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """Gains verified string stable at ``p``, or None (an IPOPT failure counts as not reached)."""
+        nonlocal problem
+        for _ in range(options.exchange_rounds + 1):
+            try:
+                x, t, status = problem.solve(p, x0)
+            except AnalysisError as exc:
+                trials.append((p, str(exc).rpartition("status ")[2], False))
+                return None
+            verdict = verify(problem.gains(x), p)
+            reached = verdict is not None and verdict[0]
+            if reached or verdict is None or t > 0.0 or verdict[1] <= 0.0 or len(trials) >= options.max_solves:
+                trials.append((p, status, reached))
+                return x if reached else None
+            trials.append((p, status, False))  # the dense criterion found a peak between grid points: add it
+            problem = CriterionProblem(topology, setup, options=options, structure=problem.structure,
+                                       omega=np.append(problem.omega, verdict[1]))
+            x0 = x
+        return None
+
+    best = start_critical
+    if best is None:
+        say("the starting gains are not string stable at any p <= 1: optimising at p = 1")
+        x = attempt(1.0, best_x)
+        if x is None:
+            raise AnalysisError(f"no gains found that make {topology.label} string stable even at p = 1 "
+                                f"(IPOPT: {_statuses(trials)})")
+        best_x, best_status, best = x, trials[-1][1], 1.0
+    step = best / 4.0
+    while step >= options.resolution and best > 0.0 and len(trials) < options.max_solves:
+        p = max(best - step, 0.0)
+        x = attempt(p, best_x)
+        say(f"p = {p:.4f}: {'string stable' if x is not None else 'not reached'} (IPOPT: {trials[-1][1]})")
+        if x is None:
+            step /= 2.0
+        else:
+            best, best_x, best_status, step = p, x, trials[-1][1], step * 1.5
+    if not any(status in _SUCCESS for _, status, _ in trials):
+        raise AnalysisError(f"IPOPT did not succeed in any of {len(trials)} solves for {topology.label}: "
+                            f"{_statuses(trials)}")
+    gains = problem.gains(best_x)
+    critical = _verified_critical(topology, setup, PrecomputedDesign(plants, tuple(gains)))
+    if best_status != "start" and start_critical is not None and (critical is None or critical > start_critical):
+        gains, best_status, critical = [np.asarray(K).reshape(1, -1) for K in start_gains], "start", start_critical
+    from .transfer import spectral_abscissa
+
+    abscissae = tuple(spectral_abscissa(p.closed_loop_matrix(K)) for p, K in zip(plants, gains))
+    return OptimizedGains(topology=topology, shapes=problem.shapes, gains=tuple(gains), critical_penetration=critical,
+                          start_critical_penetration=start_critical, lqr_critical_penetration=lqr,
+                          spectral_abscissa=abscissae, start=start, structure=problem.structure,
+                          solver_status=best_status, trials=tuple(trials), seconds=time.perf_counter() - clock,
+                          setup=setup)
+
+
+def _statuses(trials: Sequence[tuple[float, str, bool]]) -> str:
+    """``"Solve_Succeeded x3, Maximum_Iterations_Exceeded x1"``."""
+    counts: dict[str, int] = {}
+    for _, status, _ in trials:
+        counts[status] = counts.get(status, 0) + 1
+    return ", ".join(f"{status} x{n}" for status, n in counts.items())
+
+
+class _Verifier:
+    """The ordinary criterion at one rate for candidate gains: ``(stable, peak frequency)`` or None if unstable."""
+
+    def __init__(self, topology: Topology, setup: TrafficSetup, plants: Sequence[PlatoonPlant]) -> None:
+        self.topology, self.setup, self.plants = topology, setup, tuple(plants)
+
+    def __call__(self, gains: Sequence[NDArray[np.float64]], p: float) -> tuple[bool, float] | None:
+        from .stability import StringStabilityAnalysis
+        from .transfer import spectral_abscissa
+
+        if any(spectral_abscissa(plant.closed_loop_matrix(K)) >= 0.0 for plant, K in zip(self.plants, gains)):
+            return None
+        design = PrecomputedDesign(self.plants, tuple(gains))
+        result = StringStabilityAnalysis(self.topology, dataclasses.replace(self.setup, design=design)).at(p)
+        return result.stable, result.peak_frequency
