@@ -366,7 +366,7 @@ class PrecomputedDesign:
         >>> loaded(assemble(Topology.msl(3), ovm().linearize(20.0)))  # doctest: +ELLIPSIS
         Traceback (most recent call last):
         ...
-        symplatoon.errors.ParameterError: plant: ... got 0C2+ with other matrices (gains of ... made for OVM HDVs at v* = 15 m/s ...)
+        symplatoon.errors.ParameterError: plant: ... got 0C2+ with other matrices (the gains in ... were made for OVM HDVs at v* = 15 m/s ...)
         """
         import json
 
@@ -433,4 +433,4 @@ class PrecomputedDesign:
         made_for = ", ".join(dict.fromkeys(f"{p.linearization.model or 'unnamed'} HDVs at v* = {p.linearization.v_eq:g} "
                                            f"m/s (alphas {', '.join(f'{a:.6g}' for a in p.linearization.alphas)})"
                                            for p in plants))
-        return cls(tuple(plants), tuple(gains), seconds, source=f"gains of {where} made for {made_for}")
+        return cls(tuple(plants), tuple(gains), seconds, source=f"the gains in {path} were made for {made_for}")

@@ -63,7 +63,7 @@ from .topology import Platoon, Topology
 if TYPE_CHECKING:  # pragma: no cover
     import casadi
 
-__all__ = ["STARTS", "OptimizationOptions", "CriterionProblem", "OptimizedGains", "optimize_gains"]
+__all__ = ["STARTS", "OptimizationOptions", "CriterionProblem", "OptimizedGains", "optimize_gains", "plot_aggregate"]
 
 #: Starting designs of :func:`optimize_gains`.
 STARTS: tuple[str, ...] = ("lqr", "hinf")
@@ -611,14 +611,15 @@ def optimize_gains(topology: Topology, setup: TrafficSetup | None = None, *, sta
                                 f"(IPOPT: {_statuses(trials)})")
         best_x, best_status, best = x, trials[-1][1], 1.0
     step = best / 4.0
-    while step >= options.resolution and best > 0.0 and len(trials) < options.max_solves:
-        p = max(best - step, 0.0)
+    while step >= options.resolution and len(trials) < options.max_solves:
+        p = best - step
         x = attempt(p, best_x)
         say(f"p = {p:.4f}: {'string stable' if x is not None else 'not reached'} (IPOPT: {trials[-1][1]})")
         if x is None:
             step /= 2.0
         else:
-            best, best_x, best_status, step = p, x, trials[-1][1], step * 1.5
+            best, best_x, best_status = p, x, trials[-1][1]
+            step = min(step * 1.5, best / 2.0)  # trial rates stay positive
     if not any(status in _SUCCESS for _, status, _ in trials):
         raise AnalysisError(f"IPOPT did not succeed in any of {len(trials)} solves for {topology.label}: "
                             f"{_statuses(trials)}")
@@ -659,3 +660,37 @@ class _Verifier:
         design = PrecomputedDesign(self.plants, tuple(gains))
         result = StringStabilityAnalysis(self.topology, dataclasses.replace(self.setup, design=design)).at(p)
         return result.stable, result.peak_frequency
+
+
+def plot_aggregate(result: OptimizedGains) -> Any:
+    """Aggregate magnitude of the optimised gains against LQR at both critical rates (a matplotlib figure).
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> result = optimize_gains(Topology.msl(2), options=OptimizationOptions(resolution=0.02))
+    >>> figure = plot_aggregate(result)
+    >>> [line.get_label() for line in figure.axes[0].get_lines()][:2]
+    ['optimised gains', 'LQR']
+    """
+    import matplotlib.pyplot as plt
+
+    from .stability import StringStabilityAnalysis
+
+    designs = {"optimised gains": result.design(), "LQR": LQRDesign()}
+    rates = [p for p in (result.critical_penetration, result.lqr_critical_penetration) if p is not None]
+    figure, axes = plt.subplots(1, len(rates), figsize=(5.5 * len(rates), 3.8), squeeze=False)
+    for ax, p in zip(axes[0], rates):
+        for label, design in designs.items():
+            analysis = StringStabilityAnalysis(result.topology, dataclasses.replace(result.setup, design=design))
+            at = analysis.at(p)
+            ax.semilogx(at.omega, at.magnitude_db, label=label)
+        ax.axhline(0.0, color="grey", lw=0.8)
+        ax.set_title(f"{result.topology.label}, p = {p:.4f}")
+        ax.set_xlabel("frequency, rad/s")
+        ax.set_ylabel("aggregate magnitude, dB")
+        ax.grid(alpha=0.3)
+        ax.legend()
+    figure.tight_layout()
+    return figure

@@ -17,12 +17,12 @@ from collections.abc import Sequence
 from typing import NoReturn
 
 from ..errors import SymplatoonError
-from . import compare, critical, critical_delay, lcc, linearize, region, reproduce, response, simulate, split, stability, \
-    sweep
+from . import compare, critical, critical_delay, lcc, linearize, optimize, region, reproduce, response, simulate, split, \
+    stability, sweep
 
 #: Sub-command modules, in the order they appear in ``--help``.
 COMMANDS = (reproduce, critical, critical_delay, stability, response, split, lcc, region, linearize, simulate, sweep,
-            compare)
+            compare, optimize)
 
 __all__ = ["build_parser", "main", "COMMANDS"]
 

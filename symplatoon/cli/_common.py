@@ -112,6 +112,27 @@ def add_flow_arguments(parser: argparse.ArgumentParser) -> None:
     add_hdv_arguments(parser)
     add_delay_arguments(parser)
     parser.add_argument("--n-vehicles", type=int, default=1000, metavar="N", help="vehicles in the flow (default: 1000)")
+    add_gains_argument(parser)
+
+
+def add_gains_argument(parser: argparse.ArgumentParser) -> None:
+    """``--gains FILE``: the platoon gains of a gains file (``symplatoon optimize --out``) instead of LQR."""
+    parser.add_argument("--gains", metavar="FILE",
+                        help="platoon gains from FILE (written by `symplatoon optimize --out`) instead of LQR; "
+                             "made for other models or another v*, they are refused")
+
+
+def design_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    """``{"design": the loaded gains}`` when ``--gains`` is given, else ``{}``."""
+    path = getattr(args, "gains", None)
+    if path is None:
+        return {}
+    from ..design import PrecomputedDesign
+
+    try:
+        return {"design": PrecomputedDesign.load(path)}
+    except ParameterError as exc:
+        raise ParameterError(f"--gains: {exc}") from None
 
 
 def add_topology_arguments(parser: argparse.ArgumentParser, *, several: bool = False) -> None:
@@ -208,7 +229,8 @@ def setup_from_args(args: argparse.Namespace, **options: Any) -> TrafficSetup:
 
     delays = Delays(**delays_from_args(args))
     cav = build_model("cacc", getattr(args, "cav_param", None), "--cav-param")
-    setup = TrafficSetup(hdv=hdv_from_args(args), cav=cav, v_eq=args.v_eq, **{"delays": delays, **options})
+    setup = TrafficSetup(hdv=hdv_from_args(args), cav=cav, v_eq=args.v_eq,
+                         **{"delays": delays, **design_from_args(args), **options})
     for linearization in ("hdv_linearization", "cav_linearization"):
         getattr(setup, linearization)  # cached: a model without equilibrium fails now, not mid-way
     return setup

@@ -1,0 +1,76 @@
+"""``symplatoon optimize``: criterion-optimal platoon gains (:mod:`symplatoon.optimal`)."""
+
+from __future__ import annotations
+
+import argparse
+
+from ._common import add_hdv_arguments, add_topology_arguments, output_directory, print_json, progress, \
+    setup_from_args, topology_from_args
+
+#: Files written by ``--out DIR``.
+GAINS_FILE = "gains.json"
+FIGURE_FILE = "bode.png"
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "optimize", help="platoon gains that minimise the critical penetration rate (CasADi, IPOPT)",
+        description="Choose the gain of every platoon shape of the topology to make the mixed flow string stable "
+                    "at the lowest penetration rate (closed-loop spectral abscissa <= -0.1 for every platoon); the "
+                    "reported rate is verified by the ordinary criterion. --out DIR writes gains.json (load it with "
+                    "critical/stability --gains) and bode.png.")
+    add_topology_arguments(parser)
+    parser.add_argument("--structure", type=int, metavar="K",
+                        help="the CAV feeds back only its own states and those of its K nearest vehicles (the "
+                             "pattern of the structured H-infinity design; default: full rows)")
+    parser.add_argument("--from", dest="start", choices=("lqr", "hinf"), default="lqr",
+                        help="starting gains: LQR (Q = I, R = 1) or the H-infinity design (structured with "
+                             "--structure) (default: lqr)")
+    parser.add_argument("--out", metavar="DIR", help="write gains.json and bode.png into DIR (created if missing)")
+    add_hdv_arguments(parser)
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..errors import ParameterError
+    from ..optimal import optimize_gains
+
+    topology = topology_from_args(args)
+    if not topology.platoons:
+        raise ParameterError("--topology: CACC forms no platoon, so there is no gain to optimise; got CACC")
+    if args.structure is not None and args.structure < 0:
+        raise ParameterError(f"--structure must be >= 0; got {args.structure}")
+    out = output_directory(args.out, "--out") if args.out is not None else None
+    setup = setup_from_args(args)
+    progress(f"optimising the {len(topology.platoons)} platoon gains of {topology.label} from {args.start.upper()}")
+    result = optimize_gains(topology, setup, start=args.start, structure=args.structure, progress=progress)
+    if out is not None:
+        _write(result, out)
+    if args.json:
+        print_json(result.to_dict())
+        return 0
+    critical = "none" if result.critical_penetration is None else f"{result.critical_penetration:.4f}"
+    print(f"{topology.label}, {setup.hdv.name} HDVs at v* = {setup.v_eq:g} m/s, from {args.start.upper()}"
+          f"{'' if args.structure is None else f', structure {args.structure}'}:")
+    print(f"  critical penetration rate = {critical} (start {result.start_critical_penetration}, "
+          f"LQR {result.lqr_critical_penetration})")
+    for m, row in result.gain_map().items():
+        print(f"  K_{m} = [{', '.join(f'{k:.4f}' for k in row)}]")
+    print(f"  spectral abscissae: {', '.join(f'{a:.3f}' for a in result.spectral_abscissa)}")
+    print(f"  IPOPT: {result.solver_status}, {len(result.trials)} solves, {result.seconds:.1f} s")
+    return 0
+
+
+def _write(result, out) -> None:  # type: ignore[no-untyped-def]
+    """``gains.json`` and ``bode.png``: staged in memory, each written atomically."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from .._files import save_figure
+    from ..optimal import plot_aggregate
+
+    out.mkdir(exist_ok=True)
+    figure = plot_aggregate(result)
+    result.save(out / GAINS_FILE)
+    save_figure(figure, out / FIGURE_FILE)
