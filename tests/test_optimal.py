@@ -1,0 +1,182 @@
+"""Criterion-optimal gains: the closed forms against transfer.py, CasADi gradients against finite
+differences, the Routh margin against eigenvalues, the search's verified result, the gains file."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from symplatoon import Topology, TrafficSetup
+from symplatoon.cli import main
+from symplatoon.design import HinfDesign, PrecomputedDesign
+from symplatoon.errors import AnalysisError, ParameterError
+from symplatoon.optimal import CriterionProblem, OptimizationOptions, optimize_gains
+from symplatoon.setup import Delays
+from symplatoon.stability import critical_penetration
+from symplatoon.transfer import closed_loop, spectral_abscissa
+
+TOPOLOGIES = [Topology.mpf(4), Topology.msl(4), Topology.lcc(1, 1, "add")]
+
+
+@pytest.fixture(scope="module", params=TOPOLOGIES, ids=lambda t: t.label)
+def problem(request):
+    return CriterionProblem(request.param)
+
+
+def _perturbed(problem, scale=0.3, seed=0):
+    rng = np.random.default_rng(seed)
+    return problem.vector(problem.reference_gains()) + scale * rng.standard_normal(problem.n_variables)
+
+
+def test_closed_form_response_matches_the_state_space(problem):
+    x = _perturbed(problem)
+    omega = np.logspace(-3, 1.5, 25)
+    for shape, plant, K in zip(problem.shapes, problem.plants, problem.gains(x)):
+        reference = closed_loop(plant, K).frequency_response(omega)
+        np.testing.assert_allclose(problem.response(shape, omega)(x), reference, rtol=1e-10, atol=0)
+
+
+def test_low_frequency_coefficient_matches_the_taylor_series_of_the_state_space(problem):
+    x = _perturbed(problem, seed=1)
+    for shape, plant, K in zip(problem.shapes, problem.plants, problem.gains(x)):
+        expected = closed_loop(plant, K).low_frequency_coefficient
+        assert problem.coefficient(shape)(x) == pytest.approx(expected, rel=1e-9, abs=1e-12)
+
+
+def test_aggregate_jacobian_matches_central_differences(problem):
+    import casadi
+
+    x = _perturbed(problem, scale=0.1, seed=2)
+    weights = problem.weight_vector(0.2)
+    k = casadi.MX.sym("k", problem.n_variables)
+    jacobian = casadi.Function("J", [k], [casadi.jacobian(problem.aggregate(k, weights), k)])
+    exact = np.asarray(jacobian(x))
+    h = 1e-4  # the low-frequency rows are ln|G| ~ 1e-7 scaled by 1e6: rounding limits smaller steps
+    numeric = np.empty_like(exact)
+    for i in range(problem.n_variables):
+        e = np.zeros(problem.n_variables)
+        e[i] = h
+        numeric[:, i] = (np.asarray(problem.aggregate(x + e, weights)) - np.asarray(problem.aggregate(x - e, weights))
+                         ).ravel() / (2 * h)
+    scale = np.max(np.abs(exact), axis=1, keepdims=True)
+    assert np.max(np.abs(numeric - exact) / scale) < 1e-6
+
+
+def test_aggregate_is_the_criterion_normalised():
+    """The NLP's aggregate at the LQR gains is the criterion's, times (1 + w^2) / w^2 per vehicle."""
+    from symplatoon.stability import StringStabilityAnalysis
+
+    topology = Topology.msl(3)
+    omega = np.logspace(-2, 1, 9)
+    problem = CriterionProblem(topology, omega=omega)
+    p = 0.25
+    values = np.asarray(problem.aggregate(problem.vector(problem.reference_gains()), problem.weight_vector(p))).ravel()
+    spectra = StringStabilityAnalysis(topology).spectra
+    table = topology.weights(p).table(1)
+    logs = spectra.log_magnitudes(omega)
+    expected = sum(table.get(key, 0.0) * logs[i] for i, key in enumerate(spectra.keys)) * (1 + omega**2) / omega**2
+    np.testing.assert_allclose(values[:-1], expected, rtol=1e-9)
+    coefficient = sum(table.get(key, 0.0) * c for key, c in zip(spectra.keys, spectra.coefficients))
+    assert values[-1] == pytest.approx(coefficient / 2, rel=1e-9)
+
+
+def test_routh_column_is_positive_exactly_when_the_margin_holds(problem):
+    margin = problem.options.margin
+    agree = 0
+    for seed in range(40):
+        x = _perturbed(problem, scale=1.5, seed=seed)
+        column = np.asarray(problem.stability(x)).ravel()
+        offsets = np.cumsum([0] + [plant.n_states for plant in problem.plants])
+        for i, (plant, K) in enumerate(zip(problem.plants, problem.gains(x))):
+            abscissa = spectral_abscissa(plant.closed_loop_matrix(K))
+            if abs(abscissa + margin) < 1e-6:
+                continue
+            assert bool(np.all(column[offsets[i]:offsets[i + 1]] > 0)) == (abscissa < -margin)
+            agree += 1
+    assert agree > 60
+
+
+def test_failed_ipopt_solve_is_an_error_with_its_status():
+    problem = CriterionProblem(Topology.mpf(3), options=OptimizationOptions(max_iter=1))
+    with pytest.raises(AnalysisError, match="status Maximum_Iterations_Exceeded"):
+        problem.solve(0.1, problem.vector(problem.reference_gains()))
+    with pytest.raises(AnalysisError, match="IPOPT did not succeed in any of .* Maximum_Iterations_Exceeded"):
+        optimize_gains(Topology.mpf(3), options=OptimizationOptions(max_iter=1, max_solves=3))
+
+
+@pytest.mark.parametrize("make", [Topology.mpf, Topology.msl], ids=["MPF", "MSL"])
+def test_m4_beats_lqr_and_hinf_and_is_verified(make):
+    topology = make(4)
+    result = optimize_gains(topology, options=OptimizationOptions(resolution=0.01, max_solves=12))
+    hinf = critical_penetration(topology, TrafficSetup(design=HinfDesign()).precomputed([topology])).critical
+    assert result.critical_penetration <= min(result.lqr_critical_penetration, hinf)
+    assert result.solver_status == "Solve_Succeeded"
+    # the reported rate is the ordinary criterion's on the returned gains, and they keep the margin
+    again = critical_penetration(topology, TrafficSetup(design=result.design())).critical
+    assert again == result.critical_penetration
+    assert max(result.spectral_abscissa) <= -OptimizationOptions().margin + 1e-6
+
+
+def test_structure_keeps_the_pattern():
+    result = optimize_gains(Topology.mpf(3), structure=0, options=OptimizationOptions(resolution=0.02, max_solves=6))
+    for shape, K in zip(result.shapes, result.gains):
+        assert np.all(K[0, :2 * shape.ahead] == 0.0)  # only the CAV's own states (it is the tail)
+    assert result.critical_penetration <= result.start_critical_penetration
+
+
+def test_bad_input():
+    with pytest.raises(ParameterError, match="start must be one of"):
+        optimize_gains(Topology.msl(2), start="pid")
+    with pytest.raises(ParameterError, match="delay-free"):
+        CriterionProblem(Topology.msl(2), TrafficSetup(delays=Delays(hdv=0.3)))
+    with pytest.raises(ParameterError, match="forms platoons"):
+        CriterionProblem(Topology.cacc())
+
+
+@pytest.fixture(scope="module")
+def optimised_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("optimize") / "msl3"
+    return out
+
+
+def test_cli_optimize_writes_gains_that_critical_reproduces(optimised_dir, capsys):
+    assert main(["optimize", "--topology", "MSL", "--mps", "3", "--out", str(optimised_dir), "--json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    for key in ("critical_penetration", "lqr_critical_penetration", "gains", "spectral_abscissa", "seconds",
+                "solver_status", "topology", "ahead", "behind", "cav_law", "mps"):
+        assert key in payload
+    assert sorted(payload["gains"]) == ["2", "3"] and len(payload["gains"]["3"]) == 6
+    assert sorted(p.name for p in optimised_dir.iterdir()) == ["bode.png", "gains.json"]
+    assert main(["critical", "--topology", "MSL", "--mps", "3", "--gains", str(optimised_dir / "gains.json"),
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["critical_penetration"] == payload["critical_penetration"]
+    loaded = PrecomputedDesign.load(optimised_dir / "gains.json")
+    assert dataclasses.replace(TrafficSetup(), design=loaded).gain(TrafficSetup().plant(Topology.msl(3))).tolist() \
+        == [payload["gains"]["3"]]
+    # another equilibrium speed: refused, naming what the gains were made for
+    assert main(["critical", "--topology", "MSL", "--mps", "3", "--gains", str(optimised_dir / "gains.json"),
+                 "--v-eq", "20"]) == 2
+    assert "were made for OVM HDVs at v* = 15 m/s" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["optimize", "--topology", "CACC"], "CACC forms no platoon"),
+    (["optimize", "--topology", "MPF", "--mps", "3", "--structure", "-1"], "--structure must be >= 0"),
+    (["optimize", "--topology", "MPF", "--mps", "3", "--from", "pid"], "invalid choice"),
+    (["critical", "--topology", "MPF", "--mps", "3", "--gains", "/nonexistent/g.json"], "--gains: gains file"),
+])
+def test_cli_bad_input(argv, message, capsys, tmp_path):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("symplatoon: error:") and message in err and "Traceback" not in err
+    assert not any(tmp_path.iterdir())
+
+
+def test_gains_file_with_wrong_format_is_refused(tmp_path, capsys):
+    path = tmp_path / "g.json"
+    path.write_text(json.dumps({"format": "something else"}))
+    assert main(["critical", "--topology", "MPF", "--mps", "3", "--gains", str(path)]) == 2
+    assert "expected format 'symplatoon-gains/1'" in capsys.readouterr().err
