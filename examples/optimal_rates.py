@@ -2,9 +2,10 @@
 
 For every topology and M: LQR and H-infinity critical rates, and the optimised gains
 started from each (:func:`symplatoon.optimal.optimize_gains`, default options). Writes
-``docs/optimal_rates.json`` (rates, seconds, solver statuses), ``docs/figures/optimal_rates.png``
-and the M = 4 MPF / MSL gains files ``docs/gains/{mpf,msl}4.json`` (from the better start).
-Run from the repository root: ``python examples/optimal_rates.py`` (about 15-30 min here).
+``docs/optimal_rates/{mpf,msl,lcc}.json`` (rates, seconds, solver statuses) and the M = 4 MPF / MSL
+gains files ``docs/gains/{mpf,msl}4.json`` (from the better start); ``--plot`` then draws
+``docs/figures/optimal_rates.png``. Run from the repository root:
+``python examples/optimal_rates.py MSL`` (one family per process), ``python examples/optimal_rates.py --plot``.
 """
 
 from __future__ import annotations
@@ -21,10 +22,11 @@ ROOT = Path(__file__).resolve().parents[1]
 FAMILIES = {"MPF": sp.Topology.mpf, "MSL": sp.Topology.msl, "LCC": lambda m: sp.Topology.lcc(0, m - 1, "replace")}
 
 
-def main(sizes: range = range(2, 9)) -> dict:
+def main(families: list[str], sizes: range = range(2, 9)) -> dict:
     rows = []
     cacc = sp.critical_penetration(sp.Topology.cacc()).critical
-    for name, family in FAMILIES.items():
+    for name in families:
+        family = FAMILIES[name]
         for m in sizes:
             topology = family(m)
             row = {**topology.to_dict()}
@@ -44,9 +46,21 @@ def main(sizes: range = range(2, 9)) -> dict:
             row.pop("_lqr"), row.pop("_hinf")
             rows.append(row)
     payload = {"cacc_critical_penetration": cacc, "rows": rows}
-    atomic_write_text(ROOT / "docs" / "optimal_rates.json", json.dumps(payload, indent=1) + "\n")
-    plot(payload)
+    for name in families:
+        part = {"cacc_critical_penetration": cacc, "rows": [r for r in rows if _family(r) == name]}
+        atomic_write_text(ROOT / "docs" / "optimal_rates" / f"{name.lower()}.json", json.dumps(part, indent=1) + "\n")
     return payload
+
+
+def _family(row: dict) -> str:
+    return row["topology"]
+
+
+def merged() -> dict:
+    """The per-family files of ``docs/optimal_rates/`` as one table."""
+    parts = [json.loads(path.read_text()) for path in sorted((ROOT / "docs" / "optimal_rates").glob("*.json"))]
+    return {"cacc_critical_penetration": parts[0]["cacc_critical_penetration"],
+            "rows": [row for part in parts for row in part["rows"]]}
 
 
 def plot(payload: dict) -> None:
@@ -57,9 +71,9 @@ def plot(payload: dict) -> None:
 
     figure, axes = plt.subplots(1, 3, figsize=(12, 3.6), sharey=True)
     for ax, name in zip(axes, FAMILIES):
-        rows = [r for r in payload["rows"] if r["topology"] == name or (name == "LCC" and r["ahead"] == 0
-                                                                          and r["cav_law"] == "replace"
-                                                                          and r["topology"] != "MPF")]
+        rows = sorted((r for r in payload["rows"] if _family(r) == name), key=lambda r: r["mps"])
+        if not rows:
+            continue
         ms = [r["mps"] for r in rows]
         for key, label, style in (("lqr_critical_penetration", "LQR", "o-"),
                                   ("hinf_critical_penetration", "H-infinity", "s-"),
@@ -77,4 +91,8 @@ def plot(payload: dict) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    # python examples/optimal_rates.py [MPF MSL LCC] (one process per family runs them side by side), then --plot
+    if sys.argv[1:] == ["--plot"]:
+        plot(merged())
+    else:
+        main(sys.argv[1:] or list(FAMILIES))

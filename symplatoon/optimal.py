@@ -239,11 +239,11 @@ class CriterionProblem:
     Examples
     --------
     >>> import numpy as np
-    >>> problem = CriterionProblem(Topology.msl(3))
+    >>> problem = CriterionProblem(Topology.mpf(3), options=OptimizationOptions(n_omega=20))
     >>> problem.n_variables, [str(s) for s in problem.shapes]
-    (10, ['0C1+', '0C2+'])
+    (10, ['1C0', '2C0'])
     >>> x = problem.vector(problem.reference_gains())
-    >>> G = problem.response(Platoon(0, 2, "add"), [0.5])(x)
+    >>> G = problem.response(Platoon(2, 0, "replace"), [0.5])(x)
     >>> from symplatoon.transfer import closed_loop
     >>> plant = problem.plants[1]
     >>> bool(np.isclose(G, closed_loop(plant, problem.reference_gains()[1]).frequency_response([0.5])[0]))
@@ -669,7 +669,7 @@ def plot_aggregate(result: OptimizedGains) -> Any:
     --------
     >>> import matplotlib
     >>> matplotlib.use("Agg")
-    >>> result = optimize_gains(Topology.msl(2), options=OptimizationOptions(resolution=0.02))
+    >>> result = optimize_gains(Topology.msl(2), options=OptimizationOptions(n_omega=40, max_solves=2))
     >>> figure = plot_aggregate(result)
     >>> [line.get_label() for line in figure.axes[0].get_lines()][:2]
     ['optimised gains', 'LQR']

@@ -1,0 +1,103 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+
+# %% [markdown]
+# # 10. Criterion-optimal controllers: the lowest critical rate a topology can reach
+#
+# LQR and H-infinity optimise a proxy; here the platoon gains $K_m$ of every shape of a topology
+# are chosen to make the mixed flow string stable at the lowest penetration rate
+# (`symplatoon.optimal`, CasADi + IPOPT).
+#
+# **Formulation.** At a trial rate $p$ the mixture weights $w_k(p)$ are constants. Every
+# $G_k(j\omega) \to 1$, so the per-vehicle aggregate $L(\omega) = \sum_k w_k \ln|G_k(j\omega)|$
+# behaves as $\tfrac12 (\sum_k w_k c_k)\,\omega^2$ near 0; the NLP bounds the normalised aggregate
+#
+# $$\ell(\omega) = L(\omega)\,\frac{1+\omega^2}{\omega^2} \le t \ \text{(grid)}, \qquad
+#   \tfrac12 \sum_k w_k c_k \le t \ (\omega \to 0),$$
+#
+# and minimises $t + \rho\,\|x - x_0\|^2$ with $t \ge -0.01$, in a trust region around the best
+# gains so far. $B$ has rank one, so with the LQR gain $K_0$ and $R_0 = (sI - A + BK_0)^{-1}$,
+#
+# $$G(s;K) = \frac{C R_0 H + \Delta K\,\alpha(s)}{1 + \Delta K\, R_0 B}, \qquad
+#   \alpha = (C R_0 H)\, R_0 B - (C R_0 B)\, R_0 H, \quad \Delta K = K - K_0,$$
+#
+# which CasADi differentiates exactly. Internal stability with margin 0.1: the first Routh column
+# of $\det(sI - A + BK)$ at $s = z - 0.1$ (affine in $K$) must be positive. The search steps $p$
+# down from the starting design's rate; each candidate is judged by the ordinary criterion, and
+# the rate reported is `critical_penetration()` of the final gains.
+
+# %%
+import dataclasses
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+import symplatoon as sp
+from symplatoon.optimal import CriterionProblem, OptimizationOptions, optimize_gains, plot_aggregate
+from symplatoon.transfer import closed_loop
+
+# %% [markdown]
+# The closed form against the state-space response of `transfer.py`, at gains away from LQR:
+
+# %%
+problem = CriterionProblem(sp.Topology.mpf(4))
+x = problem.vector(problem.reference_gains()) + 0.3
+omega = np.logspace(-3, 1, 50)
+worst = max(np.max(np.abs(problem.response(s, omega)(x) / closed_loop(pl, K).frequency_response(omega) - 1))
+            for s, pl, K in zip(problem.shapes, problem.plants, problem.gains(x)))
+print(f"largest relative difference: {worst:.1e}")
+
+# %% [markdown]
+# ## MPF and MSL at M = 4, from LQR
+
+# %%
+results = {}
+for topology in (sp.Topology.mpf(4), sp.Topology.msl(4)):
+    result = optimize_gains(topology, options=OptimizationOptions(resolution=0.004))
+    results[topology.name] = result
+    print(f"{topology.label}: LQR {result.lqr_critical_penetration:.4f} -> {result.critical_penetration:.4f} "
+          f"({result.solver_status}, {len(result.trials)} solves, {result.seconds:.1f} s); "
+          f"spectral abscissae {np.round(result.spectral_abscissa, 3).tolist()}")
+
+# %% [markdown]
+# The aggregate magnitude of the optimised gains against LQR, at the optimised and at the LQR
+# critical rate: the optimised flow stays at or below 0 dB at a far lower penetration rate.
+
+# %%
+for result in results.values():
+    plot_aggregate(result)
+plt.show()
+
+# %% [markdown]
+# The binding constraint is the stability margin: the slowest closed-loop pole sits at
+# $-0.1$ s$^{-1}$. A slow CAV filters the velocity wave of the HDVs ahead of it, which in
+# the linear mean-field criterion is enough to absorb the amplification of many HDVs.
+#
+# ## The nonlinear simulator at the paper's setup
+#
+# N = 100 vehicles, the head perturbation of eq. 30, at the LQR critical rate, five placements:
+# SD and MAD (eq. 31-32) of the optimised gains against LQR.
+
+# %%
+from symplatoon.simulation import simulate
+
+for name, result in results.items():
+    p = round(result.lqr_critical_penetration, 2)
+    rows = {}
+    for label, setup in (("LQR", sp.TrafficSetup()), ("optimised", dataclasses.replace(result.setup, design=result.design()))):
+        run = simulate(result.topology, p, seed=0, n_runs=5, n_vehicles=100, setup=setup)
+        rows[label] = (float(np.mean(run.sd)), float(np.mean(run.mad)), int(np.sum(run.collision)))
+    for label, (sd, mad, collisions) in rows.items():
+        print(f"{name} M = 4, p = {p:.2f}, {label:>9}: SD {sd:.4f}, MAD {mad:.4f}, collisions {collisions}/5")
