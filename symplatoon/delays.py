@@ -32,15 +32,15 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validation import real
+from ._validation import integer, real
 from .errors import ParameterError
-from .platoon import block_pattern, vehicle_chain
+from .platoon import PlatoonPlant, vehicle_chain
 from .quasipolynomial import DEFAULT_NODES, rightmost_roots
 from .setup import Delays, TrafficSetup
 from .topology import Platoon, SubsystemKey
 from .transfer import SisoResponse, StateSpaceResponse, _check_omega
 
-__all__ = ["Delays", "DelayedStateSpace", "delayed_subsystem_model"]
+__all__ = ["Delays", "DelayedStateSpace", "delayed_closed_loop", "delayed_subsystem_model", "feedback_delay"]
 
 #: Frequencies per batched solve.
 _CHUNK = 2048
@@ -194,6 +194,71 @@ class DelayedStateSpace(SisoResponse):
         """``max Re(s)`` over the characteristic roots (internally stable iff ``< 0``)."""
         return float(self.rightmost_roots()[0].real)
 
+    def pade(self, order: int) -> StateSpaceResponse:
+        """The finite-dimensional model with every delay replaced by its ``(order, order)`` Pade approximant.
+
+        Only on request (the analysis uses the exact delays). ``sum_k A_k x(t - tau_k) + H_k v(t - tau_k)``
+        is ``sum_k (A_k x + H_k v)(t - tau_k)``, and only the nonzero rows ``R_k`` of ``[A_k H_k]``
+        are delayed signals, so each gets one copy of the approximant ``e^{-s tau_k} ~ c (sI - a)^-1 b + d``
+        of :func:`control.pade` (coefficients), realised in companion form: ``order * |R_k|``
+        extra states per delay. A zero delay adds none.
+
+        Parameters
+        ----------
+        order : int
+            Degree of numerator and denominator of each approximant, 1..20 (beyond, the
+            companion form's coefficients span more than 1e30).
+
+        Examples
+        --------
+        Orosz's delayed HDV (tau = 0.6 s): up to 5 rad/s (``omega tau <= 3``) the error falls
+        from 1e-2 at order 2 to 1e-12 at order 8 (the approximants are all-pass, their phase
+        error grows with ``omega tau``):
+
+        >>> from symplatoon.models import range_policy
+        >>> G = DelayedStateSpace.car_following(range_policy().linearize(15.0), 0.6)
+        >>> omega = np.logspace(-3, np.log10(5.0), 400)
+        >>> error = {n: np.abs(G.pade(n).frequency_response(omega) - G.frequency_response(omega)).max() for n in (2, 4, 8)}
+        >>> float(f"{error[2]:.0e}"), float(f"{error[4]:.0e}"), bool(error[8] < 1e-11)
+        (0.01, 3e-05, True)
+        >>> G.pade(8).A.shape
+        (10, 10)
+        """
+        from .transfer import StateSpaceResponse
+
+        order = integer("order", order, low=1, high=20, why="Pade approximants of higher degree are ill-conditioned")
+        n = self.n_states
+        extra = []
+        A0 = np.zeros((n, n))
+        H0 = np.zeros((n, 1))
+        for delay, A, H in self.terms:
+            a, b, c, d = _pade_realisation(delay, order)
+            A0 = A0 + d * A
+            H0 = H0 + d * H
+            rows = np.flatnonzero(np.any(A != 0.0, axis=1) | (H[:, 0] != 0.0))
+            if a.size == 0 or rows.size == 0:
+                continue
+            r = rows.size
+            lift = np.zeros((n, r))
+            lift[rows, np.arange(r)] = 1.0
+            extra.append((np.kron(np.eye(r), a), np.kron(np.eye(r), b) @ A[rows], np.kron(np.eye(r), b) @ H[rows],
+                          lift @ np.kron(np.eye(r), c)))
+        size = n + sum(block[0].shape[0] for block in extra)
+        A_total = np.zeros((size, size))
+        H_total = np.zeros((size, 1))
+        A_total[:n, :n], H_total[:n] = A0, H0
+        start = n
+        for a_block, from_x, from_v, to_x in extra:
+            stop = start + a_block.shape[0]
+            A_total[start:stop, start:stop] = a_block
+            A_total[start:stop, :n] = from_x
+            H_total[start:stop] = from_v
+            A_total[:n, start:stop] = to_x
+            start = stop
+        C_total = np.zeros((1, size))
+        C_total[:, :n] = self.C
+        return StateSpaceResponse(A=A_total, H=H_total, C=C_total)
+
 
 def _split_rows(A: NDArray[np.float64], H: NDArray[np.float64], law_delay: float,
                 velocity_rows: Sequence[int] | None = None) -> list[Term]:
@@ -209,17 +274,7 @@ def _split_rows(A: NDArray[np.float64], H: NDArray[np.float64], law_delay: float
 def _platoon_model(setup: TrafficSetup, platoon: Platoon) -> DelayedStateSpace:
     """A platoon's delayed closed loop under the setup's (delay-free) design."""
     plant = setup.plant(platoon)
-    K = setup.gain(plant)
-    lin = setup.hdv_linearization
-    A, _, H, _ = block_pattern(plant.platoon, *lin.alphas)
-    terms = _split_rows(np.array(A, dtype=float), np.array(H, dtype=float).reshape(-1, 1), setup.delays.hdv)
-    feedback = -plant.B @ K  # only the CAV's velocity row
-    own = np.zeros(plant.n_states, dtype=bool)
-    own[2 * plant.platoon.cav_index:2 * plant.platoon.cav_index + 2] = True
-    zero_h = np.zeros((plant.n_states, 1))
-    terms.append((setup.delays.actuation, np.where(own[None, :], feedback, 0.0), zero_h))
-    terms.append((setup.delays.cav, np.where(own[None, :], 0.0, feedback), zero_h))
-    return DelayedStateSpace(tuple(terms), plant.C)
+    return delayed_closed_loop(plant, setup.gain(plant), setup.delays)
 
 
 def delayed_subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpaceResponse | DelayedStateSpace:
@@ -254,3 +309,69 @@ def delayed_subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpac
             return setup.closed_loop(key)
         return _platoon_model(setup, key)
     raise ParameterError(f"sub-system must be 'hdv', 'cav' or a Platoon; got {key!r}")
+
+
+def _pade_realisation(delay: float, order: int) -> tuple[NDArray[np.float64], ...]:
+    """``(a, b, c, d)`` with ``c (sI - a)^-1 b + d`` the Pade approximant of ``e^{-s delay}`` (companion form).
+
+    Empty ``a``, ``b``, ``c`` and ``d = 1`` for a zero delay.
+    """
+    import control
+
+    if delay == 0.0:
+        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), 1.0
+    num, den = (np.asarray(p, dtype=float) for p in control.pade(delay, order))
+    num, den = num / den[0], den / den[0]
+    d = num[0]
+    rest = num[1:] - d * den[1:]  # strictly proper part, highest power first
+    a = np.zeros((order, order))
+    a[0] = -den[1:]
+    a[1:, :-1] = np.eye(order - 1)
+    b = np.zeros((order, 1))
+    b[0, 0] = 1.0
+    return a, b, rest.reshape(1, -1), d
+
+
+def feedback_delay(platoon: Platoon, state: int, delays: Delays) -> float:
+    """The delay of a platoon CAV's feedback on state ``state``: ``actuation`` on its own two, ``sigma`` on the others.
+
+    Examples
+    --------
+    >>> feedback_delay(Platoon(1, 1, "add"), 2, Delays(cav=0.2, actuation=0.05)), feedback_delay(Platoon(1, 1, "add"), 0, Delays(cav=0.2))
+    (0.05, 0.2)
+    """
+    return delays.actuation if _own_states(platoon)[state] else delays.cav
+
+
+def _own_states(platoon: Platoon) -> NDArray[np.bool_]:
+    own = np.zeros(2 * platoon.size, dtype=bool)
+    own[2 * platoon.cav_index:2 * platoon.cav_index + 2] = True
+    return own
+
+
+def delayed_closed_loop(plant: PlatoonPlant, K: ArrayLike, delays: Delays) -> DelayedStateSpace:
+    """The closed loop of ``plant`` under ``u = -K x`` with ``delays`` (module docs), whatever ``K`` was designed on.
+
+    The HDV law rows of ``plant.A`` (and the CAV's under ``"add"``) are delayed by ``tau``, the
+    feedback ``-B K`` by :func:`feedback_delay` column by column.
+
+    Examples
+    --------
+    >>> from symplatoon.models import ovm
+    >>> from symplatoon.platoon import assemble
+    >>> plant = assemble(Platoon(1, 1, "add"), ovm().linearize(15.0))
+    >>> K = np.array([[0.0, 0.0, 0.0, 0.5, 0.0, 0.0]])
+    >>> model = delayed_closed_loop(plant, K, Delays(hdv=0.3, cav=0.1))
+    >>> [delay for delay, _, _ in model.terms]
+    [0.0, 0.1, 0.3]
+    >>> bool(np.array_equal(model.delay_free.A, plant.closed_loop_matrix(K)))
+    True
+    """
+    K = np.asarray(K, dtype=float).reshape(1, -1)
+    terms = _split_rows(plant.A, plant.H, delays.hdv)
+    feedback = -plant.B @ K  # only the CAV's velocity row
+    own = _own_states(plant.platoon)
+    zero_h = np.zeros((plant.n_states, 1))
+    terms.append((delays.actuation, np.where(own[None, :], feedback, 0.0), zero_h))
+    terms.append((delays.cav, np.where(own[None, :], 0.0, feedback), zero_h))
+    return DelayedStateSpace(tuple(terms), plant.C)

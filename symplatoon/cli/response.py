@@ -23,6 +23,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--cav-law", choices=CAV_LAWS, metavar="LAW", help="platoon, LCC: replace or add")
     add_hdv_arguments(parser)
     add_delay_arguments(parser)
+    parser.add_argument("--pade", type=int, metavar="N",
+                        help="replace every delay by its (N, N) Pade approximant, 1 <= N <= 20 (default: the exact "
+                             "delays; a delay-free sub-system is unchanged)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
 
@@ -31,6 +34,8 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
     from scipy.optimize import minimize_scalar
 
+    from .._validation import integer
+    from ..delays import DelayedStateSpace
     from ..errors import ParameterError
     from ..spectra import CriterionOptions, subsystem_model
 
@@ -46,8 +51,11 @@ def run(args: argparse.Namespace) -> int:
             raise ParameterError(f"--topology: only for --subsystem platoon; got --subsystem {args.subsystem}")
         key = "hdv" if args.subsystem == "hdv" else "cav"
         label = "the independent HDV" if key == "hdv" else "the independent CAV (CACC)"
+    pade = None if args.pade is None else integer("--pade", args.pade, low=1, high=20)
     setup = setup_from_args(args)
     model = subsystem_model(setup, key)
+    if pade is not None and isinstance(model, DelayedStateSpace):
+        model = model.pade(pade)
     omega = CriterionOptions().omega
     magnitude = np.abs(model.frequency_response(omega))
     index = int(np.argmax(magnitude))
@@ -66,11 +74,12 @@ def run(args: argparse.Namespace) -> int:
         print_json({"subsystem": args.subsystem, "key": str(key), "peak_magnitude": peak,
                     "peak_frequency": frequency, "string_stable": string_stable, "plant_stable": abscissa < 0.0,
                     "spectral_abscissa": abscissa, "low_frequency_coefficient": model.low_frequency_coefficient,
-                    "hdv": setup.hdv.name, "v_eq": setup.v_eq, "delays": setup.delays.to_dict()})
+                    "hdv": setup.hdv.name, "v_eq": setup.v_eq, "delays": setup.delays.to_dict(),
+                    "pade_order": pade})
         return 0
     where = "the w -> 0 limit" if frequency == 0.0 else f"w = {frequency:.6g} rad/s"
     print(f"{label}, {setup.hdv.name} HDVs at v* = {setup.v_eq:g} m/s, delays tau = {setup.delays.hdv:g} s, "
-          f"sigma = {setup.delays.cav:g} s:")
+          f"sigma = {setup.delays.cav:g} s{'' if pade is None else f' (Pade approximants of order {pade})'}:")
     print(f"  peak |G| = {peak:.6g} at {where}: {'string stable' if string_stable else 'string unstable'}")
     print(f"  rightmost characteristic root: real part {abscissa:+.6g} "
           f"({'plant stable' if abscissa < 0 else 'not internally stable'})")
