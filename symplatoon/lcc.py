@@ -25,6 +25,14 @@ term ``B w'`` with ``w = mu e_s + k e_v``, so by Sherman-Morrison
 vectors (:class:`AffineResponse`). By the matrix determinant lemma the characteristic
 polynomial ``det(sI - A_f - B w') = det(M) (1 - w' M^-1 B)`` is affine in ``(mu, k)`` too:
 ``p0 + mu (p_s - p0) + k (p_v - p0)`` with ``p_s = det(sI - A_f - B e_s')``.
+
+**With delays** (:class:`~symplatoon.setup.Delays`, split as in
+:func:`~symplatoon.delays.delayed_closed_loop`) the same holds per frequency: ``M(jw)`` becomes
+the characteristic matrix ``jwI - sum_k A_f,k e^{-jw tau_k}`` of the fixed loop, ``H`` becomes
+``sum_k H_k e^{-jw tau_k}`` and ``B`` becomes ``B e^{-jw delta}``, ``delta`` the delay of the CAV's
+feedback on vehicle ``v`` (:func:`~symplatoon.delays.feedback_delay`): the gains still form a
+rank-one term ``e^{-jw delta} B w'``, so ``G`` keeps the form above and the characteristic
+quasi-polynomial is ``det M(s) (1 + mu D1(s) + k D2(s))``, affine in ``(mu, k)``.
 """
 
 from __future__ import annotations
@@ -40,8 +48,12 @@ from numpy.typing import ArrayLike, NDArray
 from ._validation import integer, real
 from .errors import AnalysisError, ParameterError
 from .platoon import PlatoonPlant
+from .setup import Delays
 from .topology import Platoon
-from .transfer import StateSpaceResponse
+from .transfer import SisoResponse, StateSpaceResponse
+
+#: Frequencies per batched solve of the delayed characteristic matrix.
+_CHUNK = 2048
 
 __all__ = ["AffineResponse", "LCCAnalysis", "PeakSearch", "StaticGainDesign", "analyse_lcc", "interior_maxima", "state_index",
            "vehicle_ids"]
@@ -286,7 +298,9 @@ class LCCAnalysis:
         ``c`` in ``|G|^2 = 1 + c w^2 + ...``.
     string_stable, plant_stable : bool
     spectral_abscissa : float
-        ``max Re(eig(A - B K))``; plant stable iff ``< 0``.
+        ``max Re(eig(A - B K))`` (with delays: of the characteristic quasi-polynomial's roots);
+        plant stable iff ``< 0``.
+    delays : Delays
 
     Examples
     --------
@@ -304,6 +318,7 @@ class LCCAnalysis:
     string_stable: bool
     plant_stable: bool
     spectral_abscissa: float
+    delays: Delays = Delays()
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready values (the keys of ``symplatoon lcc --json``)."""
@@ -312,11 +327,11 @@ class LCCAnalysis:
                 "peak_magnitude": self.peak_magnitude, "peak_frequency": self.peak_frequency,
                 "low_frequency_coefficient": self.low_frequency_coefficient,
                 "string_stable": self.string_stable, "plant_stable": self.plant_stable,
-                "spectral_abscissa": self.spectral_abscissa}
+                "spectral_abscissa": self.spectral_abscissa, "delays": self.delays.to_dict()}
 
 
 def analyse_lcc(platoon: Platoon | PlatoonPlant, linearization: Any = None, design: StaticGainDesign | None = None,
-                search: PeakSearch | None = None) -> LCCAnalysis:
+                search: PeakSearch | None = None, *, delays: Delays | None = None) -> LCCAnalysis:
     """Peak of the head-to-tail ``|G(jw)|``, string and plant stability of one LCC gain setting.
 
     ``G`` is evaluated from the closed loop's state space (a Hessenberg solve per frequency):
@@ -333,6 +348,12 @@ def analyse_lcc(platoon: Platoon | PlatoonPlant, linearization: Any = None, desi
     design : StaticGainDesign, optional
         No gains by default.
     search : PeakSearch, optional
+    delays : Delays, optional
+        Reaction time of the HDVs (and of the CAV's HDV part), communication delay of the
+        CAV's feedback on the other vehicles, actuation delay on its own states; none by
+        default. With a positive one, ``G`` is the exact delayed response
+        (:func:`~symplatoon.delays.delayed_closed_loop`) and plant stability is that of the
+        characteristic quasi-polynomial.
 
     Examples
     --------
@@ -347,6 +368,12 @@ def analyse_lcc(platoon: Platoon | PlatoonPlant, linearization: Any = None, desi
     >>> monitored = analyse_lcc(Platoon(2, 2, "add"), lin, StaticGainDesign({-2: (1.0, -1.0)}))
     >>> round(monitored.peak_magnitude, 6), round(monitored.peak_frequency, 4)
     (1.051334, 0.3764)
+
+    A reaction time of 0.2 s raises the peak:
+
+    >>> delayed = analyse_lcc(Platoon(2, 2, "add"), lin, StaticGainDesign({-2: (1.0, -1.0)}), delays=Delays(hdv=0.2))
+    >>> round(delayed.peak_magnitude, 4), round(delayed.peak_frequency, 4), delayed.plant_stable
+    (1.133, 0.5786, True)
     """
     import scipy.optimize
 
@@ -357,7 +384,14 @@ def analyse_lcc(platoon: Platoon | PlatoonPlant, linearization: Any = None, desi
     if not isinstance(design, StaticGainDesign):
         raise ParameterError(f"design must be a StaticGainDesign; got {type(design).__name__}")
     search = PeakSearch() if search is None else search
-    loop = StateSpaceResponse(A=plant.closed_loop_matrix(design(plant)), H=plant.H, C=plant.C)
+    delays = _delays(delays)
+    loop: SisoResponse
+    if delays.any:
+        from .delays import delayed_closed_loop
+
+        loop = delayed_closed_loop(plant, design(plant), delays)
+    else:
+        loop = StateSpaceResponse(A=plant.closed_loop_matrix(design(plant)), H=plant.H, C=plant.C)
     stable = loop.is_internally_stable
     grid = search.grid()
     magnitude = np.abs(loop.frequency_response(grid))
@@ -377,10 +411,18 @@ def analyse_lcc(platoon: Platoon | PlatoonPlant, linearization: Any = None, desi
     return LCCAnalysis(platoon=plant.platoon, gains=design.gains, peak_magnitude=float(peak),
                        peak_frequency=float(where), low_frequency_coefficient=coefficient,
                        string_stable=string_stable, plant_stable=bool(stable),
-                       spectral_abscissa=float(loop.spectral_abscissa))
+                       spectral_abscissa=float(loop.spectral_abscissa), delays=delays)
 
 
-def _low_frequency(loop: StateSpaceResponse) -> float:
+def _delays(delays: Any) -> Delays:
+    if delays is None:
+        return Delays()
+    if not isinstance(delays, Delays):
+        raise ParameterError(f"delays must be a Delays (e.g. Delays(hdv=0.6)); got {type(delays).__name__}")
+    return delays
+
+
+def _low_frequency(loop: SisoResponse) -> float:
     try:
         return float(loop.low_frequency_coefficient)
     except np.linalg.LinAlgError:
@@ -392,7 +434,9 @@ class AffineResponse:
     """``G(jw; mu, k) = (N0 + mu N1 + k N2) / (1 + mu D1 + k D2)`` for the gains of one vehicle.
 
     Built by :meth:`of`. ``A`` is the closed loop with every other gain fixed (``A_f`` of the
-    module text), ``s``, ``v`` the state indices of the varied vehicle.
+    module text), ``s``, ``v`` the state indices of the varied vehicle. With delays, ``terms``
+    holds the fixed loop's delayed split ``(delay, A_k, H_k)`` (``A`` and ``H`` are then their
+    sums) and ``feedback_delay`` the delay of the varied gains; without, ``terms`` is empty.
 
     Examples
     --------
@@ -406,6 +450,16 @@ class AffineResponse:
     >>> A_cl = plant.closed_loop_matrix(StaticGainDesign({-2: (1.0, -1.0)})(plant))
     >>> bool(np.allclose(response.characteristic(1.0, -1.0), np.poly(A_cl)))  # det(sI - A_cl), affine in (mu, k)
     True
+
+    With a communication delay of 0.3 s, against the delayed closed loop built directly:
+
+    >>> from symplatoon.delays import delayed_closed_loop
+    >>> delays = Delays(cav=0.3)
+    >>> delayed = AffineResponse.of(plant, vary=-2, delays=delays)
+    >>> direct = delayed_closed_loop(plant, StaticGainDesign({-2: (1.0, -1.0)})(plant), delays)
+    >>> omega = np.array([0.1, 0.5, 2.0])
+    >>> bool(np.allclose(delayed.evaluate(omega, 1.0, -1.0), direct.frequency_response(omega), rtol=0, atol=1e-12))
+    True
     """
 
     platoon: Platoon
@@ -416,27 +470,58 @@ class AffineResponse:
     C: NDArray[np.float64]
     s: int
     v: int
+    terms: tuple[tuple[float, NDArray[np.float64], NDArray[np.float64]], ...] = ()
+    feedback_delay: float = 0.0
 
     @classmethod
-    def of(cls, plant: PlatoonPlant, vary: int, fixed: StaticGainDesign | None = None) -> AffineResponse:
-        """The structure for varying vehicle ``vary``'s gains, the others as in ``fixed``.
+    def of(cls, plant: PlatoonPlant, vary: int, fixed: StaticGainDesign | None = None, *,
+           delays: Delays | None = None) -> AffineResponse:
+        """The structure for varying vehicle ``vary``'s gains, the others as in ``fixed``, with ``delays``.
 
         A gain ``fixed`` gives to ``vary`` itself is ignored (the grid sets it).
         """
         _check_plant(plant)
         s, v = state_index(plant.platoon, vary, option="vary: vehicle id")
         fixed = (StaticGainDesign() if fixed is None else fixed).without(vary)
-        A = plant.closed_loop_matrix(fixed(plant))
-        return cls(plant.platoon, vary, A, plant.B.ravel().copy(), plant.H.ravel().copy(), plant.C.ravel().copy(), s, v)
+        delays = _delays(delays)
+        K = fixed(plant)
+        A = plant.closed_loop_matrix(K)
+        if not delays.any:
+            return cls(plant.platoon, vary, A, plant.B.ravel().copy(), plant.H.ravel().copy(), plant.C.ravel().copy(),
+                       s, v)
+        from .delays import delayed_closed_loop, feedback_delay
+
+        loop = delayed_closed_loop(plant, K, delays)
+        return cls(plant.platoon, vary, A, plant.B.ravel().copy(), plant.H.ravel().copy(), plant.C.ravel().copy(), s,
+                   v, terms=loop.terms, feedback_delay=feedback_delay(plant.platoon, s, delays))
+
+    @property
+    def delayed(self) -> bool:
+        """Whether a delay acts (then the characteristic function is a quasi-polynomial)."""
+        return bool(self.terms)
+
+    def _solutions(self, omega: NDArray[np.float64]) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
+        """``x_h = M^-1 h`` and ``x_b = M^-1 b`` at ``j omega``, each of shape ``(F, n)``."""
+        n = self.A.shape[0]
+        if not self.delayed:
+            pencil = 1j * omega[:, None, None] * np.eye(n) - self.A
+            rhs = np.broadcast_to(np.stack([self.H, self.B], axis=1).astype(complex), (omega.size, n, 2))
+            x = np.linalg.solve(pencil, rhs)
+            return x[..., 0], x[..., 1]
+        from .quasipolynomial import characteristic_matrix
+
+        x = np.empty((omega.size, n, 2), dtype=complex)
+        for start in range(0, omega.size, _CHUNK):
+            jw = 1j * omega[start:start + _CHUNK]
+            pencil = characteristic_matrix([(d, A) for d, A, _ in self.terms], jw)
+            h = sum(np.exp(-jw * d)[:, None] * H.ravel() for d, _, H in self.terms)
+            b = np.exp(-jw * self.feedback_delay)[:, None] * self.B
+            x[start:start + jw.size] = np.linalg.solve(pencil, np.stack([h, b], axis=2))
+        return x[..., 0], x[..., 1]
 
     def coefficients(self, omega: ArrayLike) -> NDArray[np.complex128]:
         """``[N0, N1, N2, D1, D2]`` at ``omega``, shape ``(5, F)``: two solves per frequency."""
-        omega = np.asarray(omega, dtype=float).ravel()
-        n = self.A.shape[0]
-        pencil = 1j * omega[:, None, None] * np.eye(n) - self.A
-        rhs = np.broadcast_to(np.stack([self.H, self.B], axis=1).astype(complex), (omega.size, n, 2))
-        x = np.linalg.solve(pencil, rhs)
-        xh, xb = x[..., 0], x[..., 1]
+        xh, xb = self._solutions(np.asarray(omega, dtype=float).ravel())
         n0, cb = xh @ self.C, xb @ self.C
         return np.stack([n0, cb * xh[:, self.s] - n0 * xb[:, self.s], cb * xh[:, self.v] - n0 * xb[:, self.v],
                          -xb[:, self.s], -xb[:, self.v]])
@@ -455,21 +540,33 @@ class AffineResponse:
         n0, n1, n2, d1, d2 = self.coefficients(omega)
         return _forms((n0, n1, n2), (np.ones_like(d1), d1, d2), limit)
 
+    def _series(self, order: int) -> tuple[NDArray[np.float64], ...]:
+        """Taylor coefficients at 0 of ``C x_h, x_h[s], x_h[v], C x_b, x_b[s], x_b[v]``, each ``(order,)``."""
+        outputs = (self.C, _unit(self.C.size, self.s), _unit(self.C.size, self.v))
+        if not self.delayed:
+            xh = _series(self.A, self.H, order)
+            xb = _series(self.A, self.B, order)
+            return xh @ self.C, xh[:, self.s], xh[:, self.v], xb @ self.C, xb[:, self.s], xb[:, self.v]
+        from .delays import DelayedStateSpace
+
+        n = self.C.size
+        zero_h, zero_a = np.zeros((n, 1)), np.zeros((n, n))
+        by_b = tuple((d, A, zero_h) for d, A, _ in self.terms) + ((self.feedback_delay, zero_a, self.B),)
+        return tuple(DelayedStateSpace(terms, out.reshape(1, -1)).taylor(order)
+                     for terms in (self.terms, by_b) for out in outputs)
+
     def taylor(self, order: int = 3) -> NDArray[np.float64]:
         """Taylor coefficients at ``s = 0`` of ``[N0, N1, N2, D1, D2]``, shape ``(5, order)``."""
         try:
-            xh = _series(self.A, self.H, order)
-            xb = _series(self.A, self.B, order)
+            n0, hs, hv, cb, bs, bv = self._series(order)
         except np.linalg.LinAlgError:
             raise AnalysisError(f"the closed loop with the gains other than vehicle {self.vary}'s is singular "
                                 "(a pole at s = 0): its low-frequency expansion does not exist") from None
-        n0, cb = xh @ self.C, xb @ self.C
 
         def product(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
             return np.convolve(a, b)[:order]
 
-        return np.stack([n0, product(cb, xh[:, self.s]) - product(n0, xb[:, self.s]),
-                         product(cb, xh[:, self.v]) - product(n0, xb[:, self.v]), -xb[:, self.s], -xb[:, self.v]])
+        return np.stack([n0, product(cb, hs) - product(n0, bs), product(cb, hv) - product(n0, bv), -bs, -bv])
 
     def low_frequency_form(self) -> NDArray[np.float64]:
         """The ``w^2`` coefficient of ``|N(jw)|^2 - |D(jw)|^2`` as a quadratic in ``(mu, k)`` (6 numbers).
@@ -484,7 +581,13 @@ class AffineResponse:
         return _pack(matrix)
 
     def characteristic_parts(self) -> NDArray[np.float64]:
-        """``[p0, p_s - p0, p_v - p0]``: ``det(sI - A_cl) = p0 + mu (p_s - p0) + k (p_v - p0)``, shape ``(3, n + 1)``."""
+        """``[p0, p_s - p0, p_v - p0]``: ``det(sI - A_cl) = p0 + mu (p_s - p0) + k (p_v - p0)``, shape ``(3, n + 1)``.
+
+        Delay-free only (with delays the characteristic function is no polynomial).
+        """
+        if self.delayed:
+            raise AnalysisError("with delays the characteristic function is a quasi-polynomial, not a polynomial: "
+                                "decide plant stability by its crossings (symplatoon.crossings)")
         p0 = np.real(np.poly(self.A))
         ps = np.real(np.poly(self.A + np.outer(self.B, _unit(self.A.shape[0], self.s))))
         pv = np.real(np.poly(self.A + np.outer(self.B, _unit(self.A.shape[0], self.v))))
@@ -494,6 +597,17 @@ class AffineResponse:
         """Coefficients of ``det(sI - A_cl)`` at one gain pair, highest power first."""
         p = self.characteristic_parts()
         return p[0] + mu * p[1] + k * p[2]
+
+    def spectral_abscissa(self, mu: float, k: float) -> float:
+        """The rightmost characteristic root's real part at one gain pair (eigenvalues, or the quasi-polynomial's)."""
+        update = np.outer(self.B, mu * _unit(self.B.size, self.s) + k * _unit(self.B.size, self.v))
+        if not self.delayed:
+            from .transfer import spectral_abscissa
+
+            return spectral_abscissa(self.A + update)
+        from .quasipolynomial import spectral_abscissa_delayed
+
+        return spectral_abscissa_delayed([(d, A) for d, A, _ in self.terms] + [(self.feedback_delay, update)])
 
 
 def _unit(n: int, i: int) -> NDArray[np.float64]:

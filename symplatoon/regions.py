@@ -17,6 +17,12 @@ grid point is decided exactly from the affine structure of :class:`~symplatoon.l
   maximum of the others is refined by zooming on the search's finest grid (forms precomputed
   there too), and only a point whose refined maxima all stay ``<= 0`` is string stable.
 
+**With delays** (``delays=``) the response keeps its affine form per frequency and the string
+test is unchanged, but the characteristic function is a quasi-polynomial, so plant stability is
+decided by D-subdivision instead of Routh-Hurwitz (:func:`~symplatoon.crossings.plant_stability`:
+the curves where a root crosses the imaginary axis cut the grid into regions, one rightmost-root
+search per region). Zero delays take the delay-free route, bit for bit.
+
 Chunks of ``mu`` rows are independent tasks, so a map runs on any
 ``concurrent.futures.Executor`` (a dask cluster's ``client.get_executor()`` included); each chunk
 holds at most ``chunk_points`` points, which bounds the memory (about 3 kB per point with the
@@ -38,8 +44,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._validation import integer, real
 from .errors import ParameterError
-from .lcc import AffineResponse, PeakSearch, StaticGainDesign, _refine, interior_maxima
+from .lcc import AffineResponse, PeakSearch, StaticGainDesign, _delays, _forms, _refine, interior_maxima
 from .platoon import PlatoonPlant
+from .setup import Delays
 from .topology import Platoon
 
 __all__ = ["MAX_POINTS", "RegionMap", "grid_axis", "hurwitz", "region_map"]
@@ -127,8 +134,10 @@ class _Chunk:
     """One task: the precomputed structure and a block of ``mu`` rows (plain arrays: picklable)."""
 
     forms: NDArray[np.float64]  # (6, finest frequencies)
+    upper: NDArray[np.float64]  # (6, coarse frequencies): each form's largest value the refinement can visit
+    lower: NDArray[np.float64]  # and its smallest
     low: NDArray[np.float64]  # (6,)
-    parts: NDArray[np.float64]  # (3, n + 1)
+    parts: NDArray[np.float64] | None  # (3, n + 1); None: plant stability is decided elsewhere (delays)
     mu: NDArray[np.float64]
     k: NDArray[np.float64]
     stride: int
@@ -145,7 +154,10 @@ def _evaluate(chunk: _Chunk) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     mu = np.repeat(chunk.mu, chunk.k.size)
     k = np.tile(chunk.k, chunk.mu.size)
     shape = (chunk.mu.size, chunk.k.size)
-    plant = hurwitz(chunk.parts[0] + mu[:, None] * chunk.parts[1] + k[:, None] * chunk.parts[2])
+    if chunk.parts is None:
+        plant = np.zeros(mu.size, dtype=bool)
+    else:
+        plant = hurwitz(chunk.parts[0] + mu[:, None] * chunk.parts[1] + k[:, None] * chunk.parts[2])
     z = _monomials(mu, k)
     string = (chunk.low @ z) <= 0.0
     candidates = np.flatnonzero(string)
@@ -155,9 +167,12 @@ def _evaluate(chunk: _Chunk) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     keep = np.max(values, axis=1) <= 0.0
     candidates, values = candidates[keep], values[keep]
     rows, peaks = np.nonzero(interior_maxima(values))
+    zc = z[:, candidates[rows]]
+    # the same sum as `at` below, term by term no smaller: where it is <= 0, so is every refined value
+    bound = np.sum(np.where(zc >= 0.0, zc * chunk.upper[:, peaks], zc * chunk.lower[:, peaks]), axis=0)
+    rows, peaks, zc = rows[bound > 0.0], peaks[bound > 0.0], zc[:, bound > 0.0]
     if rows.size:
         search = PeakSearch(zoom=chunk.zoom, levels=chunk.levels)
-        zc = z[:, candidates[rows]]
 
         def at(row: NDArray[np.intp], index: NDArray[np.intp]) -> NDArray[np.float64]:
             return np.sum(zc[:, row] * chunk.forms[:, index], axis=0)
@@ -184,6 +199,8 @@ class RegionMap:
         Indexed ``[i_mu, i_k]``.
     seconds : float
         Wall time of the computation.
+    delays : Delays
+        The delays the map was computed with (none by default).
 
     Examples
     --------
@@ -207,6 +224,7 @@ class RegionMap:
     string_stable: NDArray[np.bool_] = field(repr=False)
     plant_stable: NDArray[np.bool_] = field(repr=False)
     seconds: float = 0.0
+    delays: Delays = Delays()
 
     @property
     def both(self) -> NDArray[np.bool_]:
@@ -241,7 +259,7 @@ class RegionMap:
                 "grid": [int(self.mu.size), int(self.k.size)],
                 "string_stable_fraction": self.string_stable_fraction,
                 "plant_stable_fraction": self.plant_stable_fraction, "both_fraction": self.both_fraction,
-                "points": self.points, "seconds": self.seconds}
+                "points": self.points, "seconds": self.seconds, "delays": self.delays.to_dict()}
 
     def save(self, path: str | Path) -> None:
         """Write ``mu``, ``k``, ``string_stable``, ``plant_stable`` to an ``.npz`` file, atomically.
@@ -307,7 +325,7 @@ class RegionMap:
 
 def region_map(plant: PlatoonPlant, vary: int, mu: ArrayLike, k: ArrayLike, gains: StaticGainDesign | None = None,
                *, search: PeakSearch | None = None, executor: Executor | None = None,
-               chunk_points: int = CHUNK_POINTS) -> RegionMap:
+               chunk_points: int = CHUNK_POINTS, delays: Delays | None = None) -> RegionMap:
     """String and plant stability over the grid ``mu x k`` of vehicle ``vary``'s gains.
 
     Parameters
@@ -326,6 +344,8 @@ def region_map(plant: PlatoonPlant, vary: int, mu: ArrayLike, k: ArrayLike, gain
         Runs the chunks (tasks of whole ``mu`` rows); in this process when omitted.
     chunk_points : int
         Points per task, at least one ``mu`` row.
+    delays : Delays, optional
+        Reaction, communication and actuation delays (module docs); none by default.
 
     Examples
     --------
@@ -338,6 +358,13 @@ def region_map(plant: PlatoonPlant, vary: int, mu: ArrayLike, k: ArrayLike, gain
     ...     pooled = region_map(plant, -2, axis, axis, executor=pool, chunk_points=50)
     >>> bool(np.array_equal(pooled.string_stable, region_map(plant, -2, axis, axis).string_stable))
     True
+
+    Vehicle 1 behind the CAV with a reaction time of 0.2 s: plant stable on 0.29 of this grid
+    (0.55 without the delay), string and plant stable on 0.195 (0.438):
+
+    >>> delayed = region_map(plant, 1, axis, axis, delays=Delays(hdv=0.2))
+    >>> round(delayed.plant_stable_fraction, 4), round(delayed.both_fraction, 4)
+    (0.2902, 0.195)
     """
     started = time.perf_counter()
     gains = StaticGainDesign() if gains is None else gains
@@ -346,18 +373,43 @@ def region_map(plant: PlatoonPlant, vary: int, mu: ArrayLike, k: ArrayLike, gain
     search = PeakSearch() if search is None else search
     mu_axis, k_axis = _axis_values("mu", mu), _axis_values("k", k)
     chunk_points = integer("chunk_points", chunk_points, low=1)
-    response = AffineResponse.of(plant, vary, gains)
-    forms = response.quadratic_forms(search.finest_grid(), search.magnitude_limit)
-    low, parts = response.low_frequency_form(), response.characteristic_parts()
+    delays = _delays(delays)
+    response = AffineResponse.of(plant, vary, gains, delays=delays)
+    finest = search.finest_grid()
+    n0, n1, n2, d1, d2 = response.coefficients(finest)
+    forms = _forms((n0, n1, n2), (np.ones_like(d1), d1, d2), search.magnitude_limit)
+    low = response.low_frequency_form()
+    parts = None if response.delayed else response.characteristic_parts()
+    upper, lower = _window_extremes(forms, search)
     rows = max(1, chunk_points // k_axis.size)
-    chunks = [_Chunk(forms, low, parts, mu_axis[i:i + rows], k_axis, search.stride, search.zoom, search.levels)
+    chunks = [_Chunk(forms, upper, lower, low, parts, mu_axis[i:i + rows], k_axis, search.stride, search.zoom, search.levels)
               for i in range(0, mu_axis.size, rows)]
     results = list(map(_evaluate, chunks)) if executor is None else [f.result() for f in
                                                                     [executor.submit(_evaluate, c) for c in chunks]]
     string = np.concatenate([r[0] for r in results])
-    plant_ok = np.concatenate([r[1] for r in results])
+    if parts is None:
+        from .crossings import plant_stability
+
+        plant_ok = plant_stability(response, mu_axis, k_axis, finest, np.stack([d1, d2])).stable
+    else:
+        plant_ok = np.concatenate([r[1] for r in results])
     return RegionMap(platoon=plant.platoon, vary=int(vary), gains=gains.without(vary).gains, mu=mu_axis, k=k_axis,
-                     string_stable=string, plant_stable=plant_ok, seconds=time.perf_counter() - started)
+                     string_stable=string, plant_stable=plant_ok, seconds=time.perf_counter() - started, delays=delays)
+
+
+def _window_extremes(forms: NDArray[np.float64], search: PeakSearch) -> tuple[NDArray[np.float64],
+                                                                              NDArray[np.float64]]:
+    """Per coarse frequency, the max and min of each form over the finest-grid points its zoom can reach.
+
+    The zoom of :func:`~symplatoon.lcc._refine` moves at most ``zoom + zoom^2 + ... + zoom^levels``
+    finest-grid points away from its start.
+    """
+    from scipy.ndimage import maximum_filter1d, minimum_filter1d
+
+    reach = sum(search.zoom ** (level + 1) for level in range(search.levels))
+    size = 2 * reach + 1
+    return (maximum_filter1d(forms, size, axis=1, mode="nearest")[:, ::search.stride],
+            minimum_filter1d(forms, size, axis=1, mode="nearest")[:, ::search.stride])
 
 
 def _axis_values(name: str, values: ArrayLike | Sequence[float]) -> NDArray[np.float64]:
