@@ -200,14 +200,14 @@ class DelayedStateSpace(SisoResponse):
         Only on request (the analysis uses the exact delays). ``sum_k A_k x(t - tau_k) + H_k v(t - tau_k)``
         is ``sum_k (A_k x + H_k v)(t - tau_k)``, and only the nonzero rows ``R_k`` of ``[A_k H_k]``
         are delayed signals, so each gets one copy of the approximant ``e^{-s tau_k} ~ c (sI - a)^-1 b + d``
-        of :func:`control.pade` (coefficients), realised in companion form: ``order * |R_k|``
+        of :func:`control.pade`, realised as a cascade of all-pass sections: ``order * |R_k|``
         extra states per delay. A zero delay adds none.
 
         Parameters
         ----------
         order : int
-            Degree of numerator and denominator of each approximant, 1..20 (beyond, the
-            companion form's coefficients span more than 1e30).
+            Degree of numerator and denominator of each approximant, 1..12 (beyond, the roots
+            of the denominator lose accuracy and the approximation gains nothing in double precision).
 
         Examples
         --------
@@ -226,7 +226,7 @@ class DelayedStateSpace(SisoResponse):
         """
         from .transfer import StateSpaceResponse
 
-        order = integer("order", order, low=1, high=20, why="Pade approximants of higher degree are ill-conditioned")
+        order = integer("order", order, low=1, high=12, why="higher degrees gain nothing in double precision")
         n = self.n_states
         extra = []
         A0 = np.zeros((n, n))
@@ -312,24 +312,41 @@ def delayed_subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpac
 
 
 def _pade_realisation(delay: float, order: int) -> tuple[NDArray[np.float64], ...]:
-    """``(a, b, c, d)`` with ``c (sI - a)^-1 b + d`` the Pade approximant of ``e^{-s delay}`` (companion form).
+    """``(a, b, c, d)`` with ``c (sI - a)^-1 b + d`` the ``(order, order)`` Pade approximant of ``e^{-s delay}``.
 
-    Empty ``a``, ``b``, ``c`` and ``d = 1`` for a zero delay.
+    The diagonal approximant is all-pass, ``den(-s) / den(s)`` (:func:`control.pade` gives
+    ``den``), so it is the product of sections ``(-s - r) / (s - r)`` over the roots ``r`` of
+    ``den``; a real root is one state, a complex pair two in real rotation form. Realised as
+    their cascade, which stays well conditioned where the companion form of ``den`` (its
+    coefficients span ``(order / delay)^order``) loses every digit. Empty ``a`` and ``d = 1``
+    for a zero delay.
     """
     import control
 
     if delay == 0.0:
         return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), 1.0
-    num, den = (np.asarray(p, dtype=float) for p in control.pade(delay, order))
-    num, den = num / den[0], den / den[0]
-    d = num[0]
-    rest = num[1:] - d * den[1:]  # strictly proper part, highest power first
-    a = np.zeros((order, order))
-    a[0] = -den[1:]
-    a[1:, :-1] = np.eye(order - 1)
-    b = np.zeros((order, 1))
-    b[0, 0] = 1.0
-    return a, b, rest.reshape(1, -1), d
+    roots = np.roots(np.asarray(control.pade(1.0, order)[1], dtype=float)) / delay
+    a = np.zeros((0, 0))
+    b = np.zeros((0, 1))
+    c = np.zeros((1, 0))
+    d = 1.0
+    for r in roots[roots.imag >= 0.0]:
+        sigma, omega = r.real, r.imag
+        if omega <= 1e-12 * abs(r):  # (-s - r) / (s - r) = -1 + (-2 r) / (s - r)
+            sa, sb, sc, sd = np.array([[sigma]]), np.array([[1.0]]), np.array([[-2.0 * sigma]]), -1.0
+        else:  # the pair: 1 + 4 sigma s / ((s - sigma)^2 + omega^2)
+            beta = np.sqrt(4.0 * abs(sigma))
+            sa = np.array([[sigma, omega], [-omega, sigma]])
+            sb = np.array([[beta], [0.0]])
+            sc = np.array([[4.0 * sigma / beta, -4.0 * sigma ** 2 / (beta * omega)]])
+            sd = 1.0
+        size = a.shape[0]
+        grown = np.zeros((size + sa.shape[0], size + sa.shape[0]))
+        grown[:size, :size] = a
+        grown[size:, :size] = sb @ c
+        grown[size:, size:] = sa
+        a, b, c, d = grown, np.vstack([b, sb * d]), np.hstack([sd * c, sc]), sd * d
+    return a, b, c, d
 
 
 def feedback_delay(platoon: Platoon, state: int, delays: Delays) -> float:

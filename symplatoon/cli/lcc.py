@@ -9,10 +9,11 @@ from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
 from ..errors import ParameterError
-from ._common import hdv_from_args, print_json
+from ._common import add_delay_arguments, delays_from_args, hdv_from_args, print_json
 
 if TYPE_CHECKING:
     from ..models import Linearization
+    from ..setup import Delays
 
 GAIN_HELP = ("monitor vehicle ID with u += MU s~_ID + K v~_ID (repeatable, once per ID); ids -I..-1 are the HDVs "
              "ahead (-1 right ahead of the CAV), 0 the CAV, 1..J the HDVs behind")
@@ -25,9 +26,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "u = sum over monitored vehicles of (mu s~ + k v~). Prints the peak of the head-to-tail "
                     "|G(jw)| (velocity of the vehicle ahead to velocity of the last HDV), where it sits, and whether "
                     "the sub-system is string stable (peak <= 1, w -> 0 side decided analytically) and plant "
-                    "stable (closed loop Hurwitz).")
+                    "stable (closed loop Hurwitz; with delays, every root of its characteristic quasi-polynomial "
+                    "in the open left half plane). Delays are exact (no Pade).")
     add_platoon_arguments(parser)
     add_model_arguments(parser)
+    add_delay_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
 
@@ -111,14 +114,22 @@ def linearization_from_args(args: argparse.Namespace) -> Linearization:
     return hdv_from_args(args).linearize(args.v_eq)
 
 
+def delays_of(args: argparse.Namespace) -> Delays:
+    """The :class:`~symplatoon.setup.Delays` of the delay options (shared with ``region``)."""
+    from ..setup import Delays
+
+    return Delays(**delays_from_args(args))
+
+
 def run(args: argparse.Namespace) -> int:
     from ..lcc import StaticGainDesign, analyse_lcc
     from ..topology import Platoon
 
     ahead, behind = platoon_shape(args)
     gains = parse_gains(args.gain, ahead, behind)
+    delays = delays_of(args)
     lin = linearization_from_args(args)
-    result = analyse_lcc(Platoon(ahead, behind, "add"), lin, StaticGainDesign(gains))
+    result = analyse_lcc(Platoon(ahead, behind, "add"), lin, StaticGainDesign(gains), delays=delays)
     if args.json:
         payload = result.to_dict()
         payload.update(hdv=args.hdv, v_eq=lin.v_eq, alphas={"alpha1": lin.alpha1, "alpha2": lin.alpha2,
@@ -129,9 +140,18 @@ def run(args: argparse.Namespace) -> int:
         return 0
     monitored = ", ".join(f"{v}: mu = {mu:g}, k = {k:g}" for v, mu, k in result.gains) or "none"
     print(f"LCC {ahead} ahead, {behind} behind, {lin.model or args.hdv} HDVs at v* = {lin.v_eq:g} m/s; "
-          f"gains {monitored}")
+          f"gains {monitored}{_delay_note(delays)}")
     where = "the w -> 0 limit" if result.peak_frequency == 0 else f"{result.peak_frequency:.4f} rad/s"
     print(f"  peak |G(jw)|      = {result.peak_magnitude:.6f} at {where}")
     print(f"  string stable     = {result.string_stable}")
     print(f"  plant stable      = {result.plant_stable} (spectral abscissa {result.spectral_abscissa:+.4g})")
     return 0
+
+
+def _delay_note(delays: Delays) -> str:
+    """``; delays tau = .. s, ...`` for the text output, empty without delays."""
+    if not delays.any:
+        return ""
+    return "; delays " + ", ".join(f"{name} = {value:g} s" for name, value in
+                                   zip(("tau", "sigma", "actuation"), (delays.hdv, delays.cav, delays.actuation))
+                                   if value)

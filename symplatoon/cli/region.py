@@ -7,8 +7,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import ParameterError
-from ._common import output_directory, print_json
-from .lcc import add_model_arguments, add_platoon_arguments, linearization_from_args, parse_gains, platoon_shape
+from ._common import add_delay_arguments, output_directory, print_json
+from .lcc import (_delay_note, add_model_arguments, add_platoon_arguments, delays_of, linearization_from_args,
+                  parse_gains, platoon_shape)
 
 if TYPE_CHECKING:
     from ..regions import RegionMap
@@ -18,13 +19,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "region", help="LCC gain-region map: where (mu, k) of one monitored vehicle is string / plant stable",
         description="Grid the gains (mu, k) of vehicle --vary (both ends of each range included), the other "
-                    "--gain values fixed, and decide string and plant stability at every point exactly.")
+                    "--gain values fixed, and decide string and plant stability at every point exactly (with "
+                    "delays, plant stability by D-subdivision: the curves where a root crosses the imaginary axis, "
+                    "one rightmost-root search per region they cut the grid into).")
     add_platoon_arguments(parser)
     parser.add_argument("--vary", type=int, required=True, metavar="ID", help="the vehicle whose gains are gridded")
     parser.add_argument("--mu-range", type=float, nargs=2, required=True, metavar=("LO", "HI"), help="range of mu")
     parser.add_argument("--k-range", type=float, nargs=2, required=True, metavar=("LO", "HI"), help="range of k")
     parser.add_argument("--step", type=float, required=True, metavar="S", help="grid step of both ranges")
     add_model_arguments(parser)
+    add_delay_arguments(parser)
     parser.add_argument("--out", metavar="DIR", help="write region.npz and region.png into DIR (created if missing; "
                                                      "its parent must exist)")
     parser.add_argument("--force", action="store_true", help="allow a grid of more than 1e8 points")
@@ -51,11 +55,12 @@ def run(args: argparse.Namespace) -> int:
     if sizes[0] * sizes[1] > MAX_POINTS and not args.force:
         raise ParameterError(f"--step {args.step:g}: the grid has {sizes[0]} x {sizes[1]} = {sizes[0] * sizes[1]:.3g} "
                              f"points, more than {MAX_POINTS:.0e}; pass --force to run it anyway")
+    delays = delays_of(args)
     out = None if args.out is None else output_directory(args.out, "--out")
     lin = linearization_from_args(args)
     plant = assemble(Platoon(ahead, behind, "add"), lin)
     region = region_map(plant, args.vary, grid_axis(*args.mu_range, args.step, name="--mu-range"),
-                        grid_axis(*args.k_range, args.step, name="--k-range"), StaticGainDesign(gains))
+                        grid_axis(*args.k_range, args.step, name="--k-range"), StaticGainDesign(gains), delays=delays)
     payload = region.to_dict()
     if out is not None:
         payload["files"] = [str(path) for path in _write(region, out)]
@@ -64,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
         print_json(payload)
         return 0
     print(f"LCC {ahead} ahead, {behind} behind: vehicle {args.vary}'s (mu, k) over "
-          f"{region.mu.size} x {region.k.size} = {region.points} points in {region.seconds:.2f} s")
+          f"{region.mu.size} x {region.k.size} = {region.points} points in {region.seconds:.2f} s{_delay_note(delays)}")
     print(f"  string stable  {region.string_stable_fraction:.4f}")
     print(f"  plant stable   {region.plant_stable_fraction:.4f}")
     print(f"  both           {region.both_fraction:.4f}")

@@ -24,7 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_hdv_arguments(parser)
     add_delay_arguments(parser)
     parser.add_argument("--pade", type=int, metavar="N",
-                        help="replace every delay by its (N, N) Pade approximant, 1 <= N <= 20 (default: the exact "
+                        help="replace every delay by its (N, N) Pade approximant, 1 <= N <= 12 (default: the exact "
                              "delays; a delay-free sub-system is unchanged)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
             raise ParameterError(f"--topology: only for --subsystem platoon; got --subsystem {args.subsystem}")
         key = "hdv" if args.subsystem == "hdv" else "cav"
         label = "the independent HDV" if key == "hdv" else "the independent CAV (CACC)"
-    pade = None if args.pade is None else integer("--pade", args.pade, low=1, high=20)
+    pade = None if args.pade is None else integer("--pade", args.pade, low=1, high=12)
     setup = setup_from_args(args)
     model = subsystem_model(setup, key)
     if pade is not None and isinstance(model, DelayedStateSpace):
