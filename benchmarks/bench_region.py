@@ -14,10 +14,14 @@ alpha2 = 1.5, alpha3 = 0.9), two HDVs ahead of the CAV and two behind, vehicle `
   ``--subset`` of the grid; its time per point, times the grid size, is compared with the
   map's time.
 
+``--delays TAU ...`` then maps vehicle 1 (behind the CAV) on the same grid with a reaction time
+``tau`` on the HDVs (exact ``e^{-jw tau}``; plant stability by D-subdivision instead of
+Routh-Hurwitz) and prints the time against the delay-free map and the area fractions.
+
 Where the two verdicts disagree the script decides by a dense sweep (``--dense`` log-spaced
 frequencies over 1e-4..1e2 rad/s of the closed loop's state space, plus the analytic w -> 0
 coefficient) and prints the points. Run: ``python benchmarks/bench_region.py [--vary -2 1]
-[--subset 2000] [--seed 0] [--show 15]``. Timings are printed, never asserted.
+[--subset 2000] [--seed 0] [--show 15] [--delays 0.2 0.4]``. Timings are printed, never asserted.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from symplatoon import ovm
 from symplatoon.lcc import PeakSearch, StaticGainDesign
 from symplatoon.platoon import assemble
 from symplatoon.regions import grid_axis, region_map
+from symplatoon.setup import Delays
 from symplatoon.topology import Platoon
 from symplatoon.transfer import StateSpaceResponse
 
@@ -117,6 +122,19 @@ def compare(plant, vary, subset, seed, dense, args_show=15):
         print(f"  right by the dense sweep: symplatoon {right['symplatoon']}, fminbound {right['fminbound']}")
 
 
+def delayed(plant, vary, taus):
+    """The delayed maps against the delay-free one: time ratio and area fractions."""
+    axis = grid_axis(-10.0, 10.0, 0.02)
+    free = region_map(plant, vary, axis, axis)
+    print(f"vary {vary}, delays: tau = 0 in {free.seconds:.2f} s (string stable {free.string_stable_fraction:.4f}, "
+          f"plant stable {free.plant_stable_fraction:.4f}, both {free.both_fraction:.4f})")
+    for tau in taus:
+        region = region_map(plant, vary, axis, axis, delays=Delays(hdv=tau))
+        print(f"  tau = {tau:g} s in {region.seconds:.2f} s, ratio {region.seconds / free.seconds:.2f}x "
+              f"(string stable {region.string_stable_fraction:.4f}, plant stable {region.plant_stable_fraction:.4f}, "
+              f"both {region.both_fraction:.4f})")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--vary", type=int, nargs="+", default=[-2, 1])
@@ -124,10 +142,14 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--dense", type=int, default=200_001, help="frequencies of the deciding sweep")
     parser.add_argument("--show", type=int, default=15, help="disagreeing points printed per case")
+    parser.add_argument("--delays", type=float, nargs="*", default=[0.2, 0.4], metavar="TAU",
+                        help="reaction times of the delayed maps of vehicle 1 (none: skip them)")
     args = parser.parse_args()
     plant = assemble(SHAPE, ovm(s_min=5, s_max=35).linearize(15.0))
     for vary in args.vary:
         compare(plant, vary, args.subset, args.seed, args.dense, args.show)
+    if args.delays:
+        delayed(plant, 1, args.delays)
 
 
 if __name__ == "__main__":
