@@ -34,7 +34,7 @@ Examples
 >>> result = plant_stability(response, axis, axis)
 >>> result.stable.shape, result.regions > 1
 ((33, 33), True)
->>> bool(result.stable[16, 16]), response.spectral_abscissa(0.0, 0.0) < 0  # zero gains: six delayed HDV-like cars
+>>> bool(result.stable[16, 16]), response.spectral_abscissa(0.0, 0.0) < 0  # zero gains: three delayed HDV-like cars
 (True, True)
 """
 
@@ -85,6 +85,12 @@ class PlantStability:
         The rightmost root's real part at each region's representative point.
     frequencies : int
         Frequencies at which the crossing curve was sampled.
+
+    Examples
+    --------
+    >>> result = PlantStability(np.array([[True, False]]), regions=2, abscissae=np.array([-0.5, 0.1]), frequencies=10)
+    >>> result.regions, float(result.stable.mean())
+    (2, 0.5)
     """
 
     stable: NDArray[np.bool_] = field(repr=False)

@@ -49,7 +49,7 @@ def test_the_state_space_matches_control_pade_and_feedback(orosz, order):
     assert G.pade(order).A.shape == (2 + order, 2 + order)  # one delayed row: order extra states
 
 
-def test_a_platoon_with_several_delays(orosz):
+def test_a_platoon_with_several_delays():
     setup = TrafficSetup(delays=Delays(hdv=0.4, cav=0.2, actuation=0.1))
     model = delayed_subsystem_model(setup, Platoon(1, 2, "add"))
     exact = model.frequency_response(OMEGA)
