@@ -1,10 +1,16 @@
-"""Controller comparison on the string-stability criterion: LQR, H2, H-infinity and structured designs.
+"""Controller comparison on the string-stability criterion: LQR, H2, H-infinity, structured and delay-aware designs.
 
 For every design and topology: the full-size platoon's norm ``||G_M||_inf`` and its peak
 frequency, the H2 norm from the disturbance ``v_p`` to the control ``u = -K x`` (control
 effort), the strict critical penetration rate of the mixed flow, and the seconds the design
 took for every platoon shape of the topology. The command ``symplatoon compare-controllers``
 and the comparison script print these rows.
+
+With delays in the setup every design is evaluated with them (the delay-aware design is also
+designed with them): the critical rate is the delayed criterion's, ``||G_M||_inf`` and its
+frequency are the peak of the exact delayed response on the criterion's grid (refined; None
+when the delayed platoon is not internally stable), and the H2 effort, which the delay-free
+Lyapunov equation does not give for a delay system, is None.
 """
 
 from __future__ import annotations
@@ -20,19 +26,21 @@ from .topology import Topology
 
 if TYPE_CHECKING:
     from .design import Design
-    from .setup import TrafficSetup
+    from .setup import Delays, TrafficSetup
     from .stability import StringStabilityAnalysis
 
 __all__ = ["DESIGNS", "DesignRow", "compare_designs", "default_designs", "design_names"]
 
 #: The registry of compared designs: name (``{k}`` stands for the structured design's neighbours),
-#: class in :mod:`symplatoon.design`, keyword arguments. Names are listed without importing the designs.
+#: class in :mod:`symplatoon.design` (or ``module.Class`` of another module), keyword arguments; a class
+#: with a ``delays`` field is given the setup's delays. Names are listed without importing the designs.
 DESIGNS: tuple[tuple[str, str, dict[str, Any]], ...] = (
     ("LQR", "LQRDesign", {}),
     ("H2", "H2Design", {}),
     ("Hinf", "HinfDesign", {}),
     ("Hinf-k{k}-convex", "StructuredHinfDesign", {"method": "block-lyapunov"}),
     ("Hinf-k{k}-nonsmooth", "StructuredHinfDesign", {"method": "nonsmooth"}),
+    ("delay-LQR", "delay_design.DelayAwareLQRDesign", {}),
 )
 
 
@@ -42,26 +50,42 @@ def design_names(neighbours: int | str = 1) -> list[str]:
     Examples
     --------
     >>> design_names(2)
-    ['LQR', 'H2', 'Hinf', 'Hinf-k2-convex', 'Hinf-k2-nonsmooth']
+    ['LQR', 'H2', 'Hinf', 'Hinf-k2-convex', 'Hinf-k2-nonsmooth', 'delay-LQR']
     """
     return [name.format(k=neighbours) for name, _, _ in DESIGNS]
 
 
-def default_designs(neighbours: int = 1) -> dict[str, Design]:
+def default_designs(neighbours: int = 1, delays: Delays | None = None) -> dict[str, Design]:
     """The compared designs, all on the LQR weights ``Q = I``, ``R = 1``, by name.
+
+    ``delays`` (none by default) go to the designs that are designed knowing them.
 
     Examples
     --------
-    >>> list(default_designs())
-    ['LQR', 'H2', 'Hinf', 'Hinf-k1-convex', 'Hinf-k1-nonsmooth']
+    >>> from symplatoon.setup import Delays
+    >>> designs = default_designs(delays=Delays(hdv=0.6))
+    >>> list(designs)
+    ['LQR', 'H2', 'Hinf', 'Hinf-k1-convex', 'Hinf-k1-nonsmooth', 'delay-LQR']
+    >>> designs["delay-LQR"].delays.hdv
+    0.6
     """
-    from . import design
+    import importlib
+
+    from .setup import Delays
 
     k = integer("neighbours", neighbours, low=0)
+    delays = Delays() if delays is None else delays
+    if not isinstance(delays, Delays):
+        raise ParameterError(f"delays must be a Delays (e.g. Delays(hdv=0.6)); got {type(delays).__name__}")
     designs = {}
-    for name, class_name, options in DESIGNS:
-        factory: Callable[..., Design] = getattr(design, class_name)
-        designs[name.format(k=k)] = factory(**options, neighbours=k) if "{k}" in name else factory(**options)
+    for name, path, options in DESIGNS:
+        module, _, class_name = path.rpartition(".")
+        factory: Callable[..., Design] = getattr(importlib.import_module(f".{module or 'design'}", __package__),
+                                                 class_name)
+        extra = {"neighbours": k} if "{k}" in name else {}
+        if "delays" in {f.name for f in dataclasses.fields(factory)}:  # type: ignore[arg-type]
+            extra["delays"] = delays
+        designs[name.format(k=k)] = factory(**options, **extra)
     return designs
 
 
@@ -72,22 +96,26 @@ class DesignRow:
     Examples
     --------
     >>> row = DesignRow("LQR", Topology.msl(4), 1.0, 0.0, 0.5, 0.2254, 0.01)
-    >>> row.to_dict()["topology"], row.to_dict()["mps"]
-    ('MSL', 4)
+    >>> row.to_dict()["topology"], row.to_dict()["mps"], row.to_dict()["delays"]
+    ('MSL', 4, {'hdv': 0.0, 'cav': 0.0, 'actuation': 0.0})
     """
 
     design: str
     topology: Topology
-    hinf_norm: float
-    peak_frequency: float
-    effort_h2: float
+    hinf_norm: float | None
+    peak_frequency: float | None
+    effort_h2: float | None
     critical_penetration: float | None
     seconds: float
+    delays: Delays | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready: the design, the topology keys, then the figures."""
-        values = dataclasses.asdict(self)
+        """JSON-ready: the design, the topology keys, then the figures and the delays (s)."""
+        from .setup import Delays
+
+        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         values.pop("topology")
+        values["delays"] = (Delays() if self.delays is None else self.delays).to_dict()
         return {"design": values.pop("design"), **self.topology.to_dict(), **values}
 
 
@@ -107,6 +135,8 @@ def compare_designs(designs: Mapping[str, Design], topologies: Iterable[Topology
     ...  for row, _ in compare_designs({"LQR": LQRDesign()}, [Topology.mpf(4), Topology.msl(4)])]
     [('LQR', 'MPF', 0.3427), ('LQR', 'MSL', 0.2254)]
     """
+    import math
+
     import synthesis
 
     from .setup import TrafficSetup
@@ -127,11 +157,19 @@ def compare_designs(designs: Mapping[str, Design], topologies: Iterable[Topology
         analysis = StringStabilityAnalysis(topology, designed)
         plant = setup.plant(topology)
         gain = designed.gain(plant)
-        loop = closed_loop(plant, gain)
-        norm = synthesis.hinf_norm(loop.A, loop.H, loop.C)
-        effort = synthesis.h2_norm(loop.A, loop.H, -gain)
         critical = analysis.critical_penetration().critical
-        out.append((DesignRow(design=name, topology=topology, hinf_norm=norm.norm, peak_frequency=norm.peak_frequency,
-                              effort_h2=effort, critical_penetration=critical, seconds=designed.design.seconds),
-                    analysis))
+        if setup.delays.any:  # the exact delayed response's peak on the criterion's grid
+            spectra = analysis.spectra
+            ev = spectra.evaluate(spectra.weight_matrix([{topology.platoons[-1]: 1.0}]))
+            peak, frequency = float(ev.peak_db[0]), float(ev.peak_frequency[0])
+            norm = None if math.isnan(peak) else 10.0 ** (peak / 20.0)
+            peak_frequency, effort = (None if math.isnan(frequency) else frequency), None
+        else:
+            loop = closed_loop(plant, gain)
+            hinf = synthesis.hinf_norm(loop.A, loop.H, loop.C)
+            norm, peak_frequency = hinf.norm, hinf.peak_frequency
+            effort = synthesis.h2_norm(loop.A, loop.H, -gain)
+        out.append((DesignRow(design=name, topology=topology, hinf_norm=norm, peak_frequency=peak_frequency,
+                              effort_h2=effort, critical_penetration=critical, seconds=designed.design.seconds,
+                              delays=setup.delays), analysis))
     return out

@@ -66,9 +66,9 @@ def pade_realization(delay: float, order: int) -> tuple[NDArray[np.float64], NDA
 
     Examples
     --------
-    >>> a, b, c, d = pade_realization(0.5, 1)           # (1 - s/4) / (1 + s/4)
+    >>> a, b, c, d = pade_realization(0.5, 1)           # (1 - s/4) / (1 + s/4) = -1 + 8 / (s + 4)
     >>> a.tolist(), b.tolist(), c.tolist(), d
-    ([[-4.0]], [[4.0]], [[-2.0]], -1.0)
+    ([[-4.0]], [[2.0]], [[4.0]], -1.0)
     >>> s = 0.3j
     >>> a, b, c, d = pade_realization(0.5, 4)
     >>> bool(abs((c @ np.linalg.solve(s * np.eye(4) - a, b))[0, 0] + d - np.exp(-0.5 * s)) < 1e-9)

@@ -21,8 +21,9 @@ from ..errors import ParameterError
 from ..topology import CAV_LAWS, TOPOLOGY_NAMES, Topology
 
 if TYPE_CHECKING:
+    from ..design import Design
     from ..models import CarFollowingModel
-    from ..setup import TrafficSetup
+    from ..setup import Delays, TrafficSetup
 
 #: Above this maximum platoon size the analysis takes seconds (it grows about as M^4), so the
 #: commands report their stages on stderr; at or below it they stay silent.
@@ -80,22 +81,24 @@ def add_hdv_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_delay_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--hdv-delay`` and ``--cav-delay`` (the linear analysis only: the simulator has no delay buffers yet)."""
+    """``--hdv-delay``, ``--cav-delay`` and ``--actuation-delay`` (the linear analysis only: the simulator has no delay buffers yet)."""
     parser.add_argument("--hdv-delay", type=float, default=0.0, metavar="TAU",
                         help="human reaction time tau, s: HDVs act on their own and their predecessor's states "
                              "tau seconds old (default: 0)")
     parser.add_argument("--cav-delay", type=float, default=0.0, metavar="SIGMA",
                         help="V2V communication delay sigma, s: of the independent CAVs (CACC) and of a platoon "
                              "CAV's feedback on the other vehicles' states (default: 0)")
+    parser.add_argument("--actuation-delay", type=float, default=0.0, metavar="S",
+                        help="actuation delay, s: of a platoon CAV's feedback on its own states (default: 0)")
 
 
 def delays_from_args(args: argparse.Namespace) -> dict[str, float]:
-    """``{"hdv": tau, "cav": sigma}`` of ``--hdv-delay`` / ``--cav-delay``, checked (0 where not registered).
+    """``{"hdv": tau, "cav": sigma, "actuation": ...}`` of the delay options, checked (0 where not registered).
 
     Examples
     --------
     >>> delays_from_args(argparse.Namespace(hdv_delay=0.6, cav_delay=0.0))
-    {'hdv': 0.6, 'cav': 0.0}
+    {'hdv': 0.6, 'cav': 0.0, 'actuation': 0.0}
     >>> delays_from_args(argparse.Namespace(hdv_delay=-1.0, cav_delay=0.0))
     Traceback (most recent call last):
     ...
@@ -104,14 +107,46 @@ def delays_from_args(args: argparse.Namespace) -> dict[str, float]:
     from .._validation import real
 
     return {"hdv": real("--hdv-delay", getattr(args, "hdv_delay", 0.0), low=0.0),
-            "cav": real("--cav-delay", getattr(args, "cav_delay", 0.0), low=0.0)}
+            "cav": real("--cav-delay", getattr(args, "cav_delay", 0.0), low=0.0),
+            "actuation": real("--actuation-delay", getattr(args, "actuation_delay", 0.0), low=0.0)}
 
 
 def add_flow_arguments(parser: argparse.ArgumentParser) -> None:
-    """The options of every mean-field analysis: the HDV and CAV models, the delays and ``--n-vehicles``."""
+    """The options of every mean-field analysis: the HDV and CAV models, the delays, ``--design`` and ``--n-vehicles``."""
     add_hdv_arguments(parser)
     add_delay_arguments(parser)
+    add_design_argument(parser)
     parser.add_argument("--n-vehicles", type=int, default=1000, metavar="N", help="vehicles in the flow (default: 1000)")
+
+
+#: ``--design`` of the mean-field analyses: the delay-free LQR, or the LQR designed knowing the delays.
+FLOW_DESIGNS = ("lqr", "delay-lqr")
+
+
+def add_design_argument(parser: argparse.ArgumentParser) -> None:
+    """``--design {lqr,delay-lqr}`` (stored as ``args.controller``)."""
+    parser.add_argument("--design", dest="controller", choices=FLOW_DESIGNS, default="lqr", metavar="NAME",
+                        help="the platoon CAV's gain: lqr (designed on the delay-free model, the paper's) or "
+                             "delay-lqr (static LQR gain designed on the Pade-approximated delays given) "
+                             "(default: lqr)")
+
+
+def design_from_args(args: argparse.Namespace, delays: Delays) -> Design | None:
+    """The design of ``--design`` (None: the setup's default LQR).
+
+    Examples
+    --------
+    >>> from symplatoon.setup import Delays
+    >>> design_from_args(argparse.Namespace(controller="delay-lqr"), Delays(hdv=0.6)).delays.hdv
+    0.6
+    >>> design_from_args(argparse.Namespace(), Delays()) is None
+    True
+    """
+    if getattr(args, "controller", "lqr") == "lqr":
+        return None
+    from ..delay_design import DelayAwareLQRDesign
+
+    return DelayAwareLQRDesign(delays)
 
 
 def add_topology_arguments(parser: argparse.ArgumentParser, *, several: bool = False) -> None:
@@ -207,6 +242,9 @@ def setup_from_args(args: argparse.Namespace, **options: Any) -> TrafficSetup:
     from ..setup import Delays, TrafficSetup
 
     delays = Delays(**delays_from_args(args))
+    design = design_from_args(args, delays)
+    if design is not None:
+        options.setdefault("design", design)
     cav = build_model("cacc", getattr(args, "cav_param", None), "--cav-param")
     setup = TrafficSetup(hdv=hdv_from_args(args), cav=cav, v_eq=args.v_eq, **{"delays": delays, **options})
     for linearization in ("hdv_linearization", "cav_linearization"):

@@ -9,7 +9,8 @@ from typing import TYPE_CHECKING
 from .._validation import MAX_MPS
 from ..comparison import default_designs, design_names
 from ..errors import ParameterError
-from ._common import add_hdv_arguments, print_json, progress, setup_from_args, topologies_from_args
+from ._common import add_delay_arguments, add_hdv_arguments, print_json, progress, setup_from_args, \
+    topologies_from_args
 
 if TYPE_CHECKING:
     from ..comparison import DesignRow
@@ -22,17 +23,24 @@ def format_table(rows: Sequence[DesignRow]) -> list[str]:
     lines = [f"{'design':<20} {'topology':<30} {'||G_M||inf':>11} {'peak w':>9} {'effort H2':>10} "
              f"{'critical p':>10} {'seconds':>8}"]
     for row in rows:
-        critical = "none" if row.critical_penetration is None else f"{row.critical_penetration:.4f}"
-        lines.append(f"{row.design:<20} {row.topology.label:<30} {row.hinf_norm:>11.6f} {row.peak_frequency:>9.4f} "
-                     f"{row.effort_h2:>10.4f} {critical:>10} {row.seconds:>8.2f}")
+        critical = _cell(row.critical_penetration, ".4f", "none")
+        lines.append(f"{row.design:<20} {row.topology.label:<30} {_cell(row.hinf_norm, '.6f'):>11} "
+                     f"{_cell(row.peak_frequency, '.4f'):>9} {_cell(row.effort_h2, '.4f'):>10} {critical:>10} "
+                     f"{row.seconds:>8.2f}")
     return lines
+
+
+def _cell(value: float | None, spec: str, missing: str = "n/a") -> str:
+    return missing if value is None else format(value, spec)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "compare-controllers", help="compare LQR, H2, H-infinity and structured designs",
+        "compare-controllers", help="compare LQR, H2, H-infinity, structured and delay-aware designs",
         description="For each design and topology: ||G_M||inf and its peak frequency, the H2 norm "
-                    "from v_p to u, the strict critical penetration rate and the design time.")
+                    "from v_p to u, the strict critical penetration rate and the design time. With delays, "
+                    "every design is evaluated with them (delay-LQR is also designed with them); ||G_M||inf "
+                    "is then the exact delayed response's peak on the criterion's grid and the H2 effort n/a.")
     parser.add_argument("--mps", type=int, required=True, metavar="M",
                         help=f"maximum platoon size of MPF and MSL, 2 <= M <= {MAX_MPS} (LCC: ahead + behind + 1)")
     parser.add_argument("--topology", nargs="+", default=["MPF", "MSL"], metavar="NAME",
@@ -47,6 +55,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--neighbours", type=int, default=1, metavar="K",
                         help="vehicles the structured CAV may use besides itself (default: 1)")
     add_hdv_arguments(parser)
+    add_delay_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
 
@@ -55,19 +64,22 @@ def run(args: argparse.Namespace) -> int:
     from ..comparison import compare_designs
 
     topologies = topologies_from_args(args, [args.mps])
-    designs = default_designs(args.neighbours)
+    setup = setup_from_args(args)
+    designs = default_designs(args.neighbours, setup.delays)
     if args.design:
         unknown = sorted(set(args.design) - set(designs))
         if unknown:
             raise ParameterError(f"--design: unknown {unknown}; expected some of {list(designs)}")
         designs = {name: designs[name] for name in args.design}
-    setup = setup_from_args(args)
     rows = [row for row, _ in compare_designs(designs, topologies, setup, progress=progress)]
     if args.json:
-        print_json({"mps": args.mps, "hdv": setup.hdv.name, "v_eq": setup.v_eq,
+        print_json({"mps": args.mps, "hdv": setup.hdv.name, "v_eq": setup.v_eq, "delays": setup.delays.to_dict(),
                     "results": [row.to_dict() for row in rows]})
         return 0
-    print(f"Controller comparison, M = {args.mps}, {setup.hdv.name} HDVs at v* = {setup.v_eq:g} m/s "
+    delays = setup.delays
+    with_delays = (f", delays tau = {delays.hdv:g} s, sigma = {delays.cav:g} s, actuation = {delays.actuation:g} s"
+                   if delays.any else "")
+    print(f"Controller comparison, M = {args.mps}, {setup.hdv.name} HDVs at v* = {setup.v_eq:g} m/s{with_delays} "
           f"(weights Q = I, R = 1; ||G_M||inf >= 1 always, since G_M(0) = 1):")
     for line in format_table(rows):
         print("  " + line)
