@@ -85,7 +85,8 @@ def test_compare_controllers_json(capsys):
     payload = json.loads(capsys.readouterr().out)
     rows = payload["results"]
     assert {(row["design"], row["topology"]) for row in rows} == {
-        (d, t) for d in ("LQR", "H2", "Hinf", "Hinf-k1-convex", "Hinf-k1-nonsmooth") for t in ("MPF", "MSL")}
+        (d, t) for d in ("LQR", "H2", "Hinf", "Hinf-k1-convex", "Hinf-k1-nonsmooth", "delay-LQR")
+        for t in ("MPF", "MSL")}
     for row in rows:
         assert KEYS <= set(row)
         assert row["hinf_norm"] >= 1.0 - 1e-9
@@ -94,6 +95,10 @@ def test_compare_controllers_json(capsys):
     h2 = {row["topology"]: row for row in rows if row["design"] == "H2"}
     for topology in ("MPF", "MSL"):
         assert h2[topology]["critical_penetration"] == pytest.approx(lqr[topology]["critical_penetration"], abs=1e-3)
+    aware = {row["topology"]: row for row in rows if row["design"] == "delay-LQR"}  # no delays: it is the LQR
+    for topology in ("MPF", "MSL"):
+        for key in ("critical_penetration", "hinf_norm", "effort_h2"):
+            assert aware[topology][key] == pytest.approx(lqr[topology][key], rel=1e-9)
 
 
 def test_compare_controllers_takes_lcc(capsys):
