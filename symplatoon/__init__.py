@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from .composition import Decomposition, Role, decompose, random_placement
+    from .delay_design import DelayAwareLQRDesign
     from .design import Design, LQRDesign
     from .errors import AnalysisError, EquilibriumError, ModelError, ParameterError, SymplatoonError
     from .models import BUILTIN_MODELS, DS, S, V, CarFollowingModel, Linearization, Parameter, cacc, idm, ovm
@@ -50,6 +51,7 @@ if TYPE_CHECKING:
 _EXPORTS: dict[str, str] = {
     **dict.fromkeys(["Decomposition", "Role", "decompose", "random_placement"], "composition"),
     **dict.fromkeys(["Design", "LQRDesign"], "design"),
+    **dict.fromkeys(["DelayAwareLQRDesign"], "delay_design"),
     **dict.fromkeys(["AnalysisError", "EquilibriumError", "ModelError", "ParameterError", "SymplatoonError"], "errors"),
     **dict.fromkeys(["BUILTIN_MODELS", "DS", "S", "V", "CarFollowingModel", "Linearization", "Parameter", "cacc",
                      "idm", "ovm"], "models"),
@@ -89,7 +91,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "AnalysisError", "BUILTIN_MODELS", "CarFollowingModel", "CriterionOptions", "CriticalPenetration", "DS",
-    "Decomposition", "Design", "EquilibriumError", "LQRDesign", "Linearization", "MixtureWeights", "ModelError",
+    "Decomposition", "DelayAwareLQRDesign", "Design", "EquilibriumError", "LQRDesign", "Linearization", "MixtureWeights", "ModelError",
     "PAPER_GRID", "Parameter", "ParameterError", "Platoon", "PlatoonPlant", "RationalTransferFunction", "Role", "S",
     "StateSpaceResponse", "StringStabilityAnalysis", "StringStabilityResult", "SymplatoonError", "Topology",
     "TrafficSetup", "V", "assemble", "assemble_symbolic", "cacc", "car_following_transfer_function", "closed_loop",

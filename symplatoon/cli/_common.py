@@ -81,7 +81,7 @@ def add_hdv_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_delay_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--hdv-delay``, ``--cav-delay`` and ``--actuation-delay`` (the linear analysis only: the simulator has no delay buffers yet)."""
+    """``--hdv-delay``, ``--cav-delay``, ``--actuation-delay`` (linear analysis only: the simulator has no delay buffers)."""
     parser.add_argument("--hdv-delay", type=float, default=0.0, metavar="TAU",
                         help="human reaction time tau, s: HDVs act on their own and their predecessor's states "
                              "tau seconds old (default: 0)")
@@ -112,7 +112,7 @@ def delays_from_args(args: argparse.Namespace) -> dict[str, float]:
 
 
 def add_flow_arguments(parser: argparse.ArgumentParser) -> None:
-    """The options of every mean-field analysis: the HDV and CAV models, the delays, ``--design`` and ``--n-vehicles``."""
+    """The options of every mean-field analysis: HDV and CAV models, delays, ``--design`` and ``--n-vehicles``."""
     add_hdv_arguments(parser)
     add_delay_arguments(parser)
     add_design_argument(parser)
@@ -127,7 +127,8 @@ def add_design_argument(parser: argparse.ArgumentParser) -> None:
     """``--design {lqr,delay-lqr}`` (stored as ``args.controller``)."""
     parser.add_argument("--design", dest="controller", choices=FLOW_DESIGNS, default="lqr", metavar="NAME",
                         help="the platoon CAV's gain: lqr (designed on the delay-free model, the paper's) or "
-                             "delay-lqr (static LQR gain designed on the Pade-approximated delays given) "
+                             "delay-lqr (static LQR gain designed on the Pade-approximated delays given; "
+                             "under critical-delay the searched delay is not among them) "
                              "(default: lqr)")
 
 
