@@ -201,3 +201,13 @@ def test_bad_cli_values_are_one_line_and_exit_2(capsys, argv, message):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("symplatoon: error:") and message in err
+
+
+def test_gains_file_and_delay_aware_design_are_refused_together(tmp_path, capsys):
+    gains = tmp_path / "gains.json"
+    gains.write_text("{}")  # never read: the conflict is reported first
+    with pytest.raises(SystemExit) as stop:
+        main(["critical", "--topology", "MSL", "--mps", "3", "--design", "delay-lqr", "--gains", str(gains)])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--gains and --design delay-lqr" in err[0]

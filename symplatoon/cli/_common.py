@@ -325,10 +325,10 @@ def setup_from_args(args: argparse.Namespace, **options: Any) -> TrafficSetup:
     from ..setup import Delays, TrafficSetup
 
     delays = Delays(**delays_from_args(args))
+    if getattr(args, "gains", None) is not None and getattr(args, "controller", "lqr") != "lqr":
+        raise ParameterError(f"--gains and --design {args.controller}: give one of them (the gains file is a design)")
     design = design_from_args(args, delays)
     gains = gains_from_args(args)
-    if design is not None and gains:
-        raise ParameterError(f"--gains and --design {args.controller}: give one of them (the gains file is a design)")
     if design is not None:
         options.setdefault("design", design)
     cav = build_model("cacc", getattr(args, "cav_param", None), "--cav-param")
