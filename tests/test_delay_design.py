@@ -206,8 +206,6 @@ def test_bad_cli_values_are_one_line_and_exit_2(capsys, argv, message):
 def test_gains_file_and_delay_aware_design_are_refused_together(tmp_path, capsys):
     gains = tmp_path / "gains.json"
     gains.write_text("{}")  # never read: the conflict is reported first
-    with pytest.raises(SystemExit) as stop:
-        main(["critical", "--topology", "MSL", "--mps", "3", "--design", "delay-lqr", "--gains", str(gains)])
-    assert stop.value.code == 2
+    assert main(["critical", "--topology", "MSL", "--mps", "3", "--design", "delay-lqr", "--gains", str(gains)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--gains and --design delay-lqr" in err[0]
