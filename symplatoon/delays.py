@@ -34,7 +34,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._validation import real
 from .errors import ParameterError
-from .platoon import block_pattern, vehicle_chain
+from .models.base import Linearization
+from .platoon import PlatoonPlant, assemble, vehicle_chain
 from .quasipolynomial import DEFAULT_NODES, rightmost_roots
 from .setup import Delays, TrafficSetup
 from .topology import Platoon, SubsystemKey
@@ -206,27 +207,27 @@ def _split_rows(A: NDArray[np.float64], H: NDArray[np.float64], law_delay: float
             (law_delay, np.where(mask, A, 0.0), np.where(mask, H, 0.0))]
 
 
-def _platoon_model(setup: TrafficSetup, platoon: Platoon) -> DelayedStateSpace:
-    """A platoon's delayed closed loop under the setup's (delay-free) design."""
-    plant = setup.plant(platoon)
-    K = setup.gain(plant)
-    lin = setup.hdv_linearization
-    A, _, H, _ = block_pattern(plant.platoon, *lin.alphas)
-    terms = _split_rows(np.array(A, dtype=float), np.array(H, dtype=float).reshape(-1, 1), setup.delays.hdv)
+def _platoon_model(plant: PlatoonPlant, K: NDArray[np.float64], delays: Delays) -> DelayedStateSpace:
+    """A platoon's delayed closed loop under the (delay-free) gain ``K``."""
+    terms = _split_rows(plant.A, plant.H, delays.hdv)
     feedback = -plant.B @ K  # only the CAV's velocity row
     own = np.zeros(plant.n_states, dtype=bool)
     own[2 * plant.platoon.cav_index:2 * plant.platoon.cav_index + 2] = True
     zero_h = np.zeros((plant.n_states, 1))
-    terms.append((setup.delays.actuation, np.where(own[None, :], feedback, 0.0), zero_h))
-    terms.append((setup.delays.cav, np.where(own[None, :], 0.0, feedback), zero_h))
+    terms.append((delays.actuation, np.where(own[None, :], feedback, 0.0), zero_h))
+    terms.append((delays.cav, np.where(own[None, :], 0.0, feedback), zero_h))
     return DelayedStateSpace(tuple(terms), plant.C)
 
 
-def delayed_subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpaceResponse | DelayedStateSpace:
+def delayed_subsystem_model(setup: TrafficSetup, key: SubsystemKey, *, members: Sequence[Linearization] | None = None,
+                            gain: NDArray[np.float64] | None = None) -> StateSpaceResponse | DelayedStateSpace:
     """The closed loop of one sub-system kind with the setup's delays (module docs).
 
     Returns today's :class:`~symplatoon.transfer.StateSpaceResponse` when none of the delays
-    that act on this sub-system is positive.
+    that act on this sub-system is positive. ``members`` gives the HDVs of ``"hdv"`` (one) or
+    of a platoon (``size - 1``, front to back) their own linearizations, as in
+    :func:`~symplatoon.platoon.assemble` (heterogeneous drivers); ``gain`` replaces the
+    platoon's design. With ``members``, an internally unstable platoon is returned, not refused.
 
     Examples
     --------
@@ -237,20 +238,41 @@ def delayed_subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpac
     >>> model = delayed_subsystem_model(setup, Platoon(0, 2, "add"))
     >>> [delay for delay, _, _ in model.terms], round(model.dc_gain, 12)
     ([0.0, 0.5], 1.0)
+
+    The same platoon whose two HDVs are slower drivers (the gain stays the nominal design):
+
+    >>> from symplatoon.models import ovm
+    >>> slow = ovm(alpha=0.5).linearize(15.0)
+    >>> mixed = delayed_subsystem_model(setup, Platoon(0, 2, "add"), members=[slow, slow])
+    >>> round(float(mixed.terms[1][1][5, 4]), 6), mixed.is_internally_stable
+    (0.785398, True)
     """
     from .transfer import car_following_state_space
 
     delays = setup.delays
     if key == "hdv":
+        lin = setup.hdv_linearization if members is None else _single(members)
         if not delays.hdv:
-            return car_following_state_space(setup.hdv_linearization)
-        return DelayedStateSpace.car_following(setup.hdv_linearization, delays.hdv)
+            return car_following_state_space(lin)
+        return DelayedStateSpace.car_following(lin, delays.hdv)
     if key == "cav":
+        if members is not None or gain is not None:
+            raise ParameterError("members, gain: the independent CAV has neither HDVs nor a platoon gain")
         if not delays.cav:
             return car_following_state_space(setup.cav_linearization)
         return DelayedStateSpace.car_following(setup.cav_linearization, delays.cav)
     if isinstance(key, Platoon):
-        if not delays.any:
+        if members is None and gain is None and not delays.any:
             return setup.closed_loop(key)
-        return _platoon_model(setup, key)
+        plant = setup.plant(key) if members is None else assemble(key, setup.hdv_linearization, members)
+        K = setup.gain(setup.plant(key)) if gain is None else np.asarray(gain, dtype=float).reshape(1, -1)
+        if not delays.any:
+            return StateSpaceResponse(A=plant.closed_loop_matrix(K), H=plant.H, C=plant.C)
+        return _platoon_model(plant, K, delays)
     raise ParameterError(f"sub-system must be 'hdv', 'cav' or a Platoon; got {key!r}")
+
+
+def _single(members: Sequence[Linearization]) -> Linearization:
+    if len(members) != 1 or not isinstance(members[0], Linearization):
+        raise ParameterError(f"members: the independent HDV takes 1 Linearization; got {len(members)} values")
+    return members[0]
