@@ -37,12 +37,14 @@ from .errors import EquilibriumError, ParameterError
 from .models.base import DS, S, V, CarFollowingModel, Linearization
 
 __all__ = ["Fixed", "Uniform", "Normal", "Distribution", "DriverPopulation", "VectorLinearizer",
-           "DriverLinearizations"]
+           "DriverLinearizations", "GAINS"]
 
 #: Grid points of the sign-change search for each driver's equilibrium (as the scalar model uses).
 _GRID = 4001
 #: Bisection steps polishing each bracketed equilibrium (the bracket shrinks to rounding).
 _BISECTIONS = 80
+#: How the platoon gains meet the drivers (:class:`DriverPopulation` ``gains``).
+GAINS = ("nominal", "per-realisation")
 
 
 def _float_tuple(name: str, values: Any) -> tuple[float, ...]:
@@ -438,6 +440,10 @@ class DriverPopulation:
     max_nodes : int
         Largest tensor quadrature (nodes per driver to the power of the HDVs of a sub-system);
         past it the sub-system is sampled.
+    gains : {"nominal", "per-realisation"}
+        ``"nominal"``: every platoon's gain is designed once, on the nominal model.
+        ``"per-realisation"``: each node or sample of a platoon (and each platoon of a realisation
+        with per-vehicle parameters) gets its own design on the plant of its drivers.
 
     Examples
     --------
@@ -454,6 +460,10 @@ class DriverPopulation:
     [0.8, 0.45, 0.75]
     >>> box.zero_width, DriverPopulation(ovm(), {"alpha": Uniform(0.6, 0.6)}).nominal
     (False, True)
+    >>> DriverPopulation(ovm(), {"alpha": Uniform(0.5, 0.7)}, gains="own")
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: gains must be one of ['nominal', 'per-realisation']; got 'own'
     """
 
     model: CarFollowingModel
@@ -462,6 +472,7 @@ class DriverPopulation:
     samples: int = 256
     nodes: int = 3
     max_nodes: int = 729
+    gains: str = "nominal"
 
     def __post_init__(self) -> None:
         if not isinstance(self.model, CarFollowingModel):
@@ -481,6 +492,8 @@ class DriverPopulation:
         object.__setattr__(self, "samples", integer("samples", self.samples, low=2))
         object.__setattr__(self, "nodes", integer("nodes", self.nodes, low=1))
         object.__setattr__(self, "max_nodes", integer("max_nodes", self.max_nodes, low=1))
+        if self.gains not in GAINS:
+            raise ParameterError(f"gains must be one of {list(GAINS)}; got {self.gains!r}")
 
     @cached_property
     def linearizer(self) -> VectorLinearizer:

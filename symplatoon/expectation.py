@@ -12,13 +12,21 @@ and the HDVs of a platoon are independent draws). :class:`ExpectedSubsystem` com
   population's seed and the sub-system's name, with the standard error of the mean reported
   per frequency (and for the low-frequency coefficient).
 
-The platoon CAV and its gain stay nominal: the gain is designed once on the nominal model
-(``setup.gain(setup.plant(key))``) and applied to every realisation of the HDVs; a CAV under
-the ``"add"`` law keeps the nominal HDV law as its base. The low-frequency side is the
-expectation of the Taylor coefficient ``c_k``. **Internal stability**: the kind's spectral
-abscissa is the largest over the nodes or samples, so a kind with any internally unstable
-realisation counts as unstable (the flow then is not string stable); the weighted share of
-such realisations is :attr:`ExpectedSubsystem.unstable_fraction`.
+The platoon CAV stays nominal (under the ``"add"`` law it keeps the nominal HDV law as its
+base). Its gain is designed once on the nominal model (``setup.gain(setup.plant(key))``) and
+applied to every realisation of the HDVs, unless the population asks for
+``gains="per-realisation"``: then every node or sample gets its own design, run on the plant of
+its drivers (the CAV knows its followers; one design per node, so a design other than LQR is
+refused past :data:`MAX_DESIGNS` of them). The low-frequency side is the expectation of the
+Taylor coefficient ``c_k``.
+
+**Delays**: with delays on the setup, each node or sample is the delayed model of its drivers
+(:func:`~symplatoon.delays.delayed_subsystem_model` with ``members``; the gains are designed
+delay-free, as without drivers). **Internal stability**: the kind's spectral abscissa is the
+largest over the nodes or samples (with delays, each from the rightmost roots of its
+quasi-polynomial), so a kind with any internally unstable realisation counts as unstable (the
+flow then is not string stable); the weighted share of such realisations is
+:attr:`ExpectedSubsystem.unstable_fraction`.
 """
 
 from __future__ import annotations
@@ -29,43 +37,79 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .delays import DelayedStateSpace, delayed_subsystem_model
+from .design import LQRDesign, PrecomputedDesign
 from .errors import ParameterError
 from .models.base import Linearization
 from .platoon import assemble
 from .setup import TrafficSetup
 from .topology import Platoon, SubsystemKey
-from .transfer import StateSpaceResponse, car_following_state_space
+from .transfer import StateSpaceResponse
 
-__all__ = ["ExpectedSubsystem", "member_response"]
+__all__ = ["ExpectedSubsystem", "member_response", "realisation_gain", "MAX_DESIGNS"]
+
+#: Most per-realisation designs of one sub-system kind with a design other than
+#: :class:`~symplatoon.design.LQRDesign` (the LMI and non-smooth ones take 0.1-10 s each).
+MAX_DESIGNS = 32
 
 
 def member_response(setup: TrafficSetup, key: SubsystemKey, members: Sequence[Linearization],
-                    gain: NDArray[np.float64] | None = None) -> StateSpaceResponse:
+                    gain: NDArray[np.float64] | None = None) -> StateSpaceResponse | DelayedStateSpace:
     """Closed-loop model of one sub-system whose HDVs have their own linearizations (front to back).
 
     ``"hdv"`` takes one linearization; a :class:`~symplatoon.topology.Platoon` takes
-    ``size - 1`` and the nominal gain (``gain``, or designed on the nominal plant). Unlike
-    :func:`~symplatoon.transfer.closed_loop`, an internally unstable result is returned, not
-    refused: the caller judges it.
+    ``size - 1`` and ``gain`` (default: the design on the nominal plant; see
+    :func:`realisation_gain`). With delays on the setup, the delayed model
+    (:func:`~symplatoon.delays.delayed_subsystem_model`, whose internal stability is that of its
+    quasi-polynomial). Unlike :func:`~symplatoon.transfer.closed_loop`, an internally unstable
+    result is returned, not refused: the caller judges it.
+
+    Examples
+    --------
+    >>> from symplatoon.models import ovm
+    >>> from symplatoon.setup import Delays
+    >>> slow = ovm(alpha=0.5).linearize(15.0)
+    >>> G = member_response(TrafficSetup(), Platoon(0, 2, "add"), [slow, slow])
+    >>> G.A.shape, round(float(G.dc_gain), 12), G.is_internally_stable
+    ((6, 6), 1.0, True)
+    >>> late = member_response(TrafficSetup(delays=Delays(hdv=0.3)), "hdv", [slow])
+    >>> type(late).__name__, late.is_internally_stable
+    ('DelayedStateSpace', True)
+    """
+    if key != "hdv" and not isinstance(key, Platoon):
+        raise ParameterError(f"sub-system with drivers must be 'hdv' or a Platoon; got {key!r}")
+    return delayed_subsystem_model(setup, key, members=members, gain=gain)
+
+
+def realisation_gain(setup: TrafficSetup, key: Platoon, members: Sequence[Linearization] | None = None) -> NDArray[np.float64]:
+    """The platoon CAV's gain: the setup's design on the nominal plant, or on the realisation's own plant.
+
+    With ``members`` (the HDVs' linearizations, front to back) the design runs on
+    ``assemble(key, setup.hdv_linearization, members)``: the CAV knows its drivers
+    (``DriverPopulation(gains="per-realisation")``); without, on ``setup.plant(key)``.
+
+    Raises
+    ------
+    ParameterError
+        ``members`` with a :class:`~symplatoon.design.PrecomputedDesign` (its gains are fixed).
+    AnalysisError
+        The design fails on, or does not stabilize, the plant.
 
     Examples
     --------
     >>> from symplatoon.models import ovm
     >>> slow = ovm(alpha=0.5).linearize(15.0)
-    >>> G = member_response(TrafficSetup(), Platoon(0, 2, "add"), [slow, slow])
-    >>> G.A.shape, round(float(G.dc_gain), 12), G.is_internally_stable
-    ((6, 6), 1.0, True)
+    >>> nominal, own = realisation_gain(TrafficSetup(), Platoon(0, 1, "add")), realisation_gain(
+    ...     TrafficSetup(), Platoon(0, 1, "add"), [slow])
+    >>> own.shape, bool(np.abs(own - nominal).max() > 1e-3)
+    ((1, 4), True)
     """
-    if key == "hdv":
-        if len(members) != 1:
-            raise ParameterError(f"members: the independent HDV takes 1 linearization; got {len(members)}")
-        return car_following_state_space(members[0])
-    if not isinstance(key, Platoon):
-        raise ParameterError(f"sub-system with drivers must be 'hdv' or a Platoon; got {key!r}")
-    if gain is None:
-        gain = setup.gain(setup.plant(key))
-    plant = assemble(key, setup.hdv_linearization, members)
-    return StateSpaceResponse(A=plant.closed_loop_matrix(gain), H=plant.H, C=plant.C)
+    if members is None:
+        return setup.gain(setup.plant(key))
+    if isinstance(setup.design, PrecomputedDesign):
+        raise ParameterError("per-realisation gains need a design that runs on every realisation's plant; "
+                             "got a PrecomputedDesign (its gains are fixed): pass the design itself")
+    return setup.gain(assemble(key, setup.hdv_linearization, members))
 
 
 class ExpectedSubsystem:
@@ -83,7 +127,7 @@ class ExpectedSubsystem:
         ``"quadrature"`` or ``"monte carlo"``.
     weights : ndarray, shape (P,)
         Of the nodes or samples (sum 1).
-    responses : list of StateSpaceResponse
+    responses : list of StateSpaceResponse or DelayedStateSpace
         One closed loop per node or sample.
     abscissae, coefficients : ndarray, shape (P,)
         Spectral abscissa and low-frequency coefficient of each.
@@ -121,9 +165,17 @@ class ExpectedSubsystem:
             members = population.sample_drivers(rng, (population.samples, hdvs))
             self.weights = np.full(population.samples, 1.0 / population.samples)
         lins = population.linearize(setup.v_eq, members)
-        gain = None if key == "hdv" else setup.gain(setup.plant(key))
-        self.responses = [member_response(setup, key, [lins.at((p, i)) for i in range(hdvs)], gain)
-                          for p in range(self.weights.size)]
+        per_realisation = key != "hdv" and population.gains == "per-realisation"
+        if per_realisation and not isinstance(setup.design, LQRDesign) and self.weights.size > MAX_DESIGNS:
+            raise ParameterError(f"per-realisation gains: {self.weights.size} designs of the platoon {key} with "
+                                 f"{type(setup.design).__name__} (at most {MAX_DESIGNS} outside LQRDesign); "
+                                 "use LQRDesign, fewer nodes or samples, or nominal gains")
+        gain = None if key == "hdv" or per_realisation else realisation_gain(setup, key)
+        self.responses = []
+        for p in range(self.weights.size):
+            realisation = [lins.at((p, i)) for i in range(hdvs)]
+            own = realisation_gain(setup, key, realisation) if per_realisation else gain
+            self.responses.append(member_response(setup, key, realisation, own))
         self.abscissae = np.array([r.spectral_abscissa for r in self.responses])
         self.coefficients = np.array([r.low_frequency_coefficient for r in self.responses])
 

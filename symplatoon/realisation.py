@@ -44,7 +44,9 @@ def segment_models(decomposition: Decomposition, setup: TrafficSetup,
     """Every sub-system of the string with its own HDVs' parameters (vehicles 1..N), front to back.
 
     ``hdv_parameters`` maps parameter names of ``setup.hdv`` to arrays of shape ``(N,)``
-    (entries of CAVs are ignored); the CAVs and the platoon gains stay nominal.
+    (entries of CAVs are ignored); the CAVs stay nominal, and so do the platoon gains unless
+    ``setup.drivers`` asks for ``gains="per-realisation"`` (then each platoon's design runs on
+    the plant of its own HDVs). With delays on the setup, every sub-system is its delayed model.
 
     Examples
     --------
@@ -58,7 +60,7 @@ def segment_models(decomposition: Decomposition, setup: TrafficSetup,
     1.142857142857
     """
     from .drivers import VectorLinearizer
-    from .expectation import member_response
+    from .expectation import member_response, realisation_gain
 
     decomposition = _decomposition(decomposition)
     n = decomposition.n_vehicles
@@ -67,6 +69,7 @@ def segment_models(decomposition: Decomposition, setup: TrafficSetup,
     if wrong:
         raise ParameterError(f"hdv_parameters must be arrays of shape ({n},) (one value per vehicle 1..N); got {wrong}")
     lins = VectorLinearizer(setup.hdv).linearize(setup.v_eq, **arrays)
+    per_realisation = setup.drivers is not None and setup.drivers.gains == "per-realisation"
     nominal = dataclasses.replace(setup, drivers=None)
     models: dict[Segment, Any] = {}
     gains: dict[SubsystemKey, Any] = {}
@@ -75,12 +78,14 @@ def segment_models(decomposition: Decomposition, setup: TrafficSetup,
             models[Segment(first, key)] = subsystem_model(nominal, key)
             continue
         if key == "hdv":
-            members = [first - 1]
+            members = [lins.at(first - 1)]
         else:
-            if key not in gains:
-                gains[key] = nominal.gain(nominal.plant(key))
-            members = [first - 1 + i for i in range(key.size) if i != key.cav_index]
-        models[Segment(first, key)] = member_response(nominal, key, [lins.at(i) for i in members], gains.get(key))
+            members = [lins.at(first - 1 + i) for i in range(key.size) if i != key.cav_index]
+            if per_realisation:
+                gains[key] = realisation_gain(nominal, key, members)
+            elif key not in gains:
+                gains[key] = realisation_gain(nominal, key)
+        models[Segment(first, key)] = member_response(nominal, key, members, gains.get(key))
     return models
 
 

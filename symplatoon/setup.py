@@ -108,9 +108,10 @@ class TrafficSetup:
     drivers : DriverPopulation, optional
         Heterogeneous HDV drivers around the nominal model :attr:`hdv` (see
         :meth:`with_drivers`): the criterion then weighs each sub-system's expected
-        log-magnitude (:mod:`symplatoon.expectation`); the platoon gains stay designed on
-        :attr:`hdv`, the CAVs stay nominal. A population whose every driver is :attr:`hdv`
-        itself (zero width at its values) changes nothing. Not combined with delays yet.
+        log-magnitude (:mod:`symplatoon.expectation`), each driver's model delayed by
+        :attr:`delays`; the platoon gains stay designed on :attr:`hdv` unless the population
+        asks for per-realisation gains, the CAVs stay nominal. A population whose every driver
+        is :attr:`hdv` itself (zero width at its values) changes nothing.
 
     Examples
     --------
@@ -148,15 +149,12 @@ class TrafficSetup:
             if model is not self.hdv and (model.acceleration != self.hdv.acceleration or model.values != self.hdv.values):
                 raise ParameterError(f"drivers must be a population of the setup's HDV model {self.hdv.name} "
                                      f"{self.hdv.values}; got one of {model.name} {model.values}")
-            if self.delays.any and not self.drivers.nominal:
-                raise ParameterError("drivers: heterogeneous drivers are not supported with delays yet; "
-                                     f"got delays {self.delays.to_dict()}")
 
-    def with_drivers(self, distributions: Mapping[str, Distribution], **options: int) -> TrafficSetup:
+    def with_drivers(self, distributions: Mapping[str, Distribution], **options: int | str) -> TrafficSetup:
         """This setup with HDV drivers drawn from ``distributions`` around :attr:`hdv`.
 
         ``options`` go to :class:`~symplatoon.drivers.DriverPopulation` (``seed``, ``samples``,
-        ``nodes``, ``max_nodes``).
+        ``nodes``, ``max_nodes``, ``gains``).
 
         Examples
         --------
