@@ -117,13 +117,21 @@ def add_flow_arguments(parser: argparse.ArgumentParser) -> None:
 def add_driver_arguments(parser: argparse.ArgumentParser) -> None:
     """``--hdv-spread``, ``--hdv-values``, ``--samples``, ``--seed``: heterogeneous HDV drivers."""
     parser.add_argument("--hdv-spread", action="append", metavar="NAME=LOW:HIGH",
-                        help="HDV parameter drawn per driver from U[LOW, HIGH] (repeatable; the gains stay "
-                             "designed on the nominal --hdv model)")
+                        help="HDV parameter drawn per driver from U[LOW, HIGH] (repeatable; the platoon gains "
+                             "stay designed on the nominal --hdv model unless --per-realisation-gains)")
     parser.add_argument("--hdv-values", action="append", metavar="NAME=V1,V2,...",
                         help="HDV parameter per vehicle, cycled over the string (repeatable; lists of equal length)")
     parser.add_argument("--samples", type=int, default=256, metavar="S",
                         help="Monte Carlo samples per sub-system when quadrature is too large (default: 256)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the Monte Carlo samples (default: 0)")
+
+
+def add_gain_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--per-realisation-gains``: with heterogeneous drivers, a design per realisation of every platoon."""
+    parser.add_argument("--per-realisation-gains", action="store_true",
+                        help="with --hdv-spread/--hdv-values: design every quadrature node or Monte Carlo sample "
+                             "of a platoon on the plant of its own drivers (the CAV knows its followers; one "
+                             "design each) instead of once on the nominal --hdv model")
 
 
 def _numbers(text: str, option: str, name: str) -> list[float]:
@@ -273,12 +281,16 @@ def setup_from_args(args: argparse.Namespace, **options: Any) -> TrafficSetup:
     for linearization in ("hdv_linearization", "cav_linearization"):
         getattr(setup, linearization)  # cached: a model without equilibrium fails now, not mid-way
     distributions = drivers_from_args(args)
+    if getattr(args, "per_realisation_gains", False) and not distributions:
+        raise ParameterError("--per-realisation-gains: needs heterogeneous drivers (--hdv-spread/--hdv-values); "
+                             "got none")
     if distributions:
         unknown = sorted(set(distributions) - set(setup.hdv.values))
         if unknown:
             raise ParameterError(f"--hdv-spread/--hdv-values: the {setup.hdv.name} model has no parameter "
                                  f"{', '.join(unknown)}; expected one of {sorted(setup.hdv.values)}")
-        setup = setup.with_drivers(distributions, samples=args.samples, seed=args.seed)
+        gains = "per-realisation" if getattr(args, "per_realisation_gains", False) else "nominal"
+        setup = setup.with_drivers(distributions, samples=args.samples, seed=args.seed, gains=gains)
         setup.drivers.linearize(setup.v_eq, setup.drivers.driver_nodes()[0])  # a driver without equilibrium fails now
     return setup
 

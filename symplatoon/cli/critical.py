@@ -6,7 +6,7 @@ import argparse
 
 from .._validation import real
 from ..errors import ParameterError
-from ._common import QUIET_MPS, add_driver_arguments, add_flow_arguments, add_topology_arguments, print_json, progress, setup_from_args, \
+from ._common import QUIET_MPS, add_driver_arguments, add_flow_arguments, add_gain_arguments, add_topology_arguments, print_json, progress, setup_from_args, \
     topology_from_args
 
 
@@ -18,6 +18,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_topology_arguments(parser)
     add_flow_arguments(parser)
     add_driver_arguments(parser)
+    add_gain_arguments(parser)
     parser.add_argument("--robust", type=float, metavar="PERCENT",
                         help="also the robust critical rate over a +-PERCENT box on the HDV parameters "
                              "(every HDV the same worst parameters; vertices and a local search)")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import add_flow_arguments, add_topology_arguments, print_json, setup_from_args, topology_from_args
+from ._common import add_driver_arguments, add_flow_arguments, add_topology_arguments, print_json, setup_from_args, topology_from_args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -20,6 +20,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--max-delay", type=float, default=3.0, metavar="S", help="search bound, s (default: 3)")
     parser.add_argument("--resolution", type=float, default=1e-3, metavar="S", help="bisection resolution, s (default: 1e-3)")
     add_flow_arguments(parser)
+    add_driver_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
 

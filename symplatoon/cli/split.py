@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .._validation import MAX_MPS, max_platoon_size
-from ._common import add_flow_arguments, output_file, print_json, progress, setup_from_args
+from ._common import add_driver_arguments, add_flow_arguments, output_file, print_json, progress, setup_from_args
 
 if TYPE_CHECKING:
     from ..setup import TrafficSetup
@@ -26,6 +26,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "MSL) and marks the best one.")
     parser.add_argument("--mps", type=int, required=True, metavar="M", help=f"maximum platoon size, 2 <= M <= {MAX_MPS}")
     add_flow_arguments(parser)
+    add_driver_arguments(parser)
     parser.add_argument("--figure", metavar="PNG",
                         help="also draw the critical rate against the split for M = 2..10 into PNG (about 30 s)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")

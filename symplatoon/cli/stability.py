@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from .._validation import penetration
-from ._common import QUIET_MPS, add_driver_arguments, add_flow_arguments, add_topology_arguments, print_json, progress, setup_from_args, \
+from ._common import QUIET_MPS, add_driver_arguments, add_flow_arguments, add_gain_arguments, add_topology_arguments, print_json, progress, setup_from_args, \
     topology_from_args
 
 
@@ -17,6 +17,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--penetration", type=float, required=True, metavar="P", help="CAV penetration rate in [0, 1]")
     add_flow_arguments(parser)
     add_driver_arguments(parser)
+    add_gain_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
 
