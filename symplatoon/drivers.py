@@ -278,6 +278,19 @@ class VectorLinearizer:
                 "velocity": sp.lambdify(symbols, list(self.model.velocity_range), modules="numpy"),
                 "constraints": constraints}
 
+    @property
+    def acceleration(self) -> Any:
+        """``f(s, ds, v, *theta)`` for numpy, ``theta`` the parameters in :attr:`names` order (arrays broadcast).
+
+        Examples
+        --------
+        >>> from symplatoon.models import ovm
+        >>> f = VectorLinearizer(ovm()).acceleration
+        >>> abs(float(f(17.0, 0.0, 15.0, *ovm().values.values()))) < 1e-12  # the equilibrium s* = 17 m
+        True
+        """
+        return self._functions["f"]
+
     def parameter_arrays(self, values: Mapping[str, ArrayLike]) -> tuple[dict[str, NDArray[np.float64]], tuple[int, ...]]:
         """Every parameter as an array of the common broadcast shape (the model's value where not given)."""
         unknown = sorted(set(values) - set(self.names))

@@ -70,11 +70,12 @@ def test_kernel_special_values():
     assert np.isnan(cos_nan).all() and np.isnan(sin_nan).all()
 
 
-def evaluate(law, s, ds, v):
+def evaluate(law, s, ds, v, theta=None):
     arrays = [np.ascontiguousarray(a, dtype=float) for a in (s, ds, v)]
     out = np.empty_like(arrays[0])
+    theta = np.empty(1) if theta is None else np.ascontiguousarray(theta, dtype=float).ravel()
     pointer = ctypes.POINTER(ctypes.c_double)
-    law.ctypes(*(a.ctypes.data_as(pointer) for a in (*arrays, out)), out.size)
+    law.ctypes(*(a.ctypes.data_as(pointer) for a in (*arrays, theta, out)), out.size)
     return out
 
 
@@ -129,3 +130,23 @@ def test_row_laws_are_memoised_and_uncompilable_models_raise():
     assert row_law(ovm()) is row_law(ovm())
     with pytest.raises(ModelError, match="numba cannot compile"):
         row_law(CarFollowingModel("zeta", 0.6 * (15 + sp.zeta(S) - V) + 0.9 * DS, {}))
+
+
+@pytest.mark.parametrize("model, names", [(ovm(), ("alpha", "beta", "s_max")), (idm(), ("T", "v0"))],
+                         ids=["ovm", "idm"])
+def test_per_vehicle_parameters_agree_with_each_driver_s_own_scalar_law(model, names):
+    """theta[p n + i] is vehicle i's value of parameter p; the others keep the model's values."""
+    s, ds, v = states(60)
+    s = np.abs(s) + 0.5
+    rng = np.random.default_rng(3)
+    theta = np.array([model.values[name] * rng.uniform(0.8, 1.2, s.size) for name in names])
+    fast = evaluate(row_law(model, names), s, ds, v, theta)
+    own = np.array([float(model.with_parameters(**dict(zip(names, column))).acceleration_function()(*point))
+                    for column, point in zip(theta.T, zip(s, ds, v))])
+    scale = 1e-12 * np.abs(own).max()  # the substituted expression is folded differently (IDM: 1e-12 measured)
+    assert np.allclose(fast, own, rtol=0.0, atol=scale)
+    s[5] = np.nan  # the libm fallback reads the parameters too
+    fallback = evaluate(row_law(model, names), s, ds, v, theta)
+    assert np.allclose(np.delete(fallback, 5), np.delete(own, 5), rtol=0.0, atol=scale)
+    with pytest.raises(ModelError, match="has no parameter gamma"):
+        row_law(model, ["gamma"])

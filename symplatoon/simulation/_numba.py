@@ -246,17 +246,18 @@ def _delayed_rows(b, k, z, hist, zd, dsd, back, frac):  # type: ignore[no-untype
 
 @numba.njit(cache=True, error_model="numpy")
 def _accelerations(b, hdv, cav, kind, platoon, start, index, weight, offset, own, additive, zh, dsh, zc, dsc, zs, za,  # type: ignore[no-untyped-def]
-                   low, high, out):
+                   low, high, out, theta):
     """Clipped accelerations of row ``b`` from the rows the laws read.
 
     ``zh``/``dsh`` (the HDV law), ``zc``/``dsc`` (CACC), ``zs`` (a platoon CAV's feedback on the
     other members) and ``za`` (on its own two states) are row states ``[s, v]`` and their ds:
     the current ones without delays, the delayed ones otherwise. The HDV law is evaluated for
     the whole row first (one vectorised call, into ``out``); each vehicle then takes it, the
-    CACC law or its platoon feedback.
+    CACC law or its platoon feedback. ``theta[b]`` holds the row's HDV parameters (read by a
+    parameterised row law only).
     """
     n = dsh.shape[0]
-    hdv(_data(zh), _data(dsh), _data(zh[n + 1:]), _data(out[b]), n)
+    hdv(_data(zh), _data(dsh), _data(zh[n + 1:]), _data(theta[b]), _data(out[b]), n)
     for j in range(n):
         role = kind[b, j]
         if role == CACC:
@@ -281,7 +282,7 @@ def _accelerations(b, hdv, cav, kind, platoon, start, index, weight, offset, own
 @numba.njit(cache=True, error_model="numpy")
 def _run_row(b, hdv, cav, kind, platoon, start, index, weight, offset, own, additive, y, z, ds, dev, square, accel,  # type: ignore[no-untyped-def]
              head, dt, low, high, v_eq, sumsq, sumabs, samples, vmax, vmin, min_gap, min_headway, status,
-             stop_vehicle, stop_step, delayed, hist, zd, dsd, back, frac):
+             stop_vehicle, stop_step, delayed, hist, zd, dsd, back, frac, theta):
     """All steps of realisation ``b``, in the order of the numpy engine's ``_run_block``."""
     n = kind.shape[1]
     steps = head.size - 1
@@ -309,44 +310,46 @@ def _run_row(b, hdv, cav, kind, platoon, start, index, weight, offset, own, addi
         if delayed:
             _delayed_rows(b, k, z, hist, zd, dsd, back, frac)
             _accelerations(b, hdv, cav, kind, platoon, start, index, weight, offset, own, additive, zd[b, 0], dsd[b, 0],
-                           zd[b, 1], dsd[b, 1], zd[b, 1], zd[b, 2], low, high, accel)
+                           zd[b, 1], dsd[b, 1], zd[b, 1], zd[b, 2], low, high, accel, theta)
         else:
             _accelerations(b, hdv, cav, kind, platoon, start, index, weight, offset, own, additive, z[b], ds[b], z[b],
-                           ds[b], z[b], z[b], low, high, accel)
+                           ds[b], z[b], z[b], low, high, accel, theta)
         total, squares, gap, headway = _advance(b, y, z, ds, dev, square, accel, head[k + 1], dt, v_eq, vmax, vmin)
 
 
 @numba.njit(cache=True, error_model="numpy")
 def _run_serial(hdv, cav, kind, platoon, start, index, weight, offset, own, additive, y, z, head, dt, low, high, v_eq,  # type: ignore[no-untyped-def]
                 sumsq, sumabs, samples, vmax, vmin, min_gap, min_headway, status, stop_vehicle, stop_step, delayed,
-                hist, zd, dsd, back, frac):
+                hist, zd, dsd, back, frac, theta):
     ds, dev, square, accel = np.empty(kind.shape), np.empty(kind.shape), np.empty(kind.shape), np.empty(kind.shape)
     for b in range(kind.shape[0]):
         _run_row(b, hdv, cav, kind, platoon, start, index, weight, offset, own, additive, y, z, ds, dev, square, accel,
                  head, dt, low, high, v_eq, sumsq, sumabs, samples, vmax, vmin, min_gap, min_headway, status,
-                 stop_vehicle, stop_step, delayed, hist, zd, dsd, back, frac)
+                 stop_vehicle, stop_step, delayed, hist, zd, dsd, back, frac, theta)
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def _run_parallel(hdv, cav, kind, platoon, start, index, weight, offset, own, additive, y, z, head, dt, low, high,  # type: ignore[no-untyped-def]
                   v_eq, sumsq, sumabs, samples, vmax, vmin, min_gap, min_headway, status, stop_vehicle, stop_step,
-                  delayed, hist, zd, dsd, back, frac):
+                  delayed, hist, zd, dsd, back, frac, theta):
     ds, dev, square, accel = np.empty(kind.shape), np.empty(kind.shape), np.empty(kind.shape), np.empty(kind.shape)
     for b in prange(kind.shape[0]):
         _run_row(b, hdv, cav, kind, platoon, start, index, weight, offset, own, additive, y, z, ds, dev, square, accel,
                  head, dt, low, high, v_eq, sumsq, sumabs, samples, vmax, vmin, min_gap, min_headway, status,
-                 stop_vehicle, stop_step, delayed, hist, zd, dsd, back, frac)
+                 stop_vehicle, stop_step, delayed, hist, zd, dsd, back, frac, theta)
 
 
 def run_euler(hdv: Any, cav: Any, tables: RowTables, additive: bool, head: NDArray[np.float64], dt: float,
               bounds: tuple[float, float], v_eq: float, threads: int,
               delays: tuple[Sequence[int], Sequence[float], int] | None = None,
+              theta: NDArray[np.float64] | None = None,
               ) -> tuple[MetricAccumulator, NDArray[np.int8], NDArray[np.int64], NDArray[np.int64]]:
     """Simulate every row of ``tables``; returns the accumulator, status, stop vehicle and stop step (-1: none).
 
     ``delays``: None (no delays), or the sample shifts ``m`` and fractions ``f`` of the HDV,
     CAV and actuation delays (:class:`~symplatoon.simulation._history.Tap`) and the ring-buffer
-    depth; each row then keeps ``depth`` samples of its state.
+    depth; each row then keeps ``depth`` samples of its state. ``theta``: ``(B, P N)``, row ``b``'s HDV
+    parameters for a parameterised ``hdv`` law (parameter ``p`` of vehicle ``i`` at ``p N + i``).
 
     ``hdv`` is a :func:`~symplatoon.simulation._row_law.row_law`, ``cav`` a :func:`callback`;
     ``head`` holds the head velocity at the samples ``0..K``. ``threads = 1`` runs a serial loop (numba starts no thread pool); more
@@ -371,7 +374,8 @@ def run_euler(hdv: Any, cav: Any, tables: RowTables, additive: bool, head: NDArr
     arguments = (hdv, cav, tables.kind, tables.platoon, tables.start, tables.index, tables.weight, tables.offset,
                  tables.own, additive, y, z, np.ascontiguousarray(head, dtype=float), float(dt), float(bounds[0]),
                  float(bounds[1]), float(v_eq), acc.sumsq, acc.sumabs, acc.samples, acc.vmax, acc.vmin, acc.min_gap,
-                 acc.min_headway, status, stop_vehicle, stop_step, delays is not None, hist, zd, dsd, back, frac)
+                 acc.min_headway, status, stop_vehicle, stop_step, delays is not None, hist, zd, dsd, back, frac,
+                 np.zeros((rows, 1)) if theta is None else np.ascontiguousarray(theta, dtype=float))
     threads = min(threads, numba.config.NUMBA_NUM_THREADS, rows)
     if threads <= 1:  # no thread pool at all: a later fork (process pools) stays safe
         _run_serial(*arguments)

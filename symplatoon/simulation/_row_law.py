@@ -3,7 +3,7 @@
 Imported only by the numba backend (:mod:`symplatoon.simulation._numba`).
 
 :func:`row_law` turns a model's sympy expression into a C callback
-``law(s, ds, v, out, n)`` over ``n`` contiguous doubles, compiled so that the loop over
+``law(s, ds, v, theta, out, n)`` over ``n`` contiguous doubles, compiled so that the loop over
 the vehicles vectorises (4 lanes on AVX2): every ``Piecewise`` branch is computed and one
 selected, and ``cos``/``sin`` are the kernels below instead of libm's. Why the kernels:
 on the 2-core machine this project is measured on, glibc's ``cos`` costs 12 ns per call
@@ -26,12 +26,18 @@ evaluated in the same loop (the sum of ``|argument|`` over the expression's ``co
 calls, and ``sec``/``csc``/``sinc``, which print as them; NaN-propagating); when any element of the row fails it, the whole row is evaluated
 again by the model's :meth:`~symplatoon.models.CarFollowingModel.compiled_acceleration`
 (libm, branches taken lazily), so such inputs get libm's values.
+
+**Per-vehicle parameters.** ``row_law(model, parameters)`` keeps the named model parameters
+as arguments: vehicle ``i`` reads parameter ``p`` (``p``-th of ``parameters``) at
+``theta[p n + i]``, the others are the model's values. Without parameters ``theta`` is not
+read, and the law is the one of the model's numeric expression.
 """
 
 from __future__ import annotations
 
 import math
 from functools import lru_cache
+from collections.abc import Sequence
 from typing import Any
 
 import mpmath
@@ -46,8 +52,8 @@ from ..models import DS, S, V, CarFollowingModel
 __all__ = ["ROW_LAW_SIGNATURE", "TRIG_LIMIT", "kernel_cos", "kernel_sin", "row_law"]
 
 _DOUBLES = types.CPointer(types.float64)
-#: ``void law(const double *s, const double *ds, const double *v, double *out, int64 n)``.
-ROW_LAW_SIGNATURE = types.void(_DOUBLES, _DOUBLES, _DOUBLES, _DOUBLES, types.int64)
+#: ``void law(const double *s, const double *ds, const double *v, const double *theta, double *out, int64 n)``.
+ROW_LAW_SIGNATURE = types.void(_DOUBLES, _DOUBLES, _DOUBLES, _DOUBLES, _DOUBLES, types.int64)
 #: The kernels' range: within 1.5 ulp (1.06 measured) for ``|x| < TRIG_LIMIT`` (``|k| < 2^20``).
 TRIG_LIMIT = 2.0**20
 
@@ -133,50 +139,65 @@ _NAMESPACE = {"cos": kernel_cos, "sin": kernel_sin, "_select": _select, "_nan": 
 _PRINTED_WITH_COS_OR_SIN = (sp.cos, sp.sin, sp.sec, sp.csc, sp.sinc)
 
 
-def _inlined(expr: sp.Expr) -> Any:
-    """``expr`` in (s, ds, v) as a numba function inlined into its callers (numba IR level)."""
+def _inlined(expr: sp.Expr, parameters: tuple[sp.Symbol, ...]) -> Any:
+    """``expr`` as a numba function ``point(s, ds, v, theta, i, n)`` inlined into its callers (numba IR
+    level), parameter ``p`` read at ``theta[p n + i]``."""
     printer = _BranchFreePrinter({"fully_qualified_modules": False, "inline": True, "allow_unknown_functions": True,
                                   "user_functions": {name: name for name in _NAMESPACE}})
-    function = sp.lambdify((S, DS, V), expr, modules=[_NAMESPACE, "math"], printer=printer)
-    return numba.njit(error_model="numpy", inline="always")(function)
+    function = sp.lambdify((S, DS, V, *parameters), expr, modules=[_NAMESPACE, "math"], printer=printer)
+    return _reading_parameters(numba.njit(error_model="numpy", inline="always")(function), len(parameters))
+
+
+def _reading_parameters(function: Any, count: int) -> Any:
+    """``point(s, ds, v, theta, i, n) = function(s, ds, v, theta[i], theta[n + i], ...)`` (``count`` parameters)."""
+    arguments = "".join(f", theta[{p} * n + i]" for p in range(count))
+    namespace = {"function": function}
+    exec(f"def point(s, ds, v, theta, i, n):\n    return function(s, ds, v{arguments})\n", namespace)  # noqa: S102
+    return numba.njit(error_model="numpy", inline="always")(namespace["point"])
 
 
 @lru_cache(maxsize=64)
-def _row_law(name: str, expr: sp.Expr, exact: Any) -> Any:
+def _row_law(name: str, expr: sp.Expr, exact: Any, parameters: tuple[sp.Symbol, ...]) -> Any:
     calls = expr.atoms(*_PRINTED_WITH_COS_OR_SIN)
     trig_arguments = sorted((call.args[0] for call in calls), key=sp.default_sort_key)
     try:
-        fast = _inlined(expr)
-        reach = _inlined(sp.Add(*(sp.Abs(argument) for argument in trig_arguments)))  # NaN stays NaN
-        return numba.cfunc(ROW_LAW_SIGNATURE, error_model="numpy")(_law_over_rows(fast, reach, exact))
+        fast = _inlined(expr, parameters)
+        reach = _inlined(sp.Add(*(sp.Abs(argument) for argument in trig_arguments)), parameters)  # NaN stays NaN
+        if parameters:  # libm's law with the parameters as arguments
+            exact = numba.njit(error_model="numpy")(sp.lambdify((S, DS, V, *parameters), expr, modules="math"))
+        return numba.cfunc(ROW_LAW_SIGNATURE, error_model="numpy")(
+            _law_over_rows(fast, reach, _reading_parameters(exact, len(parameters)), len(parameters)))
     except Exception as exc:  # noqa: BLE001 - sympy printers and numba typing raise many kinds
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ModelError(f"model {name}: numba cannot compile the acceleration {expr} for rows ({reason})") from exc
 
 
-def _law_over_rows(fast: Any, reach: Any, exact: Any) -> Any:
+def _law_over_rows(fast: Any, reach: Any, exact: Any, count: int) -> Any:
     """The function compiled as the row callback, around the inlined law ``fast`` and range check ``reach``."""
 
-    def law(s_pointer, ds_pointer, v_pointer, out_pointer, n):  # type: ignore[no-untyped-def]
+    def law(s_pointer, ds_pointer, v_pointer, theta_pointer, out_pointer, n):  # type: ignore[no-untyped-def]
         s, ds = numba.carray(s_pointer, n), numba.carray(ds_pointer, n)
         v, out = numba.carray(v_pointer, n), numba.carray(out_pointer, n)
+        theta = numba.carray(theta_pointer, count * n)  # read by the parameterised laws only
         outside = 0
         for i in range(n):
-            out[i] = fast(s[i], ds[i], v[i])
-            outside += 0 if reach(s[i], ds[i], v[i]) < TRIG_LIMIT else 1
+            out[i] = fast(s[i], ds[i], v[i], theta, i, n)
+            outside += 0 if reach(s[i], ds[i], v[i], theta, i, n) < TRIG_LIMIT else 1
         if outside:
             for i in range(n):
-                out[i] = exact(s[i], ds[i], v[i])
+                out[i] = exact(s[i], ds[i], v[i], theta, i, n)
 
     return law
 
 
-def row_law(model: CarFollowingModel) -> Any:
-    """The C callback ``law(s, ds, v, out, n)`` of ``model`` (memoised per expression).
+def row_law(model: CarFollowingModel, parameters: Sequence[str] = ()) -> Any:
+    """The C callback ``law(s, ds, v, theta, out, n)`` of ``model`` (memoised per expression).
 
     ``out[i]`` is the model's acceleration at ``(s[i], ds[i], v[i])``, within an ulp or two of
     :meth:`~symplatoon.models.CarFollowingModel.compiled_acceleration` (exactly it when any
-    element's ``cos``/``sin`` argument leaves the kernels' range).
+    element's ``cos``/``sin`` argument leaves the kernels' range). With ``parameters`` (names
+    of model parameters) vehicle ``i`` has its own values of them, ``theta[p n + i]``; the
+    other parameters keep the model's values.
 
     Raises
     ------
@@ -191,9 +212,27 @@ def row_law(model: CarFollowingModel) -> Any:
     >>> from symplatoon.simulation._row_law import row_law
     >>> law = row_law(ovm())
     >>> s, ds, v, out = np.array([10.0, 17.0, 40.0]), np.zeros(3), np.full(3, 15.0), np.empty(3)
-    >>> law.ctypes(*(a.ctypes.data_as(ctypes.POINTER(ctypes.c_double)) for a in (s, ds, v, out)), 3)
+    >>> pointers = lambda *arrays: [a.ctypes.data_as(ctypes.POINTER(ctypes.c_double)) for a in arrays]
+    >>> law.ctypes(*pointers(s, ds, v, np.empty(1), out), 3)
     >>> exact = ovm().compiled_acceleration()
     >>> bool(np.allclose(out, [exact(*point) for point in zip(s, ds, v)], rtol=1e-15, atol=1e-15))
     True
+
+    Three drivers with their own ``alpha`` (theta holds one row per parameter):
+
+    >>> alpha = np.array([0.5, 0.6, 0.7])
+    >>> row_law(ovm(), ["alpha"]).ctypes(*pointers(s, ds, v, alpha, out), 3)
+    >>> bool(np.allclose(out, [ovm(alpha=a).compiled_acceleration()(*p) for a, p in zip(alpha, zip(s, ds, v))],
+    ...                  rtol=1e-14, atol=1e-14))
+    True
     """
-    return _row_law(model.name, model.numeric_acceleration, model.compiled_acceleration())
+    names = tuple(parameters)
+    known = model.symbols
+    unknown = sorted(set(names) - set(known))
+    if unknown:
+        raise ModelError(f"model {model.name} has no parameter {', '.join(unknown)}; expected one of {sorted(known)}")
+    if not names:
+        return _row_law(model.name, model.numeric_acceleration, model.compiled_acceleration(), ())
+    symbols = tuple(known[name] for name in names)
+    fixed = {symbol: value for symbol, value in model.symbol_values.items() if symbol not in symbols}
+    return _row_law(model.name, model.acceleration.subs(fixed), None, symbols)

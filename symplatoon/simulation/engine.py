@@ -51,7 +51,7 @@ it is installed, the scheme is Euler, nothing is recorded and both models compil
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
@@ -66,6 +66,7 @@ from ..setup import TrafficSetup
 from ..topology import Topology
 from ._history import DelayHistory, Tap, delay_taps
 from ._layout import BatchLayout, build_layout, initial_positions, row_tables
+from .drivers import HdvDrivers, hdv_drivers
 from .metrics import METRIC_NAMES, MetricAccumulator
 from .scenarios import HeadProfile, PaperPerturbation
 
@@ -300,10 +301,12 @@ class _Block:
     """The mutable working state of one block (private to :meth:`Simulator.run`)."""
 
     def __init__(self, rows: NDArray[np.intp], decompositions: list[Decomposition], layout: BatchLayout,
-                 v_eq: float, length: float) -> None:
+                 v_eq: float, length: float, hdv_law: Any, drivers: HdvDrivers | None) -> None:
         self.rows = rows
         self.decompositions = decompositions
         self.layout = layout
+        self.hdv_law = hdv_law  # f(s, ds, v) of the block's HDVs, with their own parameters
+        self.drivers = drivers
         b, n = layout.n_rows, layout.n_vehicles
         self.state = np.empty(b * n + b * (n + 1))
         self.ds = np.empty((b, n))
@@ -437,7 +440,7 @@ class Simulator:
             platoon_values = state[layout.platoon_cols] if layout.n_platoons else None
         else:
             hdv_in, cav_in, platoon_values = self._delayed_inputs(block, s, v, stage)
-        hdv = self._hdv(hdv_in[0], hdv_in[1], hdv_in[2][:, 1:])
+        hdv = block.hdv_law(hdv_in[0], hdv_in[1], hdv_in[2][:, 1:])
         np.clip(hdv, low, high, out=out)
         flat = out.reshape(-1)
         if layout.cacc_gap.size:
@@ -518,12 +521,35 @@ class Simulator:
 
     # -- driver -------------------------------------------------------------------------------
     def run(self, placements: ArrayLike | Decomposition | Sequence[Decomposition],
-            profile: HeadProfile | None = None) -> SimulationResult:
+            profile: HeadProfile | None = None, *,
+            hdv_parameters: Mapping[str, ArrayLike] | None = None) -> SimulationResult:
         """Simulate every placement (a ``(B, N)`` boolean array, one ``(N,)`` row, or decompositions).
 
-        ``profile`` defaults to the paper's eq. 30 at the setup's v*.
+        ``profile`` defaults to the paper's eq. 30 at the setup's v*. ``hdv_parameters``: per-vehicle
+        parameters of the HDV model, name -> array ``(N,)`` or ``(B, N)`` (vehicles 1..N; CAV entries
+        ignored; see :mod:`~symplatoon.simulation.drivers`): every HDV then drives with its own
+        parameters from its own equilibrium gap, the CAVs and gains stay nominal. None, or the
+        nominal values at every HDV, is the homogeneous simulation, bit for bit.
+
+        Examples
+        --------
+        The DeeP-LCC drivers (``s_go`` is the OVM's ``s_max``) behind the paper's perturbation:
+
+        >>> deep = {"alpha": [0.45, 0.75, 0.60, 0.70, 0.50, 0.60, 0.40, 0.80],
+        ...         "beta": [0.60, 0.95, 0.90, 0.95, 0.75, 0.90, 0.80, 1.00],
+        ...         "s_max": [38, 31, 35, 33, 37, 35, 39, 34]}
+        >>> sim = Simulator(Topology.msl(3), config=SimulationConfig(duration=30.0))
+        >>> cav = [0, 0, 1, 0, 0, 0, 0, 0]
+        >>> mixed, nominal = sim.run(cav, hdv_parameters=deep), sim.run(cav)
+        >>> round(float(mixed.sd[0]), 3), round(float(nominal.sd[0]), 3)
+        (7.698, 7.646)
         """
         decompositions = self._decompositions(placements)
+        if hdv_parameters is None and self.setup.drivers is not None and not self.setup.drivers.nominal:
+            raise ParameterError("hdv_parameters: the setup has heterogeneous drivers, which the simulator does not "
+                                 "draw by itself; pass hdv_parameters (e.g. draw_hdv_parameters(setup.drivers, N, "
+                                 "seed, n_runs))")
+        drivers = hdv_drivers(self.setup, hdv_parameters, decompositions)
         profile = PaperPerturbation(v_eq=self.v_eq) if profile is None else profile
         cfg = self.config
         times = cfg.times
@@ -532,15 +558,16 @@ class Simulator:
         n = decompositions[0].n_vehicles
         total = len(decompositions)
         out = _Outputs(total, n, cfg)
-        if self._compiled is not None:
-            self._run_numba(self._compiled, decompositions, head, out)
+        laws = self._compiled if drivers is None else self._compiled_with(drivers)
+        if laws is not None:
+            self._run_numba(laws, decompositions, head, out, drivers)
             return out.result(self, decompositions)
         per_block = max(1, cfg.block_elements // n)
         chunks = [np.arange(start, min(start + per_block, total)) for start in range(0, total, per_block)]
 
         def work(rows: NDArray[np.intp]) -> None:
             with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # non-finite states are reported
-                self._run_block(rows, [decompositions[i] for i in rows], head, half, out)
+                self._run_block(rows, [decompositions[i] for i in rows], head, half, out, drivers)
 
         if cfg.threads > 1 and len(chunks) > 1:
             with ThreadPoolExecutor(max_workers=min(cfg.threads, len(chunks))) as pool:
@@ -550,18 +577,35 @@ class Simulator:
                 work(rows)
         return out.result(self, decompositions)
 
+    def _compiled_with(self, drivers: HdvDrivers) -> tuple[Any, Any] | None:
+        """The numba laws with the drivers' parameters as row arrays (None: run numpy)."""
+        if self._compiled is None:
+            return None
+        from ._row_law import row_law
+
+        try:
+            return row_law(self.setup.hdv, drivers.names), self._compiled[1]
+        except ModelError:
+            if self.config.backend == "numba":
+                raise
+            return None
+
     def _run_numba(self, laws: tuple[Any, Any], decompositions: list[Decomposition], head: NDArray[np.float64],
-                   out: _Outputs) -> None:
+                   out: _Outputs, drivers: HdvDrivers | None) -> None:
         from . import _numba
 
         cfg = self.config
-        layout = self._layout(decompositions)
+        rows = np.arange(len(decompositions))
+        layout = self._layout(decompositions, rows, drivers)
+        n = layout.n_vehicles
+        theta = np.zeros((rows.size, 1)) if drivers is None else \
+            np.ascontiguousarray(drivers.values.reshape(rows.size, len(drivers.names) * n))
         delays = None
         if self._taps is not None:
             taps = [self._taps[0][name] for name in ("hdv", "cav", "actuation")]
             delays = ([t.back for t in taps], [t.fraction for t in taps], self._depth)
         acc, status, vehicle, step = _numba.run_euler(*laws, row_tables(layout), layout.additive, head, cfg.dt,
-                                                      cfg.acceleration_bounds, self.v_eq, cfg.threads, delays)
+                                                      cfg.acceleration_bounds, self.v_eq, cfg.threads, delays, theta)
         stopped = step >= 0
         out.status[:] = status
         out.stop_vehicle[stopped] = vehicle[stopped]
@@ -569,13 +613,28 @@ class Simulator:
         for name, value in acc.finalize().items():
             out.metrics[name][:] = value
 
-    def _layout(self, decompositions: list[Decomposition]) -> BatchLayout:
-        return build_layout(decompositions, self._gains, self._s_hdv, self._s_cav, self.v_eq)
+    def _layout(self, decompositions: list[Decomposition], rows: NDArray[np.intp],
+                drivers: HdvDrivers | None) -> BatchLayout:
+        s_hdv = self._s_hdv if drivers is None else drivers.s_eq[rows]
+        return build_layout(decompositions, self._gains, s_hdv, self._s_cav, self.v_eq)
+
+    def _block(self, rows: NDArray[np.intp], decompositions: list[Decomposition],
+               drivers: HdvDrivers | None) -> _Block:
+        """A block of the realisations ``rows`` (indices into the batch), its HDV law reading their parameters."""
+        law = self._hdv
+        if drivers is not None:
+            f, theta = drivers.linearizer.acceleration, drivers.theta(rows)
+
+            def law(s: NDArray[np.float64], ds: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+                return np.broadcast_to(np.asarray(f(s, ds, v, *theta), dtype=float), s.shape)
+
+        return _Block(rows, decompositions, self._layout(decompositions, rows, drivers), self.v_eq,
+                      self.config.vehicle_length, law, drivers)
 
     def _run_block(self, rows: NDArray[np.intp], decompositions: list[Decomposition], head: NDArray[np.float64],
-                   half: NDArray[np.float64], out: _Outputs) -> None:
+                   half: NDArray[np.float64], out: _Outputs, drivers: HdvDrivers | None) -> None:
         cfg = self.config
-        block = _Block(rows, decompositions, self._layout(decompositions), self.v_eq, cfg.vehicle_length)
+        block = self._block(rows, decompositions, drivers)
         accel = np.empty_like(block.ds)
         scratch = np.empty_like(block.y)
         block.acc.add_velocities(block.v)
@@ -627,7 +686,7 @@ class Simulator:
         if not keep.any():
             return None
         kept = [d for d, flag in zip(block.decompositions, keep) if flag]
-        new = _Block(block.rows[keep], kept, self._layout(kept), self.v_eq, block.length)
+        new = self._block(block.rows[keep], kept, block.drivers)
         new.y[:] = block.y[keep]
         new.state[:] = np.concatenate([block.s[keep].ravel(), block.v[keep].ravel()])
         new.ds[:] = block.ds[keep]
@@ -682,8 +741,12 @@ class _Outputs:
 
 def simulate(topology: Topology, p: float, *, seed: int | np.random.Generator, n_runs: int = 1,
              n_vehicles: int = 100, setup: TrafficSetup | None = None, config: SimulationConfig | None = None,
-             profile: HeadProfile | None = None, method: Literal["count", "bernoulli"] = "count") -> SimulationResult:
+             profile: HeadProfile | None = None, method: Literal["count", "bernoulli"] = "count",
+             hdv_parameters: Mapping[str, ArrayLike] | None = None) -> SimulationResult:
     """Random placements at penetration ``p`` (see :func:`~symplatoon.composition.random_placement`), simulated.
+
+    ``hdv_parameters``: per-vehicle HDV parameters (see :meth:`Simulator.run`), e.g.
+    :func:`~symplatoon.simulation.drivers.draw_hdv_parameters` of a population with the same seed.
 
     Examples
     --------
@@ -692,4 +755,4 @@ def simulate(topology: Topology, p: float, *, seed: int | np.random.Generator, n
     (False, 1)
     """
     placements = random_placement(n_vehicles, p, seed=seed, n_runs=n_runs, method=method)
-    return Simulator(topology, setup, config).run(placements, profile)
+    return Simulator(topology, setup, config).run(placements, profile, hdv_parameters=hdv_parameters)

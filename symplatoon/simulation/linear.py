@@ -26,11 +26,18 @@ back (linearly interpolated when ``f > 0``, as the simulator does), which in the
 factor ``z^-m ((1 - f) + f z^-1)`` (:func:`delayed_euler_response`). The time-domain recursion
 :func:`linear_euler_trajectories` gives the same discrete system sample by sample, for any head
 signal: the simulator matches it to ~1e-7 of a 1e-5 m/s perturbation.
+
+**Per-vehicle drivers.** With ``hdv_parameters`` (arrays of shape ``(N,)``, as
+:meth:`Simulator.run <symplatoon.simulation.engine.Simulator.run>` takes them) every
+sub-system is built from its own HDVs' linearizations
+(:func:`symplatoon.realisation.segment_models`; with delays, the same per-member plants with
+the delay rule of :mod:`symplatoon.delays`), the CAVs and gains nominal.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -122,6 +129,55 @@ def _model_terms(model: object) -> tuple[list[tuple[float, NDArray[np.float64], 
         np.asarray(model.C, dtype=float).reshape(-1)  # type: ignore[attr-defined]
 
 
+def _segment_models(decomposition: Decomposition, setup: TrafficSetup,
+                    hdv_parameters: Mapping[str, ArrayLike] | None) -> list[Any]:
+    """The linear model of every sub-system of the realisation, front to back (per-vehicle drivers optional)."""
+    from ..spectra import subsystem_model  # the linear branch, imported only when a prediction is asked for
+
+    if hdv_parameters is None:
+        return [subsystem_model(setup, key) for _, key in decomposition.subsystems()]
+    from ..realisation import segment_models
+
+    models = segment_models(decomposition, setup, hdv_parameters)
+    if not setup.delays.any:
+        return list(models.values())
+    return [model if segment.key == "cav" else _delayed_members(setup, segment.key, model)
+            for segment, model in models.items()]
+
+
+def _delayed_members(setup: TrafficSetup, key: Any, model: Any) -> Any:
+    """The delayed form of a per-member sub-system ``model`` (delay-free closed loop of nominal gain).
+
+    The law's velocity rows read ``tau`` old states; a platoon CAV's feedback ``-B K`` reads its
+    own two states ``actuation`` old and the other members' ``sigma`` old (as
+    :func:`symplatoon.delays.delayed_subsystem_model`); the HDV law rows of the open loop are
+    ``A_cl + B K``.
+    """
+    from ..delays import DelayedStateSpace
+    from ..topology import Platoon
+
+    delays = setup.delays
+    A = np.asarray(model.A, dtype=float)
+    H = np.asarray(model.H, dtype=float).reshape(-1, 1)
+    law = np.zeros(A.shape[0], dtype=bool)
+    law[1::2] = True
+    if not isinstance(key, Platoon):  # the independent HDV
+        return DelayedStateSpace(((0.0, np.where(law[:, None], 0.0, A), np.where(law[:, None], 0.0, H)),
+                                  (delays.hdv, np.where(law[:, None], A, 0.0), np.where(law[:, None], H, 0.0))),
+                                 model.C)
+    plant = setup.plant(key)
+    feedback = -plant.B @ setup.gain(plant)
+    open_loop = A - feedback
+    own = np.zeros(A.shape[0], dtype=bool)
+    own[2 * key.cav_index:2 * key.cav_index + 2] = True
+    zero = np.zeros_like(H)
+    terms = ((0.0, np.where(law[:, None], 0.0, open_loop), np.where(law[:, None], 0.0, H)),
+             (delays.hdv, np.where(law[:, None], open_loop, 0.0), np.where(law[:, None], H, 0.0)),
+             (delays.actuation, np.where(own[None, :], feedback, 0.0), zero),
+             (delays.cav, np.where(own[None, :], 0.0, feedback), zero))
+    return DelayedStateSpace(terms, model.C)
+
+
 def _delayed(history: NDArray[np.float64], k: int, m: int, f: float) -> NDArray[np.float64]:
     """``(1 - f) x_{k-m} + f x_{k-m-1}`` of a history indexed from sample 0 (zero before it)."""
     def sample(j: int) -> NDArray[np.float64]:
@@ -131,7 +187,9 @@ def _delayed(history: NDArray[np.float64], k: int, m: int, f: float) -> NDArray[
 
 
 def linear_euler_trajectories(decomposition: Decomposition, head_deviation: ArrayLike, dt: float,
-                              setup: TrafficSetup | None = None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+                              setup: TrafficSetup | None = None, *,
+                              hdv_parameters: Mapping[str, ArrayLike] | None = None,
+                              ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Gap and velocity deviations of the linearized (delayed) string under semi-implicit Euler, step by step.
 
     A time-domain recursion independent of the simulator: each sub-system of the realisation
@@ -140,7 +198,8 @@ def linear_euler_trajectories(decomposition: Decomposition, head_deviation: Arra
     delays), driven by the velocity deviation of the vehicle ahead of it, with
     ``v_{k+1} = v_k + dt sum_j (A_j x + H_j u)(k - tau_j / dt)`` on the velocity rows (a delay
     between samples interpolated linearly), then the undelayed gap rows from the new velocities.
-    Zero deviation before t = 0.
+    Zero deviation before t = 0. ``hdv_parameters``: per-vehicle HDV parameters (module docs);
+    the deviations are then from each vehicle's own equilibrium.
 
     Parameters
     ----------
@@ -149,6 +208,8 @@ def linear_euler_trajectories(decomposition: Decomposition, head_deviation: Arra
         ``v_0(t_k) - v*`` of the head vehicle.
     dt : float
     setup : TrafficSetup, optional
+    hdv_parameters : mapping, optional
+        Name -> array of shape ``(N,)``.
 
     Returns
     -------
@@ -166,8 +227,6 @@ def linear_euler_trajectories(decomposition: Decomposition, head_deviation: Arra
     >>> velocities.shape, round(float(velocities[-1, -1]), 6)
     ((3001, 4), 0.01)
     """
-    from ..spectra import subsystem_model  # the linear branch, imported only when a prediction is asked for
-
     setup = TrafficSetup() if setup is None else setup
     dt = real("dt", dt, low=0.0, low_open=True)
     u = np.asarray(head_deviation, dtype=float)
@@ -175,8 +234,8 @@ def linear_euler_trajectories(decomposition: Decomposition, head_deviation: Arra
         raise ParameterError(f"head_deviation must have shape (K + 1,); got {u.shape}")
     samples = u.size
     gaps, velocities = [], [u]
-    for _, key in decomposition.subsystems():
-        terms, C = _model_terms(subsystem_model(setup, key))
+    for model in _segment_models(decomposition, setup, hdv_parameters):
+        terms, C = _model_terms(model)
         n = C.size
         velocity = np.arange(n) % 2 == 1
         kinematics = sum(A for _, A, _ in terms)[~velocity], sum(H for _, _, H in terms)[~velocity]
@@ -196,8 +255,11 @@ def linear_euler_trajectories(decomposition: Decomposition, head_deviation: Arra
 
 
 def discrete_string_response(decomposition: Decomposition, omega: ArrayLike, dt: float,
-                             setup: TrafficSetup | None = None) -> NDArray[np.complex128]:
+                             setup: TrafficSetup | None = None, *,
+                             hdv_parameters: Mapping[str, ArrayLike] | None = None) -> NDArray[np.complex128]:
     """Head-to-tail response of one realisation under semi-implicit Euler (product over its sub-systems).
+
+    ``hdv_parameters``: per-vehicle HDV parameters (module docs).
 
     Examples
     --------
@@ -211,6 +273,10 @@ def discrete_string_response(decomposition: Decomposition, omega: ArrayLike, dt:
 
     setup = TrafficSetup() if setup is None else setup
     response = np.ones(np.atleast_1d(omega).size, dtype=complex)
+    if hdv_parameters is not None:
+        for model in _segment_models(decomposition, setup, hdv_parameters):
+            response *= delayed_euler_response(*_model_terms(model), omega, dt)
+        return response
     for key, count in decomposition.counts().items():
         if count:
             terms, C = _model_terms(subsystem_model(setup, key))
@@ -219,8 +285,11 @@ def discrete_string_response(decomposition: Decomposition, omega: ArrayLike, dt:
 
 
 def predicted_amplification(decomposition: Decomposition, omega: float, *, dt: float | None = None,
-                            setup: TrafficSetup | None = None) -> float:
+                            setup: TrafficSetup | None = None,
+                            hdv_parameters: Mapping[str, ArrayLike] | None = None) -> float:
     """``|v~_N / v~_0|`` at frequency ``omega``: continuous (``dt=None``) or as the default scheme integrates it.
+
+    ``hdv_parameters``: per-vehicle HDV parameters (module docs).
 
     Examples
     --------
@@ -234,6 +303,9 @@ def predicted_amplification(decomposition: Decomposition, omega: float, *, dt: f
     from ..realisation import string_frequency_response
 
     omega = real("omega", omega, low=0.0)
+    if dt is None and hdv_parameters is not None:
+        models = _segment_models(decomposition, TrafficSetup() if setup is None else setup, hdv_parameters)
+        return float(abs(np.prod([model.frequency_response([omega])[0] for model in models])))
     if dt is None:
         return float(abs(string_frequency_response(decomposition, [omega], setup)[0]))
-    return float(abs(discrete_string_response(decomposition, [omega], dt, setup)[0]))
+    return float(abs(discrete_string_response(decomposition, [omega], dt, setup, hdv_parameters=hdv_parameters)[0]))
