@@ -38,9 +38,11 @@ __all__ = ["SweepSpec", "RunTask", "COLUMNS", "run_tasks", "run_sweep", "read_ro
 
 #: The inputs every run of a sweep shares, as CSV columns.
 SETTINGS = ("n_vehicles", "duration", "dt", "integrator", "hdv", "hdv_params", "cav_params", "v_eq", "hdv_delay",
-            "cav_delay", "actuation_delay")
+            "cav_delay", "actuation_delay", "hdv_spread", "hdv_values")
 #: The delay settings, absent from the tables of older versions.
 _DELAY_SETTINGS = ("hdv_delay", "cav_delay", "actuation_delay")
+#: The per-driver HDV parameters (JSON: name -> [low, high], name -> [v1, ...]), absent from older tables.
+_DRIVER_SETTINGS = ("hdv_spread", "hdv_values")
 #: Columns of the sweep CSV, inputs first: the topology, the grid point, the settings, then the results.
 COLUMNS = (*TOPOLOGY_COLUMNS, "penetration", "seed", *SETTINGS, "cavs", "sd", "mad", "sd_normalized",
            "mad_normalized", "amplification", "min_gap", "min_time_headway", "collision", "status", "stop_time",
@@ -62,7 +64,7 @@ class RunTask:
     >>> task.ahead, task.behind, task.cav_law, task.penetration, task.seeds
     (0, 3, 'add', 0.2, (0, 1))
     >>> task.keys()[0]  # the CSV key of the first run: the inputs, formatted as in the file
-    ('MSL', '0', '3', 'add', '4', '0.2', '0', '10', '150.0', '0.1', 'euler', 'ovm', '{}', '{}', '15.0', '0.0', '0.0', '0.0')
+    ('MSL', '0', '3', 'add', '4', '0.2', '0', '10', '150.0', '0.1', 'euler', 'ovm', '{}', '{}', '15.0', '0.0', '0.0', '0.0', '{}', '{}')
     >>> pickle.loads(pickle.dumps(task)) == task
     True
     """
@@ -84,6 +86,8 @@ class RunTask:
     cav_delay: float = 0.0
     actuation_delay: float = 0.0
     delay_sampling: str = "interpolate"
+    hdv_spread: tuple[tuple[str, tuple[float, ...]], ...] = ()
+    hdv_values: tuple[tuple[str, tuple[float, ...]], ...] = ()
 
     @property
     def topology(self) -> Topology:
@@ -99,7 +103,34 @@ class RunTask:
                 "duration": self.duration, "dt": self.dt, "integrator": self.integrator, "hdv": self.hdv,
                 "hdv_params": json.dumps(dict(self.hdv_params), sort_keys=True),
                 "cav_params": json.dumps(dict(self.cav_params), sort_keys=True), "v_eq": self.v_eq,
-                **{name: getattr(self, name) for name in _DELAY_SETTINGS}}
+                **{name: getattr(self, name) for name in _DELAY_SETTINGS},
+                **{name: _lists(dict(getattr(self, name))) for name in _DRIVER_SETTINGS}}
+
+    def population(self) -> Any:
+        """The :class:`~symplatoon.drivers.DriverPopulation` of :attr:`hdv_spread` / :attr:`hdv_values` (None without)."""
+        return _population(self.hdv, dict(self.hdv_params), dict(self.hdv_spread), dict(self.hdv_values))
+
+
+def _lists(table: Mapping[str, Sequence[float]]) -> str:
+    """The canonical CSV text of a per-driver setting: JSON, names sorted, values as floats."""
+    return json.dumps({name: [float(x) for x in table[name]] for name in sorted(table)})
+
+
+def _population(hdv: str, hdv_params: dict[str, float], spread: Mapping[str, Sequence[float]],
+                values: Mapping[str, Sequence[float]]) -> Any:
+    if not spread and not values:
+        return None
+    from .drivers import DriverPopulation, Fixed, Uniform
+    from .models import model_from_name
+
+    doubled = sorted(set(spread) & set(values))
+    if doubled:
+        raise ParameterError(f"hdv_spread and hdv_values both give {', '.join(doubled)}; give each parameter once")
+    for name, bounds in spread.items():
+        if len(bounds) != 2:
+            raise ParameterError(f"hdv_spread {name} must be [low, high]; got {list(bounds)}")
+    table = {**{n: Uniform(*b) for n, b in spread.items()}, **{n: Fixed(tuple(v)) for n, v in values.items()}}
+    return DriverPopulation(model_from_name(hdv, hdv_params), table)
 
 
 def _key(row: dict[str, Any]) -> tuple[str, ...]:
@@ -128,7 +159,10 @@ class SweepSpec:
     HDV model and of the independent CAVs' CACC law; ``hdv_delay``, ``cav_delay`` and
     ``actuation_delay`` are the setup's :class:`~symplatoon.setup.Delays` (settings columns of
     the CSV) and ``delay_sampling`` the simulator's (it changes no number, only what is refused,
-    so it is no column).
+    so it is no column). ``hdv_spread`` (name -> ``(low, high)``, uniform) and ``hdv_values``
+    (name -> per-vehicle list, cycled) give every HDV its own parameters, drawn per run with
+    the run's seed (:func:`~symplatoon.simulation.drivers.draw_hdv_parameters`); they are
+    settings columns too (JSON, canonical), so a resumed file must have the same.
 
     Examples
     --------
@@ -155,6 +189,8 @@ class SweepSpec:
     cav_delay: float = 0.0
     actuation_delay: float = 0.0
     delay_sampling: str = "interpolate"
+    hdv_spread: dict[str, tuple[float, float]] = field(default_factory=dict)
+    hdv_values: dict[str, tuple[float, ...]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "topologies", tuple(Topology.parse(t) for t in self.topologies))
@@ -183,6 +219,12 @@ class SweepSpec:
         delay_taps(delays, self.dt, self.integrator, self.delay_sampling)  # what the runs would refuse, refused now
         for name, value in zip(_DELAY_SETTINGS, delays.to_dict().values()):
             object.__setattr__(self, name, value)
+        for name in _DRIVER_SETTINGS:
+            table = getattr(self, name)
+            if not isinstance(table, Mapping):
+                raise ParameterError(f"{name} must be a mapping parameter name -> numbers; got {table!r}")
+            object.__setattr__(self, name, {str(k): tuple(real(f"{name} {k}", x) for x in v) for k, v in table.items()})
+        _population(self.hdv, self.hdv_params, self.hdv_spread, self.hdv_values)  # unknown names fail now
 
     def _settings(self) -> dict[str, str]:
         """The inputs shared by every run, formatted as in the CSV."""
@@ -190,7 +232,8 @@ class SweepSpec:
                 "integrator": self.integrator, "hdv": self.hdv,
                 "hdv_params": json.dumps(self.hdv_params, sort_keys=True),
                 "cav_params": json.dumps(self.cav_params, sort_keys=True), "v_eq": _format(self.v_eq),
-                **{name: _format(getattr(self, name)) for name in _DELAY_SETTINGS}}
+                **{name: _format(getattr(self, name)) for name in _DELAY_SETTINGS},
+                **{name: _lists(getattr(self, name)) for name in _DRIVER_SETTINGS}}
 
     def _grid(self) -> dict[tuple[str, ...], set[tuple[str, ...]]]:
         """The CSV columns of each grid axis -> its values, formatted as in the CSV."""
@@ -209,9 +252,10 @@ class SweepSpec:
         seeds = [self.seeds[i:i + chunk] for i in range(0, len(self.seeds), chunk)]
         hdv_params = tuple(sorted(self.hdv_params.items()))
         cav_params = tuple(sorted(self.cav_params.items()))
+        spread, values = (tuple(sorted(getattr(self, name).items())) for name in _DRIVER_SETTINGS)
         return [RunTask(t.ahead, t.behind, t.cav_law, p, group, self.n_vehicles, self.duration, self.dt,
                         self.integrator, self.hdv, hdv_params, cav_params, self.v_eq, self.hdv_delay, self.cav_delay,
-                        self.actuation_delay, self.delay_sampling)
+                        self.actuation_delay, self.delay_sampling, spread, values)
                 for t, p, group in itertools.product(self.topologies, self.penetrations, seeds)]
 
 
@@ -265,7 +309,7 @@ def run_tasks(task: RunTask) -> list[dict[str, Any]]:
     from .composition import random_placement
     from .models import model_from_name
     from .setup import Delays, TrafficSetup
-    from .simulation import SimulationConfig, Simulator
+    from .simulation import SimulationConfig, Simulator, draw_hdv_parameters
 
     hdv = model_from_name(task.hdv, dict(task.hdv_params))
     cav = model_from_name("cacc", dict(task.cav_params))
@@ -274,10 +318,12 @@ def run_tasks(task: RunTask) -> list[dict[str, Any]]:
     config = SimulationConfig(duration=task.duration, dt=task.dt, integrator=task.integrator,  # type: ignore[arg-type]
                               delay_sampling=task.delay_sampling)  # type: ignore[arg-type]
     simulator = Simulator(task.topology, setup, config)
+    population = task.population()
     rows = []
     for seed in task.seeds:
         started = time.perf_counter()
-        result = simulator.run(random_placement(task.n_vehicles, task.penetration, seed=seed))
+        drivers = None if population is None else draw_hdv_parameters(population, task.n_vehicles, seed)
+        result = simulator.run(random_placement(task.n_vehicles, task.penetration, seed=seed), hdv_parameters=drivers)
         summary = result.summary()
         row = {**task._inputs(), "seed": seed, **{k: summary[k] for k in COLUMNS if k in summary}}
         row["seconds"] = time.perf_counter() - started
@@ -330,9 +376,10 @@ def read_rows(path: Path) -> list[dict[str, str]]:
         raise ParameterError(f"{path} was written by an older symplatoon (it has a strategy column; sweep tables "
                              f"now start with {','.join(TOPOLOGY_COLUMNS)}) and cannot be resumed: write this "
                              "sweep to a new file (--out)")
-    if header == [c for c in COLUMNS if c not in _DELAY_SETTINGS]:
-        raise ParameterError(f"{path} was written by an older symplatoon (no {', '.join(_DELAY_SETTINGS)} columns) "
-                             "and cannot be resumed: write this sweep to a new file (--out)")
+    for missing in (_DELAY_SETTINGS + _DRIVER_SETTINGS, _DELAY_SETTINGS, _DRIVER_SETTINGS):
+        if header == [c for c in COLUMNS if c not in missing]:
+            raise ParameterError(f"{path} was written by an older symplatoon (no {', '.join(missing)} columns) "
+                                 "and cannot be resumed: write this sweep to a new file (--out)")
     if header != list(COLUMNS):
         raise ParameterError(f"{path} is not a sweep table: expected the header {','.join(COLUMNS)}")
     rows = []

@@ -114,13 +114,18 @@ def add_flow_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--n-vehicles", type=int, default=1000, metavar="N", help="vehicles in the flow (default: 1000)")
 
 
-def add_driver_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--hdv-spread``, ``--hdv-values``, ``--samples``, ``--seed``: heterogeneous HDV drivers."""
+def add_spread_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--hdv-spread`` and ``--hdv-values``: per-driver HDV parameters (analyses, ``simulate`` and ``sweep``)."""
     parser.add_argument("--hdv-spread", action="append", metavar="NAME=LOW:HIGH",
                         help="HDV parameter drawn per driver from U[LOW, HIGH] (repeatable; the gains stay "
                              "designed on the nominal --hdv model)")
     parser.add_argument("--hdv-values", action="append", metavar="NAME=V1,V2,...",
                         help="HDV parameter per vehicle, cycled over the string (repeatable; lists of equal length)")
+
+
+def add_driver_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--hdv-spread``, ``--hdv-values``, ``--samples``, ``--seed``: heterogeneous HDV drivers."""
+    add_spread_arguments(parser)
     parser.add_argument("--samples", type=int, default=256, metavar="S",
                         help="Monte Carlo samples per sub-system when quadrature is too large (default: 256)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the Monte Carlo samples (default: 0)")
@@ -173,6 +178,32 @@ def drivers_from_args(args: argparse.Namespace) -> dict[str, Any]:
                 raise ParameterError(f"{option} {name}: LOW must be <= HIGH; got {text}")
             table[name] = Uniform(*bounds)
     return table
+
+
+def population_from_args(args: argparse.Namespace, model: CarFollowingModel, **options: int) -> Any:
+    """The :class:`~symplatoon.drivers.DriverPopulation` of ``--hdv-spread``/``--hdv-values`` around ``model``
+    (None without them); ``options`` go to the population.
+
+    Examples
+    --------
+    >>> from symplatoon.models import ovm
+    >>> population_from_args(argparse.Namespace(hdv_spread=["alpha=0.5:0.7"], hdv_values=None), ovm()).names
+    ('alpha',)
+    >>> population_from_args(argparse.Namespace(hdv_spread=["gamma=0.5:0.7"], hdv_values=None), ovm())
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: --hdv-spread/--hdv-values: the OVM model has no parameter gamma; expected one of ['alpha', 'beta', 's_max', 's_min', 'v_max']
+    """
+    from ..drivers import DriverPopulation
+
+    distributions = drivers_from_args(args)
+    if not distributions:
+        return None
+    unknown = sorted(set(distributions) - set(model.values))
+    if unknown:
+        raise ParameterError(f"--hdv-spread/--hdv-values: the {model.name} model has no parameter "
+                             f"{', '.join(unknown)}; expected one of {sorted(model.values)}")
+    return DriverPopulation(model, distributions, **options)
 
 
 def add_topology_arguments(parser: argparse.ArgumentParser, *, several: bool = False) -> None:
@@ -259,11 +290,12 @@ def hdv_from_args(args: argparse.Namespace) -> CarFollowingModel:
     return build_model(args.hdv, args.hdv_param, "--hdv-param")
 
 
-def setup_from_args(args: argparse.Namespace, **options: Any) -> TrafficSetup:
+def setup_from_args(args: argparse.Namespace, *, with_drivers: bool = True, **options: Any) -> TrafficSetup:
     """The :class:`TrafficSetup` of ``--hdv``, ``--hdv-param``, ``--cav-param``, ``--v-eq`` and the delays (plus ``options``).
 
     Both linearizations are computed here, so a model without equilibrium fails before any
-    progress line is printed.
+    progress line is printed. ``with_drivers=False`` leaves ``--hdv-spread``/``--hdv-values``
+    out of the setup (the simulator takes drawn per-vehicle parameters instead).
     """
     from ..setup import Delays, TrafficSetup
 
@@ -272,13 +304,9 @@ def setup_from_args(args: argparse.Namespace, **options: Any) -> TrafficSetup:
     setup = TrafficSetup(hdv=hdv_from_args(args), cav=cav, v_eq=args.v_eq, **{"delays": delays, **options})
     for linearization in ("hdv_linearization", "cav_linearization"):
         getattr(setup, linearization)  # cached: a model without equilibrium fails now, not mid-way
-    distributions = drivers_from_args(args)
-    if distributions:
-        unknown = sorted(set(distributions) - set(setup.hdv.values))
-        if unknown:
-            raise ParameterError(f"--hdv-spread/--hdv-values: the {setup.hdv.name} model has no parameter "
-                                 f"{', '.join(unknown)}; expected one of {sorted(setup.hdv.values)}")
-        setup = setup.with_drivers(distributions, samples=args.samples, seed=args.seed)
+    population = population_from_args(args, setup.hdv) if with_drivers else None
+    if population is not None:
+        setup = setup.with_drivers(population.distributions, samples=args.samples, seed=args.seed)
         setup.drivers.linearize(setup.v_eq, setup.drivers.driver_nodes()[0])  # a driver without equilibrium fails now
     return setup
 

@@ -7,8 +7,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .._validation import penetration
-from ._common import QUIET_MPS, add_delay_arguments, add_hdv_arguments, add_topology_arguments, delays_from_args, \
-    output_directory, print_json, progress, setup_from_args, topology_from_args
+from ._common import QUIET_MPS, add_delay_arguments, add_hdv_arguments, add_spread_arguments, add_topology_arguments, \
+    delays_from_args, drivers_from_args, output_directory, population_from_args, print_json, progress, \
+    setup_from_args, topology_from_args
 
 if TYPE_CHECKING:
     from ..simulation import SimulationResult
@@ -22,7 +23,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "and the safety figures.")
     add_topology_arguments(parser)
     parser.add_argument("--penetration", type=float, required=True, metavar="P", help="CAV penetration rate in [0, 1]")
-    parser.add_argument("--seed", type=int, default=0, metavar="S", help="placement seed (default: 0)")
+    parser.add_argument("--seed", type=int, default=0, metavar="S",
+                        help="seed of the placement and of the --hdv-spread drivers (default: 0)")
     add_run_arguments(parser)
     parser.add_argument("--out", metavar="DIR",
                         help="write trajectories.npz and velocity.png into DIR (created if missing; its parent must exist)")
@@ -31,12 +33,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--n-vehicles``, ``--duration``, ``--dt``, ``--integrator``, the HDV options and the delays (shared with ``sweep``)."""
+    """``--n-vehicles``, ``--duration``, ``--dt``, ``--integrator``, the HDV options, the per-driver HDV parameters
+    and the delays (shared with ``sweep``)."""
     parser.add_argument("--n-vehicles", type=int, default=100, metavar="N", help="vehicles behind the head (default: 100)")
     parser.add_argument("--duration", type=float, default=150.0, metavar="T", help="simulated time, s (default: 150)")
     parser.add_argument("--dt", type=float, default=0.1, metavar="DT", help="time step, s (default: 0.1)")
     parser.add_argument("--integrator", default="euler", help="euler (semi-implicit, default) or rk4")
     add_hdv_arguments(parser)
+    add_spread_arguments(parser)
     add_delay_arguments(parser)
     parser.add_argument("--delay-sampling", default="interpolate", metavar="MODE",
                         help="interpolate (default: a delay that is a multiple of --dt reads a stored sample, any "
@@ -49,14 +53,25 @@ def delay_columns(args: argparse.Namespace) -> dict[str, float]:
     return {f"{name}_delay": value for name, value in delays_from_args(args).items()}
 
 
+def driver_columns(args: argparse.Namespace) -> dict[str, dict[str, list[float]]]:
+    """``{"hdv_spread": {name: [low, high]}, "hdv_values": {name: [v1, ...]}}``: the checked options, as output keys."""
+    from ..drivers import Fixed
+
+    table = drivers_from_args(args)
+    return {"hdv_spread": {n: [d.low, d.high] for n, d in table.items() if not isinstance(d, Fixed)},
+            "hdv_values": {n: list(d.values) for n, d in table.items() if isinstance(d, Fixed)}}
+
+
 def run(args: argparse.Namespace) -> int:
     from ..composition import random_placement
-    from ..simulation import SimulationConfig, Simulator
+    from ..simulation import SimulationConfig, Simulator, draw_hdv_parameters
 
     topology = topology_from_args(args)
     p = penetration(args.penetration, "--penetration")
     out = None if args.out is None else output_directory(args.out, "--out")
-    setup = setup_from_args(args, n_vehicles=args.n_vehicles)
+    setup = setup_from_args(args, with_drivers=False, n_vehicles=args.n_vehicles)
+    population = population_from_args(args, setup.hdv)
+    hdv_parameters = None if population is None else draw_hdv_parameters(population, setup.n_vehicles, args.seed)
     config = SimulationConfig(duration=args.duration, dt=args.dt, integrator=args.integrator,
                               record=out is not None, delay_sampling=args.delay_sampling)
     if topology.size > QUIET_MPS:
@@ -65,11 +80,11 @@ def run(args: argparse.Namespace) -> int:
     placement = random_placement(setup.n_vehicles, p, seed=args.seed)
     if topology.size > QUIET_MPS:
         progress(f"simulating {setup.n_vehicles} vehicles for {config.duration:g} s")
-    result = simulator.run(placement)
+    result = simulator.run(placement, hdv_parameters=hdv_parameters)
     summary = result.summary()
     summary.update(penetration=args.penetration, seed=args.seed, n_vehicles=setup.n_vehicles, hdv=setup.hdv.name,
                    v_eq=setup.v_eq, dt=config.dt, duration=config.duration, integrator=config.integrator,
-                   **delay_columns(args), delay_sampling=config.delay_sampling,
+                   **delay_columns(args), delay_sampling=config.delay_sampling, **driver_columns(args),
                    placement=result.decompositions[0].describe())
     if out is not None:
         summary["files"] = [str(path) for path in _write_outputs(result, out)]
@@ -78,8 +93,9 @@ def run(args: argparse.Namespace) -> int:
         return 0
     delays = "" if not setup.delays.any else \
         ", delays " + ", ".join(f"{name} {value:g} s" for name, value in setup.delays.to_dict().items() if value)
+    drivers = "" if population is None else " (per-driver " + ", ".join(population.names) + ")"
     print(f"{topology.label}, p = {args.penetration:g} ({summary['cavs']} CAVs of "
-          f"{setup.n_vehicles}), {setup.hdv.name} HDVs{delays}, seed {args.seed}:")
+          f"{setup.n_vehicles}), {setup.hdv.name} HDVs{drivers}{delays}, seed {args.seed}:")
     for name in ("sd", "mad", "sd_normalized", "mad_normalized", "amplification", "min_gap", "min_time_headway"):
         value = summary[name]
         print(f"  {name:<19}= {'n/a' if value is None else f'{value:.6g}'}")

@@ -8,9 +8,9 @@ from typing import TYPE_CHECKING
 
 from .._validation import PENETRATIONS
 from ..errors import ParameterError
-from ._common import add_topology_arguments, build_model, output_file, parse_assignments, print_json, \
-    topologies_from_args
-from .simulate import add_run_arguments, delay_columns
+from ._common import add_topology_arguments, build_model, hdv_from_args, output_file, parse_assignments, \
+    population_from_args, print_json, topologies_from_args
+from .simulate import add_run_arguments, delay_columns, driver_columns
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..sweep import SweepSpec
@@ -22,7 +22,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "sweep", help="simulate a grid of topologies, penetration rates and seeds into a CSV",
         description="One CSV row per run (topology, penetration, seed, settings, SD, MAD, amplification, "
-                    "collision, seconds), appended as runs finish. The topologies are MPF and MSL at each --mps, "
+                    "collision, seconds), appended as runs finish. With --hdv-spread/--hdv-values every run draws its "
+                    "HDV drivers with its own seed. The topologies are MPF and MSL at each --mps, "
                     "CACC once, and LCC from --ahead, --behind and --cav-law. Re-running the same command resumes: "
                     "runs whose row is already in the file are skipped; a file made with other settings is refused.")
     parser.add_argument("--out", required=True, metavar="CSV",
@@ -62,17 +63,16 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f"--seeds must be >= 1 and --first-seed >= 0; got {args.seeds}, {args.first_seed}")
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers must be >= 1; got {args.workers}")
-    if args.hdv.lower() not in ("ovm", "idm"):
-        raise ParameterError(f"--hdv must be ovm or idm; got {args.hdv!r}")
     hdv_params = parse_assignments(args.hdv_param, "--hdv-param")
     cav_params = parse_assignments(args.cav_param, "--cav-param")
-    build_model(args.hdv, args.hdv_param, "--hdv-param")  # an unknown parameter fails here, before the file is made
+    hdv = hdv_from_args(args)  # an unknown model or parameter fails here, before the file is made
     build_model("cacc", args.cav_param, "--cav-param")
+    population_from_args(args, hdv)
     spec = SweepSpec(topologies=tuple(topologies), penetrations=tuple(args.penetration),
                      seeds=tuple(range(args.first_seed, args.first_seed + args.seeds)), n_vehicles=args.n_vehicles,
                      duration=args.duration, dt=args.dt, integrator=args.integrator, hdv=args.hdv.lower(),
                      hdv_params=hdv_params, cav_params=cav_params, v_eq=args.v_eq, **delay_columns(args),
-                     delay_sampling=args.delay_sampling)
+                     delay_sampling=args.delay_sampling, **driver_columns(args))
     progress = None if args.no_progress else _progress
     if args.scheduler:
         counts = _on_cluster(spec, args, progress)
