@@ -77,11 +77,12 @@ def _shown(values: Mapping[str, NDArray[np.float64]], index: tuple[int, int]) ->
 
 
 def hdv_drivers(setup: TrafficSetup, hdv_parameters: Mapping[str, ArrayLike] | None,
-                decompositions: Sequence[Decomposition]) -> HdvDrivers | None:
+                decompositions: Sequence[Decomposition], linearizer: VectorLinearizer | None = None) -> HdvDrivers | None:
     """Check ``hdv_parameters`` against the batch and solve every HDV's equilibrium (module docs).
 
     Returns None when there are none or they equal the nominal values at every HDV (the
-    homogeneous simulation then runs unchanged).
+    homogeneous simulation then runs unchanged). ``linearizer``: a :class:`VectorLinearizer` of
+    ``setup.hdv`` to reuse (its lambdified functions), else a new one.
 
     Raises
     ------
@@ -109,7 +110,7 @@ def hdv_drivers(setup: TrafficSetup, hdv_parameters: Mapping[str, ArrayLike] | N
     if not isinstance(hdv_parameters, Mapping):
         raise ParameterError("hdv_parameters must be a mapping parameter name -> array of shape (N,) or (B, N); "
                              f"got {type(hdv_parameters).__name__}")
-    linearizer = VectorLinearizer(setup.hdv)
+    linearizer = VectorLinearizer(setup.hdv) if linearizer is None else linearizer
     model = setup.hdv
     unknown = sorted(set(hdv_parameters) - set(linearizer.names))
     if unknown:

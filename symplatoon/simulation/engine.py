@@ -66,6 +66,7 @@ from ..setup import TrafficSetup
 from ..topology import Topology
 from ._history import DelayHistory, Tap, delay_taps
 from ._layout import BatchLayout, build_layout, initial_positions, row_tables
+from ..drivers import VectorLinearizer
 from .drivers import HdvDrivers, hdv_drivers
 from .metrics import METRIC_NAMES, MetricAccumulator
 from .scenarios import HeadProfile, PaperPerturbation
@@ -371,6 +372,8 @@ class Simulator:
         for shape in topology.platoons:
             self._gains[shape.ahead, shape.behind, :2 * shape.size] = self.setup.gain(self.setup.plant(shape)).ravel()
         self._compiled = self._compile_laws()
+        #: The HDV law and equilibria with parameters as arguments (lambdified on first use).
+        self._linearizer = VectorLinearizer(self.setup.hdv)
         #: The backend that runs: "numba" or "numpy" (``config.backend`` resolved).
         self.backend: Literal["numpy", "numba"] = "numpy" if self._compiled is None else "numba"
 
@@ -549,7 +552,7 @@ class Simulator:
             raise ParameterError("hdv_parameters: the setup has heterogeneous drivers, which the simulator does not "
                                  "draw by itself; pass hdv_parameters (e.g. draw_hdv_parameters(setup.drivers, N, "
                                  "seed, n_runs))")
-        drivers = hdv_drivers(self.setup, hdv_parameters, decompositions)
+        drivers = hdv_drivers(self.setup, hdv_parameters, decompositions, self._linearizer)
         profile = PaperPerturbation(v_eq=self.v_eq) if profile is None else profile
         cfg = self.config
         times = cfg.times
