@@ -138,44 +138,8 @@ def _segment_models(decomposition: Decomposition, setup: TrafficSetup,
         return [subsystem_model(setup, key) for _, key in decomposition.subsystems()]
     from ..realisation import segment_models
 
-    models = segment_models(decomposition, setup, hdv_parameters)
-    if not setup.delays.any:
-        return list(models.values())
-    return [model if segment.key == "cav" else _delayed_members(setup, segment.key, model)
-            for segment, model in models.items()]
+    return list(segment_models(decomposition, setup, hdv_parameters).values())  # delayed when the setup has delays
 
-
-def _delayed_members(setup: TrafficSetup, key: Any, model: Any) -> Any:
-    """The delayed form of a per-member sub-system ``model`` (delay-free closed loop of nominal gain).
-
-    The law's velocity rows read ``tau`` old states; a platoon CAV's feedback ``-B K`` reads its
-    own two states ``actuation`` old and the other members' ``sigma`` old (as
-    :func:`symplatoon.delays.delayed_subsystem_model`); the HDV law rows of the open loop are
-    ``A_cl + B K``.
-    """
-    from ..delays import DelayedStateSpace
-    from ..topology import Platoon
-
-    delays = setup.delays
-    A = np.asarray(model.A, dtype=float)
-    H = np.asarray(model.H, dtype=float).reshape(-1, 1)
-    law = np.zeros(A.shape[0], dtype=bool)
-    law[1::2] = True
-    if not isinstance(key, Platoon):  # the independent HDV
-        return DelayedStateSpace(((0.0, np.where(law[:, None], 0.0, A), np.where(law[:, None], 0.0, H)),
-                                  (delays.hdv, np.where(law[:, None], A, 0.0), np.where(law[:, None], H, 0.0))),
-                                 model.C)
-    plant = setup.plant(key)
-    feedback = -plant.B @ setup.gain(plant)
-    open_loop = A - feedback
-    own = np.zeros(A.shape[0], dtype=bool)
-    own[2 * key.cav_index:2 * key.cav_index + 2] = True
-    zero = np.zeros_like(H)
-    terms = ((0.0, np.where(law[:, None], 0.0, open_loop), np.where(law[:, None], 0.0, H)),
-             (delays.hdv, np.where(law[:, None], open_loop, 0.0), np.where(law[:, None], H, 0.0)),
-             (delays.actuation, np.where(own[None, :], feedback, 0.0), zero),
-             (delays.cav, np.where(own[None, :], 0.0, feedback), zero))
-    return DelayedStateSpace(terms, model.C)
 
 
 def _delayed(history: NDArray[np.float64], k: int, m: int, f: float) -> NDArray[np.float64]:
