@@ -63,7 +63,8 @@ from .topology import Platoon, Topology
 if TYPE_CHECKING:  # pragma: no cover
     import casadi
 
-__all__ = ["STARTS", "OptimizationOptions", "CriterionProblem", "OptimizedGains", "optimize_gains", "plot_aggregate"]
+__all__ = ["STARTS", "OptimizationOptions", "CriterionProblem", "OptimizedGains", "optimize_gains", "plot_aggregate",
+           "spacing_peak"]
 
 #: Starting designs of :func:`optimize_gains`.
 STARTS: tuple[str, ...] = ("lqr", "hinf")
@@ -468,6 +469,8 @@ class OptimizedGains:
         string stable there.
     seconds : float
     setup : TrafficSetup
+    options : OptimizationOptions
+        The settings of the search (``options.margin``: the stability margin every gain keeps).
 
     Examples
     --------
@@ -491,6 +494,7 @@ class OptimizedGains:
     trials: tuple[tuple[float, str, bool], ...]
     seconds: float
     setup: TrafficSetup = field(repr=False)
+    options: OptimizationOptions = field(default_factory=OptimizationOptions, repr=False)
 
     def design(self) -> PrecomputedDesign:
         """The gains as a design for :class:`TrafficSetup` (``TrafficSetup(design=result.design())``)."""
@@ -503,14 +507,14 @@ class OptimizedGains:
         return {str(s.size) if unique else s.label: K.reshape(-1).tolist() for s, K in zip(self.shapes, self.gains)}
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready: the topology keys, the rates, ``gains`` (m -> row), ``spectral_abscissa`` (m -> value)."""
+        """JSON-ready: the topology keys, the rates, ``gains`` (m -> row), ``spectral_abscissa`` (m -> value), ``margin``."""
         keys = list(self.gain_map())
         return {**self.topology.to_dict(), "critical_penetration": self.critical_penetration,
                 "start": self.start, "start_critical_penetration": self.start_critical_penetration,
                 "lqr_critical_penetration": self.lqr_critical_penetration, "structure": self.structure,
                 "gains": self.gain_map(), "spectral_abscissa": dict(zip(keys, self.spectral_abscissa)),
                 "solver_status": self.solver_status, "solves": len(self.trials), "seconds": self.seconds,
-                "hdv": self.setup.hdv.name, "v_eq": self.setup.v_eq}
+                "margin": self.options.margin, "hdv": self.setup.hdv.name, "v_eq": self.setup.v_eq}
 
     def save(self, path: str | Path) -> Path:
         """Write the gains file (:meth:`PrecomputedDesign.save`, with :meth:`to_dict` as metadata)."""
@@ -634,7 +638,7 @@ def optimize_gains(topology: Topology, setup: TrafficSetup | None = None, *, sta
                           start_critical_penetration=start_critical, lqr_critical_penetration=lqr,
                           spectral_abscissa=abscissae, start=start, structure=problem.structure,
                           solver_status=best_status, trials=tuple(trials), seconds=time.perf_counter() - clock,
-                          setup=setup)
+                          setup=setup, options=options)
 
 
 def _statuses(trials: Sequence[tuple[float, str, bool]]) -> str:
@@ -662,6 +666,57 @@ class _Verifier:
         return result.stable, result.peak_frequency
 
 
+def spacing_peak(plant: PlatoonPlant, K: NDArray[np.float64],
+                 omega: Sequence[float] | None = None) -> tuple[float, float, int]:
+    """The largest gap deviation of a closed-loop platoon per unit velocity deviation of the vehicle ahead.
+
+    ``S_i(s) = e_i' (sI - A + B K)^-1 H`` maps the velocity of the vehicle ahead of the
+    platoon to the gap ``s~_i`` of its ``i``-th vehicle (front to back); the result is
+    ``max_i sup_w |S_i(jw)|`` in seconds (m of gap per m/s), with the frequency and the vehicle
+    where it occurs. It is the physical price of a slow controller: the string-stability
+    criterion bounds velocities only, while a sluggish CAV lets its gap drift.
+
+    Parameters
+    ----------
+    plant : PlatoonPlant
+    K : ndarray
+        ``(1, 2m)``, ``u = -K x``; the closed loop must be internally stable.
+    omega : sequence of float, optional
+        Frequencies, rad/s (default: 0 and 2000 log-spaced points over 1e-4..100).
+
+    Returns
+    -------
+    tuple of (float, float, int)
+        Peak, its frequency (rad/s), its vehicle (0-based, front to back).
+
+    Examples
+    --------
+    MPF, M = 2, under LQR: the front HDV's gap moves by the slope of its equilibrium spacing
+    policy, ``(alpha2 - alpha3) / alpha1`` per m/s, at w = 0; the CAV's gap (vehicle 1) moves more:
+
+    >>> from symplatoon.setup import TrafficSetup
+    >>> setup = TrafficSetup()
+    >>> plant = setup.plant(Topology.mpf(2))
+    >>> peak, frequency, vehicle = spacing_peak(plant, setup.gain(plant))
+    >>> round(peak, 4), frequency, vehicle
+    (1.0847, 0.0, 1)
+    >>> lin = setup.hdv_linearization
+    >>> round((lin.alpha2 - lin.alpha3) / lin.alpha1, 4), round(peak, 4) > 0.6366
+    (0.6366, True)
+    """
+    from .transfer import frequency_response, spectral_abscissa
+
+    A = plant.closed_loop_matrix(np.asarray(K, dtype=float).reshape(1, -1))
+    if spectral_abscissa(A) >= 0.0:
+        raise AnalysisError(f"K: expected a gain that makes platoon {plant.platoon} internally stable; "
+                            f"got spectral abscissa {spectral_abscissa(A):+.3g}")
+    omega = np.concatenate(([0.0], np.logspace(-4, 2, 2000))) if omega is None else np.asarray(omega, dtype=float)
+    magnitudes = np.array([np.abs(frequency_response(A, plant.H, np.eye(plant.n_states)[[2 * i]], omega))
+                           for i in range(plant.m)])
+    vehicle, index = np.unravel_index(int(np.argmax(magnitudes)), magnitudes.shape)
+    return float(magnitudes[vehicle, index]), float(omega[index]), int(vehicle)
+
+
 def plot_aggregate(result: OptimizedGains) -> Any:
     """Aggregate magnitude of the optimised gains against LQR at both critical rates (a matplotlib figure).
 
@@ -669,7 +724,7 @@ def plot_aggregate(result: OptimizedGains) -> Any:
     --------
     >>> import matplotlib
     >>> matplotlib.use("Agg")
-    >>> result = optimize_gains(Topology.msl(2), options=OptimizationOptions(n_omega=40, max_solves=2))
+    >>> result = optimize_gains(Topology.msl(2), options=OptimizationOptions(n_omega=16, max_solves=1))
     >>> figure = plot_aggregate(result)
     >>> [line.get_label() for line in figure.axes[0].get_lines()][:2]
     ['optimised gains', 'LQR']

@@ -16,9 +16,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "optimize", help="platoon gains that minimise the critical penetration rate (CasADi, IPOPT)",
         description="Choose the gain of every platoon shape of the topology to make the mixed flow string stable "
-                    "at the lowest penetration rate (closed-loop spectral abscissa <= -0.1 for every platoon); the "
-                    "reported rate is verified by the ordinary criterion. --out DIR writes gains.json (load it with "
-                    "critical/stability --gains) and bode.png.")
+                    "at the lowest penetration rate (closed-loop spectral abscissa <= -EPS for every platoon, "
+                    "--margin); the reported rate is verified by the ordinary criterion. --out DIR writes gains.json "
+                    "(load it with critical/stability --gains) and bode.png.")
     add_topology_arguments(parser)
     parser.add_argument("--structure", type=int, metavar="K",
                         help="the CAV feeds back only its own states and those of its K nearest vehicles (the "
@@ -26,6 +26,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--from", dest="start", choices=("lqr", "hinf"), default="lqr",
                         help="starting gains: LQR (Q = I, R = 1) or the H-infinity design (structured with "
                              "--structure) (default: lqr)")
+    parser.add_argument("--margin", type=float, metavar="EPS",
+                        help="stability margin, 1/s: every platoon's closed loop keeps spectral abscissa <= -EPS; "
+                             "a smaller margin gives a lower critical rate but slower platoons that let larger "
+                             "spacing deviations build up (default: OptimizationOptions().margin = 0.1)")
     parser.add_argument("--out", metavar="DIR", help="write gains.json and bode.png into DIR (created if missing)")
     add_hdv_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -33,18 +37,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from .._validation import real
     from ..errors import ParameterError
-    from ..optimal import optimize_gains
+    from ..optimal import OptimizationOptions, optimize_gains
 
     topology = topology_from_args(args)
     if not topology.platoons:
         raise ParameterError("--topology: CACC forms no platoon, so there is no gain to optimise; got CACC")
     if args.structure is not None and args.structure < 0:
         raise ParameterError(f"--structure must be >= 0; got {args.structure}")
+    options = OptimizationOptions() if args.margin is None else \
+        OptimizationOptions(margin=real("--margin", args.margin, low=0.0, low_open=True))
     out = output_directory(args.out, "--out") if args.out is not None else None
     setup = setup_from_args(args)
     progress(f"optimising the {len(topology.platoons)} platoon gains of {topology.label} from {args.start.upper()}")
-    result = optimize_gains(topology, setup, start=args.start, structure=args.structure, progress=progress)
+    result = optimize_gains(topology, setup, start=args.start, structure=args.structure, options=options,
+                            progress=progress)
     if out is not None:
         _write(result, out)
     if args.json:
@@ -57,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
           f"LQR {result.lqr_critical_penetration})")
     for m, row in result.gain_map().items():
         print(f"  K_{m} = [{', '.join(f'{k:.4f}' for k in row)}]")
-    print(f"  spectral abscissae: {', '.join(f'{a:.3f}' for a in result.spectral_abscissa)}")
+    print(f"  spectral abscissae: {', '.join(f'{a:.3f}' for a in result.spectral_abscissa)} "
+          f"(margin {result.options.margin:g})")
     print(f"  IPOPT: {result.solver_status}, {len(result.trials)} solves, {result.seconds:.1f} s")
     return 0
 
