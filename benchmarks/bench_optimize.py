@@ -1,21 +1,38 @@
 """Time the criterion-optimal design at M = 4, and one NLP solve by IPOPT (exact CasADi derivatives)
-against scipy's SLSQP with finite-difference gradients on the same formulation.
+against scipy's SLSQP on the same formulation.
+
+The peer route is what a scipy user would write for this NLP: SLSQP with the same objective,
+constraints, trust region and floor on t, the constant per-frequency data precomputed once (the
+compiled CasADi evaluation of the constraints is reused, so the peer pays no Python-loop
+penalty), the objective's gradient in closed form and the constraint Jacobians by scipy's
+2-point finite differences. A third route, SLSQP with the exact CasADi Jacobians, separates what
+the derivatives buy from what the solver buys. Every route starts from the LQR gains at the same
+trial rate and reports the t it reaches (t <= 0: the grid criterion holds; -0.01 is the floor).
 
 Run: ``python benchmarks/bench_optimize.py``. Timings are printed, never asserted.
 """
 
 from __future__ import annotations
 
+import statistics
 import time
+from collections.abc import Callable
 
 import numpy as np
 
 from symplatoon import Topology
 from symplatoon.optimal import CriterionProblem, optimize_gains
 
+#: Repetitions of each single-NLP timing (the median is printed).
+REPEATS = 3
 
-def slsqp_solve(problem: CriterionProblem, p: float, x0: np.ndarray) -> tuple[float, float]:
-    """The same NLP (objective, constraints, trust region, floor on t) by SLSQP with 2-point differences."""
+
+def slsqp_solve(problem: CriterionProblem, p: float, x0: np.ndarray, exact: bool = False) -> tuple[float, str]:
+    """The same NLP (objective, constraints, trust region, floor on t) by SLSQP; returns ``(t, message)``.
+
+    ``exact``: constraint Jacobians from CasADi; otherwise scipy's 2-point finite differences.
+    """
+    import casadi
     import scipy.optimize
 
     options = problem.options
@@ -24,16 +41,51 @@ def slsqp_solve(problem: CriterionProblem, p: float, x0: np.ndarray) -> tuple[fl
     bounds = [(max(-options.gain_bound, a - r), min(options.gain_bound, a + r)) for a, r in zip(x0, radius)]
     bounds.append((-options.target, None))
     t0 = max(float(np.max(np.asarray(problem.aggregate(x0, weights)))), -options.target)
+    n = x0.size
 
     def objective(z: np.ndarray) -> float:
         return z[-1] + options.regularization * float(np.sum((z[:-1] - x0) ** 2))
 
-    constraints = [{"type": "ineq", "fun": lambda z: z[-1] - np.asarray(problem.aggregate(z[:-1], weights)).ravel()},
-                   {"type": "ineq", "fun": lambda z: np.asarray(problem.stability(z[:-1])).ravel()}]
-    start = time.perf_counter()
-    result = scipy.optimize.minimize(objective, np.append(x0, t0), method="SLSQP", bounds=bounds,
+    def gradient(z: np.ndarray) -> np.ndarray:
+        return np.append(2.0 * options.regularization * (z[:-1] - x0), 1.0)
+
+    def criterion(z: np.ndarray) -> np.ndarray:
+        return z[-1] - np.asarray(problem.aggregate(z[:-1], weights)).ravel()
+
+    def stability(z: np.ndarray) -> np.ndarray:
+        return np.asarray(problem.stability(z[:-1])).ravel()
+
+    criterion_jac: Callable[[np.ndarray], np.ndarray] | str = "2-point"
+    stability_jac: Callable[[np.ndarray], np.ndarray] | str = "2-point"
+    if exact:
+        x = casadi.SX.sym("x", n)
+        J_l = casadi.Function("J_l", [x], [casadi.jacobian(problem.aggregate(x, weights), x)])
+        J_r = casadi.Function("J_r", [x], [casadi.jacobian(problem.stability(x), x)])
+
+        def criterion_jac(z: np.ndarray) -> np.ndarray:
+            J = -np.asarray(J_l(z[:-1]))
+            return np.hstack([J, np.ones((J.shape[0], 1))])
+
+        def stability_jac(z: np.ndarray) -> np.ndarray:
+            J = np.asarray(J_r(z[:-1]))
+            return np.hstack([J, np.zeros((J.shape[0], 1))])
+
+    constraints = [{"type": "ineq", "fun": criterion, "jac": criterion_jac},
+                   {"type": "ineq", "fun": stability, "jac": stability_jac}]
+    result = scipy.optimize.minimize(objective, np.append(x0, t0), jac=gradient, method="SLSQP", bounds=bounds,
                                      constraints=constraints, options={"maxiter": 500})
-    return time.perf_counter() - start, float(result.x[-1])
+    feasible = float(np.min(stability(result.x))) >= -1e-9
+    return float(result.x[-1]), f"{result.message}{'' if feasible else ', Routh constraint violated'}"
+
+
+def timed(function: Callable[[], object]) -> tuple[float, object]:
+    """Median wall time over ``REPEATS`` calls, and the last call's value."""
+    times, value = [], None
+    for _ in range(REPEATS):
+        start = time.perf_counter()
+        value = function()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times), value
 
 
 def main() -> None:
@@ -41,15 +93,21 @@ def main() -> None:
         result = optimize_gains(topology)
         print(f"{topology.label}: optimize_gains {result.seconds:.1f} s, {len(result.trials)} solves, critical "
               f"{result.lqr_critical_penetration:.4f} (LQR) -> {result.critical_penetration:.4f}")
+        start = time.perf_counter()
         problem = CriterionProblem(topology)
+        build = time.perf_counter() - start
         x0 = problem.vector(problem.reference_gains())
         p = 0.5 * result.lqr_critical_penetration
-        start = time.perf_counter()
-        _, t_ipopt, status = problem.solve(p, x0)
-        ipopt = time.perf_counter() - start
-        slsqp, t_slsqp = slsqp_solve(problem, p, x0)
-        print(f"  one NLP at p = {p:.4f}: IPOPT {ipopt:.3f} s (t = {t_ipopt:.4f}, {status}), SLSQP + finite "
-              f"differences {slsqp:.3f} s (t = {t_slsqp:.4f}); ratio {slsqp / ipopt:.1f}")
+        ipopt, (_, t_ipopt, status) = timed(lambda: problem.solve(p, x0))
+        exact, (t_exact, message_exact) = timed(lambda: slsqp_solve(problem, p, x0, exact=True))
+        fd, (t_fd, message_fd) = timed(lambda: slsqp_solve(problem, p, x0))
+        print(f"  {problem.n_variables} gains, {problem.aggregate.size1_out(0)} criterion and "
+              f"{problem.stability.size1_out(0)} Routh constraints; CasADi build {build:.2f} s (once per grid)")
+        print(f"  one NLP at p = {p:.4f}, median of {REPEATS}:")
+        print(f"    IPOPT, exact derivatives     {ipopt:7.3f} s  t = {t_ipopt:+.4f}  ({status})")
+        print(f"    SLSQP, exact Jacobians       {exact:7.3f} s  t = {t_exact:+.4f}  ({message_exact})")
+        print(f"    SLSQP, finite differences    {fd:7.3f} s  t = {t_fd:+.4f}  ({message_fd})")
+        print(f"  ratio SLSQP + finite differences / IPOPT: {fd / ipopt:.1f}; SLSQP exact / IPOPT: {exact / ipopt:.1f}")
 
 
 if __name__ == "__main__":
