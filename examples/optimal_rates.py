@@ -4,21 +4,39 @@ For every topology and M: LQR and H-infinity critical rates, and the optimised g
 started from each (:func:`symplatoon.optimal.optimize_gains`, default options). Writes
 ``docs/optimal_rates/{mpf,msl,lcc}.json`` (rates, seconds, solver statuses) and the M = 4 MPF / MSL
 gains files ``docs/gains/{mpf,msl}4.json`` (from the better start); ``--plot`` then draws
-``docs/figures/optimal_rates.png``. Run from the repository root:
+``docs/figures/optimal_rates.png``; ``--margins`` runs the margin study of MPF(4) and MSL(4)
+(critical rate against the stability margin, with the gap deviations it costs) into
+``docs/optimal_rates/margins.json``. A family whose searches all fail is retried with more IPOPT
+iterations (``RETRY_MAX_ITER``; the row records ``max_iter_from_*``); rows are written as they
+finish and an interrupted run resumes. Run from the repository root:
 ``python examples/optimal_rates.py MSL`` (one family per process), ``python examples/optimal_rates.py --plot``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 import sys
+import time
 from pathlib import Path
+
+import numpy as np
 
 import symplatoon as sp
 from symplatoon._files import atomic_write_text, save_figure
-from symplatoon.optimal import optimize_gains
+from symplatoon.design import HinfDesign
+from symplatoon.errors import AnalysisError
+from symplatoon.optimal import OptimizationOptions, OptimizedGains, optimize_gains, spacing_peak
+from symplatoon.transfer import spectral_abscissa
 
 ROOT = Path(__file__).resolve().parents[1]
+#: Stability margins (1/s) of the margin study, the simulated rate and placements.
+MARGINS = (0.05, 0.1, 0.2, 0.5, 1.0)
+SIMULATION_RATE = 0.35
+SIMULATION_RUNS = 5
+#: IPOPT iterations per solve of the second attempt when every solve of the first failed.
+RETRY_MAX_ITER = 1000
 FAMILIES = {"MPF": sp.Topology.mpf, "MSL": sp.Topology.msl, "LCC": lambda m: sp.Topology.lcc(0, m - 1, "replace")}
 
 
@@ -26,30 +44,86 @@ def main(families: list[str], sizes: range = range(2, 9)) -> dict:
     rows = []
     cacc = sp.critical_penetration(sp.Topology.cacc()).critical
     for name in families:
-        family = FAMILIES[name]
+        path = ROOT / "docs" / "optimal_rates" / f"{name.lower()}.json"
+        done = {r["mps"]: r for r in json.loads(path.read_text())["rows"]} if path.exists() else {}
+        family_rows = []
         for m in sizes:
-            topology = family(m)
+            if m in done:  # resume: a row written by an earlier (interrupted) run
+                family_rows.append(done[m])
+                continue
+            topology = family(name, m)
             row = {**topology.to_dict()}
+            results = {}
             for start in ("lqr", "hinf"):
-                result = optimize_gains(topology, start=start)
-                print(f"{topology.label} from {start}: {result.start_critical_penetration:.4f} -> "
-                      f"{result.critical_penetration:.4f} ({result.seconds:.1f} s, {len(result.trials)} solves)",
+                clock = time.perf_counter()
+                try:
+                    result = optimize(topology, start)
+                except AnalysisError as exc:  # every IPOPT solve failed, twice: no gains, the statuses are the result
+                    print(f"{topology.label} from {start}: {exc}", file=sys.stderr, flush=True)
+                    row[f"optimised_from_{start}"] = None
+                    row[f"seconds_from_{start}"] = round(time.perf_counter() - clock, 2)
+                    row[f"solver_status_from_{start}"] = str(exc)
+                    continue
+                row[f"max_iter_from_{start}"] = result.options.max_iter
+                print(f"{topology.label} from {start}: {result.start_critical_penetration} -> "
+                      f"{result.critical_penetration} ({result.seconds:.1f} s, {len(result.trials)} solves)",
                       file=sys.stderr, flush=True)
                 row[f"{start}_critical_penetration"] = result.start_critical_penetration
                 row[f"optimised_from_{start}"] = result.critical_penetration
                 row[f"seconds_from_{start}"] = round(result.seconds, 2)
                 row[f"solver_status_from_{start}"] = result.solver_status
-                row[f"_{start}"] = result
-            best = min((row["_lqr"], row["_hinf"]), key=lambda r: r.critical_penetration)
-            if m == 4 and name in ("MPF", "MSL"):
-                best.save(ROOT / "docs" / "gains" / f"{name.lower()}4.json")
-            row.pop("_lqr"), row.pop("_hinf")
-            rows.append(row)
-    payload = {"cacc_critical_penetration": cacc, "rows": rows}
-    for name in families:
-        part = {"cacc_critical_penetration": cacc, "rows": [r for r in rows if _family(r) == name]}
-        atomic_write_text(ROOT / "docs" / "optimal_rates" / f"{name.lower()}.json", json.dumps(part, indent=1) + "\n")
-    return payload
+                results[start] = result
+            for start in ("lqr", "hinf"):  # the starting rates also when the optimiser failed
+                row.setdefault(f"{start}_critical_penetration", start_rate(topology, start))
+            row.update(best_of(row))
+            best_start = min(results, key=lambda s: _rate(results[s].critical_penetration), default=None)
+            if m == 4 and name in ("MPF", "MSL") and best_start is not None:
+                results[best_start].save(ROOT / "docs" / "gains" / f"{name.lower()}4.json")
+            family_rows.append(row)
+            # written after every row, so an interrupted run keeps what finished
+            part = {"cacc_critical_penetration": cacc, "rows": family_rows}
+            atomic_write_text(path, json.dumps(part, indent=1) + "\n")
+        rows.extend(family_rows)
+    return {"cacc_critical_penetration": cacc, "rows": rows}
+
+
+def family(name: str, m: int) -> sp.Topology:
+    """The topology of family ``name`` at maximum platoon size ``m``."""
+    return FAMILIES[name](m)
+
+
+def optimize(topology: sp.Topology, start: str = "lqr", margin: float | None = None) -> OptimizedGains:
+    """:func:`optimize_gains` with the default options (or another ``margin``); if every IPOPT solve
+    fails, once more with ``RETRY_MAX_ITER`` iterations per solve (the larger MPF platoons need more)."""
+    options = OptimizationOptions() if margin is None else OptimizationOptions(margin=margin)
+    try:
+        return optimize_gains(topology, start=start, options=options)
+    except AnalysisError as exc:
+        print(f"{topology.label} from {start}: {exc}; again with max_iter = {RETRY_MAX_ITER}", file=sys.stderr, flush=True)
+        return optimize_gains(topology, start=start, options=dataclasses.replace(options, max_iter=RETRY_MAX_ITER))
+
+
+def best_of(row: dict) -> dict:
+    """The lowest verified rate of a row, over both optimised designs and both starting designs.
+
+    A start is a candidate too: where the optimiser failed from one start, the best design known
+    may be that start itself. Returns ``best_critical_penetration`` and ``best_from``.
+    """
+    candidates = {"optimised from LQR": row["optimised_from_lqr"], "optimised from H-inf": row["optimised_from_hinf"],
+                  "LQR": row["lqr_critical_penetration"], "H-inf": row["hinf_critical_penetration"]}
+    source = min(candidates, key=lambda key: _rate(candidates[key]))
+    return {"best_critical_penetration": candidates[source], "best_from": source}
+
+
+def start_rate(topology: sp.Topology, start: str) -> float | None:
+    """The verified critical rate of the starting design (LQR or H-infinity)."""
+    design = sp.LQRDesign() if start == "lqr" else HinfDesign()
+    return sp.critical_penetration(topology, sp.TrafficSetup(design=design)).critical
+
+
+def _rate(value: float | None) -> float:
+    """A critical rate for comparisons (None: never string stable)."""
+    return math.inf if value is None else value
 
 
 def _family(row: dict) -> str:
@@ -58,9 +132,75 @@ def _family(row: dict) -> str:
 
 def merged() -> dict:
     """The per-family files of ``docs/optimal_rates/`` as one table."""
-    parts = [json.loads(path.read_text()) for path in sorted((ROOT / "docs" / "optimal_rates").glob("*.json"))]
+    folder = ROOT / "docs" / "optimal_rates"
+    parts = [json.loads((folder / f"{name.lower()}.json").read_text()) for name in FAMILIES
+             if (folder / f"{name.lower()}.json").exists()]
     return {"cacc_critical_penetration": parts[0]["cacc_critical_penetration"],
             "rows": [row for part in parts for row in part["rows"]]}
+
+
+def margin_study(margins: tuple[float, ...] = MARGINS, p_sim: float = SIMULATION_RATE) -> dict:
+    """MPF(4) and MSL(4) optimised from LQR at each stability margin, with the physical price.
+
+    Per design: the verified critical rate, the slowest pole, the largest gap deviation per unit
+    velocity deviation of the vehicle ahead (:func:`~symplatoon.optimal.spacing_peak`, worst
+    platoon shape) and, in the nonlinear simulator at ``p_sim`` (the paper's 3 m/s dip of the
+    head, N = 100, ``SIMULATION_RUNS`` placements), SD, MAD and the minimum gap.
+    Writes ``docs/optimal_rates/margins.json``.
+    """
+    from symplatoon.simulation import simulate
+
+    rows = []
+    for topology in (sp.Topology.mpf(4), sp.Topology.msl(4)):
+        designs: list[tuple[float | None, sp.TrafficSetup, float | None, float]] = []
+        lqr_setup = sp.TrafficSetup()
+        plants = [lqr_setup.plant(s) for s in topology.platoons]
+        lqr_gains = [lqr_setup.gain(plant) for plant in plants]
+        designs.append((None, lqr_setup, sp.critical_penetration(topology).critical,
+                        max(spectral_abscissa(plant.closed_loop_matrix(K)) for plant, K in zip(plants, lqr_gains))))
+        results = {}
+        for margin in margins:
+            try:
+                result = optimize(topology, margin=margin)
+            except AnalysisError as exc:  # e.g. a margin beyond the uncontrollable HDV poles ahead of an MPF CAV
+                print(f"{topology.label}, margin {margin:g}: {exc}", file=sys.stderr, flush=True)
+                rows.append({**topology.to_dict(), "design": "optimised", "margin": margin,
+                             "critical_penetration": None, "max_iter": RETRY_MAX_ITER, "solver_status": str(exc),
+                             "uncontrollable_abscissa": uncontrollable_abscissa(plants)})
+                continue
+            print(f"{topology.label}, margin {margin:g}: {result.critical_penetration} ({result.seconds:.1f} s)",
+                  file=sys.stderr, flush=True)
+            results[margin] = result
+            designs.append((margin, sp.TrafficSetup(design=result.design()), result.critical_penetration,
+                            max(result.spectral_abscissa)))
+        for margin, setup, critical, abscissa in designs:
+            gains = lqr_gains if margin is None else results[margin].gains
+            peak, frequency, vehicle, shape = max(spacing_peak(plant, K) + (str(plant.platoon),)
+                                                  for plant, K in zip(plants, gains))
+            run = simulate(topology, p_sim, seed=0, n_runs=SIMULATION_RUNS, n_vehicles=100, setup=setup)
+            rows.append({**topology.to_dict(), "design": "LQR" if margin is None else "optimised", "margin": margin,
+                         "max_iter": None if margin is None else results[margin].options.max_iter,
+                         "critical_penetration": critical, "spectral_abscissa": abscissa,
+                         "spacing_peak": peak, "spacing_peak_frequency": frequency,
+                         "spacing_peak_vehicle": vehicle, "spacing_peak_shape": shape,
+                         "simulated_rate": p_sim, "sd": float(np.mean(run.sd)), "mad": float(np.mean(run.mad)),
+                         "min_gap": float(np.min(run.min_gap)), "collisions": int(np.sum(run.collision))})
+            print(rows[-1], file=sys.stderr, flush=True)
+    payload = {"s_eq": sp.TrafficSetup().hdv_linearization.s_eq, "rows": rows}
+    atomic_write_text(ROOT / "docs" / "optimal_rates" / "margins.json", json.dumps(payload, indent=1) + "\n")
+    return payload
+
+
+def uncontrollable_abscissa(plants: list) -> float | None:
+    """The largest real part of the platoons' poles that no gain moves (eigenvalues of ``A - B K`` for
+    every ``K``: those common to the open loop and to a random closed loop), or None if there are none."""
+    rng = np.random.default_rng(0)
+    fixed = []
+    for plant in plants:
+        open_loop = np.linalg.eigvals(plant.A)
+        moved = np.linalg.eigvals(plant.closed_loop_matrix(rng.standard_normal((1, plant.n_states))))
+        fixed += [z.real for z in open_loop if np.min(np.abs(moved - z)) < 1e-6]
+    return max(fixed) if fixed else None
 
 
 def plot(payload: dict) -> None:
@@ -79,20 +219,23 @@ def plot(payload: dict) -> None:
                                   ("hinf_critical_penetration", "H-infinity", "s-"),
                                   ("optimised_from_lqr", "optimised (from LQR)", "^-"),
                                   ("optimised_from_hinf", "optimised (from H-inf)", "v--")):
-            ax.plot(ms, [r[key] for r in rows], style, label=label)
+            ax.plot(ms, [math.nan if r[key] is None else r[key] for r in rows], style, label=label)
         ax.axhline(payload["cacc_critical_penetration"], color="grey", ls=":", label="CACC")
         ax.set_title(name if name != "LCC" else "LCC (0 ahead, M-1 behind)")
         ax.set_xlabel("maximum platoon size M")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("critical penetration rate")
+    axes[0].set_yscale("log")
     axes[0].legend(fontsize=8)
     figure.tight_layout()
     save_figure(figure, ROOT / "docs" / "figures" / "optimal_rates.png")
 
 
 if __name__ == "__main__":
-    # python examples/optimal_rates.py [MPF MSL LCC] (one process per family runs them side by side), then --plot
+    # python examples/optimal_rates.py [MPF MSL LCC] (one family per process), then --plot; --margins
     if sys.argv[1:] == ["--plot"]:
         plot(merged())
+    elif sys.argv[1:] == ["--margins"]:
+        margin_study()
     else:
         main(sys.argv[1:] or list(FAMILIES))
