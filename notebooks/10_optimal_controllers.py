@@ -33,8 +33,9 @@
 # $$G(s;K) = \frac{C R_0 H + \Delta K\,\alpha(s)}{1 + \Delta K\, R_0 B}, \qquad
 #   \alpha = (C R_0 H)\, R_0 B - (C R_0 B)\, R_0 H, \quad \Delta K = K - K_0,$$
 #
-# which CasADi differentiates exactly. Internal stability with margin 0.1: the first Routh column
-# of $\det(sI - A + BK)$ at $s = z - 0.1$ (affine in $K$) must be positive. The search steps $p$
+# which CasADi differentiates exactly. Internal stability with a margin $\varepsilon$
+# (`OptimizationOptions(margin=...)`, `--margin`, default 0.1 s$^{-1}$): the first Routh column
+# of $\det(sI - A + BK)$ at $s = z - \varepsilon$ (affine in $K$) must be positive. The search steps $p$
 # down from the starting design's rate; each candidate is judged by the ordinary criterion, and
 # the rate reported is `critical_penetration()` of the final gains.
 
@@ -45,7 +46,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import symplatoon as sp
-from symplatoon.optimal import CriterionProblem, OptimizationOptions, optimize_gains, plot_aggregate
+from symplatoon.optimal import CriterionProblem, OptimizationOptions, optimize_gains, plot_aggregate, spacing_peak
 from symplatoon.transfer import closed_loop
 
 # %% [markdown]
@@ -85,10 +86,41 @@ plt.show()
 # $-0.1$ s$^{-1}$. A slow CAV filters the velocity wave of the HDVs ahead of it, which in
 # the linear mean-field criterion is enough to absorb the amplification of many HDVs.
 #
+# ## The price: gap deviations
+#
+# The criterion bounds velocities only. A slow CAV lets its gap drift: `spacing_peak` is the
+# largest gap deviation in a platoon per m/s of velocity deviation of the vehicle ahead,
+# $\max_i \sup_\omega |S_i(j\omega)|$ with $S_i = e_{s_i}^\top (sI - A + BK)^{-1} H$, in seconds.
+# At $\omega = 0$ it is the slope of the platoon's equilibrium spacing policy (an HDV's is
+# $(\alpha_2 - \alpha_3)/\alpha_1 = 0.64$ s).
+
+# %%
+for result in results.values():
+    for plant, K in zip(result.design().plants, result.gains):
+        lqr_peak = spacing_peak(plant, sp.TrafficSetup().gain(plant))
+        peak = spacing_peak(plant, K)
+        print(f"{plant.platoon}: LQR {lqr_peak[0]:.2f} s (vehicle {lqr_peak[2]}, w = {lqr_peak[1]:.2f}), "
+              f"optimised {peak[0]:.2f} s (vehicle {peak[2]}, w = {peak[1]:.2f})")
+
+# %% [markdown]
+# The margin sets the trade-off. MSL(4), optimised from LQR at four margins: a larger margin
+# (faster platoons) costs a higher critical rate and buys smaller gap deviations. At margin 1 the
+# search from LQR finds no feasible gains (IPOPT fails in every solve, although pole placement
+# shows such gains exist); `python examples/optimal_rates.py --margins` adds MPF(4) and the
+# simulator (see the README).
+
+# %%
+print(" margin  critical  slowest pole  spacing peak")
+for margin in (0.05, 0.1, 0.2, 0.5):
+    swept = optimize_gains(sp.Topology.msl(4), options=OptimizationOptions(margin=margin))
+    worst = max(spacing_peak(plant, K)[0] for plant, K in zip(swept.design().plants, swept.gains))
+    print(f"{margin:7.2f}  {swept.critical_penetration:8.4f}  {max(swept.spectral_abscissa):12.3f}  {worst:10.2f} s")
+
+# %% [markdown]
 # ## The nonlinear simulator at the paper's setup
 #
 # N = 100 vehicles, the head perturbation of eq. 30, at the LQR critical rate, five placements:
-# SD and MAD (eq. 31-32) of the optimised gains against LQR.
+# SD and MAD (eq. 31-32) and the smallest gap of the optimised gains against LQR (equilibrium gap 17 m).
 
 # %%
 from symplatoon.simulation import simulate
@@ -98,6 +130,8 @@ for name, result in results.items():
     rows = {}
     for label, setup in (("LQR", sp.TrafficSetup()), ("optimised", dataclasses.replace(result.setup, design=result.design()))):
         run = simulate(result.topology, p, seed=0, n_runs=5, n_vehicles=100, setup=setup)
-        rows[label] = (float(np.mean(run.sd)), float(np.mean(run.mad)), int(np.sum(run.collision)))
-    for label, (sd, mad, collisions) in rows.items():
-        print(f"{name} M = 4, p = {p:.2f}, {label:>9}: SD {sd:.4f}, MAD {mad:.4f}, collisions {collisions}/5")
+        rows[label] = (float(np.mean(run.sd)), float(np.mean(run.mad)), float(np.min(run.min_gap)),
+                       int(np.sum(run.collision)))
+    for label, (sd, mad, gap, collisions) in rows.items():
+        print(f"{name} M = 4, p = {p:.2f}, {label:>9}: SD {sd:.4f}, MAD {mad:.4f}, minimum gap {gap:.1f} m, "
+              f"collisions {collisions}/5")
