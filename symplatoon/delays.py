@@ -132,20 +132,7 @@ class DelayedStateSpace(SisoResponse):
 
     def frequency_response(self, omega: ArrayLike) -> NDArray[np.complex128]:
         """``C (jw I - sum A_k e^{-jw tau_k})^-1 sum H_k e^{-jw tau_k}``, batched solves over ``omega``."""
-        omega = _check_omega(omega)
-        n = self.n_states
-        out = np.empty(omega.size, dtype=complex)
-        c = self.C.reshape(n)
-        for start in range(0, omega.size, _CHUNK):
-            jw = 1j * omega[start:start + _CHUNK]
-            matrix = jw[:, None, None] * np.eye(n)
-            rhs = np.zeros((jw.size, n, 1), dtype=complex)
-            for delay, A, H in self.terms:
-                phase = np.exp(-jw * delay)[:, None, None] if delay else 1.0
-                matrix = matrix - phase * A
-                rhs = rhs + phase * H
-            out[start:start + jw.size] = np.linalg.solve(matrix, rhs)[:, :, 0] @ c
-        return out
+        return _delayed_response([(d, A[None], H[None]) for d, A, H in self.terms], self.C, _check_omega(omega))[0]
 
     def taylor(self, order: int = 3) -> NDArray[np.float64]:
         """Coefficients ``g_k`` of ``G(s) = sum g_k s^k`` at ``s = 0``, the delays included.
@@ -259,6 +246,40 @@ class DelayedStateSpace(SisoResponse):
         C_total = np.zeros((1, size))
         C_total[:, :n] = self.C
         return StateSpaceResponse(A=A_total, H=H_total, C=C_total)
+
+
+def _delayed_response(terms: Sequence[tuple[float, NDArray[np.float64], NDArray[np.float64]]], C: NDArray[np.float64],
+                     omega: NDArray[np.float64]) -> NDArray[np.complex128]:
+    """``C_b (jw I - sum A_bk e^{-jw tau_k})^-1 sum H_bk e^{-jw tau_k}`` of a stack of B systems sharing the delays.
+
+    ``terms`` are ``(tau_k, A_k, H_k)`` with ``A_k`` of shape ``(B, n, n)`` and ``H_k`` ``(B, n, 1)``;
+    ``C`` is ``(B, n)``; ``omega`` a checked 1-D array. Returns ``(B, F)``: one batched
+    :func:`numpy.linalg.solve` per block of systems and frequencies (each matrix gets the
+    solve it gets alone), as :meth:`DelayedStateSpace.frequency_response` does for one system.
+
+    Examples
+    --------
+    >>> A = np.array([[[-1.0]], [[-2.0]]])
+    >>> np.round(_delayed_response([(0.0, A, np.ones((2, 1, 1)))], np.ones((2, 1)), np.array([0.0, 1.0])), 12).tolist()
+    [[(1+0j), (0.5-0.5j)], [(0.5+0j), (0.4-0.2j)]]
+    """
+    C = np.asarray(C, dtype=float)
+    systems, n = C.shape[0], C.shape[-1]
+    C = C.reshape(systems, n)
+    out = np.empty((systems, omega.size), dtype=complex)
+    block = max(1, _CHUNK // max(omega.size, 1))  # systems per solve
+    for first in range(0, systems, block):
+        rows = slice(first, first + block)
+        for start in range(0, omega.size, _CHUNK):
+            jw = 1j * omega[start:start + _CHUNK]
+            matrix = jw[:, None, None] * np.eye(n)
+            rhs = np.zeros((jw.size, n, 1), dtype=complex)
+            for delay, A, H in terms:
+                phase = np.exp(-jw * delay)[:, None, None] if delay else 1.0
+                matrix = matrix - phase * A[rows, None]
+                rhs = rhs + phase * H[rows, None]
+            out[rows, start:start + jw.size] = (np.linalg.solve(matrix, rhs)[..., 0] @ C[rows, :, None])[..., 0]
+    return out
 
 
 def _split_rows(A: NDArray[np.float64], H: NDArray[np.float64], law_delay: float,

@@ -37,14 +37,14 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .delays import DelayedStateSpace, delayed_subsystem_model
+from .delays import DelayedStateSpace, _delayed_response, delayed_subsystem_model
 from .design import LQRDesign, PrecomputedDesign
 from .errors import ParameterError
 from .models.base import Linearization
 from .platoon import assemble
 from .setup import TrafficSetup
 from .topology import Platoon, SubsystemKey
-from .transfer import StateSpaceResponse
+from .transfer import StateSpaceResponse, _check_omega, _hessenberg_form, _hessenberg_response
 
 __all__ = ["ExpectedSubsystem", "member_response", "realisation_gain", "MAX_DESIGNS"]
 
@@ -178,6 +178,7 @@ class ExpectedSubsystem:
             self.responses.append(member_response(setup, key, realisation, own))
         self.abscissae = np.array([r.spectral_abscissa for r in self.responses])
         self.coefficients = np.array([r.low_frequency_coefficient for r in self.responses])
+        self._stack = _Stack(self.responses)
 
     @property
     def spectral_abscissa(self) -> float:
@@ -207,7 +208,36 @@ class ExpectedSubsystem:
 
     def log_moments(self, omega: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``E[ln|G(j omega)|]`` and its standard error (zeros for quadrature), shaped like ``omega``."""
-        flat = np.asarray(omega, dtype=float).ravel()
-        logs = np.stack([np.log(np.abs(r.frequency_response(flat))) for r in self.responses])
+        logs = np.log(np.abs(self._stack.frequency_responses(_check_omega(np.asarray(omega, dtype=float).ravel()))))
         mean, se = self._mean_and_error(logs)
         return mean.reshape(np.shape(omega)), se.reshape(np.shape(omega))
+
+
+class _Stack:
+    """The nodes' or samples' models of one kind stacked, for frequency responses of all of them at once.
+
+    Delay-free: the Hessenberg forms ``(P, n, n)`` for one batched sweep
+    (:func:`~symplatoon.transfer.frequency_response`'s route); with delays: the terms
+    ``(P, n, n)`` per delay for batched solves (:func:`~symplatoon.delays._delayed_response`).
+    Every node gets the operations it gets alone, so the result equals the per-node loop.
+    """
+
+    def __init__(self, responses: Sequence[StateSpaceResponse | DelayedStateSpace]) -> None:
+        if isinstance(responses[0], DelayedStateSpace):
+            terms = [{delay: (A, H) for delay, A, H in r.terms} for r in responses]  # type: ignore[union-attr]
+            n = responses[0].C.shape[1]
+            absent = (np.zeros((n, n)), np.zeros((n, 1)))
+            self.terms: list[tuple[float, NDArray[np.float64], NDArray[np.float64]]] | None = [
+                (delay, np.stack([t.get(delay, absent)[0] for t in terms]), np.stack([t.get(delay, absent)[1] for t in terms]))
+                for delay in sorted(set().union(*terms))]
+            self.C = np.stack([r.C.reshape(-1) for r in responses])
+        else:
+            self.terms = None
+            T, b0, c = zip(*(_hessenberg_form(r.A, r.H, r.C) for r in responses))  # type: ignore[union-attr]
+            self.hessenberg = np.stack(T), np.stack(b0), np.stack(c)
+
+    def frequency_responses(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
+        """``G_p(j omega)`` of every node, shape ``(P, F)``, for a checked 1-D ``omega``."""
+        if self.terms is not None:
+            return _delayed_response(self.terms, self.C, omega)
+        return _hessenberg_response(*self.hessenberg, omega)

@@ -120,40 +120,57 @@ def _hessenberg_response(T: NDArray[np.float64], b0: NDArray[np.complex128], c: 
                          omega: NDArray[np.float64]) -> NDArray[np.complex128]:
     """``c (j w I - T)^-1 b0`` for upper Hessenberg ``T``, all frequencies at once.
 
+    ``T`` may be a stack ``(..., n, n)`` of systems (``b0``, ``c`` then ``(..., n)``; result
+    ``(..., F)``): the sweep runs on blocks of systems and frequencies at once, every entry
+    through the same operations as a single system's (the heterogeneous drivers' nodes).
+    """
+    n = T.shape[-1]
+    batch = T.shape[:-2]
+    T, b0, c = T.reshape(-1, n, n), b0.reshape(-1, n), c.reshape(-1, n)
+    out = np.empty((T.shape[0], omega.size), dtype=complex)
+    block = max(1, _CHUNK // max(omega.size, 1))  # systems per sweep
+    for first in range(0, T.shape[0], block):
+        rows = slice(first, first + block)
+        for start in range(0, omega.size, _CHUNK):
+            out[rows, start:start + _CHUNK] = _hessenberg_sweep(T[rows], b0[rows], c[rows],
+                                                                1j * omega[start:start + _CHUNK])
+    return out.reshape(batch + (omega.size,))
+
+
+def _hessenberg_sweep(T: NDArray[np.float64], b0: NDArray[np.complex128], c: NDArray[np.float64],
+                      jw: NDArray[np.complex128]) -> NDArray[np.complex128]:
+    """The sweep of :func:`_hessenberg_response` for systems ``(B, n, n)`` and frequencies ``(F,)``: ``(B, F)``.
+
     One forward sweep: Gaussian elimination with adjacent-row pivoting produces the rows
     of ``U`` in order (``P (jwI - T) = L U``); ``z' = c U^-1`` is accumulated by forward
     substitution as each row is finalised, and the result is ``z' (L^-1 P b0)``. Only
-    O(n) rows of length F are alive at a time, so the sweep stays in cache.
+    O(n) rows of length B F are alive at a time, so the sweep stays in cache.
     """
-    n = T.shape[0]
-    out = np.empty(omega.size, dtype=complex)
-    for start in range(0, omega.size, _CHUNK):
-        jw = 1j * omega[start:start + _CHUNK]
-        # pivot row k, columns k..n-1 (row 0 of jwI - T to start with), and its right-hand side
-        pivot = np.repeat(-T[0, :, None].astype(complex), jw.size, axis=1)
-        pivot[0] += jw
-        pivot_b = np.full(jw.size, b0[0])
-        partial = np.zeros((n, jw.size), dtype=complex)  # sum_{i<k} z_i U[i, j], columns j >= k
-        total = np.zeros(jw.size, dtype=complex)
-        for k in range(n):
-            if k < n - 1:
-                incoming = np.repeat(-T[k + 1, k:, None].astype(complex), jw.size, axis=1)
-                incoming[1] += jw
-                swap = np.abs(incoming[0]) > np.abs(pivot[0])
-                top = np.where(swap, incoming, pivot)
-                bottom = np.where(swap, pivot, incoming)
-                top_b = np.where(swap, b0[k + 1], pivot_b)
-                bottom_b = np.where(swap, pivot_b, b0[k + 1])
-                factor = bottom[0] / top[0]
-                pivot = bottom[1:] - factor * top[1:]
-                pivot_b = bottom_b - factor * top_b
-            else:
-                top, top_b = pivot, pivot_b
-            z = (c[k] - partial[0]) / top[0]  # forward substitution of z' U = c
-            partial = partial[1:] + z * top[1:]
-            total += z * top_b
-        out[start:start + jw.size] = total
-    return out
+    n = T.shape[-1]
+    # pivot row k, columns k..n-1 (row 0 of jwI - T to start with), and its right-hand side; (columns, B, F)
+    pivot = np.repeat(-T[:, 0, :].T[:, :, None].astype(complex), jw.size, axis=2)
+    pivot[0] += jw
+    pivot_b = np.repeat(b0[:, :1], jw.size, axis=1)
+    partial = np.zeros((n,) + pivot_b.shape, dtype=complex)  # sum_{i<k} z_i U[i, j], columns j >= k
+    total = np.zeros(pivot_b.shape, dtype=complex)
+    for k in range(n):
+        if k < n - 1:
+            incoming = np.repeat(-T[:, k + 1, k:].T[:, :, None].astype(complex), jw.size, axis=2)
+            incoming[1] += jw
+            swap = np.abs(incoming[0]) > np.abs(pivot[0])
+            top = np.where(swap, incoming, pivot)
+            bottom = np.where(swap, pivot, incoming)
+            top_b = np.where(swap, b0[:, k + 1, None], pivot_b)
+            bottom_b = np.where(swap, pivot_b, b0[:, k + 1, None])
+            factor = bottom[0] / top[0]
+            pivot = bottom[1:] - factor * top[1:]
+            pivot_b = bottom_b - factor * top_b
+        else:
+            top, top_b = pivot, pivot_b
+        z = (c[:, k, None] - partial[0]) / top[0]  # forward substitution of z' U = c
+        partial = partial[1:] + z * top[1:]
+        total += z * top_b
+    return total
 
 
 def low_frequency_coefficient(taylor: ArrayLike) -> float:
