@@ -13,13 +13,29 @@ kind on the 2000-point grid and the verdicts at the paper's nine rates.
   (It answers a different question, a common driver per flow, at the same number of spectra.)
 
 Also the vectorised linearization of S drivers against S calls of
-``model.with_parameters(...).linearize(v)``. Best of ``--repeat``; ratios printed, nothing asserted.
-Run: ``python benchmarks/bench_hetero.py [--samples 16] [--repeat 2]``.
+``model.with_parameters(...).linearize(v)``.
+
+Full workload (the README's table): the same box around ``s_max = 35`` with the default
+population (quadrature for the 1- and 2-HDV kinds, ``--full-samples`` Monte Carlo samples for
+the 3-HDV platoon), at tau = 0 and 0.3 s: building the expected spectra, the critical-rate
+search, and the nodes' frequency responses on the grid and at refinement size (3 x 33 points)
+batched (``ExpectedSubsystem.log_moments``) against the per-node loop over
+``ExpectedSubsystem.responses`` it replaced. ``--baseline DIR`` runs the full workload once more
+in a subprocess importing the package from ``DIR`` (e.g. ``git archive main | tar -x -C DIR``)
+and prints the ratios.
+
+Best of ``--repeat`` (the full workload: of ``--full-repeat``); ratios printed, nothing asserted.
+Run with single-threaded BLAS (``OPENBLAS_NUM_THREADS=1``, see the README):
+``python benchmarks/bench_hetero.py [--samples 16] [--repeat 2] [--full-samples 256] [--baseline DIR]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -27,6 +43,7 @@ import numpy as np
 from symplatoon import StringStabilityAnalysis, Topology, TrafficSetup
 from symplatoon.drivers import Uniform, VectorLinearizer
 from symplatoon.models import ovm
+from symplatoon.setup import Delays
 
 BOX = {"alpha": Uniform(0.5, 0.7), "beta": Uniform(0.8, 1.0), "s_max": Uniform(30.0, 40.0)}
 RATES = [k / 10 for k in range(1, 10)]
@@ -42,11 +59,42 @@ def best(function, repeat: int) -> float:
     return min(times)
 
 
+def full_workload(samples: int, repeat: int) -> dict[str, float]:
+    """Seconds of each step of the full workload (module docs), keyed ``"<step> tau=<tau>"``."""
+    t: dict[str, float] = {}
+    refinement = np.logspace(-1.0, -0.5, 99)
+    for tau in (0.0, 0.3):
+        setup = TrafficSetup(hdv=ovm(s_max=35.0), delays=Delays(hdv=tau)).with_drivers(BOX, samples=samples)
+        setup.hdv_linearization  # noqa: B018 - the nominal sympy linearization (cached on the setup) outside the timing
+        analyses: list[StringStabilityAnalysis] = []
+
+        def build() -> None:  # the expected sub-systems and their spectra
+            analyses.append(StringStabilityAnalysis(TOPOLOGY, setup))
+
+        t[f"build tau={tau}"] = best(build, repeat)
+        analysis = analyses[-1]
+        t[f"critical tau={tau}"] = best(analysis.critical_penetration, repeat)
+        models = [m for m in analysis.spectra.models.values() if hasattr(m, "responses")]
+        t[f"nodes tau={tau}"] = float(sum(m.weights.size for m in models))
+        for name, omega in (("grid", analysis.spectra.omega), ("refine", refinement)):
+            t[f"batched {name} tau={tau}"] = best(lambda: [m.log_moments(omega) for m in models], repeat)
+            t[f"per-node {name} tau={tau}"] = best(
+                lambda: [[np.log(np.abs(r.frequency_response(omega))) for r in m.responses] for m in models], repeat)
+    return t
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=16)
     parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument("--full-samples", type=int, default=256)
+    parser.add_argument("--full-repeat", type=int, default=1)
+    parser.add_argument("--baseline", help="package directory to time the full workload against (subprocess)")
+    parser.add_argument("--full-json", action="store_true", help="only time the full workload; print JSON")
     args = parser.parse_args()
+    if args.full_json:
+        print(json.dumps(full_workload(args.full_samples, args.full_repeat)))
+        return
     draws = {name: d.sample(np.random.default_rng(0), args.samples) for name, d in BOX.items()}
 
     def homogeneous() -> None:
@@ -77,6 +125,24 @@ def main() -> None:
     print(f"  peer loop of analyses      {t['peer']:.3f} s  (expected is {t['peer'] / t['expected']:.1f} x faster)")
     print(f"  linearization: vectorised {t['vectorised']:.4f} s, with_parameters loop {t['scalar']:.3f} s "
           f"({t['scalar'] / t['vectorised']:.0f} x)")
+    full = full_workload(args.full_samples, args.full_repeat)
+    before = None
+    if args.baseline:
+        command = [sys.executable, __file__, "--full-json", "--full-samples", str(args.full_samples),
+                   "--full-repeat", str(args.full_repeat)]
+        env = dict(os.environ, PYTHONPATH=os.path.abspath(args.baseline))
+        before = json.loads(subprocess.run(command, env=env, check=True, capture_output=True, text=True).stdout)
+    print(f"MSL M = 4, soc-ucsd box around s_max = 35, {args.full_samples} samples (best of {args.full_repeat}):")
+    for tau in (0.0, 0.3):
+        print(f"  tau = {tau} s, {full[f'nodes tau={tau}']:.0f} nodes and samples:")
+        for step in ("build", "critical"):
+            line = f"    {step + ' (spectra)' if step == 'build' else step + ' search':16s} {full[f'{step} tau={tau}']:.3f} s"
+            if before is not None:
+                line += f"  (baseline {before[f'{step} tau={tau}']:.3f} s: {before[f'{step} tau={tau}'] / full[f'{step} tau={tau}']:.1f} x)"
+            print(line)
+        for name in ("grid", "refine"):
+            batched, loop = full[f"batched {name} tau={tau}"], full[f"per-node {name} tau={tau}"]
+            print(f"    responses, {name:6s}   batched {batched:.3f} s, per-node loop {loop:.3f} s ({loop / batched:.1f} x)")
 
 
 if __name__ == "__main__":

@@ -27,6 +27,12 @@ largest over the nodes or samples (with delays, each from the rightmost roots of
 quasi-polynomial), so a kind with any internally unstable realisation counts as unstable (the
 flow then is not string stable); the weighted share of such realisations is
 :attr:`ExpectedSubsystem.unstable_fraction`.
+
+**Cost**: :meth:`ExpectedSubsystem.log_moments` evaluates every node's frequency response at
+once, the nodes stacked: delay-free, the Hessenberg sweep of
+:func:`~symplatoon.transfer.frequency_response` runs on all of them; with delays, one batched
+linear solve per block of nodes and frequencies. Each node gets the arithmetic it would get
+alone, so the result is that of a loop over :attr:`ExpectedSubsystem.responses`.
 """
 
 from __future__ import annotations
