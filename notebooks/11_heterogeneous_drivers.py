@@ -32,7 +32,7 @@ from symplatoon.drivers import Fixed, Uniform
 from symplatoon.models import ovm
 from symplatoon.realisation import string_stability_of
 from symplatoon.robust import robust_critical_penetration
-from symplatoon.setup import TrafficSetup
+from symplatoon.setup import Delays, TrafficSetup
 from symplatoon.stability import StringStabilityAnalysis
 from symplatoon.topology import Topology
 
@@ -56,6 +56,34 @@ for topology in topologies:
     rows.append((topology.label, homogeneous, expected, low, high))
     print(f"{topology.label:28s} homogeneous {homogeneous:.3f}   expected {expected:.3f}  "
           f"band [{low:.3f}, {high:.3f}]  ({', '.join(methods)})")
+
+# %% [markdown]
+# ## With a reaction time
+#
+# MSL (M = 4) on the same box with a human reaction time $\tau$: every quadrature node or Monte
+# Carlo sample is then the delayed model of its drivers (its internal stability from its own
+# quasi-polynomial). The platoon gains are either designed on the nominal model or per
+# realisation (`gains="per-realisation"`: each node's CAV gets an LQR design on the plant of its
+# own drivers). To keep the notebook fast (every delayed node has its own quasi-polynomial), a
+# small population: 2 quadrature nodes per parameter (8 per driver) for the kinds with one HDV,
+# 24 Monte Carlo samples for the others. Its band is about $\pm 0.007$ wide, too wide to
+# resolve the gains' effect, and its expected rates sit 0.005-0.007 below the README's. The
+# README's table uses the default population (quadrature up to 729 nodes, 256 samples):
+# expected rates 0.1344 / 0.1338 at
+# $\tau = 0$ and 0.1505 / 0.1498 at $\tau = 0.3$ s (nominal / per-realisation gains), bands about
+# $\pm 0.0025$; the reaction time raises every rate by about 0.016 either way.
+
+# %%
+for tau in (0.0, 0.3):
+    delayed = TrafficSetup(hdv=nominal.hdv, delays=Delays(hdv=tau))
+    homogeneous = StringStabilityAnalysis(Topology.msl(4), delayed).critical_penetration().critical
+    line = f"tau = {tau:.1f} s: homogeneous {homogeneous:.4f}"
+    for gains in ("nominal", "per-realisation"):
+        drivers = delayed.with_drivers(box, nodes=2, max_nodes=8, samples=24, seed=0, gains=gains)
+        analysis = StringStabilityAnalysis(Topology.msl(4), drivers)
+        low, high = analysis.critical_band()
+        line += f"   {gains} gains {analysis.critical_penetration().critical:.4f} [{low:.4f}, {high:.4f}]"
+    print(line)
 
 # %% [markdown]
 # ## A zero-width box is the homogeneous flow, bit for bit
