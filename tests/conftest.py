@@ -7,6 +7,16 @@ for a quick loop.
 
 from __future__ import annotations
 
+import os
+
+# One BLAS thread for the suite (before numpy is first imported, here through matplotlib): the
+# analyses solve many small systems, where OpenBLAS's threads only contend for the 2 cores of
+# the CI machine. Measured (default threads -> 1 thread): tests/test_delays.py 12-24 s -> 9 s,
+# tests/test_hetero_delays.py 17-21 s -> 14 s. A setting of the test run only: the package
+# never sets it, and a user's environment wins (setdefault).
+for _variable in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):  # not OMP_*: numba keeps its threads
+    os.environ.setdefault(_variable, "1")
+
 import io
 from contextlib import redirect_stderr, redirect_stdout
 from dataclasses import dataclass
