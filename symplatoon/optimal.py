@@ -2,7 +2,8 @@
 
 The existing designs (LQR, H2, H-infinity) optimise a proxy and only then ask whether the
 mixed flow is string stable. Here the gains ``K_m`` of every platoon shape of a topology are
-the decision variables of a nonlinear program (CasADi, IPOPT) built on the criterion itself.
+the decision variables of a nonlinear program (CasADi; solved by IPOPT or by scipy's SLSQP, both
+with CasADi's exact derivatives) built on the criterion itself.
 
 **Formulation.** At a fixed penetration rate ``p`` the mixture weights ``w_k(p)`` are
 constants and the per-vehicle aggregate ``L(w) = sum_k w_k ln|G_k(jw)|`` must stay ``<= 0``.
@@ -63,13 +64,17 @@ from .topology import Platoon, Topology
 if TYPE_CHECKING:  # pragma: no cover
     import casadi
 
-__all__ = ["STARTS", "OptimizationOptions", "CriterionProblem", "OptimizedGains", "optimize_gains", "plot_aggregate",
+__all__ = ["SOLVERS", "STARTS", "OptimizationOptions", "CriterionProblem", "OptimizedGains", "optimize_gains", "plot_aggregate",
            "spacing_peak"]
 
 #: Starting designs of :func:`optimize_gains`.
 STARTS: tuple[str, ...] = ("lqr", "hinf")
+#: NLP solvers of :class:`OptimizationOptions` (both get CasADi's exact derivatives).
+SOLVERS: tuple[str, ...] = ("ipopt", "slsqp")
 #: IPOPT return statuses accepted as a solution.
 _SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+#: Largest Routh-column violation an SLSQP solution may keep (SLSQP holds constraints only to its tolerance).
+_ROUTH_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -100,12 +105,19 @@ class OptimizationOptions:
     exchange_rounds : int
         How often a peak missed by the NLP grid may be added to it at one trial rate.
     max_iter : int
-        IPOPT iterations per solve.
+        Solver iterations per solve.
+    solver : {"ipopt", "slsqp"}
+        The NLP solver: IPOPT (interior point, through CasADi) or scipy's SLSQP (sequential
+        quadratic programming) on the same CasADi functions, with their exact Jacobians.
 
     Examples
     --------
     >>> OptimizationOptions().margin, OptimizationOptions(n_omega=60).omega.size
     (0.1, 60)
+    >>> OptimizationOptions(solver="cobyla")
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: solver must be one of ['ipopt', 'slsqp']; got 'cobyla'
     >>> OptimizationOptions(margin=0.0)
     Traceback (most recent call last):
     ...
@@ -124,8 +136,11 @@ class OptimizationOptions:
     max_solves: int = 40
     exchange_rounds: int = 2
     max_iter: int = 300
+    solver: str = "ipopt"
 
     def __post_init__(self) -> None:
+        if self.solver not in SOLVERS:
+            raise ParameterError(f"solver must be one of {list(SOLVERS)}; got {self.solver!r}")
         object.__setattr__(self, "margin", real("margin", self.margin, low=0.0, low_open=True))
         low = real("omega_min", self.omega_min, low=0.0, low_open=True)
         object.__setattr__(self, "omega_min", low)
@@ -370,13 +385,24 @@ class CriterionProblem:
                                                                           range(len(self._shapes))])])
         t = casadi.SX.sym("t")
         anchor = casadi.SX.sym("x0", self.n_variables)
-        nlp = {"x": casadi.vertcat(x, t), "p": casadi.vertcat(weights, anchor),
-               "f": t + self.options.regularization * casadi.sumsqr(x - anchor),
-               "g": casadi.vertcat(normalised - t, self.stability(x))}
+        z, parameters = casadi.vertcat(x, t), casadi.vertcat(weights, anchor)
+        objective = t + self.options.regularization * casadi.sumsqr(x - anchor)
+        routh = self.stability(x)
         self._n_criterion = normalised.numel()
-        self.solver = casadi.nlpsol("criterion", "ipopt", nlp, {
-            "ipopt.print_level": 0, "print_time": False, "ipopt.max_iter": self.options.max_iter,
-            "ipopt.sb": "yes"})
+        if self.options.solver == "ipopt":
+            nlp = {"x": z, "p": parameters, "f": objective, "g": casadi.vertcat(normalised - t, routh)}
+            self.solver = casadi.nlpsol("criterion", "ipopt", nlp, {
+                "ipopt.print_level": 0, "print_time": False, "ipopt.max_iter": self.options.max_iter,
+                "ipopt.sb": "yes"})
+            return
+        # SLSQP: the same objective and constraints as "value >= 0" rows, with CasADi's exact derivatives
+        inequalities = casadi.vertcat(t - normalised, routh)
+        self._objective = casadi.Function("objective", [z, parameters], [objective])
+        self._objective_gradient = casadi.Function("objective_gradient", [z, parameters],
+                                                   [casadi.gradient(objective, z)])
+        self._inequalities = casadi.Function("inequalities", [z, weights], [inequalities])
+        self._inequalities_jacobian = casadi.Function("inequalities_jacobian", [z, weights],
+                                                      [casadi.jacobian(inequalities, z)])
 
     def response(self, shape: Platoon, omega: Sequence[float]) -> Callable[[NDArray[np.float64]], NDArray[np.complex128]]:
         """``x -> G(j omega; K)`` of one shape through the NLP's closed form (for checks)."""
@@ -407,17 +433,74 @@ class CriterionProblem:
         w = self.topology.weights(p)
         return np.array([w.hdv, w.cav] + [w.platoons[s] for s in self.shapes])
 
+    def _step(self, p: float, x0: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                                                  NDArray[np.float64], NDArray[np.float64]]:
+        """``(z0, lower, upper, parameters)`` of the solve at ``p`` from ``x0``: start, bounds on ``z = (x, t)``
+        (trust region, gain bound, floor on t) and the NLP's parameters ``(weights, x0)``."""
+        options = self.options
+        x0 = np.clip(np.asarray(x0, dtype=float).reshape(-1), -options.gain_bound, options.gain_bound)
+        weights = self.weight_vector(p)
+        t0 = max(float(np.max(np.asarray(self.aggregate(x0, weights)))), -options.target)
+        radius = options.trust_region * (1.0 + np.abs(x0))
+        lower = np.concatenate([np.maximum(-options.gain_bound, x0 - radius), [-options.target]])
+        upper = np.concatenate([np.minimum(options.gain_bound, x0 + radius), [np.inf]])
+        return np.concatenate([x0, [t0]]), lower, upper, np.concatenate([weights, x0])
+
+    def slsqp_arguments(self, p: float, x0: NDArray[np.float64]) -> dict[str, Any]:
+        """Keyword arguments of :func:`scipy.optimize.minimize` for the NLP of :meth:`solve` by SLSQP.
+
+        The variables are ``z = (x, t)``; the objective, its gradient, the constraints
+        (``t - l(w) >= 0`` on the grid and at w -> 0, Routh column ``>= 0``) and their Jacobians
+        are the compiled CasADi functions of the NLP (exact derivatives, no finite differences).
+        Needs ``options.solver == "slsqp"``.
+
+        Examples
+        --------
+        >>> import numpy as np, scipy.optimize
+        >>> problem = CriterionProblem(Topology.msl(2), options=OptimizationOptions(solver="slsqp"))
+        >>> arguments = problem.slsqp_arguments(0.2, problem.vector(problem.reference_gains()))
+        >>> arguments["method"], arguments["x0"].size == problem.n_variables + 1
+        ('SLSQP', True)
+        >>> bool(scipy.optimize.minimize(**arguments).success)
+        True
+        """
+        import scipy.optimize
+
+        if self.options.solver != "slsqp":
+            raise ParameterError(f"options.solver: expected 'slsqp' for the SLSQP arguments; got {self.options.solver!r}")
+        z0, lower, upper, parameters = self._step(p, x0)
+        weights = parameters[:-self.n_variables]
+
+        def objective(z: NDArray[np.float64]) -> float:
+            return float(self._objective(z, parameters))
+
+        def gradient(z: NDArray[np.float64]) -> NDArray[np.float64]:
+            return np.asarray(self._objective_gradient(z, parameters)).reshape(-1)
+
+        def inequalities(z: NDArray[np.float64]) -> NDArray[np.float64]:
+            return np.asarray(self._inequalities(z, weights)).reshape(-1)
+
+        def jacobian(z: NDArray[np.float64]) -> NDArray[np.float64]:
+            return np.asarray(self._inequalities_jacobian(z, weights))
+
+        return {"fun": objective, "x0": z0, "jac": gradient, "method": "SLSQP",
+                "bounds": scipy.optimize.Bounds(lower, upper),
+                "constraints": [{"type": "ineq", "fun": inequalities, "jac": jacobian}],
+                "options": {"maxiter": self.options.max_iter}}
+
     def solve(self, p: float, x0: NDArray[np.float64]) -> tuple[NDArray[np.float64], float, str]:
         """Minimise ``t + rho |x - x0|^2`` at penetration ``p``, in the trust region around ``x0``.
 
         ``t >= -options.target`` and ``|x_i - x0_i| <= options.trust_region (1 + |x0_i|)``
         (intersected with ``|x_i| <= options.gain_bound``): each solve is a local step from the
         best gains so far. Returns ``(x, t, status)``; ``t <= 0`` means the grid criterion holds.
+        The solver is ``options.solver``; SLSQP's status is its message and exit mode.
 
         Raises
         ------
         AnalysisError
-            With IPOPT's status, unless IPOPT reports success.
+            With the solver's status, unless it reports success (SLSQP: exit mode 0 and the
+            Routh column held to ``-1e-9``).
 
         Examples
         --------
@@ -425,22 +508,33 @@ class CriterionProblem:
         >>> x, t, status = problem.solve(0.2, problem.vector(problem.reference_gains()))
         >>> status, t <= 0
         ('Solve_Succeeded', True)
+        >>> problem = CriterionProblem(Topology.msl(2), options=OptimizationOptions(solver="slsqp"))
+        >>> x, t, status = problem.solve(0.2, problem.vector(problem.reference_gains()))
+        >>> status, t <= 0
+        ('Optimization terminated successfully (exit mode 0)', True)
         """
-        options = self.options
-        x0 = np.clip(np.asarray(x0, dtype=float).reshape(-1), -options.gain_bound, options.gain_bound)
-        weights = self.weight_vector(p)
-        t0 = max(float(np.max(np.asarray(self.aggregate(x0, weights)))), -options.target)
-        radius = options.trust_region * (1.0 + np.abs(x0))
-        n_routh = self.stability.size1_out(0)
-        result = self.solver(
-            x0=np.concatenate([x0, [t0]]), p=np.concatenate([weights, x0]),
-            lbx=np.concatenate([np.maximum(-options.gain_bound, x0 - radius), [-options.target]]),
-            ubx=np.concatenate([np.minimum(options.gain_bound, x0 + radius), [np.inf]]),
-            lbg=[-np.inf] * self._n_criterion + [0.0] * n_routh, ubg=[0.0] * self._n_criterion + [np.inf] * n_routh)
-        status = str(self.solver.stats()["return_status"])
-        if status not in _SUCCESS:
-            raise AnalysisError(f"IPOPT failed for {self.topology.label} at p = {p:.4f}: status {status}")
-        z = np.asarray(result["x"]).reshape(-1)
+        if self.options.solver == "ipopt":
+            z0, lower, upper, parameters = self._step(p, x0)
+            n_routh = self.stability.size1_out(0)
+            result = self.solver(x0=z0, p=parameters, lbx=lower, ubx=upper,
+                                 lbg=[-np.inf] * self._n_criterion + [0.0] * n_routh,
+                                 ubg=[0.0] * self._n_criterion + [np.inf] * n_routh)
+            status = str(self.solver.stats()["return_status"])
+            success = status in _SUCCESS
+            z = np.asarray(result["x"]).reshape(-1)
+        else:
+            import scipy.optimize
+
+            outcome = scipy.optimize.minimize(**self.slsqp_arguments(p, x0))
+            z = outcome.x
+            status = f"{outcome.message} (exit mode {outcome.status})"
+            violation = -float(np.min(np.asarray(self.stability(z[:-1]))))
+            if violation > _ROUTH_TOLERANCE:
+                status += f", Routh column violated by {violation:.2g}"
+            success = outcome.status == 0 and violation <= _ROUTH_TOLERANCE
+        if not success:
+            raise AnalysisError(f"{self.options.solver.upper()} failed for {self.topology.label} at p = {p:.4f}: "
+                                f"status {status}")
         return z[:-1], float(z[-1]), status
 
 
@@ -463,9 +557,10 @@ class OptimizedGains:
     start : str
     structure : int or None
     solver_status : str
-        IPOPT's status of the solve that produced :attr:`gains` (``"start"`` if none improved it).
+        The solver's status of the solve that produced :attr:`gains` (IPOPT's return status;
+        SLSQP's message and exit mode; ``"start"`` if none improved it).
     trials : tuple of (float, str, bool)
-        Every NLP solve of the search: trial rate, IPOPT status, whether the gains were verified
+        Every NLP solve of the search: trial rate, solver status, whether the gains were verified
         string stable there.
     seconds : float
     setup : TrafficSetup
@@ -507,14 +602,16 @@ class OptimizedGains:
         return {str(s.size) if unique else s.label: K.reshape(-1).tolist() for s, K in zip(self.shapes, self.gains)}
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready: the topology keys, the rates, ``gains`` (m -> row), ``spectral_abscissa`` (m -> value), ``margin``."""
+        """JSON-ready: the topology keys, the rates, ``gains`` (m -> row), ``spectral_abscissa`` (m -> value), ``margin``,
+        ``solver``."""
         keys = list(self.gain_map())
         return {**self.topology.to_dict(), "critical_penetration": self.critical_penetration,
                 "start": self.start, "start_critical_penetration": self.start_critical_penetration,
                 "lqr_critical_penetration": self.lqr_critical_penetration, "structure": self.structure,
                 "gains": self.gain_map(), "spectral_abscissa": dict(zip(keys, self.spectral_abscissa)),
                 "solver_status": self.solver_status, "solves": len(self.trials), "seconds": self.seconds,
-                "margin": self.options.margin, "hdv": self.setup.hdv.name, "v_eq": self.setup.v_eq}
+                "margin": self.options.margin, "solver": self.options.solver, "hdv": self.setup.hdv.name,
+                "v_eq": self.setup.v_eq}
 
     def save(self, path: str | Path) -> Path:
         """Write the gains file (:meth:`PrecomputedDesign.save`, with :meth:`to_dict` as metadata)."""
@@ -585,16 +682,19 @@ def optimize_gains(topology: Topology, setup: TrafficSetup | None = None, *, sta
     verify = _Verifier(topology, setup, plants)
     best_x, best_status = problem.vector(start_gains), "start"
     trials: list[tuple[float, str, bool]] = []
+    solved = 0  # solves the solver reported as successful
+    name = options.solver.upper()
 
     def attempt(p: float, x0: NDArray[np.float64]) -> NDArray[np.float64] | None:
-        """Gains verified string stable at ``p``, or None (an IPOPT failure counts as not reached)."""
-        nonlocal problem
+        """Gains verified string stable at ``p``, or None (a solver failure counts as not reached)."""
+        nonlocal problem, solved
         for _ in range(options.exchange_rounds + 1):
             try:
                 x, t, status = problem.solve(p, x0)
             except AnalysisError as exc:
-                trials.append((p, str(exc).rpartition("status ")[2], False))
+                trials.append((p, str(exc).partition(": status ")[2], False))
                 return None
+            solved += 1
             verdict = verify(problem.gains(x), p)
             reached = verdict is not None and verdict[0]
             if reached or verdict is None or t > 0.0 or verdict[1] <= 0.0 or len(trials) >= options.max_solves:
@@ -612,20 +712,20 @@ def optimize_gains(topology: Topology, setup: TrafficSetup | None = None, *, sta
         x = attempt(1.0, best_x)
         if x is None:
             raise AnalysisError(f"no gains found that make {topology.label} string stable even at p = 1 "
-                                f"(IPOPT: {_statuses(trials)})")
+                                f"({name}: {_statuses(trials)})")
         best_x, best_status, best = x, trials[-1][1], 1.0
     step = best / 4.0
     while step >= options.resolution and len(trials) < options.max_solves:
         p = best - step
         x = attempt(p, best_x)
-        say(f"p = {p:.4f}: {'string stable' if x is not None else 'not reached'} (IPOPT: {trials[-1][1]})")
+        say(f"p = {p:.4f}: {'string stable' if x is not None else 'not reached'} ({name}: {trials[-1][1]})")
         if x is None:
             step /= 2.0
         else:
             best, best_x, best_status = p, x, trials[-1][1]
             step = min(step * 1.5, best / 2.0)  # trial rates stay positive
-    if not any(status in _SUCCESS for _, status, _ in trials):
-        raise AnalysisError(f"IPOPT did not succeed in any of {len(trials)} solves for {topology.label}: "
+    if not solved:
+        raise AnalysisError(f"{name} did not succeed in any of {len(trials)} solves for {topology.label}: "
                             f"{_statuses(trials)}")
     gains = problem.gains(best_x)
     critical = _verified_critical(topology, setup, PrecomputedDesign(plants, tuple(gains)))

@@ -46,6 +46,25 @@ def test_low_frequency_coefficient_matches_the_taylor_series_of_the_state_space(
         assert problem.coefficient(shape)(x) == pytest.approx(expected, rel=1e-9, abs=1e-12)
 
 
+def _central_differences(function, x, h=1e-4):
+    """Jacobian of ``function`` (vector or scalar valued) at ``x`` by central differences, one column per entry.
+
+    h = 1e-4: the low-frequency rows are ln|G| ~ 1e-7 scaled by 1e6, so rounding limits smaller steps."""
+    columns = []
+    for i in range(x.size):
+        e = np.zeros(x.size)
+        e[i] = h
+        columns.append((np.asarray(function(x + e), dtype=float).ravel()
+                        - np.asarray(function(x - e), dtype=float).ravel()) / (2 * h))
+    return np.stack(columns, axis=1)
+
+
+def _relative_error(numeric, exact):
+    """Largest error per row relative to the row's largest exact entry."""
+    scale = np.max(np.abs(exact), axis=1, keepdims=True)
+    return np.max(np.abs(numeric - exact) / scale)
+
+
 def test_aggregate_jacobian_matches_central_differences(problem):
     import casadi
 
@@ -54,15 +73,28 @@ def test_aggregate_jacobian_matches_central_differences(problem):
     k = casadi.MX.sym("k", problem.n_variables)
     jacobian = casadi.Function("J", [k], [casadi.jacobian(problem.aggregate(k, weights), k)])
     exact = np.asarray(jacobian(x))
-    h = 1e-4  # the low-frequency rows are ln|G| ~ 1e-7 scaled by 1e6: rounding limits smaller steps
-    numeric = np.empty_like(exact)
-    for i in range(problem.n_variables):
-        e = np.zeros(problem.n_variables)
-        e[i] = h
-        numeric[:, i] = (np.asarray(problem.aggregate(x + e, weights)) - np.asarray(problem.aggregate(x - e, weights))
-                         ).ravel() / (2 * h)
-    scale = np.max(np.abs(exact), axis=1, keepdims=True)
-    assert np.max(np.abs(numeric - exact) / scale) < 1e-6
+    numeric = _central_differences(lambda v: problem.aggregate(v, weights), x)
+    assert _relative_error(numeric, exact) < 1e-6
+
+
+@pytest.mark.parametrize("topology", TOPOLOGIES[:2], ids=lambda t: t.label)
+def test_slsqp_receives_exact_derivatives(topology):
+    """The gradient and constraint Jacobian handed to SLSQP equal central differences of its objective and constraints."""
+    problem = CriterionProblem(topology, options=OptimizationOptions(solver="slsqp"))
+    x0 = problem.vector(problem.reference_gains())
+    arguments = problem.slsqp_arguments(0.2, x0)
+    z = np.append(_perturbed(problem, scale=0.1, seed=3), -0.005)
+    gradient = arguments["jac"](z).reshape(1, -1)
+    assert _relative_error(_central_differences(arguments["fun"], z), gradient) < 1e-6
+    (constraint,) = arguments["constraints"]
+    jacobian = constraint["jac"](z)
+    assert jacobian.shape == (problem.aggregate.size1_out(0) + problem.stability.size1_out(0), problem.n_variables + 1)
+    assert _relative_error(_central_differences(constraint["fun"], z), jacobian) < 1e-6
+    # the constraints are the NLP's: t - l(w) on the grid and at w -> 0, then the Routh column
+    values = constraint["fun"](z)
+    n = problem.aggregate.size1_out(0)
+    np.testing.assert_allclose(values[:n], z[-1] - np.asarray(problem.aggregate(z[:-1], problem.weight_vector(0.2))).ravel())
+    np.testing.assert_allclose(values[n:], np.asarray(problem.stability(z[:-1])).ravel())
 
 
 def test_aggregate_is_the_criterion_normalised():
@@ -100,20 +132,44 @@ def test_routh_column_is_positive_exactly_when_the_margin_holds(problem):
 
 
 def test_failed_ipopt_solve_is_an_error_with_its_status():
-    problem = CriterionProblem(Topology.mpf(3), options=OptimizationOptions(max_iter=1))
-    with pytest.raises(AnalysisError, match="status Maximum_Iterations_Exceeded"):
+    problem = CriterionProblem(Topology.mpf(3), options=OptimizationOptions(max_iter=1, solver="ipopt"))
+    with pytest.raises(AnalysisError, match="IPOPT failed .* status Maximum_Iterations_Exceeded"):
         problem.solve(0.1, problem.vector(problem.reference_gains()))
     with pytest.raises(AnalysisError, match="IPOPT did not succeed in any of .* Maximum_Iterations_Exceeded"):
-        optimize_gains(Topology.mpf(3), options=OptimizationOptions(max_iter=1, max_solves=3))
+        optimize_gains(Topology.mpf(3), options=OptimizationOptions(max_iter=1, max_solves=3, solver="ipopt"))
 
 
+def test_failed_slsqp_solve_is_an_error_with_its_message_and_exit_mode():
+    options = OptimizationOptions(max_iter=1, solver="slsqp")
+    problem = CriterionProblem(Topology.mpf(3), options=options)
+    with pytest.raises(AnalysisError, match=r"SLSQP failed .* status Iteration limit reached \(exit mode 9\)"):
+        problem.solve(0.1, problem.vector(problem.reference_gains()))
+    with pytest.raises(AnalysisError, match=r"SLSQP did not succeed in any of .* \(exit mode 9\) x"):
+        optimize_gains(Topology.mpf(3), options=dataclasses.replace(options, max_solves=3))
+    with pytest.raises(ParameterError, match="expected 'slsqp'"):
+        CriterionProblem(Topology.mpf(3), options=OptimizationOptions(solver="ipopt")).slsqp_arguments(0.1, [0.0])
+
+
+def test_slsqp_solution_that_breaks_the_routh_column_is_not_a_result(monkeypatch):
+    """A converged SLSQP step whose Routh column is below the tolerance is refused (here every step is)."""
+    import symplatoon.optimal
+
+    problem = CriterionProblem(Topology.msl(2), options=OptimizationOptions(solver="slsqp"))
+    monkeypatch.setattr(symplatoon.optimal, "_ROUTH_TOLERANCE", -np.inf)
+    with pytest.raises(AnalysisError, match=r"\(exit mode 0\), Routh column violated"):
+        problem.solve(0.2, problem.vector(problem.reference_gains()))
+
+
+@pytest.mark.parametrize("solver", ["ipopt", "slsqp"])
 @pytest.mark.parametrize("make", [Topology.mpf, Topology.msl], ids=["MPF", "MSL"])
-def test_m4_beats_lqr_and_hinf_and_is_verified(make):
+def test_m4_beats_lqr_and_hinf_and_is_verified(make, solver):
     topology = make(4)
-    result = optimize_gains(topology, options=OptimizationOptions(resolution=0.01, max_solves=12))
+    result = optimize_gains(topology, options=OptimizationOptions(resolution=0.01, max_solves=12, solver=solver))
     hinf = critical_penetration(topology, TrafficSetup(design=HinfDesign()).precomputed([topology])).critical
     assert result.critical_penetration <= min(result.lqr_critical_penetration, hinf)
-    assert result.solver_status == "Solve_Succeeded"
+    assert result.solver_status == {"ipopt": "Solve_Succeeded",
+                                    "slsqp": "Optimization terminated successfully (exit mode 0)"}[solver]
+    assert result.to_dict()["solver"] == solver
     # the reported rate is the ordinary criterion's on the returned gains, and they keep the margin
     again = critical_penetration(topology, TrafficSetup(design=result.design())).critical
     assert again == result.critical_penetration
@@ -136,18 +192,16 @@ def test_bad_input():
         CriterionProblem(Topology.cacc())
 
 
-@pytest.fixture(scope="module")
-def optimised_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("optimize") / "msl3"
-    return out
-
-
-def test_cli_optimize_writes_gains_that_critical_reproduces(optimised_dir, capsys):
-    assert main(["optimize", "--topology", "MSL", "--mps", "3", "--out", str(optimised_dir), "--json"]) == 0
+@pytest.mark.parametrize("solver", ["ipopt", "slsqp"])
+def test_cli_optimize_writes_gains_that_critical_reproduces(solver, tmp_path, capsys):
+    optimised_dir = tmp_path / "msl3"
+    assert main(["optimize", "--topology", "MSL", "--mps", "3", "--out", str(optimised_dir), "--solver", solver,
+                 "--json"]) == 0
     payload = json.loads(capsys.readouterr().out)
     for key in ("critical_penetration", "lqr_critical_penetration", "gains", "spectral_abscissa", "seconds",
-                "solver_status", "topology", "ahead", "behind", "cav_law", "mps"):
+                "solver_status", "solver", "topology", "ahead", "behind", "cav_law", "mps"):
         assert key in payload
+    assert payload["solver"] == solver and payload["critical_penetration"] < payload["lqr_critical_penetration"]
     assert sorted(payload["gains"]) == ["2", "3"] and len(payload["gains"]["3"]) == 6
     assert sorted(p.name for p in optimised_dir.iterdir()) == ["bode.png", "gains.json"]
     assert main(["critical", "--topology", "MSL", "--mps", "3", "--gains", str(optimised_dir / "gains.json"),
@@ -166,6 +220,7 @@ def test_cli_optimize_writes_gains_that_critical_reproduces(optimised_dir, capsy
     (["optimize", "--topology", "CACC"], "CACC forms no platoon"),
     (["optimize", "--topology", "MPF", "--mps", "3", "--structure", "-1"], "--structure must be >= 0"),
     (["optimize", "--topology", "MPF", "--mps", "3", "--from", "pid"], "invalid choice"),
+    (["optimize", "--topology", "MPF", "--mps", "3", "--solver", "cobyla"], "invalid choice: 'cobyla'"),
     (["critical", "--topology", "MPF", "--mps", "3", "--gains", "/nonexistent/g.json"], "--gains: gains file"),
 ])
 def test_cli_bad_input(argv, message, capsys, tmp_path):
