@@ -14,7 +14,7 @@ FIGURE_FILE = "bode.png"
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "optimize", help="platoon gains that minimise the critical penetration rate (CasADi, IPOPT)",
+        "optimize", help="platoon gains that minimise the critical penetration rate (CasADi; IPOPT or SLSQP)",
         description="Choose the gain of every platoon shape of the topology to make the mixed flow string stable "
                     "at the lowest penetration rate (closed-loop spectral abscissa <= -EPS for every platoon, "
                     "--margin); the reported rate is verified by the ordinary criterion. --out DIR writes gains.json "
@@ -30,6 +30,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="stability margin, 1/s: every platoon's closed loop keeps spectral abscissa <= -EPS; "
                              "a smaller margin gives a lower critical rate but slower platoons that let larger "
                              "spacing deviations build up (default: OptimizationOptions().margin = 0.1)")
+    parser.add_argument("--solver", choices=("ipopt", "slsqp"), default=None,
+                        help="NLP solver, both with CasADi's exact derivatives: IPOPT or scipy's SLSQP "
+                             "(default: OptimizationOptions().solver)")
     parser.add_argument("--out", metavar="DIR", help="write gains.json and bode.png into DIR (created if missing)")
     add_hdv_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -46,8 +49,10 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError("--topology: CACC forms no platoon, so there is no gain to optimise; got CACC")
     if args.structure is not None and args.structure < 0:
         raise ParameterError(f"--structure must be >= 0; got {args.structure}")
-    options = OptimizationOptions() if args.margin is None else \
-        OptimizationOptions(margin=real("--margin", args.margin, low=0.0, low_open=True))
+    chosen: dict[str, object] = {} if args.solver is None else {"solver": args.solver}
+    if args.margin is not None:
+        chosen["margin"] = real("--margin", args.margin, low=0.0, low_open=True)
+    options = OptimizationOptions(**chosen)  # type: ignore[arg-type]
     out = output_directory(args.out, "--out") if args.out is not None else None
     setup = setup_from_args(args)
     progress(f"optimising the {len(topology.platoons)} platoon gains of {topology.label} from {args.start.upper()}")
@@ -67,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"  K_{m} = [{', '.join(f'{k:.4f}' for k in row)}]")
     print(f"  spectral abscissae: {', '.join(f'{a:.3f}' for a in result.spectral_abscissa)} "
           f"(margin {result.options.margin:g})")
-    print(f"  IPOPT: {result.solver_status}, {len(result.trials)} solves, {result.seconds:.1f} s")
+    print(f"  {result.options.solver.upper()}: {result.solver_status}, {len(result.trials)} solves, "
+          f"{result.seconds:.1f} s")
     return 0
 
 
