@@ -1,19 +1,23 @@
 """Criterion-optimal critical penetration rates, M = 2..8: MPF, MSL, LCC (0 ahead, M-1 behind, replace), CACC.
 
 For every topology and M: LQR and H-infinity critical rates, and the optimised gains
-started from each (:func:`symplatoon.optimal.optimize_gains`, default options). Writes
-``docs/optimal_rates/{mpf,msl,lcc}.json`` (rates, seconds, solver statuses) and the M = 4 MPF / MSL
-gains files ``docs/gains/{mpf,msl}4.json`` (from the better start); ``--plot`` then draws
+started from each (:func:`symplatoon.optimal.optimize_gains`, default options and the NLP solver
+of ``--solver``). Writes ``docs/optimal_rates/{mpf,msl,lcc}.json`` (IPOPT) or
+``docs/optimal_rates/{mpf,msl,lcc}_slsqp.json`` (SLSQP): rates, seconds, solver statuses, and the
+M = 4 MPF / MSL gains files ``docs/gains/{mpf,msl}4.json`` when the better start beats the gains
+already saved there (so they hold the best over all routes); ``--plot`` then draws
 ``docs/figures/optimal_rates.png``; ``--margins`` runs the margin study of MPF(4) and MSL(4)
-(critical rate against the stability margin, with the gap deviations it costs) into
-``docs/optimal_rates/margins.json``. A family whose searches all fail is retried with more IPOPT
+(critical rate against the stability margin, with the gap deviations it costs; IPOPT) into
+``docs/optimal_rates/margins.json``. A family whose searches all fail is retried with more solver
 iterations (``RETRY_MAX_ITER``; the row records ``max_iter_from_*``); rows are written as they
 finish and an interrupted run resumes. Run from the repository root:
-``python examples/optimal_rates.py MSL`` (one family per process), ``python examples/optimal_rates.py --plot``.
+``python examples/optimal_rates.py [--solver slsqp] MSL`` (one family per process),
+``python examples/optimal_rates.py --plot``.
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
 import math
@@ -27,7 +31,7 @@ import symplatoon as sp
 from symplatoon._files import atomic_write_text, save_figure
 from symplatoon.design import HinfDesign
 from symplatoon.errors import AnalysisError
-from symplatoon.optimal import OptimizationOptions, OptimizedGains, optimize_gains, spacing_peak
+from symplatoon.optimal import SOLVERS, OptimizationOptions, OptimizedGains, optimize_gains, spacing_peak
 from symplatoon.transfer import spectral_abscissa
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,16 +39,16 @@ ROOT = Path(__file__).resolve().parents[1]
 MARGINS = (0.05, 0.1, 0.2, 0.5, 1.0)
 SIMULATION_RATE = 0.35
 SIMULATION_RUNS = 5
-#: IPOPT iterations per solve of the second attempt when every solve of the first failed.
+#: Solver iterations per solve of the second attempt when every solve of the first failed.
 RETRY_MAX_ITER = 1000
 FAMILIES = {"MPF": sp.Topology.mpf, "MSL": sp.Topology.msl, "LCC": lambda m: sp.Topology.lcc(0, m - 1, "replace")}
 
 
-def main(families: list[str], sizes: range = range(2, 9)) -> dict:
+def main(families: list[str], sizes: range = range(2, 9), solver: str = "ipopt") -> dict:
     rows = []
     cacc = sp.critical_penetration(sp.Topology.cacc()).critical
     for name in families:
-        path = ROOT / "docs" / "optimal_rates" / f"{name.lower()}.json"
+        path = table_path(name, solver)
         done = {r["mps"]: r for r in json.loads(path.read_text())["rows"]} if path.exists() else {}
         family_rows = []
         for m in sizes:
@@ -52,13 +56,13 @@ def main(families: list[str], sizes: range = range(2, 9)) -> dict:
                 family_rows.append(done[m])
                 continue
             topology = family(name, m)
-            row = {**topology.to_dict()}
+            row = {**topology.to_dict(), "solver": solver}
             results = {}
             for start in ("lqr", "hinf"):
                 clock = time.perf_counter()
                 try:
-                    result = optimize(topology, start)
-                except AnalysisError as exc:  # every IPOPT solve failed, twice: no gains, the statuses are the result
+                    result = optimize(topology, start, solver=solver)
+                except AnalysisError as exc:  # every solve failed, twice: no gains, the statuses are the result
                     print(f"{topology.label} from {start}: {exc}", file=sys.stderr, flush=True)
                     row[f"optimised_from_{start}"] = None
                     row[f"seconds_from_{start}"] = round(time.perf_counter() - clock, 2)
@@ -78,13 +82,28 @@ def main(families: list[str], sizes: range = range(2, 9)) -> dict:
             row.update(best_of(row))
             best_start = min(results, key=lambda s: _rate(results[s].critical_penetration), default=None)
             if m == 4 and name in ("MPF", "MSL") and best_start is not None:
-                results[best_start].save(ROOT / "docs" / "gains" / f"{name.lower()}4.json")
+                save_if_better(results[best_start], ROOT / "docs" / "gains" / f"{name.lower()}4.json")
             family_rows.append(row)
-            # written after every row, so an interrupted run keeps what finished
-            part = {"cacc_critical_penetration": cacc, "rows": family_rows}
+            # written after every row, so an interrupted run keeps what finished (rows of other M kept)
+            kept = {**done, **{r["mps"]: r for r in family_rows}}
+            part = {"cacc_critical_penetration": cacc, "rows": [kept[k] for k in sorted(kept)]}
             atomic_write_text(path, json.dumps(part, indent=1) + "\n")
         rows.extend(family_rows)
     return {"cacc_critical_penetration": cacc, "rows": rows}
+
+
+def table_path(name: str, solver: str) -> Path:
+    """``docs/optimal_rates/mpf.json`` (IPOPT, the first table) or ``docs/optimal_rates/mpf_slsqp.json``."""
+    return ROOT / "docs" / "optimal_rates" / f"{name.lower()}{'' if solver == 'ipopt' else '_' + solver}.json"
+
+
+def save_if_better(result: OptimizedGains, path: Path) -> None:
+    """Save the gains unless ``path`` already holds gains with a lower (or equal) verified rate."""
+    if path.exists():
+        saved = json.loads(path.read_text())["metadata"]["critical_penetration"]
+        if saved is not None and saved <= _rate(result.critical_penetration):
+            return
+    result.save(path)
 
 
 def family(name: str, m: int) -> sp.Topology:
@@ -92,10 +111,11 @@ def family(name: str, m: int) -> sp.Topology:
     return FAMILIES[name](m)
 
 
-def optimize(topology: sp.Topology, start: str = "lqr", margin: float | None = None) -> OptimizedGains:
-    """:func:`optimize_gains` with the default options (or another ``margin``); if every IPOPT solve
-    fails, once more with ``RETRY_MAX_ITER`` iterations per solve (the larger MPF platoons need more)."""
-    options = OptimizationOptions() if margin is None else OptimizationOptions(margin=margin)
+def optimize(topology: sp.Topology, start: str = "lqr", margin: float | None = None,
+             solver: str = "ipopt") -> OptimizedGains:
+    """:func:`optimize_gains` with the default options (or another ``margin``) and ``solver``; if every
+    solve fails, once more with ``RETRY_MAX_ITER`` iterations per solve (the larger MPF platoons need more)."""
+    options = OptimizationOptions(solver=solver) if margin is None else OptimizationOptions(margin=margin, solver=solver)
     try:
         return optimize_gains(topology, start=start, options=options)
     except AnalysisError as exc:
@@ -131,12 +151,11 @@ def _family(row: dict) -> str:
 
 
 def merged() -> dict:
-    """The per-family files of ``docs/optimal_rates/`` as one table."""
-    folder = ROOT / "docs" / "optimal_rates"
-    parts = [json.loads((folder / f"{name.lower()}.json").read_text()) for name in FAMILIES
-             if (folder / f"{name.lower()}.json").exists()]
-    return {"cacc_critical_penetration": parts[0]["cacc_critical_penetration"],
-            "rows": [row for part in parts for row in part["rows"]]}
+    """The per-family, per-solver files of ``docs/optimal_rates/`` as one table (rows carry ``solver``)."""
+    parts = [(solver, json.loads(table_path(name, solver).read_text())) for name in FAMILIES for solver in SOLVERS
+             if table_path(name, solver).exists()]
+    return {"cacc_critical_penetration": parts[0][1]["cacc_critical_penetration"],
+            "rows": [{"solver": solver, **row} for solver, part in parts for row in part["rows"]]}
 
 
 def margin_study(margins: tuple[float, ...] = MARGINS, p_sim: float = SIMULATION_RATE) -> dict:
@@ -204,6 +223,7 @@ def uncontrollable_abscissa(plants: list) -> float | None:
 
 
 def plot(payload: dict) -> None:
+    """LQR, H-infinity and the optimised rates per solver (the better of its two starts), per family."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -211,15 +231,20 @@ def plot(payload: dict) -> None:
 
     figure, axes = plt.subplots(1, 3, figsize=(12, 3.6), sharey=True)
     for ax, name in zip(axes, FAMILIES):
-        rows = sorted((r for r in payload["rows"] if _family(r) == name), key=lambda r: r["mps"])
-        if not rows:
+        by_solver = {solver: sorted((r for r in payload["rows"] if _family(r) == name and r["solver"] == solver),
+                                    key=lambda r: r["mps"]) for solver in SOLVERS}
+        first = by_solver["ipopt"] or by_solver["slsqp"]
+        if not first:
             continue
-        ms = [r["mps"] for r in rows]
+        ms = [r["mps"] for r in first]
         for key, label, style in (("lqr_critical_penetration", "LQR", "o-"),
-                                  ("hinf_critical_penetration", "H-infinity", "s-"),
-                                  ("optimised_from_lqr", "optimised (from LQR)", "^-"),
-                                  ("optimised_from_hinf", "optimised (from H-inf)", "v--")):
-            ax.plot(ms, [math.nan if r[key] is None else r[key] for r in rows], style, label=label)
+                                  ("hinf_critical_penetration", "H-infinity", "s-")):
+            ax.plot(ms, [math.nan if r[key] is None else r[key] for r in first], style, label=label)
+        for solver, style in zip(SOLVERS, ("^-", "v--")):
+            rows = by_solver[solver]
+            best = [min(_rate(r["optimised_from_lqr"]), _rate(r["optimised_from_hinf"])) for r in rows]
+            ax.plot([r["mps"] for r in rows], [math.nan if math.isinf(b) else b for b in best], style,
+                    label=f"optimised, {solver.upper()}")
         ax.axhline(payload["cacc_critical_penetration"], color="grey", ls=":", label="CACC")
         ax.set_title(name if name != "LCC" else "LCC (0 ahead, M-1 behind)")
         ax.set_xlabel("maximum platoon size M")
@@ -232,10 +257,18 @@ def plot(payload: dict) -> None:
 
 
 if __name__ == "__main__":
-    # python examples/optimal_rates.py [MPF MSL LCC] (one family per process), then --plot; --margins
-    if sys.argv[1:] == ["--plot"]:
+    parser = argparse.ArgumentParser(description="criterion-optimal critical rates, M = 2..8 (see the module text)")
+    parser.add_argument("families", nargs="*", metavar="FAMILY", help=f"of {list(FAMILIES)}; default: all")
+    parser.add_argument("--solver", choices=SOLVERS, default="ipopt", help="the NLP solver (default: ipopt)")
+    parser.add_argument("--mps", type=int, nargs="+", metavar="M", help="only these M (default: 2..8)")
+    parser.add_argument("--plot", action="store_true", help="draw docs/figures/optimal_rates.png from the tables")
+    parser.add_argument("--margins", action="store_true", help="the margin study of MPF(4) and MSL(4) (IPOPT)")
+    args = parser.parse_args()
+    if set(args.families) - set(FAMILIES):
+        parser.error(f"FAMILY must be among {list(FAMILIES)}; got {args.families}")
+    if args.plot:
         plot(merged())
-    elif sys.argv[1:] == ["--margins"]:
+    elif args.margins:
         margin_study()
     else:
-        main(sys.argv[1:] or list(FAMILIES))
+        main(args.families or list(FAMILIES), sizes=args.mps or range(2, 9), solver=args.solver)
