@@ -107,8 +107,10 @@ class OptimizationOptions:
     max_iter : int
         Solver iterations per solve.
     solver : {"ipopt", "slsqp"}
-        The NLP solver: IPOPT (interior point, through CasADi) or scipy's SLSQP (sequential
-        quadratic programming) on the same CasADi functions, with their exact Jacobians.
+        The NLP solver: scipy's SLSQP (sequential quadratic programming, the default) on the
+        CasADi functions of the NLP with their exact Jacobians, or IPOPT (interior point, through
+        CasADi). SLSQP is the default because on the README's M = 2..8 table it never failed,
+        reached a lower or equal rate in most rows and took a fraction of IPOPT's time.
 
     Examples
     --------
@@ -136,7 +138,7 @@ class OptimizationOptions:
     max_solves: int = 40
     exchange_rounds: int = 2
     max_iter: int = 300
-    solver: str = "ipopt"
+    solver: str = "slsqp"
 
     def __post_init__(self) -> None:
         if self.solver not in SOLVERS:
@@ -507,11 +509,11 @@ class CriterionProblem:
         >>> problem = CriterionProblem(Topology.msl(2))
         >>> x, t, status = problem.solve(0.2, problem.vector(problem.reference_gains()))
         >>> status, t <= 0
-        ('Solve_Succeeded', True)
-        >>> problem = CriterionProblem(Topology.msl(2), options=OptimizationOptions(solver="slsqp"))
+        ('Optimization terminated successfully (exit mode 0)', True)
+        >>> problem = CriterionProblem(Topology.msl(2), options=OptimizationOptions(solver="ipopt"))
         >>> x, t, status = problem.solve(0.2, problem.vector(problem.reference_gains()))
         >>> status, t <= 0
-        ('Optimization terminated successfully (exit mode 0)', True)
+        ('Solve_Succeeded', True)
         """
         if self.options.solver == "ipopt":
             z0, lower, upper, parameters = self._step(p, x0)
@@ -573,7 +575,7 @@ class OptimizedGains:
     >>> result.critical_penetration < result.lqr_critical_penetration
     True
     >>> sorted(result.to_dict()["gains"]), result.solver_status
-    (['2'], 'Solve_Succeeded')
+    (['2'], 'Optimization terminated successfully (exit mode 0)')
     """
 
     topology: Topology

@@ -54,12 +54,13 @@ def test_spacing_peak_refuses_an_unstable_gain():
         spacing_peak(plant, np.zeros((1, plant.n_states)))
 
 
-def test_cli_margin(capsys):
-    assert main(["optimize", "--topology", "MSL", "--mps", "2", "--margin", "0.5", "--json"]) == 0
+@pytest.mark.parametrize("solver", ["ipopt", "slsqp"])
+def test_cli_margin(solver, capsys):
+    assert main(["optimize", "--topology", "MSL", "--mps", "2", "--margin", "0.5", "--solver", solver, "--json"]) == 0
     payload = json.loads(capsys.readouterr().out)
-    assert payload["margin"] == 0.5
-    # the Routh column is held >= 0 only to IPOPT's constraint tolerance: the margin holds to 1e-3 relative
-    # (-0.49990 measured at margin 0.5), not to 1e-6
+    assert payload["margin"] == 0.5 and payload["solver"] == solver
+    # the Routh column is held >= 0 only to the solver's constraint tolerance (SLSQP: its exit, then >= -1e-9 on
+    # the rescaled column): the margin holds to 1e-3 relative (-0.49990 IPOPT, -0.49998 SLSQP at 0.5), not to 1e-6
     assert payload["spectral_abscissa"]["2"] <= -0.5 * (1 - 1e-3)
     assert payload["critical_penetration"] < payload["lqr_critical_penetration"]
 

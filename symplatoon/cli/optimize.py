@@ -31,8 +31,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "a smaller margin gives a lower critical rate but slower platoons that let larger "
                              "spacing deviations build up (default: OptimizationOptions().margin = 0.1)")
     parser.add_argument("--solver", choices=("ipopt", "slsqp"), default=None,
-                        help="NLP solver, both with CasADi's exact derivatives: IPOPT or scipy's SLSQP "
-                             "(default: OptimizationOptions().solver)")
+                        help="NLP solver, both with CasADi's exact derivatives: scipy's SLSQP or IPOPT "
+                             "(default: OptimizationOptions().solver = slsqp; the README compares them)")
     parser.add_argument("--out", metavar="DIR", help="write gains.json and bode.png into DIR (created if missing)")
     add_hdv_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
