@@ -18,7 +18,8 @@
 #
 # LQR and H-infinity optimise a proxy; here the platoon gains $K_m$ of every shape of a topology
 # are chosen to make the mixed flow string stable at the lowest penetration rate
-# (`symplatoon.optimal`, CasADi + IPOPT).
+# (`symplatoon.optimal`: a CasADi NLP, solved by scipy's SLSQP with CasADi's exact derivatives, the
+# default, or by IPOPT, `OptimizationOptions(solver="ipopt")`).
 #
 # **Formulation.** At a trial rate $p$ the mixture weights $w_k(p)$ are constants. Every
 # $G_k(j\omega) \to 1$, so the per-vehicle aggregate $L(\omega) = \sum_k w_k \ln|G_k(j\omega)|$
@@ -105,8 +106,8 @@ for result in results.values():
 # %% [markdown]
 # The margin sets the trade-off. MSL(4), optimised from LQR at four margins: a larger margin
 # (faster platoons) costs a higher critical rate and buys smaller gap deviations. At margin 1 the
-# search from LQR finds no feasible gains (IPOPT fails in every solve, although pole placement
-# shows such gains exist); `python examples/optimal_rates.py --margins` adds MPF(4) and the
+# search from LQR finds no feasible gains (SLSQP and IPOPT fail in every solve, although pole
+# placement shows such gains exist); `python examples/optimal_rates.py --margins` adds MPF(4) and the
 # simulator (see the README).
 
 # %%
