@@ -2,16 +2,16 @@
 
 For every topology and M: LQR and H-infinity critical rates, and the optimised gains
 started from each (:func:`symplatoon.optimal.optimize_gains`, default options and the NLP solver
-of ``--solver``). Writes ``docs/optimal_rates/{mpf,msl,lcc}.json`` (IPOPT) or
+of ``--solver``, by default the library's). Writes ``docs/optimal_rates/{mpf,msl,lcc}.json`` (IPOPT) or
 ``docs/optimal_rates/{mpf,msl,lcc}_slsqp.json`` (SLSQP): rates, seconds, solver statuses, and the
 M = 4 MPF / MSL gains files ``docs/gains/{mpf,msl}4.json`` when the better start beats the gains
 already saved there (so they hold the best over all routes); ``--plot`` then draws
 ``docs/figures/optimal_rates.png``; ``--margins`` runs the margin study of MPF(4) and MSL(4)
-(critical rate against the stability margin, with the gap deviations it costs; IPOPT) into
+(critical rate against the stability margin, with the gap deviations it costs; ``MARGIN_SOLVER``) into
 ``docs/optimal_rates/margins.json``. A family whose searches all fail is retried with more solver
 iterations (``RETRY_MAX_ITER``; the row records ``max_iter_from_*``); rows are written as they
 finish and an interrupted run resumes. Run from the repository root:
-``python examples/optimal_rates.py [--solver slsqp] MSL`` (one family per process),
+``python examples/optimal_rates.py [--solver ipopt] MSL`` (one family per process),
 ``python examples/optimal_rates.py --plot``.
 """
 
@@ -39,12 +39,14 @@ ROOT = Path(__file__).resolve().parents[1]
 MARGINS = (0.05, 0.1, 0.2, 0.5, 1.0)
 SIMULATION_RATE = 0.35
 SIMULATION_RUNS = 5
+#: The solver of the margin study (the one it was made with; the README's margin table).
+MARGIN_SOLVER = "ipopt"
 #: Solver iterations per solve of the second attempt when every solve of the first failed.
 RETRY_MAX_ITER = 1000
 FAMILIES = {"MPF": sp.Topology.mpf, "MSL": sp.Topology.msl, "LCC": lambda m: sp.Topology.lcc(0, m - 1, "replace")}
 
 
-def main(families: list[str], sizes: range = range(2, 9), solver: str = "ipopt") -> dict:
+def main(families: list[str], sizes: range = range(2, 9), solver: str = OptimizationOptions().solver) -> dict:
     rows = []
     cacc = sp.critical_penetration(sp.Topology.cacc()).critical
     for name in families:
@@ -112,7 +114,7 @@ def family(name: str, m: int) -> sp.Topology:
 
 
 def optimize(topology: sp.Topology, start: str = "lqr", margin: float | None = None,
-             solver: str = "ipopt") -> OptimizedGains:
+             solver: str = OptimizationOptions().solver) -> OptimizedGains:
     """:func:`optimize_gains` with the default options (or another ``margin``) and ``solver``; if every
     solve fails, once more with ``RETRY_MAX_ITER`` iterations per solve (the larger MPF platoons need more)."""
     options = OptimizationOptions(solver=solver) if margin is None else OptimizationOptions(margin=margin, solver=solver)
@@ -180,7 +182,7 @@ def margin_study(margins: tuple[float, ...] = MARGINS, p_sim: float = SIMULATION
         results = {}
         for margin in margins:
             try:
-                result = optimize(topology, margin=margin)
+                result = optimize(topology, margin=margin, solver=MARGIN_SOLVER)
             except AnalysisError as exc:  # e.g. a margin beyond the uncontrollable HDV poles ahead of an MPF CAV
                 print(f"{topology.label}, margin {margin:g}: {exc}", file=sys.stderr, flush=True)
                 rows.append({**topology.to_dict(), "design": "optimised", "margin": margin,
@@ -259,10 +261,12 @@ def plot(payload: dict) -> None:
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description="criterion-optimal critical rates, M = 2..8 (see the module text)")
     parser.add_argument("families", nargs="*", metavar="FAMILY", help=f"of {list(FAMILIES)}; default: all")
-    parser.add_argument("--solver", choices=SOLVERS, default="ipopt", help="the NLP solver (default: ipopt)")
+    parser.add_argument("--solver", choices=SOLVERS, default=OptimizationOptions().solver,
+                        help=f"the NLP solver (default: the library's, {OptimizationOptions().solver})")
     parser.add_argument("--mps", type=int, nargs="+", metavar="M", help="only these M (default: 2..8)")
     parser.add_argument("--plot", action="store_true", help="draw docs/figures/optimal_rates.png from the tables")
-    parser.add_argument("--margins", action="store_true", help="the margin study of MPF(4) and MSL(4) (IPOPT)")
+    parser.add_argument("--margins", action="store_true",
+                        help=f"the margin study of MPF(4) and MSL(4) ({MARGIN_SOLVER.upper()})")
     args = parser.parse_args()
     if set(args.families) - set(FAMILIES):
         parser.error(f"FAMILY must be among {list(FAMILIES)}; got {args.families}")
