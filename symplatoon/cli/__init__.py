@@ -12,8 +12,9 @@ analysis inside ``run``, so ``symplatoon --help`` does not pay for them.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, MutableMapping, Sequence
 from typing import NoReturn
 
 from ..errors import SymplatoonError
@@ -71,6 +72,7 @@ def main(argv: Sequence[str] | None = None) -> int:
       alpha2^2 - alpha3^2 - 2 alpha1 = -0.444956 (string unstable)
     0
     """
+    single_blas_thread(os.environ, sys.modules)
     try:
         args = build_parser().parse_args(argv)
         return int(args.func(args))
@@ -82,6 +84,37 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("symplatoon: interrupted", file=sys.stderr)
         return 130
+
+
+#: The BLAS thread-count variables :func:`single_blas_thread` sets (OpenBLAS, MKL).
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def single_blas_thread(environ: MutableMapping[str, str], modules: Mapping[str, object]) -> bool:
+    """Ask for one BLAS thread (unless the user set a count) before numpy is loaded; True if it could.
+
+    The analyses solve many small dense systems (eigenvalues of collocation matrices, batched
+    frequency responses), where OpenBLAS's threads gain nothing and lose much as soon as
+    another process wants the cores. ``symplatoon critical --topology MSL --mps 8 --hdv-delay
+    0.3`` on the 2-core machine of the README: idle, 1.35-1.60 s with the default threads
+    against 1.22-1.61 s with one; beside one busy process, 2.25-2.34 s against 1.16-1.90 s;
+    on the machine shared with other jobs, 11.3 s against 1.4 s. The command line is its own process, so
+    it sets this for itself; the library never does (set the variables yourself when you call
+    it from Python). Once numpy is imported the setting has no effect, so it is left alone.
+
+    Examples
+    --------
+    >>> environ = {"MKL_NUM_THREADS": "4"}
+    >>> single_blas_thread(environ, {}), environ
+    (True, {'MKL_NUM_THREADS': '4', 'OPENBLAS_NUM_THREADS': '1'})
+    >>> single_blas_thread({}, {"numpy": object()})
+    False
+    """
+    if "numpy" in modules:
+        return False
+    for variable in BLAS_THREAD_VARIABLES:
+        environ.setdefault(variable, "1")
+    return True
 
 
 def _is_own_error(exc: BaseException) -> bool:
