@@ -337,13 +337,19 @@ class CriterionProblem:
         return casadi.horzcat(*entries)
 
     # -- expressions -------------------------------------------------------------------
-    def _log_magnitude(self, x: Any, index: int, omega: NDArray[np.float64]) -> Any:
-        """``ln|G(jw; K)|`` for the grid ``omega`` (1 x F CasADi row)."""
+    def _response_parts(self, x: Any, index: int, omega: NDArray[np.float64]) -> list[Any]:
+        """Real and imaginary parts of the numerator and the denominator of ``G(jw; K)`` (four 1 x F CasADi rows)."""
         import casadi
 
         data = self._shapes[index].response_data(omega)
         dK = casadi.horzcat(1, self._delta(x, index))
-        parts = [casadi.mtimes(dK, casadi.DM(part)) for part in (data[0].real, data[0].imag, data[1].real, data[1].imag)]
+        return [casadi.mtimes(dK, casadi.DM(part)) for part in (data[0].real, data[0].imag, data[1].real, data[1].imag)]
+
+    def _log_magnitude(self, x: Any, index: int, omega: NDArray[np.float64]) -> Any:
+        """``ln|G(jw; K)|`` for the grid ``omega`` (1 x F CasADi row)."""
+        import casadi
+
+        parts = self._response_parts(x, index, omega)
         return 0.5 * (casadi.log(parts[0] ** 2 + parts[1] ** 2) - casadi.log(parts[2] ** 2 + parts[3] ** 2))
 
     def _coefficient(self, x: Any, index: int) -> Any:
@@ -410,13 +416,8 @@ class CriterionProblem:
         """``x -> G(j omega; K)`` of one shape through the NLP's closed form (for checks)."""
         import casadi
 
-        index = self.shapes.index(shape)
-        omega = np.asarray(omega, dtype=float)
         x = casadi.SX.sym("k", self.n_variables)
-        data = self._shapes[index].response_data(omega)
-        dK = casadi.horzcat(1, self._delta(x, index))
-        parts = [casadi.mtimes(dK, casadi.DM(part)) for part in (data[0].real, data[0].imag, data[1].real, data[1].imag)]
-        f = casadi.Function("G", [x], parts)
+        f = casadi.Function("G", [x], self._response_parts(x, self.shapes.index(shape), np.asarray(omega, dtype=float)))
         def evaluate(value: NDArray[np.float64]) -> NDArray[np.complex128]:
             nr, ni, dr, di = (np.asarray(v).reshape(-1) for v in f(value))
             return (nr + 1j * ni) / (dr + 1j * di)
