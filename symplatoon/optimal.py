@@ -266,6 +266,11 @@ class CriterionProblem:
     >>> plant = problem.plants[1]
     >>> bool(np.isclose(G, closed_loop(plant, problem.reference_gains()[1]).frequency_response([0.5])[0]))
     True
+    >>> from symplatoon.drivers import Uniform
+    >>> CriterionProblem(Topology.msl(2), TrafficSetup().with_drivers({"alpha": Uniform(0.5, 0.7)}))
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: setup: the optimal design uses the nominal HDV model; got heterogeneous drivers {'alpha': Uniform(low=0.5, high=0.7)}
     """
 
     def __init__(self, topology: Topology, setup: TrafficSetup | None = None, *,
@@ -280,6 +285,9 @@ class CriterionProblem:
         if self.setup.delays.any:
             raise ParameterError(f"setup: the optimal design uses the delay-free criterion; got delays "
                                  f"{self.setup.delays.to_dict()}")
+        if self.setup.drivers is not None and not self.setup.drivers.nominal:
+            raise ParameterError("setup: the optimal design uses the nominal HDV model; got heterogeneous drivers "
+                                 f"{dict(self.setup.drivers.distributions)}")
         self.options = OptimizationOptions() if options is None else options
         if not isinstance(self.options, OptimizationOptions):
             raise ParameterError(f"options must be OptimizationOptions; got {type(self.options).__name__}")
