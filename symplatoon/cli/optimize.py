@@ -40,15 +40,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .._validation import real
+    from .._validation import integer, real
     from ..errors import ParameterError
     from ..optimal import OptimizationOptions, optimize_gains
 
     topology = topology_from_args(args)
     if not topology.platoons:
         raise ParameterError("--topology: CACC forms no platoon, so there is no gain to optimise; got CACC")
-    if args.structure is not None and args.structure < 0:
-        raise ParameterError(f"--structure must be >= 0; got {args.structure}")
+    structure = None if args.structure is None else integer("--structure", args.structure, low=0)
     chosen: dict[str, object] = {} if args.solver is None else {"solver": args.solver}
     if args.margin is not None:
         chosen["margin"] = real("--margin", args.margin, low=0.0, low_open=True)
@@ -56,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     out = output_directory(args.out, "--out") if args.out is not None else None
     setup = setup_from_args(args)
     progress(f"optimising the {len(topology.platoons)} platoon gains of {topology.label} from {args.start.upper()}")
-    result = optimize_gains(topology, setup, start=args.start, structure=args.structure, options=options,
+    result = optimize_gains(topology, setup, start=args.start, structure=structure, options=options,
                             progress=progress)
     if out is not None:
         _write(result, out)
@@ -65,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     critical = "none" if result.critical_penetration is None else f"{result.critical_penetration:.4f}"
     print(f"{topology.label}, {setup.hdv.name} HDVs at v* = {setup.v_eq:g} m/s, from {args.start.upper()}"
-          f"{'' if args.structure is None else f', structure {args.structure}'}:")
+          f"{'' if structure is None else f', structure {structure}'}:")
     print(f"  critical penetration rate = {critical} (start {result.start_critical_penetration}, "
           f"LQR {result.lqr_critical_penetration})")
     for m, row in result.gain_map().items():
