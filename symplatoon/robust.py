@@ -121,14 +121,13 @@ class RobustAnalysis:
         self.names = tuple(names)
         self.nominal = {n: nominal[n] for n in names}
         self.setup = setup.precomputed([topology]) if topology.platoons else setup
-        self.bounds = [(v * (1 - self.percent / 100), v * (1 + self.percent / 100)) for v in self.nominal.values()]
-        self.bounds = [(min(b), max(b)) for b in self.bounds]
+        self.bounds = [tuple(sorted((v * (1 - self.percent / 100), v * (1 + self.percent / 100))))
+                       for v in self.nominal.values()]
         self.vertices = [dict(zip(self.names, corner)) for corner in itertools.product(*self.bounds)]
 
     def analysis(self, parameters: dict[str, float]) -> StringStabilityAnalysis:
         """The homogeneous flow whose every HDV has ``parameters`` (CAVs and gains nominal)."""
-        setup = dataclasses.replace(self.setup, drivers=None).with_drivers(
-            {n: Fixed((float(v),)) for n, v in parameters.items()})
+        setup = self.setup.with_drivers({n: Fixed((float(v),)) for n, v in parameters.items()})
         return StringStabilityAnalysis(self.topology, setup)
 
     def at(self, p: float, points: Sequence[dict[str, float]] | None = None) -> StringStabilityResult:
