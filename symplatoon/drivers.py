@@ -23,7 +23,7 @@ equally likely drivers. Random parameters are independent of each other and of t
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any, Union
@@ -45,6 +45,15 @@ _GRID = 4001
 _BISECTIONS = 80
 #: How the platoon gains meet the drivers (:class:`DriverPopulation` ``gains``).
 GAINS = ("nominal", "per-realisation")
+
+
+def _check_names(model: CarFollowingModel, names: Iterable[str]) -> list[str]:
+    """The model's parameter names, in its order; raise if ``names`` has another."""
+    known = [p.name for p in model.parameters]
+    unknown = sorted(set(names) - set(known))
+    if unknown:
+        raise ParameterError(f"model {model.name} has no parameter {', '.join(unknown)}; expected one of {known}")
+    return known
 
 
 def _float_tuple(name: str, values: Any) -> tuple[float, ...]:
@@ -295,10 +304,7 @@ class VectorLinearizer:
 
     def parameter_arrays(self, values: Mapping[str, ArrayLike]) -> tuple[dict[str, NDArray[np.float64]], tuple[int, ...]]:
         """Every parameter as an array of the common broadcast shape (the model's value where not given)."""
-        unknown = sorted(set(values) - set(self.names))
-        if unknown:
-            raise ParameterError(f"model {self.model.name} has no parameter {', '.join(unknown)}; "
-                                 f"expected one of {list(self.names)}")
+        _check_names(self.model, values)
         arrays = {name: np.asarray(value, dtype=float) for name, value in values.items()}
         bad = [name for name, a in arrays.items() if not np.all(np.isfinite(a))]
         if bad:
@@ -492,10 +498,7 @@ class DriverPopulation:
             raise ParameterError(f"model must be a CarFollowingModel; got {type(self.model).__name__}")
         if not isinstance(self.distributions, Mapping):
             raise ParameterError(f"distributions must be a mapping name -> distribution; got {self.distributions!r}")
-        known = [p.name for p in self.model.parameters]
-        unknown = sorted(set(self.distributions) - set(known))
-        if unknown:
-            raise ParameterError(f"model {self.model.name} has no parameter {', '.join(unknown)}; expected one of {known}")
+        known = _check_names(self.model, self.distributions)
         table = {name: _distribution(name, self.distributions[name]) for name in known if name in self.distributions}
         object.__setattr__(self, "distributions", table)
         lengths = {len(d.values) for d in table.values() if isinstance(d, Fixed)}
