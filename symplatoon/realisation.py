@@ -44,7 +44,8 @@ def segment_models(decomposition: Decomposition, setup: TrafficSetup,
     """Every sub-system of the string with its own HDVs' parameters (vehicles 1..N), front to back.
 
     ``hdv_parameters`` maps parameter names of ``setup.hdv`` to arrays of shape ``(N,)``
-    (entries of CAVs are ignored); the CAVs stay nominal, and so do the platoon gains unless
+    (the entries at CAVs do not enter any model, but every entry must be an admissible value of
+    the parameter: all N drivers are linearized); the CAVs stay nominal, and so do the platoon gains unless
     ``setup.drivers`` asks for ``gains="per-realisation"`` (then each platoon's design runs on
     the plant of its own HDVs). With delays on the setup, every sub-system is its delayed model.
 
@@ -203,7 +204,7 @@ def string_stability_of(decomposition: Decomposition, setup: TrafficSetup | None
     """Exact linear string stability of one realisation (product of its sub-systems, not eq. 15).
 
     ``hdv_parameters``: per-vehicle parameter arrays of shape ``(N,)`` (vehicles 1..N; CAV
-    entries ignored), e.g. the DeeP-LCC set; every sub-system then uses its own HDVs'
+    entries unused but checked), e.g. the DeeP-LCC set; every sub-system then uses its own HDVs'
     linearizations (:func:`segment_models`) and ``unstable_subsystems`` is keyed by
     :class:`~symplatoon.spectra.Segment`. Without it, a setup with drivers gives the
     expectation over the drivers of this placement.
