@@ -33,7 +33,9 @@ Hurwitz iff the first column of its Routh array is positive; the NLP bounds that
 every feasible gain has spectral abscissa ``<= -margin``. The spectral abscissae are checked
 again, with eigenvalues, outside the optimiser.
 
-**Search over p.** Bisection from the starting design's critical rate: at each trial ``p``
+**Search over p.** A step search down from the starting design's critical rate (first step a
+quarter of it; the step halves after a trial that fails and grows by half after one that
+succeeds, until it is below ``options.resolution``): at each trial ``p``
 the NLP is solved (warm start from the best gains so far) and the gains are judged by the
 ordinary criterion (:class:`~symplatoon.stability.StringStabilityAnalysis`, dense grid,
 refinement, analytic low-frequency side). If the dense criterion finds a peak the NLP's grid
