@@ -48,6 +48,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -756,10 +757,7 @@ def optimize_gains(topology: Topology, setup: TrafficSetup | None = None, *, sta
 
 def _statuses(trials: Sequence[tuple[float, str, bool]]) -> str:
     """``"Solve_Succeeded x3, Maximum_Iterations_Exceeded x1"``."""
-    counts: dict[str, int] = {}
-    for _, status, _ in trials:
-        counts[status] = counts.get(status, 0) + 1
-    return ", ".join(f"{status} x{n}" for status, n in counts.items())
+    return ", ".join(f"{status} x{n}" for status, n in Counter(status for _, status, _ in trials).items())
 
 
 class _Verifier:
