@@ -96,8 +96,9 @@ def subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpaceRespons
     :class:`~symplatoon.topology.Platoon` uses the setup's design. With positive delays in the
     setup, the delayed model (:func:`~symplatoon.delays.delayed_subsystem_model`), whose
     internal stability is that of its characteristic quasi-polynomial. With heterogeneous
-    drivers on the setup (``setup.drivers``), the HDV and the platoons are
-    :class:`~symplatoon.expectation.ExpectedSubsystem` (expectation over the drivers).
+    drivers on the setup (``setup.drivers``, unless every driver is the nominal model), the HDV
+    and the platoons are :class:`~symplatoon.expectation.ExpectedSubsystem` (expectation over
+    the drivers).
 
     Examples
     --------
