@@ -425,9 +425,9 @@ class PrecomputedDesign:
                 plants.append(plant)
                 gains.append(np.array(row["gain"], dtype=float))
             seconds = float(payload.get("seconds", 0.0))
+        except ParameterError:
+            raise
         except (KeyError, TypeError, ValueError) as exc:
-            if isinstance(exc, ParameterError):
-                raise
             raise ParameterError(f"{where}: expected platoons with shape, gain, linearization, A and B; got an "
                                  f"error reading them ({type(exc).__name__}: {exc})") from None
         made_for = ", ".join(dict.fromkeys(f"{p.linearization.model or 'unnamed'} HDVs at v* = {p.linearization.v_eq:g} "
