@@ -33,7 +33,9 @@ Hurwitz iff the first column of its Routh array is positive; the NLP bounds that
 every feasible gain has spectral abscissa ``<= -margin``. The spectral abscissae are checked
 again, with eigenvalues, outside the optimiser.
 
-**Search over p.** Bisection from the starting design's critical rate: at each trial ``p``
+**Search over p.** A step search down from the starting design's critical rate (first step a
+quarter of it; the step halves after a trial that fails and grows by half after one that
+succeeds, until it is below ``options.resolution``): at each trial ``p``
 the NLP is solved (warm start from the best gains so far) and the gains are judged by the
 ordinary criterion (:class:`~symplatoon.stability.StringStabilityAnalysis`, dense grid,
 refinement, analytic low-frequency side). If the dense criterion finds a peak the NLP's grid
@@ -46,6 +48,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -266,6 +269,11 @@ class CriterionProblem:
     >>> plant = problem.plants[1]
     >>> bool(np.isclose(G, closed_loop(plant, problem.reference_gains()[1]).frequency_response([0.5])[0]))
     True
+    >>> from symplatoon.drivers import Uniform
+    >>> CriterionProblem(Topology.msl(2), TrafficSetup().with_drivers({"alpha": Uniform(0.5, 0.7)}))
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: setup: the optimal design uses the nominal HDV model; got heterogeneous drivers {'alpha': Uniform(low=0.5, high=0.7)}
     """
 
     def __init__(self, topology: Topology, setup: TrafficSetup | None = None, *,
@@ -280,6 +288,9 @@ class CriterionProblem:
         if self.setup.delays.any:
             raise ParameterError(f"setup: the optimal design uses the delay-free criterion; got delays "
                                  f"{self.setup.delays.to_dict()}")
+        if self.setup.drivers is not None and not self.setup.drivers.nominal:
+            raise ParameterError("setup: the optimal design uses the nominal HDV model; got heterogeneous drivers "
+                                 f"{dict(self.setup.drivers.distributions)}")
         self.options = OptimizationOptions() if options is None else options
         if not isinstance(self.options, OptimizationOptions):
             raise ParameterError(f"options must be OptimizationOptions; got {type(self.options).__name__}")
@@ -337,13 +348,19 @@ class CriterionProblem:
         return casadi.horzcat(*entries)
 
     # -- expressions -------------------------------------------------------------------
-    def _log_magnitude(self, x: Any, index: int, omega: NDArray[np.float64]) -> Any:
-        """``ln|G(jw; K)|`` for the grid ``omega`` (1 x F CasADi row)."""
+    def _response_parts(self, x: Any, index: int, omega: NDArray[np.float64]) -> list[Any]:
+        """Real and imaginary parts of the numerator and the denominator of ``G(jw; K)`` (four 1 x F CasADi rows)."""
         import casadi
 
         data = self._shapes[index].response_data(omega)
         dK = casadi.horzcat(1, self._delta(x, index))
-        parts = [casadi.mtimes(dK, casadi.DM(part)) for part in (data[0].real, data[0].imag, data[1].real, data[1].imag)]
+        return [casadi.mtimes(dK, casadi.DM(part)) for part in (data[0].real, data[0].imag, data[1].real, data[1].imag)]
+
+    def _log_magnitude(self, x: Any, index: int, omega: NDArray[np.float64]) -> Any:
+        """``ln|G(jw; K)|`` for the grid ``omega`` (1 x F CasADi row)."""
+        import casadi
+
+        parts = self._response_parts(x, index, omega)
         return 0.5 * (casadi.log(parts[0] ** 2 + parts[1] ** 2) - casadi.log(parts[2] ** 2 + parts[3] ** 2))
 
     def _coefficient(self, x: Any, index: int) -> Any:
@@ -410,13 +427,8 @@ class CriterionProblem:
         """``x -> G(j omega; K)`` of one shape through the NLP's closed form (for checks)."""
         import casadi
 
-        index = self.shapes.index(shape)
-        omega = np.asarray(omega, dtype=float)
         x = casadi.SX.sym("k", self.n_variables)
-        data = self._shapes[index].response_data(omega)
-        dK = casadi.horzcat(1, self._delta(x, index))
-        parts = [casadi.mtimes(dK, casadi.DM(part)) for part in (data[0].real, data[0].imag, data[1].real, data[1].imag)]
-        f = casadi.Function("G", [x], parts)
+        f = casadi.Function("G", [x], self._response_parts(x, self.shapes.index(shape), np.asarray(omega, dtype=float)))
         def evaluate(value: NDArray[np.float64]) -> NDArray[np.complex128]:
             nr, ni, dr, di = (np.asarray(v).reshape(-1) for v in f(value))
             return (nr + 1j * ni) / (dr + 1j * di)
@@ -745,10 +757,7 @@ def optimize_gains(topology: Topology, setup: TrafficSetup | None = None, *, sta
 
 def _statuses(trials: Sequence[tuple[float, str, bool]]) -> str:
     """``"Solve_Succeeded x3, Maximum_Iterations_Exceeded x1"``."""
-    counts: dict[str, int] = {}
-    for _, status, _ in trials:
-        counts[status] = counts.get(status, 0) + 1
-    return ", ".join(f"{status} x{n}" for status, n in counts.items())
+    return ", ".join(f"{status} x{n}" for status, n in Counter(status for _, status, _ in trials).items())
 
 
 class _Verifier:
