@@ -212,8 +212,6 @@ class DelayedStateSpace(SisoResponse):
         >>> G.pade(8).A.shape
         (10, 10)
         """
-        from .transfer import StateSpaceResponse
-
         order = integer("order", order, low=1, high=12, why="higher degrees gain nothing in double precision")
         n = self.n_states
         extra = []
@@ -293,8 +291,6 @@ def _split_rows(A: NDArray[np.float64], H: NDArray[np.float64], law_delay: float
             (law_delay, np.where(mask, A, 0.0), np.where(mask, H, 0.0))]
 
 
-
-
 def delayed_subsystem_model(setup: TrafficSetup, key: SubsystemKey, *, members: Sequence[Linearization] | None = None,
                             gain: NDArray[np.float64] | None = None) -> StateSpaceResponse | DelayedStateSpace:
     """The closed loop of one sub-system kind with the setup's delays (module docs).
@@ -341,7 +337,9 @@ def delayed_subsystem_model(setup: TrafficSetup, key: SubsystemKey, *, members: 
         if members is None and gain is None and not delays.any:
             return setup.closed_loop(key)
         plant = setup.plant(key) if members is None else assemble(key, setup.hdv_linearization, members)
-        K = setup.gain(setup.plant(key)) if gain is None else np.asarray(gain, dtype=float).reshape(1, -1)
+        if gain is None:  # the design on the nominal plant
+            gain = setup.gain(plant if members is None else setup.plant(key))
+        K = np.asarray(gain, dtype=float).reshape(1, -1)
         if not delays.any:
             return StateSpaceResponse(A=plant.closed_loop_matrix(K), H=plant.H, C=plant.C)
         return delayed_closed_loop(plant, K, delays)
