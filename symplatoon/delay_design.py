@@ -43,6 +43,7 @@ from numpy.typing import NDArray
 from scipy.linalg.lapack import dtrsyl as _trsyl
 
 from ._validation import integer, real
+from .delays import _own_states
 from .design import LQRDesign
 from .errors import AnalysisError, ParameterError
 from .platoon import PlatoonPlant
@@ -146,8 +147,7 @@ class AugmentedPlatoon:
                 into_x = np.zeros((n_x, order))
                 into_x[r] = c[0]
                 blocks.append((a, b @ row.reshape(1, -1), into_x))
-        own = np.zeros(n_x, dtype=bool)
-        own[2 * plant.platoon.cav_index:2 * plant.platoon.cav_index + 2] = True
+        own = _own_states(plant.platoon)
         channels: dict[float, NDArray[np.bool_]] = {}
         for delay, mask in ((delays.actuation, own), (delays.cav, ~own)):
             channels[delay] = channels.get(delay, np.zeros(n_x, dtype=bool)) | mask
