@@ -298,6 +298,11 @@ def _numba_importable() -> bool:
     return True
 
 
+def _flat_state(s: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Gaps ``(B, N)`` and velocities ``(B, N + 1)`` as one vector, laid out as :attr:`_Block.state`."""
+    return np.concatenate([s.reshape(-1), v.reshape(-1)])
+
+
 class _Block:
     """The mutable working state of one block (private to :meth:`Simulator.run`)."""
 
@@ -439,8 +444,9 @@ class Simulator:
         low, high = self.config.acceleration_bounds
         if block.history is None:
             hdv_in = cav_in = (s, ds, v)
-            state = block.state if v is block.v else np.concatenate([s.reshape(-1), v.reshape(-1)])
-            platoon_values = state[layout.platoon_cols] if layout.n_platoons else None
+            platoon_values = None
+            if layout.n_platoons:  # the gathered states of the feedback (the block's own buffer at the step)
+                platoon_values = (block.state if v is block.v else _flat_state(s, v))[layout.platoon_cols]
         else:
             hdv_in, cav_in, platoon_values = self._delayed_inputs(block, s, v, stage)
         hdv = block.hdv_law(hdv_in[0], hdv_in[1], hdv_in[2][:, 1:])
@@ -480,9 +486,9 @@ class Simulator:
         platoon_values = None
         if layout.n_platoons:
             cols, own = layout.platoon_cols, layout.platoon_own
-            platoon_values = np.concatenate([x.reshape(-1) for x in delayed("cav")])[cols]
+            platoon_values = _flat_state(*delayed("cav"))[cols]
             if taps["actuation"] != taps["cav"]:
-                platoon_values[own] = np.concatenate([x.reshape(-1) for x in delayed("actuation")])[cols[own]]
+                platoon_values[own] = _flat_state(*delayed("actuation"))[cols[own]]
         return with_ds("hdv"), with_ds("cav") if layout.cacc_gap.size else None, platoon_values
 
     def _euler_step(self, block: _Block, head_next: float, accel: NDArray[np.float64],
@@ -601,8 +607,7 @@ class Simulator:
         rows = np.arange(len(decompositions))
         layout = self._layout(decompositions, rows, drivers)
         n = layout.n_vehicles
-        theta = np.zeros((rows.size, 1)) if drivers is None else \
-            np.ascontiguousarray(drivers.values.reshape(rows.size, len(drivers.names) * n))
+        theta = None if drivers is None else drivers.values.reshape(rows.size, len(drivers.names) * n)
         delays = None
         if self._taps is not None:
             taps = [self._taps[0][name] for name in ("hdv", "cav", "actuation")]
@@ -691,7 +696,7 @@ class Simulator:
         kept = [d for d, flag in zip(block.decompositions, keep) if flag]
         new = self._block(block.rows[keep], kept, block.drivers)
         new.y[:] = block.y[keep]
-        new.state[:] = np.concatenate([block.s[keep].ravel(), block.v[keep].ravel()])
+        new.state[:] = _flat_state(block.s[keep], block.v[keep])
         new.ds[:] = block.ds[keep]
         new.history = None if block.history is None else block.history.subset(keep)
         block.acc.subset(keep)
