@@ -211,11 +211,12 @@ class SweepSpec:
             values = getattr(self, name)
             object.__setattr__(self, name, {str(k): real(f"{model} parameter {k}", v) for k, v in values.items()})
         from .setup import Delays
+        from .simulation import SimulationConfig
         from .simulation._history import delay_taps
 
         delays = Delays(self.hdv_delay, self.cav_delay, self.actuation_delay)
-        if self.delay_sampling not in ("interpolate", "exact"):
-            raise ParameterError(f"delay_sampling must be 'interpolate' or 'exact'; got {self.delay_sampling!r}")
+        SimulationConfig(duration=self.duration, dt=self.dt, integrator=self.integrator,  # type: ignore[arg-type]
+                         delay_sampling=self.delay_sampling)  # type: ignore[arg-type]
         delay_taps(delays, self.dt, self.integrator, self.delay_sampling)  # what the runs would refuse, refused now
         for name, value in zip(_DELAY_SETTINGS, delays.to_dict().values()):
             object.__setattr__(self, name, value)
@@ -514,9 +515,8 @@ def run_sweep(spec: SweepSpec, path: Path, *, executor: Executor | None = None, 
     """Run every run of ``spec`` whose row is not yet in ``path``; returns counts of done / skipped runs.
 
     Every row already in ``path`` must be a run of ``spec``: the same ``n_vehicles``,
-    ``duration``, ``dt``, ``integrator``, ``hdv``, ``hdv_params``, ``cav_params``, ``v_eq`` and
-    delays, and
-    a topology, penetration and seed of its grid (so a grid may grow on resume, not shrink);
+    ``duration``, ``dt``, ``integrator``, ``hdv``, ``hdv_params``, ``cav_params``, ``v_eq``, delays,
+    ``hdv_spread`` and ``hdv_values``, and a topology, penetration and seed of its grid (so a grid may grow on resume, not shrink);
     otherwise :class:`ParameterError` names the differences and nothing is run or written. Without an
     ``executor`` the runs go to a local process pool whose workers exit if this process dies.
 
