@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .errors import AnalysisError
 
 __all__ = ["PlantStability", "crossing_gains", "plant_stability"]
 
@@ -176,7 +177,6 @@ def _curves(response: object, origin: NDArray[np.float64], unit: NDArray[np.floa
             mu: NDArray[np.float64], k: NDArray[np.float64], omega: ArrayLike | None,
             denominators: ArrayLike | None) -> tuple[list[NDArray[np.float64]], int]:
     """The crossing curve (split where undefined) and the ``w = 0`` line, as polylines in gain coordinates."""
-    from .errors import AnalysisError
 
     def gains(w: NDArray[np.float64]) -> NDArray[np.float64]:
         d = response.coefficients(w)[3:]  # type: ignore[attr-defined]
@@ -186,15 +186,16 @@ def _curves(response: object, origin: NDArray[np.float64], unit: NDArray[np.floa
     top = sum(np.linalg.norm(A, 2) for _, A, _ in terms) + np.max(np.abs(mu)) + np.max(np.abs(k))
     parts = [np.logspace(-7.0, -3.0, 401)]
     if omega is not None:
-        given = np.asarray(omega, dtype=float).ravel()
+        known_w = np.asarray(omega, dtype=float).ravel()
         d = np.asarray(denominators, dtype=complex).reshape(2, -1)
-        known = {"w": given, "z": crossing_gains(d[0], d[1])}
+        known_z = crossing_gains(d[0], d[1])
     else:
-        known = {"w": np.logspace(-3.0, 2.0, 5001), "z": None}
-    parts.append(np.logspace(np.log10(max(known["w"].max(), 1e-3)), np.log10(max(top, 1e-3) * 1.01), 2001))
-    extra = np.setdiff1d(np.concatenate(parts), known["w"])
-    w = np.concatenate([known["w"], extra])
-    z = np.concatenate([gains(known["w"]) if known["z"] is None else known["z"], gains(extra)])
+        known_w = np.logspace(-3.0, 2.0, 5001)
+        known_z = gains(known_w)
+    parts.append(np.logspace(np.log10(max(known_w.max(), 1e-3)), np.log10(max(top, 1e-3) * 1.01), 2001))
+    extra = np.setdiff1d(np.concatenate(parts), known_w)
+    w = np.concatenate([known_w, extra])
+    z = np.concatenate([known_z, gains(extra)])
     order = np.argsort(w)
     w, z = w[order], z[order]
     lines = []
