@@ -141,7 +141,6 @@ def _segment_models(decomposition: Decomposition, setup: TrafficSetup,
     return list(segment_models(decomposition, setup, hdv_parameters).values())  # delayed when the setup has delays
 
 
-
 def _delayed(history: NDArray[np.float64], k: int, m: int, f: float) -> NDArray[np.float64]:
     """``(1 - f) x_{k-m} + f x_{k-m-1}`` of a history indexed from sample 0 (zero before it)."""
     def sample(j: int) -> NDArray[np.float64]:
