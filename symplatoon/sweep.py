@@ -205,18 +205,17 @@ class SweepSpec:
         object.__setattr__(self, "dt", real("dt", self.dt, low=0.0, low_open=True))
         object.__setattr__(self, "duration", real("duration", self.duration, low=self.dt))
         object.__setattr__(self, "v_eq", real("v_eq", self.v_eq, low=0.0, low_open=True))
-        if self.integrator not in ("euler", "rk4"):
-            raise ParameterError(f"integrator must be 'euler' or 'rk4'; got {self.integrator!r}")
-        for name, model in (("hdv_params", "hdv"), ("cav_params", "cav")):
-            values = getattr(self, name)
-            object.__setattr__(self, name, {str(k): real(f"{model} parameter {k}", v) for k, v in values.items()})
         from .setup import Delays
         from .simulation import SimulationConfig
         from .simulation._history import delay_taps
 
-        delays = Delays(self.hdv_delay, self.cav_delay, self.actuation_delay)
+        # integrator and delay_sampling, checked by their owner
         SimulationConfig(duration=self.duration, dt=self.dt, integrator=self.integrator,  # type: ignore[arg-type]
                          delay_sampling=self.delay_sampling)  # type: ignore[arg-type]
+        for name, model in (("hdv_params", "hdv"), ("cav_params", "cav")):
+            values = getattr(self, name)
+            object.__setattr__(self, name, {str(k): real(f"{model} parameter {k}", v) for k, v in values.items()})
+        delays = Delays(self.hdv_delay, self.cav_delay, self.actuation_delay)
         delay_taps(delays, self.dt, self.integrator, self.delay_sampling)  # what the runs would refuse, refused now
         for name, value in zip(_DELAY_SETTINGS, delays.to_dict().values()):
             object.__setattr__(self, name, value)
