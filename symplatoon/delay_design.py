@@ -43,54 +43,18 @@ from numpy.typing import NDArray
 from scipy.linalg.lapack import dtrsyl as _trsyl
 
 from ._validation import integer, real
-from .delays import _own_states
+from .delays import _own_states, pade_realisation
 from .design import LQRDesign
 from .errors import AnalysisError, ParameterError
 from .platoon import PlatoonPlant
 from .setup import Delays
 
-__all__ = ["DelayAwareLQRDesign", "AugmentedPlatoon", "pade_realization"]
+__all__ = ["DelayAwareLQRDesign", "AugmentedPlatoon"]
 
 #: Largest Pade order accepted (higher orders add states and nothing visible at these delays).
 MAX_ORDER = 8
 #: BFGS iterations without halving the gradient norm after which the minimum counts as reached.
 _STALL = 50
-
-
-def pade_realization(delay: float, order: int) -> tuple[NDArray[np.float64], NDArray[np.float64],
-                                                         NDArray[np.float64], float]:
-    """``(a, b, c, d)`` of the diagonal ``[n/n]`` Pade approximant of ``e^{-s delay}``.
-
-    ``F(z) = sum_k (-1)^k c_k z^k / sum_k c_k z^k``, ``c_k = (2n-k)! n! / ((2n)! k! (n-k)!)``,
-    realised in controllable canonical form in the normalised variable ``z = s delay`` and
-    scaled (``a / delay``, ``b / delay``), so the matrices stay well conditioned for any delay.
-
-    Examples
-    --------
-    >>> a, b, c, d = pade_realization(0.5, 1)           # (1 - s/4) / (1 + s/4) = -1 + 8 / (s + 4)
-    >>> a.tolist(), b.tolist(), c.tolist(), d
-    ([[-4.0]], [[2.0]], [[4.0]], -1.0)
-    >>> s = 0.3j
-    >>> a, b, c, d = pade_realization(0.5, 4)
-    >>> bool(abs((c @ np.linalg.solve(s * np.eye(4) - a, b))[0, 0] + d - np.exp(-0.5 * s)) < 1e-9)
-    True
-    """
-    delay = real("delay", delay, low=0.0, low_open=True)
-    order = integer("order", order, low=1, high=MAX_ORDER)
-    coefficients = np.array([math.factorial(2 * order - k) * math.factorial(order)
-                             / (math.factorial(2 * order) * math.factorial(k) * math.factorial(order - k))
-                             for k in range(order + 1)])  # c_0 .. c_n, ascending powers of z
-    den = coefficients / coefficients[-1]  # monic
-    num = coefficients * (-1.0) ** np.arange(order + 1) / coefficients[-1]
-    d = float(num[-1])
-    residual = num[:-1] - d * den[:-1]  # strictly proper numerator, ascending
-    a = np.zeros((order, order))
-    a[:-1, 1:] = np.eye(order - 1)
-    a[-1, :] = -den[:-1]
-    b = np.zeros((order, 1))
-    b[-1, 0] = 1.0
-    c = residual.reshape(1, -1)
-    return a / delay, b / delay, c, d
 
 
 @dataclass(frozen=True, eq=False)
@@ -140,7 +104,7 @@ class AugmentedPlatoon:
         blocks: list[tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = []
         A_x = plant.A.copy()
         if delays.hdv and law_rows:
-            a, b, c, d = pade_realization(delays.hdv, order)
+            a, b, c, d = pade_realisation(delays.hdv, order)
             for r in law_rows:  # dx_r/dt = P_tau(A[r] x): output c xi + d A[r] x, input A[r] x
                 row = plant.A[r].copy()
                 A_x[r] = d * row
@@ -165,7 +129,7 @@ class AugmentedPlatoon:
         for delay, mask in channels.items():
             g = np.zeros((size, 1))
             if delay:
-                a, b, c, d = pade_realization(delay, order)
+                a, b, c, d = pade_realisation(delay, order)
                 A_open[start:start + order, start:start + order] = a
                 A_open[:n_x, start:start + order] = plant.B @ c
                 g[:n_x] = d * plant.B

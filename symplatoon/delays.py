@@ -41,7 +41,7 @@ from .setup import Delays, TrafficSetup
 from .topology import Platoon, SubsystemKey
 from .transfer import SisoResponse, StateSpaceResponse, _check_omega
 
-__all__ = ["Delays", "DelayedStateSpace", "delayed_closed_loop", "delayed_subsystem_model", "feedback_delay"]
+__all__ = ["Delays", "DelayedStateSpace", "delayed_closed_loop", "delayed_subsystem_model", "feedback_delay", "pade_realisation"]
 
 #: Frequencies per batched solve.
 _CHUNK = 2048
@@ -218,7 +218,7 @@ class DelayedStateSpace(SisoResponse):
         A0 = np.zeros((n, n))
         H0 = np.zeros((n, 1))
         for delay, A, H in self.terms:
-            a, b, c, d = _pade_realisation(delay, order)
+            a, b, c, d = pade_realisation(delay, order)
             A0 = A0 + d * A
             H0 = H0 + d * H
             rows = np.flatnonzero(np.any(A != 0.0, axis=1) | (H[:, 0] != 0.0))
@@ -346,7 +346,7 @@ def delayed_subsystem_model(setup: TrafficSetup, key: SubsystemKey, *, members: 
     raise ParameterError(f"sub-system must be 'hdv', 'cav' or a Platoon; got {key!r}")
 
 
-def _pade_realisation(delay: float, order: int) -> tuple[NDArray[np.float64], ...]:
+def pade_realisation(delay: float, order: int) -> tuple[NDArray[np.float64], ...]:
     """``(a, b, c, d)`` with ``c (sI - a)^-1 b + d`` the ``(order, order)`` Pade approximant of ``e^{-s delay}``.
 
     The diagonal approximant is all-pass, ``den(-s) / den(s)`` (:func:`control.pade` gives
@@ -355,6 +355,15 @@ def _pade_realisation(delay: float, order: int) -> tuple[NDArray[np.float64], ..
     their cascade, which stays well conditioned where the companion form of ``den`` (its
     coefficients span ``(order / delay)^order``) loses every digit. Empty ``a`` and ``d = 1``
     for a zero delay.
+
+    Examples
+    --------
+    >>> a, b, c, d = pade_realisation(0.5, 1)           # (1 - s/4) / (1 + s/4) = -1 + 8 / (s + 4)
+    >>> a.tolist(), b.tolist(), c.tolist(), d
+    ([[-4.0]], [[1.0]], [[8.0]], -1.0)
+    >>> a, b, c, d = pade_realisation(0.5, 4)
+    >>> bool(abs((c @ np.linalg.solve(0.3j * np.eye(4) - a, b))[0, 0] + d - np.exp(-0.15j)) < 1e-9)
+    True
     """
     import control
 

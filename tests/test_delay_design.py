@@ -12,7 +12,8 @@ import scipy.linalg
 from symplatoon import Topology, TrafficSetup
 from symplatoon.cli import main
 from symplatoon.comparison import compare_designs, default_designs
-from symplatoon.delay_design import AugmentedPlatoon, DelayAwareLQRDesign, _minimise, pade_realization
+from symplatoon.delay_design import AugmentedPlatoon, DelayAwareLQRDesign, _minimise
+from symplatoon.delays import pade_realisation
 from symplatoon.delays import delayed_subsystem_model
 from symplatoon.design import LQRDesign
 from symplatoon.errors import AnalysisError, ParameterError
@@ -26,11 +27,11 @@ def _tf(a, b, c, d, s):
 
 
 @pytest.mark.parametrize("delay, order", [(0.1, 1), (0.6, 3), (1.0, 5), (0.35, 8)])
-def test_pade_realization_matches_python_control(delay, order):
+def test_pade_realisation_matches_python_control(delay, order):
     import control
 
     num, den = control.pade(delay, order)
-    a, b, c, d = pade_realization(delay, order)
+    a, b, c, d = pade_realisation(delay, order)
     for w in (0.01, 0.4, 3.0, 40.0):
         s = 1j * w
         assert _tf(a, b, c, d, s) == pytest.approx(np.polyval(num, s) / np.polyval(den, s), rel=1e-10, abs=1e-12)
@@ -78,7 +79,7 @@ def test_augmented_loop_and_cost_agree_with_python_control(delays):
     loop = AugmentedPlatoon.of(plant, delays, order=3)
     # with sigma = actuation one filter carries both channels: python-control's second copy only adds its poles
     merged = delays.cav == delays.actuation and delays.cav > 0
-    copies = np.linalg.eigvals(pade_realization(delays.cav, 3)[0]) if merged else []
+    copies = np.linalg.eigvals(pade_realisation(delays.cav, 3)[0]) if merged else []
     for K in (LQRDesign()(plant), DelayAwareLQRDesign(delays)(plant)):
         ours = np.linalg.eigvals(loop.closed_loop(K))
         theirs = list(np.linalg.eigvals(_pythoncontrol_loop(plant, delays, 3, K)))
