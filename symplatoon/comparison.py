@@ -71,12 +71,10 @@ def default_designs(neighbours: int = 1, delays: Delays | None = None) -> dict[s
     """
     import importlib
 
-    from .setup import Delays
+    from .setup import as_delays
 
     k = integer("neighbours", neighbours, low=0)
-    delays = Delays() if delays is None else delays
-    if not isinstance(delays, Delays):
-        raise ParameterError(f"delays must be a Delays (e.g. Delays(hdv=0.6)); got {type(delays).__name__}")
+    delays = as_delays(delays, none_is_zero=True)
     designs = {}
     for name, path, options in DESIGNS:
         module, _, class_name = path.rpartition(".")

@@ -47,7 +47,7 @@ from .delays import _own_states, pade_realisation
 from .design import LQRDesign
 from .errors import AnalysisError, ParameterError
 from .platoon import PlatoonPlant
-from .setup import Delays
+from .setup import Delays, as_delays
 
 __all__ = ["DelayAwareLQRDesign", "AugmentedPlatoon"]
 
@@ -261,8 +261,7 @@ class DelayAwareLQRDesign:
     name: str = "delay-LQR"
 
     def __post_init__(self) -> None:
-        if not isinstance(self.delays, Delays):
-            raise ParameterError(f"delays must be a Delays (e.g. Delays(hdv=0.6)); got {type(self.delays).__name__}")
+        as_delays(self.delays)
         if not isinstance(self.weights, LQRDesign):
             raise ParameterError(f"weights must be an LQRDesign; got {type(self.weights).__name__}")
         object.__setattr__(self, "order", integer("order", self.order, low=1, high=MAX_ORDER))

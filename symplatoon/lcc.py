@@ -48,7 +48,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._validation import integer, real
 from .errors import AnalysisError, ParameterError
 from .platoon import PlatoonPlant
-from .setup import Delays
+from .setup import Delays, as_delays
 from .topology import Platoon
 from .transfer import SisoResponse, StateSpaceResponse
 
@@ -415,11 +415,7 @@ def analyse_lcc(platoon: Platoon | PlatoonPlant, linearization: Any = None, desi
 
 
 def _delays(delays: Any) -> Delays:
-    if delays is None:
-        return Delays()
-    if not isinstance(delays, Delays):
-        raise ParameterError(f"delays must be a Delays (e.g. Delays(hdv=0.6)); got {type(delays).__name__}")
-    return delays
+    return as_delays(delays, none_is_zero=True)
 
 
 def _low_frequency(loop: SisoResponse) -> float:

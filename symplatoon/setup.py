@@ -31,7 +31,7 @@ from .topology import Platoon, Topology
 if TYPE_CHECKING:  # pragma: no cover
     from .transfer import StateSpaceResponse
 
-__all__ = ["Delays", "TrafficSetup"]
+__all__ = ["Delays", "TrafficSetup", "as_delays"]
 
 
 @dataclass(frozen=True)
@@ -74,6 +74,25 @@ class Delays:
     def to_dict(self) -> dict[str, float]:
         """``{"hdv": tau, "cav": sigma, "actuation": ...}``."""
         return {"hdv": self.hdv, "cav": self.cav, "actuation": self.actuation}
+
+
+def as_delays(value: object, *, none_is_zero: bool = False) -> Delays:
+    """``value`` checked to be a :class:`Delays` (``None`` is no delay when ``none_is_zero``).
+
+    Examples
+    --------
+    >>> as_delays(None, none_is_zero=True), as_delays(Delays(hdv=0.6)).hdv
+    (Delays(hdv=0.0, cav=0.0, actuation=0.0), 0.6)
+    >>> as_delays(0.6)
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: delays must be a Delays (e.g. Delays(hdv=0.6)); got float
+    """
+    if value is None and none_is_zero:
+        return Delays()
+    if not isinstance(value, Delays):
+        raise ParameterError(f"delays must be a Delays (e.g. Delays(hdv=0.6)); got {type(value).__name__}")
+    return value
 
 
 def _default_hdv() -> CarFollowingModel:
@@ -136,8 +155,7 @@ class TrafficSetup:
         for name in ("hdv", "cav"):
             if not isinstance(getattr(self, name), CarFollowingModel):
                 raise ParameterError(f"{name} must be a CarFollowingModel; got {type(getattr(self, name)).__name__}")
-        if not isinstance(self.delays, Delays):
-            raise ParameterError(f"delays must be a Delays (e.g. Delays(hdv=0.6)); got {type(self.delays).__name__}")
+        as_delays(self.delays)
         if not callable(self.design):
             raise ParameterError(f"design must be callable plant -> K; got {self.design!r}")
         object.__setattr__(self, "v_eq", real("v_eq", self.v_eq, low=0.0, low_open=True))
