@@ -34,13 +34,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._validation import integer, real
 from .errors import EquilibriumError, ParameterError
-from .models.base import DS, S, V, CarFollowingModel, Linearization
+from .models.base import DS, EQUILIBRIUM_GRID, S, V, CarFollowingModel, Linearization
 
 __all__ = ["Fixed", "Uniform", "Normal", "Distribution", "DriverPopulation", "VectorLinearizer",
            "DriverLinearizations", "GAINS"]
 
-#: Grid points of the sign-change search for each driver's equilibrium (as the scalar model uses).
-_GRID = 4001
 #: Bisection steps polishing each bracketed equilibrium (the bracket shrinks to rounding).
 _BISECTIONS = 80
 #: How the platoon gains meet the drivers (:class:`DriverPopulation` ``gains``).
@@ -395,7 +393,7 @@ class VectorLinearizer:
         pending = np.arange(count)
         while pending.size:
             lo, hi = low[pending], upper[pending]
-            grid = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, _GRID)[None, 1:-1]
+            grid = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, EQUILIBRIUM_GRID)[None, 1:-1]
             args = [t[pending, None] for t in theta]
             with np.errstate(all="ignore"):
                 values = np.broadcast_to(np.asarray(f(grid, 0.0, v, *args), dtype=float), grid.shape)

@@ -50,6 +50,8 @@ _NON_FINITE = (sp.nan, sp.zoo, sp.oo, -sp.oo)
 _UNEVALUATED = (sp.Derivative, sp.Integral, sp.Sum, sp.Product, sp.Limit, sp.Subs)
 #: Roots listed in a message before the rest are only counted.
 _ROOTS_SHOWN = 5
+#: Points of the spacing grid on which equilibria are searched (sign changes of ``f(s, 0, v*)``).
+EQUILIBRIUM_GRID = 4001
 
 
 class _SolveTimeout(BaseException):
@@ -662,7 +664,7 @@ class CarFollowingModel:
 
     def _check_not_flat(self, v: float, low: float, high: float) -> None:
         """Raise if ``f(s, 0, v)`` is zero (to :data:`_RESIDUAL`) at every gap of the grid."""
-        grid = np.linspace(low, high, 4001)[1:-1]
+        grid = np.linspace(low, high, EQUILIBRIUM_GRID)[1:-1]
         with np.errstate(all="ignore"):
             f = np.asarray(self.acceleration_function()(grid, 0.0, v))
         finite = f[np.isfinite(f)]
@@ -676,7 +678,7 @@ class CarFollowingModel:
         """Sign changes of ``f(s, 0, v)`` on a fine grid of the open interval, polished by Brent."""
         from scipy.optimize import brentq
 
-        grid = np.linspace(low, high, 4001)[1:-1]
+        grid = np.linspace(low, high, EQUILIBRIUM_GRID)[1:-1]
         with np.errstate(all="ignore"):
             f = np.asarray(self.acceleration_function()(grid, 0.0, v))
         finite = np.isfinite(f)
