@@ -182,6 +182,10 @@ def test_hdv_string_stability_closed_form(a1, a2, a3):
         assert magnitude.max() > 1.0
 
 
+# The alarm may fire inside a gc callback (hypothesis installs one), where Python reports the
+# exception as "unraisable" and drops it; the handler re-fires every 0.1 s for exactly that case,
+# so the report is expected noise, not a failure.
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 def test_sympy_solve_is_time_bounded(monkeypatch):
     """An FVD law on which sympy.solve runs for minutes falls back to the numeric root in time."""
     import time
