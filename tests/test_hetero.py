@@ -192,3 +192,14 @@ def test_cli_bad_driver_input_is_one_line_exit_2(capsys, option, message):
     code, out, err = _cli(capsys, "critical", "--topology", "MSL", "--mps", "2", *option)
     assert code == 2 and out == ""
     assert err.count("\n") == 1 and err.startswith("symplatoon: error: ") and message in err
+
+
+def test_cli_bad_robust_percent_is_refused_before_any_analysis(capsys, monkeypatch):
+    import symplatoon.stability
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the analysis started before --robust was checked")
+
+    monkeypatch.setattr(symplatoon.stability, "StringStabilityAnalysis", no_work)
+    code, out, err = _cli(capsys, "critical", "--topology", "MSL", "--mps", "2", "--robust", "150")
+    assert code == 2 and out == "" and "--robust must be < 100" in err

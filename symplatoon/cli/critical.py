@@ -33,7 +33,9 @@ def run(args: argparse.Namespace) -> int:
 
     topology = topology_from_args(args)
     setup = setup_from_args(args, n_vehicles=args.n_vehicles)
-    if args.robust is not None and setup.drivers is not None:
+    percent = None if args.robust is None else real("--robust", args.robust, low=0.0, low_open=True,
+                                                    high=100.0, high_open=True)  # checked before any work
+    if percent is not None and setup.drivers is not None:
         raise ParameterError("--robust judges a box around the nominal drivers; it cannot be combined with "
                              "--hdv-spread/--hdv-values")
     if topology.size > QUIET_MPS:
@@ -45,12 +47,10 @@ def run(args: argparse.Namespace) -> int:
     result = analysis.critical_penetration()
     low, high = analysis.critical_band() if analysis.spectra.sampled else (result.critical, result.critical)
     robust = None
-    if args.robust is not None:
+    if percent is not None:
         from ..robust import RobustAnalysis
 
-        robust = RobustAnalysis(topology, setup, percent=real("--robust", args.robust, low=0.0, low_open=True,
-                                                               high=100.0, high_open=True),
-                                parameters=args.robust_param).critical_penetration()
+        robust = RobustAnalysis(topology, setup, percent=percent, parameters=args.robust_param).critical_penetration()
     lin = setup.hdv_linearization
     if args.json:
         payload = result.to_dict()
