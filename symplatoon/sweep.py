@@ -1,16 +1,17 @@
 """Resumable parameter sweeps of the simulator over any ``concurrent.futures.Executor``.
 
-A sweep is the product topology x penetration x seed (a topology is a
+A sweep is the product topology x penetration x HDV delay x CAV delay x seed (a topology is a
 :class:`~symplatoon.topology.Topology`: MPF or MSL at some M, CACC, or any LCC). Runs are
-grouped in small tasks (same topology and penetration) that an executor runs anywhere: a
+grouped in small tasks (same topology, penetration and delays) that an executor runs anywhere: a
 local process pool by default, or a dask.distributed cluster (``Client(address).get_executor()``).
 Every finished run becomes one CSV row, appended in one write as soon as its task returns,
 so an interrupted sweep loses no finished row; the same call resumes by skipping the runs
 whose row is already in the file (a torn last line is dropped and the file rewritten
 atomically). A file holding runs of another sweep (other settings, or grid points outside
 this sweep's grid) is refused before anything is run, so one file never mixes two
-configurations; so is a file of the older format, with a ``strategy`` column. The workers of
-the local process pool exit when the sweep process dies.
+configurations; so is a file of the older format, with a ``strategy`` column. A drawn HDV
+driver without an equilibrium is refused before the file is made. The workers of the local
+process pool exit when the sweep process dies.
 """
 
 from __future__ import annotations
@@ -41,6 +42,8 @@ SETTINGS = ("n_vehicles", "duration", "dt", "integrator", "hdv", "hdv_params", "
             "cav_delay", "actuation_delay", "hdv_spread", "hdv_values")
 #: The delay settings, absent from the tables of older versions.
 _DELAY_SETTINGS = ("hdv_delay", "cav_delay", "actuation_delay")
+#: The delay columns that are grid axes (:attr:`SweepSpec.hdv_delays`, :attr:`SweepSpec.cav_delays`).
+_DELAY_AXES = ("hdv_delay", "cav_delay")
 #: The per-driver HDV parameters (JSON: name -> [low, high], name -> [v1, ...]), absent from older tables.
 _DRIVER_SETTINGS = ("hdv_spread", "hdv_values")
 #: Columns of the sweep CSV, inputs first: the topology, the grid point, the settings, then the results.
@@ -52,7 +55,7 @@ _KEY = COLUMNS[:len(TOPOLOGY_COLUMNS) + 2 + len(SETTINGS)]
 
 @dataclass(frozen=True)
 class RunTask:
-    """A group of runs sharing every input but the seed (picklable: plain values only).
+    """A group of runs sharing every input but the seed (picklable: plain values only; one value per delay).
 
     Built by :meth:`SweepSpec.tasks` and executed by :func:`run_tasks`.
 
@@ -156,10 +159,11 @@ class SweepSpec:
 
     ``topologies`` are :class:`~symplatoon.topology.Topology` values (or ``"CACC"``, the one
     name that needs no size); ``hdv_params`` and ``cav_params`` override parameters of the
-    HDV model and of the independent CAVs' CACC law; ``hdv_delay``, ``cav_delay`` and
-    ``actuation_delay`` are the setup's :class:`~symplatoon.setup.Delays` (settings columns of
-    the CSV) and ``delay_sampling`` the simulator's (it changes no number, only what is refused,
-    so it is no column). ``hdv_spread`` (name -> ``(low, high)``, uniform) and ``hdv_values``
+    HDV model and of the independent CAVs' CACC law; ``hdv_delays`` and ``cav_delays`` (seconds,
+    each value once) are grid axes like ``penetrations`` (CSV columns ``hdv_delay`` and
+    ``cav_delay``) and ``actuation_delay`` a setting: together the setup's
+    :class:`~symplatoon.setup.Delays`; ``delay_sampling`` is the simulator's (it changes no number,
+    only what is refused, so it is no column). ``hdv_spread`` (name -> ``(low, high)``, uniform) and ``hdv_values``
     (name -> per-vehicle list, cycled) give every HDV its own parameters, drawn per run with
     the run's seed (:func:`~symplatoon.simulation.drivers.draw_hdv_parameters`); they are
     settings columns too (JSON, canonical), so a resumed file must have the same.
@@ -170,6 +174,9 @@ class SweepSpec:
     ...                  penetrations=(0.1, 0.2), seeds=(0, 1, 2))
     >>> spec.n_runs, len(spec.tasks(chunk=2))
     (18, 12)
+    >>> spec = SweepSpec(topologies=(Topology.msl(4),), penetrations=(0.2,), hdv_delays=(0.0, 0.3, 0.6))
+    >>> spec.n_runs, [task.hdv_delay for task in spec.tasks()]  # the reaction time as a grid axis
+    (3, [0.0, 0.3, 0.6])
     >>> len(SweepSpec().topologies), SweepSpec().topologies[0].label  # CACC once, MPF and MSL at M = 4, 6, 8
     (7, 'CACC')
     """
@@ -185,8 +192,8 @@ class SweepSpec:
     hdv_params: dict[str, float] = field(default_factory=dict)
     cav_params: dict[str, float] = field(default_factory=dict)
     v_eq: float = 15.0
-    hdv_delay: float = 0.0
-    cav_delay: float = 0.0
+    hdv_delays: tuple[float, ...] = (0.0,)
+    cav_delays: tuple[float, ...] = (0.0,)
     actuation_delay: float = 0.0
     delay_sampling: str = "interpolate"
     hdv_spread: dict[str, tuple[float, float]] = field(default_factory=dict)
@@ -215,10 +222,17 @@ class SweepSpec:
         for name, model in (("hdv_params", "hdv"), ("cav_params", "cav")):
             values = getattr(self, name)
             object.__setattr__(self, name, {str(k): real(f"{model} parameter {k}", v) for k, v in values.items()})
-        delays = Delays(self.hdv_delay, self.cav_delay, self.actuation_delay)
-        delay_taps(delays, self.dt, self.integrator, self.delay_sampling)  # what the runs would refuse, refused now
-        for name, value in zip(_DELAY_SETTINGS, delays.to_dict().values()):
-            object.__setattr__(self, name, value)
+        for name in ("hdv_delays", "cav_delays"):
+            values = getattr(self, name)
+            if isinstance(values, (str, bytes)) or not isinstance(values, Sequence) or not values:
+                raise ParameterError(f"{name} must be a non-empty sequence of delays in seconds; got {values!r}")
+        object.__setattr__(self, "actuation_delay", Delays(actuation=self.actuation_delay).actuation)
+        object.__setattr__(self, "hdv_delays", tuple(Delays(hdv=d).hdv for d in self.hdv_delays))
+        object.__setattr__(self, "cav_delays", tuple(Delays(cav=d).cav for d in self.cav_delays))
+        for name in ("hdv_delays", "cav_delays"):
+            _distinct(name, getattr(self, name))
+        for hdv, cav in itertools.product(self.hdv_delays, self.cav_delays):  # what the runs would refuse, refused now
+            delay_taps(Delays(hdv, cav, self.actuation_delay), self.dt, self.integrator, self.delay_sampling)
         for name in _DRIVER_SETTINGS:
             table = getattr(self, name)
             if not isinstance(table, Mapping):
@@ -232,19 +246,22 @@ class SweepSpec:
                 "integrator": self.integrator, "hdv": self.hdv,
                 "hdv_params": json.dumps(self.hdv_params, sort_keys=True),
                 "cav_params": json.dumps(self.cav_params, sort_keys=True), "v_eq": _format(self.v_eq),
-                **{name: _format(getattr(self, name)) for name in _DELAY_SETTINGS},
+                "actuation_delay": _format(self.actuation_delay),
                 **{name: _lists(getattr(self, name)) for name in _DRIVER_SETTINGS}}
 
     def _grid(self) -> dict[tuple[str, ...], set[tuple[str, ...]]]:
         """The CSV columns of each grid axis -> its values, formatted as in the CSV."""
         return {TOPOLOGY_COLUMNS: {_topology_key(t.to_dict()) for t in self.topologies},
                 ("penetration",): {(_format(p),) for p in self.penetrations},
+                ("hdv_delay",): {(_format(d),) for d in self.hdv_delays},
+                ("cav_delay",): {(_format(d),) for d in self.cav_delays},
                 ("seed",): {(str(k),) for k in self.seeds}}
 
     @property
     def n_runs(self) -> int:
-        """Runs in the sweep: one per topology, penetration and seed."""
-        return len(self.topologies) * len(self.penetrations) * len(self.seeds)
+        """Runs in the sweep: one per topology, penetration, HDV delay, CAV delay and seed."""
+        return len(self.topologies) * len(self.penetrations) * len(self.hdv_delays) * len(self.cav_delays) * \
+            len(self.seeds)
 
     def tasks(self, chunk: int = 4) -> list[RunTask]:
         """The runs grouped ``chunk`` seeds at a time."""
@@ -254,9 +271,63 @@ class SweepSpec:
         cav_params = tuple(sorted(self.cav_params.items()))
         spread, values = (tuple(sorted(getattr(self, name).items())) for name in _DRIVER_SETTINGS)
         return [RunTask(t.ahead, t.behind, t.cav_law, p, group, self.n_vehicles, self.duration, self.dt,
-                        self.integrator, self.hdv, hdv_params, cav_params, self.v_eq, self.hdv_delay, self.cav_delay,
+                        self.integrator, self.hdv, hdv_params, cav_params, self.v_eq, hdv_delay, cav_delay,
                         self.actuation_delay, self.delay_sampling, spread, values)
-                for t, p, group in itertools.product(self.topologies, self.penetrations, seeds)]
+                for t, p, hdv_delay, cav_delay, group in itertools.product(self.topologies, self.penetrations,
+                                                                           self.hdv_delays, self.cav_delays, seeds)]
+
+    def check_drivers(self) -> None:
+        """Raise what a run would raise when one of its drawn HDV drivers has no equilibrium at ``v_eq``.
+
+        Exact and cheap: every seed's draw of :attr:`hdv_spread` / :attr:`hdv_values` is solved once
+        for all vehicles; only when a driver fails are the seed's placements looked at, since a
+        CAV's entry is ignored (the HDVs of a placement are the same in every topology). The
+        delays change no equilibrium. :func:`run_sweep` calls it before the file is made.
+
+        Raises
+        ------
+        EquilibriumError
+            Naming the seed, the penetration, the vehicle and its parameters.
+
+        Examples
+        --------
+        >>> spec = SweepSpec(topologies=(Topology.msl(4),), penetrations=(0.0, 0.5), seeds=(0, 1), n_vehicles=4,
+        ...                  hdv_values={"v_max": (30.0, 12.0)})
+        >>> spec.check_drivers()  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        symplatoon.errors.EquilibriumError: seed 0, penetration 0.0: hdv_parameters: vehicle 2 of realisation 0 (v_max=12) of model OVM has no equilibrium at v = 15 m/s; ...
+        >>> replace(spec, hdv_values={"v_max": (30.0, 25.0)}).check_drivers()  # every driver has one
+        """
+        population = _population(self.hdv, self.hdv_params, self.hdv_spread, self.hdv_values)
+        if population is None:
+            return
+        import numpy as np
+
+        from .composition import decompose, random_placement
+        from .drivers import VectorLinearizer
+        from .errors import EquilibriumError
+        from .setup import TrafficSetup
+        from .simulation import draw_hdv_parameters
+        from .simulation.drivers import hdv_drivers
+
+        setup = TrafficSetup(hdv=population.model, v_eq=self.v_eq, n_vehicles=self.n_vehicles)
+        linearizer = VectorLinearizer(setup.hdv)
+        draws = {seed: draw_hdv_parameters(population, self.n_vehicles, seed) for seed in self.seeds}
+        everyone = decompose([False] * self.n_vehicles, Topology.cacc())  # all human: one solve of every draw
+        stacked = {name: np.stack([d[name] for d in draws.values()]) for name in draws[self.seeds[0]]}
+        try:
+            hdv_drivers(setup, stacked, [everyone] * len(draws), linearizer)
+            return
+        except EquilibriumError:
+            pass
+        for seed, drivers in draws.items():
+            for p in self.penetrations:
+                placement = decompose(random_placement(self.n_vehicles, p, seed=seed), Topology.cacc())
+                try:
+                    hdv_drivers(setup, drivers, [placement], linearizer)
+                except EquilibriumError as exc:
+                    raise EquilibriumError(f"seed {seed}, penetration {p!r}: {exc}") from None
 
 
 def _topology_key(row: Mapping[str, Any]) -> tuple[str, ...]:
@@ -514,9 +585,10 @@ def run_sweep(spec: SweepSpec, path: Path, *, executor: Executor | None = None, 
     """Run every run of ``spec`` whose row is not yet in ``path``; returns counts of done / skipped runs.
 
     Every row already in ``path`` must be a run of ``spec``: the same ``n_vehicles``,
-    ``duration``, ``dt``, ``integrator``, ``hdv``, ``hdv_params``, ``cav_params``, ``v_eq``, delays,
-    ``hdv_spread`` and ``hdv_values``, and a topology, penetration and seed of its grid (so a grid may grow on resume, not shrink);
-    otherwise :class:`ParameterError` names the differences and nothing is run or written. Without an
+    ``duration``, ``dt``, ``integrator``, ``hdv``, ``hdv_params``, ``cav_params``, ``v_eq``, ``actuation_delay``,
+    ``hdv_spread`` and ``hdv_values``, and a topology, penetration, HDV delay, CAV delay and seed of its grid (so
+    a grid may grow on resume, not shrink); otherwise :class:`ParameterError` names the differences and nothing
+    is run or written; so is a drawn HDV driver without equilibrium (:meth:`SweepSpec.check_drivers`). Without an
     ``executor`` the runs go to a local process pool whose workers exit if this process dies.
 
     Examples
@@ -543,6 +615,7 @@ def run_sweep(spec: SweepSpec, path: Path, *, executor: Executor | None = None, 
     symplatoon.errors.ParameterError: ... (topology MSL (M = 4) in the file is not in this sweep); ...
     """
     path = Path(path)
+    spec.check_drivers()
     done = _prepare(path, spec)
     tasks = []
     for task in spec.tasks(chunk):

@@ -61,15 +61,17 @@ def test_sweep_writes_and_checks_the_delay_columns(tmp_path, capsys):
     assert code == 0 and err == ""
     rows = read_rows(out)
     assert [(r["hdv_delay"], r["cav_delay"], r["actuation_delay"]) for r in rows] == [("0.3", "0.1", "0.0")] * 2
-    code, _, err = run(capsys, *argv, "--hdv-delay", "0.4", "--cav-delay", "0.1")
-    assert code == 2 and "hdv_delay is 0.3 in the file, 0.4 in this sweep" in err
+    code, _, err = run(capsys, *argv, "--hdv-delay", "0.4", "--cav-delay", "0.1")  # a grid axis: may grow, not shrink
+    assert code == 2 and "hdv_delay 0.3 in the file is not in this sweep" in err
+    code, _, err = run(capsys, *argv, "--hdv-delay", "0.3", "--cav-delay", "0.1", "--actuation-delay", "0.1")
+    assert code == 2 and "actuation_delay is 0.0 in the file, 0.1 in this sweep" in err  # a setting
     code, _, err = run(capsys, *argv, "--hdv-delay", "0.35", "--delay-sampling", "exact")
     assert code == 2 and "setup.delays.hdv = 0.35 s" in err and len(read_rows(out)) == 2
 
 
 def test_sweep_rows_with_delays_are_the_simulator_s(tmp_path):
     spec = SweepSpec(topologies=(Topology.mpf(4),), penetrations=(0.3,), seeds=(0,), n_vehicles=10, duration=20.0,
-                     hdv_delay=0.3, cav_delay=0.2, actuation_delay=0.1)
+                     hdv_delays=(0.3,), cav_delays=(0.2,), actuation_delay=0.1)
     with ThreadPoolExecutor(1) as pool:
         run_sweep(spec, tmp_path / "s.csv", executor=pool)
     row = read_rows(tmp_path / "s.csv")[0]
@@ -84,4 +86,4 @@ def test_a_table_without_delay_columns_is_refused(tmp_path):
     with pytest.raises(ParameterError, match="older symplatoon .no hdv_delay, cav_delay, actuation_delay columns"):
         read_rows(old)
     with pytest.raises(ParameterError, match="hdv delay must be >= 0"):
-        SweepSpec(hdv_delay=-1.0)
+        SweepSpec(hdv_delays=(-1.0,))

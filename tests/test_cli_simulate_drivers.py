@@ -57,7 +57,7 @@ def test_bad_drivers_are_one_line_and_status_2(capsys, tmp_path, command, extra,
     code, out, err = run(capsys, *argv)
     assert code == 2 and out == "" and err.startswith("symplatoon: error: ") and err.count("\n") == 1
     assert message in err
-    if command == "sweep" and "hdv_parameters" not in message:
+    if command == "sweep":
         assert not (tmp_path / "s.csv").exists()  # refused before the file is made
 
 

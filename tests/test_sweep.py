@@ -19,6 +19,7 @@ import pytest
 import symplatoon.sweep
 from symplatoon import ParameterError
 from symplatoon.cli import build_parser, main
+from symplatoon.errors import EquilibriumError
 from symplatoon.sweep import COLUMNS, SweepSpec, read_rows, run_sweep
 from symplatoon.topology import TOPOLOGY_COLUMNS, Topology
 
@@ -361,3 +362,63 @@ def test_sweep_help_gives_every_default():
     assert [a.dest for a in with_default if "default" not in a.help] == []
     text = sweep.format_help()
     assert "(default: 4 6 8)" in text and "(default: CACC MPF MSL)" in text and "(default: 20)" in text
+
+
+def test_the_delays_are_grid_axes_and_a_resume_runs_only_the_new_values(tmp_path, capsys):
+    out = tmp_path / "sweep.csv"
+    argv = ["sweep", "--out", str(out), "--topology", "MSL", "--mps", "4", "--penetration", "0.3", "--seeds", "2",
+            "--n-vehicles", "10", "--duration", "10", "--workers", "1", "--no-progress", "--json"]
+    assert main([*argv, "--hdv-delay", "0.3"]) == 0
+    assert json.loads(capsys.readouterr().out)["ran"] == 2
+    assert main([*argv, "--hdv-delay", "0", "0.3", "--cav-delay", "0.0"]) == 0
+    assert {k: v for k, v in json.loads(capsys.readouterr().out).items() if k != "out"} == {
+        "total": 4, "skipped": 2, "ran": 2}
+    rows = read_rows(out)
+    assert [(r["hdv_delay"], r["cav_delay"], r["seed"]) for r in rows] == [
+        ("0.3", "0.0", "0"), ("0.3", "0.0", "1"), ("0.0", "0.0", "0"), ("0.0", "0.0", "1")]
+    # independent: every row is the simulator's run at its own delays
+    from symplatoon import TrafficSetup
+    from symplatoon.composition import random_placement
+    from symplatoon.setup import Delays
+    from symplatoon.simulation import SimulationConfig, Simulator
+
+    for row in rows:
+        setup = TrafficSetup(delays=Delays(hdv=float(row["hdv_delay"])), n_vehicles=10)
+        result = Simulator(MSL4, setup, SimulationConfig(duration=10.0)).run(
+            random_placement(10, 0.3, seed=int(row["seed"])))
+        assert float(row["sd"]) == pytest.approx(result.sd[0], rel=1e-12)
+    assert rows[0]["sd"] != rows[2]["sd"]  # the delay changed the run
+    text = out.read_text()
+    assert main([*argv, "--hdv-delay", "0"]) == 2  # a grid may grow, not shrink
+    assert "hdv_delay 0.3 in the file is not in this sweep" in capsys.readouterr().err
+    for option in ("--hdv-delay", "--cav-delay"):
+        assert main([*argv, option, "0.3", "0.30"]) == 2
+        assert capsys.readouterr().err == f"symplatoon: error: {option}: 0.3 is given twice; give each value once\n"
+    assert out.read_text() == text
+    spec = SweepSpec(topologies=(MSL4,), penetrations=(0.3,), hdv_delays=(0.0, 0.2), cav_delays=(0.0, 0.1, 0.2))
+    assert spec.n_runs == 6 and {(t.hdv_delay, t.cav_delay) for t in spec.tasks()} == {
+        (h, c) for h in (0.0, 0.2) for c in (0.0, 0.1, 0.2)}
+    with pytest.raises(ParameterError, match=r"cav_delays: 0.1 is given twice"):
+        SweepSpec(cav_delays=(0.1, 0.1))
+    with pytest.raises(ParameterError, match=r"hdv_delays must be a non-empty sequence of delays in seconds; got 0.3"):
+        SweepSpec(hdv_delays=0.3)  # type: ignore[arg-type]
+
+
+def test_a_driver_without_equilibrium_is_refused_before_the_file_is_made(tmp_path, capsys):
+    out = tmp_path / "sweep.csv"
+    argv = ["sweep", "--out", str(out), "--topology", "MSL", "--mps", "4", "--seeds", "2", "--n-vehicles", "10",
+            "--duration", "5", "--workers", "1", "--no-progress"]
+    assert main([*argv, "--penetration", "0.2", "--hdv-spread", "v_max=10:40"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("symplatoon: error: seed 0, penetration 0.2: hdv_parameters: vehicle ") and \
+        err.count("\n") == 1 and "has no equilibrium at v = 15 m/s" in err
+    assert not out.exists()
+    # exact, not a box test: a driver on a CAV's place is ignored by the run, so by the check too
+    spec = SweepSpec(topologies=(MSL4,), penetrations=(1.0,), seeds=(0,), n_vehicles=4, duration=2.0,
+                     hdv_values={"v_max": (12.0,)})
+    with ThreadPoolExecutor(1) as pool:
+        assert run_sweep(spec, out, executor=pool)["ran"] == 1
+        text = out.read_text()
+        with pytest.raises(EquilibriumError, match=r"seed 0, penetration 0.5: .*no equilibrium"):
+            run_sweep(replace(spec, penetrations=(1.0, 0.5)), out, executor=pool)
+    assert out.read_text() == text  # a refused resume leaves the file alone

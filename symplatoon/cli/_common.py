@@ -80,14 +80,17 @@ def add_hdv_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--v-eq", type=float, default=15.0, metavar="V", help="equilibrium velocity v*, m/s (default: 15)")
 
 
-def add_delay_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--hdv-delay``, ``--cav-delay``, ``--actuation-delay`` (the analyses, ``simulate`` and ``sweep``)."""
-    parser.add_argument("--hdv-delay", type=float, default=0.0, metavar="TAU",
+def add_delay_arguments(parser: argparse.ArgumentParser, *, several: bool = False) -> None:
+    """``--hdv-delay``, ``--cav-delay``, ``--actuation-delay`` (the analyses, ``simulate`` and ``sweep``);
+    ``several``: ``--hdv-delay`` and ``--cav-delay`` take one or more values (a list, default ``[0.0]``)."""
+    many = {"nargs": "+", "default": [0.0]} if several else {"default": 0.0}
+    each = "; one or more, each once" if several else ""
+    parser.add_argument("--hdv-delay", type=float, metavar="TAU", **many,  # type: ignore[arg-type]
                         help="human reaction time tau, s: HDVs act on their own and their predecessor's states "
-                             "tau seconds old (default: 0)")
-    parser.add_argument("--cav-delay", type=float, default=0.0, metavar="SIGMA",
+                             f"tau seconds old{each} (default: 0)")
+    parser.add_argument("--cav-delay", type=float, metavar="SIGMA", **many,  # type: ignore[arg-type]
                         help="V2V communication delay sigma, s: of the independent CAVs (CACC) and of a platoon "
-                             "CAV's feedback on the other vehicles' states (default: 0)")
+                             f"CAV's feedback on the other vehicles' states{each} (default: 0)")
     parser.add_argument("--actuation-delay", type=float, default=0.0, metavar="S",
                         help="actuation delay, s: of a platoon CAV's feedback on its own states (default: 0)")
 

@@ -32,16 +32,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+def add_run_arguments(parser: argparse.ArgumentParser, *, several_delays: bool = False) -> None:
     """``--n-vehicles``, ``--duration``, ``--dt``, ``--integrator``, the HDV options, the per-driver HDV parameters
-    and the delays (shared with ``sweep``)."""
+    and the delays (shared with ``sweep``; ``several_delays``: see :func:`add_delay_arguments`)."""
     parser.add_argument("--n-vehicles", type=int, default=100, metavar="N", help="vehicles behind the head (default: 100)")
     parser.add_argument("--duration", type=float, default=150.0, metavar="T", help="simulated time, s (default: 150)")
     parser.add_argument("--dt", type=float, default=0.1, metavar="DT", help="time step, s (default: 0.1)")
     parser.add_argument("--integrator", default="euler", help="euler (semi-implicit, default) or rk4")
     add_hdv_arguments(parser)
     add_spread_arguments(parser)
-    add_delay_arguments(parser)
+    add_delay_arguments(parser, several=several_delays)
     parser.add_argument("--delay-sampling", default="interpolate", metavar="MODE",
                         help="interpolate (default: a delay that is a multiple of --dt reads a stored sample, any "
                              "other is interpolated linearly between samples) or exact (refuses a delay --dt does "

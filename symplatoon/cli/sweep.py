@@ -1,4 +1,4 @@
-"""``symplatoon sweep``: simulate topologies x penetration rates x seeds into a resumable CSV."""
+"""``symplatoon sweep``: simulate topologies x penetration rates x delays x seeds into a resumable CSV."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from .._validation import PENETRATIONS
 from ..errors import ParameterError
 from ._common import add_topology_arguments, build_model, hdv_from_args, output_file, parse_assignments, \
     population_from_args, print_json, topologies_from_args
-from .simulate import add_run_arguments, delay_columns, driver_columns
+from .simulate import add_run_arguments, driver_columns
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..sweep import SweepSpec
@@ -20,10 +20,12 @@ _RATES = list(PENETRATIONS)
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "sweep", help="simulate a grid of topologies, penetration rates and seeds into a CSV",
+        "sweep", help="simulate a grid of topologies, penetration rates, delays and seeds into a CSV",
         description="One CSV row per run (topology, penetration, seed, settings, SD, MAD, amplification, "
-                    "collision, seconds), appended as runs finish. With --hdv-spread/--hdv-values every run draws its "
-                    "HDV drivers with its own seed. The topologies are MPF and MSL at each --mps, "
+                    "collision, seconds), appended as runs finish; every --hdv-delay and --cav-delay value is a grid "
+                    "axis too. With --hdv-spread/--hdv-values every run draws its "
+                    "HDV drivers with its own seed (a driver without equilibrium is refused before the file is "
+                    "made). The topologies are MPF and MSL at each --mps, "
                     "CACC once, and LCC from --ahead, --behind and --cav-law. Re-running the same command resumes: "
                     "runs whose row is already in the file are skipped; a file made with other settings is refused.")
     parser.add_argument("--out", required=True, metavar="CSV",
@@ -33,7 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="penetration rates, each once (default: 0.1 0.2 ... 0.9)")
     parser.add_argument("--seeds", type=int, default=20, metavar="K", help="seeds per grid point (default: 20)")
     parser.add_argument("--first-seed", type=int, default=0, metavar="S", help="first seed (default: 0)")
-    add_run_arguments(parser)
+    add_run_arguments(parser, several_delays=True)
     parser.add_argument("--workers", type=int, metavar="W", help="local worker processes (default: CPU count)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run on a dask.distributed scheduler at ADDRESS (default: the local process pool)")
@@ -54,11 +56,16 @@ def _progress(done: int, total: int) -> None:
 
 def run(args: argparse.Namespace) -> int:
     args.out = output_file(args.out, "--out")
+    from .._validation import real
     from ..sweep import SweepSpec, _distinct, run_sweep
 
     _distinct("--mps", args.mps)  # Topology.named would merge a repeated size silently
     topologies = topologies_from_args(args, args.mps)
     _distinct("--penetration", args.penetration)
+    hdv_delays, cav_delays = ([real(option, d, low=0.0) for d in values] for option, values in
+                              (("--hdv-delay", args.hdv_delay), ("--cav-delay", args.cav_delay)))
+    _distinct("--hdv-delay", hdv_delays)
+    _distinct("--cav-delay", cav_delays)
     if args.seeds < 1 or args.first_seed < 0:
         raise ParameterError(f"--seeds must be >= 1 and --first-seed >= 0; got {args.seeds}, {args.first_seed}")
     if args.workers is not None and args.workers < 1:
@@ -71,7 +78,9 @@ def run(args: argparse.Namespace) -> int:
     spec = SweepSpec(topologies=tuple(topologies), penetrations=tuple(args.penetration),
                      seeds=tuple(range(args.first_seed, args.first_seed + args.seeds)), n_vehicles=args.n_vehicles,
                      duration=args.duration, dt=args.dt, integrator=args.integrator, hdv=args.hdv.lower(),
-                     hdv_params=hdv_params, cav_params=cav_params, v_eq=args.v_eq, **delay_columns(args),
+                     hdv_params=hdv_params, cav_params=cav_params, v_eq=args.v_eq, hdv_delays=tuple(hdv_delays),
+                     cav_delays=tuple(cav_delays),
+                     actuation_delay=real("--actuation-delay", args.actuation_delay, low=0.0),
                      delay_sampling=args.delay_sampling, **driver_columns(args))
     progress = None if args.no_progress else _progress
     if args.scheduler:
