@@ -277,7 +277,8 @@ class SweepSpec:
                                                                            self.hdv_delays, self.cav_delays, seeds)]
 
     def check_drivers(self) -> None:
-        """Raise what a run would raise when one of its drawn HDV drivers has no equilibrium at ``v_eq``.
+        """Raise what a run would raise when one of its drawn HDV drivers has no equilibrium at ``v_eq`` (or a
+        parameter out of its range).
 
         Exact and cheap: every seed's draw of :attr:`hdv_spread` / :attr:`hdv_values` is solved once
         for all vehicles; only when a driver fails are the seed's placements looked at, since a
@@ -286,7 +287,7 @@ class SweepSpec:
 
         Raises
         ------
-        EquilibriumError
+        EquilibriumError, ParameterError
             Naming the seed, the penetration, the vehicle and its parameters.
 
         Examples
@@ -319,15 +320,15 @@ class SweepSpec:
         try:
             hdv_drivers(setup, stacked, [everyone] * len(draws), linearizer)
             return
-        except EquilibriumError:
+        except (EquilibriumError, ParameterError):
             pass
         for seed, drivers in draws.items():
             for p in self.penetrations:
                 placement = decompose(random_placement(self.n_vehicles, p, seed=seed), Topology.cacc())
                 try:
                     hdv_drivers(setup, drivers, [placement], linearizer)
-                except EquilibriumError as exc:
-                    raise EquilibriumError(f"seed {seed}, penetration {p!r}: {exc}") from None
+                except (EquilibriumError, ParameterError) as exc:
+                    raise type(exc)(f"seed {seed}, penetration {p!r}: {exc}") from None
 
 
 def _topology_key(row: Mapping[str, Any]) -> tuple[str, ...]:
