@@ -8,6 +8,7 @@ sub-commands, and ``symplatoon --help``, stays fast.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -248,7 +249,7 @@ def design_from_args(args: argparse.Namespace, delays: Delays) -> Design | None:
     return DelayAwareLQRDesign(delays)
 
 
-def population_from_args(args: argparse.Namespace, model: CarFollowingModel, **options: int) -> Any:
+def population_from_args(args: argparse.Namespace, model: CarFollowingModel, **options: Any) -> Any:
     """The :class:`~symplatoon.drivers.DriverPopulation` of ``--hdv-spread``/``--hdv-values`` around ``model``
     (None without them); ``options`` go to the population.
 
@@ -380,13 +381,14 @@ def setup_from_args(args: argparse.Namespace, *, with_drivers: bool = True, **op
     for linearization in ("hdv_linearization", "cav_linearization"):
         getattr(setup, linearization)  # cached: a model without equilibrium fails now, not mid-way
     per_realisation = getattr(args, "per_realisation_gains", False)
-    population = population_from_args(args, setup.hdv) if with_drivers else None
+    sampling = {name: getattr(args, name) for name in ("samples", "seed") if hasattr(args, name)}
+    population = population_from_args(args, setup.hdv, gains="per-realisation" if per_realisation else "nominal",
+                                      **sampling) if with_drivers else None
     if per_realisation and population is None:
         raise ParameterError("--per-realisation-gains: needs heterogeneous drivers (--hdv-spread/--hdv-values); "
                              "got none")
     if population is not None:
-        gain_mode = "per-realisation" if per_realisation else "nominal"
-        setup = setup.with_drivers(population.distributions, samples=args.samples, seed=args.seed, gains=gain_mode)
+        setup = dataclasses.replace(setup, drivers=population)
         setup.drivers.linearize(setup.v_eq, setup.drivers.driver_nodes()[0])  # a driver without equilibrium fails now
     return setup
 
