@@ -638,15 +638,14 @@ def _verified_critical(topology: Topology, setup: TrafficSetup, design: Any) -> 
     return StringStabilityAnalysis(topology, dataclasses.replace(setup, design=design)).critical_penetration().critical
 
 
-def _start_gains(start: str, structure: int | None, setup: TrafficSetup,
-                 plants: Sequence[PlatoonPlant]) -> list[NDArray[np.float64]]:
+def _start_gains(start: str, structure: int | None, setup: TrafficSetup, plants: Sequence[PlatoonPlant],
+                 lqr: Sequence[NDArray[np.float64]]) -> list[NDArray[np.float64]]:
+    """The starting gains: ``lqr`` (the problem's reference gains, masked to ``structure``) or the H-inf design's."""
     if start == "lqr":
-        design: Any = LQRDesign()
-        gains = [design(p) for p in plants]
-        if structure is not None:
-            masks = [StructuredHinfDesign(neighbours=structure).pattern(p) for p in plants]
-            gains = [np.where(mask, K, 0.0) for K, mask in zip(gains, masks)]
-        return gains
+        if structure is None:
+            return list(lqr)
+        masks = [StructuredHinfDesign(neighbours=structure).pattern(p) for p in plants]
+        return [np.where(mask, K, 0.0) for K, mask in zip(lqr, masks)]
     design = HinfDesign() if structure is None else StructuredHinfDesign(neighbours=structure)
     designed = dataclasses.replace(setup, design=design)
     return [designed.gain(p) for p in plants]
@@ -686,8 +685,9 @@ def optimize_gains(topology: Topology, setup: TrafficSetup | None = None, *, sta
     problem = CriterionProblem(topology, setup, options=options, structure=structure)
     options = problem.options
     plants = problem.plants
-    lqr = _verified_critical(topology, setup, PrecomputedDesign(plants, tuple(problem.reference_gains())))
-    start_gains = _start_gains(start, problem.structure, setup, plants)
+    lqr_gains = problem.reference_gains()  # the setup's design here is LQR
+    lqr = _verified_critical(topology, setup, PrecomputedDesign(plants, tuple(lqr_gains)))
+    start_gains = _start_gains(start, problem.structure, setup, plants, lqr_gains)
     try:
         start_critical = _verified_critical(topology, setup, PrecomputedDesign(plants, tuple(start_gains)))
     except AnalysisError:  # a masked LQR gain that does not stabilise some platoon
