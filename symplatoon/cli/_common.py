@@ -398,6 +398,12 @@ def print_json(payload: Any) -> None:
     print(json.dumps(payload, indent=2, allow_nan=False))
 
 
+def add_progress_argument(parser: argparse.ArgumentParser) -> None:
+    """``--no-progress``: silence the progress bar of a long study (it goes to stderr; stdout stays clean)."""
+    parser.add_argument("--no-progress", action="store_true",
+                        help="do not draw the progress bar on stderr (rate and time left of the long work)")
+
+
 def progress(message: str) -> None:
     """Report a stage of long work: one line ``symplatoon: message`` on stderr (stdout keeps the results).
 
