@@ -27,11 +27,16 @@ and CasADi differentiates the rest exactly. The Taylor coefficients of ``G`` at 
 ``X = (A - B K0)^-1``.
 
 **Internal stability with a margin.** The closed-loop characteristic polynomial
-``det(sI - A + B K)`` is affine in ``K`` (rank-one update). Shifted to ``z = s + margin``, it is
-Hurwitz iff the first column of its Routh array is positive; the NLP bounds that column
-(rows rescaled to unit norm, which keeps the signs and the magnitudes finite) below by 0, so
-every feasible gain has spectral abscissa ``<= -margin``. The spectral abscissae are checked
-again, with eigenvalues, outside the optimiser.
+``det(sI - A + B K)`` is affine in ``K`` (rank-one update). Shifted to
+``z = s + margin (1 + routh_slack)``, it is Hurwitz iff the first column of its Routh array is
+positive; the NLP bounds that column (rows rescaled to unit norm, which keeps the signs and the
+magnitudes finite) below by 0. The Routh column only steers the solver: near a degenerate
+column (a leading entry at 0) a sign flip hides in a rescaled entry of size 1e-13, so no
+tolerance on it means anything. The **hard gate** is the eigenvalues: a candidate is accepted
+only if ``max Re eig(A - B K) <= -margin`` (numpy.linalg.eigvals, no tolerance) for every
+platoon shape; the slack (relative 1e-3 by default) keeps the solutions off that boundary, so
+rounding in the eigenvalues cannot decide it. The starting gains are a result only if they pass
+the same gate.
 
 **Search over p.** A step search down from the starting design's critical rate (first step a
 quarter of it; the step halves after a trial that fails and grows by half after one that
@@ -41,6 +46,23 @@ ordinary criterion (:class:`~symplatoon.stability.StringStabilityAnalysis`, dens
 refinement, analytic low-frequency side). If the dense criterion finds a peak the NLP's grid
 missed, that frequency joins the grid and the NLP is solved again. The reported rate is the
 verified one: :meth:`StringStabilityAnalysis.critical_penetration` of the final gains.
+
+**Several searches.** The search is local, and its last accepted trial decides the rate: a
+search that lands one trial lower or higher gives a rate 25-50 % apart. ``options.starts``
+searches run from the same starting gains with first steps ``1 - 0.75 * 2^(-i / starts)`` of the
+starting rate (i = 0, 1, ...), so that their halving sequences of trial rates interleave over an
+octave; the lowest verified rate is reported (ties: the earlier search), with every search's rate
+and their spread.
+
+**Determinism.** The same input gives the same gains, bit for bit, on any BLAS thread count:
+everything of :func:`optimize_gains` (the problem data, numpy's solves and eigenvalues, SLSQP's
+LAPACK calls in scipy, IPOPT's MUMPS/BLAS in CasADi, the criterion checks) runs with the BLAS and
+OpenMP pools pinned to one thread (``threadpoolctl.threadpool_limits(1)``, restored afterwards);
+CasADi's own function evaluations use no BLAS. The searches are deterministic by design (fixed
+starts, no random numbers). Another CPU kernel (OpenBLAS picks one per processor) can still round
+differently; the acceptance decisions keep their distance from rounding (the margin slack, the
+criterion's own tolerances), and the spread of the searches says how much a different landing
+moves the rate.
 """
 
 from __future__ import annotations
@@ -60,15 +82,17 @@ from numpy.typing import NDArray
 from ._validation import integer, real
 from .design import HinfDesign, LQRDesign, PrecomputedDesign, StructuredHinfDesign
 from .errors import AnalysisError, ParameterError
+from ._progress import progress_bar
 from .platoon import PlatoonPlant
 from .setup import TrafficSetup
 from .topology import Platoon, Topology
 
 if TYPE_CHECKING:  # pragma: no cover
     import casadi
+    from threadpoolctl import threadpool_limits
 
 __all__ = ["SOLVERS", "STARTS", "OptimizationOptions", "CriterionProblem", "OptimizedGains", "optimize_gains", "plot_aggregate",
-           "spacing_peak"]
+           "single_threaded", "spacing_peak"]
 
 #: Starting designs of :func:`optimize_gains`.
 STARTS: tuple[str, ...] = ("lqr", "hinf")
@@ -76,8 +100,30 @@ STARTS: tuple[str, ...] = ("lqr", "hinf")
 SOLVERS: tuple[str, ...] = ("ipopt", "slsqp")
 #: IPOPT return statuses accepted as a solution.
 _SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-#: Largest Routh-column violation an SLSQP solution may keep (SLSQP holds constraints only to its tolerance).
+#: Largest Routh-column violation an SLSQP solution may keep (SLSQP holds constraints only to its tolerance);
+#: a solver status only: the eigenvalue gate (:meth:`CriterionProblem.admissible`) decides acceptance.
 _ROUTH_TOLERANCE = 1e-9
+
+
+def single_threaded() -> threadpool_limits:
+    """A context that pins the BLAS and OpenMP thread pools to one thread (restored on exit).
+
+    Loads scipy's LAPACK first (SLSQP's), so that its OpenBLAS is among the pinned libraries.
+    :func:`optimize_gains` and :class:`CriterionProblem` run inside it, so their results do not
+    depend on the thread count.
+
+    Examples
+    --------
+    >>> from threadpoolctl import threadpool_info
+    >>> with single_threaded():
+    ...     {pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"}
+    {1}
+    """
+    import scipy.linalg  # noqa: F401  (loads scipy's OpenBLAS before the limits are set)
+    import scipy.optimize  # noqa: F401
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1)
 
 
 @dataclass(frozen=True)
@@ -87,7 +133,11 @@ class OptimizationOptions:
     Parameters
     ----------
     margin : float
-        Every platoon's closed loop must have spectral abscissa ``<= -margin`` (1/s).
+        Every platoon's closed loop must have spectral abscissa ``<= -margin`` (1/s), checked by
+        the eigenvalues of ``A - B K`` (the hard gate).
+    routh_slack : float
+        The NLP's Routh constraint asks for abscissa ``<= -margin (1 + routh_slack)``: room
+        between the solver's solutions and the eigenvalue gate.
     omega_min, omega_max : float
         The NLP's logarithmic frequency grid, rad/s (the w -> 0 side is the analytic coefficient).
     n_omega : int
@@ -105,6 +155,9 @@ class OptimizationOptions:
         The search on p stops when its step is below this.
     max_solves : int
         NLP solves per search.
+    starts : int
+        Searches (1..6), each with its own first step (module documentation); the best is
+        reported.
     exchange_rounds : int
         How often a peak missed by the NLP grid may be added to it at one trial rate.
     max_iter : int
@@ -130,6 +183,7 @@ class OptimizationOptions:
     """
 
     margin: float = 0.1
+    routh_slack: float = 1e-3
     omega_min: float = 1e-3
     omega_max: float = 10.0
     n_omega: int = 120
@@ -139,6 +193,7 @@ class OptimizationOptions:
     trust_region: float = 0.5
     resolution: float = 1e-3
     max_solves: int = 40
+    starts: int = 3
     exchange_rounds: int = 2
     max_iter: int = 300
     solver: str = "slsqp"
@@ -155,6 +210,8 @@ class OptimizationOptions:
             object.__setattr__(self, name, real(name, getattr(self, name), low=0.0, low_open=True))
         object.__setattr__(self, "regularization", real("regularization", self.regularization, low=0.0))
         object.__setattr__(self, "max_solves", integer("max_solves", self.max_solves, low=1))
+        object.__setattr__(self, "starts", integer("starts", self.starts, low=1, high=6))
+        object.__setattr__(self, "routh_slack", real("routh_slack", self.routh_slack, low=0.0, high=1.0))
         object.__setattr__(self, "resolution", real("resolution", self.resolution, low=0.0, low_open=True, high=0.5))
         object.__setattr__(self, "exchange_rounds", integer("exchange_rounds", self.exchange_rounds, low=0))
         object.__setattr__(self, "max_iter", integer("max_iter", self.max_iter, low=1))
@@ -163,6 +220,16 @@ class OptimizationOptions:
     def omega(self) -> NDArray[np.float64]:
         """The NLP's grid, rad/s."""
         return np.logspace(math.log10(self.omega_min), math.log10(self.omega_max), self.n_omega)
+
+    def first_steps(self) -> tuple[float, ...]:
+        """First step of each search as a fraction of the starting rate: ``1 - 0.75 * 2^(-i / starts)``.
+
+        Examples
+        --------
+        >>> [round(f, 3) for f in OptimizationOptions(starts=3).first_steps()]
+        [0.25, 0.405, 0.528]
+        """
+        return tuple(1.0 - 0.75 * 2.0 ** (-i / self.starts) for i in range(self.starts))
 
 
 class _Shape:
@@ -279,6 +346,11 @@ class CriterionProblem:
     def __init__(self, topology: Topology, setup: TrafficSetup | None = None, *,
                  options: OptimizationOptions | None = None, structure: int | None = None,
                  omega: Sequence[float] | None = None) -> None:
+        with single_threaded():  # the problem data (solves, characteristic polynomials) on one BLAS thread
+            self._setup(topology, setup, options, structure, omega)
+
+    def _setup(self, topology: Topology, setup: TrafficSetup | None, options: OptimizationOptions | None,
+               structure: int | None, omega: Sequence[float] | None) -> None:
         if not isinstance(topology, Topology) or not topology.platoons:
             raise ParameterError(f"topology: expected a topology that forms platoons (MPF, MSL, LCC); got {topology!r}")
         self.topology = topology
@@ -303,7 +375,8 @@ class CriterionProblem:
         masks = [np.ones(p.n_states, dtype=bool) if self.structure is None
                  else StructuredHinfDesign(neighbours=self.structure).pattern(p).reshape(-1) for p in self.plants]
         references = [self.setup.gain(p).reshape(-1) for p in self.plants]
-        self._shapes = [_Shape(p, K, mask, self.options.margin) for p, K, mask in zip(self.plants, references, masks)]
+        shift = self.options.margin * (1.0 + self.options.routh_slack)
+        self._shapes = [_Shape(p, K, mask, shift) for p, K, mask in zip(self.plants, references, masks)]
         self._slices = []
         start = 0
         for data in self._shapes:
@@ -332,6 +405,30 @@ class CriterionProblem:
             K[d.mask] = x[sl]
             out.append(K.reshape(1, -1))
         return out
+
+    def spectral_abscissae(self, x: NDArray[np.float64]) -> tuple[float, ...]:
+        """``max Re eig(A - B K)`` per shape (numpy.linalg.eigvals) for the decision vector ``x``."""
+        with single_threaded():
+            return tuple(float(np.max(np.linalg.eigvals(plant.closed_loop_matrix(K)).real))
+                         for plant, K in zip(self.plants, self.gains(x)))
+
+    def admissible(self, x: NDArray[np.float64]) -> bool:
+        """The hard gate: every shape's spectral abscissa ``<= -options.margin`` by its eigenvalues.
+
+        The Routh column of the NLP is not asked: at a degenerate column it can pass while a
+        pole sits to the right of ``-margin``.
+
+        Examples
+        --------
+        >>> problem = CriterionProblem(Topology.msl(2), options=OptimizationOptions(margin=0.5, n_omega=16))
+        >>> lqr = problem.vector(problem.reference_gains())
+        >>> [round(a, 3) for a in problem.spectral_abscissae(lqr)], problem.admissible(lqr)
+        ([-0.705], True)
+        >>> problem = CriterionProblem(Topology.msl(2), options=OptimizationOptions(margin=0.75, n_omega=16))
+        >>> problem.admissible(lqr)
+        False
+        """
+        return all(a <= -self.options.margin for a in self.spectral_abscissae(x))
 
     def _delta(self, x: Any, index: int) -> Any:
         """``dK = K - K0`` of shape ``index`` as a CasADi row (zeros outside the structure)."""
@@ -510,6 +607,9 @@ class CriterionProblem:
         best gains so far. Returns ``(x, t, status)``; ``t <= 0`` means the grid criterion holds.
         The solver is ``options.solver``; SLSQP's status is its message and exit mode.
 
+        The solve runs with the BLAS pools pinned to one thread (:func:`single_threaded`). A
+        successful solve is not yet an admissible gain: see :meth:`admissible`.
+
         Raises
         ------
         AnalysisError
@@ -527,6 +627,10 @@ class CriterionProblem:
         >>> status, t <= 0
         ('Solve_Succeeded', True)
         """
+        with single_threaded():
+            return self._solve(p, x0)
+
+    def _solve(self, p: float, x0: NDArray[np.float64]) -> tuple[NDArray[np.float64], float, str]:
         if self.options.solver == "ipopt":
             z0, lower, upper, parameters = self._step(p, x0)
             n_routh = self.stability.size1_out(0)
@@ -567,15 +671,19 @@ class OptimizedGains:
     start_critical_penetration, lqr_critical_penetration : float or None
         Of the starting design and of LQR (same check).
     spectral_abscissa : tuple of float
-        Per shape, eigenvalues of ``A - B K``.
+        Per shape, ``max Re eig(A - B K)``; every one is ``<= -options.margin`` (the gate).
     start : str
     structure : int or None
     solver_status : str
         The solver's status of the solve that produced :attr:`gains` (IPOPT's return status;
         SLSQP's message and exit mode; ``"start"`` if none improved it).
     trials : tuple of (float, str, bool)
-        Every NLP solve of the search: trial rate, solver status, whether the gains were verified
-        string stable there.
+        Every NLP solve of the searches, in order: trial rate, solver status (with the reason of
+        a rejection by the eigenvalue gate), whether the gains were accepted there (admissible
+        and verified string stable).
+    searches : tuple of (float or None)
+        The verified critical rate each search ended with (``options.starts`` of them; None: no
+        admissible gains); :attr:`critical_penetration` is the lowest.
     seconds : float
     setup : TrafficSetup
     options : OptimizationOptions
@@ -588,6 +696,8 @@ class OptimizedGains:
     True
     >>> sorted(result.to_dict()["gains"]), result.solver_status
     (['2'], 'Optimization terminated successfully (exit mode 0)')
+    >>> len(result.searches), result.spread >= 0.0
+    (3, True)
     """
 
     topology: Topology
@@ -601,9 +711,16 @@ class OptimizedGains:
     structure: int | None
     solver_status: str
     trials: tuple[tuple[float, str, bool], ...]
+    searches: tuple[float | None, ...]
     seconds: float
     setup: TrafficSetup = field(repr=False)
     options: OptimizationOptions = field(default_factory=OptimizationOptions, repr=False)
+
+    @property
+    def spread(self) -> float | None:
+        """Highest minus lowest verified rate of the searches that found gains (None: none did)."""
+        rates = [r for r in self.searches if r is not None]
+        return max(rates) - min(rates) if rates else None
 
     def design(self) -> PrecomputedDesign:
         """The gains as a design for :class:`TrafficSetup` (``TrafficSetup(design=result.design())``)."""
@@ -616,19 +733,31 @@ class OptimizedGains:
         return {str(s.size) if unique else s.label: K.reshape(-1).tolist() for s, K in zip(self.shapes, self.gains)}
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready: the topology keys, the rates, ``gains`` (m -> row), ``spectral_abscissa`` (m -> value), ``margin``,
-        ``solver``."""
+        """JSON-ready: the topology keys, the rates, ``gains`` (m -> row), ``spectral_abscissa`` (m -> value),
+        ``searches`` (each search's rate), ``spread``, ``margin``, ``solver``; ``seconds`` is the only timing."""
         keys = list(self.gain_map())
         return {**self.topology.to_dict(), "critical_penetration": self.critical_penetration,
                 "start": self.start, "start_critical_penetration": self.start_critical_penetration,
                 "lqr_critical_penetration": self.lqr_critical_penetration, "structure": self.structure,
                 "gains": self.gain_map(), "spectral_abscissa": dict(zip(keys, self.spectral_abscissa)),
+                "searches": list(self.searches), "spread": self.spread,
                 "solver_status": self.solver_status, "solves": len(self.trials), "seconds": self.seconds,
                 "margin": self.options.margin, "solver": self.options.solver, "hdv": self.setup.hdv.name,
                 "v_eq": self.setup.v_eq}
 
     def save(self, path: str | Path) -> Path:
-        """Write the gains file (:meth:`PrecomputedDesign.save`, with :meth:`to_dict` as metadata)."""
+        """Write the gains file (:meth:`PrecomputedDesign.save`, with :meth:`to_dict` as metadata).
+
+        The eigenvalues of every ``A - B K`` are checked first: gains with a spectral abscissa
+        above ``-options.margin`` are refused (:class:`AnalysisError`, nothing written).
+        """
+        with single_threaded():
+            abscissae = [float(np.max(np.linalg.eigvals(p.closed_loop_matrix(K)).real))
+                         for p, K in zip(self.design().plants, self.gains)]
+        bad = [(s.label, a) for s, a in zip(self.shapes, abscissae) if a > -self.options.margin]
+        if bad:
+            raise AnalysisError(f"gains: expected spectral abscissa <= -{self.options.margin:g} for every platoon; got "
+                                + ", ".join(f"{label} {a:.6g}" for label, a in bad) + f" (nothing written to {path})")
         return self.design().save(path, metadata=self.to_dict())
 
 
@@ -653,8 +782,13 @@ def _start_gains(start: str, structure: int | None, setup: TrafficSetup, plants:
 
 def optimize_gains(topology: Topology, setup: TrafficSetup | None = None, *, start: str = "lqr",
                    structure: int | None = None, options: OptimizationOptions | None = None,
-                   progress: Callable[[str], None] | None = None) -> OptimizedGains:
+                   progress: bool = False) -> OptimizedGains:
     """Platoon gains of ``topology`` that minimise its verified critical penetration rate.
+
+    Runs ``options.starts`` deterministic searches (module documentation) with the BLAS and
+    OpenMP thread pools pinned to one thread (:func:`single_threaded`): the same input gives the
+    same gains on any thread count. Every accepted candidate, and the result, passes the
+    eigenvalue gate (spectral abscissa ``<= -options.margin`` for every platoon shape).
 
     Parameters
     ----------
@@ -667,92 +801,157 @@ def optimize_gains(topology: Topology, setup: TrafficSetup | None = None, *, sta
     structure : int, optional
         Neighbours the CAV may use (the pattern of :class:`~symplatoon.design.StructuredHinfDesign`).
     options : OptimizationOptions, optional
-    progress : callable, optional
-        Called with one line per trial rate.
+    progress : bool
+        Draw a progress bar of the NLP solves on stderr (``options.starts * options.max_solves``
+        at most; a search that ends early skips its remaining ones).
+
+    Raises
+    ------
+    AnalysisError
+        If no solve succeeded, or neither the starting gains nor any search give gains that are
+        string stable at some p <= 1 with the margin.
 
     Examples
     --------
     >>> result = optimize_gains(Topology.mpf(2), options=OptimizationOptions(resolution=0.02))
     >>> round(result.lqr_critical_penetration, 4), result.critical_penetration < 0.3
     (0.366, True)
-    >>> max(result.spectral_abscissa) <= -0.01
+    >>> max(result.spectral_abscissa) <= -result.options.margin
+    True
+    >>> result.critical_penetration == min(r for r in result.searches if r is not None)
     True
     """
     clock = time.perf_counter()
     if start not in STARTS:
         raise ParameterError(f"start must be one of {list(STARTS)}; got {start!r}")
+    if not isinstance(progress, bool):
+        raise ParameterError(f"progress must be True or False; got {progress!r}")
+    with single_threaded():
+        return _optimize(topology, setup, start, structure, options, progress, clock)
+
+
+class _Search:
+    """One step search on p: its trials, its (growing) NLP grid, the accepted gains."""
+
+    def __init__(self, problem: CriterionProblem, verify: _Verifier, tick: Callable[[int], None]) -> None:
+        self.problem, self.verify, self.tick = problem, verify, tick
+        self.trials: list[tuple[float, str, bool]] = []
+        self.solved = 0  # solves the solver reported as successful
+
+    def record(self, p: float, status: str, accepted: bool) -> None:
+        self.trials.append((p, status, accepted))
+        self.tick(1)
+
+    def attempt(self, p: float, x0: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """Gains accepted at ``p`` (admissible and verified string stable), or None (a solver failure counts as
+        not reached)."""
+        options = self.problem.options
+        for _ in range(options.exchange_rounds + 1):
+            try:
+                x, t, status = self.problem.solve(p, x0)
+            except AnalysisError as exc:
+                self.record(p, str(exc).partition(": status ")[2], False)
+                return None
+            self.solved += 1
+            if not self.problem.admissible(x):  # the hard gate, whatever the Routh column said
+                worst = max(self.problem.spectral_abscissae(x))
+                self.record(p, f"{status}; rejected: spectral abscissa {worst:.6g} > -{options.margin:g}", False)
+                return None
+            verdict = self.verify(self.problem.gains(x), p)
+            reached = verdict is not None and verdict[0]
+            if reached or verdict is None or t > 0.0 or verdict[1] <= 0.0 or len(self.trials) + 1 >= options.max_solves:
+                self.record(p, status, reached)
+                return x if reached else None
+            self.record(p, status, False)  # the dense criterion found a peak between grid points: add it
+            self.problem = CriterionProblem(self.problem.topology, self.problem.setup, options=options,
+                                            structure=self.problem.structure,
+                                            omega=np.append(self.problem.omega, verdict[1]))
+            x0 = x
+        return None
+
+    def run(self, best: float, best_x: NDArray[np.float64], best_status: str,
+            fraction: float) -> tuple[NDArray[np.float64], str]:
+        """Step down from the gains ``best_x`` accepted at ``best``; the first step is ``fraction * best``."""
+        options = self.problem.options
+        step = best * fraction
+        while step >= options.resolution and len(self.trials) < options.max_solves:
+            p = best - step
+            x = self.attempt(p, best_x)
+            if x is None:
+                step /= 2.0
+            else:
+                best, best_x, best_status = p, x, self.trials[-1][1]
+                step = min(step * 1.5, best / 2.0)  # trial rates stay positive
+        self.tick(options.max_solves - len(self.trials))  # the solves this search did not need
+        return best_x, best_status
+
+
+def _rate(value: float | None) -> float:
+    return math.inf if value is None else value
+
+
+def _optimize(topology: Topology, setup: TrafficSetup | None, start: str, structure: int | None,
+              options: OptimizationOptions | None, progress: bool, clock: float) -> OptimizedGains:
+    """:func:`optimize_gains` inside the thread limits."""
     setup = dataclasses.replace(TrafficSetup() if setup is None else setup, design=LQRDesign())
-    problem = CriterionProblem(topology, setup, options=options, structure=structure)
-    options = problem.options
-    plants = problem.plants
-    lqr_gains = problem.reference_gains()  # the setup's design here is LQR
+    base = CriterionProblem(topology, setup, options=options, structure=structure)
+    options = base.options
+    plants = base.plants
+    lqr_gains = base.reference_gains()  # the setup's design here is LQR
     lqr = _verified_critical(topology, setup, PrecomputedDesign(plants, tuple(lqr_gains)))
-    start_gains = _start_gains(start, problem.structure, setup, plants, lqr_gains)
+    start_gains = [np.asarray(K, dtype=float).reshape(1, -1)
+                   for K in _start_gains(start, base.structure, setup, plants, lqr_gains)]
     try:
         start_critical = _verified_critical(topology, setup, PrecomputedDesign(plants, tuple(start_gains)))
     except AnalysisError:  # a masked LQR gain that does not stabilise some platoon
         start_critical = None
-    say = progress or (lambda message: None)
+    x_start = base.vector(start_gains)
+    start_usable = start_critical is not None and base.admissible(x_start)  # a result only through the gate
     verify = _Verifier(topology, setup, plants)
-    best_x, best_status = problem.vector(start_gains), "start"
-    trials: list[tuple[float, str, bool]] = []
-    solved = 0  # solves the solver reported as successful
     name = options.solver.upper()
-
-    def attempt(p: float, x0: NDArray[np.float64]) -> NDArray[np.float64] | None:
-        """Gains verified string stable at ``p``, or None (a solver failure counts as not reached)."""
-        nonlocal problem, solved
-        for _ in range(options.exchange_rounds + 1):
-            try:
-                x, t, status = problem.solve(p, x0)
-            except AnalysisError as exc:
-                trials.append((p, str(exc).partition(": status ")[2], False))
-                return None
-            solved += 1
-            verdict = verify(problem.gains(x), p)
-            reached = verdict is not None and verdict[0]
-            if reached or verdict is None or t > 0.0 or verdict[1] <= 0.0 or len(trials) >= options.max_solves:
-                trials.append((p, status, reached))
-                return x if reached else None
-            trials.append((p, status, False))  # the dense criterion found a peak between grid points: add it
-            problem = CriterionProblem(topology, setup, options=options, structure=problem.structure,
-                                       omega=np.append(problem.omega, verdict[1]))
-            x0 = x
-        return None
-
-    best = start_critical
-    if best is None:
-        say("the starting gains are not string stable at any p <= 1: optimising at p = 1")
-        x = attempt(1.0, best_x)
-        if x is None:
-            raise AnalysisError(f"no gains found that make {topology.label} string stable even at p = 1 "
-                                f"({name}: {_statuses(trials)})")
-        best_x, best_status, best = x, trials[-1][1], 1.0
-    step = best / 4.0
-    while step >= options.resolution and len(trials) < options.max_solves:
-        p = best - step
-        x = attempt(p, best_x)
-        say(f"p = {p:.4f}: {'string stable' if x is not None else 'not reached'} ({name}: {trials[-1][1]})")
-        if x is None:
-            step /= 2.0
-        else:
-            best, best_x, best_status = p, x, trials[-1][1]
-            step = min(step * 1.5, best / 2.0)  # trial rates stay positive
+    trials: list[tuple[float, str, bool]] = []
+    solved = 0
+    candidates: list[tuple[float | None, list[NDArray[np.float64]], str]] = []  # per search: rate, gains, status
+    with progress_bar(options.starts * options.max_solves + (0 if start_usable else 1),
+                      f"{topology.label}: NLP solves", enabled=progress, unit="solve") as tick:
+        if start_usable:
+            anchor: tuple[float, NDArray[np.float64], str] | None = (float(start_critical), x_start, "start")
+            problem = base
+        else:  # not string stable at any p <= 1, or not within the margin: first gains at p = 1, shared by all searches
+            first = _Search(base, verify, tick)
+            x = first.attempt(1.0, x_start)
+            trials += first.trials
+            solved += first.solved
+            anchor = None if x is None else (1.0, x, first.trials[-1][1])
+            problem = first.problem
+        if anchor is not None:
+            for fraction in options.first_steps():
+                search = _Search(problem, verify, tick)
+                x, status = search.run(*anchor, fraction)
+                trials += search.trials
+                solved += search.solved
+                gains = problem.gains(x)
+                critical = start_critical if status == "start" else _verified_critical(
+                    topology, setup, PrecomputedDesign(plants, tuple(gains)))
+                if status != "start" and start_usable and _rate(critical) > _rate(start_critical):
+                    gains, status, critical = start_gains, "start", start_critical  # the start was better
+                candidates.append((critical, gains, status))
     if not solved:
         raise AnalysisError(f"{name} did not succeed in any of {len(trials)} solves for {topology.label}: "
                             f"{_statuses(trials)}")
-    gains = problem.gains(best_x)
-    critical = _verified_critical(topology, setup, PrecomputedDesign(plants, tuple(gains)))
-    if best_status != "start" and start_critical is not None and (critical is None or critical > start_critical):
-        gains, best_status, critical = [np.asarray(K).reshape(1, -1) for K in start_gains], "start", start_critical
-    from .transfer import spectral_abscissa
-
-    abscissae = tuple(spectral_abscissa(p.closed_loop_matrix(K)) for p, K in zip(plants, gains))
-    return OptimizedGains(topology=topology, shapes=problem.shapes, gains=tuple(gains), critical_penetration=critical,
+    if not candidates:
+        raise AnalysisError(f"no gains found that make {topology.label} string stable even at p = 1 with spectral "
+                            f"abscissa <= -{options.margin:g} ({name}: {_statuses(trials)})")
+    critical, gains, status = min(candidates, key=lambda c: _rate(c[0]))  # ties: the earlier search
+    abscissae = base.spectral_abscissae(base.vector(gains))
+    if any(a > -options.margin for a in abscissae):  # cannot happen: every candidate passed the gate
+        raise AnalysisError(f"gains of {topology.label}: expected spectral abscissae <= -{options.margin:g}; got "
+                            f"{[round(a, 6) for a in abscissae]}")
+    return OptimizedGains(topology=topology, shapes=base.shapes, gains=tuple(gains), critical_penetration=critical,
                           start_critical_penetration=start_critical, lqr_critical_penetration=lqr,
-                          spectral_abscissa=abscissae, start=start, structure=problem.structure,
-                          solver_status=best_status, trials=tuple(trials), seconds=time.perf_counter() - clock,
-                          setup=setup, options=options)
+                          spectral_abscissa=abscissae, start=start, structure=base.structure,
+                          solver_status=status, trials=tuple(trials), searches=tuple(c[0] for c in candidates),
+                          seconds=time.perf_counter() - clock, setup=setup, options=options)
 
 
 def _statuses(trials: Sequence[tuple[float, str, bool]]) -> str:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import add_hdv_arguments, add_topology_arguments, output_directory, print_json, progress, \
-    setup_from_args, topology_from_args
+from ._common import add_hdv_arguments, add_progress_argument, add_topology_arguments, output_directory, \
+    print_json, setup_from_args, topology_from_args
 
 #: Files written by ``--out DIR``.
 GAINS_FILE = "gains.json"
@@ -17,8 +17,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "optimize", help="platoon gains that minimise the critical penetration rate (CasADi; IPOPT or SLSQP)",
         description="Choose the gain of every platoon shape of the topology to make the mixed flow string stable "
                     "at the lowest penetration rate (closed-loop spectral abscissa <= -EPS for every platoon, "
-                    "--margin); the reported rate is verified by the ordinary criterion. --out DIR writes gains.json "
-                    "(load it with critical/stability --gains) and bode.png.")
+                    "--margin, checked by the eigenvalues of A - BK); the reported rate is verified by the ordinary "
+                    "criterion, the best of --starts deterministic searches (their spread is reported). The result "
+                    "does not depend on the BLAS thread count (the solve runs on one thread). --out DIR writes "
+                    "gains.json (load it with critical/stability --gains) and bode.png.")
     add_topology_arguments(parser)
     parser.add_argument("--structure", type=int, metavar="K",
                         help="the CAV feeds back only its own states and those of its K nearest vehicles (the "
@@ -33,9 +35,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--solver", choices=("ipopt", "slsqp"), default=None,
                         help="NLP solver, both with CasADi's exact derivatives: scipy's SLSQP or IPOPT "
                              "(default: OptimizationOptions().solver = slsqp; the README compares them)")
+    parser.add_argument("--starts", type=int, metavar="N",
+                        help="deterministic searches, each with its own first step; the lowest verified rate is "
+                             "reported (1..6; default: OptimizationOptions().starts = 3)")
     parser.add_argument("--out", metavar="DIR", help="write gains.json and bode.png into DIR (created if missing)")
     add_hdv_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    add_progress_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -51,12 +57,13 @@ def run(args: argparse.Namespace) -> int:
     chosen: dict[str, object] = {} if args.solver is None else {"solver": args.solver}
     if args.margin is not None:
         chosen["margin"] = real("--margin", args.margin, low=0.0, low_open=True)
+    if args.starts is not None:
+        chosen["starts"] = integer("--starts", args.starts, low=1, high=6)
     options = OptimizationOptions(**chosen)  # type: ignore[arg-type]
     out = output_directory(args.out, "--out") if args.out is not None else None
     setup = setup_from_args(args)
-    progress(f"optimising the {len(topology.platoons)} platoon gains of {topology.label} from {args.start.upper()}")
     result = optimize_gains(topology, setup, start=args.start, structure=structure, options=options,
-                            progress=progress)
+                            progress=not args.no_progress)
     if out is not None:
         _write(result, out)
     if args.json:
@@ -71,6 +78,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"  K_{m} = [{', '.join(f'{k:.4f}' for k in row)}]")
     print(f"  spectral abscissae: {', '.join(f'{a:.3f}' for a in result.spectral_abscissa)} "
           f"(margin {result.options.margin:g})")
+    searches = ", ".join("none" if r is None else f"{r:.4f}" for r in result.searches)
+    print(f"  {len(result.searches)} searches: {searches} (spread {result.spread if result.spread is None else round(result.spread, 4)})")
     print(f"  {result.options.solver.upper()}: {result.solver_status}, {len(result.trials)} solves, "
           f"{result.seconds:.1f} s")
     return 0
