@@ -29,7 +29,7 @@ import numpy as np
 
 import symplatoon as sp
 from symplatoon._files import atomic_write_text, save_figure
-from symplatoon.design import HinfDesign
+from symplatoon.design import HinfDesign, PrecomputedDesign
 from symplatoon.errors import AnalysisError
 from symplatoon.optimal import SOLVERS, OptimizationOptions, OptimizedGains, optimize_gains, spacing_peak
 from symplatoon.transfer import spectral_abscissa
@@ -78,6 +78,9 @@ def main(families: list[str], sizes: range = range(2, 9), solver: str = Optimiza
                 row[f"optimised_from_{start}"] = result.critical_penetration
                 row[f"seconds_from_{start}"] = round(result.seconds, 2)
                 row[f"solver_status_from_{start}"] = result.solver_status
+                row[f"searches_from_{start}"] = list(result.searches)
+                row[f"spread_from_{start}"] = result.spread
+                row[f"spectral_abscissa_from_{start}"] = max(result.spectral_abscissa)
                 results[start] = result
             for start in ("lqr", "hinf"):  # the starting rates also when the optimiser failed
                 row.setdefault(f"{start}_critical_penetration", start_rate(topology, start))
@@ -100,10 +103,15 @@ def table_path(name: str, solver: str) -> Path:
 
 
 def save_if_better(result: OptimizedGains, path: Path) -> None:
-    """Save the gains unless ``path`` already holds gains with a lower (or equal) verified rate."""
+    """Save the gains unless ``path`` already holds gains with a lower (or equal) verified rate that keep
+    their margin (eigenvalues of every ``A - B K``; gains that break it are replaced)."""
     if path.exists():
-        saved = json.loads(path.read_text())["metadata"]["critical_penetration"]
-        if saved is not None and saved <= _rate(result.critical_penetration):
+        saved = json.loads(path.read_text())["metadata"]
+        design = PrecomputedDesign.load(path)
+        keeps = all(spectral_abscissa(plant.closed_loop_matrix(K)) <= -saved["margin"]
+                    for plant, K in zip(design.plants, design.gains))
+        if keeps and saved["critical_penetration"] is not None \
+                and saved["critical_penetration"] <= _rate(result.critical_penetration):
             return
     result.save(path)
 

@@ -273,6 +273,12 @@ class StructuredHinfDesign(_WeightedDesign):
         return self.synthesize(plant).K
 
 
+def _nonfinite(K: NDArray[np.float64]) -> str:
+    """``"K[0, 2] = nan, K[0, 3] = inf"`` for the entries of the gain row ``K`` that are not finite ("" if none)."""
+    row = np.asarray(K, dtype=float).reshape(-1)
+    return ", ".join(f"K[0, {j}] = {row[j]}" for j in np.flatnonzero(~np.isfinite(row)))
+
+
 @dataclass(frozen=True, eq=False)
 class PrecomputedDesign:
     """The gains of another design, computed once per platoon; ``K`` by look-up afterwards.
@@ -323,6 +329,9 @@ class PrecomputedDesign:
                 raise ParameterError(f"plants[{i}]: expected a PlatoonPlant; got {type(plant).__name__}")
             if K.size != plant.n_states:
                 raise ParameterError(f"gains[{i}]: expected {plant.n_states} entries; got {K.size}")
+            bad = _nonfinite(K)
+            if bad:
+                raise ParameterError(f"gains[{i}] (platoon {plant.platoon}): expected finite entries; got {bad}")
             K.setflags(write=False)
         object.__setattr__(self, "plants", plants)
         object.__setattr__(self, "gains", gains)
@@ -394,6 +403,22 @@ class PrecomputedDesign:
         Traceback (most recent call last):
         ...
         symplatoon.errors.ParameterError: gains file /nonexistent/gains.json: cannot read it (...)
+
+        A gain entry that is not a finite number is named (Python's ``json`` reads ``NaN``):
+
+        >>> import json, pathlib, tempfile
+        >>> from symplatoon.models import ovm
+        >>> from symplatoon.platoon import assemble
+        >>> from symplatoon.topology import Topology
+        >>> path = PrecomputedDesign.of(LQRDesign(), [assemble(Topology.msl(2), ovm().linearize(15.0))]).save(
+        ...     pathlib.Path(tempfile.mkdtemp()) / "gains.json")
+        >>> payload = json.loads(path.read_text())
+        >>> payload["platoons"][0]["gain"][2] = float("nan")
+        >>> _ = path.write_text(json.dumps(payload))
+        >>> PrecomputedDesign.load(path)  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        symplatoon.errors.ParameterError: gains file ...gains.json: platoon 0C1+'s gain: expected finite entries; got K[0, 2] = nan
         """
         import json
 
@@ -422,8 +447,12 @@ class PrecomputedDesign:
                         and np.array_equal(plant.B.reshape(-1), np.array(row["B"], dtype=float))):
                     raise ParameterError(f"{where}: the platoon {plant.platoon}'s saved A, B differ from the ones "
                                          "its linearization gives")
+                gain = np.array(row["gain"], dtype=float).reshape(-1)
+                bad = _nonfinite(gain)
+                if bad:
+                    raise ParameterError(f"{where}: platoon {plant.platoon}'s gain: expected finite entries; got {bad}")
                 plants.append(plant)
-                gains.append(np.array(row["gain"], dtype=float))
+                gains.append(gain)
             seconds = float(payload.get("seconds", 0.0))
         except ParameterError:
             raise

@@ -116,7 +116,7 @@ def test_aggregate_is_the_criterion_normalised():
 
 
 def test_routh_column_is_positive_exactly_when_the_margin_holds(problem):
-    margin = problem.options.margin
+    margin = problem.options.margin * (1.0 + problem.options.routh_slack)  # the NLP's shift: room for the gate
     agree = 0
     for seed in range(40):
         x = _perturbed(problem, scale=1.5, seed=seed)
@@ -173,7 +173,7 @@ def test_m4_beats_lqr_and_hinf_and_is_verified(make, solver):
     # the reported rate is the ordinary criterion's on the returned gains, and they keep the margin
     again = critical_penetration(topology, TrafficSetup(design=result.design())).critical
     assert again == result.critical_penetration
-    assert max(result.spectral_abscissa) <= -OptimizationOptions().margin + 1e-6
+    assert max(result.spectral_abscissa) <= -OptimizationOptions().margin
 
 
 def test_structure_keeps_the_pattern():
@@ -204,6 +204,9 @@ def test_cli_optimize_writes_gains_that_critical_reproduces(solver, tmp_path, ca
     assert payload["solver"] == solver and payload["critical_penetration"] < payload["lqr_critical_penetration"]
     assert sorted(payload["gains"]) == ["2", "3"] and len(payload["gains"]["3"]) == 6
     assert sorted(p.name for p in optimised_dir.iterdir()) == ["bode.png", "gains.json"]
+    assert payload["critical_penetration"] == min(payload["searches"]) and len(payload["searches"]) == 3
+    assert payload["spread"] == max(payload["searches"]) - min(payload["searches"])
+    assert "NLP solves" in capsys.readouterr().err  # the bar, on stderr (stdout held only the JSON above)
     assert main(["critical", "--topology", "MSL", "--mps", "3", "--gains", str(optimised_dir / "gains.json"),
                  "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["critical_penetration"] == payload["critical_penetration"]
@@ -235,3 +238,99 @@ def test_gains_file_with_wrong_format_is_refused(tmp_path, capsys):
     path.write_text(json.dumps({"format": "something else"}))
     assert main(["critical", "--topology", "MPF", "--mps", "3", "--gains", str(path)]) == 2
     assert "expected format 'symplatoon-gains/1'" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_same_gains_on_any_blas_thread_count():
+    """The solve pins BLAS to one thread: the caller's thread count changes no bit (it did, by 1e-14, before)."""
+    from threadpoolctl import threadpool_limits
+
+    options = OptimizationOptions(resolution=0.02, starts=1)
+    results = []
+    for threads in (1, 2):
+        with threadpool_limits(limits=threads):
+            results.append(optimize_gains(Topology.msl(2), options=options))
+    one, two = results
+    assert all(np.array_equal(a, b) for a, b in zip(one.gains, two.gains))
+    assert one.critical_penetration == two.critical_penetration and one.trials == two.trials
+
+
+#: The gains docs/gains/mpf4.json held before the eigenvalue gate: the 3C0 CAV's velocity gain at 0.2 - 3.9e-13,
+#: where the first Routh column is degenerate; it passed the -1e-9 tolerance with a pole at -0.0786 (margin 0.1).
+DEGENERATE_MPF4 = [
+    [-0.5130901333110645, -0.2662305117573025, -0.8358531704316783, 1.8629449228678499],
+    [-0.32985075837187583, -0.22443760799367807, -0.49333652029194397, -0.2452643267110201, -0.8918367529118069,
+     1.8415448722939867],
+    [-0.7459848685309776, 0.606006421709796, -0.227248876000957, 0.3382821487559979, 0.0493011660091576,
+     -0.3439436311989744, -0.009543995873369661, 0.1999999999996113]]
+
+
+@pytest.mark.slow
+def test_gains_at_a_degenerate_routh_point_are_rejected_by_their_eigenvalues(monkeypatch):
+    problem = CriterionProblem(Topology.mpf(4), options=OptimizationOptions(routh_slack=0.0))
+    x = problem.vector([np.array(row) for row in DEGENERATE_MPF4])
+    assert float(np.min(np.asarray(problem.stability(x)))) >= -1e-9  # what the old acceptance asked
+    plant = problem.plants[2]
+    poles = np.roots(np.poly(plant.closed_loop_matrix(np.array([DEGENERATE_MPF4[2]]))))
+    assert np.max(poles.real) == pytest.approx(-0.0786, abs=1e-3)  # a second method: the characteristic roots
+    assert not problem.admissible(x)
+    # a solver that always lands there: no trial accepts it, the result is the (admissible) LQR start
+    monkeypatch.setattr(CriterionProblem, "solve",
+                        lambda self, p, x0: (x, -0.01, "Optimization terminated successfully (exit mode 0)"))
+    result = optimize_gains(Topology.mpf(4), options=OptimizationOptions(resolution=0.05, max_solves=2, starts=1))
+    assert result.trials and all(not accepted and "rejected: spectral abscissa -0.0786" in status
+                                 for _, status, accepted in result.trials)
+    assert result.solver_status == "start" and result.critical_penetration == result.lqr_critical_penetration
+    assert max(result.spectral_abscissa) <= -0.1
+
+
+@pytest.mark.parametrize("name", ["mpf4", "msl4"])
+def test_shipped_gains_files_keep_their_margin_by_eigenvalues(name):
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "gains" / f"{name}.json"
+    margin = json.loads(path.read_text())["metadata"]["margin"]
+    design = PrecomputedDesign.load(path)
+    for plant, K in zip(design.plants, design.gains):
+        assert np.max(np.linalg.eigvals(plant.closed_loop_matrix(K)).real) <= -margin
+
+
+def test_saving_gains_that_break_their_margin_writes_nothing(tmp_path):
+    result = optimize_gains(Topology.msl(2), options=OptimizationOptions(resolution=0.05, max_solves=2, starts=1))
+    broken = dataclasses.replace(result, options=dataclasses.replace(result.options, margin=5.0))
+    with pytest.raises(AnalysisError, match=r"expected spectral abscissa <= -5 for every platoon; got 0C1\+ -0\."):
+        broken.save(tmp_path / "gains.json")
+    assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.slow
+def test_progress_bar_on_stderr_only_when_asked(capsys):
+    options = OptimizationOptions(resolution=0.05, max_solves=2, starts=1)
+    optimize_gains(Topology.msl(2), options=options)
+    assert capsys.readouterr().err == ""
+    optimize_gains(Topology.msl(2), options=options, progress=True)
+    captured = capsys.readouterr()
+    assert "MSL (M = 2): NLP solves" in captured.err and captured.out == ""
+    with pytest.raises(ParameterError, match="progress must be True or False; got 'yes'"):
+        optimize_gains(Topology.msl(2), options=options, progress="yes")
+
+
+@pytest.mark.slow
+def test_cli_no_progress_keeps_stderr_empty(capsys):
+    assert main(["optimize", "--topology", "MSL", "--mps", "2", "--starts", "1", "--no-progress", "--json"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == "" and json.loads(captured.out)["searches"] != []
+
+
+def test_nan_in_a_gains_file_is_named(tmp_path, capsys):
+    setup = TrafficSetup()
+    plants = [setup.plant(s) for s in Topology.mpf(3).platoons]
+    path = PrecomputedDesign.of(setup.design, plants).save(tmp_path / "g.json")
+    payload = json.loads(path.read_text())
+    payload["platoons"][1]["gain"][4] = float("nan")
+    path.write_text(json.dumps(payload))  # Python's json writes NaN, and reads it back
+    assert main(["critical", "--topology", "MPF", "--mps", "3", "--gains", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "platoon 2C0's gain: expected finite entries; got K[0, 4] = nan" in err and "Traceback" not in err
+    with pytest.raises(ParameterError, match=r"gains\[0\] \(platoon 1C0\): expected finite entries; got K\[0, 1\] = inf"):
+        PrecomputedDesign(tuple(plants[:1]), (np.array([[1.0, np.inf, 0.0, 0.0]]),))
