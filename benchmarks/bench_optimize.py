@@ -7,7 +7,9 @@ peer a scipy user would write without CasADi's derivatives, the same SLSQP call 
 constraint Jacobians replaced by scipy's 2-point finite differences. Every route starts from the
 LQR gains at the same trial rate and reports the t it reaches (t <= 0: the grid criterion holds;
 -0.01 is the floor). One NLP far from the optimum is easy; the search's NLPs near the lowest rate
-are not, so the whole search is run with each solver too (``OptimizationOptions(solver=...)``).
+are not, so the whole search is run with each solver too (``OptimizationOptions(solver=...)``,
+its default ``starts`` searches). Every route runs with BLAS pinned to one thread, as the library's
+solves do (:func:`symplatoon.optimal.single_threaded`), so the timings do not depend on the thread count.
 
 Run: ``python benchmarks/bench_optimize.py``. Timings are printed, never asserted.
 """
@@ -21,7 +23,7 @@ from collections.abc import Callable
 import numpy as np
 
 from symplatoon import Topology
-from symplatoon.optimal import SOLVERS, CriterionProblem, OptimizationOptions, optimize_gains
+from symplatoon.optimal import SOLVERS, CriterionProblem, OptimizationOptions, optimize_gains, single_threaded
 
 #: Repetitions of each single-NLP timing (the median is printed).
 REPEATS = 3
@@ -34,7 +36,8 @@ def slsqp_finite_differences(problem: CriterionProblem, p: float, x0: np.ndarray
     arguments = problem.slsqp_arguments(p, x0)
     arguments["constraints"] = [{key: value for key, value in c.items() if key != "jac"}
                                 for c in arguments["constraints"]]
-    result = scipy.optimize.minimize(**arguments)
+    with single_threaded():
+        result = scipy.optimize.minimize(**arguments)
     return float(result.x[-1]), f"{result.message} (exit mode {result.status})"
 
 
@@ -53,7 +56,8 @@ def main() -> None:
         results = {solver: optimize_gains(topology, options=OptimizationOptions(solver=solver)) for solver in SOLVERS}
         for solver, result in results.items():
             print(f"{topology.label}, {solver.upper()}: optimize_gains {result.seconds:.1f} s, {len(result.trials)} "
-                  f"solves, critical {result.lqr_critical_penetration:.4f} (LQR) -> {result.critical_penetration:.4f}")
+                  f"solves, critical {result.lqr_critical_penetration:.4f} (LQR) -> {result.critical_penetration:.4f} "
+                  f"(searches {[None if r is None else round(r, 4) for r in result.searches]})")
         print(f"  whole search, time ratio SLSQP / IPOPT: {results['slsqp'].seconds / results['ipopt'].seconds:.2f}")
         start = time.perf_counter()
         problem = CriterionProblem(topology, options=OptimizationOptions(solver="ipopt"))
