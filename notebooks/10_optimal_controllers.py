@@ -35,10 +35,14 @@
 #   \alpha = (C R_0 H)\, R_0 B - (C R_0 B)\, R_0 H, \quad \Delta K = K - K_0,$$
 #
 # which CasADi differentiates exactly. Internal stability with a margin $\varepsilon$
-# (`OptimizationOptions(margin=...)`, `--margin`, default 0.1 s$^{-1}$): the first Routh column
-# of $\det(sI - A + BK)$ at $s = z - \varepsilon$ (affine in $K$) must be positive. The search steps $p$
-# down from the starting design's rate; each candidate is judged by the ordinary criterion, and
-# the rate reported is `critical_penetration()` of the final gains.
+# (`OptimizationOptions(margin=...)`, `--margin`, default 0.1 s$^{-1}$): the NLP keeps the first Routh
+# column of $\det(sI - A + BK)$ at $s = z - \varepsilon(1 + 10^{-3})$ (affine in $K$) positive, and a
+# candidate is accepted only if the eigenvalues of $A - BK$ of every shape have real part
+# $\le -\varepsilon$ (the hard gate: a degenerate Routh column can hide a pole to the right). The
+# search steps $p$ down from the starting design's rate; each candidate is judged by the ordinary
+# criterion, and the rate reported is `critical_penetration()` of the final gains, the lowest of
+# `OptimizationOptions.starts` (default 3) deterministic searches with different first steps; the
+# whole optimisation runs with BLAS pinned to one thread, so the thread count changes nothing.
 
 # %%
 import dataclasses
@@ -71,7 +75,8 @@ for topology in (sp.Topology.mpf(4), sp.Topology.msl(4)):
     results[topology.name] = result
     print(f"{topology.label}: LQR {result.lqr_critical_penetration:.4f} -> {result.critical_penetration:.4f} "
           f"({result.solver_status}, {len(result.trials)} solves, {result.seconds:.1f} s); "
-          f"spectral abscissae {np.round(result.spectral_abscissa, 3).tolist()}")
+          f"spectral abscissae {np.round(result.spectral_abscissa, 4).tolist()}; "
+          f"searches {[round(r, 4) for r in result.searches]}, spread {result.spread:.4f}")
 
 # %% [markdown]
 # The aggregate magnitude of the optimised gains against LQR, at the optimised and at the LQR
@@ -108,12 +113,12 @@ for result in results.values():
 # (faster platoons) costs a higher critical rate and buys smaller gap deviations. At margin 1 the
 # search from LQR finds no feasible gains (SLSQP and IPOPT fail in every solve, although pole
 # placement shows such gains exist); `python examples/optimal_rates.py --margins` adds MPF(4) and the
-# simulator (see the README).
+# simulator (see the README). One search per margin here (`starts=1`), to keep the notebook short.
 
 # %%
 print(" margin  critical  slowest pole  spacing peak")
 for margin in (0.05, 0.1, 0.2, 0.5):
-    swept = optimize_gains(sp.Topology.msl(4), options=OptimizationOptions(margin=margin))
+    swept = optimize_gains(sp.Topology.msl(4), options=OptimizationOptions(margin=margin, starts=1))
     worst = max(spacing_peak(plant, K)[0] for plant, K in zip(swept.design().plants, swept.gains))
     print(f"{margin:7.2f}  {swept.critical_penetration:8.4f}  {max(swept.spectral_abscissa):12.3f}  {worst:10.2f} s")
 
