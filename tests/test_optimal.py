@@ -164,7 +164,7 @@ def test_slsqp_solution_that_breaks_the_routh_column_is_not_a_result(monkeypatch
 @pytest.mark.parametrize("make", [Topology.mpf, Topology.msl], ids=["MPF", "MSL"])
 def test_m4_beats_lqr_and_hinf_and_is_verified(make, solver):
     topology = make(4)
-    result = optimize_gains(topology, options=OptimizationOptions(resolution=0.01, max_solves=12, solver=solver))
+    result = optimize_gains(topology, options=OptimizationOptions(resolution=0.01, max_solves=12, solver=solver, starts=1))
     hinf = critical_penetration(topology, TrafficSetup(design=HinfDesign()).precomputed([topology])).critical
     assert result.critical_penetration <= min(result.lqr_critical_penetration, hinf)
     assert result.solver_status == {"ipopt": "Solve_Succeeded",
@@ -197,7 +197,9 @@ def test_cli_optimize_writes_gains_that_critical_reproduces(solver, tmp_path, ca
     optimised_dir = tmp_path / "msl3"
     assert main(["optimize", "--topology", "MSL", "--mps", "3", "--out", str(optimised_dir), "--solver", solver,
                  "--json"]) == 0
-    payload = json.loads(capsys.readouterr().out)
+    captured = capsys.readouterr()
+    payload = json.loads(captured.out)
+    assert "NLP solves" in captured.err  # the bar, on stderr; stdout holds only the JSON
     for key in ("critical_penetration", "lqr_critical_penetration", "gains", "spectral_abscissa", "seconds",
                 "solver_status", "solver", "topology", "ahead", "behind", "cav_law", "mps"):
         assert key in payload
@@ -206,7 +208,6 @@ def test_cli_optimize_writes_gains_that_critical_reproduces(solver, tmp_path, ca
     assert sorted(p.name for p in optimised_dir.iterdir()) == ["bode.png", "gains.json"]
     assert payload["critical_penetration"] == min(payload["searches"]) and len(payload["searches"]) == 3
     assert payload["spread"] == max(payload["searches"]) - min(payload["searches"])
-    assert "NLP solves" in capsys.readouterr().err  # the bar, on stderr (stdout held only the JSON above)
     assert main(["critical", "--topology", "MSL", "--mps", "3", "--gains", str(optimised_dir / "gains.json"),
                  "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["critical_penetration"] == payload["critical_penetration"]
