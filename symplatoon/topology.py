@@ -74,22 +74,48 @@ TOPOLOGY_COLUMNS: tuple[str, ...] = ("topology", "ahead", "behind", "cav_law", "
 TOPOLOGY_NAMES: tuple[str, ...] = ("CACC", "MPF", "MSL", "LCC")
 
 
-class Platoon(NamedTuple):
+class _PlatoonFields(NamedTuple):
+    ahead: int
+    behind: int
+    cav_law: str
+
+
+class Platoon(_PlatoonFields):
     """The shape of one mixed-platoon sub-system: ``ahead`` HDVs, the CAV, ``behind`` HDVs.
 
     Its state runs front to back, ``[s~, v~]`` per vehicle; its input is the velocity of the
-    vehicle ahead of it, its output the velocity of its last vehicle.
+    vehicle ahead of it, its output the velocity of its last vehicle. A named tuple, checked
+    when built: ``ahead, behind >= 0`` integers with ``ahead + behind >= 1`` (a mixed platoon
+    holds at least one HDV; a CAV alone is the independent CAV) and ``cav_law`` one of
+    :data:`CAV_LAWS`.
 
     Examples
     --------
     >>> shape = Platoon(2, 1, "add")
     >>> shape.size, shape.cav_index, shape.label
     (4, 2, '2C1+')
+    >>> Platoon(-1, 2, "add")
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: Platoon ahead must be >= 0; got -1
     """
 
-    ahead: int
-    behind: int
-    cav_law: str
+    __slots__ = ()
+
+    def __new__(cls, ahead: int, behind: int, cav_law: str) -> Platoon:
+        ahead = integer("Platoon ahead", ahead, low=0)
+        behind = integer("Platoon behind", behind, low=0)
+        if cav_law not in CAV_LAWS:
+            raise ParameterError(f"Platoon cav_law must be one of {list(CAV_LAWS)}; got {cav_law!r}")
+        if ahead + behind < 1:
+            raise ParameterError(f"Platoon must hold at least one HDV (ahead + behind >= 1); got ahead={ahead}, "
+                                 f"behind={behind}")
+        return super().__new__(cls, ahead, behind, cav_law)
+
+    @classmethod
+    def _make(cls, iterable: Iterable[Any]) -> Platoon:
+        """A platoon from a sequence of three values, checked like the constructor."""
+        return cls(*iterable)
 
     @property
     def size(self) -> int:

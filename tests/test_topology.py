@@ -158,3 +158,26 @@ def test_parse_and_names():
                          (lambda: Topology.parse(Topology.mpf(4), 5), "mps must equal")]:
         with pytest.raises(ParameterError, match=message):
             bad()
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    ((-1, 2, "add"), r"Platoon ahead must be >= 0; got -1"),
+    ((1, -2, "replace"), r"Platoon behind must be >= 0; got -2"),
+    ((0, 0, "add"), r"at least one HDV \(ahead \+ behind >= 1\); got ahead=0, behind=0"),
+    ((1, 1, "mix"), r"Platoon cav_law must be one of \['replace', 'add'\]; got 'mix'"),
+    ((1.5, 1, "add"), r"Platoon ahead must be an integer; got 1.5"),
+])
+def test_platoon_is_checked_when_built(args, message):
+    """Issue 18.6: Platoon(-1, 2, "add") used to construct and fail only in assemble."""
+    with pytest.raises(ParameterError, match=message):
+        Platoon(*args)
+    with pytest.raises(ParameterError, match=message.replace("Platoon ahead", "Platoon (ahead|behind)")):
+        Platoon(1, 1, "add")._replace(**dict(zip(("ahead", "behind", "cav_law"), args)))
+
+
+def test_platoon_stays_a_plain_tuple():
+    shape = Platoon(np.int64(2), 1, "add")
+    assert shape == (2, 1, "add") and type(shape.ahead) is int and hash(shape) == hash((2, 1, "add"))
+    import pickle
+
+    assert pickle.loads(pickle.dumps(shape)) == shape and repr(shape) == "Platoon(ahead=2, behind=1, cav_law='add')"
