@@ -169,10 +169,32 @@ class PlatoonPlant:
         return 2 * self.m
 
     def closed_loop_matrix(self, K: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``A - B K`` for the gain ``K`` of shape (1, 2m) (``u = -K x``)."""
-        K = np.asarray(K, dtype=float).reshape(1, -1)
+        """``A - B K`` for the gain ``K`` of shape (1, 2m) (``u = -K x``).
+
+        Raises
+        ------
+        ParameterError
+            ``K`` is not numeric, has the wrong number of entries, or holds a NaN or infinity.
+
+        Examples
+        --------
+        >>> from symplatoon.models import ovm
+        >>> from symplatoon.topology import Topology
+        >>> plant = assemble(Topology.mpf(2), ovm().linearize(15.0))
+        >>> plant.closed_loop_matrix([[0.0, 1.0, float("nan"), 0.0]])
+        Traceback (most recent call last):
+        ...
+        symplatoon.errors.ParameterError: gain K must be finite; got nan at entry 2 of [0.0, 1.0, nan, 0.0]
+        """
+        try:
+            K = np.asarray(K, dtype=float).reshape(1, -1)
+        except (TypeError, ValueError):
+            raise ParameterError(f"gain K must be an array of {self.n_states} numbers; got {K!r}") from None
         if K.shape[1] != self.n_states:
             raise ParameterError(f"gain K must have shape (1, {self.n_states}); got {K.shape}")
+        bad = np.flatnonzero(~np.isfinite(K[0]))
+        if bad.size:
+            raise ParameterError(f"gain K must be finite; got {K[0, bad[0]]} at entry {bad[0]} of {K[0].tolist()}")
         return self.A - self.B @ K
 
     def to_control(self, K: NDArray[np.float64] | None = None) -> control.StateSpace:

@@ -68,8 +68,15 @@ def spectral_abscissa(A: ArrayLike) -> float:
     -0.75
     >>> spectral_abscissa([[0.0, -1.0], [-2.25, -0.1]]) > 0  # dF/ds < 0: a real pole at +1.45
     True
+    >>> spectral_abscissa([[0.0, float("nan")], [1.0, 0.0]])
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: matrix A must be finite to have a spectral abscissa; got 1 NaN or infinite entries of 4
     """
     A = np.atleast_2d(np.asarray(A, dtype=float))
+    if not np.all(np.isfinite(A)):
+        raise ParameterError(f"matrix A must be finite to have a spectral abscissa; got {int(np.sum(~np.isfinite(A)))} "
+                             f"NaN or infinite entries of {A.size}")
     return float(np.max(np.linalg.eigvals(A).real))
 
 

@@ -19,6 +19,25 @@ def lqr_closed_loop(topology, m, lin):
     return plant, closed_loop(plant, LQRDesign()(plant))
 
 
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_closed_loop_refuses_a_non_finite_gain(paper_lin, bad):
+    """Issue 18.6: a NaN in K raised numpy's LinAlgError from the eigenvalue solver."""
+    from symplatoon import ParameterError
+    from symplatoon.transfer import spectral_abscissa
+
+    plant = assemble(Topology.msl(3), paper_lin)
+    K = LQRDesign()(plant).copy()
+    K[0, 3] = bad
+    with pytest.raises(ParameterError, match=rf"gain K must be finite; got {bad} at entry 3 of \["):
+        closed_loop(plant, K)
+    with pytest.raises(ParameterError, match="gain K must be an array of 6 numbers"):
+        closed_loop(plant, [["a"] * 6])
+    A = plant.A.copy()
+    A[5, 0] = bad
+    with pytest.raises(ParameterError, match="matrix A must be finite .* got 1 NaN or infinite entries of 36"):
+        spectral_abscissa(A)
+
+
 @pytest.mark.parametrize("topology", ["MPF", "MSL"])
 @pytest.mark.parametrize("m", range(2, 11))
 def test_frequency_response_matches_python_control(topology, m, paper_lin):
