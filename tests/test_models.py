@@ -270,13 +270,19 @@ def test_string_formulas_match_sympy_expressions():
 
 
 @pytest.mark.parametrize("acceleration, fragments", [
-    ("1", ["must depend on the gap s at ds = 0", "got f(s, 0, v) = '1'"]),
-    ("0", ["must depend on the gap s", "f(s, 0, v) = '0'"]),
-    ("V - V", ["must depend on the gap s", "f(s, 0, v) = '0'"]),
-    ("0*S", ["must depend on the gap s", "f(s, 0, v) = '0'"]),
-    ("(S - S)", ["must depend on the gap s", "f(s, 0, v) = '0'"]),
-    (V - V, ["must depend on the gap s", "f(s, 0, v) = '0'"]),
-    (0 * S, ["must depend on the gap s"]),
+    ("1", ["must depend on the states s, ds, v; got the constant '1'", "depends on none of them"]),
+    ("0", ["must depend on the states s, ds, v; got the constant '0'"]),
+    ("V - V", ["must depend on the states", "constant '0'"]),
+    ("0*S", ["must depend on the states", "constant '0'"]),
+    ("(S - S)", ["must depend on the states", "constant '0'"]),
+    (V - V, ["must depend on the states", "constant '0'"]),
+    (0 * S, ["must depend on the states", "constant '0'"]),
+    (sp.Symbol("k") + 0 * S, ["must depend on the states s, ds, v; got the constant 'k' (as sympy simplified it)"]),
+    ("k + 0*s", ["must depend on the states s, ds, v; got the constant 'k'"]),
+    ("k*s*0 + k", ["got the constant 'k'"]),
+    ("(k - 1)*s + 2", ["acceleration with the parameter values must depend on the states", "constant '2'"]),
+    ("1 + 0*ds", ["must depend on the states", "constant '1'"]),
+    ("1 + ds", ["must depend on the gap s at ds = 0", "got f(s, 0, v) = '1'"]),
     ("k*(20 - v)", ["must depend on the gap s", "'20.0 - 1.0*v'"]),
     ("ds*s", ["must depend on the gap s", "f(s, 0, v) = '0'"]),
 ])
@@ -284,6 +290,15 @@ def test_law_without_the_gap_is_refused_at_construction(acceleration, fragments)
     with pytest.raises(ModelError) as info:
         CarFollowingModel("flat", acceleration, {"k": 1.0})
     _one_line(info, "model flat:", *fragments)
+
+
+def test_a_constant_law_is_a_model_error_not_an_attribute_error():
+    """Issue 18.6: k + 0*S (sympy: k) substituted to a Python float, then .has raised AttributeError."""
+    with pytest.raises(ModelError, match=r"model X: acceleration must depend on the states s, ds, v; got the "
+                                         r"constant 'k'"):
+        CarFollowingModel("X", sp.Symbol("k") + 0 * S, {"k": 1.0}).linearize(10.0)
+    # a bare parameter that is not constant-only still works: k*s - v substitutes to a sympy expression
+    assert CarFollowingModel("Y", sp.Symbol("k") * S - V, {"k": 1.0}).equilibrium_spacing(10.0) == pytest.approx(10.0)
 
 
 @pytest.mark.parametrize("acceleration, params, fragments", [

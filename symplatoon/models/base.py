@@ -270,8 +270,9 @@ class CarFollowingModel:
         At construction, for what is known before any equilibrium is sought: an unparsable
         string or one using another construct, a non-scalar acceleration, symbols that are
         neither states nor parameters, undefined functions or unevaluated integrals and
-        derivatives, an imaginary unit or a non-finite number, and a law that at ``ds = 0``
-        does not depend on the gap (its equilibrium gap would be undetermined); malformed
+        derivatives, an imaginary unit or a non-finite number, a law that depends on none of
+        ``s, ds, v`` (a constant, also after sympy simplified it: ``k + 0*s`` is ``k``), and a
+        law that at ``ds = 0`` does not depend on the gap (its equilibrium gap would be undetermined); malformed
         ranges or constraints.
     ParameterError
         A parameter value out of its range, or the constraints violated.
@@ -369,6 +370,13 @@ class CarFollowingModel:
     def _check_numeric_acceleration(self) -> None:
         """With the parameter values: still real and finite, and the gap still matters at rest."""
         self._check_real_finite(self.numeric_acceleration, " with the parameter values")
+        for expr, qualifier in ((self.acceleration, ""), (self.numeric_acceleration, " with the parameter values")):
+            if not expr.free_symbols & set(_STATE):
+                raise ModelError(
+                    f"model {self.name}: acceleration{qualifier} must depend on the states s, ds, v; got the "
+                    f"constant {clip(expr)!r} (as sympy simplified it), which depends on none of them, so the "
+                    "model has no equilibrium gap"
+                )
         at_rest = self.numeric_acceleration.subs(DS, 0)
         if S not in at_rest.free_symbols:
             raise ModelError(
@@ -476,7 +484,8 @@ class CarFollowingModel:
     @cached_property
     def numeric_acceleration(self) -> sp.Expr:
         """The acceleration with the parameter values substituted (only s, ds, v remain)."""
-        return self.acceleration.xreplace(self.symbol_values)
+        # sympify: an acceleration that is a bare parameter symbol xreplaces to a Python float
+        return sp.sympify(self.acceleration.xreplace(self.symbol_values))
 
     def partial_derivatives(self, numeric: bool = False) -> tuple[sp.Expr, sp.Expr, sp.Expr]:
         """Symbolic ``(f_s, f_ds, f_v)``; with ``numeric=True`` the parameters are substituted."""
