@@ -52,6 +52,8 @@ _UNEVALUATED = (sp.Derivative, sp.Integral, sp.Sum, sp.Product, sp.Limit, sp.Sub
 _ROOTS_SHOWN = 5
 #: Points of the spacing grid on which equilibria are searched (sign changes of ``f(s, 0, v*)``).
 EQUILIBRIUM_GRID = 4001
+#: Non-finite gaps of the grid re-evaluated one by one to tell an overflow from a domain error.
+_OVERFLOW_PROBES = 32
 
 
 class _SolveTimeout(BaseException):
@@ -620,7 +622,8 @@ class CarFollowingModel:
         return v
 
     def _residual(self, s: float, v: float) -> float:
-        return float(self._numpy_acceleration(s, 0.0, v))
+        with np.errstate(all="ignore"):  # a non-finite residual rejects the candidate; overflow is diagnosed later
+            return float(self._numpy_acceleration(s, 0.0, v))
 
     def equilibrium(self, v: float) -> tuple[float, str]:
         """Equilibrium gap at velocity ``v`` and how it was found (``"closed form"`` or ``"numeric"``).
@@ -665,11 +668,45 @@ class CarFollowingModel:
                     f"{_format_roots(roots)}"
                 )
             if math.isfinite(high) or upper > 1e6:
+                self._check_no_overflow(v, low, upper)
                 raise EquilibriumError(
                     f"model {self.name} has no equilibrium at v = {v:g} m/s: f(s, 0, v) = 0 has no root "
                     f"for {low:g} < s < {high:g} m"
                 )
             upper = low + 4.0 * (upper - low)
+
+    def _check_no_overflow(self, v: float, low: float, high: float) -> None:
+        """Raise :class:`ParameterError` if ``f(s, 0, v)`` overflows float64 on the grid of the open interval.
+
+        Called when no equilibrium was found: a law whose evaluation overflows (``1e308 * v``)
+        is NaN or infinite at every gap, so the search finds no sign change, and "no
+        equilibrium" would blame the model instead of the parameter values. A gap counts only
+        where the value is non-finite *and* numpy reports an overflow computing it (a domain
+        error such as ``sqrt(-1)`` is no overflow); at most :data:`_OVERFLOW_PROBES` such gaps
+        are re-evaluated one by one.
+        """
+        grid = np.linspace(low, high, EQUILIBRIUM_GRID)[1:-1]
+        with np.errstate(all="ignore"):
+            f = np.asarray(self.acceleration_function()(grid, 0.0, v))
+        suspects = grid[~np.isfinite(f)]
+        if not suspects.size:
+            return
+        probes = suspects[np.linspace(0, suspects.size - 1, min(suspects.size, _OVERFLOW_PROBES)).astype(int)]
+        overflowed = 0
+        for s in probes:
+            try:
+                with np.errstate(all="ignore", over="raise"):
+                    self._numpy_acceleration(np.array([s]), np.zeros(1), np.array([v]))
+            except FloatingPointError:
+                overflowed += 1
+        if not overflowed:
+            return
+        largest = max(self.parameters, key=lambda p: abs(p.value), default=None)
+        culprit = f"; got {largest.name} = {largest.value:g}, its largest parameter" if largest is not None else ""
+        raise ParameterError(
+            f"model {self.name}: the acceleration overflows float64 at v = {v:g} m/s (f(s, 0, v) is not finite at "
+            f"{suspects.size} of {grid.size} gaps in {low:g} < s < {high:g} m), so no equilibrium can be computed; "
+            f"the parameter values must be small enough for f to stay finite{culprit}")
 
     def _check_not_flat(self, v: float, low: float, high: float) -> None:
         """Raise if ``f(s, 0, v)`` is zero (to :data:`_RESIDUAL`) at every gap of the grid."""
