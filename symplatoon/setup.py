@@ -224,25 +224,53 @@ class TrafficSetup:
         try:
             K = np.asarray(self.design(plant), dtype=float)
         except (SynthesisError, np.linalg.LinAlgError) as exc:
-            raise AnalysisError(f"{_design_name(self.design)} failed for {where}: {exc}{self._hdv_note()}") from exc
+            raise AnalysisError(self._design_failure(plant, f"{_design_name(self.design)} failed for {where}",
+                                                     str(exc))) from exc
         if K.size != plant.n_states or not np.all(np.isfinite(K)):
             raise AnalysisError(f"design returned an invalid gain of shape {K.shape} for {where}")
         try:
             closed_loop(plant, K)
         except AnalysisError as exc:
-            raise AnalysisError(f"{_design_name(self.design)} does not stabilize {where}: "
-                                f"{str(exc).partition(': ')[2]}{self._hdv_note()}") from None
+            raise AnalysisError(self._design_failure(plant, f"{_design_name(self.design)} does not stabilize {where}",
+                                                     str(exc).partition(": ")[2])) from None
         return K.reshape(1, -1)
 
-    def _hdv_note(self) -> str:
-        """`` (the X HDVs are not internally stable ...)`` when they are not, else empty."""
+    def _design_failure(self, plant: PlatoonPlant, head: str, reason: str) -> str:
+        """The message of a failed design: ``head: reason``, explained in traffic terms when the HDVs are the cause.
+
+        HDVs that are not internally stable (spectral abscissa clearly above 0) get the note
+        `` (the X HDVs are not internally stable ...)``. HDVs whose slowest mode lies within
+        the stabilizability test's own tolerance of the imaginary axis (real part ``>= -tol *
+        scale``, with the ``tol`` of :func:`synthesis.lqr.uncontrollable_unstable_modes` and
+        its ``scale = max(1, |A|_F, |B|_F)`` of this plant) are numerically marginal: the test
+        counts that mode as unstable, and a CAV that cannot reach it cannot stabilize the
+        platoon. For a slow real mode (``alpha1 <= alpha2^2 / 4``, about ``-alpha1 / alpha2``)
+        the cause is that the HDV law barely depends on the gap, which the message then says
+        first; for a lightly damped pair, that it barely damps its speed.
+        """
         from .transfer import car_following_state_space
 
-        abscissa = car_following_state_space(self.hdv_linearization).spectral_abscissa
-        if abscissa < 0.0:
-            return ""
-        return (f" (the {self.hdv.name} HDVs are not internally stable at v* = {self.v_eq:g} m/s: "
-                f"spectral abscissa {abscissa:+.3g})")
+        lin = self.hdv_linearization
+        abscissa = car_following_state_space(lin).spectral_abscissa
+        tolerance = _stabilizability_tolerance() * max(1.0, float(np.linalg.norm(plant.A)),
+                                                        float(np.linalg.norm(plant.B)))
+        if abscissa < -tolerance:
+            return f"{head}: {reason}"
+        at = f"at v* = {self.v_eq:g} m/s"
+        if abscissa > tolerance:
+            return (f"{head}: {reason} (the {self.hdv.name} HDVs are not internally stable {at}: "
+                    f"spectral abscissa {abscissa:+.3g})")
+        if lin.alpha1 <= lin.alpha2 ** 2 / 4.0:
+            why = (f"the {self.hdv.name} HDVs barely react to their gap {at}: alpha1 = df/ds = {lin.alpha1:.3g} 1/s^2 "
+                   f"against alpha2 = {lin.alpha2:.3g} 1/s, so a disturbed gap recovers at a rate of "
+                   f"{-abscissa:.3g} 1/s, which the stabilizability test (tolerance {tolerance:.3g} 1/s) cannot tell "
+                   "from 0; the platoon is not stabilizable")
+        else:
+            why = (f"the {self.hdv.name} HDVs barely damp their speed {at}: alpha2 = {lin.alpha2:.3g} 1/s against "
+                   f"alpha1 = {lin.alpha1:.3g} 1/s^2, so their oscillation decays at a rate of {-abscissa:.3g} 1/s, "
+                   f"which the stabilizability test (tolerance {tolerance:.3g} 1/s) cannot tell from 0; the platoon "
+                   "is not stabilizable")
+        return f"{head}: {why} ({reason})"
 
     def precomputed(self, topologies: Iterable[Topology]) -> TrafficSetup:
         """This setup with its design run once for every platoon shape of ``topologies``.
@@ -276,6 +304,15 @@ class TrafficSetup:
 
         plant = self.plant(platoon)
         return closed_loop(plant, self.gain(plant))
+
+
+def _stabilizability_tolerance() -> float:
+    """The relative ``tol`` of :func:`synthesis.lqr.uncontrollable_unstable_modes`, the test every design runs."""
+    import inspect
+
+    from synthesis.lqr import uncontrollable_unstable_modes
+
+    return float(inspect.signature(uncontrollable_unstable_modes).parameters["tol"].default)
 
 
 def _design_name(design: Design) -> str:

@@ -56,3 +56,36 @@ def test_cli_overflowing_parameter(capsys):
     line = _cli_error(capsys, ["stability", "--topology", "MPF", "--mps", "4", "--penetration", "0.5",
                                "--hdv-param", "alpha=1e308"])
     assert "overflows float64" in line and "alpha = 1e+308" in line and "no equilibrium can be computed" in line
+
+
+# -- an HDV law that barely depends on the gap -----------------------------------------------
+@pytest.mark.parametrize("topology", ["mpf", "msl"])
+def test_a_gap_blind_hdv_is_explained_in_traffic_words(topology):
+    """alpha = 1e-12: alpha1 ~ 1.6e-12, the HDVs' slow mode -alpha1/alpha2 is within the PBH test's tolerance."""
+    from symplatoon import AnalysisError, Topology, TrafficSetup
+
+    setup = TrafficSetup(hdv=ovm().with_parameters(alpha=1e-12))
+    lin = setup.hdv_linearization
+    plant = setup.plant(getattr(Topology, topology)(2))
+    with pytest.raises(AnalysisError) as info:
+        setup.gain(plant)
+    message = str(info.value)
+    # the slow real root of s^2 + alpha2 s + alpha1 is about -alpha1 / alpha2 (closed form, alpha1 << alpha2^2)
+    assert (f"failed for the platoon {plant.platoon} (size 2): the OVM HDVs barely react to their gap at v* = 15 m/s: "
+            f"alpha1 = df/ds = {lin.alpha1:.3g} 1/s^2 against alpha2 = {lin.alpha2:.3g} 1/s, so a disturbed gap "
+            f"recovers at a rate of {lin.alpha1 / lin.alpha2:.3g} 1/s") in message
+    assert "the platoon is not stabilizable ((A, B) is not stabilizable" in message
+
+
+def test_a_slow_but_reachable_hdv_gets_no_note():
+    """alpha = 1e-7: the slow mode (1.7e-7 1/s) is outside the test's tolerance (about 2e-9): the design works."""
+    from symplatoon import Topology, TrafficSetup
+
+    setup = TrafficSetup(hdv=ovm().with_parameters(alpha=1e-7))
+    assert setup.closed_loop(Topology.mpf(2)).is_internally_stable
+
+
+def test_cli_gap_blind_hdv(capsys):
+    line = _cli_error(capsys, ["stability", "--topology", "MPF", "--mps", "4", "--penetration", "0.5",
+                               "--hdv-param", "alpha=1e-12"])
+    assert "the OVM HDVs barely react to their gap at v* = 15 m/s: alpha1 = df/ds = 1.57e-12 1/s^2" in line
