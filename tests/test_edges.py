@@ -8,6 +8,7 @@ command line), or be refused before it computes nonsense.
 
 from __future__ import annotations
 
+import re
 import warnings
 
 import pytest
@@ -89,3 +90,80 @@ def test_cli_gap_blind_hdv(capsys):
     line = _cli_error(capsys, ["stability", "--topology", "MPF", "--mps", "4", "--penetration", "0.5",
                                "--hdv-param", "alpha=1e-12"])
     assert "the OVM HDVs barely react to their gap at v* = 15 m/s: alpha1 = df/ds = 1.57e-12 1/s^2" in line
+
+
+# -- the simulator's step and its delays -----------------------------------------------------
+def test_euler_step_limit_of_one_hdv_is_jurys_closed_form():
+    """Semi-implicit Euler on one HDV: M has trace 2 - dt a2 - dt^2 a1 and det 1 - dt a2; Jury's test gives
+    stability iff dt a2 < 2 and dt^2 a1 + 2 dt a2 < 4 (the second binds for the OVM)."""
+    import numpy as np
+
+    from symplatoon.simulation._step import largest_stable_step, step_matrix
+    from symplatoon.transfer import car_following_state_space
+
+    lin = ovm().linearize(15.0)
+    a1, a2 = lin.alpha1, lin.alpha2
+    A = car_following_state_space(lin).A
+    M = step_matrix(A, 0.3, "euler")
+    assert np.trace(M) == pytest.approx(2 - 0.3 * a2 - 0.09 * a1) and np.linalg.det(M) == pytest.approx(1 - 0.3 * a2)
+    jury = (-2 * a2 + np.sqrt(4 * a2 ** 2 + 16 * a1)) / (2 * a1)
+    assert jury < 2 / a2
+    assert largest_stable_step(A, "euler", 10.0) == pytest.approx(jury, rel=1e-9)
+    assert largest_stable_step(A, "euler", 0.999 * jury) is None
+
+
+def test_rk4_step_limit_is_the_scalar_stability_region():
+    """RK4 of x' = A x is R(dt A): its radius is max |R(dt lambda)|; the limit solves |R(dt lambda)| = 1 per eigenvalue."""
+    import numpy as np
+    from scipy.optimize import brentq
+
+    from symplatoon.simulation._step import largest_stable_step
+    from symplatoon.transfer import car_following_state_space
+
+    A = car_following_state_space(ovm().linearize(15.0)).A
+
+    def excess(dt: float) -> float:
+        z = dt * np.linalg.eigvals(A)
+        return float(np.max(np.abs(1 + z + z ** 2 / 2 + z ** 3 / 6 + z ** 4 / 24))) - 1.0
+
+    assert largest_stable_step(A, "rk4", 10.0) == pytest.approx(brentq(excess, 1.0, 5.0, xtol=1e-14), rel=1e-9)
+
+
+def test_simulator_refuses_a_step_beyond_the_stable_one_and_keeps_the_usual_ones():
+    """dt = 10 s reported a collision that was an artefact of the step; the paper's 0.01 s and the tests' steps pass."""
+    from symplatoon import Topology
+    from symplatoon.simulation import SimulationConfig, Simulator
+
+    with pytest.raises(ParameterError, match=r"dt must be <= 0\.726 s, the largest step at which the euler integrator is "
+                                             r"stable for the linearized dynamics of the platoon 0C1\+ .* got dt = 10 s"):
+        Simulator(Topology.msl(4), config=SimulationConfig(dt=10.0))
+    with pytest.raises(ParameterError, match=r"dt must be <= 2\.51 s, .* rk4 .* independent CACC CAV"):
+        Simulator(Topology.cacc(), config=SimulationConfig(dt=3.0, integrator="rk4"))
+    for topology in (Topology.msl(8), Topology.mpf(8), Topology.lcc(2, 2, "add")):
+        for dt in (0.01, 0.05, 0.1, 0.2):
+            Simulator(topology, config=SimulationConfig(duration=1.0, dt=dt))
+
+
+@pytest.mark.parametrize("name", ["hdv", "cav", "actuation"])
+def test_simulator_refuses_a_delay_as_long_as_the_run(name):
+    """hdv delay 1e6 s in a 20 s run: the HDVs read the equilibrium throughout; it reported SD 1e-12, status ok."""
+    from symplatoon import Topology, TrafficSetup
+    from symplatoon.setup import Delays
+    from symplatoon.simulation import SimulationConfig, Simulator
+
+    config = SimulationConfig(duration=20.0)
+    for delay in (1e6, 20.0):
+        with pytest.raises(ParameterError, match=rf"setup.delays.{name} must be shorter than the run's duration = 20 s; "
+                                                 rf"got {re.escape(f'{delay:g}')} s: .* would never react within the run"):
+            Simulator(Topology.msl(3), TrafficSetup(delays=Delays(**{name: delay})), config)
+    Simulator(Topology.msl(3), TrafficSetup(delays=Delays(**{name: 19.5})), config)
+
+
+@pytest.mark.parametrize(("argv", "fragment"), [
+    (["--dt", "10"], "dt must be <= 0.726 s"),
+    (["--hdv-delay", "1e6", "--duration", "20"], "setup.delays.hdv must be shorter than the run's duration = 20 s"),
+])
+def test_cli_simulate_refuses_artefacts(capsys, argv, fragment):
+    line = _cli_error(capsys, ["simulate", "--topology", "MSL", "--mps", "4", "--penetration", "0.3",
+                               "--n-vehicles", "20", *argv])
+    assert fragment in line
