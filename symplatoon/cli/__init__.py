@@ -15,9 +15,10 @@ import argparse
 import os
 import sys
 from collections.abc import Mapping, MutableMapping, Sequence
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from ..errors import SymplatoonError
+from ._common import StoreOnce
 from . import compare, critical, critical_delay, lcc, linearize, optimize, region, reproduce, response, simulate, split, \
     stability, sweep
 
@@ -33,7 +34,21 @@ class UsageError(SymplatoonError, ValueError):
 
 
 class _Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors raise instead of printing usage and exiting."""
+    """An ArgumentParser whose errors raise instead of printing usage and exiting.
+
+    Its plain options refuse to be given twice (:class:`~symplatoon.cli._common.StoreOnce`);
+    repeatable ones say so with ``action="append"``.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.register("action", None, StoreOnce)
+        self.register("action", "store", StoreOnce)
+
+    def parse_known_args(self, args: Sequence[str] | None = None,  # type: ignore[override]
+                         namespace: argparse.Namespace | None = None) -> tuple[argparse.Namespace, list[str]]:
+        StoreOnce.reset(self)
+        return super().parse_known_args(args, namespace)
 
     def error(self, message: str) -> NoReturn:
         raise UsageError(message)

@@ -31,6 +31,60 @@ if TYPE_CHECKING:
 QUIET_MPS = 20
 
 
+class StoreOnce(argparse._StoreAction):
+    """A single-valued option (or one list of values) that refuses to be given twice.
+
+    argparse keeps the last of a repeated ``--hdv-delay 0.3 --hdv-delay 0.5`` and drops the
+    first without a word; this action refuses the second occurrence instead (the command-line
+    parser registers it as the default ``store`` action, so every option without an explicit
+    ``action`` is covered). Options meant to repeat (``--gain``, ``--hdv-param``) use
+    ``action="append"``; flags (``--json``) are harmless to repeat and stay as they are. The
+    options of one parse are remembered on the parser being run, reset by
+    :meth:`StoreOnce.reset` at the start of each parse.
+
+    Examples
+    --------
+    >>> parser = argparse.ArgumentParser(exit_on_error=False)
+    >>> _ = parser.add_argument("--v-eq", type=float, action=StoreOnce)
+    >>> StoreOnce.reset(parser)
+    >>> parser.parse_args(["--v-eq", "15"]).v_eq
+    15.0
+    >>> StoreOnce.reset(parser)
+    >>> parser.parse_args(["--v-eq", "15", "--v-eq", "20"])
+    Traceback (most recent call last):
+    ...
+    argparse.ArgumentError: argument --v-eq: given twice (15 and then 20); give it once
+    """
+
+    _SEEN = "_symplatoon_store_once_seen"
+
+    @classmethod
+    def reset(cls, parser: argparse.ArgumentParser) -> None:
+        """Forget the options ``parser`` has seen (call before each parse)."""
+        setattr(parser, cls._SEEN, set())
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any,
+                 option_string: str | None = None) -> None:
+        seen: set[str] | None = getattr(parser, self._SEEN, None)
+        if seen is None:
+            seen = set()
+            setattr(parser, self._SEEN, seen)
+        if self.dest in seen:
+            several = isinstance(values, list)
+            before = getattr(namespace, self.dest)
+            raise argparse.ArgumentError(self, f"given twice ({_shown(before)} and then {_shown(values)}); give it "
+                                               + ("once, with all its values" if several else "once"))
+        seen.add(self.dest)
+        super().__call__(parser, namespace, values, option_string)
+
+
+def _shown(value: Any) -> str:
+    """A parsed option value as the user typed it (``0.3``, ``0.3 0.5``)."""
+    if isinstance(value, (list, tuple)):
+        return " ".join(_shown(v) for v in value)
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
 def parse_assignments(items: Iterable[str] | None, option: str) -> dict[str, float]:
     """``["alpha=0.5", ...]`` -> ``{"alpha": 0.5}``; malformed or repeated names raise :class:`ParameterError`.
 
@@ -144,21 +198,29 @@ def gains_from_args(args: argparse.Namespace) -> dict[str, Any]:
         raise ParameterError(f"--gains: {exc}") from None
 
 
-def add_spread_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--hdv-spread`` and ``--hdv-values``: per-driver HDV parameters (analyses, ``simulate`` and ``sweep``)."""
+def add_spread_arguments(parser: argparse.ArgumentParser, *, per_realisation: bool = False) -> None:
+    """``--hdv-spread`` and ``--hdv-values``: per-driver HDV parameters (analyses, ``simulate`` and ``sweep``);
+    ``per_realisation``: the command also takes ``--per-realisation-gains`` (:func:`add_gain_arguments`)."""
+    unless = " unless --per-realisation-gains" if per_realisation else ""
     parser.add_argument("--hdv-spread", action="append", metavar="NAME=LOW:HIGH",
                         help="HDV parameter drawn per driver from U[LOW, HIGH] (repeatable; the platoon gains "
-                             "stay designed on the nominal --hdv model unless --per-realisation-gains)")
+                             f"stay designed on the nominal --hdv model{unless})")
     parser.add_argument("--hdv-values", action="append", metavar="NAME=V1,V2,...",
                         help="HDV parameter per vehicle, cycled over the string (repeatable; lists of equal length)")
 
 
-def add_driver_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--hdv-spread``, ``--hdv-values``, ``--samples``, ``--seed``: heterogeneous HDV drivers."""
-    add_spread_arguments(parser)
-    parser.add_argument("--samples", type=int, default=256, metavar="S",
-                        help="Monte Carlo samples per sub-system when quadrature is too large (default: 256)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the Monte Carlo samples (default: 0)")
+def add_driver_arguments(parser: argparse.ArgumentParser, *, per_realisation: bool = False) -> None:
+    """``--hdv-spread``, ``--hdv-values``, ``--samples``, ``--seed``: heterogeneous HDV drivers.
+
+    ``--samples`` and ``--seed`` default to None, so that :func:`setup_from_args` can refuse them
+    without drivers (the population's own defaults, 256 and 0, apply when they are not given).
+    """
+    add_spread_arguments(parser, per_realisation=per_realisation)
+    parser.add_argument("--samples", type=int, metavar="S",
+                        help="with --hdv-spread/--hdv-values: Monte Carlo samples per sub-system when quadrature "
+                             "is too large (default: 256)")
+    parser.add_argument("--seed", type=int, metavar="SEED",
+                        help="with --hdv-spread/--hdv-values: seed of the Monte Carlo samples (default: 0)")
 
 
 def add_gain_arguments(parser: argparse.ArgumentParser) -> None:
@@ -353,7 +415,7 @@ def _size(value: int) -> int:
 
 
 def hdv_from_args(args: argparse.Namespace) -> CarFollowingModel:
-    """The HDV model the arguments describe (only OVM and IDM are HDV models)."""
+    """The HDV model the arguments describe (only OVM, IDM and the range policy are HDV models)."""
     if args.hdv.lower() not in ("ovm", "idm", "range"):
         raise ParameterError(f"--hdv must be ovm, idm or range; got {args.hdv!r}")
     return build_model(args.hdv, args.hdv_param, "--hdv-param")
@@ -381,12 +443,16 @@ def setup_from_args(args: argparse.Namespace, *, with_drivers: bool = True, **op
     for linearization in ("hdv_linearization", "cav_linearization"):
         getattr(setup, linearization)  # cached: a model without equilibrium fails now, not mid-way
     per_realisation = getattr(args, "per_realisation_gains", False)
-    sampling = {name: getattr(args, name) for name in ("samples", "seed") if hasattr(args, name)}
+    sampling = {name: getattr(args, name) for name in ("samples", "seed") if getattr(args, name, None) is not None}
     population = population_from_args(args, setup.hdv, gains="per-realisation" if per_realisation else "nominal",
                                       **sampling) if with_drivers else None
     if per_realisation and population is None:
         raise ParameterError("--per-realisation-gains: needs heterogeneous drivers (--hdv-spread/--hdv-values); "
                              "got none")
+    if with_drivers and sampling and population is None:
+        given = " and ".join(f"--{name} {value}" for name, value in sampling.items())
+        raise ParameterError(f"{given}: the Monte Carlo samples of heterogeneous drivers need "
+                             "--hdv-spread/--hdv-values; got neither (the homogeneous flow is not sampled)")
     if population is not None:
         setup = dataclasses.replace(setup, drivers=population)
         setup.drivers.linearize(setup.v_eq, setup.drivers.driver_nodes()[0])  # a driver without equilibrium fails now

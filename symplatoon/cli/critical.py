@@ -17,7 +17,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "(bisection to 1e-4), and the first stable rate on the paper's 10% grid.")
     add_topology_arguments(parser)
     add_flow_arguments(parser)
-    add_driver_arguments(parser)
+    add_driver_arguments(parser, per_realisation=True)
     add_gain_arguments(parser)
     parser.add_argument("--robust", type=float, metavar="PERCENT",
                         help="also the robust critical rate over a +-PERCENT box on the HDV parameters "
@@ -32,6 +32,9 @@ def run(args: argparse.Namespace) -> int:
     from ..stability import StringStabilityAnalysis
 
     topology = topology_from_args(args)
+    if args.robust_param and args.robust is None:
+        raise ParameterError(f"--robust-param {' '.join(args.robust_param)}: names a parameter of the robust box, "
+                             "which needs --robust PERCENT; got no --robust")
     setup = setup_from_args(args, n_vehicles=args.n_vehicles)
     percent = None if args.robust is None else real("--robust", args.robust, low=0.0, low_open=True,
                                                     high=100.0, high_open=True)  # checked before any work

@@ -49,7 +49,8 @@ def add_platoon_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_model_arguments(parser: argparse.ArgumentParser) -> None:
     """``--hdv``, ``--hdv-param`` and ``--v-eq``."""
-    parser.add_argument("--hdv", default="ovm", help="HDV car-following model: ovm or idm (default: ovm)")
+    parser.add_argument("--hdv", default="ovm", help="HDV car-following model: ovm, idm or range (Orosz's range "
+                        "policy: alpha, beta, kappa, h_st, v_max) (default: ovm)")
     parser.add_argument("--hdv-param", action="append", metavar="NAME=VALUE",
                         help="override an HDV model parameter (repeatable, once per name)")
     parser.add_argument("--v-eq", type=float, default=15.0, metavar="V", help="equilibrium velocity v*, m/s (default: 15)")

@@ -16,7 +16,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_topology_arguments(parser)
     parser.add_argument("--penetration", type=float, required=True, metavar="P", help="CAV penetration rate in [0, 1]")
     add_flow_arguments(parser)
-    add_driver_arguments(parser)
+    add_driver_arguments(parser, per_realisation=True)
     add_gain_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
