@@ -589,7 +589,8 @@ def run_sweep(spec: SweepSpec, path: Path, *, executor: Executor | None = None, 
     ``duration``, ``dt``, ``integrator``, ``hdv``, ``hdv_params``, ``cav_params``, ``v_eq``, ``actuation_delay``,
     ``hdv_spread`` and ``hdv_values``, and a topology, penetration, HDV delay, CAV delay and seed of its grid (so
     a grid may grow on resume, not shrink); otherwise :class:`ParameterError` names the differences and nothing
-    is run or written; so is a drawn HDV driver without equilibrium (:meth:`SweepSpec.check_drivers`). Without an
+    is run or written; so is a drawn HDV driver without equilibrium (:meth:`SweepSpec.check_drivers`), or a ``chunk``
+    or ``workers`` below 1 (checked before the file is made). Without an
     ``executor`` the runs go to a local process pool whose workers exit if this process dies.
 
     Examples
@@ -616,6 +617,9 @@ def run_sweep(spec: SweepSpec, path: Path, *, executor: Executor | None = None, 
     symplatoon.errors.ParameterError: ... (topology MSL (M = 4) in the file is not in this sweep); ...
     """
     path = Path(path)
+    chunk = integer("chunk", chunk, low=1)  # checked before _prepare makes the file
+    if workers is not None:
+        workers = integer("workers", workers, low=1)
     spec.check_drivers()
     done = _prepare(path, spec)
     tasks = []

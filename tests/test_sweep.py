@@ -144,7 +144,7 @@ def test_cli_with_the_default_process_pool(tmp_path, capsys):
             "--n-vehicles", "8", "--duration", "4", "--workers", "2", "--json"]
     assert main(argv) == 0
     captured = capsys.readouterr()
-    assert json.loads(captured.out)["ran"] == 2 and "2/2 runs" in captured.err
+    assert json.loads(captured.out)["ran"] == 2 and "0/2 [" in captured.err and "run/s" in captured.err  # tqdm bar
     assert main(argv) == 0
     assert json.loads(capsys.readouterr().out)["skipped"] == 2
 

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import argparse
-import sys
+import contextlib
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
+from .._progress import progress_bar
 from .._validation import PENETRATIONS
 from ..errors import ParameterError
-from ._common import add_topology_arguments, build_model, hdv_from_args, output_file, parse_assignments, \
+from ._common import add_progress_argument, add_topology_arguments, build_model, hdv_from_args, output_file, parse_assignments, \
     population_from_args, print_json, topologies_from_args
 from .simulate import add_run_arguments, driver_columns
 
@@ -40,18 +42,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run on a dask.distributed scheduler at ADDRESS (default: the local process pool)")
     parser.add_argument("--chunk", type=int, default=4, metavar="C", help="seeds per task (default: 4)")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_progress_argument(parser)
     parser.add_argument("--json", action="store_true", help="print the run counts as JSON")
     parser.set_defaults(func=run)
 
 
-def _progress(done: int, total: int) -> None:
-    width = 30
-    filled = width if total == 0 else width * done // total
-    sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} runs")
-    if done >= total:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
+class _Bar:
+    """The ``progress(done, total)`` of :func:`~symplatoon.sweep.run_sweep` as a tqdm bar on stderr (runs, rate and
+    time left); the bar opens at the first call, when the number of runs still to do is known."""
+
+    def __init__(self, stack: contextlib.ExitStack) -> None:
+        self._stack = stack
+        self._tick: Callable[[int], None] | None = None
+        self._done = 0
+
+    def __call__(self, done: int, total: int) -> None:
+        if self._tick is None:
+            self._tick = self._stack.enter_context(progress_bar(total, "sweep", enabled=True, unit="run"))
+        self._tick(done - self._done)
+        self._done = done
 
 
 def run(args: argparse.Namespace) -> int:
@@ -70,6 +79,8 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f"--seeds must be >= 1 and --first-seed >= 0; got {args.seeds}, {args.first_seed}")
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers must be >= 1; got {args.workers}")
+    if args.chunk < 1:
+        raise ParameterError(f"--chunk must be >= 1 (seeds per task); got {args.chunk}")
     hdv_params = parse_assignments(args.hdv_param, "--hdv-param")
     cav_params = parse_assignments(args.cav_param, "--cav-param")
     hdv = hdv_from_args(args)  # an unknown model or parameter fails here, before the file is made
@@ -82,11 +93,12 @@ def run(args: argparse.Namespace) -> int:
                      cav_delays=tuple(cav_delays),
                      actuation_delay=real("--actuation-delay", args.actuation_delay, low=0.0),
                      delay_sampling=args.delay_sampling, **driver_columns(args))
-    progress = None if args.no_progress else _progress
-    if args.scheduler:
-        counts = _on_cluster(spec, args, progress)
-    else:
-        counts = run_sweep(spec, args.out, chunk=args.chunk, workers=args.workers, progress=progress)
+    with contextlib.ExitStack() as stack:
+        progress = None if args.no_progress else _Bar(stack)
+        if args.scheduler:
+            counts = _on_cluster(spec, args, progress)
+        else:
+            counts = run_sweep(spec, args.out, chunk=args.chunk, workers=args.workers, progress=progress)
     if args.json:
         print_json({**counts, "out": str(args.out)})
     else:
