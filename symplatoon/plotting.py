@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ._validation import PENETRATIONS
+from .errors import ParameterError
 
 if TYPE_CHECKING:  # pragma: no cover
     import matplotlib.axes
@@ -15,11 +18,48 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from .stability import StringStabilityAnalysis, StringStabilityResult
 
-__all__ = ["plot_magnitude", "shade_stability_regions", "fig2_panel"]
+__all__ = ["figure_format", "plot_magnitude", "shade_stability_regions", "fig2_panel"]
 
 #: Paper Fig. 2: dark grey = string-stable region (|G| <= 1), light grey = unstable.
 STABLE_COLOR = "0.55"
 UNSTABLE_COLOR = "0.85"
+
+
+def figure_format(path: str | os.PathLike[str], option: str = "path") -> str:
+    """The matplotlib format a figure file's extension names (lower case), or :class:`ParameterError`.
+
+    Check a figure's name before the work that draws it: matplotlib writes the format the
+    extension names (``.png``, ``.pdf``, ``.svg``, ...), and refuses others only when it saves.
+    A name without an extension or with one matplotlib does not write is refused here, naming
+    ``option``, the extensions it writes and the one given; so is ``.pgf`` without the TeX
+    system it needs.
+
+    Examples
+    --------
+    >>> figure_format("splits.PDF", "--figure")
+    'pdf'
+    >>> figure_format("splits.txt", "--figure")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: --figure splits.txt: expected a figure extension matplotlib writes (.png, .pdf, .svg, ...); got '.txt'
+    """
+    import shutil
+
+    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    suffix = Path(os.fspath(path)).suffix
+    first = ("png", "pdf", "svg")
+    known = sorted(FigureCanvasAgg.get_supported_filetypes(), key=lambda f: (first.index(f) if f in first else 3, f))
+    extensions = ", ".join(f".{f}" for f in known)
+    if suffix.lower()[1:] not in known:
+        given = f"{suffix!r}" if suffix else "no extension"
+        raise ParameterError(f"{option} {os.fspath(path)}: expected a figure extension matplotlib writes "
+                             f"({extensions}); got {given}")
+    if suffix.lower() == ".pgf" and shutil.which(matplotlib.rcParams["pgf.texsystem"]) is None:
+        raise ParameterError(f"{option} {os.fspath(path)}: .pgf needs {matplotlib.rcParams['pgf.texsystem']}, "
+                             "which is not installed; expected another extension (.png, .pdf, .svg, ...)")
+    return suffix.lower()[1:]
 
 
 def shade_stability_regions(ax: matplotlib.axes.Axes, low: float, high: float) -> None:

@@ -14,9 +14,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from ._progress import progress_bar
 from ._validation import max_platoon_size
 from .setup import TrafficSetup
-from .spectra import PAPER_GRID, CriterionOptions, SubsystemSpectra
+from .spectra import PAPER_GRID, CriterionOptions, SubsystemSpectra, describe_unstable, subsystem_model
 from .stability import CriticalPenetration, StringStabilityAnalysis
 from .topology import CAV_LAWS, Topology
 
@@ -43,23 +44,52 @@ class SplitStudy:
     >>> study = split_study(3)
     >>> [(r.topology.ahead, r.topology.cav_law, round(r.critical, 4)) for r in study.rows]
     [(2, 'replace', 0.3573), (1, 'replace', 0.1877), (0, 'replace', 0.1352), (2, 'add', 0.5348), (1, 'add', 0.3777), (0, 'add', 0.2799)]
-    >>> study.best.topology.label, study.to_dict()[2]["best"]
-    ('LCC (0 ahead, 2 behind, replace)', True)
+    >>> study.best.topology.label, study.to_dict()[2]["best"], study.reason
+    ('LCC (0 ahead, 2 behind, replace)', True, '')
+
+    With a reaction time of 0.8 s the OVM HDV itself is not internally stable, so only the flow
+    of CAVs alone (p = 1) is string stable, whatever the split: no split is best, and the
+    reason says why:
+
+    >>> from symplatoon.setup import Delays
+    >>> delayed = split_study(2, TrafficSetup(delays=Delays(hdv=0.8)))
+    >>> [row.critical for row in delayed.rows], delayed.best
+    ([1.0, 1.0, 1.0, 1.0], None)
+    >>> delayed.reason
+    'no split is string stable below p = 1 (p = 1 is the flow of CAVs alone, whatever the split): in every split the independent HDV is not internally stable (spectral abscissa +0.0728)'
     """
 
     mps: int
     rows: tuple[CriticalPenetration, ...]
 
     @property
-    def best(self) -> CriticalPenetration:
-        """The split with the lowest strict critical rate (ties: the first; None ranks last)."""
-        return min(self.rows, key=lambda row: 2.0 if row.critical is None else row.critical)
+    def best(self) -> CriticalPenetration | None:
+        """The split with the lowest strict critical rate (ties: the first), None when no split is string stable
+        below p = 1 (see :attr:`reason`)."""
+        stable = [row for row in self.rows if row.critical is not None and row.critical < 1.0]
+        return min(stable, key=lambda row: row.critical) if stable else None  # type: ignore[arg-type, return-value]
+
+    @property
+    def reason(self) -> str:
+        """Why no split is best (empty when one is): the sub-systems not internally stable in every split."""
+        if self.best is not None:
+            return ""
+        common = set.intersection(*(set(row.unstable_subsystems) for row in self.rows))
+        unstable = describe_unstable({key: self.rows[0].unstable_subsystems[key]
+                                      for key in self.rows[0].unstable_subsystems if key in common})
+        if all(row.critical is None for row in self.rows):
+            head = "no split is string stable at any p in [0, 1]"
+        else:
+            head = "no split is string stable below p = 1 (p = 1 is the flow of CAVs alone, whatever the split)"
+        return f"{head}: in every split {unstable}" if unstable else f"{head}; see the reason of each split"
 
     def to_dict(self) -> list[dict[str, Any]]:
-        """One JSON object per split: the topology keys, both critical rates and ``best``."""
+        """One JSON object per split: the topology keys, both critical rates and ``best`` (every split whose strict
+        rate ties with :attr:`best`'s is marked; none when no split is best)."""
         best = self.best
         return [{**row.topology.to_dict(), "critical_penetration": row.critical,
-                 "grid_critical_penetration": row.grid_critical, "best": row is best, "reason": row.reason}
+                 "grid_critical_penetration": row.grid_critical,
+                 "best": best is not None and row.critical == best.critical, "reason": row.reason}
                 for row in self.rows]
 
     def to_frame(self) -> pandas.DataFrame:
@@ -70,8 +100,23 @@ class SplitStudy:
 
 
 def split_study(mps: int, setup: TrafficSetup | None = None, *, options: CriterionOptions | None = None,
-                grid: Sequence[float] = PAPER_GRID, resolution: float = 1e-4) -> SplitStudy:
+                grid: Sequence[float] = PAPER_GRID, resolution: float = 1e-4, progress: bool = False) -> SplitStudy:
     """Critical rates of the ``2M`` topologies with ``a + b = M - 1`` (see :class:`SplitStudy`).
+
+    Parameters
+    ----------
+    mps : int
+        The maximum platoon size M.
+    setup : TrafficSetup, optional
+        Models, delays, drivers (default: the paper's).
+    options : CriterionOptions, optional
+    grid : sequence of float
+        The coarse grid of the grid critical rate (default: the paper's 10 %).
+    resolution : float
+        Bisection resolution of the strict critical rate.
+    progress : bool
+        Draw bars on stderr (rate and time left): the sub-system models (every platoon shape
+        designed once), then the splits (a critical-rate search each, most of the time).
 
     Examples
     --------
@@ -81,11 +126,21 @@ def split_study(mps: int, setup: TrafficSetup | None = None, *, options: Criteri
     """
     mps = max_platoon_size(mps)
     topologies = [split for law in CAV_LAWS for split in Topology(mps - 1, 0, law).splits()]  # type: ignore[arg-type]
-    keys = [key for topology in topologies for key in topology.subsystems()]
-    spectra = SubsystemSpectra(TrafficSetup() if setup is None else setup, keys, options)
-    rows = tuple(StringStabilityAnalysis(topology, spectra=spectra).critical_penetration(grid=grid, resolution=resolution)
-                 for topology in topologies)
-    return SplitStudy(mps, rows)
+    keys = list(dict.fromkeys(key for topology in topologies for key in topology.subsystems()))
+    setup = TrafficSetup() if setup is None else setup
+    models = {}
+    with progress_bar(len(keys), f"sub-systems of M = {mps}", enabled=progress, unit="model") as tick:
+        for key in keys:  # what SubsystemSpectra(setup, keys) does, one bar step per sub-system
+            models[key] = subsystem_model(setup, key)
+            tick(1)
+    spectra = SubsystemSpectra(setup, keys, options, models=models)
+    rows = []
+    with progress_bar(len(topologies), f"splits of M = {mps}", enabled=progress, unit="split") as tick:
+        for topology in topologies:  # most of the time: a critical-rate search per split
+            rows.append(StringStabilityAnalysis(topology, spectra=spectra).critical_penetration(grid=grid,
+                                                                                              resolution=resolution))
+            tick(1)
+    return SplitStudy(mps, tuple(rows))
 
 
 def plot_splits(studies: Sequence[SplitStudy]) -> matplotlib.figure.Figure:
