@@ -33,8 +33,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
-from concurrent.futures import Executor
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Executor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._progress import progress_bar
 from ._validation import integer, real
 from .errors import ParameterError
 from .lcc import AffineResponse, PeakSearch, StaticGainDesign, _delays, _forms, _refine, interior_maxima
@@ -325,7 +326,7 @@ class RegionMap:
 
 def region_map(plant: PlatoonPlant, vary: int, mu: ArrayLike, k: ArrayLike, gains: StaticGainDesign | None = None,
                *, search: PeakSearch | None = None, executor: Executor | None = None,
-               chunk_points: int = CHUNK_POINTS, delays: Delays | None = None) -> RegionMap:
+               chunk_points: int = CHUNK_POINTS, delays: Delays | None = None, progress: bool = False) -> RegionMap:
     """String and plant stability over the grid ``mu x k`` of vehicle ``vary``'s gains.
 
     Parameters
@@ -346,6 +347,9 @@ def region_map(plant: PlatoonPlant, vary: int, mu: ArrayLike, k: ArrayLike, gain
         Points per task, at least one ``mu`` row.
     delays : Delays, optional
         Reaction, communication and actuation delays (module docs); none by default.
+    progress : bool
+        Draw a bar of the grid points on stderr (rate and time left), advanced as each chunk
+        is done; with delays, the D-subdivision of plant stability follows it.
 
     Examples
     --------
@@ -382,10 +386,10 @@ def region_map(plant: PlatoonPlant, vary: int, mu: ArrayLike, k: ArrayLike, gain
     parts = None if response.delayed else response.characteristic_parts()
     upper, lower = _window_extremes(forms, search)
     rows = max(1, chunk_points // k_axis.size)
-    chunks = [_Chunk(forms, upper, lower, low, parts, mu_axis[i:i + rows], k_axis, search.stride, search.zoom, search.levels)
-              for i in range(0, mu_axis.size, rows)]
-    results = list(map(_evaluate, chunks)) if executor is None else [f.result() for f in
-                                                                    [executor.submit(_evaluate, c) for c in chunks]]
+    chunks = (_Chunk(forms, upper, lower, low, parts, mu_axis[i:i + rows], k_axis, search.stride, search.zoom,
+                     search.levels) for i in range(0, mu_axis.size, rows))
+    with progress_bar(mu_axis.size * k_axis.size, "region map", enabled=progress, unit="pt") as tick:
+        results = list(_evaluate_all(chunks, executor, tick))
     string = np.concatenate([r[0] for r in results])
     if parts is None:
         from .crossings import plant_stability
@@ -395,6 +399,22 @@ def region_map(plant: PlatoonPlant, vary: int, mu: ArrayLike, k: ArrayLike, gain
         plant_ok = np.concatenate([r[1] for r in results])
     return RegionMap(platoon=plant.platoon, vary=int(vary), gains=gains.without(vary).gains, mu=mu_axis, k=k_axis,
                      string_stable=string, plant_stable=plant_ok, seconds=time.perf_counter() - started, delays=delays)
+
+
+def _evaluate_all(chunks: Iterator[_Chunk], executor: Executor | None,
+                  tick: Callable[[int], None]) -> Iterator[tuple[NDArray[np.bool_], NDArray[np.bool_]]]:
+    """The results of :func:`_evaluate` in the chunks' order, ``tick`` advanced by each chunk's points when it is done
+    (on an executor in the order they finish)."""
+    if executor is None:
+        for chunk in chunks:
+            result = _evaluate(chunk)
+            tick(chunk.mu.size * chunk.k.size)
+            yield result
+        return
+    futures = {executor.submit(_evaluate, chunk): chunk.mu.size * chunk.k.size for chunk in chunks}
+    for future in as_completed(futures):
+        tick(futures[future])
+    yield from (future.result() for future in futures)
 
 
 def _window_extremes(forms: NDArray[np.float64], search: PeakSearch) -> tuple[NDArray[np.float64],

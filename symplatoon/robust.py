@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ._progress import progress_bar
 from ._validation import real
 from .drivers import Fixed
 from .errors import ParameterError
@@ -145,33 +146,42 @@ class RobustAnalysis:
                                    unstable_subsystems={k: a for r in results for k, a in r.unstable_subsystems.items()})
 
     def critical_penetration(self, *, search: bool = True, resolution: float = 1e-4,
-                             max_evaluations: int = 40) -> RobustCritical:
-        """The robust critical rate: vertices, then a Powell search from the worst vertex."""
+                             max_evaluations: int = 40, progress: bool = False) -> RobustCritical:
+        """The robust critical rate: vertices, then a Powell search from the worst vertex.
+
+        ``progress``: a bar on stderr of the critical-rate searches (rate and time left), out of
+        at most the vertices, ``max_evaluations`` search points and the nominal point (the search
+        may stop earlier).
+        """
         from scipy.optimize import minimize
 
         points: list[dict[str, Any]] = []
+        total = len(self.vertices) + (max_evaluations if search else 0) + 1
+        with progress_bar(total, "robust points", enabled=progress, unit="point") as tick:
 
-        def critical(parameters: dict[str, float]) -> float | None:
-            value = self.analysis(parameters).critical_penetration(resolution=resolution).critical
-            points.append({**parameters, "critical": value})
-            return value
+            def critical(parameters: dict[str, float]) -> float | None:
+                value = self.analysis(parameters).critical_penetration(resolution=resolution).critical
+                points.append({**parameters, "critical": value})
+                tick(1)
+                return value
 
-        for vertex in self.vertices:
-            critical(vertex)
-        worst = max(points, key=lambda point: _rate(point["critical"]))
-        vertex_critical = worst["critical"]
-        if search and vertex_critical is not None:
-            low = np.array([b[0] for b in self.bounds])
-            span = np.array([b[1] - b[0] for b in self.bounds])
-
-            def objective(x: NDArray[np.float64]) -> float:
-                return -_rate(critical(dict(zip(self.names, (low + span * np.clip(x, 0, 1)).tolist()))))
-
-            start = np.array([(worst[n] - lo) / s for n, lo, s in zip(self.names, low, span)])
-            minimize(objective, start, method="Powell", bounds=[(0.0, 1.0)] * len(self.names),
-                     options={"maxfev": max_evaluations, "xtol": 1e-2, "ftol": resolution})
+            for vertex in self.vertices:
+                critical(vertex)
             worst = max(points, key=lambda point: _rate(point["critical"]))
-        nominal = StringStabilityAnalysis(self.topology, self.setup).critical_penetration(resolution=resolution)
+            vertex_critical = worst["critical"]
+            if search and vertex_critical is not None:
+                low = np.array([b[0] for b in self.bounds])
+                span = np.array([b[1] - b[0] for b in self.bounds])
+
+                def objective(x: NDArray[np.float64]) -> float:
+                    return -_rate(critical(dict(zip(self.names, (low + span * np.clip(x, 0, 1)).tolist()))))
+
+                start = np.array([(worst[n] - lo) / s for n, lo, s in zip(self.names, low, span)])
+                minimize(objective, start, method="Powell", bounds=[(0.0, 1.0)] * len(self.names),
+                         options={"maxfev": max_evaluations, "xtol": 1e-2, "ftol": resolution})
+                worst = max(points, key=lambda point: _rate(point["critical"]))
+            nominal = StringStabilityAnalysis(self.topology, self.setup).critical_penetration(resolution=resolution)
+            tick(1)
         return RobustCritical(self.topology, self.percent, worst["critical"],
                               {n: round(float(worst[n]), 12) for n in self.names}, vertex_critical,
                               nominal.critical, tuple(points))

@@ -6,8 +6,8 @@ import argparse
 
 from .._validation import real
 from ..errors import ParameterError
-from ._common import QUIET_MPS, add_driver_arguments, add_flow_arguments, add_gain_arguments, add_topology_arguments, print_json, progress, setup_from_args, \
-    topology_from_args
+from ._common import QUIET_MPS, add_driver_arguments, add_flow_arguments, add_gain_arguments, add_progress_argument, \
+    add_topology_arguments, print_json, progress, setup_from_args, topology_from_args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -23,7 +23,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="also the robust critical rate over a +-PERCENT box on the HDV parameters "
                              "(every HDV the same worst parameters; vertices and a local search)")
     parser.add_argument("--robust-param", action="append", metavar="NAME",
-                        help="parameter of the robust box (repeatable; default: every HDV parameter)")
+                        help="with --robust: parameter of the robust box (repeatable; default: every HDV parameter)")
+    add_progress_argument(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
 
@@ -53,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
     if percent is not None:
         from ..robust import RobustAnalysis
 
-        robust = RobustAnalysis(topology, setup, percent=percent, parameters=args.robust_param).critical_penetration()
+        robust = RobustAnalysis(topology, setup, percent=percent, parameters=args.robust_param).critical_penetration(
+            progress=not args.no_progress)
     lin = setup.hdv_linearization
     if args.json:
         payload = result.to_dict()

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import ParameterError
-from ._common import add_delay_arguments, output_directory, print_json
+from ._common import add_delay_arguments, add_progress_argument, output_directory, print_json
 from .lcc import (_delay_note, add_model_arguments, add_platoon_arguments, delays_of, linearization_from_args,
                   parse_gains, platoon_shape)
 
@@ -32,6 +32,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", metavar="DIR", help="write region.npz and region.png into DIR (created if missing; "
                                                      "its parent must exist)")
     parser.add_argument("--force", action="store_true", help="allow a grid of more than 1e8 points")
+    add_progress_argument(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
 
@@ -60,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
     lin = linearization_from_args(args)
     plant = assemble(Platoon(ahead, behind, "add"), lin)
     region = region_map(plant, args.vary, grid_axis(*args.mu_range, args.step, name="--mu-range"),
-                        grid_axis(*args.k_range, args.step, name="--k-range"), StaticGainDesign(gains), delays=delays)
+                        grid_axis(*args.k_range, args.step, name="--k-range"), StaticGainDesign(gains), delays=delays,
+                        progress=not args.no_progress)
     payload = region.to_dict()
     if out is not None:
         payload["files"] = [str(path) for path in _write(region, out)]
