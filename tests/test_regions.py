@@ -128,3 +128,15 @@ def test_save_and_plot(plant, tmp_path):
     ax = region.plot()
     assert ax.get_xlabel() == "$\\mu_{1}$" and ax.get_ylabel() == "$k_{1}$"
     assert any("///" in (getattr(c, "hatches", None) or ()) for c in ax.collections)  # plant-unstable part
+
+
+def test_the_progress_bar_counts_the_points_and_changes_nothing(plant, capsys):
+    quiet = region_map(plant, 1, AXIS, AXIS, chunk_points=200)
+    assert capsys.readouterr().err == ""
+    with ThreadPoolExecutor(2) as pool:
+        for executor in (None, pool):
+            shown = region_map(plant, 1, AXIS, AXIS, chunk_points=200, executor=executor, progress=True)
+            err = capsys.readouterr().err
+            assert "region map" in err and f"0/{AXIS.size ** 2} [" in err  # the total is the grid's points
+            assert np.array_equal(shown.string_stable, quiet.string_stable)
+            assert np.array_equal(shown.plant_stable, quiet.plant_stable)

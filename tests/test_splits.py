@@ -56,3 +56,23 @@ def test_split_command_text_and_bad_input(capsys, tmp_path):
     err = capsys.readouterr().err
     assert err.startswith("symplatoon: error: --figure") and err.count("\n") == 1
     assert not (tmp_path / "missing").exists()
+
+
+def test_the_progress_bars_change_nothing(capsys):
+    quiet = split_study(2)
+    assert capsys.readouterr().err == ""
+    shown = split_study(2, progress=True)
+    err = capsys.readouterr().err
+    assert "sub-systems of M = 2" in err and "splits of M = 2" in err and "0/4 [" in err  # 2M = 4 splits
+    assert shown.to_dict() == quiet.to_dict()
+
+
+def test_no_split_is_best_when_only_the_cav_flow_is_stable():
+    from symplatoon.setup import Delays, TrafficSetup
+
+    study = split_study(2, TrafficSetup(delays=Delays(hdv=0.8)))
+    assert [r.critical for r in study.rows] == [1.0] * 4  # every split: stable only without HDVs
+    assert all("hdv" in r.unstable_subsystems for r in study.rows)
+    assert study.best is None and not any(row["best"] for row in study.to_dict())
+    assert "the independent HDV is not internally stable" in study.reason
+    assert split_study(2).reason == ""

@@ -6,6 +6,7 @@ import argparse
 import csv
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -164,7 +165,7 @@ def test_cli_on_a_dask_cluster(tmp_path, capsys):
 @pytest.mark.parametrize("argv", [
     ["--seeds", "0"], ["--penetration", "1.1"], ["--mps", "1"], ["--topology", "XX"], ["--dt", "0"],
     ["--hdv", "cacc"], ["--workers", "0"], ["--topology", "LCC"], ["--topology", "LCC", "--ahead", "1"],
-    ["--hdv-param", "nothing=1"], ["--cav-param", "nothing=1"],
+    ["--hdv-param", "nothing=1"], ["--cav-param", "nothing=1"], ["--chunk", "0"],
 ])
 def test_cli_bad_input_exit_2(tmp_path, capsys, argv):
     code = main(["sweep", "--out", str(tmp_path / "x.csv"), "--duration", "2", *argv])
@@ -422,3 +423,12 @@ def test_a_driver_without_equilibrium_is_refused_before_the_file_is_made(tmp_pat
         with pytest.raises(EquilibriumError, match=r"seed 0, penetration 0.5: .*no equilibrium"):
             run_sweep(replace(spec, penetrations=(1.0, 0.5)), out, executor=pool)
     assert out.read_text() == text  # a refused resume leaves the file alone
+
+
+@pytest.mark.parametrize("options, message", [({"chunk": 0}, "chunk must be >= 1; got 0"),
+                                               ({"workers": 0}, "workers must be >= 1; got 0")])
+def test_a_bad_chunk_or_worker_count_is_refused_before_the_file_is_made(tmp_path, options, message):
+    spec = SweepSpec(topologies=(Topology.msl(4),), penetrations=(0.2,), seeds=(0,), n_vehicles=8, duration=2.0)
+    with pytest.raises(ParameterError, match=re.escape(message)):
+        run_sweep(spec, tmp_path / "s.csv", **options)
+    assert list(tmp_path.iterdir()) == []
