@@ -37,8 +37,8 @@ def test_lcc_text(capsys):
 
 
 def test_region_json_and_files(capsys, tmp_path):
-    code, out, err = run(capsys, *REGION, "--out", str(tmp_path / "maps"), "--json")
-    assert code == 0 and err == ""
+    code, out, err = run(capsys, *REGION, "--out", str(tmp_path / "maps"), "--json", "--no-progress")
+    assert code == 0 and err == ""  # no bar with --no-progress (tests/test_cli_options.py: the bar without it)
     payload = json.loads(out)
     assert {"string_stable_fraction", "plant_stable_fraction", "both_fraction", "points", "seconds"} <= set(payload)
     assert payload["points"] == 41 * 41 and payload["plant_stable_fraction"] == 1.0

@@ -50,7 +50,8 @@ def test_simulate_draws_the_drivers_with_its_seed_and_matches_the_api(capsys):
 @pytest.mark.parametrize("command", ["simulate", "sweep"])
 def test_bad_drivers_are_one_line_and_status_2(capsys, tmp_path, command, extra, message):
     if command == "simulate":
-        argv = (*SIMULATE, "--penetration", "0.0", *extra)
+        at = SIMULATE.index("--penetration") + 1  # the rate given once (a repeated option is refused)
+        argv = (*SIMULATE[:at], "0.0", *SIMULATE[at + 1:], *extra)
     else:
         argv = ("sweep", "--out", str(tmp_path / "s.csv"), "--topology", "MSL", "--mps", "4", "--penetration", "0",
                 "--seeds", "1", "--n-vehicles", "20", "--duration", "5", "--workers", "1", "--no-progress", *extra)
