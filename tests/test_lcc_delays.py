@@ -227,7 +227,8 @@ def test_lcc_command_takes_the_delays(capsys, plant):
 
 def test_region_command_takes_the_delays(capsys, plant):
     code, out, err = run(capsys, "region", "--ahead", "2", "--behind", "2", "--vary", "1", "--mu-range", "-10", "10",
-                         "--k-range", "-10", "10", "--step", "1", *OVM_LCC, "--hdv-delay", "0.2", "--json")
+                         "--k-range", "-10", "10", "--step", "1", *OVM_LCC, "--hdv-delay", "0.2", "--json",
+                         "--no-progress")
     assert code == 0 and err == ""
     payload = json.loads(out)
     expected = region_map(plant, 1, AXIS, AXIS, delays=Delays(hdv=0.2))

@@ -316,12 +316,12 @@ def test_resume_with_other_settings_is_refused_and_writes_nothing(tmp_path, caps
         assert run_sweep(spec, out, executor=pool) == {"total": 4, "skipped": 4, "ran": 0}
         assert run_sweep(replace(spec, seeds=(0, 1, 2)), out, executor=pool)["ran"] == 2
     argv = ["sweep", "--out", str(out), "--topology", "MSL", "--mps", "4", "--penetration", "0.2", "0.5", "--seeds", "3",
-            "--n-vehicles", "10", "--duration", "5"]
+            "--duration", "5"]
     text = out.read_text()
     assert main([*argv, "--n-vehicles", "30", "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("symplatoon: error: ") and err.count("\n") == 1 and "n_vehicles is 10 in the file, 30" in err
-    assert main([*argv, "--cav-param", "kp=0.5", "--no-progress"]) == 2  # --cav-param is a setting of the sweep too
+    assert main([*argv, "--n-vehicles", "10", "--cav-param", "kp=0.5", "--no-progress"]) == 2  # a setting too
     assert 'cav_params is {} in the file, {"kp": 0.5} in this sweep' in capsys.readouterr().err
     assert out.read_text() == text
 
