@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 from ._progress import progress_bar
 from ._validation import max_platoon_size
 from .setup import TrafficSetup
-from .spectra import PAPER_GRID, CriterionOptions, SubsystemSpectra, describe_unstable, subsystem_model
+from .spectra import PAPER_GRID, CriterionOptions, SubsystemSpectra, describe_unstable
 from .stability import CriticalPenetration, StringStabilityAnalysis
 from .topology import CAV_LAWS, Topology
 
@@ -115,8 +115,9 @@ def split_study(mps: int, setup: TrafficSetup | None = None, *, options: Criteri
     resolution : float
         Bisection resolution of the strict critical rate.
     progress : bool
-        Draw bars on stderr (rate and time left): the sub-system models (every platoon shape
-        designed once), then the splits (a critical-rate search each, most of the time).
+        Draw a bar of the splits on stderr (rate and time left): a critical-rate search each,
+        most of the time (at M = 8, 30 s of 33 s). The sub-systems are designed before it
+        starts, so a design that fails (gains made for another setup) fails before any bar.
 
     Examples
     --------
@@ -126,14 +127,8 @@ def split_study(mps: int, setup: TrafficSetup | None = None, *, options: Criteri
     """
     mps = max_platoon_size(mps)
     topologies = [split for law in CAV_LAWS for split in Topology(mps - 1, 0, law).splits()]  # type: ignore[arg-type]
-    keys = list(dict.fromkeys(key for topology in topologies for key in topology.subsystems()))
-    setup = TrafficSetup() if setup is None else setup
-    models = {}
-    with progress_bar(len(keys), f"sub-systems of M = {mps}", enabled=progress, unit="model") as tick:
-        for key in keys:  # what SubsystemSpectra(setup, keys) does, one bar step per sub-system
-            models[key] = subsystem_model(setup, key)
-            tick(1)
-    spectra = SubsystemSpectra(setup, keys, options, models=models)
+    keys = [key for topology in topologies for key in topology.subsystems()]
+    spectra = SubsystemSpectra(TrafficSetup() if setup is None else setup, keys, options)
     rows = []
     with progress_bar(len(topologies), f"splits of M = {mps}", enabled=progress, unit="split") as tick:
         for topology in topologies:  # most of the time: a critical-rate search per split

@@ -63,7 +63,7 @@ def test_the_progress_bars_change_nothing(capsys):
     assert capsys.readouterr().err == ""
     shown = split_study(2, progress=True)
     err = capsys.readouterr().err
-    assert "sub-systems of M = 2" in err and "splits of M = 2" in err and "0/4 [" in err  # 2M = 4 splits
+    assert "splits of M = 2" in err and "0/4 [" in err  # 2M = 4 splits
     assert shown.to_dict() == quiet.to_dict()
 
 

@@ -7,8 +7,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .._validation import MAX_MPS, max_platoon_size
-from ._common import add_driver_arguments, add_flow_arguments, add_progress_argument, output_file, print_json, \
-    setup_from_args
+from ._common import QUIET_MPS, add_driver_arguments, add_flow_arguments, add_progress_argument, output_file, \
+    print_json, setup_from_args
 from ._common import progress as report
 
 if TYPE_CHECKING:
@@ -50,6 +50,8 @@ def run(args: argparse.Namespace) -> int:
         style = figure_format(args.figure, "--figure")
     setup = setup_from_args(args, n_vehicles=args.n_vehicles)
     shown = not args.no_progress
+    if mps > QUIET_MPS:
+        report(f"designing and evaluating the platoons of the {2 * mps} splits (cost grows about as M^4)")
     study = split_study(mps, setup, progress=shown)
     if figure is not None:
         _write_figure(figure, style, setup, study, progress=shown)  # type: ignore[arg-type]
