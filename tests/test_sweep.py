@@ -6,6 +6,7 @@ import argparse
 import csv
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -144,7 +145,7 @@ def test_cli_with_the_default_process_pool(tmp_path, capsys):
             "--n-vehicles", "8", "--duration", "4", "--workers", "2", "--json"]
     assert main(argv) == 0
     captured = capsys.readouterr()
-    assert json.loads(captured.out)["ran"] == 2 and "2/2 runs" in captured.err
+    assert json.loads(captured.out)["ran"] == 2 and "0/2 [" in captured.err and "run/s" in captured.err  # tqdm bar
     assert main(argv) == 0
     assert json.loads(capsys.readouterr().out)["skipped"] == 2
 
@@ -164,7 +165,7 @@ def test_cli_on_a_dask_cluster(tmp_path, capsys):
 @pytest.mark.parametrize("argv", [
     ["--seeds", "0"], ["--penetration", "1.1"], ["--mps", "1"], ["--topology", "XX"], ["--dt", "0"],
     ["--hdv", "cacc"], ["--workers", "0"], ["--topology", "LCC"], ["--topology", "LCC", "--ahead", "1"],
-    ["--hdv-param", "nothing=1"], ["--cav-param", "nothing=1"],
+    ["--hdv-param", "nothing=1"], ["--cav-param", "nothing=1"], ["--chunk", "0"],
 ])
 def test_cli_bad_input_exit_2(tmp_path, capsys, argv):
     code = main(["sweep", "--out", str(tmp_path / "x.csv"), "--duration", "2", *argv])
@@ -315,12 +316,12 @@ def test_resume_with_other_settings_is_refused_and_writes_nothing(tmp_path, caps
         assert run_sweep(spec, out, executor=pool) == {"total": 4, "skipped": 4, "ran": 0}
         assert run_sweep(replace(spec, seeds=(0, 1, 2)), out, executor=pool)["ran"] == 2
     argv = ["sweep", "--out", str(out), "--topology", "MSL", "--mps", "4", "--penetration", "0.2", "0.5", "--seeds", "3",
-            "--n-vehicles", "10", "--duration", "5"]
+            "--duration", "5"]
     text = out.read_text()
     assert main([*argv, "--n-vehicles", "30", "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("symplatoon: error: ") and err.count("\n") == 1 and "n_vehicles is 10 in the file, 30" in err
-    assert main([*argv, "--cav-param", "kp=0.5", "--no-progress"]) == 2  # --cav-param is a setting of the sweep too
+    assert main([*argv, "--n-vehicles", "10", "--cav-param", "kp=0.5", "--no-progress"]) == 2  # a setting too
     assert 'cav_params is {} in the file, {"kp": 0.5} in this sweep' in capsys.readouterr().err
     assert out.read_text() == text
 
@@ -422,3 +423,12 @@ def test_a_driver_without_equilibrium_is_refused_before_the_file_is_made(tmp_pat
         with pytest.raises(EquilibriumError, match=r"seed 0, penetration 0.5: .*no equilibrium"):
             run_sweep(replace(spec, penetrations=(1.0, 0.5)), out, executor=pool)
     assert out.read_text() == text  # a refused resume leaves the file alone
+
+
+@pytest.mark.parametrize("options, message", [({"chunk": 0}, "chunk must be >= 1; got 0"),
+                                               ({"workers": 0}, "workers must be >= 1; got 0")])
+def test_a_bad_chunk_or_worker_count_is_refused_before_the_file_is_made(tmp_path, options, message):
+    spec = SweepSpec(topologies=(Topology.msl(4),), penetrations=(0.2,), seeds=(0,), n_vehicles=8, duration=2.0)
+    with pytest.raises(ParameterError, match=re.escape(message)):
+        run_sweep(spec, tmp_path / "s.csv", **options)
+    assert list(tmp_path.iterdir()) == []

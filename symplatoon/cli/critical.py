@@ -6,8 +6,8 @@ import argparse
 
 from .._validation import real
 from ..errors import ParameterError
-from ._common import QUIET_MPS, add_driver_arguments, add_flow_arguments, add_gain_arguments, add_topology_arguments, print_json, progress, setup_from_args, \
-    topology_from_args
+from ._common import QUIET_MPS, add_driver_arguments, add_flow_arguments, add_gain_arguments, add_progress_argument, \
+    add_topology_arguments, print_json, progress, setup_from_args, topology_from_args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -17,13 +17,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "(bisection to 1e-4), and the first stable rate on the paper's 10% grid.")
     add_topology_arguments(parser)
     add_flow_arguments(parser)
-    add_driver_arguments(parser)
+    add_driver_arguments(parser, per_realisation=True)
     add_gain_arguments(parser)
     parser.add_argument("--robust", type=float, metavar="PERCENT",
                         help="also the robust critical rate over a +-PERCENT box on the HDV parameters "
                              "(every HDV the same worst parameters; vertices and a local search)")
     parser.add_argument("--robust-param", action="append", metavar="NAME",
-                        help="parameter of the robust box (repeatable; default: every HDV parameter)")
+                        help="with --robust: parameter of the robust box (repeatable; default: every HDV parameter)")
+    add_progress_argument(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
 
@@ -32,6 +33,9 @@ def run(args: argparse.Namespace) -> int:
     from ..stability import StringStabilityAnalysis
 
     topology = topology_from_args(args)
+    if args.robust_param and args.robust is None:
+        raise ParameterError(f"--robust-param {' '.join(args.robust_param)}: names a parameter of the robust box, "
+                             "which needs --robust PERCENT; got no --robust")
     setup = setup_from_args(args, n_vehicles=args.n_vehicles)
     percent = None if args.robust is None else real("--robust", args.robust, low=0.0, low_open=True,
                                                     high=100.0, high_open=True)  # checked before any work
@@ -50,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
     if percent is not None:
         from ..robust import RobustAnalysis
 
-        robust = RobustAnalysis(topology, setup, percent=percent, parameters=args.robust_param).critical_penetration()
+        robust = RobustAnalysis(topology, setup, percent=percent, parameters=args.robust_param).critical_penetration(
+            progress=not args.no_progress)
     lin = setup.hdv_linearization
     if args.json:
         payload = result.to_dict()
