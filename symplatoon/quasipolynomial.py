@@ -36,7 +36,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import ParameterError
+from .errors import AnalysisError, ParameterError
 
 __all__ = ["characteristic_matrix", "rightmost_roots", "spectral_abscissa_delayed", "winding_number"]
 
@@ -45,6 +45,12 @@ DEFAULT_NODES = 12
 #: Candidates refined by Newton's method (the rightmost ones, upper half plane).
 _REFINED = 6
 _NEWTON_STEPS = 40
+#: Relative residual (:func:`_residual`) below which a converged Newton iterate is a root.
+_ROOT_RESIDUAL = 1e-9
+#: Relative residual below which an unrefined estimate is kept as a root (its error is about this, relative).
+_ESTIMATE_RESIDUAL = 1e-6
+#: Roots closer than this (relative) are one root found twice.
+_SAME_ROOT = 1e-8
 
 
 def _terms(terms: Sequence[tuple[float, ArrayLike]]) -> list[tuple[float, NDArray[np.float64]]]:
@@ -118,39 +124,116 @@ def generator_matrix(terms: Sequence[tuple[float, ArrayLike]], nodes: int = DEFA
     (5, 5)
     """
     terms = _terms(terms)
-    n = terms[0][1].shape[0]
     tau = max(delay for delay, _ in terms)
     if tau == 0.0:
         return sum(A for _, A in terms)
-    x, D = _chebyshev(nodes)
+    n = terms[0][1].shape[0]
+    _, D = _chebyshev(nodes)
     # theta = tau (x - 1) / 2 maps [-1, 1] onto [-tau, 0]; node 0 is theta = 0
     G = np.kron((2.0 / tau) * D, np.eye(n))
-    first = np.zeros((n, n * (nodes + 1)))
-    for delay, A in terms:
-        row = _interpolation_row(x, 1.0 - 2.0 * delay / tau)
-        first += np.kron(row[None, :], A)
-    G[:n] = first
+    G[:n] = _boundary_rows(terms, nodes)
     return G
 
 
-def _newton(terms: list[tuple[float, NDArray[np.float64]]], s: complex) -> complex | None:
-    """Newton's method on ``det Delta(s)``; None when it does not converge."""
+def _boundary_rows(terms: list[tuple[float, NDArray[np.float64]]], nodes: int) -> NDArray[np.float64]:
+    """The generator's first ``n`` rows: ``sum_k A_k phi(-tau_k)`` by interpolation at the nodes."""
+    n = terms[0][1].shape[0]
+    tau = max(delay for delay, _ in terms)
+    x = np.cos(np.pi * np.arange(nodes + 1) / nodes)
+    first = np.zeros((n, n * (nodes + 1)))
+    for delay, A in terms:
+        first += np.kron(_interpolation_row(x, 1.0 - 2.0 * delay / tau)[None, :], A)
+    return first
+
+
+def _scaled_generator(terms: list[tuple[float, NDArray[np.float64]]], nodes: int) -> NDArray[np.float64]:
+    """``(tau_max / 2)`` times the generator: ``D kron I`` below its first ``n`` rows, entries of order 1.
+
+    Its eigenvalues times ``2 / tau_max`` are the generator's; it has no entry that overflows
+    however small ``tau_max`` (the generator's ``2 / tau_max`` does for ``tau_max < 1e-308``).
+    """
+    n = terms[0][1].shape[0]
+    tau = max(delay for delay, _ in terms)
+    _, D = _chebyshev(nodes)
+    G = np.kron(D, np.eye(n))
+    G[:n] = (0.5 * tau) * _boundary_rows(terms, nodes)
+    return G
+
+
+def _newton(terms: list[tuple[float, NDArray[np.float64]]], start: ArrayLike) -> tuple[NDArray[np.complex128],
+                                                                                    NDArray[np.bool_]]:
+    """Newton's method on ``det Delta(s)`` from every point of ``start`` at once (batched solves).
+
+    Returns the last finite iterates and whether each converged (its step fell below ``1e-14``
+    relative, or ``Delta`` was exactly singular). An iterate whose exponentials overflow, or
+    whose step is not finite, stops where it was, unconverged.
+    """
+    s = np.array(start, dtype=complex).ravel()
     n = terms[0][1].shape[0]
     eye = np.eye(n)
-    for _ in range(_NEWTON_STEPS):
-        delta = s * eye - sum((np.exp(-s * d) if d else 1.0) * A for d, A in terms)
-        derivative = eye + sum(d * np.exp(-s * d) * A for d, A in terms if d)
-        try:
-            trace = np.trace(np.linalg.solve(delta, derivative))
-        except np.linalg.LinAlgError:
-            return s  # Delta(s) is exactly singular: s is a root
-        if trace == 0 or not np.isfinite(trace):
-            return None
-        step = 1.0 / trace
-        s = s - step
-        if abs(step) <= 1e-14 * max(1.0, abs(s)):
-            return s
-    return None
+    converged = np.zeros(s.size, dtype=bool)
+    active = np.ones(s.size, dtype=bool)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        for _ in range(_NEWTON_STEPS):
+            index = np.flatnonzero(active)
+            if index.size == 0:
+                break
+            z = s[index]
+            delta = z[:, None, None] * eye
+            derivative = np.broadcast_to(eye, (z.size, n, n)).astype(complex)
+            for d, A in terms:
+                if d:
+                    phase = np.exp(-z * d)[:, None, None]
+                    delta = delta - phase * A
+                    derivative = derivative + (d * phase) * A
+                else:
+                    delta = delta - A
+            finite = np.all(np.isfinite(delta), axis=(1, 2)) & np.all(np.isfinite(derivative), axis=(1, 2))
+            trace = np.full(z.size, np.nan, dtype=complex)
+            trace[finite] = _traces(delta[finite], derivative[finite])
+            step = np.where(np.isinf(trace), 0.0, 1.0 / trace)
+            moved = z - step
+            ok = np.isfinite(moved) & (trace != 0)
+            s[index[ok]] = moved[ok]
+            done = ok & (np.abs(step) <= 1e-14 * np.maximum(1.0, np.abs(moved)))
+            converged[index[done]] = True
+            active[index[done | ~ok]] = False
+    return s, converged
+
+
+def _traces(delta: NDArray[np.complex128], derivative: NDArray[np.complex128]) -> NDArray[np.complex128]:
+    """``tr(delta^-1 derivative)`` of each matrix pair; infinite where ``delta`` is exactly singular."""
+    try:
+        return np.trace(np.linalg.solve(delta, derivative), axis1=-2, axis2=-1)
+    except np.linalg.LinAlgError:  # one singular matrix fails the batch: one by one
+        out = np.empty(delta.shape[0], dtype=complex)
+        for i in range(delta.shape[0]):
+            try:
+                out[i] = np.trace(np.linalg.solve(delta[i], derivative[i]))
+            except np.linalg.LinAlgError:
+                out[i] = np.inf  # Delta(s) is exactly singular: s is a root, the step is 0
+        return out
+
+
+def _residual(terms: list[tuple[float, NDArray[np.float64]]], s: ArrayLike) -> NDArray[np.float64]:
+    """How far each ``s`` is from being a root: the smallest singular value of ``Delta(s)`` with each
+    row divided by the size of its terms, ``|s| + sum_k |exp(-s tau_k)| ||row of A_k||``.
+
+    A relative backward error: the rows (equations) would have to change by about this fraction
+    of their size for ``s`` to be a root. 0 at a root, of order 1 far from every root. Each row
+    is scaled in logarithms, so no exponential overflows.
+    """
+    s = np.array(s, dtype=complex).ravel()
+    n = terms[0][1].shape[0]
+    with np.errstate(divide="ignore"):
+        logs = [np.broadcast_to(np.log(np.abs(s))[:, None], (s.size, n))]
+        logs += [np.log(np.linalg.norm(A, axis=1))[None, :] - np.outer(s.real, np.full(n, d)) for d, A in terms]
+    top = np.max(logs, axis=0)  # (points, rows)
+    top[~np.isfinite(top)] = 0.0  # an all-zero row at s = 0: Delta(0) is singular
+    scaled = (s[:, None] * np.exp(-top))[:, :, None] * np.eye(n)
+    for d, A in terms:
+        scaled = scaled - np.exp(-s[:, None] * d - top)[:, :, None] * A
+    return np.linalg.svd(scaled, compute_uv=False)[:, -1]
 
 
 def rightmost_roots(terms: Sequence[tuple[float, ArrayLike]], nodes: int = DEFAULT_NODES,
@@ -207,20 +290,36 @@ def rightmost_roots(terms: Sequence[tuple[float, ArrayLike]], nodes: int = DEFAU
 
 
 def _block_roots(terms: list[tuple[float, NDArray[np.float64]]], nodes: int, count: int) -> NDArray[np.complex128]:
-    """Rightmost roots of one irreducible block: discretised generator, then Newton."""
+    """Rightmost roots of one irreducible block: candidates, Newton, only true roots kept (module docs)."""
+    delay_free = np.linalg.eigvals(sum(A for _, A in terms))
     if max(delay for delay, _ in terms) == 0.0 or not any(np.any(A) for d, A in terms if d):
-        eigenvalues = np.linalg.eigvals(sum(A for _, A in terms))
-        return eigenvalues[eigenvalues.imag >= 0]
-    eigenvalues = np.linalg.eigvals(generator_matrix(terms, nodes))
-    candidates = eigenvalues[eigenvalues.imag >= -1e-12]
-    candidates = candidates[np.argsort(-candidates.real, kind="stable")][:count]
-    refined = []
-    for z in candidates:
-        root = _newton(terms, complex(z))
-        if root is None or abs(root - z) > 0.5 * max(1.0, abs(z)):
-            root = complex(z)  # Newton left the candidate's neighbourhood: keep the estimate
-        refined.append(complex(root.real, abs(root.imag)))
-    return np.array(refined)
+        return delay_free[delay_free.imag >= 0]
+    tau = max(delay for delay, _ in terms)
+    with np.errstate(over="ignore", invalid="ignore"):
+        eigenvalues = np.linalg.eigvals(_scaled_generator(terms, nodes)) * (2.0 / tau)
+    eigenvalues = eigenvalues[np.isfinite(eigenvalues)]
+    eigenvalues = eigenvalues[eigenvalues.imag >= -1e-12 * np.maximum(1.0, np.abs(eigenvalues))]
+    seeds = delay_free[delay_free.imag >= 0]
+    # the discretisation's rightmost eigenvalues, as many more as the delay-free ones they may hide
+    candidates = eigenvalues[np.argsort(-eigenvalues.real, kind="stable")][:count + seeds.size]
+    start = np.concatenate([candidates, seeds])
+    refined, converged = _newton(terms, start)
+    converged &= _residual(terms, refined) <= _ROOT_RESIDUAL
+    # z's own root when Newton stayed near; otherwise Newton found another one and z may still be one
+    near = converged & (np.abs(refined - start) <= 0.5 * np.maximum(1.0, np.abs(start)))
+    estimates = ~near & (_residual(terms, start) <= _ESTIMATE_RESIDUAL)  # unrefined: a multiple root
+    roots = [*refined[converged], *start[estimates]]
+    if not roots:
+        raise AnalysisError(f"no characteristic root found for a block of {terms[0][1].shape[0]} states with delays "
+                            f"up to {tau:g} s: neither the discretisation's {candidates.size} nor the delay-free "
+                            f"{seeds.size} candidates led to one; try more nodes (got {nodes})")
+    roots = [complex(r.real, abs(r.imag)) for r in roots]
+    roots.sort(key=lambda r: -r.real)
+    distinct: list[complex] = []
+    for r in roots:
+        if all(abs(r - q) > _SAME_ROOT * max(1.0, abs(r)) for q in distinct):
+            distinct.append(r)
+    return np.array(distinct[:count])
 
 
 def spectral_abscissa_delayed(terms: Sequence[tuple[float, ArrayLike]], nodes: int = DEFAULT_NODES) -> float:
