@@ -45,7 +45,9 @@ DEFAULT_NODES = 12
 #: Candidates refined by Newton's method (the rightmost ones, upper half plane).
 _REFINED = 6
 _NEWTON_STEPS = 40
-#: Relative residual (:func:`_residual`) below which a converged Newton iterate is a root.
+#: Relative residual (:func:`_residual`) above which a discretisation eigenvalue is not refined.
+_NEWTON_RESIDUAL = 0.5
+#: Relative residual below which a converged Newton iterate is a root.
 _ROOT_RESIDUAL = 1e-9
 #: Relative residual below which an unrefined estimate is kept as a root (its error is about this, relative).
 _ESTIMATE_RESIDUAL = 1e-6
@@ -289,11 +291,44 @@ def rightmost_roots(terms: Sequence[tuple[float, ArrayLike]], nodes: int = DEFAU
     return merged[np.argsort(-merged.real, kind="stable")]
 
 
+def _continued_roots(terms: list[tuple[float, NDArray[np.float64]]],
+                     delay_free: NDArray[np.complex128]) -> NDArray[np.complex128] | None:
+    """The ``n`` roots that continue the delay-free eigenvalues, when the delays are small enough that
+    no other root lies near them (module docs); None otherwise, or when Newton does not find all ``n``.
+
+    With ``a = sum_k ||A_k||`` and ``r = 2 a + 1``: on ``|s| = r``, ``||(sI - A)^-1|| <= 1 / (r - a)``
+    (``A = sum_k A_k``) and ``||sum_k A_k (e^{-s tau_k} - 1)|| <= sum_k ||A_k|| (e^{r tau_k} - 1)``; when
+    that is below ``(r - a) / 2``, Rouche's theorem (for ``det``) leaves exactly ``n`` roots in the disc,
+    as many as ``sI - A`` has, and any root outside has ``r <= |s| <= sum_k ||A_k|| e^{-Re(s) tau_k}``,
+    so ``Re s < -ln(r / a) / tau_max``, far to the left. Newton from the delay-free eigenvalues, which
+    are close to them, finds them.
+    """
+    n = terms[0][1].shape[0]
+    norms = [np.linalg.norm(A, 2) for _, A in terms]
+    a = sum(norms)
+    r = 2.0 * a + 1.0
+    if sum(norm * np.expm1(r * d) for norm, (d, _) in zip(norms, terms)) > 0.5 * (r - a):
+        return None
+    start = delay_free[delay_free.imag >= 0]
+    roots, converged = _newton(terms, start)
+    if not (np.all(converged) and np.all(_residual(terms, roots) <= _ROOT_RESIDUAL) and np.all(np.abs(roots) < r)):
+        return None
+    roots = np.array([complex(z.real, abs(z.imag)) for z in roots])
+    real = np.abs(roots.imag) <= _SAME_ROOT * np.maximum(1.0, np.abs(roots))
+    distinct = np.abs(roots[:, None] - roots[None, :]) > _SAME_ROOT * np.maximum(1.0, np.abs(roots))[:, None]
+    if np.count_nonzero(real) + 2 * np.count_nonzero(~real) != n or not np.all(distinct | np.eye(roots.size, dtype=bool)):
+        return None  # a multiple root split, or two seeds met one root: leave it to the discretisation
+    return roots[np.argsort(-roots.real, kind="stable")]
+
+
 def _block_roots(terms: list[tuple[float, NDArray[np.float64]]], nodes: int, count: int) -> NDArray[np.complex128]:
     """Rightmost roots of one irreducible block: candidates, Newton, only true roots kept (module docs)."""
     delay_free = np.linalg.eigvals(sum(A for _, A in terms))
     if max(delay for delay, _ in terms) == 0.0 or not any(np.any(A) for d, A in terms if d):
         return delay_free[delay_free.imag >= 0]
+    continued = _continued_roots(terms, delay_free)
+    if continued is not None:
+        return continued[:count]
     tau = max(delay for delay, _ in terms)
     with np.errstate(over="ignore", invalid="ignore"):
         eigenvalues = np.linalg.eigvals(_scaled_generator(terms, nodes)) * (2.0 / tau)
@@ -302,6 +337,9 @@ def _block_roots(terms: list[tuple[float, NDArray[np.float64]]], nodes: int, cou
     seeds = delay_free[delay_free.imag >= 0]
     # the discretisation's rightmost eigenvalues, as many more as the delay-free ones they may hide
     candidates = eigenvalues[np.argsort(-eigenvalues.real, kind="stable")][:count + seeds.size]
+    # no root near a candidate this far from being one (the discretisation's spurious eigenvalues,
+    # or its noise, of order eps / tau, for a tiny tau): Newton from it would only wander
+    candidates = candidates[_residual(terms, candidates) <= _NEWTON_RESIDUAL]
     start = np.concatenate([candidates, seeds])
     refined, converged = _newton(terms, start)
     converged &= _residual(terms, refined) <= _ROOT_RESIDUAL
