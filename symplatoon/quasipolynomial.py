@@ -277,7 +277,10 @@ def rightmost_roots(terms: Sequence[tuple[float, ArrayLike]], nodes: int = DEFAU
     if int(nodes) < 2:
         raise ParameterError(f"nodes must be >= 2; got {nodes}")
     pattern = sum(np.abs(A) for _, A in terms) != 0.0
-    n_blocks, labels = connected_components(pattern, directed=True, connection="strong")
+    if pattern.shape[0] == 1:
+        n_blocks, labels = 1, np.zeros(1, dtype=int)
+    else:
+        n_blocks, labels = connected_components(pattern, directed=True, connection="strong")
     found: dict[bytes, NDArray[np.complex128]] = {}
     roots = []
     for block in range(n_blocks):
