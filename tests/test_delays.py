@@ -314,3 +314,58 @@ def test_delays_change_the_critical_rate_on_the_command_line(capsys):
         assert main(["critical", "--topology", "MSL", "--mps", "4", "--hdv-delay", tau, "--json"]) == 0
         rates.append(json.loads(capsys.readouterr().out)["critical_penetration"])
     assert rates[0] == pytest.approx(0.2254, abs=1e-4) and rates[1] > rates[0] + 0.05
+
+
+# -- critical-delay edges: a bound below the scan step, the bracket, the progress bar --------------
+
+def _critical_delay_cli(capsys, *extra):
+    import json
+
+    from symplatoon.cli import main
+
+    code = main(["critical-delay", "--topology", "MSL", "--mps", "4", "--penetration", "0.5", *extra])
+    captured = capsys.readouterr()
+    return code, (json.loads(captured.out) if "--json" in extra and code == 0 else captured.out), captured.err
+
+
+def test_a_search_bound_below_the_scan_step_is_searched():
+    """max_delay < step: the step shrinks to the bound (it used to be refused); stable there, so the bound."""
+    from symplatoon.critical_delay import critical_delay
+
+    result = critical_delay(Topology.msl(4), 0.5, max_delay=0.05)
+    assert result.critical == 0.05 and result.unstable_delay is None and "search bound" in result.reason
+
+
+def test_critical_delay_command_with_a_bound_below_the_scan_step(capsys):
+    code, payload, _ = _critical_delay_cli(capsys, "--max-delay", "1e-15", "--json", "--no-progress")
+    assert code == 0 and payload["critical_delay"] == 1e-15 and payload["unstable_delay"] is None
+    assert payload["bracket"] == [1e-15, None] and payload["uncertainty"] is None
+    code, text, _ = _critical_delay_cli(capsys, "--max-delay", "1e-15", "--no-progress")
+    assert code == 0 and ">= 1e-15 s" in text and "string stable up to the search bound" in text
+
+
+def test_a_coarse_resolution_states_the_bracket_it_leaves(capsys):
+    """--resolution 10 stops at the scan's bracket, one 0.1 s step wide, and says so; it holds the fine answer
+    (about 0.47 s, README and the critical_delay doctest)."""
+    code, payload, _ = _critical_delay_cli(capsys, "--resolution", "10", "--json", "--no-progress")
+    assert code == 0 and payload["resolution"] == 10.0
+    low, high = payload["bracket"]
+    assert (low, high) == (payload["critical_delay"], payload["unstable_delay"])
+    assert high - low == pytest.approx(0.1, abs=1e-12) and payload["uncertainty"] == pytest.approx(0.1, abs=1e-12)
+    assert low < 0.47 < high
+    code, text, _ = _critical_delay_cli(capsys, "--resolution", "10", "--no-progress")
+    assert code == 0 and f"between {low:.6g} and {high:.6g} s" in text
+
+
+@pytest.mark.parametrize("option, value", [("--resolution", "0"), ("--resolution", "-1"), ("--max-delay", "0"),
+                                           ("--max-delay", "nan")])
+def test_bad_critical_delay_bounds_are_one_line_and_exit_2(capsys, option, value):
+    code, _, err = _critical_delay_cli(capsys, option, value, "--no-progress")
+    assert code == 2 and err.count("\n") == 1 and option in err and value in err
+
+
+def test_critical_delay_draws_a_progress_bar_on_stderr_only(capsys):
+    code, payload, err = _critical_delay_cli(capsys, "--max-delay", "0.05", "--json")
+    assert code == 0 and payload["critical_delay"] == 0.05 and "critical hdv delay" in err
+    code, payload, err = _critical_delay_cli(capsys, "--max-delay", "0.05", "--json", "--no-progress")
+    assert code == 0 and payload["critical_delay"] == 0.05 and err == ""
