@@ -45,6 +45,8 @@ __all__ = ["Delays", "DelayedStateSpace", "delayed_closed_loop", "delayed_subsys
 
 #: Frequencies per batched solve.
 _CHUNK = 2048
+#: Below ``tau * sum ||A_k||`` of this, a Pade model drops the delay (see :meth:`DelayedStateSpace.pade`).
+_SQRT_EPS = float(np.sqrt(np.finfo(float).eps))
 
 
 Term = tuple[float, NDArray[np.float64], NDArray[np.float64]]
@@ -189,7 +191,11 @@ class DelayedStateSpace(SisoResponse):
         is ``sum_k (A_k x + H_k v)(t - tau_k)``, and only the nonzero rows ``R_k`` of ``[A_k H_k]``
         are delayed signals, so each gets one copy of the approximant ``e^{-s tau_k} ~ c (sI - a)^-1 b + d``
         of :func:`control.pade`, realised as a cascade of all-pass sections: ``order * |R_k|``
-        extra states per delay. A zero delay adds none.
+        extra states per delay. A zero delay adds none, and neither does a delay so small that
+        ``tau * sum_k ||A_k||`` is below ``sqrt(eps)`` (1.5e-8): its approximant's poles, about
+        ``order / tau``, would swamp the system's scale and the model would keep an error of about
+        ``eps / (tau sum_k ||A_k||)``, more than the ``tau sum_k ||A_k||`` of ``e^{-s tau} ~ 1``
+        (at ``tau = 1e-20`` the realised model has a root at +4e4).
 
         Parameters
         ----------
@@ -217,8 +223,10 @@ class DelayedStateSpace(SisoResponse):
         extra = []
         A0 = np.zeros((n, n))
         H0 = np.zeros((n, 1))
+        scale = sum(np.linalg.norm(A, 2) for _, A, _ in self.terms)
         for delay, A, H in self.terms:
-            a, b, c, d = pade_realisation(delay, order)
+            negligible = delay * scale < _SQRT_EPS
+            a, b, c, d = pade_realisation(0.0 if negligible else delay, order)
             A0 = A0 + d * A
             H0 = H0 + d * H
             rows = np.flatnonzero(np.any(A != 0.0, axis=1) | (H[:, 0] != 0.0))

@@ -14,7 +14,21 @@ They are found as DDE-BIFTOOL does:
    ``sum_k A_k phi(-tau_k)`` (barycentric interpolation at ``-tau_k``). The eigenvalues of that
    ``n (N + 1)`` matrix approximate the rightmost roots with spectral accuracy;
 2. **Newton's method** on ``det Delta(s) = 0``, whose step is ``1 / tr(Delta(s)^-1 Delta'(s))``,
-   refines the candidates to machine precision.
+   refines the candidates to machine precision, started also from the delay-free eigenvalues
+   (of ``sum_k A_k``);
+3. only **true roots** are kept: a candidate counts when its relative backward error (the
+   smallest singular value of ``Delta(s)`` with each row scaled by the size of its terms) is
+   tiny. The generator's entries are of order ``1 / tau_max``, so its eigenvalues carry errors of
+   order ``eps / tau_max``; with a tiny delay some of them are noise, with any delay some are
+   spurious, and none of these is a root.
+
+**Tiny delays.** The systems are retarded: as ``tau -> 0`` the rightmost roots tend to the
+delay-free eigenvalues and every other root to ``Re s = -inf``. When ``tau_max`` is small
+against ``a = sum_k ||A_k||`` (``sum_k ||A_k|| (e^{r tau_k} - 1) < (r - a) / 2`` with
+``r = 2 a + 1``), Rouche's theorem proves that exactly ``n`` roots lie in ``|s| < r`` and every
+other one has ``Re s < -ln(r / a) / tau_max``; those ``n`` are then found by Newton's method
+from the delay-free eigenvalues, without the discretisation. Delays down to the smallest
+double (5e-324) give the delay-free spectrum to within about ``tau`` (tests/test_tiny_delays.py).
 
 :func:`winding_number` counts the roots inside a rectangle by the argument principle, an
 independent check used in the tests.
@@ -256,8 +270,15 @@ def rightmost_roots(terms: Sequence[tuple[float, ArrayLike]], nodes: int = DEFAU
     nodes : int
         Chebyshev intervals ``N`` of the discretisation on ``[-tau_max, 0]``.
     count : int
-        How many of the rightmost approximate roots of each block are refined by Newton's
-        method (a candidate whose iteration does not converge keeps its approximate value).
+        At most this many roots per block, the rightmost. Fewer when fewer true roots were
+        found: a candidate that does not satisfy the characteristic equation (module docs) is
+        left out; one whose Newton iteration does not converge (a multiple root) keeps its
+        approximate value if that nearly does.
+
+    Raises
+    ------
+    AnalysisError
+        When no candidate of a block is a root (then more ``nodes`` may help).
 
     Examples
     --------

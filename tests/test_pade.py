@@ -87,3 +87,27 @@ def test_response_with_pade_reports_the_order(capsys):
 def test_a_bad_pade_order_is_one_line_and_exit_2(capsys):
     code, out, err = run(capsys, *OROSZ, "--pade", "0")
     assert code == 2 and out == "" and err.count("\n") == 1 and "--pade must be >= 1" in err
+
+
+@pytest.mark.parametrize("tau", [1e-9, 1e-20, 1e-160, 1e-300])
+def test_a_tiny_delay_gives_the_delay_free_pade_model(orosz, tau):
+    """Below tau ||A|| = sqrt(eps) the realisation would lose every digit (at 1e-20 a root at +4e4, at 1e-160
+    an overflow): the delay adds no states and the model is the delay-free one, within tau ||A|| of exact."""
+    import warnings
+
+    lin, _ = orosz
+    G = DelayedStateSpace.car_following(lin, tau)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        model = G.pade(6)
+    assert model.A.shape == (2, 2)
+    assert np.abs(model.frequency_response(OMEGA) - G.frequency_response(OMEGA)).max() < 1e-7
+    assert model.spectral_abscissa == pytest.approx(G.delay_free.spectral_abscissa, abs=1e-12)
+
+
+def test_a_small_but_resolvable_delay_keeps_its_states(orosz):
+    lin, _ = orosz
+    G = DelayedStateSpace.car_following(lin, 1e-6)
+    model = G.pade(2)
+    assert model.A.shape == (4, 4)
+    assert np.abs(model.frequency_response(OMEGA) - G.frequency_response(OMEGA)).max() < 1e-8
