@@ -340,7 +340,8 @@ def _continued_roots(terms: list[tuple[float, NDArray[np.float64]]],
     roots = np.array([complex(z.real, abs(z.imag)) for z in roots])
     real = np.abs(roots.imag) <= _SAME_ROOT * np.maximum(1.0, np.abs(roots))
     distinct = np.abs(roots[:, None] - roots[None, :]) > _SAME_ROOT * np.maximum(1.0, np.abs(roots))[:, None]
-    if np.count_nonzero(real) + 2 * np.count_nonzero(~real) != n or not np.all(distinct | np.eye(roots.size, dtype=bool)):
+    counted = np.count_nonzero(real) + 2 * np.count_nonzero(~real)
+    if counted != n or not np.all(distinct | np.eye(roots.size, dtype=bool)):
         return None  # a multiple root split, or two seeds met one root: leave it to the discretisation
     return roots[np.argsort(-roots.real, kind="stable")]
 

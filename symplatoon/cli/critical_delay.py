@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import (add_driver_arguments, add_flow_arguments, add_progress_argument, add_topology_arguments, print_json,
-                      setup_from_args, topology_from_args)
+from ._common import (add_driver_arguments, add_flow_arguments, add_progress_argument, add_topology_arguments,
+                      print_json, setup_from_args, topology_from_args)
 
 #: Scan step of the command, s.
 STEP = 0.1
