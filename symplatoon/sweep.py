@@ -214,6 +214,7 @@ class SweepSpec:
         object.__setattr__(self, "v_eq", real("v_eq", self.v_eq, low=0.0, low_open=True))
         from .setup import Delays
         from .simulation import SimulationConfig
+        from .simulation import check_delays
         from .simulation._history import delay_taps
 
         # integrator and delay_sampling, checked by their owner
@@ -232,7 +233,9 @@ class SweepSpec:
         for name in ("hdv_delays", "cav_delays"):
             _distinct(name, getattr(self, name))
         for hdv, cav in itertools.product(self.hdv_delays, self.cav_delays):  # what the runs would refuse, refused now
-            delay_taps(Delays(hdv, cav, self.actuation_delay), self.dt, self.integrator, self.delay_sampling)
+            delays = Delays(hdv, cav, self.actuation_delay)
+            delay_taps(delays, self.dt, self.integrator, self.delay_sampling)
+            check_delays(delays, self.duration)
         for name in _DRIVER_SETTINGS:
             table = getattr(self, name)
             if not isinstance(table, Mapping):
@@ -275,6 +278,31 @@ class SweepSpec:
                         self.actuation_delay, self.delay_sampling, spread, values)
                 for t, p, hdv_delay, cav_delay, group in itertools.product(self.topologies, self.penetrations,
                                                                            self.hdv_delays, self.cav_delays, seeds)]
+
+    def check_step(self) -> None:
+        """Raise what every run would raise when ``dt`` is beyond the integrator's stable step (:func:`~symplatoon.
+        simulation.check_step`) for one of the topologies; :func:`run_sweep` calls it before the file is made.
+
+        The check is delay-free and uses the nominal models, as the simulator's own.
+
+        Examples
+        --------
+        >>> SweepSpec(topologies=(Topology.msl(4),), dt=5.0, duration=50.0).check_step()  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        symplatoon.errors.ParameterError: dt must be <= 0.7... s, the largest step at which the euler integrator ...
+        """
+        from .models import model_from_name
+        from .setup import TrafficSetup
+        from .simulation import SimulationConfig, check_step
+
+        setup = TrafficSetup(hdv=model_from_name(self.hdv, dict(self.hdv_params)),
+                             cav=model_from_name("cacc", dict(self.cav_params)), v_eq=self.v_eq,
+                             n_vehicles=self.n_vehicles)
+        config = SimulationConfig(duration=self.duration, dt=self.dt, integrator=self.integrator,  # type: ignore[arg-type]
+                                  delay_sampling=self.delay_sampling)  # type: ignore[arg-type]
+        for topology in self.topologies:
+            check_step(topology, setup, config)
 
     def check_drivers(self) -> None:
         """Raise what a run would raise when one of its drawn HDV drivers has no equilibrium at ``v_eq`` (or a
@@ -589,7 +617,8 @@ def run_sweep(spec: SweepSpec, path: Path, *, executor: Executor | None = None, 
     ``duration``, ``dt``, ``integrator``, ``hdv``, ``hdv_params``, ``cav_params``, ``v_eq``, ``actuation_delay``,
     ``hdv_spread`` and ``hdv_values``, and a topology, penetration, HDV delay, CAV delay and seed of its grid (so
     a grid may grow on resume, not shrink); otherwise :class:`ParameterError` names the differences and nothing
-    is run or written; so is a drawn HDV driver without equilibrium (:meth:`SweepSpec.check_drivers`), or a ``chunk``
+    is run or written; so is a drawn HDV driver without equilibrium (:meth:`SweepSpec.check_drivers`), a ``dt``
+    beyond the integrator's stable step (:meth:`SweepSpec.check_step`), a delay as long as the run, or a ``chunk``
     or ``workers`` below 1 (checked before the file is made). Without an
     ``executor`` the runs go to a local process pool whose workers exit if this process dies.
 
@@ -620,6 +649,7 @@ def run_sweep(spec: SweepSpec, path: Path, *, executor: Executor | None = None, 
     chunk = integer("chunk", chunk, low=1)  # checked before _prepare makes the file
     if workers is not None:
         workers = integer("workers", workers, low=1)
+    spec.check_step()
     spec.check_drivers()
     done = _prepare(path, spec)
     tasks = []

@@ -432,3 +432,15 @@ def test_a_bad_chunk_or_worker_count_is_refused_before_the_file_is_made(tmp_path
     with pytest.raises(ParameterError, match=re.escape(message)):
         run_sweep(spec, tmp_path / "s.csv", **options)
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("settings, message", [
+    ({"dt": 5.0, "duration": 50.0}, "dt must be <= 0.726 s"),
+    ({"hdv_delays": (0.0, 30.0), "duration": 20.0}, "setup.delays.hdv must be shorter than the run's duration = 20 s"),
+])
+def test_a_step_or_delay_every_run_would_refuse_is_refused_before_the_file_is_made(tmp_path, settings, message):
+    spec_settings = {"topologies": (Topology.msl(4),), "penetrations": (0.2,), "seeds": (0,), "n_vehicles": 8,
+                     **settings}
+    with pytest.raises(ParameterError, match=re.escape(message)):
+        run_sweep(SweepSpec(**spec_settings), tmp_path / "s.csv")
+    assert list(tmp_path.iterdir()) == []

@@ -7,7 +7,7 @@
 (False, (1, 41))
 """
 
-from .engine import SimulationConfig, SimulationResult, Simulator, Status, simulate
+from .engine import SimulationConfig, SimulationResult, Simulator, Status, check_delays, check_step, simulate
 from .drivers import draw_hdv_parameters
 from .metrics import METRIC_NAMES, MetricAccumulator, harmonic_amplitude, trajectory_metrics
 from .linear import (delayed_euler_response, discrete_string_response, linear_euler_trajectories,
@@ -18,7 +18,8 @@ from .scenarios import CustomProfile, EmergencyBraking, HeadProfile, PaperPertur
 
 __all__ = [
     "CustomProfile", "EmergencyBraking", "HeadProfile", "METRIC_NAMES", "MetricAccumulator", "PaperPerturbation",
-    "SimulationConfig", "SimulationResult", "Simulator", "Sinusoid", "Status", "delayed_euler_response",
+    "SimulationConfig", "SimulationResult", "Simulator", "Sinusoid", "Status", "check_delays", "check_step",
+    "delayed_euler_response",
     "discrete_string_response", "draw_hdv_parameters",
     "figure3", "figure3_runs", "figure4", "figure4_runs", "figure4_summary",
     "harmonic_amplitude", "linear_euler_trajectories", "predicted_amplification", "reproduce_figures", "semi_implicit_euler_response", "simulate",

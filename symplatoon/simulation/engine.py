@@ -69,7 +69,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._validation import integer, json_number, real
 from ..errors import ModelError, ParameterError
 from ..composition import Decomposition, decompose, random_placement
-from ..setup import TrafficSetup
+from ..setup import Delays, TrafficSetup
 from ..topology import Topology
 from ._history import DelayHistory, Tap, delay_taps
 from ._layout import BatchLayout, build_layout, initial_positions, row_tables
@@ -82,7 +82,7 @@ if TYPE_CHECKING:  # pragma: no cover
     import matplotlib.axes
     import pandas
 
-__all__ = ["SimulationConfig", "SimulationResult", "Simulator", "simulate", "Status"]
+__all__ = ["SimulationConfig", "SimulationResult", "Simulator", "check_delays", "check_step", "simulate", "Status"]
 
 
 class Status:
@@ -343,6 +343,74 @@ class _Block:
         return self.y - self.length * np.arange(self.layout.n_vehicles + 1)
 
 
+def check_delays(delays: Delays, duration: float) -> None:
+    """Refuse a delay at least as long as the run: the vehicles it delays would never react within it.
+
+    Before t = 0 the history is the equilibrium, so a law delayed by ``tau >= duration``
+    reads the equilibrium at every step: its vehicles drive on at v* whatever happens, and
+    the metrics (SD ~ 1e-12, status ok) describe a run in which nobody reacted.
+
+    Examples
+    --------
+    >>> from symplatoon.setup import Delays
+    >>> check_delays(Delays(hdv=30.0), duration=20.0)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: setup.delays.hdv must be shorter than the run's duration = 20 s; got 30 s: ...
+    """
+    for name, what in (("hdv", "the HDVs (and the HDV part of an additive platoon CAV)"),
+                       ("cav", "the independent CAVs and the platoon CAVs' feedback on the other members"),
+                       ("actuation", "the platoon CAVs' feedback on their own states")):
+        delay = getattr(delays, name)
+        if delay >= duration:
+            raise ParameterError(
+                f"setup.delays.{name} must be shorter than the run's duration = {duration:g} s; got {delay:g} s: "
+                f"{what} would never react within the run")
+
+
+def check_step(topology: Topology, setup: TrafficSetup, config: SimulationConfig,
+               gains: NDArray[np.float64] | None = None) -> None:
+    """Refuse a ``dt`` beyond the integrator's stable step for the linearized dynamics (:mod:`._step`).
+
+    The sub-systems checked are the independent HDV and CAV and, for every platoon shape, the
+    CAV with the HDVs behind it under its gain (the HDVs ahead of it are independent-HDV
+    blocks), each only when its delay-free continuous dynamics are asymptotically stable; the
+    nominal models at v* (per-vehicle HDV parameters are not checked). ``gains`` is the
+    simulator's table ``[ahead, behind, :2 size]`` of platoon gains (designed here when None).
+
+    Examples
+    --------
+    >>> check_step(Topology.msl(4), TrafficSetup(), SimulationConfig(dt=5.0))  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: dt must be <= 0.7... s, the largest step at which the euler integrator is ...
+    """
+    from ..transfer import car_following_state_space
+    from ._step import largest_stable_step
+
+    blocks = [(f"independent {setup.hdv.name} HDV", car_following_state_space(setup.hdv_linearization).A),
+              (f"independent {setup.cav.name} CAV", car_following_state_space(setup.cav_linearization).A)]
+    for shape in topology.platoons:
+        plant = setup.plant(shape)
+        gain = setup.gain(plant) if gains is None else gains[shape.ahead, shape.behind, :2 * shape.size]
+        A = plant.closed_loop_matrix(gain)
+        blocks.append((f"platoon {shape} (its CAV and the HDVs behind it, under its gain)",
+                       A[2 * shape.ahead:, 2 * shape.ahead:]))
+    limits = []
+    for what, A in blocks:
+        if np.max(np.linalg.eigvals(A).real) >= 0.0:
+            continue
+        limit = largest_stable_step(A, config.integrator, config.dt)
+        if limit is not None:
+            limits.append((limit, what))
+    if limits:
+        limit, what = min(limits)
+        raise ParameterError(
+            f"dt must be <= {limit:.3g} s, the largest step at which the {config.integrator} integrator is stable "
+            f"for the linearized dynamics of the {what} at v* = {setup.v_eq:g} m/s; got dt = {config.dt:g} s (a "
+            f"collision or blow-up there would be an artefact of the step)")
+
+
 class Simulator:
     """Simulate one topology over any batch of placements.
 
@@ -372,7 +440,7 @@ class Simulator:
             raise ParameterError(f"setup must be a TrafficSetup; got {type(self.setup).__name__}")
         if not isinstance(self.config, SimulationConfig):
             raise ParameterError(f"config must be a SimulationConfig; got {type(self.config).__name__}")
-        self._check_delays()
+        check_delays(self.setup.delays, self.config.duration)
         #: Per RK4 stage (one stage for Euler): the taps of the "hdv", "cav" and "actuation" delays; None without delays.
         self._taps = delay_taps(self.setup.delays, self.config.dt, self.config.integrator, self.config.delay_sampling)
         self._depth = 0 if self._taps is None else 2 + max(t.back for taps in self._taps for t in taps.values())
@@ -384,62 +452,12 @@ class Simulator:
         self._gains = np.zeros((topology.ahead + 1, topology.behind + 1, 2 * topology.size))
         for shape in topology.platoons:
             self._gains[shape.ahead, shape.behind, :2 * shape.size] = self.setup.gain(self.setup.plant(shape)).ravel()
-        self._check_step()
+        check_step(self.topology, self.setup, self.config, self._gains)
         self._compiled = self._compile_laws()
         #: The HDV law and equilibria with parameters as arguments (lambdified on first use).
         self._linearizer = VectorLinearizer(self.setup.hdv)
         #: The backend that runs: "numba" or "numpy" (``config.backend`` resolved).
         self.backend: Literal["numpy", "numba"] = "numpy" if self._compiled is None else "numba"
-
-    def _check_delays(self) -> None:
-        """Refuse a delay at least as long as the run: the vehicles it delays would never react within it.
-
-        Before t = 0 the history is the equilibrium, so a law delayed by ``tau >= duration``
-        reads the equilibrium at every step: its vehicles drive on at v* whatever happens, and
-        the metrics (SD ~ 1e-12, status ok) describe a run in which nobody reacted.
-        """
-        duration = self.config.duration
-        for name, what in (("hdv", "the HDVs (and the HDV part of an additive platoon CAV)"),
-                           ("cav", "the independent CAVs and the platoon CAVs' feedback on the other members"),
-                           ("actuation", "the platoon CAVs' feedback on their own states")):
-            delay = getattr(self.setup.delays, name)
-            if delay >= duration:
-                raise ParameterError(
-                    f"setup.delays.{name} must be shorter than the run's duration = {duration:g} s; got {delay:g} s: "
-                    f"{what} would never react within the run")
-
-    def _check_step(self) -> None:
-        """Refuse a ``dt`` beyond the integrator's stable step for the linearized dynamics (:mod:`._step`).
-
-        The sub-systems checked are the independent HDV and CAV and, for every platoon shape, the
-        CAV with the HDVs behind it under its gain (the HDVs ahead of it are independent-HDV
-        blocks), each only when its delay-free continuous dynamics are asymptotically stable; the
-        nominal models at v* (per-vehicle HDV parameters are not checked).
-        """
-        from ..transfer import car_following_state_space
-        from ._step import largest_stable_step
-
-        cfg = self.config
-        blocks = [(f"independent {self.setup.hdv.name} HDV", car_following_state_space(self.setup.hdv_linearization).A),
-                  (f"independent {self.setup.cav.name} CAV", car_following_state_space(self.setup.cav_linearization).A)]
-        for shape in self.topology.platoons:
-            plant = self.setup.plant(shape)
-            A = plant.closed_loop_matrix(self._gains[shape.ahead, shape.behind, :2 * shape.size])
-            blocks.append((f"platoon {shape} (its CAV and the HDVs behind it, under its gain)",
-                           A[2 * shape.ahead:, 2 * shape.ahead:]))
-        limits = []
-        for what, A in blocks:
-            if np.max(np.linalg.eigvals(A).real) >= 0.0:
-                continue
-            limit = largest_stable_step(A, cfg.integrator, cfg.dt)
-            if limit is not None:
-                limits.append((limit, what))
-        if limits:
-            limit, what = min(limits)
-            raise ParameterError(
-                f"dt must be <= {limit:.3g} s, the largest step at which the {cfg.integrator} integrator is stable "
-                f"for the linearized dynamics of the {what} at v* = {self.v_eq:g} m/s; got dt = {cfg.dt:g} s (a "
-                f"collision or blow-up there would be an artefact of the step)")
 
     def _compile_laws(self) -> tuple[Any, Any] | None:
         """The models' numba callbacks when the numba backend is chosen, else None."""
