@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from synthesis_helpers import platoon_generalized
+from .synthesis_helpers import platoon_generalized
 
 
 @pytest.fixture(scope="session")

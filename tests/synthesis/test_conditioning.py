@@ -11,7 +11,7 @@ import warnings
 
 import numpy as np
 import pytest
-from synthesis_helpers import conditioned_plant
+from .synthesis_helpers import conditioned_plant
 
 from synthesis import (
     GeneralizedPlant,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import cvxpy as cp
 import numpy as np
 import pytest
-from synthesis_helpers import random_stable
+from .synthesis_helpers import random_stable
 
 from synthesis import (
     ArgumentError,
@@ -240,7 +240,7 @@ def test_riccati_and_lmi_routes_agree_on_platoons(topology, platoon_plant):
 def test_riccati_gamma_matches_slicot_hinfsyn(seed):
     control = pytest.importorskip("control")
     pytest.importorskip("slycot")
-    from synthesis_helpers import conditioned_plant
+    from .synthesis_helpers import conditioned_plant
 
     plant, _ = conditioned_plant(seed)
     n, nw, nu, nz = plant.n_states, plant.n_disturbances, plant.n_inputs, plant.n_outputs

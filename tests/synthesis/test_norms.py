@@ -13,7 +13,7 @@ from symplatoon.platoon import assemble
 from symplatoon.topology import Topology
 from symplatoon.transfer import closed_loop
 
-from synthesis_helpers import random_stable
+from .synthesis_helpers import random_stable
 
 SWEEP = np.concatenate([[0.0], np.logspace(-4, 3, 3000)])
 
