@@ -1,8 +1,16 @@
 """Shared fixtures: the paper's linearization and setup, and the ``reproduce`` pipeline, built once per session.
 
-Tests that take several seconds each (the ``reproduce`` pipeline, the notebooks) are marked
-``slow``; they run in the default ``python -m pytest``, and ``-m "not slow"`` leaves them out
-for a quick loop.
+Tests that take several seconds each are marked ``slow`` (the marker is declared in
+pyproject.toml): the ``reproduce`` pipeline, the notebooks, the IPOPT/SLSQP gain searches, the
+process-pool and dask sweeps, and the fine-step convergence runs of the simulator. They run in
+the default ``python -m pytest -n auto --dist loadgroup``, and ``-m "not slow"`` leaves them out
+for a quick loop. Doctests cannot carry a decorator, so the slow ones are marked here
+(``SLOW_DOCTESTS``).
+
+Under pytest-xdist a session fixture is built once per worker that needs it: the tests that share
+the ``reproduce`` run are put into one ``xdist_group`` so that ``--dist loadgroup`` runs them on
+one worker and the pipeline runs once (without ``--dist loadgroup``, or without xdist, the group
+is ignored).
 """
 
 from __future__ import annotations
@@ -30,9 +38,16 @@ matplotlib.use("Agg")
 from symplatoon import TrafficSetup, ovm  # noqa: E402
 
 
-def pytest_configure(config):
-    config.addinivalue_line("markers", "slow: takes several seconds (reproduce pipeline, notebooks); "
-                                       "runs by default, deselect with -m 'not slow'")
+#: doctests (by their item name) that take several seconds: the whole ``reproduce_figures`` pipeline
+SLOW_DOCTESTS = frozenset({"symplatoon.simulation.reproduce.reproduce_figures"})
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if isinstance(item, pytest.DoctestItem) and item.name in SLOW_DOCTESTS:
+            item.add_marker(pytest.mark.slow)
+        if "reproduction" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group("reproduce"))
 
 
 @pytest.fixture(scope="session")

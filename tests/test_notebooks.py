@@ -53,6 +53,7 @@ def test_committed_notebook_matches_source(source):
     assert not any(out.output_type == "error" for cell in code for out in cell.outputs)
 
 
+@pytest.mark.slow
 def test_broken_cell_fails_the_runner(tmp_path):
     source = tmp_path / "99_broken.py"
     source.write_text("# %% [markdown]\n# A notebook with a failing cell.\n\n"

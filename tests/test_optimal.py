@@ -131,6 +131,7 @@ def test_routh_column_is_positive_exactly_when_the_margin_holds(problem):
     assert agree > 60
 
 
+@pytest.mark.slow
 def test_failed_ipopt_solve_is_an_error_with_its_status():
     problem = CriterionProblem(Topology.mpf(3), options=OptimizationOptions(max_iter=1, solver="ipopt"))
     with pytest.raises(AnalysisError, match="IPOPT failed .* status Maximum_Iterations_Exceeded"):
@@ -139,6 +140,7 @@ def test_failed_ipopt_solve_is_an_error_with_its_status():
         optimize_gains(Topology.mpf(3), options=OptimizationOptions(max_iter=1, max_solves=3, solver="ipopt"))
 
 
+@pytest.mark.slow
 def test_failed_slsqp_solve_is_an_error_with_its_message_and_exit_mode():
     options = OptimizationOptions(max_iter=1, solver="slsqp")
     problem = CriterionProblem(Topology.mpf(3), options=options)
@@ -160,6 +162,7 @@ def test_slsqp_solution_that_breaks_the_routh_column_is_not_a_result(monkeypatch
         problem.solve(0.2, problem.vector(problem.reference_gains()))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("solver", ["ipopt", "slsqp"])
 @pytest.mark.parametrize("make", [Topology.mpf, Topology.msl], ids=["MPF", "MSL"])
 def test_m4_beats_lqr_and_hinf_and_is_verified(make, solver):
@@ -192,6 +195,7 @@ def test_bad_input():
         CriterionProblem(Topology.cacc())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("solver", ["ipopt", "slsqp"])
 def test_cli_optimize_writes_gains_that_critical_reproduces(solver, tmp_path, capsys):
     optimised_dir = tmp_path / "msl3"

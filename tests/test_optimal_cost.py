@@ -54,6 +54,7 @@ def test_spacing_peak_refuses_an_unstable_gain():
         spacing_peak(plant, np.zeros((1, plant.n_states)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("solver", ["ipopt", "slsqp"])
 def test_cli_margin(solver, capsys):
     assert main(["optimize", "--topology", "MSL", "--mps", "2", "--margin", "0.5", "--solver", solver, "--json"]) == 0

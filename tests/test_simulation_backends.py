@@ -70,6 +70,7 @@ def test_non_finite_states_agree():
     assert_agree(reference, fast)
 
 
+@pytest.mark.slow
 def test_numba_is_deterministic_and_thread_independent():
     placements = random_placement(60, 0.2, seed=4, n_runs=5)
     runs = [Simulator(Topology.mpf(6), config=SimulationConfig(backend="numba", threads=t)).run(placements)

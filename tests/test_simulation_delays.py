@@ -108,6 +108,7 @@ def test_the_linear_recursion_agrees_with_its_z_transform():
     assert amplitude[-1] / amplitude[0] == pytest.approx(predicted, rel=1e-6)
 
 
+@pytest.mark.slow
 def test_fine_steps_approach_the_exact_delayed_frequency_response():
     """dt = 0.01 s: the simulated amplification is the exact product of the delayed |G(jw)| (delays.py) to 2 %."""
     omega, duration = 0.3, 200.0

@@ -112,6 +112,7 @@ def test_the_per_vehicle_recursion_agrees_with_its_z_transform_with_and_without_
         assert amplitude[-1] / amplitude[0] == pytest.approx(predicted, rel=1e-6)
 
 
+@pytest.mark.slow
 def test_fine_steps_approach_the_continuous_per_vehicle_amplification_of_string_stability_of():
     """dt = 0.01 s, driven at the peak frequency of the exact realisation analysis: its peak to 2 %."""
     d = decompose(random_placement(30, 0.1, seed=3), Topology.mpf(4))

@@ -47,12 +47,14 @@ def run(name, **config):
     return decompositions, steady_amplification(result)
 
 
+@pytest.mark.slow
 def test_fine_euler_matches_the_continuous_product_within_2_percent():
     decompositions, simulated = run("MSL", dt=0.01, record_every=10)
     for d, value in zip(decompositions, simulated):
         assert value == pytest.approx(predicted_amplification(d, OMEGA), rel=0.02)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("strategy", ["MPF", "CACC", "LCC-2-3-replace", "LCC-1-2-add"])
 def test_rk4_at_the_paper_step_matches_the_continuous_product_within_2_percent(strategy):
     decompositions, simulated = run(strategy, dt=0.1, integrator="rk4")
@@ -60,6 +62,7 @@ def test_rk4_at_the_paper_step_matches_the_continuous_product_within_2_percent(s
         assert value == pytest.approx(predicted_amplification(d, OMEGA), rel=0.02)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("strategy", ["MSL", "MPF", "LCC-1-2-add"])
 def test_default_scheme_matches_the_discrete_prediction_and_shows_the_10_percent_gap(strategy):
     decompositions, simulated = run(strategy, dt=0.1)

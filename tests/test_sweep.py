@@ -138,6 +138,7 @@ def test_lcc_library_sweep_next_to_the_paper_topologies(tmp_path):
         ("LCC", "1", "2", "add", "4"), ("MPF", "2", "0", "replace", "3")]
 
 
+@pytest.mark.slow
 def test_cli_with_the_default_process_pool(tmp_path, capsys):
     out = tmp_path / "s.csv"
     argv = ["sweep", "--out", str(out), "--topology", "MPF", "--mps", "3", "--penetration", "0.3", "--seeds", "2",
@@ -149,6 +150,7 @@ def test_cli_with_the_default_process_pool(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["skipped"] == 2
 
 
+@pytest.mark.slow
 def test_cli_on_a_dask_cluster(tmp_path, capsys):
     import distributed
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
@@ -185,6 +187,7 @@ def _wait_for_rows(out, rows, process, timeout=120.0):
         time.sleep(0.05)
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_the_process_pool_sweep_at_once_and_it_resumes(tmp_path):
     out = tmp_path / "sweep.csv"
     command = _sweep_command(out, seeds=6)
@@ -241,6 +244,7 @@ def _alive(pid, started):
     return stat is not None and stat[2] == started and stat[0] not in "ZX"  # a zombie is dead, just not reaped
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="finds the workers through /proc")
 @pytest.mark.parametrize("start_method", ["default", "forkserver"])  # forkserver: the default from Python 3.14
 def test_the_workers_exit_when_the_sweep_is_killed(tmp_path, start_method):
@@ -364,6 +368,7 @@ def test_sweep_help_gives_every_default():
     assert "(default: 4 6 8)" in text and "(default: CACC MPF MSL)" in text and "(default: 20)" in text
 
 
+@pytest.mark.slow
 def test_the_delays_are_grid_axes_and_a_resume_runs_only_the_new_values(tmp_path, capsys):
     out = tmp_path / "sweep.csv"
     argv = ["sweep", "--out", str(out), "--topology", "MSL", "--mps", "4", "--penetration", "0.3", "--seeds", "2",
