@@ -26,6 +26,6 @@ def test_there_are_examples():
 
 def test_quick_start_test_command_is_what_ci_runs():
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
-    assert 'pip install -e ".[test]" && python -m pytest' in README
-    assert 'pip install --quiet -e ".[test]"' in ci and ci.rstrip().endswith("python -m pytest")
+    command = re.search(r'pip install -e "\.\[test\]" && (python -m pytest[^\n`]*)\n', README).group(1)
+    assert 'pip install --quiet -e ".[test]"' in ci and ci.rstrip().splitlines()[-1] == command
     assert "symplatoon reproduce" in README.split("## Quick start", 1)[1].split("##", 1)[0]
