@@ -103,6 +103,7 @@ def test_bad_input_is_one_line_and_status_2(capsys, argv, message):
     assert "Traceback" not in err
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("launcher", ["script", "module"])
 def test_entry_points(tmp_path, launcher):
     script = Path(sys.executable).parent / "symplatoon"

@@ -25,6 +25,7 @@ def run(capsys, *argv):
     return code, out, err
 
 
+@pytest.mark.slow
 def test_simulate_with_delays_reports_them_and_matches_the_api(capsys):
     code, out, err = run(capsys, *SIMULATE, "--hdv-delay", "0.45", "--cav-delay", "0.2", "--json")
     assert code == 0 and err == ""

@@ -25,6 +25,7 @@ def run(capsys, *argv):
     return code, out, err
 
 
+@pytest.mark.slow
 def test_simulate_draws_the_drivers_with_its_seed_and_matches_the_api(capsys):
     code, out, err = run(capsys, *SIMULATE, *SPREAD, "--json")
     assert code == 0 and err == ""
@@ -61,6 +62,7 @@ def test_bad_drivers_are_one_line_and_status_2(capsys, tmp_path, command, extra,
         assert not (tmp_path / "s.csv").exists()  # refused before the file is made
 
 
+@pytest.mark.slow
 def test_sweep_writes_the_drivers_as_settings_columns_and_resume_checks_them(capsys, tmp_path):
     out = tmp_path / "s.csv"
     argv = ("sweep", "--out", str(out), "--topology", "MPF", "--mps", "4", "--penetration", "0.3", "--seeds", "2",
@@ -80,6 +82,7 @@ def test_sweep_writes_the_drivers_as_settings_columns_and_resume_checks_them(cap
     assert code == 2 and "hdv_values is" in err
 
 
+@pytest.mark.slow
 def test_sweep_accepts_every_built_in_hdv_model(capsys, tmp_path):
     argv = ("sweep", "--topology", "MSL", "--mps", "4", "--penetration", "0.3", "--seeds", "1", "--n-vehicles",
             "10", "--duration", "5", "--workers", "1", "--no-progress")

@@ -80,6 +80,7 @@ def test_any_design_plugs_into_the_criterion():
     assert result.critical is not None and 0.0 <= result.critical <= 1.0
 
 
+@pytest.mark.slow
 def test_compare_controllers_json(capsys):
     assert main(["compare-controllers", "--mps", "4", "--json"]) == 0
     payload = json.loads(capsys.readouterr().out)

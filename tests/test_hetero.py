@@ -95,6 +95,7 @@ def test_robust_rate_over_alpha_is_the_worst_homogeneous_rate():
     assert result.critical >= result.nominal_critical and len(result.points) == 2
 
 
+@pytest.mark.slow
 def test_deep_lcc_string_matches_python_control():
     import control
 

@@ -133,6 +133,7 @@ def test_a_reaction_time_past_some_drivers_limit_makes_the_kind_unstable():
     assert not result.stable and "hdv" in result.unstable_subsystems
 
 
+@pytest.mark.slow
 def test_a_delayed_deep_lcc_string_is_the_product_of_each_vehicles_closed_form():
     cav = [0, 0, 1, 0, 0, 0, 1, 0, 0, 0]  # two CACC vehicles among the eight DeeP-LCC drivers
     nominal = ovm().values
@@ -193,6 +194,7 @@ def test_per_realisation_gains_of_a_zero_width_population_are_the_nominal_gains(
     assert np.max(np.abs(own.log_moments(OMEGA)[0] - nominal.log_moments(OMEGA)[0])) < 1e-9
 
 
+@pytest.mark.slow
 def test_per_realisation_gains_are_lqr_on_each_realisations_plant():
     import control
 

@@ -116,6 +116,7 @@ def test_crossing_gains_solve_the_crossing_condition():
     assert np.isnan(crossing_gains([1.0 + 0j], [2.0 + 0j])).all()  # parallel: no single crossing
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("vary, delays", [(0, DELAYS[2]), (1, DELAYS[2]), (2, DELAYS[1])])
 def test_d_subdivision_agrees_with_a_root_search_at_every_point(plant, delays, vary):
     rng = np.random.default_rng(vary)

@@ -112,6 +112,7 @@ def test_laws_without_trigonometry_give_the_scalar_bits(model):
     assert np.array_equal(evaluate(row_law(model), s, ds, v), scalar(model, s, ds, v))
 
 
+@pytest.mark.slow
 def test_arguments_outside_the_kernels_fall_back_to_libm():
     s, ds, v = states(50)
     s = np.abs(s) + 0.5  # 3e6 s >= TRIG_LIMIT for every s > 0.35

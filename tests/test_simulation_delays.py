@@ -40,6 +40,7 @@ def assert_identical(a, b):
 
 
 # -- zero delays --------------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("backend, integrator", [("numpy", "euler"), ("numpy", "rk4"), ("numba", "euler")])
 def test_the_buffers_read_at_zero_delay_reproduce_the_delay_free_path_bit_for_bit(backend, integrator):
     """The delay machinery forced on with every tap at zero gives the delay-free results exactly."""
@@ -124,6 +125,7 @@ def test_fine_steps_approach_the_exact_delayed_frequency_response():
         assert exact != pytest.approx(predicted_amplification(d, omega), rel=0.02)  # the delays matter here
 
 
+@pytest.mark.slow
 def test_rk4_with_delays_approaches_the_continuous_response():
     omega, duration = 0.3, 200.0
     setup = TrafficSetup(delays=BETWEEN)
@@ -136,6 +138,7 @@ def test_rk4_with_delays_approaches_the_continuous_response():
 
 
 # -- backends, stops and bad input --------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("delays", [EXACT, BETWEEN, Delays(hdv=0.6)], ids=["exact", "between", "tau-only"])
 def test_backends_agree_with_delays_including_stops(delays):
     placements = random_placement(40, 0.3, seed=0, n_runs=4)

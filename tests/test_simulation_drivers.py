@@ -148,6 +148,7 @@ def test_per_realisation_rows_blocks_and_stops():
         assert alone.sd[0] == batch.sd[i] and alone.amplification[0] == batch.amplification[i]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("delays", [Delays(), Delays(hdv=0.35, cav=0.15)], ids=["undelayed", "delayed"])
 def test_backends_agree_with_per_vehicle_parameters_including_stops(delays):
     placements = random_placement(40, 0.3, seed=0, n_runs=4)

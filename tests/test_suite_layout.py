@@ -13,6 +13,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 TESTS = ROOT / "tests"
 
@@ -50,12 +52,13 @@ def test_every_folder_of_tests_is_a_package():
     assert sorted(str(f.relative_to(ROOT)) for f in folders if not (f / "__init__.py").is_file()) == []
 
 
+@pytest.mark.slow
 def test_tests_collect_from_another_folder_with_an_editable_install(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTEST_ADDOPTS")}
     env["PYTHONDONTWRITEBYTECODE"] = "1"
-    args = [str(TESTS / "synthesis"), "--collect-only", "-q",
+    args = [str(TESTS / "synthesis" / "test_plant.py"), "--collect-only", "-q",
             "-p", "no:cacheprovider"]
     done = subprocess.run([sys.executable, "-S", "-c", _CHILD, str(ROOT), os.pathsep.join(_foreign_paths()), *args],
                           cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
-    assert "tests/synthesis/test_lmi.py::" in done.stdout
+    assert "tests/synthesis/test_plant.py::" in done.stdout

@@ -66,6 +66,7 @@ def _default(run):
     return result, fell_back
 
 
+@pytest.mark.slow
 def test_every_plant_is_solved_by_default_and_says_how(plants):
     for seed, kind, plant, reference in plants:
         h2, h2_fell_back = _default(lambda: h2_synthesis(plant))
@@ -89,6 +90,7 @@ def test_every_plant_is_solved_by_default_and_says_how(plants):
         assert hinf.achieved <= lqr_norm * (1 + 1e-6), (seed, kind)  # no worse than the H2 gain
 
 
+@pytest.mark.slow
 def test_the_lmi_solves_every_plant(plants):
     """The LMI alone (balanced): the H2 program, and the 1 % backed-off H-infinity program of ``HinfDesign``."""
     for seed, kind, plant, reference in plants:
