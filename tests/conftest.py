@@ -1,8 +1,9 @@
 """Shared fixtures: the paper's linearization and setup, and the ``reproduce`` pipeline, built once per session.
 
-Tests that take several seconds each are marked ``slow`` (the marker is declared in
+Tests that take seconds of CPU (measured with the suite on 2 cores) are marked ``slow`` (the marker is declared in
 pyproject.toml): the ``reproduce`` pipeline, the notebooks, the IPOPT/SLSQP gain searches, the
-process-pool and dask sweeps, and the fine-step convergence runs of the simulator. They run in
+process-pool and dask sweeps, the CLI simulation pipelines, the entry-point subprocesses, and the
+fine-step convergence and cross-backend runs of the simulator. They run in
 the default ``python -m pytest -n auto --dist loadgroup``, and ``-m "not slow"`` leaves them out
 for a quick loop. Doctests cannot carry a decorator, so the slow ones are marked here
 (``SLOW_DOCTESTS``).
