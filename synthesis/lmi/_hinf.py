@@ -14,7 +14,7 @@ designs (block-diagonal ``X``, ``Z`` restricted to a pattern).
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -24,14 +24,23 @@ from numpy.typing import ArrayLike, NDArray
 from .._riccati import hinf_level, hinf_riccati, regular
 from .._scaling import Scaling, balance, lmi_scaling
 from .._validation import as_matrix
-from ..errors import ArgumentError, InaccurateError, InfeasibleError, NotStableError, SolverError
+from ..errors import (
+    ArgumentError,
+    InaccurateError,
+    InfeasibleError,
+    NotStableError,
+    SolverError,
+    SolverUnavailableError,
+    UnboundedError,
+)
 from ..lqr import uncontrollable_unstable_modes
 from ..norms import hinf_norm
 from ..plant import ClosedLoop, GeneralizedPlant
 from ._route import run_route
 from ._solve import Certificate, SolveInfo, certify, check_margin, solve_program
 
-__all__ = ["HinfResult", "LMIBound", "hinf_synthesis", "hinf_lmi_bound", "BRLProgram", "certified_gamma", "check_bound", "solve_brl"]
+__all__ = ["LEVEL_TOLERANCE", "HinfResult", "LMIBound", "hinf_synthesis", "hinf_lmi_bound", "BRLProgram", "certified_gamma",
+           "check_bound", "solve_brl", "tighter_certificate"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -187,12 +196,18 @@ class BRLProgram:
         self.lmi = cp.bmat([[AX + AX.T + Bw @ Bw.T, CX.T], [CX, -self.g * np.eye(nz)]])
         self.constraints = [self.lmi << -margin * np.eye(n + nz), self.X >> margin * np.eye(n)]
 
-    def problem(self, gamma2: float | None = None) -> Any:
-        """Minimize ``g``; or, with ``g = gamma2`` fixed, minimize ``t >= lambda_max(K X K')``."""
+    def problem(self, gamma2: float | None = None, *, feasibility: bool = False) -> Any:
+        """Minimize ``g``; or, with ``g = gamma2`` fixed, minimize ``t >= lambda_max(K X K')``.
+
+        ``feasibility=True`` (with ``gamma2``) drops the gain objective: any ``(X, Z)`` meeting
+        the constraints at ``g = gamma2``, which an interior-point solver returns strictly inside.
+        """
         import cvxpy as cp
 
         if gamma2 is None:
             return cp.Problem(cp.Minimize(self.g), self.constraints)
+        if feasibility:
+            return cp.Problem(cp.Minimize(0), [*self.constraints, self.g == gamma2])
         t = cp.Variable()
         nu = self.Z.shape[0]
         gain = cp.bmat([[t * np.eye(nu), self.Z], [self.Z.T, self.X]])
@@ -214,6 +229,43 @@ class BRLProgram:
         if self.mask is not None:
             K[~self.mask] = 0.0
         return X, K, float(self.g.value)
+
+
+#: Relative amount by which the certified level of a backed-off LMI design may exceed its design
+#: level ``(1 + backoff) gamma_optimal`` (the solver's feasibility tolerance: up to 9.2e-7 seen on
+#: the seeded plants of ``tests/synthesis/test_conditioning.py``); a larger excess is refined
+#: (see :func:`solve_brl`) or raises :class:`InaccurateError`.
+LEVEL_TOLERANCE = 1e-5
+
+
+def tighter_certificate(original: Callable[[], tuple[float, Certificate]],
+                        balanced: Callable[[], tuple[float, Certificate]],
+                        scaling: Scaling) -> tuple[float, Certificate]:
+    """The smaller certified level of the same solution checked in the original and in the balanced coordinates.
+
+    ``original()`` and ``balanced()`` are :func:`certified_gamma` of the returned ``(K, X)`` and
+    of the solver's ``(K~, X~)`` on the scaled plant (a similarity transform of the same
+    certificate; its level is mapped back by ``scaling.level``). In badly conditioned original
+    coordinates (a Riccati balancing ``T`` with ``cond(T) ~ 1e5``, gains ~ 1e6) rounding in
+    ``Acl X + X Acl'`` alone loosens the level by percents; in the coordinates of the solve
+    it is accurate to the solver's tolerance. Raises the first :class:`InaccurateError` when
+    neither verifies.
+    """
+    candidates: list[tuple[float, Certificate]] = []
+    failure: InaccurateError | None = None
+    for coordinates, check in (("original", original), ("balanced", balanced)):
+        try:
+            level, certificate = check()
+        except (InaccurateError, np.linalg.LinAlgError) as exc:
+            failure = failure or (exc if isinstance(exc, InaccurateError) else InaccurateError(str(exc)))
+            continue
+        if coordinates == "balanced":
+            level, certificate = scaling.level(level), replace(certificate, coordinates="balanced")
+        candidates.append((level, certificate))
+    if not candidates:
+        assert failure is not None
+        raise failure
+    return min(candidates, key=lambda candidate: candidate[0])
 
 
 def check_bound(bound: float, achieved: float) -> None:
@@ -271,6 +323,22 @@ def hinf_synthesis(plant: GeneralizedPlant, *, solver: str | None = None,
     ``backoff = 0`` the Riccati route designs at ``(1 + 2e-7) gamma_opt`` (then ``1e-6``, ``1e-5``,
     ``1e-4``, ``1e-3``, ``1e-2`` while the certificate does not verify in floating point or is loose;
     the last step keeps a sound but possibly loose ``gamma``, ``achieved`` is the true norm).
+
+    **What a result guarantees** (otherwise an :class:`~synthesis.errors.InaccurateError`):
+
+    - ``achieved`` (:func:`synthesis.norms.hinf_norm` of the closed loop at ``K``, in the
+      original coordinates) ``<= gamma / (1 - 1e-6)``, and ``gamma`` is the level of an
+      eigenvalue-checked bounded-real-lemma certificate at ``K``;
+    - the LMI with ``backoff > 0``: ``gamma <= (1 + backoff) gamma_optimal (1 + LEVEL_TOLERANCE)``
+      (``LEVEL_TOLERANCE = 1e-5``). ``gamma_optimal`` is the Riccati-bisected optimal level when
+      the Riccati route applies (bracketed to 1e-8 relative; its existence test is exact up to
+      rounding, a few 1e-6), else the LMI's own minimum. When the minimal-gain program breaks
+      down or certifies above that bound, the feasibility program at the same level is solved
+      instead (a larger gain, certified below the level);
+    - the LMI certificate is checked both in the original coordinates and in the balanced ones
+      the program was solved in (a similarity transform of the same certificate), and the
+      tighter level is returned (:attr:`Certificate.coordinates` says which): with a balancing
+      of ``cond(T) ~ 1e5`` rounding in the original coordinates alone loosened it by 6 %.
 
     Parameters
     ----------
@@ -377,13 +445,17 @@ def solve_brl(plant: GeneralizedPlant, scaling: Scaling, *, margin: float, backo
     """Solve the synthesis :class:`BRLProgram` on the scaled plant (then its backed-off version), certify unscaled.
 
     ``optimum``, the optimal level of the scaled plant when known (the Riccati bisection), replaces
-    the first program of a backed-off design (whose answer is allowed to be inaccurate).
+    the first program of a backed-off design (whose answer is allowed to be inaccurate). A
+    backed-off result certifies at most ``(1 + backoff) optimum (1 + LEVEL_TOLERANCE)``: the
+    minimal-gain program first, the feasibility program at the same level when that fails.
     """
     if not (0.0 <= float(backoff) <= 1.0):
         raise ArgumentError(f"backoff must be in [0, 1]; got {backoff!r}")
     scaled = scaling.plant(plant)
     program = BRLProgram(scaled.A, scaled.Bw, scaled.Cz, scaled.Bu, scaled.Dzu, margin=margin, blocks=blocks,
                          mask=mask)
+
+    design: list[float] = []  # the level of the backed-off program, once known (scaled coordinates)
 
     def verify(info: SolveInfo) -> HinfResult:
         X_scaled, K_scaled, _ = program.values()
@@ -392,12 +464,18 @@ def solve_brl(plant: GeneralizedPlant, scaling: Scaling, *, margin: float, backo
             K[~mask] = 0.0
         X = scaling.lyapunov(X_scaled)
         loop = plant.closed_loop(K)
-        gamma, certificate = certified_gamma(loop, (X + X.T) / 2, program.margin)
+        gamma, certificate = tighter_certificate(
+            lambda: certified_gamma(loop, (X + X.T) / 2, program.margin),
+            lambda: certified_gamma(scaled.closed_loop(K_scaled), X_scaled, program.margin), scaling)
         try:
             norm = hinf_norm(loop.A, loop.B, loop.C)
         except NotStableError as exc:  # only when rounding defeats the Lyapunov certificate
             raise InaccurateError(f"the certified gain does not stabilize in floating point: {exc}") from exc
         check_bound(gamma, norm.norm)
+        if design and gamma > scaling.level(design[0]) * (1.0 + LEVEL_TOLERANCE):
+            raise InaccurateError(
+                f"the certified level {gamma:.10g} exceeds the design level {scaling.level(design[0]):.10g} "
+                f"by more than the relative tolerance {LEVEL_TOLERANCE:g}")
         return HinfResult(K=K, gamma=gamma, gamma_optimal=gamma, achieved=norm.norm,
                           peak_frequency=norm.peak_frequency, closed_loop=loop, X=(X + X.T) / 2, solve=info,
                           certificate=certificate, method="lmi")
@@ -414,8 +492,18 @@ def solve_brl(plant: GeneralizedPlant, scaling: Scaling, *, margin: float, backo
         # Only the optimal level is needed here: the backed-off program is certified instead.
         optimal = optimum if optimum is not None else solve_program(
             program.problem(), level, solver=solver, solver_options=solver_options, accept_inaccurate=True)
-        backed = solve_program(program.problem(((1.0 + float(backoff)) * optimal) ** 2), verify,
-                               solver=solver, solver_options=solver_options)
+        design.append((1.0 + float(backoff)) * optimal)
+        try:
+            backed = solve_program(program.problem(design[0] ** 2), verify, solver=solver,
+                                   solver_options=solver_options)
+        except (InfeasibleError, UnboundedError, SolverUnavailableError):
+            raise
+        except SolverError:
+            # Refinement: the minimal-gain program broke down or its certificate exceeds the design
+            # level (huge gains at badly scaled plants); the feasibility program at the same level
+            # has a wide interior, and its solution certifies below the design level.
+            backed = solve_program(program.problem(design[0] ** 2, feasibility=True), verify, solver=solver,
+                                   solver_options=solver_options)
     except InfeasibleError as exc:
         raise explain_infeasible(exc, plant.A, plant.Bu, what) from exc
     return replace(backed, gamma_optimal=scaling.level(optimal))

@@ -107,6 +107,13 @@ class Certificate:
         ``Acl X + X Acl' + Bw Bw'`` for both the H2 and the bounded-real-lemma programs.
     margin : float
         The margin ``eps`` the program imposed (``X >= eps I``, ``LMI <= -eps I``).
+    coordinates : str
+        Where the eigenvalues were computed: ``"original"`` (the plant's coordinates, the
+        returned ``X``), or ``"balanced"`` (the balanced coordinates the program was solved in,
+        ``x = T x~``, where ``X`` is ``T^-1 X T^-T`` up to a power-of-two factor; the same
+        certificate by a similarity transform, chosen by :func:`synthesis.lmi.hinf_synthesis`
+        when it gives the tighter level because rounding in badly conditioned original
+        coordinates loosens it).
 
     Examples
     --------
@@ -121,6 +128,7 @@ class Certificate:
     lyapunov_min_eigenvalue: float
     lmi_max_eigenvalue: float
     margin: float
+    coordinates: str = "original"
 
 
 def check_margin(margin: float, name: str = "margin") -> float:

@@ -25,6 +25,7 @@ from synthesis import (
 )
 from synthesis._riccati import hinf_level, regular
 from synthesis._scaling import balance
+from synthesis.lmi._hinf import LEVEL_TOLERANCE
 
 SEEDS = range(120)
 
@@ -90,18 +91,25 @@ def test_every_plant_is_solved_by_default_and_says_how(plants):
 
 
 def test_the_lmi_solves_every_plant(plants):
-    """The LMI alone (balanced): the H2 program, and the 1 % backed-off H-infinity program of ``HinfDesign``."""
+    """The LMI alone (balanced): the H2 program, and the 1 % backed-off H-infinity program of ``HinfDesign``.
+
+    The backed-off design guarantees ``gamma <= 1.01 gamma_optimal (1 + LEVEL_TOLERANCE)`` and a norm
+    at its gain below ``gamma``; ``gamma_optimal`` is checked against a gain found independently
+    (the Riccati route's, whose norm no optimum can exceed). Before the certificate was also checked
+    in the balanced coordinates, seed 90 certified 1.0612 gamma_optimal (rounding at gains ~2e6).
+    """
     for seed, kind, plant, reference in plants:
         h2 = h2_synthesis(plant, method="lmi")
         assert h2.method == "lmi" and h2.solve.status == "optimal"
         lqr_cost = h2_norm(plant.A - plant.Bu @ reference.K, plant.Bw, plant.Cz - plant.Dzu @ reference.K)
-        assert h2.cost == pytest.approx(lqr_cost, rel=1e-4), (seed, kind)
+        assert h2.cost == pytest.approx(lqr_cost, rel=1e-4), (seed, kind)  # 4e-8 seen
         backed = hinf_synthesis(plant, method="lmi", backoff=0.01)
-        assert backed.method == "lmi" and backed.achieved <= backed.gamma * (1 + 1e-6)
-        # the LMI's own optimum comes from a solve allowed to be inaccurate; judge the certified
-        # level against the Riccati optimum instead: no gain beats it, and the certificate is at
-        # most 5 % above the 1 % back-off (rounding at gains ~1e7 loosens it on the worst plants)
-        scaling = balance(plant)
-        optimum = scaling.level(hinf_level(regular(scaling.plant(plant)))[1])
-        assert optimum * (1 - 1e-5) <= backed.achieved <= backed.gamma * (1 + 1e-6), (seed, kind)
-        assert backed.gamma <= 1.01 * optimum * 1.05, (seed, kind)
+        assert backed.method == "lmi" and backed.solve.status == "optimal"
+        loop = backed.closed_loop
+        assert np.array_equal(loop.A, plant.A - plant.Bu @ backed.K)
+        achieved = hinf_norm(loop.A, loop.B, loop.C).norm  # recomputed at the returned gain
+        assert achieved <= backed.gamma / (1 - 1e-6), (seed, kind)
+        assert backed.gamma <= 1.01 * backed.gamma_optimal * (1 + LEVEL_TOLERANCE), (seed, kind)  # 9.2e-7 seen
+        riccati = hinf_synthesis(plant, method="riccati")
+        # the bisected optimum lies above the true one by the existence test's rounding only (2.2e-6 seen)
+        assert backed.gamma_optimal <= riccati.achieved * (1 + 1e-5), (seed, kind)

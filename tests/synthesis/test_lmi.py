@@ -274,3 +274,43 @@ def test_method_argument_and_fallback_warning(monkeypatch):
     with pytest.raises(SolverError, match="pretend"):
         hinf_synthesis(plant, method="riccati")
 
+
+
+def test_backed_off_lmi_certifies_its_design_level_on_a_badly_balanced_plant():
+    from synthesis_helpers import conditioned_plant
+
+    from synthesis.lmi._hinf import LEVEL_TOLERANCE
+
+    plant, _ = conditioned_plant(90)  # gains ~2e6, Riccati balancing with cond(T) ~ 4e5
+    backed = hinf_synthesis(plant, method="lmi", backoff=0.01)
+    # checked in the original coordinates alone, this certificate gave 1.0612 gamma_optimal
+    assert backed.certificate.coordinates == "balanced"
+    assert backed.gamma <= 1.01 * backed.gamma_optimal * (1 + LEVEL_TOLERANCE)
+    loop = backed.closed_loop
+    assert hinf_norm(loop.A, loop.B, loop.C).norm <= backed.gamma / (1 - 1e-6)
+    assert backed.gamma_optimal <= hinf_synthesis(plant, method="riccati").achieved * (1 + 1e-5)
+
+
+def test_backed_off_lmi_refines_with_the_feasibility_program(monkeypatch, platoon_plant):
+    import synthesis.lmi._hinf as hinf_module
+
+    plant = platoon_plant("MSL", 3)
+    sharp = hinf_synthesis(plant, method="lmi", backoff=0.01)
+    calls = []
+
+    def first_fails(problem, verify, **kwargs):
+        calls.append(problem.objective.args[0].is_constant())
+        if len(calls) == 1:  # the minimal-gain program
+            raise InaccurateError("pretend the minimal-gain program broke down")
+        return solve_program(problem, verify, **kwargs)
+
+    monkeypatch.setattr(hinf_module, "solve_program", first_fails)
+    refined = hinf_synthesis(plant, method="lmi", backoff=0.01)
+    assert calls == [False, True]  # then the feasibility program (a constant objective)
+    assert refined.gamma_optimal == sharp.gamma_optimal
+    assert refined.gamma <= 1.01 * refined.gamma_optimal * (1 + hinf_module.LEVEL_TOLERANCE)
+    loop = refined.closed_loop
+    assert hinf_norm(loop.A, loop.B, loop.C).norm <= refined.gamma / (1 - 1e-6)
+    monkeypatch.setattr(hinf_module, "solve_program", lambda *a, **k: (_ for _ in ()).throw(InaccurateError("no")))
+    with pytest.raises(InaccurateError, match="no"):
+        hinf_synthesis(plant, method="lmi", backoff=0.01)
