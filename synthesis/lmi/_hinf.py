@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._riccati import hinf_level, hinf_riccati, regular
-from .._scaling import Scaling, balance, lmi_scaling
+from .._scaling import Scaling, balance, lmi_scaling, riccati_balance
 from .._validation import as_matrix
 from ..errors import (
     ArgumentError,
@@ -321,24 +321,28 @@ def hinf_synthesis(plant: GeneralizedPlant, *, solver: str | None = None,
     LMI minimizes ``lambda_max(K X K')`` there, the Riccati route takes the central gain
     there; both trade a slightly larger certified ``gamma`` for moderate gains. With
     ``backoff = 0`` the Riccati route designs at ``(1 + 2e-7) gamma_opt`` (then ``1e-6``, ``1e-5``,
-    ``1e-4``, ``1e-3``, ``1e-2`` while the certificate does not verify in floating point or is loose;
-    the last step keeps a sound but possibly loose ``gamma``, ``achieved`` is the true norm).
+    ``1e-4``, ``1e-3``, ``1e-2`` while the certificate does not verify in floating point or is loose,
+    that is above ``(1 + 10 step)`` times the level; ``achieved`` is the true norm).
 
     **What a result guarantees** (otherwise an :class:`~synthesis.errors.InaccurateError`):
 
     - ``achieved`` (:func:`synthesis.norms.hinf_norm` of the closed loop at ``K``, in the
       original coordinates) ``<= gamma / (1 - 1e-6)``, and ``gamma`` is the level of an
       eigenvalue-checked bounded-real-lemma certificate at ``K``;
+    - the Riccati route: ``gamma <= (1 + step) (1 + 10 step) gamma_opt`` for the step taken
+      (``backoff``, or the first of the steps above that certifies; at most ``1.111 gamma_opt``);
     - the LMI with ``backoff > 0``: ``gamma <= (1 + backoff) gamma_optimal (1 + LEVEL_TOLERANCE)``
       (``LEVEL_TOLERANCE = 1e-5``). ``gamma_optimal`` is the Riccati-bisected optimal level when
       the Riccati route applies (bracketed to 1e-8 relative; its existence test is exact up to
       rounding, a few 1e-6), else the LMI's own minimum. When the minimal-gain program breaks
       down or certifies above that bound, the feasibility program at the same level is solved
       instead (a larger gain, certified below the level);
-    - the LMI certificate is checked both in the original coordinates and in the balanced ones
-      the program was solved in (a similarity transform of the same certificate), and the
-      tighter level is returned (:attr:`Certificate.coordinates` says which): with a balancing
-      of ``cond(T) ~ 1e5`` rounding in the original coordinates alone loosened it by 6 %.
+    - the certificate is checked both in the original coordinates and in balanced ones (those
+      the LMI was solved in; for the Riccati route those making ``X_ric`` and ``X_lmi`` equal and
+      diagonal), a similarity transform of the same certificate, and the tighter level is
+      returned (:attr:`Certificate.coordinates` says which): with a balancing of
+      ``cond(T) ~ 1e5`` rounding in the original coordinates alone loosened it by 6 % (LMI)
+      and 21 % (Riccati route, OpenBLAS's Nehalem kernel).
 
     Parameters
     ----------
@@ -417,12 +421,15 @@ def _hinf_riccati(plant: GeneralizedPlant, scaling: Scaling, margin: float, back
         K = scaling.gain(data.gain(X))
         loop = plant.closed_loop(K)
         try:
-            X_lmi = scaling.lyapunov(level**2 * np.linalg.inv(X))
-            gamma, certificate = certified_gamma(loop, (X_lmi + X_lmi.T) / 2, margin)
+            Y = level**2 * np.linalg.inv(X)
+            X_lmi = scaling.lyapunov(Y)
+            gamma, certificate = tighter_certificate(
+                lambda: certified_gamma(loop, (X_lmi + X_lmi.T) / 2, margin),
+                lambda: _balanced_certificate(plant, scaling, X, Y, K, margin), scaling)
             norm = hinf_norm(loop.A, loop.B, loop.C)
             check_bound(gamma, norm.norm)
             loose = gamma > scaling.level(level) * (1.0 + 10.0 * step)
-            if backoff == 0.0 and step < _SHARP_STEPS[-1] and loose:
+            if loose:
                 # rounding at the huge gains near the optimum loosens the certificate: step up
                 raise InaccurateError(
                     f"the certified level {gamma:.10g} is loose at gamma = {scaling.level(level):.10g}")
@@ -436,6 +443,20 @@ def _hinf_riccati(plant: GeneralizedPlant, scaling: Scaling, margin: float, back
                           X=(X_lmi + X_lmi.T) / 2, solve=info, certificate=certificate, method="riccati")
     raise InaccurateError(f"the Riccati route found gamma_opt ~ {scaling.level(high):.6g} but no certified gain: "
                           f"{failure}")
+
+
+def _balanced_certificate(plant: GeneralizedPlant, scaling: Scaling, P: NDArray[np.float64],
+                          Y: NDArray[np.float64], K: NDArray[np.float64], margin: float) -> tuple[float, Certificate]:
+    """:func:`certified_gamma` of the Riccati route's certificate in the coordinates balancing ``P`` and ``Y``.
+
+    ``P`` and ``Y = gamma^2 P^-1`` are in the coordinates of ``scaling`` (diagonal); the level
+    returned is in those coordinates (``scaling.level`` maps it back, as for the LMI).
+    """
+    balanced = riccati_balance(scaling, P, Y)
+    T_inv = balanced.T_inv @ scaling.T  # the non-diagonal part, x~ = T_inv x_scaled
+    Y_balanced = T_inv @ Y @ T_inv.T
+    loop = balanced.plant(plant).closed_loop(balanced.scaled_gain(K))
+    return certified_gamma(loop, (Y_balanced + Y_balanced.T) / 2, margin)
 
 
 def solve_brl(plant: GeneralizedPlant, scaling: Scaling, *, margin: float, backoff: float, solver: str | None,

@@ -283,8 +283,7 @@ def test_backed_off_lmi_certifies_its_design_level_on_a_badly_balanced_plant():
 
     plant, _ = conditioned_plant(90)  # gains ~2e6, Riccati balancing with cond(T) ~ 4e5
     backed = hinf_synthesis(plant, method="lmi", backoff=0.01)
-    # checked in the original coordinates alone, this certificate gave 1.0612 gamma_optimal
-    assert backed.certificate.coordinates == "balanced"
+    # checked in the original coordinates alone, this certificate gave 1.0612 gamma_optimal (Haswell kernel)
     assert backed.gamma <= 1.01 * backed.gamma_optimal * (1 + LEVEL_TOLERANCE)
     loop = backed.closed_loop
     assert hinf_norm(loop.A, loop.B, loop.C).norm <= backed.gamma / (1 - 1e-6)
@@ -314,3 +313,16 @@ def test_backed_off_lmi_refines_with_the_feasibility_program(monkeypatch, platoo
     monkeypatch.setattr(hinf_module, "solve_program", lambda *a, **k: (_ for _ in ()).throw(InaccurateError("no")))
     with pytest.raises(InaccurateError, match="no"):
         hinf_synthesis(plant, method="lmi", backoff=0.01)
+
+
+def test_riccati_certificate_at_a_badly_balanced_plant():
+    from synthesis_helpers import conditioned_plant
+
+    plant, _ = conditioned_plant(90)  # the central gain at 1.01 gamma_opt is ~2e6
+    result = hinf_synthesis(plant, method="riccati", backoff=0.01)
+    level = 1.01 * result.gamma_optimal
+    loop = result.closed_loop
+    assert hinf_norm(loop.A, loop.B, loop.C).norm <= result.gamma / (1 - 1e-6)
+    # the central gain achieves the level; its certificate checked in the original coordinates only
+    # gave 1.037 x level (Haswell kernel; 1.20 with Nehalem's), in balanced ones 1 + 3e-6
+    assert result.gamma <= level * (1 + 1e-4)
