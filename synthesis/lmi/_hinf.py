@@ -39,8 +39,8 @@ from ..plant import ClosedLoop, GeneralizedPlant
 from ._route import run_route
 from ._solve import Certificate, SolveInfo, certify, check_margin, solve_program
 
-__all__ = ["LEVEL_TOLERANCE", "HinfResult", "LMIBound", "hinf_synthesis", "hinf_lmi_bound", "BRLProgram", "certified_gamma",
-           "check_bound", "solve_brl", "tighter_certificate"]
+__all__ = ["LEVEL_TOLERANCE", "HinfResult", "LMIBound", "hinf_synthesis", "hinf_lmi_bound", "BRLProgram",
+           "certified_gamma", "check_bound", "solve_brl", "tighter_certificate"]
 
 
 @dataclass(frozen=True, eq=False)
