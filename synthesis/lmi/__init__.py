@@ -10,7 +10,8 @@ Convention: ``u = -K x``; ``K = Z X^-1`` from the Lyapunov-type variable ``X`` a
   as the fallback (with a :class:`~synthesis.errors.SynthesisWarning`); the result's ``method``
   says which. Either way the answer carries the same eigenvalue-checked LMI certificate. The
   LMIs are solved on a balanced plant (:mod:`synthesis._scaling`) and certified unscaled
-  (H-infinity: or in the balanced coordinates, when rounding makes that level tighter);
+  (H-infinity: or in the balanced coordinates, when rounding makes that level tighter; a
+  level below the closed loop's computed norm is refuted and never taken);
 - :func:`structured_hinf_synthesis` -- gain restricted to a sparsity pattern, by a convex inner
   approximation or a non-smooth local optimization of the true norm;
 - :func:`hinf_lmi_bound` -- certified H-infinity bound of a fixed system.

@@ -240,16 +240,33 @@ LEVEL_TOLERANCE = 1e-5
 
 def tighter_certificate(original: Callable[[], tuple[float, Certificate]],
                         balanced: Callable[[], tuple[float, Certificate]],
-                        scaling: Scaling) -> tuple[float, Certificate]:
-    """The smaller certified level of the same solution checked in the original and in the balanced coordinates.
+                        scaling: Scaling, achieved: float) -> tuple[float, Certificate]:
+    """The smaller certified level of the same certificate checked in the original and in the balanced coordinates.
 
     ``original()`` and ``balanced()`` are :func:`certified_gamma` of the returned ``(K, X)`` and
-    of the solver's ``(K~, X~)`` on the scaled plant (a similarity transform of the same
-    certificate; its level is mapped back by ``scaling.level``). In badly conditioned original
-    coordinates (a Riccati balancing ``T`` with ``cond(T) ~ 1e5``, gains ~ 1e6) rounding in
-    ``Acl X + X Acl'`` alone loosens the level by percents; in the coordinates of the solve
-    it is accurate to the solver's tolerance. Raises the first :class:`InaccurateError` when
-    neither verifies.
+    of the same gain and certificate on the scaled plant (a similarity transform; its level is
+    mapped back by ``scaling.level``). In badly conditioned original coordinates (a Riccati
+    balancing ``T`` with ``cond(T) ~ 1e5``, gains ~ 1e6) rounding in ``Acl X + X Acl'`` alone
+    loosens the level by percents; in the coordinates of the solve it is accurate to the
+    solver's tolerance.
+
+    Rounding can also make a check optimistic: a level below ``achieved`` (the H-infinity norm
+    of the closed loop at ``K``, a value of ``sigma_max(G(jw))`` that the loop attains, so a
+    lower bound no valid certificate can undercut) is refuted, and that coordinates' level is
+    discarded (with ``cond(T) = 1.25e8``, OpenBLAS's Prescott kernel, the original coordinates
+    certified 1.06e-3 below the norm). Raises :class:`InaccurateError` when no level both
+    verifies and stays at or above ``achieved (1 - 1e-6)``.
+
+    Examples
+    --------
+    >>> from synthesis import GeneralizedPlant
+    >>> from synthesis._scaling import balance
+    >>> from synthesis.lmi._solve import Certificate
+    >>> cert = Certificate(lyapunov_min_eigenvalue=1.0, lmi_max_eigenvalue=-1.0, margin=1e-8)
+    >>> scaling = balance(GeneralizedPlant.from_weights(A=-1.0, Bw=1.0, Bu=1.0, Q=1.0, R=1.0))
+    >>> level, chosen = tighter_certificate(lambda: (0.9, cert), lambda: (1.2, cert), scaling, achieved=1.0)
+    >>> round(level / scaling.level(1.2), 12), chosen.coordinates
+    (1.0, 'balanced')
     """
     candidates: list[tuple[float, Certificate]] = []
     failure: InaccurateError | None = None
@@ -261,6 +278,11 @@ def tighter_certificate(original: Callable[[], tuple[float, Certificate]],
             continue
         if coordinates == "balanced":
             level, certificate = scaling.level(level), replace(certificate, coordinates="balanced")
+        if level < achieved * (1.0 - 1e-6):
+            failure = failure or InaccurateError(
+                f"the certified bound {level:.10g} ({coordinates} coordinates) lies below the computed "
+                f"norm {achieved:.10g}")
+            continue
         candidates.append((level, certificate))
     if not candidates:
         assert failure is not None
@@ -342,7 +364,10 @@ def hinf_synthesis(plant: GeneralizedPlant, *, solver: str | None = None,
       diagonal), a similarity transform of the same certificate, and the tighter level is
       returned (:attr:`Certificate.coordinates` says which): with a balancing of
       ``cond(T) ~ 1e5`` rounding in the original coordinates alone loosened it by 6 % (LMI)
-      and 21 % (Riccati route, OpenBLAS's Nehalem kernel).
+      and 21 % (Riccati route, OpenBLAS's Nehalem kernel). A level below ``achieved`` is
+      refuted by it (no valid certificate undercuts the norm) and not taken: with
+      ``cond(T) = 1.25e8`` rounding made the original-coordinate check 1.06e-3 optimistic
+      (OpenBLAS's Prescott kernel); see :func:`tighter_certificate`.
 
     Parameters
     ----------
@@ -423,10 +448,10 @@ def _hinf_riccati(plant: GeneralizedPlant, scaling: Scaling, margin: float, back
         try:
             Y = level**2 * np.linalg.inv(X)
             X_lmi = scaling.lyapunov(Y)
+            norm = hinf_norm(loop.A, loop.B, loop.C)
             gamma, certificate = tighter_certificate(
                 lambda: certified_gamma(loop, (X_lmi + X_lmi.T) / 2, margin),
-                lambda: _balanced_certificate(plant, scaling, X, Y, K, margin), scaling)
-            norm = hinf_norm(loop.A, loop.B, loop.C)
+                lambda: _balanced_certificate(plant, scaling, X, Y, K, margin), scaling, norm.norm)
             check_bound(gamma, norm.norm)
             loose = gamma > scaling.level(level) * (1.0 + 10.0 * step)
             if loose:
@@ -485,13 +510,15 @@ def solve_brl(plant: GeneralizedPlant, scaling: Scaling, *, margin: float, backo
             K[~mask] = 0.0
         X = scaling.lyapunov(X_scaled)
         loop = plant.closed_loop(K)
-        gamma, certificate = tighter_certificate(
-            lambda: certified_gamma(loop, (X + X.T) / 2, program.margin),
-            lambda: certified_gamma(scaled.closed_loop(K_scaled), X_scaled, program.margin), scaling)
         try:
             norm = hinf_norm(loop.A, loop.B, loop.C)
         except NotStableError as exc:  # only when rounding defeats the Lyapunov certificate
             raise InaccurateError(f"the certified gain does not stabilize in floating point: {exc}") from exc
+        # the balanced check is of the returned gain's own loop: K~ = Su^-1 K T, not the solver's K~
+        gamma, certificate = tighter_certificate(
+            lambda: certified_gamma(loop, (X + X.T) / 2, program.margin),
+            lambda: certified_gamma(scaled.closed_loop(scaling.scaled_gain(K)), X_scaled, program.margin),
+            scaling, norm.norm)
         check_bound(gamma, norm.norm)
         if design and gamma > scaling.level(design[0]) * (1.0 + LEVEL_TOLERANCE):
             raise InaccurateError(

@@ -113,7 +113,8 @@ class Certificate:
         ``x = T x~``, where ``X`` is ``T^-1 X T^-T`` up to a power-of-two factor; the same
         certificate by a similarity transform, chosen by :func:`synthesis.lmi.hinf_synthesis`
         when it gives the tighter level because rounding in badly conditioned original
-        coordinates loosens it).
+        coordinates loosens it, or because rounding made the original level undercut the
+        closed loop's norm).
 
     Examples
     --------
