@@ -100,7 +100,9 @@ def test_the_lmi_solves_every_plant(plants):
     The backed-off design guarantees ``gamma <= 1.01 gamma_optimal (1 + LEVEL_TOLERANCE)`` and a norm
     at its gain below ``gamma``; ``gamma_optimal`` is checked against a gain found independently
     (the Riccati route's, whose norm no optimum can exceed). Before the certificate was also checked
-    in the balanced coordinates, seed 90 certified 1.0612 gamma_optimal (rounding at gains ~2e6).
+    in the balanced coordinates, seed 90 certified 1.0612 gamma_optimal (rounding at gains ~2e6). Before a
+    level below the norm was refuted, seed 115 raised under ``OPENBLAS_CORETYPE=Prescott`` (cond(T) = 1.25e8:
+    the original-coordinate level undercut the norm by 1.06e-3).
     """
     for seed, kind, plant, reference in plants:
         h2 = h2_synthesis(plant, method="lmi")

@@ -326,3 +326,65 @@ def test_riccati_certificate_at_a_badly_balanced_plant():
     # the central gain achieves the level; its certificate checked in the original coordinates only
     # gave 1.037 x level (Haswell kernel; 1.20 with Nehalem's), in balanced ones 1 + 3e-6
     assert result.gamma <= level * (1 + 1e-4)
+
+
+def test_a_certified_level_below_the_norm_is_refuted():
+    """``tighter_certificate`` drops a level that undercuts the computed norm, and raises when none is left."""
+    from synthesis._scaling import balance
+    from synthesis.lmi._hinf import tighter_certificate
+    from synthesis.lmi._solve import Certificate
+
+    cert = Certificate(lyapunov_min_eigenvalue=1.0, lmi_max_eigenvalue=-1.0, margin=1e-8)
+    plant = GeneralizedPlant.from_weights(A=-1.0, Bw=4.0, Bu=1.0, Q=1.0, R=1.0)
+    scaling = balance(plant)
+    to_balanced = scaling.sz / scaling.sw  # balanced level -> original level
+    assert to_balanced != 1.0  # the mapping of the balanced level is exercised
+    level, chosen = tighter_certificate(lambda: (0.998, cert), lambda: (1.003 / to_balanced, cert), scaling,
+                                        achieved=1.0)
+    assert chosen.coordinates == "balanced" and level == pytest.approx(1.003, rel=1e-12)
+    level, chosen = tighter_certificate(lambda: (1.002, cert), lambda: (1.003 / to_balanced, cert), scaling,
+                                        achieved=1.0)
+    assert chosen.coordinates == "original" and level == 1.002  # both valid: the tighter one
+    with pytest.raises(InaccurateError, match="below the computed norm"):
+        tighter_certificate(lambda: (0.99, cert), lambda: (0.98 / to_balanced, cert), scaling, achieved=1.0)
+
+
+@pytest.mark.slow
+def test_backed_off_lmi_on_the_prescott_kernel_at_a_balancing_of_cond_1e8():
+    """Seed 115 (balancing ``cond(T) = 1.25e8``, gains ~8e8) under OpenBLAS's Prescott kernel.
+
+    There the original-coordinate check certified 1.06e-3 below the closed loop's norm and the
+    design raised; the balanced check (0.997 x the design level) is above the norm and is taken.
+    The kernel is chosen when OpenBLAS loads, so the design runs in a fresh interpreter.
+    """
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = """if True:
+        import json
+        from synthesis import hinf_norm, hinf_synthesis, SynthesisError
+        from tests.synthesis.synthesis_helpers import conditioned_plant
+        plant, _ = conditioned_plant(115)
+        try:
+            r = hinf_synthesis(plant, method="lmi", backoff=0.01)
+        except SynthesisError as exc:
+            print(json.dumps({"error": repr(exc)}))
+        else:
+            loop = r.closed_loop
+            print(json.dumps({"gamma": r.gamma, "optimal": r.gamma_optimal,
+                              "norm": hinf_norm(loop.A, loop.B, loop.C).norm}))
+    """
+    root = Path(__file__).resolve().parents[2]
+    env = {**os.environ, "OPENBLAS_CORETYPE": "Prescott", "OPENBLAS_NUM_THREADS": "1",
+           "PYTHONPATH": os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")])}
+    done = subprocess.run([sys.executable, "-c", code], cwd=root, env=env, capture_output=True, text=True,
+                          timeout=600, check=True)
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert "error" not in result, result
+    from synthesis.lmi._hinf import LEVEL_TOLERANCE
+
+    assert result["norm"] <= result["gamma"] / (1 - 1e-6)
+    assert result["gamma"] <= 1.01 * result["optimal"] * (1 + LEVEL_TOLERANCE)
