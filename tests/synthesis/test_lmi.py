@@ -277,7 +277,7 @@ def test_method_argument_and_fallback_warning(monkeypatch):
 
 
 def test_backed_off_lmi_certifies_its_design_level_on_a_badly_balanced_plant():
-    from synthesis_helpers import conditioned_plant
+    from .synthesis_helpers import conditioned_plant
 
     from synthesis.lmi._hinf import LEVEL_TOLERANCE
 
@@ -316,7 +316,7 @@ def test_backed_off_lmi_refines_with_the_feasibility_program(monkeypatch, platoo
 
 
 def test_riccati_certificate_at_a_badly_balanced_plant():
-    from synthesis_helpers import conditioned_plant
+    from .synthesis_helpers import conditioned_plant
 
     plant, _ = conditioned_plant(90)  # the central gain at 1.01 gamma_opt is ~2e6
     result = hinf_synthesis(plant, method="riccati", backoff=0.01)
