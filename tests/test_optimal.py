@@ -335,3 +335,28 @@ def test_nan_in_a_gains_file_is_named(tmp_path, capsys):
     assert "platoon 2C0's gain: expected finite entries; got K[0, 4] = nan" in err and "Traceback" not in err
     with pytest.raises(ParameterError, match=r"gains\[0\] \(platoon 1C0\): expected finite entries; got K\[0, 1\] = inf"):
         PrecomputedDesign(tuple(plants[:1]), (np.array([[1.0, np.inf, 0.0, 0.0]]),))
+
+
+@pytest.mark.parametrize("name", ["mpf", "msl", "lcc", "mpf_slsqp", "msl_slsqp", "lcc_slsqp", "margins"])
+def test_shipped_rate_tables_report_only_gains_that_keep_their_margin(name):
+    """docs/optimal_rates/*.json hold no gains, only the eigenvalue abscissa recorded for each optimised design
+    when it was made: every one must be <= -margin (tables made before the eigenvalue gate broke this), and a
+    rate table's rows must come from several searches (they record each search's rate)."""
+    from pathlib import Path
+
+    table = json.loads((Path(__file__).resolve().parents[1] / "docs" / "optimal_rates" / f"{name}.json").read_text())
+    checked = 0
+    for row in table["rows"]:
+        if name == "margins":
+            if row["design"] == "optimised" and row["critical_penetration"] is not None:
+                assert row["spectral_abscissa"] <= -row["margin"], row
+                checked += 1
+            continue
+        for start in ("lqr", "hinf"):
+            if row[f"optimised_from_{start}"] is None:
+                continue
+            assert row[f"spectral_abscissa_from_{start}"] <= -OptimizationOptions().margin, (row["mps"], start)
+            assert len(row[f"searches_from_{start}"]) == OptimizationOptions().starts, (row["mps"], start)
+            assert row[f"optimised_from_{start}"] == min(r for r in row[f"searches_from_{start}"] if r is not None)
+            checked += 1
+    assert checked >= 8
