@@ -23,6 +23,7 @@ from collections.abc import Callable
 import numpy as np
 
 from symplatoon import Topology
+from symplatoon.errors import AnalysisError
 from symplatoon.optimal import SOLVERS, CriterionProblem, OptimizationOptions, optimize_gains, single_threaded
 
 #: Repetitions of each single-NLP timing (the median is printed).
@@ -39,6 +40,15 @@ def slsqp_finite_differences(problem: CriterionProblem, p: float, x0: np.ndarray
     with single_threaded():
         result = scipy.optimize.minimize(**arguments)
     return float(result.x[-1]), f"{result.message} (exit mode {result.status})"
+
+
+def attempt(solve: Callable[[], tuple[object, float, str]]) -> tuple[float, str]:
+    """One library NLP solve as ``(t, status)``; a failed solve (an :class:`AnalysisError`) is a status, t NaN."""
+    try:
+        _, t, status = solve()
+    except AnalysisError as exc:
+        return float("nan"), f"failed: {exc}"
+    return float(t), status
 
 
 def timed(function: Callable[[], object]) -> tuple[float, object]:
@@ -65,8 +75,8 @@ def main() -> None:
         slsqp = CriterionProblem(topology, options=OptimizationOptions(solver="slsqp"))
         x0 = problem.vector(problem.reference_gains())
         p = 0.5 * results["ipopt"].lqr_critical_penetration
-        ipopt, (_, t_ipopt, status) = timed(lambda: problem.solve(p, x0))
-        exact, (_, t_exact, status_exact) = timed(lambda: slsqp.solve(p, x0))
+        ipopt, (t_ipopt, status) = timed(lambda: attempt(lambda: problem.solve(p, x0)))
+        exact, (t_exact, status_exact) = timed(lambda: attempt(lambda: slsqp.solve(p, x0)))
         fd, (t_fd, status_fd) = timed(lambda: slsqp_finite_differences(slsqp, p, x0))
         print(f"  {problem.n_variables} gains, {problem.aggregate.size1_out(0)} criterion and "
               f"{problem.stability.size1_out(0)} Routh constraints; CasADi build {build:.2f} s (once per grid)")

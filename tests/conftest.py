@@ -40,7 +40,24 @@ from symplatoon import TrafficSetup, ovm  # noqa: E402
 
 
 #: doctests (by their item name) that take several seconds: the whole ``reproduce_figures`` pipeline
-SLOW_DOCTESTS = frozenset({"symplatoon.simulation.reproduce.reproduce_figures"})
+SLOW_DOCTESTS = frozenset({
+    "symplatoon.simulation.reproduce.reproduce_figures",
+    "symplatoon.critical_delay.critical_delay",
+    "symplatoon.delay_charts.CriticalRateChart.advantage_lost_at",
+    "symplatoon.design.PrecomputedDesign.save",
+    "symplatoon.models.base.CarFollowingModel",
+    "symplatoon.optimal.plot_aggregate",
+    "symplatoon.platoon.assemble",
+    "symplatoon.regions.region_map",
+    "symplatoon.simulation._row_law.row_law",
+    "symplatoon.spectra.subsystem_model",
+    "symplatoon.splits.SplitStudy",
+    "symplatoon.splits.plot_splits",
+    "symplatoon.splits.split_study",
+    "symplatoon.stability.StringStabilityAnalysis.critical_band",
+    "symplatoon.stability.critical_penetration",
+    "symplatoon.sweep.run_sweep",
+})
 
 
 def pytest_collection_modifyitems(config, items):

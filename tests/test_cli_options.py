@@ -151,6 +151,7 @@ def test_samples_and_seed_with_drivers_are_used(capsys):
 
 # -- split: the figure's format, no best without a stable split -------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, magic", [("f.svg", b"<?xml"), ("f.PDF", b"%PDF"), ("f.png", b"\x89PNG")])
 def test_split_figure_is_written_in_the_format_its_extension_names(capsys, tmp_path, monkeypatch, name, magic):
     from symplatoon.cli import split
@@ -185,6 +186,7 @@ REGION = ["region", "--ahead", "1", "--behind", "1", "--vary", "1", "--mu-range"
           "--step", "0.5", "--json"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("argv, bar", [
     (REGION, "region map"),
     (["split", "--mps", "2", "--json"], "splits of M = 2"),

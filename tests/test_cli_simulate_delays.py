@@ -54,6 +54,7 @@ def test_bad_delays_are_one_line_and_status_2(capsys, extra, message):
     assert err.startswith("symplatoon: error: ") and err.count("\n") == 1 and message in err
 
 
+@pytest.mark.slow
 def test_sweep_writes_and_checks_the_delay_columns(tmp_path, capsys):
     out = tmp_path / "sweep.csv"
     argv = ("sweep", "--out", str(out), "--topology", "MSL", "--mps", "4", "--penetration", "0.3", "--seeds", "2",
@@ -70,6 +71,7 @@ def test_sweep_writes_and_checks_the_delay_columns(tmp_path, capsys):
     assert code == 2 and "setup.delays.hdv = 0.35 s" in err and len(read_rows(out)) == 2
 
 
+@pytest.mark.slow
 def test_sweep_rows_with_delays_are_the_simulator_s(tmp_path):
     spec = SweepSpec(topologies=(Topology.mpf(4),), penetrations=(0.3,), seeds=(0,), n_vehicles=10, duration=20.0,
                      hdv_delays=(0.3,), cav_delays=(0.2,), actuation_delay=0.1)

@@ -22,6 +22,7 @@ def chart():
     return critical_rate_chart(TOPOLOGIES, [0.0, 0.45])
 
 
+@pytest.mark.slow
 def test_zero_delay_reproduces_critical_penetration_exactly(chart):
     for topology in TOPOLOGIES:
         direct = critical_penetration(topology)
@@ -50,6 +51,7 @@ def test_the_communication_delay_and_the_other_delays_of_the_setup():
     assert chart.which == "cav"
 
 
+@pytest.mark.slow
 def test_advantage_lost_at(chart):
     assert chart.advantage_lost_at(4) == 0.45
     assert chart.advantage_lost_at(6) == 0.45

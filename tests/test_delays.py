@@ -344,6 +344,7 @@ def test_critical_delay_command_with_a_bound_below_the_scan_step(capsys):
     assert code == 0 and ">= 1e-15 s" in text and "string stable up to the search bound" in text
 
 
+@pytest.mark.slow
 def test_a_coarse_resolution_states_the_bracket_it_leaves(capsys):
     """--resolution 10 stops at the scan's bracket, one 0.1 s step wide, and says so; it holds the fine answer
     (about 0.47 s, README and the critical_delay doctest)."""

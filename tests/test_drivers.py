@@ -15,6 +15,7 @@ from symplatoon.platoon import assemble
 from symplatoon.topology import Platoon
 
 
+@pytest.mark.slow
 def test_vectorised_linearization_matches_the_scalar_model():
     rng = np.random.default_rng(3)
     a, b, s = rng.uniform(0.5, 0.7, 3), rng.uniform(0.8, 1.0, 3), rng.uniform(30.0, 40.0, 3)

@@ -129,6 +129,7 @@ def test_rk4_step_limit_is_the_scalar_stability_region():
     assert largest_stable_step(A, "rk4", 10.0) == pytest.approx(brentq(excess, 1.0, 5.0, xtol=1e-14), rel=1e-9)
 
 
+@pytest.mark.slow
 def test_simulator_refuses_a_step_beyond_the_stable_one_and_keeps_the_usual_ones():
     """dt = 10 s reported a collision that was an artefact of the step; the paper's 0.01 s and the tests' steps pass."""
     from symplatoon import Topology
@@ -144,6 +145,7 @@ def test_simulator_refuses_a_step_beyond_the_stable_one_and_keeps_the_usual_ones
             Simulator(topology, config=SimulationConfig(duration=1.0, dt=dt))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["hdv", "cav", "actuation"])
 def test_simulator_refuses_a_delay_as_long_as_the_run(name):
     """hdv delay 1e6 s in a 20 s run: the HDVs read the equilibrium throughout; it reported SD 1e-12, status ok."""

@@ -86,6 +86,7 @@ def test_internally_unstable_draws_make_the_flow_unstable_and_are_counted():
     assert not ev.stable[0] and "hdv" in ev.unstable_subsystems[0]
 
 
+@pytest.mark.slow
 def test_robust_rate_over_alpha_is_the_worst_homogeneous_rate():
     # CACC: no platoon gain and no CAV base law, so each vertex is exactly a homogeneous flow of that OVM
     result = robust_critical_penetration(Topology.cacc(), percent=10, parameters=["alpha"], search=False)
@@ -126,6 +127,7 @@ def test_deep_lcc_string_matches_python_control():
     assert result.peak_db >= peak_check - 1e-9
 
 
+@pytest.mark.slow
 def test_platoon_segments_with_own_drivers_match_python_control():
     import control
 
@@ -169,6 +171,7 @@ def test_cli_zero_width_spread_is_the_homogeneous_output(capsys):
     assert payload["critical_penetration_low"] == payload["critical_penetration_high"] == payload["critical_penetration"]
 
 
+@pytest.mark.slow
 def test_cli_robust_and_spread_keys(capsys):
     code, out, _ = _cli(capsys, "critical", "--topology", "MSL", "--mps", "2", "--robust", "10",
                         "--robust-param", "alpha", "--json")

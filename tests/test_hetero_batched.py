@@ -56,6 +56,7 @@ def _solve_per_frequency(response, omega):
     return np.array(out)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(CASES))
 def test_batched_log_moments_equal_the_per_node_loop(case):
     expected = _expected(case)

@@ -103,6 +103,7 @@ def test_a_zero_width_population_off_nominal_is_the_delayed_flow_of_those_driver
     assert zero.critical_penetration().critical == homogeneous.critical_penetration().critical
 
 
+@pytest.mark.slow
 def test_monte_carlo_agrees_with_quadrature_within_its_standard_error_with_delays():
     distributions = {"alpha": Uniform(0.5, 0.7), "beta": Uniform(0.8, 1.0)}
     key = Platoon(0, 1, "add")
@@ -155,6 +156,7 @@ def test_a_delayed_deep_lcc_string_is_the_product_of_each_vehicles_closed_form()
     assert result.peak_db >= 20 * np.log10(np.abs(reference)).max() - 1e-9
 
 
+@pytest.mark.slow
 def test_delayed_platoon_segments_with_own_drivers_match_a_per_frequency_solve():
     cav = [1, 0, 0, 0, 0, 0, 1, 0]
     alpha = np.array([0.6, 0.45, 0.75, 0.6, 0.7, 0.5, 0.6, 0.4])
@@ -267,6 +269,7 @@ def test_cli_zero_width_spread_with_a_delay_is_the_homogeneous_output(capsys, co
     assert code == code_zero == 0 and out == out_zero
 
 
+@pytest.mark.slow
 def test_cli_spread_with_a_delay_and_per_realisation_gains(capsys):
     base = ["critical", "--topology", "MSL", "--mps", "2", "--hdv-delay", "0.3", "--hdv-spread", "alpha=0.5:0.7", "--json"]
     code, out, _ = _cli(capsys, *base)

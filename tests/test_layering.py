@@ -5,6 +5,8 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
 CRITERION = ("symplatoon.stability", "symplatoon.spectra", "symplatoon.realisation", "symplatoon.splits",
              "synthesis.lmi", "cvxpy")
 
@@ -15,6 +17,7 @@ def _loaded_after(statement: str, names: tuple[str, ...]) -> list[str]:
     return done.stdout.split()
 
 
+@pytest.mark.slow
 def test_the_simulator_imports_no_criterion_and_no_lmi():
     assert _loaded_after("import symplatoon.simulation", CRITERION) == []
     # and it still runs a platoon topology end to end without them

@@ -144,6 +144,7 @@ def test_d_subdivision_without_delays_agrees_with_routh_hurwitz(plant):
         assert differ.shape[0] <= 121
 
 
+@pytest.mark.slow
 def test_delays_shrink_the_string_and_plant_stable_area(plant):
     both = [region_map(plant, 1, AXIS, AXIS, delays=Delays(hdv=tau)).both_fraction for tau in (0.0, 0.2, 0.4)]
     assert both[0] > both[1] > both[2] > 0.0

@@ -51,6 +51,7 @@ def test_plant_stability_agrees_with_eigenvalues_on_random_points(plant, vary):
     assert checked > 400 and 0 < region.plant_stable_fraction < 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("vary", [-2, -1, 0, 1, 2])
 def test_map_verdicts_agree_with_the_one_point_analysis(plant, vary):
     region = region_map(plant, vary, AXIS, AXIS)
@@ -74,6 +75,7 @@ def test_refinement_recovers_the_verdicts_of_a_dense_grid(plant):
     assert (unrefined.string_stable & ~dense.string_stable).sum() > 10  # the coarse grid alone misses peaks
 
 
+@pytest.mark.slow
 def test_the_done_when_fraction(plant):
     axis = grid_axis(-10.0, 10.0, 0.02)
     region = region_map(plant, -2, axis, axis)

@@ -51,6 +51,7 @@ def hard_arguments(rng, n):
     return x[np.abs(x) < TRIG_LIMIT]
 
 
+@pytest.mark.slow
 def test_kernels_are_within_an_ulp_and_a_bit_of_the_exact_values():
     x = hard_arguments(np.random.default_rng(0), 5000)
     cos_x, sin_x = kernels(x)
@@ -97,6 +98,7 @@ TRIG_FREE_PIECEWISE = CarFollowingModel(
     "ramp", 0.6 * (sp.Piecewise((0, S < 5), (S - 5, S < 35), (30, True)) - V) + 0.9 * DS, {}, spacing_range=(5, 35))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", [ovm(), SINE], ids=lambda m: m.name)
 def test_trigonometric_laws_agree_with_the_scalar_law_to_rounding(model):
     s, ds, v = states()
@@ -133,6 +135,7 @@ def test_row_laws_are_memoised_and_uncompilable_models_raise():
         row_law(CarFollowingModel("zeta", 0.6 * (15 + sp.zeta(S) - V) + 0.9 * DS, {}))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model, names", [(ovm(), ("alpha", "beta", "s_max")), (idm(), ("T", "v0"))],
                          ids=["ovm", "idm"])
 def test_per_vehicle_parameters_agree_with_each_driver_s_own_scalar_law(model, names):

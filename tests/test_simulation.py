@@ -66,6 +66,7 @@ def test_sd_and_mad_follow_eq31_eq32_literally():
     assert result.sd_normalized[0] == pytest.approx(result.sd[0] / np.sqrt(v.shape[0]), rel=1e-12)
 
 
+@pytest.mark.slow
 def test_determinism_and_batch_independence():
     a = simulate(Topology.mpf(6), 0.2, seed=9, n_runs=4, n_vehicles=30, config=SHORT)
     b = simulate(Topology.mpf(6), 0.2, seed=9, n_runs=4, n_vehicles=30, config=SHORT)

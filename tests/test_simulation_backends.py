@@ -44,6 +44,7 @@ def test_paper_setup_agrees_with_numpy(strategy, hdv):
     assert_agree(reference, fast)
 
 
+@pytest.mark.slow
 def test_selected_backend():
     assert Simulator(Topology.msl(6), config=SimulationConfig(backend="numba")).backend == "numba"
     assert Simulator(Topology.msl(6), config=SimulationConfig()).backend == "numba"  # auto
@@ -52,6 +53,7 @@ def test_selected_backend():
     assert Simulator(Topology.msl(6), config=SimulationConfig(integrator="rk4")).backend == "numpy"
 
 
+@pytest.mark.slow
 def test_collisions_agree():
     placements = random_placement(40, 0.3, seed=0, n_runs=4)
     braking = EmergencyBraking(15.0, deceleration=8.0, start=5.0, hold=30.0)
@@ -120,6 +122,7 @@ def test_bad_backend_settings_raise(make):
         make()
 
 
+@pytest.mark.slow
 def test_no_numba_needed():
     code = ("import sys; import symplatoon; assert 'numba' not in sys.modules; sys.modules['numba'] = None\n"
             "from symplatoon.simulation import SimulationConfig, Simulator\n"

@@ -97,6 +97,7 @@ def test_delays_between_samples_match_the_interpolated_linear_recursion(name, ba
     assert np.abs(result.peak_deviation[0] - np.abs(velocities).max(axis=0)).max() <= 1e-5 * EPS
 
 
+@pytest.mark.slow
 def test_the_linear_recursion_agrees_with_its_z_transform():
     """Time-domain recursion and z-domain product (z^-m factors): two routes to the same discrete system."""
     setup = TrafficSetup(delays=BETWEEN)

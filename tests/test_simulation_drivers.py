@@ -74,6 +74,7 @@ CASES = {"hdv-only": (Topology.cacc(), np.zeros(N, bool)), "CACC": (Topology.cac
          "MSL": (Topology.msl(4), random_placement(N, 0.3, seed=2))}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", ["numpy", "numba"])
 @pytest.mark.parametrize("drivers", ["deep", "soc"])
 @pytest.mark.parametrize("name, delays", [("hdv-only", Delays()), ("CACC", Delays()), ("MPF", Delays()),
@@ -99,6 +100,7 @@ def test_small_perturbation_matches_the_per_vehicle_linear_recursion_to_1e_5(nam
         assert np.abs(simulated_gaps - gaps).max() <= 1e-5 * EPS * 10  # positions ~1e3 m: ulps of 1e-13 m
 
 
+@pytest.mark.slow
 def test_the_per_vehicle_recursion_agrees_with_its_z_transform_with_and_without_delays():
     omega, dt = 0.3, 0.1
     d = decompose(random_placement(12, 0.3, seed=4), Topology.msl(4))
@@ -132,6 +134,7 @@ def test_fine_steps_approach_the_continuous_per_vehicle_amplification_of_string_
 
 
 # -- batches, stops, backends -----------------------------------------------------------------------
+@pytest.mark.slow
 def test_per_realisation_rows_blocks_and_stops():
     placements = np.vstack([random_placement(N, p, seed=0) for p in (0.0, 0.3, 0.6, 1.0)])
     braking = EmergencyBraking(15.0, deceleration=1.5, start=5.0, hold=4.0)

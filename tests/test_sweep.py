@@ -112,6 +112,7 @@ def test_a_table_of_the_old_format_is_refused_and_nothing_is_written(tmp_path, c
     assert out.read_text() == text and sorted(p.name for p in tmp_path.iterdir()) == ["old.csv"]
 
 
+@pytest.mark.slow
 def test_an_lcc_topology_sweeps(tmp_path, capsys):
     out = tmp_path / "lcc.csv"
     argv = ["sweep", "--out", str(out), "--topology", "LCC", "--ahead", "1", "--behind", "1", "--penetration", "0.3",
@@ -293,6 +294,7 @@ def test_repeated_grid_values_are_refused(tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_resume_with_other_settings_is_refused_and_writes_nothing(tmp_path, capsys):
     out = tmp_path / "sweep.csv"
     spec = SweepSpec(**{**SMALL, "topologies": (MSL4,), "seeds": (0, 1)})
@@ -410,6 +412,7 @@ def test_the_delays_are_grid_axes_and_a_resume_runs_only_the_new_values(tmp_path
         SweepSpec(hdv_delays=0.3)  # type: ignore[arg-type]
 
 
+@pytest.mark.slow
 def test_a_driver_without_equilibrium_is_refused_before_the_file_is_made(tmp_path, capsys):
     out = tmp_path / "sweep.csv"
     argv = ["sweep", "--out", str(out), "--topology", "MSL", "--mps", "4", "--seeds", "2", "--n-vehicles", "10",

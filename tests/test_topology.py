@@ -55,6 +55,7 @@ def _brute_force_hdv(topology: Topology) -> tuple[dict[int, int], int]:
     return out, a + b
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("ahead", "behind"), SPLITS)
 def test_weights_match_brute_force(ahead, behind):
     topology = Topology(ahead, behind, "add")

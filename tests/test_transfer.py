@@ -92,6 +92,7 @@ def test_hdv_transfer_function_is_eq_20(paper_lin):
                                (beta * s + alpha * v_prime) / (s**2 + (alpha + beta) * s + alpha * v_prime), rtol=1e-13)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("topology", ["MPF", "MSL"])
 @pytest.mark.parametrize("m", [2, 3])
 def test_symbolic_path_matches_numeric(topology, m, paper_lin):

@@ -25,6 +25,7 @@ def _random_systems(count: int, seed: int):
         yield random_stable(rng, n, m, p, feedthrough=bool(rng.random() < 0.4))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1])
 def test_random_systems_agree_with_slycot_and_sweep(seed):
     for A, B, C, D in _random_systems(110, seed):
