@@ -176,11 +176,11 @@ def test_cli_bad_input_exit_2(tmp_path, capsys, argv):
     assert not (tmp_path / "x.csv").exists()
 
 
-def _sweep_command(out, seeds):
-    """A process-pool sweep of ``2 * seeds`` one-run tasks (about 0.25 s each, mostly the set-up)."""
+def _sweep_command(out, seeds, workers=2, chunk=1):
+    """A process-pool sweep of ``2 * seeds`` tasks of ``chunk`` runs (a one-run task: about 0.25 s, mostly the set-up)."""
     return [sys.executable, "-m", "symplatoon", "sweep", "--out", str(out), "--topology", "MSL", "--mps", "4",
             "--penetration", "0.2", "0.4", "--seeds", str(seeds), "--n-vehicles", "10", "--duration", "5",
-            "--workers", "2", "--chunk", "1", "--no-progress"]
+            "--workers", str(workers), "--chunk", str(chunk), "--no-progress"]
 
 
 def _wait_for_rows(out, rows, process, timeout=120.0):
@@ -209,8 +209,8 @@ def test_ctrl_c_stops_the_process_pool_sweep_at_once_and_it_resumes(tmp_path):
     finished = len(read_rows(out))
     assert 3 <= finished < 12
     # the same settings in bigger tasks on one worker (neither is a setting of the sweep): less set-up work
-    resumed = subprocess.run([*command, "--chunk", "6", "--workers", "1", "--json"], capture_output=True, text=True,
-                             check=True)
+    resumed = subprocess.run([*_sweep_command(out, seeds=6, workers=1, chunk=6), "--json"], capture_output=True,
+                             text=True, check=True)
     assert json.loads(resumed.stdout)["skipped"] == finished and len(read_rows(out)) == 12
 
 
