@@ -222,7 +222,8 @@ class TrafficSetup:
 
         where = f"the platoon {plant.platoon} (size {plant.m})"
         try:
-            K = np.asarray(self.design(plant), dtype=float)
+            with np.errstate(over="ignore", invalid="ignore"):  # an overflowing plant fails below, with a message
+                K = np.asarray(self.design(plant), dtype=float)
         except (SynthesisError, np.linalg.LinAlgError) as exc:
             raise AnalysisError(self._design_failure(plant, f"{_design_name(self.design)} failed for {where}",
                                                      str(exc))) from exc
@@ -245,26 +246,31 @@ class TrafficSetup:
         its ``scale = max(1, |A|_F, |B|_F)`` of this plant) are numerically marginal: the test
         counts that mode as unstable, and a CAV that cannot reach it cannot stabilize the
         platoon. For a slow real mode (``alpha1 <= alpha2^2 / 4``, about ``-alpha1 / alpha2``)
-        the cause is that the HDV law barely depends on the gap, which the message then says
-        first; for a lightly damped pair, that it barely damps its speed.
+        the cause is that the HDV law barely depends on the gap compared with its speed
+        (``alpha1 / alpha2^2`` tiny: ``alpha=1e-12``, or ``alpha=1e30``, where the tolerance grows
+        with the plant), which the message then says first; for a lightly damped pair, that it
+        barely damps its speed.
         """
         from .transfer import car_following_state_space
 
         lin = self.hdv_linearization
         abscissa = car_following_state_space(lin).spectral_abscissa
-        tolerance = _stabilizability_tolerance() * max(1.0, float(np.linalg.norm(plant.A)),
-                                                        float(np.linalg.norm(plant.B)))
+        with np.errstate(over="ignore"):  # a plant of 1e200 entries: an infinite scale, said as inf
+            tolerance = _stabilizability_tolerance() * max(1.0, float(np.linalg.norm(plant.A)),
+                                                            float(np.linalg.norm(plant.B)))
         if abscissa < -tolerance:
             return f"{head}: {reason}"
         at = f"at v* = {self.v_eq:g} m/s"
         if abscissa > tolerance:
             return (f"{head}: {reason} (the {self.hdv.name} HDVs are not internally stable {at}: "
                     f"spectral abscissa {abscissa:+.3g})")
-        if lin.alpha1 <= lin.alpha2 ** 2 / 4.0:
+        slow_real = lin.alpha2 > 0.0 and lin.alpha1 / lin.alpha2 <= lin.alpha2 / 4.0  # (alpha2^2 / 4 may overflow)
+        if slow_real:
             why = (f"the {self.hdv.name} HDVs barely react to their gap {at}: alpha1 = df/ds = {lin.alpha1:.3g} 1/s^2 "
                    f"against alpha2 = {lin.alpha2:.3g} 1/s, so a disturbed gap recovers at a rate of "
-                   f"{-abscissa:.3g} 1/s, which the stabilizability test (tolerance {tolerance:.3g} 1/s) cannot tell "
-                   "from 0; the platoon is not stabilizable")
+                   f"about alpha1 / alpha2 = {lin.alpha1 / lin.alpha2:.3g} 1/s, which the stabilizability test "
+                   f"(tolerance {tolerance:.3g} 1/s, growing with the plant's scale) cannot tell from 0; the platoon "
+                   "is not stabilizable")
         else:
             why = (f"the {self.hdv.name} HDVs barely damp their speed {at}: alpha2 = {lin.alpha2:.3g} 1/s against "
                    f"alpha1 = {lin.alpha1:.3g} 1/s^2, so their oscillation decays at a rate of {-abscissa:.3g} 1/s, "

@@ -74,7 +74,10 @@ def test_a_gap_blind_hdv_is_explained_in_traffic_words(topology):
     # the slow real root of s^2 + alpha2 s + alpha1 is about -alpha1 / alpha2 (closed form, alpha1 << alpha2^2)
     assert (f"failed for the platoon {plant.platoon} (size 2): the OVM HDVs barely react to their gap at v* = 15 m/s: "
             f"alpha1 = df/ds = {lin.alpha1:.3g} 1/s^2 against alpha2 = {lin.alpha2:.3g} 1/s, so a disturbed gap "
-            f"recovers at a rate of {lin.alpha1 / lin.alpha2:.3g} 1/s") in message
+            f"recovers at a rate of about alpha1 / alpha2 = {lin.alpha1 / lin.alpha2:.3g} 1/s") in message
+    from symplatoon.transfer import car_following_state_space
+
+    assert car_following_state_space(lin).spectral_abscissa == pytest.approx(-lin.alpha1 / lin.alpha2, rel=1e-3)
     assert "the platoon is not stabilizable ((A, B) is not stabilizable" in message
 
 
@@ -90,6 +93,16 @@ def test_cli_gap_blind_hdv(capsys):
     line = _cli_error(capsys, ["stability", "--topology", "MPF", "--mps", "4", "--penetration", "0.5",
                                "--hdv-param", "alpha=1e-12"])
     assert "the OVM HDVs barely react to their gap at v* = 15 m/s: alpha1 = df/ds = 1.57e-12 1/s^2" in line
+
+
+@pytest.mark.parametrize("alpha", ["1e30", "1e200"])
+def test_cli_huge_sensitivities_are_gap_blind_relative_to_the_speed(capsys, alpha):
+    """alpha = 1e30: alpha1 / alpha2^2 = 1.6e-30, the gap mode (1.57 1/s) is below the test's tolerance, which grows
+    with the plant (the message said "a rate of -0"); alpha = 1e200 raised OverflowError (alpha2 ** 2) in the
+    message itself, after numpy's overflow warnings."""
+    line = _cli_error(capsys, ["critical", "--topology", "MSL", "--mps", "4", "--hdv-param", f"alpha={alpha}"])
+    assert "the OVM HDVs barely react to their gap at v* = 15 m/s" in line
+    assert "recovers at a rate of about alpha1 / alpha2 = 1.57 1/s" in line
 
 
 # -- the simulator's step and its delays -----------------------------------------------------
