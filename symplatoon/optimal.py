@@ -86,6 +86,7 @@ from ._progress import progress_bar
 from .platoon import PlatoonPlant
 from .setup import TrafficSetup
 from .topology import Platoon, Topology
+from .transfer import spectral_abscissa
 
 if TYPE_CHECKING:  # pragma: no cover
     import casadi
@@ -409,8 +410,7 @@ class CriterionProblem:
     def spectral_abscissae(self, x: NDArray[np.float64]) -> tuple[float, ...]:
         """``max Re eig(A - B K)`` per shape (numpy.linalg.eigvals) for the decision vector ``x``."""
         with single_threaded():
-            return tuple(float(np.max(np.linalg.eigvals(plant.closed_loop_matrix(K)).real))
-                         for plant, K in zip(self.plants, self.gains(x)))
+            return tuple(spectral_abscissa(plant.closed_loop_matrix(K)) for plant, K in zip(self.plants, self.gains(x)))
 
     def admissible(self, x: NDArray[np.float64]) -> bool:
         """The hard gate: every shape's spectral abscissa ``<= -options.margin`` by its eigenvalues.
@@ -752,8 +752,7 @@ class OptimizedGains:
         above ``-options.margin`` are refused (:class:`AnalysisError`, nothing written).
         """
         with single_threaded():
-            abscissae = [float(np.max(np.linalg.eigvals(p.closed_loop_matrix(K)).real))
-                         for p, K in zip(self.design().plants, self.gains)]
+            abscissae = [spectral_abscissa(p.closed_loop_matrix(K)) for p, K in zip(self.design().plants, self.gains)]
         bad = [(s.label, a) for s, a in zip(self.shapes, abscissae) if a > -self.options.margin]
         if bad:
             raise AnalysisError(f"gains: expected spectral abscissa <= -{self.options.margin:g} for every platoon; got "
@@ -853,8 +852,8 @@ class _Search:
                 self.record(p, str(exc).partition(": status ")[2], False)
                 return None
             self.solved += 1
-            if not self.problem.admissible(x):  # the hard gate, whatever the Routh column said
-                worst = max(self.problem.spectral_abscissae(x))
+            worst = max(self.problem.spectral_abscissae(x))
+            if worst > -options.margin:  # the hard gate (:meth:`CriterionProblem.admissible`), whatever Routh said
                 self.record(p, f"{status}; rejected: spectral abscissa {worst:.6g} > -{options.margin:g}", False)
                 return None
             verdict = self.verify(self.problem.gains(x), p)
@@ -967,7 +966,6 @@ class _Verifier:
 
     def __call__(self, gains: Sequence[NDArray[np.float64]], p: float) -> tuple[bool, float] | None:
         from .stability import StringStabilityAnalysis
-        from .transfer import spectral_abscissa
 
         if any(spectral_abscissa(plant.closed_loop_matrix(K)) >= 0.0 for plant, K in zip(self.plants, gains)):
             return None

@@ -143,11 +143,9 @@ def generator_matrix(terms: Sequence[tuple[float, ArrayLike]], nodes: int = DEFA
     tau = max(delay for delay, _ in terms)
     if tau == 0.0:
         return sum(A for _, A in terms)
-    n = terms[0][1].shape[0]
-    _, D = _chebyshev(nodes)
     # theta = tau (x - 1) / 2 maps [-1, 1] onto [-tau, 0]; node 0 is theta = 0
-    G = np.kron((2.0 / tau) * D, np.eye(n))
-    G[:n] = _boundary_rows(terms, nodes)
+    G = (2.0 / tau) * _scaled_generator(terms, nodes)
+    G[:terms[0][1].shape[0]] = _boundary_rows(terms, nodes)
     return G
 
 

@@ -385,7 +385,7 @@ def check_step(topology: Topology, setup: TrafficSetup, config: SimulationConfig
     ...
     symplatoon.errors.ParameterError: dt must be <= 0.7... s, the largest step at which the euler integrator is ...
     """
-    from ..transfer import car_following_state_space
+    from ..transfer import car_following_state_space, spectral_abscissa
     from ._step import largest_stable_step
 
     blocks = [(f"independent {setup.hdv.name} HDV", car_following_state_space(setup.hdv_linearization).A),
@@ -398,7 +398,7 @@ def check_step(topology: Topology, setup: TrafficSetup, config: SimulationConfig
                        A[2 * shape.ahead:, 2 * shape.ahead:]))
     limits = []
     for what, A in blocks:
-        if np.max(np.linalg.eigvals(A).real) >= 0.0:
+        if spectral_abscissa(A) >= 0.0:
             continue
         limit = largest_stable_step(A, config.integrator, config.dt)
         if limit is not None:
