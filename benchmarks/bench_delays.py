@@ -20,7 +20,7 @@ import argparse
 import time
 
 from symplatoon import StringStabilityAnalysis, Topology, TrafficSetup
-from symplatoon.delays import Delays
+from symplatoon.traffic.delays import Delays
 
 MPS = (4, 6, 8)
 TOPOLOGIES = (Topology.cacc(), Topology.mpf(max(MPS)), Topology.msl(max(MPS)))

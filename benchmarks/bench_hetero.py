@@ -41,9 +41,9 @@ import time
 import numpy as np
 
 from symplatoon import StringStabilityAnalysis, Topology, TrafficSetup
-from symplatoon.drivers import Uniform, VectorLinearizer
+from symplatoon.models.drivers import Uniform, VectorLinearizer
 from symplatoon.models import ovm
-from symplatoon.setup import Delays
+from symplatoon.traffic.delays import Delays
 
 BOX = {"alpha": Uniform(0.5, 0.7), "beta": Uniform(0.8, 1.0), "s_max": Uniform(30.0, 40.0)}
 RATES = [k / 10 for k in range(1, 10)]

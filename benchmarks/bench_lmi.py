@@ -15,10 +15,10 @@ import time
 from collections.abc import Callable
 
 import synthesis
-from symplatoon.design import LQRDesign
+from symplatoon.design.lqr import LQRDesign
 from symplatoon.models import ovm
-from symplatoon.platoon import assemble
-from symplatoon.topology import Topology
+from symplatoon.traffic.plant import assemble
+from symplatoon.traffic.topology import Topology
 
 
 def best_of(repeat: int, run: Callable[[], object]) -> float:

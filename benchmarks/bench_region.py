@@ -4,7 +4,7 @@ Setup of the done-when: OVM with ``s_min = 5, s_max = 35`` at v* = 15 m/s (alpha
 alpha2 = 1.5, alpha3 = 0.9), two HDVs ahead of the CAV and two behind, vehicle ``--vary``'s
 ``(mu, k)`` on the 1001 x 1001 grid of [-10, 10]^2 (step 0.02).
 
-- symplatoon: :func:`symplatoon.regions.region_map` on the whole grid (quadratic forms on a
+- symplatoon: :func:`symplatoon.lcc.regions.region_map` on the whole grid (quadratic forms on a
   251-point log grid over 1e-3..1e2 rad/s, zoom refinement of every local maximum, the
   w -> 0 side analytic).
 - LCC's method, fairly: per grid point, ``scipy.optimize.fminbound`` of ``-|G(jw)|`` over
@@ -33,12 +33,13 @@ import numpy as np
 import scipy.optimize
 
 from symplatoon import ovm
-from symplatoon.lcc import PeakSearch, StaticGainDesign
-from symplatoon.platoon import assemble
-from symplatoon.regions import grid_axis, region_map
-from symplatoon.setup import Delays
-from symplatoon.topology import Platoon
-from symplatoon.transfer import StateSpaceResponse
+from symplatoon.design.static import StaticGainDesign
+from symplatoon.lcc.analysis import PeakSearch
+from symplatoon.traffic.plant import assemble
+from symplatoon.lcc.regions import grid_axis, region_map
+from symplatoon.traffic.delays import Delays
+from symplatoon.traffic.topology import Platoon
+from symplatoon.linear.state_space import StateSpaceResponse
 
 SHAPE = Platoon(2, 2, "add")
 

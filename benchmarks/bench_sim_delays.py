@@ -17,10 +17,10 @@ import argparse
 from bench_simulation import timed  # the same timing (best of R, every realisation must finish)
 
 from symplatoon import TrafficSetup
-from symplatoon.composition import random_placement
-from symplatoon.setup import Delays
+from symplatoon.traffic.composition import random_placement
+from symplatoon.traffic.delays import Delays
 from symplatoon.simulation import SimulationConfig, Simulator
-from symplatoon.topology import Topology
+from symplatoon.traffic.topology import Topology
 
 DELAYS = Delays(hdv=0.25, cav=0.2, actuation=0.1)
 

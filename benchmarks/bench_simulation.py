@@ -25,8 +25,8 @@ import sympy as sp
 
 from symplatoon import DS, S, TrafficSetup, V
 from symplatoon.simulation import PaperPerturbation, SimulationConfig, Simulator
-from symplatoon.composition import Role, decompose, random_placement
-from symplatoon.topology import Topology
+from symplatoon.traffic.composition import Role, decompose, random_placement
+from symplatoon.traffic.topology import Topology
 
 
 def timed(simulator: Simulator, placements: np.ndarray, repeat: int = 1) -> tuple[float, float]:

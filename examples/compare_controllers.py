@@ -14,8 +14,8 @@ import argparse
 from pathlib import Path
 
 from symplatoon.cli.compare import format_table
-from symplatoon.comparison import compare_designs, default_designs
-from symplatoon.topology import Topology
+from symplatoon.criterion.comparison import compare_designs, default_designs
+from symplatoon.traffic.topology import Topology
 
 
 def main() -> None:

@@ -1,6 +1,6 @@
 """Critical penetration rate against the reaction time tau: delay-free LQR against the delay-aware LQR.
 
-LQR (designed on the delay-free platoon) and :class:`~symplatoon.delay_design.DelayAwareLQRDesign`
+LQR (designed on the delay-free platoon) and :class:`~symplatoon.design.delay_aware.DelayAwareLQRDesign`
 (designed knowing tau), both evaluated exactly with the delay, MPF and MSL at M = 4 and 6, on the
 paper's setup (OVM, N = 1000, sigma = actuation = 0). Where no static gain stabilizes the
 Pade-approximated platoon (MPF beyond tau = 0.7445 s: its HDVs ahead of the CAV, unreachable from
@@ -19,10 +19,10 @@ import time
 import numpy as np
 
 from symplatoon import Topology, TrafficSetup
-from symplatoon.delay_charts import critical_rate_chart
-from symplatoon.delay_design import DelayAwareLQRDesign
+from symplatoon.criterion.delay_charts import critical_rate_chart
+from symplatoon.design.delay_aware import DelayAwareLQRDesign
 from symplatoon.errors import AnalysisError
-from symplatoon.setup import Delays
+from symplatoon.traffic.delays import Delays
 
 FAMILIES = [[Topology.mpf(4), Topology.mpf(6)], [Topology.msl(4), Topology.msl(6)]]
 TOPOLOGIES = [t for family in FAMILIES for t in family]

@@ -41,8 +41,8 @@ import symplatoon as sp
 from symplatoon.simulation import (SimulationConfig, Simulator, Sinusoid, harmonic_amplitude,
                                    predicted_amplification, simulate)
 from symplatoon.simulation.plots import figure3, figure4
-from symplatoon.composition import decompose, random_placement
-from symplatoon.realisation import string_frequency_response, string_stability_of
+from symplatoon.traffic.composition import decompose, random_placement
+from symplatoon.criterion.realization import string_frequency_response, string_stability_of
 from symplatoon.simulation.reproduce import figure3_runs, figure4_runs, figure4_summary
 
 plt.rcParams["figure.dpi"] = 72  # keeps the committed notebook small

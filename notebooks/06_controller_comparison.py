@@ -39,8 +39,9 @@ import pandas as pd
 
 import symplatoon as sp
 import synthesis
-from symplatoon.composition import random_placement
-from symplatoon.design import H2Design, HinfDesign, LQRDesign, StructuredHinfDesign
+from symplatoon.traffic.composition import random_placement
+from symplatoon.design.lmi import H2Design, HinfDesign, StructuredHinfDesign
+from symplatoon.design.lqr import LQRDesign
 from symplatoon.simulation import Simulator
 
 plt.rcParams["figure.dpi"] = 72  # keeps the committed notebook small

@@ -43,9 +43,9 @@ import pandas as pd
 from IPython.display import display
 
 import symplatoon as sp
-from symplatoon.composition import decompose, random_placement
+from symplatoon.traffic.composition import decompose, random_placement
 from symplatoon.simulation import simulate
-from symplatoon.splits import plot_splits, split_study
+from symplatoon.criterion.splits import plot_splits, split_study
 
 plt.rcParams["figure.dpi"] = 72  # keeps the committed notebook small
 
@@ -112,7 +112,7 @@ print("MSL counts:", {str(key): n for key, n in decompositions["MSL (0, 3, add)"
 # the HDV gaps ahead of and behind a CAV are independent geometric variables,
 # $P(G = g) = q^g p$. The rule above makes the CAV claim $j = \min(G_{behind}, b)$ HDVs behind
 # it and $i = \min(a, \max(G_{ahead} - b, 0))$ ahead of it (the front CAV of its gap took up to
-# $b$ first), so per vehicle position (the module docstring of `symplatoon.topology`)
+# $b$ first), so per vehicle position (the module docstring of `symplatoon.traffic.topology`)
 #
 # $$w(i, j) = p\, P_{ahead}(i)\, P_{behind}(j),$$
 #

@@ -20,8 +20,8 @@
 # frequency responses of a few gain settings, the four single-monitor gain-region maps, and the
 # maps after adding a looking-behind feedback. Then it says where and why our maps differ from
 # theirs: their maps decide each grid point with a local bounded search over frequency, which
-# misses narrow peaks. Everything is decided here by `symplatoon.lcc.analyse_lcc` (one point)
-# and `symplatoon.regions.region_map` (a whole grid, exactly, from the affine structure of the
+# misses narrow peaks. Everything is decided here by `symplatoon.lcc.analysis.analyse_lcc` (one point)
+# and `symplatoon.lcc.regions.region_map` (a whole grid, exactly, from the affine structure of the
 # response in one vehicle's gains).
 
 # %%
@@ -33,8 +33,9 @@ import scipy.optimize
 from IPython.display import display
 
 import symplatoon as sp
-from symplatoon.lcc import AffineResponse, StaticGainDesign, analyse_lcc
-from symplatoon.regions import grid_axis, region_map
+from symplatoon.design.static import StaticGainDesign
+from symplatoon.lcc.analysis import AffineResponse, analyse_lcc
+from symplatoon.lcc.regions import grid_axis, region_map
 
 plt.rcParams["figure.dpi"] = 72  # keeps the committed notebook small
 

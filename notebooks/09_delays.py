@@ -25,7 +25,7 @@
 # its low-frequency coefficient in closed form, reproduces Orosz and Molnar's range-policy
 # number, checks the rightmost characteristic roots of the delayed HDV against the closed-form
 # D-subdivision boundary, and draws the chart of the critical penetration rate against $\tau$
-# for MPF, MSL and CACC at $M = 4, 6, 8$ (`symplatoon.delay_charts`).
+# for MPF, MSL and CACC at $M = 4, 6, 8$ (`symplatoon.criterion.delay_charts`).
 
 # %%
 # %matplotlib inline
@@ -37,9 +37,9 @@ from IPython.display import Math, display
 from scipy.optimize import minimize_scalar
 
 import symplatoon as sp
-from symplatoon.delay_charts import critical_rate_chart
-from symplatoon.delays import DelayedStateSpace
-from symplatoon.quasipolynomial import characteristic_matrix, winding_number
+from symplatoon.criterion.delay_charts import critical_rate_chart
+from symplatoon.traffic.responses import delayed_car_following
+from symplatoon.linear.quasipolynomial import characteristic_matrix, winding_number
 
 plt.rcParams["figure.dpi"] = 72  # keeps the committed notebook small
 
@@ -115,7 +115,7 @@ lin = sp.ovm().linearize(15.0)
 values = dict(zip((a1, a2, a3), lin.alphas))
 omega = np.logspace(-3, 1, 400)
 for delay in (0.3, 0.6, 1.0):
-    model = DelayedStateSpace.car_following(lin, delay)
+    model = delayed_car_following(lin, delay)
     closed = sympy.lambdify(w, sympy.sqrt(magnitude2.subs({**values, tau_r: delay})), "numpy")(omega)
     assert np.max(np.abs(np.abs(model.frequency_response(omega)) - closed)) < 1e-12
     assert abs(model.low_frequency_coefficient - float(c2.subs(values))) < 1e-12
@@ -130,7 +130,7 @@ print(f"OVM at v* = 15 m/s: c = {float(c2.subs(values)):+.6f} for every tau (pos
 
 # %%
 policy = sp.models.range_policy(alpha=0.4, beta=0.25, kappa=0.6).linearize(15.0)
-G_range = DelayedStateSpace.car_following(policy, 0.6)
+G_range = delayed_car_following(policy, 0.6)
 grid = np.linspace(0.01, 3.0, 30000)
 start = grid[np.argmax(np.abs(G_range.frequency_response(grid)))]
 best = minimize_scalar(lambda x: -abs(G_range.frequency_response([x])[0]), bounds=(start - 1e-3, start + 1e-3),
@@ -144,7 +144,7 @@ print(f"the same HDV without the delay peaks at {delay_free_peak:.6f}")
 
 fig, ax = plt.subplots(figsize=(6, 3.5), layout="constrained")
 for delay in (0.0, 0.3, 0.6, 0.9):
-    model = DelayedStateSpace.car_following(policy, delay) if delay else G_range.delay_free
+    model = delayed_car_following(policy, delay) if delay else G_range.delay_free
     ax.semilogx(grid, 20 * np.log10(np.abs(model.frequency_response(grid))), label=f"tau = {delay} s")
 ax.axhline(0.0, color="0.5", lw=0.8)
 ax.plot(peak_frequency, 20 * np.log10(peak), "k.", ms=8)
@@ -169,7 +169,7 @@ omega_star = np.sqrt((A2**2 + np.sqrt(A2**4 + 4 * A1**2)) / 2)
 tau_star = np.arctan2(A2 * omega_star, A1) / omega_star
 print(f"omega* = {omega_star:.10f} rad/s, tau* = {tau_star:.10f} s")
 
-root = DelayedStateSpace.car_following(lin, tau_star).rightmost_roots()[0]
+root = delayed_car_following(lin, tau_star).rightmost_roots()[0]
 print(f"rightmost root at tau*: {root.real:+.2e} + {root.imag:.10f} j")
 assert abs(root.real) < 1e-8 and abs(root.imag - omega_star) < 1e-8
 
@@ -182,7 +182,7 @@ assert abs(root.real) < 1e-8 and abs(root.imag - omega_star) < 1e-8
 # %%
 rows = []
 for delay in (0.3, 0.6, tau_star - 0.01, tau_star + 0.01, 0.8, 1.2):
-    model = DelayedStateSpace.car_following(lin, delay)
+    model = delayed_car_following(lin, delay)
     terms = [(d, A) for d, A, _ in model.terms]
     r = model.rightmost_roots()[0]
     residual = abs(np.linalg.det(characteristic_matrix(terms, np.array([r]))[0]))
@@ -193,7 +193,7 @@ for delay in (0.3, 0.6, tau_star - 0.01, tau_star + 0.01, 0.8, 1.2):
 display(pd.DataFrame(rows))
 
 taus = np.linspace(0.0, 1.2, 61)
-abscissa = [DelayedStateSpace.car_following(lin, t).spectral_abscissa for t in taus]
+abscissa = [delayed_car_following(lin, t).spectral_abscissa for t in taus]
 fig, ax = plt.subplots(figsize=(6, 3.2), layout="constrained")
 ax.plot(taus, abscissa, "k.-", ms=3)
 ax.axhline(0.0, color="0.5", lw=0.8)

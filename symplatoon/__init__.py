@@ -21,48 +21,46 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from .composition import Decomposition, Role, decompose, random_placement
-    from .delay_design import DelayAwareLQRDesign
-    from .design import Design, LQRDesign
+    from .traffic.composition import Decomposition, Role, decompose, random_placement
+    from .design.delay_aware import DelayAwareLQRDesign
+    from .design.lqr import Design, LQRDesign
     from .errors import AnalysisError, EquilibriumError, ModelError, ParameterError, SymplatoonError
     from .models import BUILTIN_MODELS, DS, S, V, CarFollowingModel, Linearization, Parameter, cacc, idm, ovm
-    from .platoon import PlatoonPlant, assemble, assemble_symbolic
+    from .traffic.plant import PlatoonPlant, assemble, assemble_symbolic
     from .setup import TrafficSetup
-    from .spectra import PAPER_GRID, CriterionOptions
-    from .stability import (
+    from .criterion.spectra import PAPER_GRID, CriterionOptions
+    from .criterion.stability import (
         CriticalPenetration,
         StringStabilityAnalysis,
         StringStabilityResult,
         critical_penetration,
         string_stability,
     )
-    from .topology import MixtureWeights, Platoon, Topology
-    from .transfer import (
-        RationalTransferFunction,
-        StateSpaceResponse,
-        car_following_transfer_function,
-        closed_loop,
-        frequency_response,
-        symbolic_closed_loop,
-    )
+    from .traffic.topology import MixtureWeights, Platoon, Topology
+    from .linear.rational import RationalTransferFunction
+    from .linear.state_space import StateSpaceResponse, frequency_response
+    from .models.base import car_following_transfer_function
+    from .traffic.responses import closed_loop, symbolic_closed_loop
 
 #: Public name -> sub-module defining it. The sub-modules (and numpy, scipy, sympy with them) are
 #: imported on first use, so ``python -m symplatoon --help`` and ``import symplatoon.errors`` stay light.
 _EXPORTS: dict[str, str] = {
-    **dict.fromkeys(["Decomposition", "Role", "decompose", "random_placement"], "composition"),
-    **dict.fromkeys(["Design", "LQRDesign"], "design"),
-    **dict.fromkeys(["DelayAwareLQRDesign"], "delay_design"),
+    **dict.fromkeys(["Decomposition", "Role", "decompose", "random_placement"], "traffic.composition"),
+    **dict.fromkeys(["Design", "LQRDesign"], "design.lqr"),
+    **dict.fromkeys(["DelayAwareLQRDesign"], "design.delay_aware"),
     **dict.fromkeys(["AnalysisError", "EquilibriumError", "ModelError", "ParameterError", "SymplatoonError"], "errors"),
     **dict.fromkeys(["BUILTIN_MODELS", "DS", "S", "V", "CarFollowingModel", "Linearization", "Parameter", "cacc",
                      "idm", "ovm"], "models"),
-    **dict.fromkeys(["PlatoonPlant", "assemble", "assemble_symbolic"], "platoon"),
+    **dict.fromkeys(["PlatoonPlant", "assemble", "assemble_symbolic"], "traffic.plant"),
     **dict.fromkeys(["TrafficSetup"], "setup"),
-    **dict.fromkeys(["PAPER_GRID", "CriterionOptions"], "spectra"),
+    **dict.fromkeys(["PAPER_GRID", "CriterionOptions"], "criterion.spectra"),
     **dict.fromkeys(["CriticalPenetration", "StringStabilityAnalysis", "StringStabilityResult",
-                     "critical_penetration", "string_stability"], "stability"),
-    **dict.fromkeys(["MixtureWeights", "Platoon", "Topology"], "topology"),
-    **dict.fromkeys(["RationalTransferFunction", "StateSpaceResponse", "car_following_transfer_function",
-                     "closed_loop", "frequency_response", "symbolic_closed_loop"], "transfer"),
+                     "critical_penetration", "string_stability"], "criterion.stability"),
+    **dict.fromkeys(["MixtureWeights", "Platoon", "Topology"], "traffic.topology"),
+    **dict.fromkeys(["RationalTransferFunction"], "linear.rational"),
+    **dict.fromkeys(["StateSpaceResponse", "frequency_response"], "linear.state_space"),
+    **dict.fromkeys(["car_following_transfer_function"], "models.base"),
+    **dict.fromkeys(["closed_loop", "symbolic_closed_loop"], "traffic.responses"),
 }
 
 

@@ -4,7 +4,7 @@
 independent-CAV models, the equilibrium velocity, the number of vehicles, the delays
 (:class:`Delays`), the platoon CAV's design, and from those the linearizations, the platoon plants and their gains. The
 criterion's own options (frequency grid, tolerance) live with the criterion
-(:class:`symplatoon.spectra.CriterionOptions`).
+(:class:`symplatoon.criterion.spectra.CriterionOptions`).
 """
 
 from __future__ import annotations
@@ -19,80 +19,21 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._validation import integer, real
-from .drivers import Distribution, DriverPopulation
-from .design import Design, LQRDesign, PrecomputedDesign
+from .design.lqr import Design, LQRDesign
+from .design.precomputed import PrecomputedDesign
 from .errors import AnalysisError, ParameterError
 from .models.base import CarFollowingModel, Linearization
 from .models.cacc import cacc
+from .models.drivers import Distribution, DriverPopulation
 from .models.ovm import ovm
-from .platoon import PlatoonPlant, assemble
-from .topology import Platoon, Topology
+from .traffic.delays import Delays, as_delays
+from .traffic.plant import PlatoonPlant, assemble
+from .traffic.topology import Platoon, Topology
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .transfer import StateSpaceResponse
+    from .linear.state_space import StateSpaceResponse
 
-__all__ = ["Delays", "TrafficSetup", "as_delays"]
-
-
-@dataclass(frozen=True)
-class Delays:
-    """Delays of the traffic setup, s (all zero by default).
-
-    Parameters
-    ----------
-    hdv : float
-        Human reaction time ``tau`` (HDVs, and the HDV part of a CAV under the ``"add"`` law).
-    cav : float
-        Communication delay ``sigma`` (the independent CAV, and a platoon CAV's feedback on
-        the other vehicles' states).
-    actuation : float
-        Delay of a platoon CAV's feedback on its own states.
-
-    Examples
-    --------
-    >>> Delays(hdv=0.6).any, Delays().any
-    (True, False)
-    >>> Delays(cav=-0.1)
-    Traceback (most recent call last):
-    ...
-    symplatoon.errors.ParameterError: cav delay must be >= 0; got -0.1
-    """
-
-    hdv: float = 0.0
-    cav: float = 0.0
-    actuation: float = 0.0
-
-    def __post_init__(self) -> None:
-        for name in ("hdv", "cav", "actuation"):
-            object.__setattr__(self, name, real(f"{name} delay", getattr(self, name), low=0.0))
-
-    @property
-    def any(self) -> bool:
-        """Whether some delay is positive."""
-        return bool(self.hdv or self.cav or self.actuation)
-
-    def to_dict(self) -> dict[str, float]:
-        """``{"hdv": tau, "cav": sigma, "actuation": ...}``."""
-        return {"hdv": self.hdv, "cav": self.cav, "actuation": self.actuation}
-
-
-def as_delays(value: object, *, none_is_zero: bool = False) -> Delays:
-    """``value`` checked to be a :class:`Delays` (``None`` is no delay when ``none_is_zero``).
-
-    Examples
-    --------
-    >>> as_delays(None, none_is_zero=True), as_delays(Delays(hdv=0.6)).hdv
-    (Delays(hdv=0.0, cav=0.0, actuation=0.0), 0.6)
-    >>> as_delays(0.6)
-    Traceback (most recent call last):
-    ...
-    symplatoon.errors.ParameterError: delays must be a Delays (e.g. Delays(hdv=0.6)); got float
-    """
-    if value is None and none_is_zero:
-        return Delays()
-    if not isinstance(value, Delays):
-        raise ParameterError(f"delays must be a Delays (e.g. Delays(hdv=0.6)); got {type(value).__name__}")
-    return value
+__all__ = ['TrafficSetup']
 
 
 def _default_hdv() -> CarFollowingModel:
@@ -119,7 +60,7 @@ class TrafficSetup:
     n_vehicles : int
         N, the number of vehicles behind the head vehicle.
     design : Design
-        Callable giving the platoon CAV's gain; :class:`~symplatoon.design.LQRDesign` by default.
+        Callable giving the platoon CAV's gain; :class:`~symplatoon.design.lqr.LQRDesign` by default.
         It is computed on the delay-free model and evaluated with :attr:`delays`.
     delays : Delays
         Reaction, communication and actuation delays (all zero by default, which is today's
@@ -127,7 +68,7 @@ class TrafficSetup:
     drivers : DriverPopulation, optional
         Heterogeneous HDV drivers around the nominal model :attr:`hdv` (see
         :meth:`with_drivers`): the criterion then weighs each sub-system's expected
-        log-magnitude (:mod:`symplatoon.expectation`), each driver's model delayed by
+        log-magnitude (:mod:`symplatoon.criterion.expectation`), each driver's model delayed by
         :attr:`delays`; the platoon gains stay designed on :attr:`hdv` unless the population
         asks for per-realisation gains, the CAVs stay nominal. A population whose every driver
         is :attr:`hdv` itself (zero width at its values) changes nothing.
@@ -171,12 +112,12 @@ class TrafficSetup:
     def with_drivers(self, distributions: Mapping[str, Distribution], **options: int | str) -> TrafficSetup:
         """This setup with HDV drivers drawn from ``distributions`` around :attr:`hdv`.
 
-        ``options`` go to :class:`~symplatoon.drivers.DriverPopulation` (``seed``, ``samples``,
+        ``options`` go to :class:`~symplatoon.models.drivers.DriverPopulation` (``seed``, ``samples``,
         ``nodes``, ``max_nodes``, ``gains``).
 
         Examples
         --------
-        >>> from symplatoon.drivers import Uniform
+        >>> from symplatoon.models.drivers import Uniform
         >>> TrafficSetup().with_drivers({"alpha": Uniform(0.5, 0.7)}, samples=64).drivers.samples
         64
         """
@@ -218,7 +159,7 @@ class TrafficSetup:
         """
         from synthesis.errors import SynthesisError
 
-        from .transfer import closed_loop
+        from .traffic.responses import closed_loop
 
         where = f"the platoon {plant.platoon} (size {plant.m})"
         try:
@@ -251,7 +192,7 @@ class TrafficSetup:
         with the plant), which the message then says first; for a lightly damped pair, that it
         barely damps its speed.
         """
-        from .transfer import car_following_state_space
+        from .traffic.responses import car_following_state_space
 
         lin = self.hdv_linearization
         abscissa = car_following_state_space(lin).spectral_abscissa
@@ -281,13 +222,13 @@ class TrafficSetup:
     def precomputed(self, topologies: Iterable[Topology]) -> TrafficSetup:
         """This setup with its design run once for every platoon shape of ``topologies``.
 
-        Returns a copy whose design is a :class:`~symplatoon.design.PrecomputedDesign`: the
+        Returns a copy whose design is a :class:`~symplatoon.design.precomputed.PrecomputedDesign`: the
         analysis and the simulator then look the gains up instead of solving again (worth it
         for the LMI and non-smooth designs, which take 0.1-10 s per platoon).
 
         Examples
         --------
-        >>> from symplatoon.design import HinfDesign
+        >>> from symplatoon.design.lmi import HinfDesign
         >>> setup = TrafficSetup(design=HinfDesign()).precomputed([Topology.mpf(4), Topology.msl(4)])
         >>> len(setup.design.plants), setup.design.seconds > 0
         (6, True)
@@ -306,7 +247,7 @@ class TrafficSetup:
         >>> round(float(TrafficSetup().closed_loop(Topology.mpf(2)).dc_gain), 12)
         1.0
         """
-        from .transfer import closed_loop
+        from .traffic.responses import closed_loop
 
         plant = self.plant(platoon)
         return closed_loop(plant, self.gain(plant))

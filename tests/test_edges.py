@@ -75,7 +75,7 @@ def test_a_gap_blind_hdv_is_explained_in_traffic_words(topology):
     assert (f"failed for the platoon {plant.platoon} (size 2): the OVM HDVs barely react to their gap at v* = 15 m/s: "
             f"alpha1 = df/ds = {lin.alpha1:.3g} 1/s^2 against alpha2 = {lin.alpha2:.3g} 1/s, so a disturbed gap "
             f"recovers at a rate of about alpha1 / alpha2 = {lin.alpha1 / lin.alpha2:.3g} 1/s") in message
-    from symplatoon.transfer import car_following_state_space
+    from symplatoon.traffic.responses import car_following_state_space
 
     assert car_following_state_space(lin).spectral_abscissa == pytest.approx(-lin.alpha1 / lin.alpha2, rel=1e-3)
     assert "the platoon is not stabilizable ((A, B) is not stabilizable" in message
@@ -112,7 +112,7 @@ def test_euler_step_limit_of_one_hdv_is_jurys_closed_form():
     import numpy as np
 
     from symplatoon.simulation._step import largest_stable_step, step_matrix
-    from symplatoon.transfer import car_following_state_space
+    from symplatoon.traffic.responses import car_following_state_space
 
     lin = ovm().linearize(15.0)
     a1, a2 = lin.alpha1, lin.alpha2
@@ -131,7 +131,7 @@ def test_rk4_step_limit_is_the_scalar_stability_region():
     from scipy.optimize import brentq
 
     from symplatoon.simulation._step import largest_stable_step
-    from symplatoon.transfer import car_following_state_space
+    from symplatoon.traffic.responses import car_following_state_space
 
     A = car_following_state_space(ovm().linearize(15.0)).A
 
@@ -163,7 +163,7 @@ def test_simulator_refuses_a_step_beyond_the_stable_one_and_keeps_the_usual_ones
 def test_simulator_refuses_a_delay_as_long_as_the_run(name):
     """hdv delay 1e6 s in a 20 s run: the HDVs read the equilibrium throughout; it reported SD 1e-12, status ok."""
     from symplatoon import Topology, TrafficSetup
-    from symplatoon.setup import Delays
+    from symplatoon.traffic.delays import Delays
     from symplatoon.simulation import SimulationConfig, Simulator
 
     config = SimulationConfig(duration=20.0)

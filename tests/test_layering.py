@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-CRITERION = ("symplatoon.stability", "symplatoon.spectra", "symplatoon.realisation", "symplatoon.splits",
+CRITERION = ("symplatoon.criterion.stability", "symplatoon.criterion.spectra", "symplatoon.criterion.realization", "symplatoon.criterion.splits",
              "synthesis.lmi", "cvxpy")
 
 
@@ -27,5 +27,5 @@ def test_the_simulator_imports_no_criterion_and_no_lmi():
 
 
 def test_the_composition_layer_imports_neither_branch():
-    branches = CRITERION + ("symplatoon.simulation", "symplatoon.transfer")
-    assert _loaded_after("import symplatoon.composition, symplatoon.topology, symplatoon.setup", branches) == []
+    branches = CRITERION + ("symplatoon.simulation", "symplatoon.traffic.responses", "symplatoon.linear.state_space")
+    assert _loaded_after("import symplatoon.traffic.composition, symplatoon.traffic.topology, symplatoon.setup", branches) == []

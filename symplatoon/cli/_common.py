@@ -19,12 +19,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..errors import ParameterError
-from ..topology import CAV_LAWS, TOPOLOGY_NAMES, Topology
+from ..traffic.topology import CAV_LAWS, TOPOLOGY_NAMES, Topology
 
 if TYPE_CHECKING:
-    from ..design import Design
+    from ..design.lqr import Design
     from ..models import CarFollowingModel
-    from ..setup import Delays, TrafficSetup
+    from ..setup import TrafficSetup
+    from ..traffic.delays import Delays
 
 #: Above this maximum platoon size the analysis takes seconds (it grows about as M^4), so the
 #: commands report their stages on stderr; at or below it they stay silent.
@@ -190,7 +191,7 @@ def gains_from_args(args: argparse.Namespace) -> dict[str, Any]:
     path = getattr(args, "gains", None)
     if path is None:
         return {}
-    from ..design import PrecomputedDesign
+    from ..design.precomputed import PrecomputedDesign
 
     try:
         return {"design": PrecomputedDesign.load(path)}
@@ -254,7 +255,7 @@ def drivers_from_args(args: argparse.Namespace) -> dict[str, Any]:
     ...
     symplatoon.errors.ParameterError: --hdv-spread alpha: LOW must be <= HIGH; got 0.7:0.5
     """
-    from ..drivers import Fixed, Uniform
+    from ..models.drivers import Fixed, Uniform
 
     table: dict[str, Any] = {}
     for option, items in (("--hdv-spread", getattr(args, "hdv_spread", None)),
@@ -298,7 +299,7 @@ def design_from_args(args: argparse.Namespace, delays: Delays) -> Design | None:
 
     Examples
     --------
-    >>> from symplatoon.setup import Delays
+    >>> from symplatoon.traffic.delays import Delays
     >>> design_from_args(argparse.Namespace(controller="delay-lqr"), Delays(hdv=0.6)).delays.hdv
     0.6
     >>> design_from_args(argparse.Namespace(), Delays()) is None
@@ -306,13 +307,13 @@ def design_from_args(args: argparse.Namespace, delays: Delays) -> Design | None:
     """
     if getattr(args, "controller", "lqr") == "lqr":
         return None
-    from ..delay_design import DelayAwareLQRDesign
+    from ..design.delay_aware import DelayAwareLQRDesign
 
     return DelayAwareLQRDesign(delays)
 
 
 def population_from_args(args: argparse.Namespace, model: CarFollowingModel, **options: Any) -> Any:
-    """The :class:`~symplatoon.drivers.DriverPopulation` of ``--hdv-spread``/``--hdv-values`` around ``model``
+    """The :class:`~symplatoon.models.drivers.DriverPopulation` of ``--hdv-spread``/``--hdv-values`` around ``model``
     (None without them); ``options`` go to the population.
 
     Examples
@@ -325,7 +326,7 @@ def population_from_args(args: argparse.Namespace, model: CarFollowingModel, **o
     ...
     symplatoon.errors.ParameterError: --hdv-spread/--hdv-values: the OVM model has no parameter gamma; expected one of ['alpha', 'beta', 's_max', 's_min', 'v_max']
     """
-    from ..drivers import DriverPopulation
+    from ..models.drivers import DriverPopulation
 
     distributions = drivers_from_args(args)
     if not distributions:
@@ -428,7 +429,8 @@ def setup_from_args(args: argparse.Namespace, *, with_drivers: bool = True, **op
     progress line is printed. ``with_drivers=False`` leaves ``--hdv-spread``/``--hdv-values``
     out of the setup (the simulator takes drawn per-vehicle parameters instead).
     """
-    from ..setup import Delays, TrafficSetup
+    from ..setup import TrafficSetup
+    from ..traffic.delays import Delays
 
     delays = Delays(**delays_from_args(args))
     if getattr(args, "gains", None) is not None and getattr(args, "controller", "lqr") != "lqr":

@@ -1,4 +1,4 @@
-"""``symplatoon compare-controllers``: the rows of :mod:`symplatoon.comparison` as a table or JSON."""
+"""``symplatoon compare-controllers``: the rows of :mod:`symplatoon.criterion.comparison` as a table or JSON."""
 
 from __future__ import annotations
 
@@ -7,13 +7,13 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from .._validation import MAX_MPS
-from ..comparison import default_designs, design_names
+from ..criterion.comparison import default_designs, design_names
 from ..errors import ParameterError
 from ._common import add_delay_arguments, add_hdv_arguments, print_json, progress, setup_from_args, \
     topologies_from_args
 
 if TYPE_CHECKING:
-    from ..comparison import DesignRow
+    from ..criterion.comparison import DesignRow
 
 __all__ = ["format_table", "register", "run"]
 
@@ -61,7 +61,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..comparison import compare_designs
+    from ..criterion.comparison import compare_designs
 
     topologies = topologies_from_args(args, [args.mps])
     setup = setup_from_args(args)

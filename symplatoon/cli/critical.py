@@ -30,7 +30,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..stability import StringStabilityAnalysis
+    from ..criterion.stability import StringStabilityAnalysis
 
     topology = topology_from_args(args)
     if args.robust_param and args.robust is None:
@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     low, high = analysis.critical_band() if analysis.spectra.sampled else (result.critical, result.critical)
     robust = None
     if percent is not None:
-        from ..robust import RobustAnalysis
+        from ..criterion.robust import RobustAnalysis
 
         robust = RobustAnalysis(topology, setup, percent=percent, parameters=args.robust_param).critical_penetration(
             progress=not args.no_progress)

@@ -37,7 +37,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from .._validation import penetration, real
-    from ..critical_delay import critical_delay
+    from ..criterion.critical_delay import critical_delay
     from ..errors import ParameterError
 
     topology = topology_from_args(args)

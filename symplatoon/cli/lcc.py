@@ -13,7 +13,7 @@ from ._common import add_delay_arguments, delays_from_args, hdv_from_args, print
 
 if TYPE_CHECKING:
     from ..models import Linearization
-    from ..setup import Delays
+    from ..traffic.delays import Delays
 
 GAIN_HELP = ("monitor vehicle ID with u += MU s~_ID + K v~_ID (repeatable, once per ID); ids -I..-1 are the HDVs "
              "ahead (-1 right ahead of the CAV), 0 the CAV, 1..J the HDVs behind")
@@ -116,15 +116,16 @@ def linearization_from_args(args: argparse.Namespace) -> Linearization:
 
 
 def delays_of(args: argparse.Namespace) -> Delays:
-    """The :class:`~symplatoon.setup.Delays` of the delay options (shared with ``region``)."""
-    from ..setup import Delays
+    """The :class:`~symplatoon.traffic.delays.Delays` of the delay options (shared with ``region``)."""
+    from ..traffic.delays import Delays
 
     return Delays(**delays_from_args(args))
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..lcc import StaticGainDesign, analyse_lcc
-    from ..topology import Platoon
+    from ..design.static import StaticGainDesign
+    from ..lcc.analysis import analyse_lcc
+    from ..traffic.topology import Platoon
 
     ahead, behind = platoon_shape(args)
     gains = parse_gains(args.gain, ahead, behind)

@@ -12,7 +12,7 @@ from .lcc import (_delay_note, add_model_arguments, add_platoon_arguments, delay
                   parse_gains, platoon_shape)
 
 if TYPE_CHECKING:
-    from ..regions import RegionMap
+    from ..lcc.regions import RegionMap
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -38,10 +38,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..lcc import StaticGainDesign
-    from ..platoon import assemble
-    from ..regions import MAX_POINTS, axis_size, grid_axis, region_map
-    from ..topology import Platoon
+    from ..design.static import StaticGainDesign
+    from ..traffic.plant import assemble
+    from ..lcc.regions import MAX_POINTS, axis_size, grid_axis, region_map
+    from ..traffic.topology import Platoon
 
     ahead, behind = platoon_shape(args)
     gains = parse_gains(args.gain, ahead, behind)

@@ -17,7 +17,7 @@ from ._common import output_directory, progress
 
 if TYPE_CHECKING:
     from ..setup import TrafficSetup
-    from ..stability import CriticalPenetration, StringStabilityAnalysis
+    from ..criterion.stability import CriticalPenetration, StringStabilityAnalysis
 
 #: A progress reporter: called with one line per stage.
 Progress = Callable[[str], None]
@@ -46,8 +46,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def critical_table(setup: TrafficSetup) -> tuple[list[StringStabilityAnalysis],
                                                  dict[tuple[int, str], CriticalPenetration]]:
     """One analysis per column (the largest M of the table) and the critical rate of every (M, column)."""
-    from ..stability import StringStabilityAnalysis
-    from ..topology import Topology
+    from ..criterion.stability import StringStabilityAnalysis
+    from ..traffic.topology import Topology
 
     analyses = [StringStabilityAnalysis(Topology.parse(name, max(TABLE_MPS)), setup) for name in COLUMNS]
     rows = {(mps, name): analysis.critical_penetration(mps)
@@ -75,7 +75,7 @@ def format_table(by_key: dict[tuple[int, str], CriticalPenetration]) -> str:
 
 
 def _csv(rows: dict[tuple[int, str], CriticalPenetration]) -> str:
-    from ..topology import TOPOLOGY_COLUMNS
+    from ..traffic.topology import TOPOLOGY_COLUMNS
 
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
@@ -94,7 +94,7 @@ def write_linear_outputs(folder: Path, setup: TrafficSetup, report: Progress | N
 
     matplotlib.use("Agg")
     from .._files import save_figure
-    from ..plotting import fig2_panel
+    from ..criterion.plots import fig2_panel
 
     if report is not None:
         report(f"linear analysis: designing {', '.join(COLUMNS)} platoons 2..{max(TABLE_MPS)}, critical rates")

@@ -8,7 +8,7 @@ from ._common import add_delay_arguments, add_hdv_arguments, print_json, setup_f
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from ..topology import CAV_LAWS, TOPOLOGY_NAMES
+    from ..traffic.topology import CAV_LAWS, TOPOLOGY_NAMES
 
     parser = subparsers.add_parser(
         "response", help="peak of |G(jw)| of one sub-system and its internal stability",
@@ -35,9 +35,9 @@ def run(args: argparse.Namespace) -> int:
     from scipy.optimize import minimize_scalar
 
     from .._validation import integer
-    from ..delays import DelayedStateSpace
+    from ..linear.delayed import DelayedStateSpace
     from ..errors import ParameterError
-    from ..spectra import CriterionOptions, subsystem_model
+    from ..criterion.spectra import CriterionOptions, subsystem_model
 
     if args.subsystem == "platoon":
         if args.topology is None:

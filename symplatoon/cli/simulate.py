@@ -55,7 +55,7 @@ def delay_columns(args: argparse.Namespace) -> dict[str, float]:
 
 def driver_columns(args: argparse.Namespace) -> dict[str, dict[str, list[float]]]:
     """``{"hdv_spread": {name: [low, high]}, "hdv_values": {name: [v1, ...]}}``: the checked options, as output keys."""
-    from ..drivers import Fixed
+    from ..models.drivers import Fixed
 
     table = drivers_from_args(args)
     return {"hdv_spread": {n: [d.low, d.high] for n, d in table.items() if not isinstance(d, Fixed)},
@@ -63,7 +63,7 @@ def driver_columns(args: argparse.Namespace) -> dict[str, dict[str, list[float]]
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..composition import random_placement
+    from ..traffic.composition import random_placement
     from ..simulation import SimulationConfig, Simulator, draw_hdv_parameters
 
     topology = topology_from_args(args)

@@ -13,7 +13,7 @@ from ._common import progress as report
 
 if TYPE_CHECKING:
     from ..setup import TrafficSetup
-    from ..splits import SplitStudy
+    from ..criterion.splits import SplitStudy
 
 #: The maximum platoon sizes of the ``--figure``.
 FIGURE_MPS = tuple(range(2, 11))
@@ -39,12 +39,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..splits import split_study
+    from ..criterion.splits import split_study
 
     mps = max_platoon_size(args.mps, "--mps")
     figure, style = None, None
     if args.figure is not None:
-        from ..plotting import figure_format
+        from ..criterion.plots import figure_format
 
         figure = output_file(args.figure, "--figure")
         style = figure_format(args.figure, "--figure")
@@ -86,7 +86,7 @@ def _write_figure(path: Path, style: str, setup: TrafficSetup, study: SplitStudy
     matplotlib.use("Agg")
 
     from .._files import save_figure
-    from ..splits import plot_splits, split_study
+    from ..criterion.splits import plot_splits, split_study
 
     studies = []
     for mps in FIGURE_MPS:

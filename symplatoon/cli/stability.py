@@ -23,7 +23,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..stability import StringStabilityAnalysis
+    from ..criterion.stability import StringStabilityAnalysis
 
     topology = topology_from_args(args)
     p = penetration(args.penetration, "--penetration")

@@ -15,7 +15,7 @@ from ._common import add_progress_argument, add_topology_arguments, build_model,
 from .simulate import add_run_arguments, driver_columns
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..sweep import SweepSpec
+    from ..simulation.sweep import SweepSpec
 
 _RATES = list(PENETRATIONS)
 
@@ -48,7 +48,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 class _Bar:
-    """The ``progress(done, total)`` of :func:`~symplatoon.sweep.run_sweep` as a tqdm bar on stderr (runs, rate and
+    """The ``progress(done, total)`` of :func:`~symplatoon.simulation.sweep.run_sweep` as a tqdm bar on stderr (runs, rate and
     time left); the bar opens at the first call, when the number of runs still to do is known."""
 
     def __init__(self, stack: contextlib.ExitStack) -> None:
@@ -66,7 +66,7 @@ class _Bar:
 def run(args: argparse.Namespace) -> int:
     args.out = output_file(args.out, "--out")
     from .._validation import real
-    from ..sweep import SweepSpec, _distinct, run_sweep
+    from ..simulation.sweep import SweepSpec, _distinct, run_sweep
 
     _distinct("--mps", args.mps)  # Topology.named would merge a repeated size silently
     topologies = topologies_from_args(args, args.mps)
@@ -109,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
 def _on_cluster(spec: SweepSpec, args: argparse.Namespace, progress) -> dict[str, int]:  # type: ignore[no-untyped-def]
     from concurrent.futures import Executor
 
-    from ..sweep import run_sweep
+    from ..simulation.sweep import run_sweep
 
     try:
         from distributed import Client

@@ -22,12 +22,12 @@ import sympy as sp
 
 from .._validation import real
 from ..errors import EquilibriumError, ModelError, ParameterError
+from ..linear.rational import RationalTransferFunction
 from ._parse import STRING_FUNCTIONS, clip, parse_expression
 
 if TYPE_CHECKING:  # pragma: no cover
     import casadi
 
-    from ..transfer import RationalTransferFunction
 
 __all__ = ["S", "DS", "V", "STRING_FUNCTIONS", "Parameter", "Linearization", "CarFollowingModel"]
 
@@ -180,8 +180,6 @@ class Linearization:
 
     def transfer_function(self) -> RationalTransferFunction:
         """``G(s) = (alpha3 s + alpha1) / (s^2 + alpha2 s + alpha1)`` (paper eq. 20, eq. 23)."""
-        from ..transfer import car_following_transfer_function
-
         return car_following_transfer_function(self)
 
     def to_dict(self) -> dict[str, Any]:
@@ -795,3 +793,17 @@ class CarFollowingModel:
         gradient = casadi.Function("grad", [x], [casadi.jacobian(function(x[0], x[1], x[2]), x)])
         values = np.asarray(gradient([s_eq, 0.0, v])).ravel()
         return float(values[0]), float(values[1]), float(values[2])
+
+
+def car_following_transfer_function(linearization: Linearization) -> RationalTransferFunction:
+    """``(alpha3 s + alpha1) / (s^2 + alpha2 s + alpha1)``: eq. 20 for HDVs, eq. 23 for CACC.
+
+    Examples
+    --------
+    >>> from symplatoon.models import cacc
+    >>> G = car_following_transfer_function(cacc().linearize(15.0))
+    >>> np.round(G.den * 0.35, 12).tolist()  # s^2 + (kd + kp th)/0.35 s + kp/0.35
+    [0.35, 0.7, 0.45]
+    """
+    a1, a2, a3 = linearization.alphas
+    return RationalTransferFunction([a3, a1], [1.0, a2, a1])

@@ -18,7 +18,7 @@ def range_policy(alpha: float = 0.4, beta: float = 0.25, kappa: float = 0.6, h_s
     linearization is ``alpha1 = alpha kappa``, ``alpha2 = alpha + beta``, ``alpha3 = beta``,
     whatever v*. The delay literature (Orosz et al.; Orosz and Molnar's book) states its
     results with this model and a reaction delay ``tau`` on every term
-    (:class:`~symplatoon.delays.Delays`).
+    (:class:`~symplatoon.traffic.delays.Delays`).
 
     Examples
     --------

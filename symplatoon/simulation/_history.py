@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ParameterError
-from ..setup import Delays
+from ..traffic.delays import Delays
 
 __all__ = ["DelayHistory", "Tap", "delay_taps", "tap"]
 
@@ -79,7 +79,7 @@ def delay_taps(delays: Delays, dt: float, integrator: str, sampling: str) -> tup
 
     Examples
     --------
-    >>> from symplatoon.setup import Delays
+    >>> from symplatoon.traffic.delays import Delays
     >>> delay_taps(Delays(), 0.1, "euler", "exact") is None
     True
     >>> [taps["hdv"].back for taps in delay_taps(Delays(hdv=0.3), 0.1, "rk4", "interpolate")]

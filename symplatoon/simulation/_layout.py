@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..composition import Decomposition, Role
+from ..traffic.composition import Decomposition, Role
 
 __all__ = ["BatchLayout", "RowTables", "build_layout", "initial_positions", "row_tables"]
 

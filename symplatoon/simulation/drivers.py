@@ -6,16 +6,16 @@ vehicles 1..N. They apply to the human drivers only, the independent HDVs and th
 platoons; entries at CAV positions are ignored. The CAVs keep the nominal models: a CACC CAV
 its CAV model, a platoon CAV its gain designed on the nominal HDV model (the setup's design)
 and, under the ``"add"`` law, the nominal HDV law as its base law, as in the linear analysis
-(:func:`symplatoon.realisation.segment_models`).
+(:func:`symplatoon.criterion.realization.segment_models`).
 
 Each HDV starts at its own equilibrium gap at v* (the vectorised solver of
-:class:`symplatoon.drivers.VectorLinearizer`), and a platoon CAV's feedback
+:class:`symplatoon.models.drivers.VectorLinearizer`), and a platoon CAV's feedback
 ``u = -K (x - x*)`` uses each member's own ``s*``. A driver without an equilibrium is an
 :class:`~symplatoon.errors.EquilibriumError` naming the vehicle and the realisation.
 
 :func:`draw_hdv_parameters` draws a population's drivers for a simulation seed, from a
 stream of its own (a spawned ``numpy.random.SeedSequence``): the same seed also places the
-CAVs (:func:`~symplatoon.composition.random_placement`), and both reading one stream would tie
+CAVs (:func:`~symplatoon.traffic.composition.random_placement`), and both reading one stream would tie
 the drivers' parameters to where the CAVs are.
 """
 
@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..composition import Decomposition, Role
-from ..drivers import DriverPopulation, VectorLinearizer
+from ..traffic.composition import Decomposition, Role
+from ..models.drivers import DriverPopulation, VectorLinearizer
 from ..errors import EquilibriumError, ParameterError
 from ..setup import TrafficSetup
 
@@ -177,7 +177,7 @@ def draw_hdv_parameters(population: DriverPopulation, n_vehicles: int, seed: int
 
     Examples
     --------
-    >>> from symplatoon.drivers import Uniform
+    >>> from symplatoon.models.drivers import Uniform
     >>> from symplatoon.models import ovm
     >>> box = DriverPopulation(ovm(), {"alpha": Uniform(0.5, 0.7)})
     >>> a = draw_hdv_parameters(box, 5, seed=3)["alpha"]

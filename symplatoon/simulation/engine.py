@@ -2,7 +2,7 @@
 
 Vehicles ``0..N`` drive on one lane; vehicle 0 follows a prescribed velocity profile
 (:mod:`~symplatoon.simulation.scenarios`). Every follower's law comes from the decomposition of
-its realisation (:func:`symplatoon.composition.decompose`, the topology's rule):
+its realisation (:func:`symplatoon.traffic.composition.decompose`, the topology's rule):
 
 - HDVs: the HDV ``CarFollowingModel``, evaluated by ``model.acceleration_function()`` (the
   vectorised callable generated from the model's sympy expression);
@@ -18,7 +18,7 @@ Accelerations are clipped to ``acceleration_bounds`` and velocities kept ``>= 0`
 ``v_0`` sampled from its profile); ``"rk4"`` is the classical Runge-Kutta scheme on
 ``(x, v)`` with the head's velocity sampled at the stage times.
 
-**Delays.** The setup's :class:`~symplatoon.setup.Delays` act as in the linear analysis
+**Delays.** The setup's :class:`~symplatoon.traffic.delays.Delays` act as in the linear analysis
 (:mod:`symplatoon.delays`): an HDV's law reads its own gap and velocity and its predecessor's
 velocity ``tau`` seconds old (the nonlinear law at the delayed ``(s, ds, v)``); an
 independent CAV's CACC law the same with ``sigma``; a platoon CAV's ``u = -K x`` reads the other
@@ -68,12 +68,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validation import integer, json_number, real
 from ..errors import ModelError, ParameterError
-from ..composition import Decomposition, decompose, random_placement
-from ..setup import Delays, TrafficSetup
-from ..topology import Topology
+from ..traffic.composition import Decomposition, decompose, random_placement
+from ..setup import TrafficSetup
+from ..traffic.delays import Delays
+from ..traffic.topology import Topology
 from ._history import DelayHistory, Tap, delay_taps
 from ._layout import BatchLayout, build_layout, initial_positions, row_tables
-from ..drivers import VectorLinearizer
+from ..models.drivers import VectorLinearizer
 from .drivers import HdvDrivers, hdv_drivers
 from .metrics import METRIC_NAMES, MetricAccumulator
 from .scenarios import HeadProfile, PaperPerturbation
@@ -352,7 +353,7 @@ def check_delays(delays: Delays, duration: float) -> None:
 
     Examples
     --------
-    >>> from symplatoon.setup import Delays
+    >>> from symplatoon.traffic.delays import Delays
     >>> check_delays(Delays(hdv=30.0), duration=20.0)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
@@ -385,7 +386,8 @@ def check_step(topology: Topology, setup: TrafficSetup, config: SimulationConfig
     ...
     symplatoon.errors.ParameterError: dt must be <= 0.7... s, the largest step at which the euler integrator is ...
     """
-    from ..transfer import car_following_state_space, spectral_abscissa
+    from ..linear.state_space import spectral_abscissa
+    from ..traffic.responses import car_following_state_space
     from ._step import largest_stable_step
 
     blocks = [(f"independent {setup.hdv.name} HDV", car_following_state_space(setup.hdv_linearization).A),
@@ -828,7 +830,7 @@ def simulate(topology: Topology, p: float, *, seed: int | np.random.Generator, n
              n_vehicles: int = 100, setup: TrafficSetup | None = None, config: SimulationConfig | None = None,
              profile: HeadProfile | None = None, method: Literal["count", "bernoulli"] = "count",
              hdv_parameters: Mapping[str, ArrayLike] | None = None) -> SimulationResult:
-    """Random placements at penetration ``p`` (see :func:`~symplatoon.composition.random_placement`), simulated.
+    """Random placements at penetration ``p`` (see :func:`~symplatoon.traffic.composition.random_placement`), simulated.
 
     ``hdv_parameters``: per-vehicle HDV parameters (see :meth:`Simulator.run`), e.g.
     :func:`~symplatoon.simulation.drivers.draw_hdv_parameters` of a population with the same seed.

@@ -2,7 +2,7 @@
 
 For a small sinusoidal head perturbation the simulated steady-state amplitude of the last
 vehicle divided by the head's is ``|G(j w)|`` for the continuous dynamics, the product of the
-realisation's sub-system transfer functions (:func:`symplatoon.realisation.string_frequency_response`).
+realisation's sub-system transfer functions (:func:`symplatoon.criterion.realization.string_frequency_response`).
 A finely integrated run (``dt = 0.01`` s, or RK4) matches it.
 
 The default scheme, semi-implicit Euler at ``dt = 0.1`` s, is itself a linear discrete-time
@@ -30,7 +30,7 @@ signal: the simulator matches it to ~1e-7 of a 1e-5 m/s perturbation.
 **Per-vehicle drivers.** With ``hdv_parameters`` (arrays of shape ``(N,)``, as
 :meth:`Simulator.run <symplatoon.simulation.engine.Simulator.run>` takes them) every
 sub-system is built from its own HDVs' linearizations
-(:func:`symplatoon.realisation.segment_models`; with delays, the same per-member plants with
+(:func:`symplatoon.criterion.realization.segment_models`; with delays, the same per-member plants with
 the delay rule of :mod:`symplatoon.delays`), the CAVs and gains nominal.
 """
 
@@ -44,7 +44,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validation import real
 from ..errors import ParameterError
-from ..composition import Decomposition
+from ..traffic.composition import Decomposition
 from ..setup import TrafficSetup
 
 __all__ = ["delayed_euler_response", "discrete_string_response", "linear_euler_trajectories", "predicted_amplification",
@@ -62,7 +62,7 @@ def semi_implicit_euler_response(A: ArrayLike, H: ArrayLike, C: ArrayLike, omega
     >>> A = np.array([[0.0, -1.0], [0.3 * np.pi, -1.5]]); H = np.array([[1.0], [0.9]])
     >>> C = np.array([[0.0, 1.0]])
     >>> g = semi_implicit_euler_response(A, H, C, [0.0, 0.3], 1e-6)
-    >>> from symplatoon.transfer import frequency_response
+    >>> from symplatoon.linear.state_space import frequency_response
     >>> bool(np.allclose(g, frequency_response(A, H, C, [0.0, 0.3]), rtol=1e-5))
     True
     """
@@ -91,9 +91,10 @@ def delayed_euler_response(terms: Sequence[tuple[float, ArrayLike, ArrayLike]], 
     --------
     A delay of three steps is the factor ``z^-3`` on the law's rows; at ``omega = 0`` the DC gain stays 1:
 
-    >>> from symplatoon.delays import DelayedStateSpace
+    >>> from symplatoon.linear.delayed import DelayedStateSpace
     >>> from symplatoon.models import ovm
-    >>> G = DelayedStateSpace.car_following(ovm().linearize(15.0), 0.3)
+    >>> from symplatoon.traffic.responses import delayed_car_following
+    >>> G = delayed_car_following(ovm().linearize(15.0), 0.3)
     >>> g = delayed_euler_response(G.terms, G.C, [0.0, 0.3], 0.1)
     >>> round(float(abs(g[0])), 12), bool(abs(delayed_euler_response(G.terms, G.C, [0.3], 1e-4)[0]
     ...                                       - G.frequency_response([0.3])[0]) < 1e-3)
@@ -132,11 +133,11 @@ def _model_terms(model: object) -> tuple[list[tuple[float, NDArray[np.float64], 
 def _segment_models(decomposition: Decomposition, setup: TrafficSetup,
                     hdv_parameters: Mapping[str, ArrayLike] | None) -> list[Any]:
     """The linear model of every sub-system of the realisation, front to back (per-vehicle drivers optional)."""
-    from ..spectra import subsystem_model  # the linear branch, imported only when a prediction is asked for
+    from ..criterion.spectra import subsystem_model
 
     if hdv_parameters is None:
         return [subsystem_model(setup, key) for _, key in decomposition.subsystems()]
-    from ..realisation import segment_models
+    from ..criterion.realization import segment_models
 
     return list(segment_models(decomposition, setup, hdv_parameters).values())  # delayed when the setup has delays
 
@@ -156,8 +157,8 @@ def linear_euler_trajectories(decomposition: Decomposition, head_deviation: Arra
     """Gap and velocity deviations of the linearized (delayed) string under semi-implicit Euler, step by step.
 
     A time-domain recursion independent of the simulator: each sub-system of the realisation
-    (front to back, :meth:`~symplatoon.composition.Decomposition.subsystems`) is the linear model
-    of the linear branch (:func:`symplatoon.spectra.subsystem_model`, delayed when the setup has
+    (front to back, :meth:`~symplatoon.traffic.composition.Decomposition.subsystems`) is the linear model
+    of the linear branch (:func:`symplatoon.criterion.spectra.subsystem_model`, delayed when the setup has
     delays), driven by the velocity deviation of the vehicle ahead of it, with
     ``v_{k+1} = v_k + dt sum_j (A_j x + H_j u)(k - tau_j / dt)`` on the velocity rows (a delay
     between samples interpolated linearly), then the undelayed gap rows from the new velocities.
@@ -232,7 +233,7 @@ def discrete_string_response(decomposition: Decomposition, omega: ArrayLike, dt:
     >>> round(float(abs(g[0])), 3)
     2.086
     """
-    from ..spectra import subsystem_model  # the linear branch, imported only when a prediction is asked for
+    from ..criterion.spectra import subsystem_model
 
     setup = TrafficSetup() if setup is None else setup
     response = np.ones(np.atleast_1d(omega).size, dtype=complex)
@@ -263,7 +264,7 @@ def predicted_amplification(decomposition: Decomposition, omega: float, *, dt: f
     >>> round(continuous, 3), round(1 - discrete / continuous, 2)
     (2.328, 0.1)
     """
-    from ..realisation import string_frequency_response
+    from ..criterion.realization import string_frequency_response
 
     omega = real("omega", omega, low=0.0)
     if dt is None and hdv_parameters is not None:

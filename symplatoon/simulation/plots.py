@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import ParameterError
-from ..topology import TOPOLOGY_COLUMNS, Topology
+from ..traffic.topology import TOPOLOGY_COLUMNS, Topology
 
 if TYPE_CHECKING:  # pragma: no cover
     import matplotlib.axes
@@ -124,7 +124,7 @@ def figure3(results: Mapping[tuple[Topology, float], SimulationResult]) -> matpl
     >>> import matplotlib.pyplot as plt
     >>> from symplatoon.simulation import SimulationConfig
     >>> from symplatoon.simulation.reproduce import figure3_runs
-    >>> from symplatoon.stability import TrafficSetup
+    >>> from symplatoon.criterion.stability import TrafficSetup
     >>> runs = figure3_runs(rates=(0.2,), setup=TrafficSetup(), config=SimulationConfig(duration=20.0, record=True))
     >>> fig = figure3(runs)
     >>> [ax.get_title() for ax in fig.axes[:3]]  # each panel also has a colour bar
@@ -165,7 +165,7 @@ def figure4(summary: pandas.DataFrame) -> matplotlib.figure.Figure:
     >>> import matplotlib.pyplot as plt
     >>> from symplatoon.simulation import SimulationConfig
     >>> from symplatoon.simulation.reproduce import figure4_runs, figure4_summary
-    >>> from symplatoon.stability import TrafficSetup
+    >>> from symplatoon.criterion.stability import TrafficSetup
     >>> from symplatoon import Topology
     >>> runs = figure4_runs(placements=2, rates=(0.2, 0.4), setup=TrafficSetup(), config=SimulationConfig(duration=30.0),
     ...                     topologies=(Topology.cacc(), Topology.mpf(4), Topology.msl(4)))

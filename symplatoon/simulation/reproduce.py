@@ -16,9 +16,9 @@ import numpy as np
 
 from .._files import atomic_write_text, save_figure
 from .._validation import PENETRATIONS, integer
-from ..composition import random_placement
+from ..traffic.composition import random_placement
 from ..setup import TrafficSetup
-from ..topology import TOPOLOGY_COLUMNS, Topology
+from ..traffic.topology import TOPOLOGY_COLUMNS, Topology
 from .engine import SimulationConfig, SimulationResult, Simulator
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -40,7 +40,7 @@ def _placements(n_vehicles: int, rates: Sequence[float], placements: int, seed: 
 
 
 def _labels(frame: pandas.DataFrame) -> list[str]:
-    """The topology label of every row of a table carrying :data:`~symplatoon.topology.TOPOLOGY_COLUMNS`."""
+    """The topology label of every row of a table carrying :data:`~symplatoon.traffic.topology.TOPOLOGY_COLUMNS`."""
     return [Topology.from_dict(row).label for row in frame[list(TOPOLOGY_COLUMNS)].to_dict("records")]
 
 
@@ -78,7 +78,7 @@ def figure4_runs(*, placements: int = 20, seed: int = 0, rates: Sequence[float] 
                  topologies: Sequence[Topology] = FIG4_TOPOLOGIES, setup: TrafficSetup | None = None,
                  config: SimulationConfig | None = None,
                  progress: Callable[[str], None] | None = None) -> pandas.DataFrame:
-    """One row per simulated run of Fig. 4 (the topology in :data:`~symplatoon.topology.TOPOLOGY_COLUMNS`).
+    """One row per simulated run of Fig. 4 (the topology in :data:`~symplatoon.traffic.topology.TOPOLOGY_COLUMNS`).
 
     Every rate gets ``placements`` random placements of 100 vehicles, shared by the topologies.
     ``progress``, if given, is called with one line before each topology.

@@ -6,9 +6,9 @@ import numpy as np
 
 from synthesis import GeneralizedPlant
 
-from symplatoon.design import LQRDesign
-from symplatoon.platoon import assemble
-from symplatoon.topology import Topology
+from symplatoon.design.lqr import LQRDesign
+from symplatoon.traffic.plant import assemble
+from symplatoon.traffic.topology import Topology
 
 
 def random_stable(rng: np.random.Generator, n: int, inputs: int, outputs: int,

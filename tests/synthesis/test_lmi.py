@@ -27,7 +27,7 @@ from synthesis import (
 )
 from synthesis.lmi import hinf_gradient
 from synthesis.lmi._solve import solve_program
-from symplatoon.topology import Topology
+from symplatoon.traffic.topology import Topology
 
 
 def _random_plant(seed: int) -> tuple[GeneralizedPlant, np.ndarray, np.ndarray]:

@@ -8,10 +8,10 @@ import pytest
 
 from synthesis import ArgumentError, NotStableError, h2_norm, hinf_norm, max_singular_value
 
-from symplatoon.design import LQRDesign
-from symplatoon.platoon import assemble
-from symplatoon.topology import Topology
-from symplatoon.transfer import closed_loop
+from symplatoon.design.lqr import LQRDesign
+from symplatoon.traffic.plant import assemble
+from symplatoon.traffic.topology import Topology
+from symplatoon.traffic.responses import closed_loop
 
 from .synthesis_helpers import random_stable
 

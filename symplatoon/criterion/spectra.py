@@ -1,0 +1,374 @@
+"""Sub-system spectra of a mixed flow and the one string-stability verdict rule.
+
+Both the mean-field criterion of eq. 15-16 (:mod:`symplatoon.criterion.stability`) and the exact
+analysis of one realisation (:mod:`symplatoon.criterion.realization`) aggregate
+``sum_k w_k 20 log10 |G_k(jw)|`` over the sub-system kinds k (independent HDV ``"hdv"``,
+independent CAV ``"cav"``, mixed platoons :class:`~symplatoon.traffic.topology.Platoon`); they differ only in the weights
+``w_k`` (``N p_k`` there, the counts of the realisation here). This module evaluates that sum
+for many weight vectors at once and applies the verdict:
+
+- first, every sub-system of positive weight must be **internally stable** (spectral abscissa
+  of its closed-loop ``A`` strictly negative, see :func:`~symplatoon.linear.state_space.spectral_abscissa`);
+  otherwise ``G_k(jw)`` is not the response to a disturbance, the flow is unstable whatever
+  the magnitudes say, and the evaluation names the culprits (``unstable_subsystems``) and
+  reports no peak, coefficient or magnitude (NaN);
+- then stable iff ``sum_k w_k c_k <= 0`` (``|G_k(jw)|^2 = 1 + c_k w^2 + ...``: the magnitude
+  leaves 0 dB downwards at w -> 0) **and** the peak over the grid, refined around an interior
+  maximum, is at most ``tolerance_db`` (:class:`CriterionOptions`);
+- the reported peak includes the w -> 0 limit (0 dB at frequency 0).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._validation import PAPER_GRID, integer, real
+from .subsystems import delayed_subsystem_model
+from ..linear.delayed import DelayedStateSpace
+from ..errors import ParameterError
+from ..setup import TrafficSetup
+from ..traffic.topology import Platoon, SubsystemKey
+from ..linear.state_space import StateSpaceResponse
+from ..traffic.responses import car_following_state_space
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .expectation import ExpectedSubsystem
+
+__all__ = ["CriterionOptions", "SubsystemKey", "Segment", "subsystem_model", "subsystem_label", "describe_unstable",
+           "Evaluation", "SubsystemSpectra", "DB_PER_NEPER", "PAPER_GRID"]
+
+#: ``20 / ln 10``: dB per neper, so that ``20 log10 |G| = DB_PER_NEPER * ln |G|``.
+DB_PER_NEPER = 20.0 / math.log(10.0)
+#: Points per zoom level of the peak refinement (two levels).
+_ZOOM = 33
+
+
+@dataclass(frozen=True)
+class CriterionOptions:
+    """How the verdict is computed: the frequency grid and the tolerance.
+
+    Parameters
+    ----------
+    tolerance_db : float
+        Allowed peak above 0 dB (the default only absorbs rounding: the sum is multiplied by N).
+    omega_min, omega_max : float
+        Frequency grid bounds, rad/s.
+    n_omega : int
+        Number of logarithmically spaced grid frequencies.
+
+    Examples
+    --------
+    >>> options = CriterionOptions(n_omega=17, omega_min=0.01, omega_max=1.0)
+    >>> options.omega[::4].round(4).tolist()
+    [0.01, 0.0316, 0.1, 0.3162, 1.0]
+    >>> CriterionOptions(omega_min=1.0, omega_max=0.5)
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: omega_max must be > 1; got 0.5
+    """
+
+    tolerance_db: float = 1e-6
+    omega_min: float = 1e-4
+    omega_max: float = 100.0
+    n_omega: int = 2000
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "tolerance_db", real("tolerance_db", self.tolerance_db, low=0.0))
+        low = real("omega_min", self.omega_min, low=0.0, low_open=True)
+        object.__setattr__(self, "omega_min", low)
+        object.__setattr__(self, "omega_max", real("omega_max", self.omega_max, low=low, low_open=True))
+        object.__setattr__(self, "n_omega", integer("n_omega", self.n_omega, low=16))
+
+    @property
+    def omega(self) -> NDArray[np.float64]:
+        """The logarithmic frequency grid, rad/s."""
+        return np.logspace(math.log10(self.omega_min), math.log10(self.omega_max), self.n_omega)
+
+
+def subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpaceResponse | DelayedStateSpace | ExpectedSubsystem:
+    """Closed-loop state space of one sub-system kind (states ``[s~, v~]`` per vehicle, front to back).
+
+    ``"hdv"`` and ``"cav"`` are the single-vehicle models of eq. 20 and eq. 23; a
+    :class:`~symplatoon.traffic.topology.Platoon` uses the setup's design. With positive delays in the
+    setup, the delayed model (:func:`~symplatoon.criterion.subsystems.delayed_subsystem_model`), whose
+    internal stability is that of its characteristic quasi-polynomial. With heterogeneous
+    drivers on the setup (``setup.drivers``, unless every driver is the nominal model), the HDV
+    and the platoons are :class:`~symplatoon.criterion.expectation.ExpectedSubsystem` (expectation over
+    the drivers).
+
+    Examples
+    --------
+    >>> from symplatoon.traffic.topology import Topology
+    >>> [subsystem_model(TrafficSetup(), key).A.shape for key in Topology.msl(3).subsystems()]
+    [(2, 2), (2, 2), (4, 4), (6, 6)]
+    """
+    if setup.drivers is not None and not setup.drivers.nominal and key != "cav":
+        from .expectation import ExpectedSubsystem
+
+        return ExpectedSubsystem(setup, key)
+    if setup.delays.any:
+        return delayed_subsystem_model(setup, key)
+    if key == "hdv":
+        return car_following_state_space(setup.hdv_linearization)
+    if key == "cav":
+        return car_following_state_space(setup.cav_linearization)
+    if isinstance(key, Platoon):
+        return setup.closed_loop(key)
+    raise ParameterError(f"sub-system must be 'hdv', 'cav' or a Platoon; got {key!r}")
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One sub-system at its place in a string (its first vehicle, 1-based): per-vehicle analyses.
+
+    Examples
+    --------
+    >>> str(Segment(5, Platoon(0, 3, "add"))), subsystem_label(Segment(2, "hdv"))
+    ('0C3+@5', 'the independent HDV at vehicle 2')
+    """
+
+    first: int
+    key: SubsystemKey
+
+    def __str__(self) -> str:
+        return f"{self.key}@{self.first}"
+
+
+def subsystem_label(key: SubsystemKey | Segment) -> str:
+    """How a sub-system kind is named in messages.
+
+    Examples
+    --------
+    >>> subsystem_label("hdv"), subsystem_label("cav"), subsystem_label(Platoon(0, 2, "add"))
+    ('the independent HDV', 'the independent CAV (CACC)', 'the platoon 0C2+ (0 HDVs ahead of the CAV, 2 behind, law add)')
+    """
+    if isinstance(key, Segment):
+        return f"{subsystem_label(key.key)} at vehicle {key.first}"
+    if key == "hdv":
+        return "the independent HDV"
+    if key == "cav":
+        return "the independent CAV (CACC)"
+    return f"the platoon {key} ({key.ahead} HDVs ahead of the CAV, {key.behind} behind, law {key.cav_law})"
+
+
+def describe_unstable(unstable: Mapping[SubsystemKey, float]) -> str:
+    """The reason a flow holding the sub-systems ``unstable`` (key -> spectral abscissa) is unstable.
+
+    Empty when ``unstable`` is empty. Used by every verdict of the package (mean field,
+    realisations, critical rates), so the wording is the same everywhere.
+
+    Examples
+    --------
+    >>> describe_unstable({"hdv": 1.4508})
+    'the independent HDV is not internally stable (spectral abscissa +1.45)'
+    >>> describe_unstable({})
+    ''
+    """
+    return "; ".join(f"{subsystem_label(key)} is not internally stable (spectral abscissa {a:+.3g})"
+                     for key, a in unstable.items())
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Aggregate magnitudes of R weight vectors (one row each).
+
+    Attributes
+    ----------
+    magnitude_db : ndarray, shape (R, F)
+        On the grid.
+    local_omega, local_db : ndarray, shape (R, 2 * 33)
+        Refinement points and magnitudes (NaN where a row needed none).
+    peak_db, peak_frequency, low_frequency_coefficient : ndarray, shape (R,)
+        NaN, like the row's magnitudes, where the row weighs a sub-system that is not
+        internally stable.
+    stable : ndarray of bool, shape (R,)
+    unstable_subsystems : tuple of dict, length R
+        Per row, the sub-systems of positive weight that are not internally stable, mapped to
+        their spectral abscissae (empty for most flows).
+
+    Examples
+    --------
+    Three flows at once: 1000 OVM HDVs, 300 HDVs with 100 MSL platoons of size 4, and 250
+    such platoons:
+
+    >>> import numpy as np
+    >>> from symplatoon.traffic.topology import Topology
+    >>> spectra = SubsystemSpectra(TrafficSetup(), Topology.msl(4).subsystems())
+    >>> msl4 = Platoon(0, 3, "add")
+    >>> ev = spectra.evaluate(spectra.weight_matrix([{"hdv": 1000.0}, {"hdv": 300.0, msl4: 100.0}, {msl4: 250.0}]))
+    >>> ev.magnitude_db.shape, ev.stable.tolist()
+    ((3, 2000), [False, False, True])
+    >>> np.round(ev.peak_db, 3).tolist(), np.round(ev.peak_frequency, 3).tolist()
+    ([207.516, 3.084, 0.0], [0.451, 0.174, 0.0])
+    >>> np.isnan(ev.local_omega).all(axis=1).tolist()  # the stable row needed no refinement
+    [False, False, True]
+    >>> ev.unstable_subsystems  # every sub-system is internally stable here
+    ({}, {}, {})
+    """
+
+    magnitude_db: NDArray[np.float64] = field(repr=False)
+    local_omega: NDArray[np.float64] = field(repr=False)
+    local_db: NDArray[np.float64] = field(repr=False)
+    peak_db: NDArray[np.float64]
+    peak_frequency: NDArray[np.float64]
+    low_frequency_coefficient: NDArray[np.float64]
+    stable: NDArray[np.bool_]
+    unstable_subsystems: tuple[dict[SubsystemKey, float], ...]
+
+
+class SubsystemSpectra:
+    """``ln|G_k(jw)|`` of the given sub-system kinds on the criterion's grid, computed once.
+
+    Parameters
+    ----------
+    setup : TrafficSetup
+    keys : iterable of SubsystemKey
+        ``"hdv"``, ``"cav"`` and :class:`~symplatoon.traffic.topology.Platoon` shapes, e.g. the union of
+        :meth:`Topology.subsystems` of every topology to be analysed (each is designed once).
+    options : CriterionOptions, optional
+    models : mapping, optional
+        Ready sub-system models keyed by any label (e.g. :class:`Segment` for the
+        per-vehicle realisation analysis) instead of ``subsystem_model(setup, key)``; ``keys``
+        is then ignored.
+
+    Attributes
+    ----------
+    abscissae : dict
+        Spectral abscissa of every sub-system kind (internally stable iff ``< 0``).
+
+    Examples
+    --------
+    >>> from symplatoon.traffic.topology import Topology
+    >>> spectra = SubsystemSpectra(TrafficSetup(), Topology.msl(4).subsystems())
+    >>> ev = spectra.evaluate(spectra.weight_matrix([{"hdv": 1000.0}]))  # 1000 OVM HDVs
+    >>> bool(ev.stable[0]), round(float(ev.peak_frequency[0]), 2)
+    (False, 0.45)
+    >>> round(spectra.abscissae["hdv"], 6)  # the OVM HDV itself is internally stable
+    -0.75
+    """
+
+    def __init__(self, setup: TrafficSetup, keys: Iterable[SubsystemKey],
+                 options: CriterionOptions | None = None, *, models: Mapping[Any, Any] | None = None) -> None:
+        if not isinstance(setup, TrafficSetup):
+            raise ParameterError(f"setup must be a TrafficSetup; got {type(setup).__name__}")
+        self.setup = setup
+        self.options = CriterionOptions() if options is None else options
+        if not isinstance(self.options, CriterionOptions):
+            raise ParameterError(f"options must be CriterionOptions; got {type(self.options).__name__}")
+        if models is not None:
+            self.keys: list[SubsystemKey] = list(models)
+            self.models = dict(models)
+        else:
+            self.keys = list(dict.fromkeys(keys))
+            self.models = {key: subsystem_model(setup, key) for key in self.keys}
+        self.abscissae: dict[SubsystemKey, float] = {k: self.models[k].spectral_abscissa for k in self.keys}
+        self._internally_stable = np.array([self.abscissae[k] < 0.0 for k in self.keys])
+        self.omega = self.options.omega
+        self.unstable_fractions: dict[SubsystemKey, float] = {
+            k: m.unstable_fraction for k, m in self.models.items() if hasattr(m, "unstable_fraction")}
+        self.logs, self.log_se = self.log_moments(self.omega)
+        self.coefficients = np.array([self.models[k].low_frequency_coefficient if ok else 0.0
+                                      for k, ok in zip(self.keys, self._internally_stable)])
+        self.coefficient_se = np.array([getattr(self.models[k], "coefficient_se", 0.0) if ok else 0.0
+                                        for k, ok in zip(self.keys, self._internally_stable)])
+        #: Whether some kind is a Monte Carlo expectation (its magnitudes carry a standard error).
+        self.sampled = bool(self.log_se.any() or self.coefficient_se.any())
+
+    def log_magnitudes(self, omega: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``ln|G_k(j omega)|`` (its expectation over drivers, if any), shape ``(K,) + omega.shape``.
+
+        0 for a kind that is not internally stable.
+        """
+        return self.log_moments(omega)[0]
+
+    def log_moments(self, omega: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`log_magnitudes` and their Monte Carlo standard errors (0 where exact), same shapes."""
+        flat = np.asarray(omega, dtype=float).ravel()
+        means, errors = [], []
+        for k, ok in zip(self.keys, self._internally_stable):
+            model = self.models[k]
+            if not ok:
+                mean, se = np.zeros(flat.size), np.zeros(flat.size)
+            elif hasattr(model, "log_moments"):
+                mean, se = model.log_moments(flat)
+            else:
+                mean, se = np.log(np.abs(model.frequency_response(flat))), np.zeros(flat.size)
+            means.append(mean)
+            errors.append(se)
+        shape = (len(self.keys),) + np.shape(omega)
+        return np.stack(means).reshape(shape), np.stack(errors).reshape(shape)
+
+    def unstable_in(self, weights: NDArray[np.float64]) -> tuple[dict[SubsystemKey, float], ...]:
+        """Per row of ``weights``: the sub-systems of non-zero weight that are not internally stable."""
+        weights = np.atleast_2d(np.asarray(weights, dtype=float))
+        return tuple({k: self.abscissae[k] for k, w, ok in zip(self.keys, row, self._internally_stable)
+                      if w != 0.0 and not ok} for row in weights)
+
+    def weight_matrix(self, tables: Sequence[Mapping[SubsystemKey, float]]) -> NDArray[np.float64]:
+        """Rows of weights in the order of :attr:`keys` (missing kinds weigh 0, unknown ones must)."""
+        unknown = {k for table in tables for k, w in table.items() if w} - set(self.keys)
+        if unknown:
+            raise ParameterError(f"sub-systems: expected some of {[str(k) for k in self.keys]}; "
+                                 f"got {sorted(map(str, unknown))}")
+        return np.array([[float(table.get(k, 0.0)) for k in self.keys] for table in tables], dtype=float)
+
+    def evaluate(self, weights: NDArray[np.float64], refine: bool = True, band: float = 0.0) -> Evaluation:
+        """Magnitudes ``DB_PER_NEPER * weights @ logs``, peaks, coefficients and verdicts.
+
+        ``band`` shifts the magnitudes and the coefficient by that many Monte Carlo standard
+        errors of the weighted sum (``sqrt(sum_k w_k^2 se_k^2)``, the kinds being sampled
+        independently): ``-2`` and ``+2`` give the optimistic and the pessimistic edge of the
+        confidence band. Without sampled kinds, or with ``band = 0``, it changes nothing.
+        """
+        weights = np.atleast_2d(np.asarray(weights, dtype=float))
+        band = real("band", band) if self.sampled else 0.0
+        magnitude = DB_PER_NEPER * weights @ self.logs
+        if band:
+            magnitude = magnitude + band * DB_PER_NEPER * np.sqrt(weights**2 @ self.log_se**2)
+        rows_all = np.arange(weights.shape[0])
+        index = np.argmax(magnitude, axis=1)
+        grid_peak = magnitude[rows_all, index]
+        local_w = np.full((weights.shape[0], 2 * _ZOOM), np.nan)
+        local_db = np.full_like(local_w, np.nan)
+        interior = (index > 0) & (index < self.omega.size - 1)
+        if refine and interior.any():
+            rows = np.flatnonzero(interior)
+            logw = np.log10(self.omega)
+            low, high = logw[index[rows] - 1], logw[index[rows] + 1]
+            for level in range(2):
+                points = 10.0 ** (low[:, None] + (high - low)[:, None] * np.linspace(0.0, 1.0, _ZOOM))
+                logs, errors = self.log_moments(points)
+                values = DB_PER_NEPER * np.einsum("rk,krl->rl", weights[rows], logs)
+                if band:
+                    values = values + band * DB_PER_NEPER * np.sqrt(
+                        np.einsum("rk,krl->rl", weights[rows] ** 2, errors**2))
+                local_w[rows, level * _ZOOM:(level + 1) * _ZOOM] = points
+                local_db[rows, level * _ZOOM:(level + 1) * _ZOOM] = values
+                best = np.log10(points[np.arange(rows.size), np.argmax(values, axis=1)])
+                step = (high - low) / (_ZOOM - 1)
+                low, high = best - step, best + step
+        peak, frequency = grid_peak.copy(), self.omega[index].copy()
+        if refine and interior.any():
+            filled = np.where(np.isnan(local_db), -np.inf, local_db)
+            best_local = np.argmax(filled, axis=1)
+            local_peak = filled[rows_all, best_local]
+            better = local_peak > peak
+            peak[better] = local_peak[better]
+            frequency[better] = local_w[rows_all, best_local][better]
+        at_dc = peak < 0.0  # the supremum is the w -> 0 limit
+        peak[at_dc], frequency[at_dc] = 0.0, 0.0
+        coefficient = weights @ self.coefficients
+        if band:
+            coefficient = coefficient + band * np.sqrt(weights**2 @ self.coefficient_se**2)
+        unstable = self.unstable_in(weights)
+        broken = np.array([bool(u) for u in unstable])
+        for array in (magnitude, local_w, local_db, peak, frequency, coefficient):
+            array[broken] = np.nan
+        stable = ~broken & (coefficient <= 0.0) & (peak <= self.options.tolerance_db)
+        return Evaluation(magnitude, local_w, local_db, peak, frequency, coefficient, stable, unstable)

@@ -1,0 +1,116 @@
+"""Controller designs: callables from a platoon plant to a state-feedback gain ``K`` (``u = -K x``).
+
+Any callable ``design(plant) -> K`` with ``K`` of shape ``(1, 2m)`` plugs into the
+string-stability analysis; :class:`LQRDesign` is the paper's choice (eq. 24-28).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+import synthesis
+
+from .._validation import real
+from ..errors import ParameterError
+from ..traffic.plant import PlatoonPlant
+
+__all__ = ['Design', 'LQRDesign']
+
+
+@runtime_checkable
+class Design(Protocol):
+    """A controller design: ``K = design(plant)``, with ``u = -K x``.
+
+    Examples
+    --------
+    Any callable from a :class:`~symplatoon.traffic.plant.PlatoonPlant` to a ``(1, 2m)`` gain is a
+    design; here an LQR with a cheaper control (``R = 0.1`` instead of 1), which lowers the
+    critical penetration of MSL with M = 4 from 30 % to 20 % on the paper's grid:
+
+    >>> import numpy as np
+    >>> import synthesis
+    >>> from symplatoon import Topology, TrafficSetup, critical_penetration
+    >>> def cheap_control(plant):
+    ...     return synthesis.lqr(plant.A, plant.B, np.eye(plant.n_states), 0.1).K
+    >>> isinstance(cheap_control, Design), isinstance(LQRDesign(), Design)
+    (True, True)
+    >>> critical_penetration(Topology.msl(4), TrafficSetup(design=cheap_control)).grid_critical
+    0.2
+    """
+
+    def __call__(self, plant: PlatoonPlant) -> NDArray[np.float64]: ...
+
+
+@dataclass(frozen=True)
+class LQRDesign:
+    """LQR (eq. 24-28) with weights from Bryson's rule or given directly.
+
+    By default ``Q = diag(1/spacing_max^2, 1/velocity_max^2, ...)`` and ``R = 1/u_max^2``
+    (Bryson's rule: the largest acceptable spacing error, m, velocity error, m/s, and
+    control, m/s^2). The paper's Table I (``Q_i = 1``, ``R = 1``) is the default, all bounds 1.
+    ``state_weights=(q_s, q_v)`` and ``input_weight=r`` set the per-vehicle diagonal of Q
+    and R directly instead. For a full (non-diagonal) Q, pass any callable ``plant -> K``
+    built on :func:`synthesis.lqr` as the design.
+
+    Parameters
+    ----------
+    spacing_max, velocity_max, u_max : float
+        Bryson bounds (positive).
+    state_weights : (float, float), optional
+        ``(q_s, q_v) >= 0`` repeated for every vehicle; overrides the spacing / velocity bounds.
+    input_weight : float, optional
+        ``r > 0``; overrides ``u_max``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from symplatoon.models import ovm
+    >>> from symplatoon.traffic.plant import assemble
+    >>> from symplatoon.traffic.topology import Topology
+    >>> plant = assemble(Topology.msl(2), ovm().linearize(15.0))
+    >>> K = LQRDesign()(plant)
+    >>> K.shape
+    (1, 4)
+    >>> Q, R = LQRDesign(spacing_max=2.0, u_max=0.5).weights(plant)
+    >>> np.diag(Q).tolist(), R.tolist()
+    ([0.25, 1.0, 0.25, 1.0], [[4.0]])
+    >>> bool(np.allclose(LQRDesign(state_weights=(0.25, 1.0), input_weight=4.0)(plant),
+    ...                  LQRDesign(spacing_max=2.0, u_max=0.5)(plant)))
+    True
+    """
+
+    spacing_max: float = 1.0
+    velocity_max: float = 1.0
+    u_max: float = 1.0
+    state_weights: tuple[float, float] | None = None
+    input_weight: float | None = None
+    name: str = "LQR"
+
+    def __post_init__(self) -> None:
+        for name in ("spacing_max", "velocity_max", "u_max"):
+            object.__setattr__(self, name, real(name, getattr(self, name), low=0.0, low_open=True))
+        if self.state_weights is not None:
+            values = tuple(self.state_weights)
+            if len(values) != 2:
+                raise ParameterError(f"state_weights must be (q_spacing, q_velocity); got {self.state_weights!r}")
+            object.__setattr__(self, "state_weights",
+                               tuple(real(f"state_weights[{i}]", q, low=0.0) for i, q in enumerate(values)))
+        if self.input_weight is not None:
+            object.__setattr__(self, "input_weight", real("input_weight", self.input_weight, low=0.0, low_open=True))
+
+    def weights(self, plant: PlatoonPlant) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(Q, R)`` for ``plant``."""
+        Q, R = synthesis.bryson(np.tile([self.spacing_max, self.velocity_max], plant.m), self.u_max)
+        if self.state_weights is not None:
+            Q = np.diag(np.tile(self.state_weights, plant.m))
+        if self.input_weight is not None:
+            R = np.array([[self.input_weight]])
+        return Q, R
+
+    def __call__(self, plant: PlatoonPlant) -> NDArray[np.float64]:
+        Q, R = self.weights(plant)
+        return synthesis.lqr(plant.A, plant.B, Q, R).K

@@ -1,0 +1,3 @@
+"""Criterion-optimal platoon gains: the CasADi NLP, the search on the penetration rate and its
+figures.
+"""

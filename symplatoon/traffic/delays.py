@@ -1,0 +1,69 @@
+"""The time delays of a traffic setup: human reaction time, V2V communication delay, actuation delay."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .._validation import real
+from ..errors import ParameterError
+
+
+@dataclass(frozen=True)
+class Delays:
+    """Delays of the traffic setup, s (all zero by default).
+
+    Parameters
+    ----------
+    hdv : float
+        Human reaction time ``tau`` (HDVs, and the HDV part of a CAV under the ``"add"`` law).
+    cav : float
+        Communication delay ``sigma`` (the independent CAV, and a platoon CAV's feedback on
+        the other vehicles' states).
+    actuation : float
+        Delay of a platoon CAV's feedback on its own states.
+
+    Examples
+    --------
+    >>> Delays(hdv=0.6).any, Delays().any
+    (True, False)
+    >>> Delays(cav=-0.1)
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: cav delay must be >= 0; got -0.1
+    """
+
+    hdv: float = 0.0
+    cav: float = 0.0
+    actuation: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("hdv", "cav", "actuation"):
+            object.__setattr__(self, name, real(f"{name} delay", getattr(self, name), low=0.0))
+
+    @property
+    def any(self) -> bool:
+        """Whether some delay is positive."""
+        return bool(self.hdv or self.cav or self.actuation)
+
+    def to_dict(self) -> dict[str, float]:
+        """``{"hdv": tau, "cav": sigma, "actuation": ...}``."""
+        return {"hdv": self.hdv, "cav": self.cav, "actuation": self.actuation}
+
+
+def as_delays(value: object, *, none_is_zero: bool = False) -> Delays:
+    """``value`` checked to be a :class:`Delays` (``None`` is no delay when ``none_is_zero``).
+
+    Examples
+    --------
+    >>> as_delays(None, none_is_zero=True), as_delays(Delays(hdv=0.6)).hdv
+    (Delays(hdv=0.0, cav=0.0, actuation=0.0), 0.6)
+    >>> as_delays(0.6)
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: delays must be a Delays (e.g. Delays(hdv=0.6)); got float
+    """
+    if value is None and none_is_zero:
+        return Delays()
+    if not isinstance(value, Delays):
+        raise ParameterError(f"delays must be a Delays (e.g. Delays(hdv=0.6)); got {type(value).__name__}")
+    return value
