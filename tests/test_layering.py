@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import os
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -29,3 +32,42 @@ def test_the_simulator_imports_no_criterion_and_no_lmi():
 def test_the_composition_layer_imports_neither_branch():
     branches = CRITERION + ("symplatoon.simulation", "symplatoon.traffic.responses", "symplatoon.linear.state_space")
     assert _loaded_after("import symplatoon.traffic.composition, symplatoon.traffic.topology, symplatoon.setup", branches) == []
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _contract_layers() -> list[str]:
+    tomllib = pytest.importorskip("tomllib")
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]
+    (layers,) = [c["layers"] for c in config["contracts"] if c["type"] == "layers"]
+    return layers
+
+
+def _readme_layers() -> list[str]:
+    text = (ROOT / "README.md").read_text()
+    block = text.split("## Layout", 1)[1].split("```\n", 2)[1]
+    rows = block.splitlines()[1:]  # after the header row
+    return [re.split(r"\s{2,}", row.strip())[0] for row in rows if row.strip()]
+
+
+def test_the_readme_layout_lists_the_contract_layers_in_order():
+    assert _readme_layers() == _contract_layers()
+
+
+def test_every_package_module_sits_in_a_layer():
+    named = {name.strip() for layer in _contract_layers() for name in layer.split("|")}
+    package = ROOT / "symplatoon"
+    top = {p.stem for p in package.glob("*.py") if p.stem != "__init__"} | {
+        p.parent.name for p in package.glob("*/__init__.py")}
+    assert top == named
+
+
+def test_the_import_contracts_are_kept():
+    """Layers point down, synthesis never imports symplatoon, no import cycle (function-level imports too)."""
+    pytest.importorskip("importlinter")
+    code = ("import sys; from importlinter.cli import lint_imports; "
+            "sys.exit(lint_imports(config_filename='pyproject.toml', no_cache=True, no_logo=True))")
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "0 broken" in done.stdout
