@@ -7,6 +7,8 @@ from dataclasses import dataclass
 from .._validation import real
 from ..errors import ParameterError
 
+__all__ = ["Delays", "as_delays"]
+
 
 @dataclass(frozen=True)
 class Delays:
