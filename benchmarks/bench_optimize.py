@@ -9,7 +9,7 @@ LQR gains at the same trial rate and reports the t it reaches (t <= 0: the grid 
 -0.01 is the floor). One NLP far from the optimum is easy; the search's NLPs near the lowest rate
 are not, so the whole search is run with each solver too (``OptimizationOptions(solver=...)``,
 its default ``starts`` searches). Every route runs with BLAS pinned to one thread, as the library's
-solves do (:func:`symplatoon.optimal.nlp.single_threaded`), so the timings do not depend on the thread count.
+solves do (:func:`symplatoon.optimal.options.single_threaded`), so the timings do not depend on the thread count.
 
 Run: ``python benchmarks/bench_optimize.py``. Timings are printed, never asserted.
 """
@@ -24,7 +24,9 @@ import numpy as np
 
 from symplatoon import Topology
 from symplatoon.errors import AnalysisError
-from symplatoon.optimal.nlp import SOLVERS, CriterionProblem, OptimizationOptions, optimize_gains, single_threaded
+from symplatoon.optimal.nlp import CriterionProblem
+from symplatoon.optimal.options import SOLVERS, OptimizationOptions, single_threaded
+from symplatoon.optimal.search import optimize_gains
 
 #: Repetitions of each single-NLP timing (the median is printed).
 REPEATS = 3

@@ -1,7 +1,7 @@
 """Criterion-optimal critical penetration rates, M = 2..8: MPF, MSL, LCC (0 ahead, M-1 behind, replace), CACC.
 
 For every topology and M: LQR and H-infinity critical rates, and the optimised gains
-started from each (:func:`symplatoon.optimal.nlp.optimize_gains`, default options and the NLP solver
+started from each (:func:`symplatoon.optimal.search.optimize_gains`, default options and the NLP solver
 of ``--solver``, by default the library's). Writes ``docs/optimal_rates/{mpf,msl,lcc}.json`` (IPOPT) or
 ``docs/optimal_rates/{mpf,msl,lcc}_slsqp.json`` (SLSQP): rates, seconds, solver statuses, and the
 M = 4 MPF / MSL gains files ``docs/gains/{mpf,msl}4.json`` when the better start beats the gains
@@ -32,8 +32,10 @@ from symplatoon._files import atomic_write_text, save_figure
 from symplatoon.design.lmi import HinfDesign
 from symplatoon.design.precomputed import PrecomputedDesign
 from symplatoon.errors import AnalysisError
-from symplatoon.optimal.nlp import SOLVERS, OptimizationOptions, OptimizedGains, optimize_gains, spacing_peak
 from symplatoon.linear.state_space import spectral_abscissa
+from symplatoon.optimal.options import SOLVERS, OptimizationOptions
+from symplatoon.optimal.search import OptimizedGains, optimize_gains
+from symplatoon.optimal.spacing import spacing_peak
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Stability margins (1/s) of the margin study, the simulated rate and placements.
@@ -173,7 +175,7 @@ def margin_study(margins: tuple[float, ...] = MARGINS, p_sim: float = SIMULATION
     """MPF(4) and MSL(4) optimised from LQR at each stability margin, with the physical price.
 
     Per design: the verified critical rate, the slowest pole, the largest gap deviation per unit
-    velocity deviation of the vehicle ahead (:func:`~symplatoon.optimal.nlp.spacing_peak`, worst
+    velocity deviation of the vehicle ahead (:func:`~symplatoon.optimal.spacing.spacing_peak`, worst
     platoon shape) and, in the nonlinear simulator at ``p_sim`` (the paper's 3 m/s dip of the
     head, N = 100, ``SIMULATION_RUNS`` placements), SD, MAD and the minimum gap.
     Writes ``docs/optimal_rates/margins.json``.

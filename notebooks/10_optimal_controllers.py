@@ -18,7 +18,7 @@
 #
 # LQR and H-infinity optimise a proxy; here the platoon gains $K_m$ of every shape of a topology
 # are chosen to make the mixed flow string stable at the lowest penetration rate
-# (`symplatoon.optimal.nlp`: a CasADi NLP, solved by scipy's SLSQP with CasADi's exact derivatives, the
+# (`symplatoon.optimal`: a CasADi NLP, solved by scipy's SLSQP with CasADi's exact derivatives, the
 # default, or by IPOPT, `OptimizationOptions(solver="ipopt")`).
 #
 # **Formulation.** At a trial rate $p$ the mixture weights $w_k(p)$ are constants. Every
@@ -51,7 +51,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import symplatoon as sp
-from symplatoon.optimal.nlp import CriterionProblem, OptimizationOptions, optimize_gains, plot_aggregate, spacing_peak
+from symplatoon.optimal.nlp import CriterionProblem
+from symplatoon.optimal.options import OptimizationOptions
+from symplatoon.optimal.plots import plot_aggregate
+from symplatoon.optimal.search import optimize_gains
+from symplatoon.optimal.spacing import spacing_peak
 from symplatoon.traffic.responses import closed_loop
 
 # %% [markdown]

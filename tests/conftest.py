@@ -46,7 +46,7 @@ SLOW_DOCTESTS = frozenset({
     "symplatoon.criterion.delay_charts.CriticalRateChart.advantage_lost_at",
     "symplatoon.design.precomputed.PrecomputedDesign.save",
     "symplatoon.models.base.CarFollowingModel",
-    "symplatoon.optimal.nlp.plot_aggregate",
+    "symplatoon.optimal.plots.plot_aggregate",
     "symplatoon.traffic.plant.assemble",
     "symplatoon.lcc.regions.region_map",
     "symplatoon.simulation._row_law.row_law",

@@ -1,4 +1,4 @@
-"""``symplatoon optimize``: criterion-optimal platoon gains (:mod:`symplatoon.optimal.nlp`)."""
+"""``symplatoon optimize``: criterion-optimal platoon gains (:mod:`symplatoon.optimal`)."""
 
 from __future__ import annotations
 
@@ -48,7 +48,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from .._validation import integer, real
     from ..errors import ParameterError
-    from ..optimal.nlp import OptimizationOptions, optimize_gains
+    from ..optimal.options import OptimizationOptions
+    from ..optimal.search import optimize_gains
 
     topology = topology_from_args(args)
     if not topology.platoons:
@@ -91,7 +92,7 @@ def _write(result, out) -> None:  # type: ignore[no-untyped-def]
 
     matplotlib.use("Agg")
     from .._files import save_figure
-    from ..optimal.nlp import plot_aggregate
+    from ..optimal.plots import plot_aggregate
 
     out.mkdir(exist_ok=True)
     figure = plot_aggregate(result)

@@ -11,13 +11,15 @@ import pytest
 
 from symplatoon import Topology, TrafficSetup
 from symplatoon.cli import main
+from symplatoon.criterion.stability import critical_penetration
 from symplatoon.design.lmi import HinfDesign
 from symplatoon.design.precomputed import PrecomputedDesign
 from symplatoon.errors import AnalysisError, ParameterError
-from symplatoon.optimal.nlp import CriterionProblem, OptimizationOptions, optimize_gains
-from symplatoon.traffic.delays import Delays
-from symplatoon.criterion.stability import critical_penetration
 from symplatoon.linear.state_space import spectral_abscissa
+from symplatoon.optimal.nlp import CriterionProblem
+from symplatoon.optimal.options import OptimizationOptions
+from symplatoon.optimal.search import optimize_gains
+from symplatoon.traffic.delays import Delays
 from symplatoon.traffic.responses import closed_loop
 
 TOPOLOGIES = [Topology.mpf(4), Topology.msl(4), Topology.lcc(1, 1, "add")]

@@ -15,7 +15,7 @@ from symplatoon.cli import main
 from symplatoon.design.lqr import LQRDesign
 from symplatoon.design.precomputed import PrecomputedDesign
 from symplatoon.errors import AnalysisError
-from symplatoon.optimal.nlp import spacing_peak
+from symplatoon.optimal.spacing import spacing_peak
 
 
 @pytest.mark.parametrize("topology", [Topology.mpf(3), Topology.msl(3), Topology.lcc(1, 1, "add")],

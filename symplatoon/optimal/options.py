@@ -1,0 +1,153 @@
+"""Settings of the criterion-optimal design (:class:`OptimizationOptions`) and the context that pins the BLAS
+and OpenMP thread pools to one thread for its solves (:func:`single_threaded`).
+
+The method the options steer (the NLP, the eigenvalue gate, the searches on p) is described in
+:mod:`symplatoon.optimal`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._validation import integer, real
+from ..errors import ParameterError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from threadpoolctl import threadpool_limits
+
+__all__ = ["SOLVERS", "OptimizationOptions", "single_threaded"]
+
+#: NLP solvers of :class:`OptimizationOptions` (both get CasADi's exact derivatives).
+SOLVERS: tuple[str, ...] = ("ipopt", "slsqp")
+
+
+def single_threaded() -> threadpool_limits:
+    """A context that pins the BLAS and OpenMP thread pools to one thread (restored on exit).
+
+    Loads scipy's LAPACK first (SLSQP's), so that its OpenBLAS is among the pinned libraries.
+    :func:`~symplatoon.optimal.search.optimize_gains` and :class:`~symplatoon.optimal.nlp.CriterionProblem` run
+    inside it, so their results do not depend on the thread count.
+
+    Examples
+    --------
+    >>> from threadpoolctl import threadpool_info
+    >>> with single_threaded():
+    ...     {pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"}
+    {1}
+    """
+    import scipy.linalg  # noqa: F401  (loads scipy's OpenBLAS before the limits are set)
+    import scipy.optimize  # noqa: F401
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1)
+
+
+@dataclass(frozen=True)
+class OptimizationOptions:
+    """Settings of the criterion-optimal design.
+
+    Parameters
+    ----------
+    margin : float
+        Every platoon's closed loop must have spectral abscissa ``<= -margin`` (1/s), checked by
+        the eigenvalues of ``A - B K`` (the hard gate).
+    routh_slack : float
+        The NLP's Routh constraint asks for abscissa ``<= -margin (1 + routh_slack)``: room
+        between the solver's solutions and the eigenvalue gate.
+    omega_min, omega_max : float
+        The NLP's logarithmic frequency grid, rad/s (the w -> 0 side is the analytic coefficient).
+    n_omega : int
+        Grid frequencies of the NLP (the verification uses the criterion's own grid).
+    gain_bound : float
+        ``|K_ij| <= gain_bound``.
+    target : float
+        The NLP stops pushing once the normalised aggregate is ``<= -target`` everywhere
+        (``t >= -target``): room for the dense verification.
+    regularization : float
+        ``rho`` of the objective ``t + rho |x - x0|^2`` (keeps each step near the previous gains).
+    trust_region : float
+        Each solve moves every gain entry by at most ``trust_region (1 + |x0_i|)``.
+    resolution : float
+        The search on p stops when its step is below this.
+    max_solves : int
+        NLP solves per search.
+    starts : int
+        Searches (1..6), each with its own first step (module documentation); the best is
+        reported.
+    exchange_rounds : int
+        How often a peak missed by the NLP grid may be added to it at one trial rate.
+    max_iter : int
+        Solver iterations per solve.
+    solver : {"ipopt", "slsqp"}
+        The NLP solver: scipy's SLSQP (sequential quadratic programming, the default) on the
+        CasADi functions of the NLP with their exact Jacobians, or IPOPT (interior point, through
+        CasADi). SLSQP is the default because on the README's M = 2..8 table it never failed,
+        reached a lower or equal rate in most rows and took a fraction of IPOPT's time.
+
+    Examples
+    --------
+    >>> OptimizationOptions().margin, OptimizationOptions(n_omega=60).omega.size
+    (0.1, 60)
+    >>> OptimizationOptions(solver="cobyla")
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: solver must be one of ['ipopt', 'slsqp']; got 'cobyla'
+    >>> OptimizationOptions(margin=0.0)
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: margin must be > 0; got 0
+    """
+
+    margin: float = 0.1
+    routh_slack: float = 1e-3
+    omega_min: float = 1e-3
+    omega_max: float = 10.0
+    n_omega: int = 120
+    gain_bound: float = 100.0
+    target: float = 0.01
+    regularization: float = 1e-3
+    trust_region: float = 0.5
+    resolution: float = 1e-3
+    max_solves: int = 40
+    starts: int = 3
+    exchange_rounds: int = 2
+    max_iter: int = 300
+    solver: str = "slsqp"
+
+    def __post_init__(self) -> None:
+        if self.solver not in SOLVERS:
+            raise ParameterError(f"solver must be one of {list(SOLVERS)}; got {self.solver!r}")
+        object.__setattr__(self, "margin", real("margin", self.margin, low=0.0, low_open=True))
+        low = real("omega_min", self.omega_min, low=0.0, low_open=True)
+        object.__setattr__(self, "omega_min", low)
+        object.__setattr__(self, "omega_max", real("omega_max", self.omega_max, low=low, low_open=True))
+        object.__setattr__(self, "n_omega", integer("n_omega", self.n_omega, low=8))
+        for name in ("gain_bound", "target", "trust_region"):
+            object.__setattr__(self, name, real(name, getattr(self, name), low=0.0, low_open=True))
+        object.__setattr__(self, "regularization", real("regularization", self.regularization, low=0.0))
+        object.__setattr__(self, "max_solves", integer("max_solves", self.max_solves, low=1))
+        object.__setattr__(self, "starts", integer("starts", self.starts, low=1, high=6))
+        object.__setattr__(self, "routh_slack", real("routh_slack", self.routh_slack, low=0.0, high=1.0))
+        object.__setattr__(self, "resolution", real("resolution", self.resolution, low=0.0, low_open=True, high=0.5))
+        object.__setattr__(self, "exchange_rounds", integer("exchange_rounds", self.exchange_rounds, low=0))
+        object.__setattr__(self, "max_iter", integer("max_iter", self.max_iter, low=1))
+
+    @property
+    def omega(self) -> NDArray[np.float64]:
+        """The NLP's grid, rad/s."""
+        return np.logspace(math.log10(self.omega_min), math.log10(self.omega_max), self.n_omega)
+
+    def first_steps(self) -> tuple[float, ...]:
+        """First step of each search as a fraction of the starting rate: ``1 - 0.75 * 2^(-i / starts)``.
+
+        Examples
+        --------
+        >>> [round(f, 3) for f in OptimizationOptions(starts=3).first_steps()]
+        [0.25, 0.405, 0.528]
+        """
+        return tuple(1.0 - 0.75 * 2.0 ** (-i / self.starts) for i in range(self.starts))
