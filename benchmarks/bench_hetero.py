@@ -41,7 +41,8 @@ import time
 import numpy as np
 
 from symplatoon import StringStabilityAnalysis, Topology, TrafficSetup
-from symplatoon.models.drivers import Uniform, VectorLinearizer
+from symplatoon.models.drivers import Uniform
+from symplatoon.models.vectorized import VectorLinearizer
 from symplatoon.models import ovm
 from symplatoon.traffic.delays import Delays
 

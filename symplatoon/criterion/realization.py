@@ -60,7 +60,7 @@ def segment_models(decomposition: Decomposition, setup: TrafficSetup,
     >>> round(float(platoon.A[5, 4] / platoon.A[3, 2]), 12)  # alpha1 of vehicle 4 over that of vehicle 3
     1.142857142857
     """
-    from ..models.drivers import VectorLinearizer
+    from ..models.vectorized import VectorLinearizer
     from .expectation import member_response, realisation_gain
 
     decomposition = _decomposition(decomposition)

@@ -9,7 +9,7 @@ and, under the ``"add"`` law, the nominal HDV law as its base law, as in the lin
 (:func:`symplatoon.criterion.realization.segment_models`).
 
 Each HDV starts at its own equilibrium gap at v* (the vectorised solver of
-:class:`symplatoon.models.drivers.VectorLinearizer`), and a platoon CAV's feedback
+:class:`symplatoon.models.vectorized.VectorLinearizer`), and a platoon CAV's feedback
 ``u = -K (x - x*)`` uses each member's own ``s*``. A driver without an equilibrium is an
 :class:`~symplatoon.errors.EquilibriumError` naming the vehicle and the realisation.
 
@@ -29,7 +29,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..traffic.composition import Decomposition, Role
-from ..models.drivers import DriverPopulation, VectorLinearizer
+from ..models.drivers import DriverPopulation
+from ..models.vectorized import VectorLinearizer
 from ..errors import EquilibriumError, ParameterError
 from ..setup import TrafficSetup
 
