@@ -12,21 +12,19 @@ this sweep's grid) is refused before anything is run, so one file never mixes tw
 configurations; so is a file of the older format, with a ``strategy`` column. A drawn HDV
 driver without an equilibrium is refused before the file is made. The workers of the local
 process pool exit when the sweep process dies.
+
+The table's format (columns, run keys, reading and resume checks) is
+:mod:`symplatoon.simulation._sweep_csv`; the local process pool is :mod:`symplatoon.simulation._pool`.
 """
 
 from __future__ import annotations
 
-import csv
-import io
 import itertools
 import json
 import os
-import signal
-import sys
-import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor, Future, as_completed
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -34,23 +32,11 @@ from typing import Any
 from .._validation import PENETRATIONS, integer, penetration, real
 from ..errors import ParameterError
 from ..traffic.topology import TOPOLOGY_COLUMNS, Topology
+from ._pool import local_pool, stop_workers
+from ._sweep_csv import (COLUMNS, DELAY_SETTINGS, DRIVER_SETTINGS, csv_line, format_cell, format_lists, prepare,
+                         read_rows, run_key, topology_key)
 
 __all__ = ["SweepSpec", "RunTask", "COLUMNS", "run_tasks", "run_sweep", "read_rows"]
-
-#: The inputs every run of a sweep shares, as CSV columns.
-SETTINGS = ("n_vehicles", "duration", "dt", "integrator", "hdv", "hdv_params", "cav_params", "v_eq", "hdv_delay",
-            "cav_delay", "actuation_delay", "hdv_spread", "hdv_values")
-#: The delay settings, absent from the tables of older versions.
-_DELAY_SETTINGS = ("hdv_delay", "cav_delay", "actuation_delay")
-#: The delay columns that are grid axes (:attr:`SweepSpec.hdv_delays`, :attr:`SweepSpec.cav_delays`).
-_DELAY_AXES = ("hdv_delay", "cav_delay")
-#: The per-driver HDV parameters (JSON: name -> [low, high], name -> [v1, ...]), absent from older tables.
-_DRIVER_SETTINGS = ("hdv_spread", "hdv_values")
-#: Columns of the sweep CSV, inputs first: the topology, the grid point, the settings, then the results.
-COLUMNS = (*TOPOLOGY_COLUMNS, "penetration", "seed", *SETTINGS, "cavs", "sd", "mad", "sd_normalized",
-           "mad_normalized", "amplification", "min_gap", "min_time_headway", "collision", "status", "stop_time",
-           "seconds")
-_KEY = COLUMNS[:len(TOPOLOGY_COLUMNS) + 2 + len(SETTINGS)]
 
 
 @dataclass(frozen=True)
@@ -99,24 +85,19 @@ class RunTask:
 
     def keys(self) -> list[tuple[str, ...]]:
         """The CSV key of every run of the task."""
-        return [_key({**self._inputs(), "seed": seed}) for seed in self.seeds]
+        return [run_key({**self._inputs(), "seed": seed}) for seed in self.seeds]
 
     def _inputs(self) -> dict[str, Any]:
         return {**self.topology.to_dict(), "penetration": self.penetration, "n_vehicles": self.n_vehicles,
                 "duration": self.duration, "dt": self.dt, "integrator": self.integrator, "hdv": self.hdv,
                 "hdv_params": json.dumps(dict(self.hdv_params), sort_keys=True),
                 "cav_params": json.dumps(dict(self.cav_params), sort_keys=True), "v_eq": self.v_eq,
-                **{name: getattr(self, name) for name in _DELAY_SETTINGS},
-                **{name: _lists(dict(getattr(self, name))) for name in _DRIVER_SETTINGS}}
+                **{name: getattr(self, name) for name in DELAY_SETTINGS},
+                **{name: format_lists(dict(getattr(self, name))) for name in DRIVER_SETTINGS}}
 
     def population(self) -> Any:
         """The :class:`~symplatoon.models.drivers.DriverPopulation` of :attr:`hdv_spread` / :attr:`hdv_values` (None without)."""
         return _population(self.hdv, dict(self.hdv_params), dict(self.hdv_spread), dict(self.hdv_values))
-
-
-def _lists(table: Mapping[str, Sequence[float]]) -> str:
-    """The canonical CSV text of a per-driver setting: JSON, names sorted, values as floats."""
-    return json.dumps({name: [float(x) for x in table[name]] for name in sorted(table)})
 
 
 def _population(hdv: str, hdv_params: dict[str, float], spread: Mapping[str, Sequence[float]],
@@ -134,18 +115,6 @@ def _population(hdv: str, hdv_params: dict[str, float], spread: Mapping[str, Seq
             raise ParameterError(f"hdv_spread {name} must be [low, high]; got {list(bounds)}")
     table = {**{n: Uniform(*b) for n, b in spread.items()}, **{n: Fixed(tuple(v)) for n, v in values.items()}}
     return DriverPopulation(model_from_name(hdv, hdv_params), table)
-
-
-def _key(row: dict[str, Any]) -> tuple[str, ...]:
-    return tuple(_format(row[name]) for name in _KEY)
-
-
-def _format(value: Any) -> str:
-    if isinstance(value, bool):
-        return str(value)
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)
 
 
 #: The default topologies: CACC (once), then MPF and MSL at M = 4, 6, 8.
@@ -236,7 +205,7 @@ class SweepSpec:
             delays = Delays(hdv, cav, self.actuation_delay)
             delay_taps(delays, self.dt, self.integrator, self.delay_sampling)
             check_delays(delays, self.duration)
-        for name in _DRIVER_SETTINGS:
+        for name in DRIVER_SETTINGS:
             table = getattr(self, name)
             if not isinstance(table, Mapping):
                 raise ParameterError(f"{name} must be a mapping parameter name -> numbers; got {table!r}")
@@ -245,19 +214,19 @@ class SweepSpec:
 
     def _settings(self) -> dict[str, str]:
         """The inputs shared by every run, formatted as in the CSV."""
-        return {"n_vehicles": str(self.n_vehicles), "duration": _format(self.duration), "dt": _format(self.dt),
-                "integrator": self.integrator, "hdv": self.hdv,
+        return {"n_vehicles": str(self.n_vehicles), "duration": format_cell(self.duration),
+                "dt": format_cell(self.dt), "integrator": self.integrator, "hdv": self.hdv,
                 "hdv_params": json.dumps(self.hdv_params, sort_keys=True),
-                "cav_params": json.dumps(self.cav_params, sort_keys=True), "v_eq": _format(self.v_eq),
-                "actuation_delay": _format(self.actuation_delay),
-                **{name: _lists(getattr(self, name)) for name in _DRIVER_SETTINGS}}
+                "cav_params": json.dumps(self.cav_params, sort_keys=True), "v_eq": format_cell(self.v_eq),
+                "actuation_delay": format_cell(self.actuation_delay),
+                **{name: format_lists(getattr(self, name)) for name in DRIVER_SETTINGS}}
 
     def _grid(self) -> dict[tuple[str, ...], set[tuple[str, ...]]]:
         """The CSV columns of each grid axis -> its values, formatted as in the CSV."""
-        return {TOPOLOGY_COLUMNS: {_topology_key(t.to_dict()) for t in self.topologies},
-                ("penetration",): {(_format(p),) for p in self.penetrations},
-                ("hdv_delay",): {(_format(d),) for d in self.hdv_delays},
-                ("cav_delay",): {(_format(d),) for d in self.cav_delays},
+        return {TOPOLOGY_COLUMNS: {topology_key(t.to_dict()) for t in self.topologies},
+                ("penetration",): {(format_cell(p),) for p in self.penetrations},
+                ("hdv_delay",): {(format_cell(d),) for d in self.hdv_delays},
+                ("cav_delay",): {(format_cell(d),) for d in self.cav_delays},
                 ("seed",): {(str(k),) for k in self.seeds}}
 
     @property
@@ -272,7 +241,7 @@ class SweepSpec:
         seeds = [self.seeds[i:i + chunk] for i in range(0, len(self.seeds), chunk)]
         hdv_params = tuple(sorted(self.hdv_params.items()))
         cav_params = tuple(sorted(self.cav_params.items()))
-        spread, values = (tuple(sorted(getattr(self, name).items())) for name in _DRIVER_SETTINGS)
+        spread, values = (tuple(sorted(getattr(self, name).items())) for name in DRIVER_SETTINGS)
         return [RunTask(t.ahead, t.behind, t.cav_law, p, group, self.n_vehicles, self.duration, self.dt,
                         self.integrator, self.hdv, hdv_params, cav_params, self.v_eq, hdv_delay, cav_delay,
                         self.actuation_delay, self.delay_sampling, spread, values)
@@ -334,7 +303,7 @@ class SweepSpec:
         import numpy as np
 
         from ..traffic.composition import decompose, random_placement
-        from ..models.drivers import VectorLinearizer
+        from ..models.vectorized import VectorLinearizer
         from ..errors import EquilibriumError
         from ..setup import TrafficSetup
         from . import draw_hdv_parameters
@@ -357,18 +326,6 @@ class SweepSpec:
                     hdv_drivers(setup, drivers, [placement], linearizer)
                 except (EquilibriumError, ParameterError) as exc:
                     raise type(exc)(f"seed {seed}, penetration {p!r}: {exc}") from None
-
-
-def _topology_key(row: Mapping[str, Any]) -> tuple[str, ...]:
-    return tuple(_format(row[name]) for name in TOPOLOGY_COLUMNS)
-
-
-def _topology_shown(row: Mapping[str, str]) -> str:
-    """A file row's topology as its label, or its raw columns when they name no topology."""
-    try:
-        return Topology.from_dict(row).label
-    except (ParameterError, ValueError):
-        return ", ".join(f"{name}={row[name]}" for name in TOPOLOGY_COLUMNS)
 
 
 def _distinct(name: str, values: Sequence[Any]) -> None:
@@ -432,183 +389,6 @@ def run_tasks(task: RunTask) -> list[dict[str, Any]]:
     return rows
 
 
-def read_rows(path: Path) -> list[dict[str, str]]:
-    """The complete rows of a sweep CSV (a torn or malformed last line is left out).
-
-    Values are the strings of the file; a missing file has no rows.
-
-    Examples
-    --------
-    >>> import tempfile, pathlib
-    >>> from concurrent.futures import ThreadPoolExecutor
-    >>> path = pathlib.Path(tempfile.mkdtemp()) / "sweep.csv"
-    >>> read_rows(path)
-    []
-    >>> spec = SweepSpec(topologies=(Topology.msl(4),), penetrations=(0.2,), seeds=(0, 1), n_vehicles=10,
-    ...                  duration=5.0)
-    >>> with ThreadPoolExecutor(1) as pool:
-    ...     _ = run_sweep(spec, path, executor=pool)
-    >>> rows = read_rows(path)
-    >>> len(rows), rows[0]["topology"], rows[0]["behind"], rows[0]["mps"], rows[0]["seed"], rows[0]["status"]
-    (2, 'MSL', '3', '4', '0', 'ok')
-    >>> with open(path, "a", encoding="utf-8") as handle:  # an interrupted write
-    ...     _ = handle.write("MSL,0,3,add,4,0.2")
-    >>> len(read_rows(path))
-    2
-
-    A table of the older format (a ``strategy`` column, before topologies) is refused:
-
-    >>> old = pathlib.Path(tempfile.mkdtemp()) / "old.csv"
-    >>> _ = old.write_text("strategy,mps,penetration,seed\\n")
-    >>> read_rows(old)  # doctest: +ELLIPSIS
-    Traceback (most recent call last):
-    ...
-    symplatoon.errors.ParameterError: .../old.csv was written by an older symplatoon (...) and cannot be resumed: write this sweep to a new file (--out)
-    """
-    path = Path(path)
-    if not path.exists():
-        return []
-    text = path.read_text(encoding="utf-8")
-    lines = text.splitlines(keepends=True)
-    if not lines:
-        return []
-    header = lines[0].rstrip("\r\n").split(",")
-    if "strategy" in header:
-        raise ParameterError(f"{path} was written by an older symplatoon (it has a strategy column; sweep tables "
-                             f"now start with {','.join(TOPOLOGY_COLUMNS)}) and cannot be resumed: write this "
-                             "sweep to a new file (--out)")
-    for missing in (_DELAY_SETTINGS + _DRIVER_SETTINGS, _DELAY_SETTINGS, _DRIVER_SETTINGS):
-        if header == [c for c in COLUMNS if c not in missing]:
-            raise ParameterError(f"{path} was written by an older symplatoon (no {', '.join(missing)} columns) "
-                                 "and cannot be resumed: write this sweep to a new file (--out)")
-    if header != list(COLUMNS):
-        raise ParameterError(f"{path} is not a sweep table: expected the header {','.join(COLUMNS)}")
-    rows = []
-    for line in lines[1:]:
-        if not line.endswith("\n"):
-            break
-        values = next(csv.reader([line]))
-        if len(values) != len(COLUMNS):
-            break
-        rows.append(dict(zip(COLUMNS, values)))
-    return rows
-
-
-def _csv_line(row: dict[str, Any]) -> str:
-    buffer = io.StringIO()
-    csv.writer(buffer, lineterminator="\n").writerow(["" if row.get(k) is None else _format(row[k]) for k in COLUMNS])
-    return buffer.getvalue()
-
-
-def _shown(values: list[str], limit: int = 5) -> str:
-    return ", ".join(values[:limit]) + (f" and {len(values) - limit} more" if len(values) > limit else "")
-
-
-def _differences(spec: SweepSpec, rows: list[dict[str, str]]) -> list[str]:
-    """How the rows of a file disagree with ``spec``: other settings, or grid points outside its grid."""
-    found = []
-    for column, expected in spec._settings().items():
-        other = list(dict.fromkeys(r[column] for r in rows if r[column] != expected))
-        if other:
-            found.append(f"{column} is {_shown(other)} in the file, {expected} in this sweep")
-    for columns, grid in spec._grid().items():
-        outside = [r for r in rows if tuple(r[c] for c in columns) not in grid]
-        if columns == TOPOLOGY_COLUMNS:
-            shown = [_topology_shown(r) for r in outside]
-        else:
-            shown = [r[columns[0]] for r in outside]
-        if shown:
-            found.append(f"{columns[0]} {_shown(list(dict.fromkeys(shown)))} in the file is not in this sweep")
-    return found
-
-
-def _prepare(path: Path, spec: SweepSpec) -> set[tuple[str, ...]]:
-    """Done keys; refuses rows of another sweep; (re)writes the file atomically when it is new or torn."""
-    from .._files import atomic_write_text
-
-    rows = read_rows(path)
-    differences = _differences(spec, rows)
-    if differences:
-        raise ParameterError(f"{path} holds runs of another sweep ({'; '.join(differences)}); resume with the "
-                             "settings the file was made with, or write to another file")
-    clean = ",".join(COLUMNS) + "\n" + "".join(_csv_line(r) for r in rows)
-    if not path.exists() or path.read_text(encoding="utf-8") != clean:
-        atomic_write_text(path, clean)
-    return {_key(r) for r in rows}
-
-
-def _set_parent_death_signal() -> None:
-    """Linux: the kernel sends SIGKILL to this process when the thread that forked it dies."""
-    if not sys.platform.startswith("linux"):  # pragma: no cover - other systems rely on the watchdog
-        return
-    import ctypes
-
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
-    except (OSError, AttributeError):  # pragma: no cover - no prctl in this libc
-        pass
-
-
-def _running(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # pragma: no cover - the pid now belongs to another user's process
-        return True
-    return True
-
-
-def _watch_parent(parent: int, creator: int, period: float) -> None:
-    while os.getppid() == parent and _running(creator):
-        time.sleep(period)
-    os._exit(1)  # pragma: no cover - runs in an orphaned worker, which then is gone
-
-
-def _exit_with_parent(creator: int, period: float = 0.5) -> None:
-    """Initializer of the local pool's workers: exit when the sweep process ``creator`` dies, even by SIGKILL.
-
-    Without it an orphaned worker waits on the task queue forever (its siblings keep the
-    pool's pipes open). Two mechanisms: on Linux ``prctl(PR_SET_PDEATHSIG)``, which fires
-    when the thread that forked the worker ends (the pool forks from the thread calling
-    :func:`run_sweep`, which outlives the pool); and on any POSIX system a daemon thread
-    that polls whether the parent changed or ``creator`` is gone. The second matters with
-    the ``forkserver`` start method (Python 3.14's default): there the parent is the fork
-    server, which outlives the sweep while any of its children holds its liveness pipe.
-    """
-    _set_parent_death_signal()
-    if not _running(creator):
-        os._exit(1)  # pragma: no cover - the sweep died while this worker started
-    threading.Thread(target=_watch_parent, args=(os.getppid(), creator, period), name="symplatoon-parent-watch",
-                     daemon=True).start()
-
-
-def _local_pool(workers: int | None) -> ProcessPoolExecutor:
-    """A process pool (of the default start method) whose workers exit when this process dies."""
-    return ProcessPoolExecutor(max_workers=workers or os.cpu_count(), initializer=_exit_with_parent,
-                               initargs=(os.getpid(),))
-
-
-def _stop_workers(pool: ProcessPoolExecutor) -> None:
-    """Terminate the worker processes of ``pool``.
-
-    A graceful ``shutdown`` after a KeyboardInterrupt in the main process was seen to hang on
-    Python 3.11 (workers waiting on the call queue for a sentinel that never arrived, the
-    main process joining them at exit), so an interrupted sweep terminates its own workers.
-    ``terminate_workers`` exists from Python 3.14; before, the pool's process table.
-    """
-    terminate = getattr(pool, "terminate_workers", None)
-    if terminate is not None:  # pragma: no cover - Python >= 3.14
-        terminate()
-        return
-    processes = list((getattr(pool, "_processes", None) or {}).values())
-    for process in processes:
-        process.terminate()
-    for process in processes:
-        process.join(timeout=10)
-
-
 def run_sweep(spec: SweepSpec, path: Path, *, executor: Executor | None = None, chunk: int = 4,
               workers: int | None = None,
               progress: Callable[[int, int], None] | None = None) -> dict[str, int]:
@@ -647,12 +427,12 @@ def run_sweep(spec: SweepSpec, path: Path, *, executor: Executor | None = None, 
     symplatoon.errors.ParameterError: ... (topology MSL (M = 4) in the file is not in this sweep); ...
     """
     path = Path(path)
-    chunk = integer("chunk", chunk, low=1)  # checked before _prepare makes the file
+    chunk = integer("chunk", chunk, low=1)  # checked before prepare makes the file
     if workers is not None:
         workers = integer("workers", workers, low=1)
     spec.check_step()
     spec.check_drivers()
-    done = _prepare(path, spec)
+    done = prepare(path, spec._settings(), spec._grid())
     tasks = []
     for task in spec.tasks(chunk):
         pending = tuple(seed for seed, key in zip(task.seeds, task.keys()) if key not in done)
@@ -665,20 +445,20 @@ def run_sweep(spec: SweepSpec, path: Path, *, executor: Executor | None = None, 
     if not tasks:
         return counts
     own = executor is None
-    pool = _local_pool(workers) if executor is None else executor
+    pool = local_pool(workers) if executor is None else executor
     futures: list[Future[list[dict[str, Any]]]] = []
     handle = os.open(path, os.O_WRONLY | os.O_APPEND)
     try:
         futures = [pool.submit(run_tasks, task) for task in tasks]
         for future in as_completed(futures):
             rows = future.result()
-            os.write(handle, "".join(_csv_line(r) for r in rows).encode("utf-8"))
+            os.write(handle, "".join(csv_line(r) for r in rows).encode("utf-8"))
             counts["ran"] += len(rows)
             if progress is not None:
                 progress(counts["ran"], todo)
     except BaseException:
         if own:  # interrupted or failed: the running runs are lost anyway, do not wait for them
-            _stop_workers(pool)
+            stop_workers(pool)
         raise
     finally:
         os.close(handle)
