@@ -7,7 +7,9 @@
 (False, (1, 41))
 """
 
-from .engine import SimulationConfig, SimulationResult, Simulator, Status, check_delays, check_step, simulate
+from .config import SimulationConfig, check_delays, check_step
+from .engine import Simulator, simulate
+from .results import SimulationResult, Status
 from .drivers import draw_hdv_parameters
 from .metrics import METRIC_NAMES, MetricAccumulator, harmonic_amplitude, trajectory_metrics
 from .linear import (delayed_euler_response, discrete_string_response, linear_euler_trajectories,

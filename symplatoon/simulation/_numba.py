@@ -3,8 +3,8 @@
 Imported only when that backend runs; ``import symplatoon`` never imports numba.
 
 One jitted function advances every realisation of a batch (``prange`` over rows) through all
-steps and, per step, does what :class:`~symplatoon.simulation.engine.Simulator` does with
-numpy: gaps and ``ds``, the HDV / CACC / platoon-CAV accelerations, clipping, the velocity
+steps and, per step, does what the numpy kernel (:class:`~symplatoon.simulation._numpy.NumpyKernel`)
+does: gaps and ``ds``, the HDV / CACC / platoon-CAV accelerations, clipping, the velocity
 floor, the position update, the head profile, the metrics of
 :class:`~symplatoon.simulation.metrics.MetricAccumulator` and the collision / non-finite
 checks, in the same order and with the same rounding (fastmath off, numpy's error model, and
@@ -40,7 +40,7 @@ from .metrics import MetricAccumulator
 __all__ = ["callback", "run_euler"]
 
 _SIGNATURE = numba.types.float64(numba.types.float64, numba.types.float64, numba.types.float64)
-_OK, _COLLISION, _NON_FINITE = 0, 1, 2  # engine.Status codes
+_OK, _COLLISION, _NON_FINITE = 0, 1, 2  # results.Status codes
 #: ``s > h v (1 + 1e-12)`` implies ``fl(s / v) > h`` whatever the rounding (NaN and inf fail the test).
 _NO_CLOSER = 1.0 + 1e-12
 
@@ -283,7 +283,7 @@ def _accelerations(b, hdv, cav, kind, platoon, start, index, weight, offset, own
 def _run_row(b, hdv, cav, kind, platoon, start, index, weight, offset, own, additive, y, z, ds, dev, square, accel,  # type: ignore[no-untyped-def]
              head, dt, low, high, v_eq, sumsq, sumabs, samples, vmax, vmin, min_gap, min_headway, status,
              stop_vehicle, stop_step, delayed, hist, zd, dsd, back, frac, theta):
-    """All steps of realisation ``b``, in the order of the numpy engine's ``_run_block``."""
+    """All steps of realisation ``b``, in the order of the numpy kernel's ``run_block``."""
     n = kind.shape[1]
     steps = head.size - 1
     accel[b, :] = 0.0  # sample 0: an update with dt = 0 changes no bit, it only fills s, ds and the sums

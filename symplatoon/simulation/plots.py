@@ -19,7 +19,7 @@ if TYPE_CHECKING:  # pragma: no cover
     import matplotlib.figure
     import pandas
 
-    from .engine import SimulationResult
+    from .results import SimulationResult
 
 __all__ = ["plot_velocity_field", "velocity_limits", "figure3", "figure4", "VELOCITY_CMAP"]
 

@@ -19,7 +19,9 @@ from .._validation import PENETRATIONS, integer
 from ..traffic.composition import random_placement
 from ..setup import TrafficSetup
 from ..traffic.topology import TOPOLOGY_COLUMNS, Topology
-from .engine import SimulationConfig, SimulationResult, Simulator
+from .config import SimulationConfig
+from .engine import Simulator
+from .results import SimulationResult
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas
