@@ -47,9 +47,9 @@ accumulated while stepping, full trajectories are kept only when ``record=True``
 realisation; its status, vehicle and time are reported and its metrics cover the samples
 up to the stop.
 
-**Backends.** The numpy kernel (:mod:`symplatoon.simulation._numpy`) is the reference. ``SimulationConfig(backend=...)``
-``"numba"`` runs the semi-implicit Euler scheme (without recorded trajectories) through one
-fused, jitted loop (:mod:`symplatoon.simulation._numba`) whose laws are compiled from the
+**Backends.** The numpy kernel (:mod:`symplatoon.simulation._numpy`) is the reference.
+``SimulationConfig(backend=...)`` ``"numba"`` runs the semi-implicit Euler scheme (without
+recorded trajectories) through one fused, jitted loop (:mod:`symplatoon.simulation._numba`) whose laws are compiled from the
 models' sympy expressions (the HDV law over whole rows, vectorised, with its own ``cos`` /
 ``sin`` kernels: :mod:`symplatoon.simulation._row_law`); it agrees with numpy to rounding
 (metrics to ~1e-12 relative, the same stops), not bit for bit. ``"auto"`` (default) takes numba when
