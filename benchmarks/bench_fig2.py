@@ -19,8 +19,8 @@ The script checks (``assert``, this is not a test) that the three routes give th
 peaks to 1e-9 (relative), the same verdict for all 81 points and the same first stable rate
 on the 10 % grid for every (topology, M). Run: ``python benchmarks/bench_fig2.py [--repeat 3]``
 (best of ``repeat`` for symplatoon and the fair route, of ``repeat - 1`` for the naive one; the
-routes take turns, so that a load from other jobs weighs on all of them alike).
-Timings are not asserted anywhere.
+routes take turns, so that a load from other jobs weighs on all of them alike); ``--smoke`` (the smoke
+test, tests/test_benchmarks.py) runs M = 4 at p = 0.3 and 0.6 once. Timings are not asserted anywhere.
 """
 
 from __future__ import annotations
@@ -45,13 +45,14 @@ RATES = tuple(k / 10 for k in range(1, 10))
 PEAK_AGREEMENT = 1e-9
 
 
-def symplatoon_route(setup: TrafficSetup, refine: bool = True) -> dict:
+def symplatoon_route(setup: TrafficSetup, refine: bool = True, sizes: tuple[int, ...] = MPS,
+                     rates: tuple[float, ...] = RATES) -> dict:
     """Peak (dB) and verdict per (topology name, M, p)."""
     out = {}
     for strategy, topology in zip(STRATEGIES, TOPOLOGIES):
         analysis = StringStabilityAnalysis(topology, setup)
-        for mps in MPS:
-            for p in RATES:
+        for mps in sizes:
+            for p in rates:
                 result = analysis.at(p, mps, refine=refine)
                 out[strategy, mps, p] = (result.magnitude_db.max(), result.stable)
     return out
@@ -80,7 +81,7 @@ def _verdict(peak_db: float, setup: TrafficSetup) -> bool:
     return max(peak_db, 0.0) <= OPTIONS.tolerance_db
 
 
-def fair_control_route(setup: TrafficSetup) -> dict:
+def fair_control_route(setup: TrafficSetup, sizes: tuple[int, ...] = MPS, rates: tuple[float, ...] = RATES) -> dict:
     """Every sub-system's response computed once and reused across M and p."""
     omega, scale = OPTIONS.omega, setup.n_vehicles * 20 / math.log(10)
     hdv_tf, cav_tf = _hdv_cav(setup)
@@ -88,8 +89,8 @@ def fair_control_route(setup: TrafficSetup) -> dict:
     out = {}
     for strategy, topology in zip(STRATEGIES, TOPOLOGIES):
         platoons = {}
-        for mps in MPS:
-            for p in RATES:
+        for mps in sizes:
+            for p in rates:
                 w = topology.resized(mps).weights(p)
                 total = w.hdv * hdv + w.cav * cav
                 for shape, weight in w.platoons.items():
@@ -101,13 +102,13 @@ def fair_control_route(setup: TrafficSetup) -> dict:
     return out
 
 
-def naive_control_route(setup: TrafficSetup) -> dict:
+def naive_control_route(setup: TrafficSetup, sizes: tuple[int, ...] = MPS, rates: tuple[float, ...] = RATES) -> dict:
     """Every sub-system rebuilt and evaluated again for every (strategy, M, p)."""
     omega, scale = OPTIONS.omega, setup.n_vehicles * 20 / math.log(10)
     out = {}
     for strategy, topology in zip(STRATEGIES, TOPOLOGIES):
-        for mps in MPS:
-            for p in RATES:
+        for mps in sizes:
+            for p in rates:
                 w = topology.resized(mps).weights(p)
                 hdv_tf, cav_tf = _hdv_cav(setup)
                 total = w.hdv * _log_mag(hdv_tf, omega) + w.cav * _log_mag(cav_tf, omega)
@@ -119,8 +120,9 @@ def naive_control_route(setup: TrafficSetup) -> dict:
 
 
 def grid_critical(route: dict) -> dict:
-    """First stable rate on the 10 % grid per (topology, M), None when there is none."""
-    return {(s, m): next((p for p in RATES if route[s, m, p][1]), None) for s in STRATEGIES for m in MPS}
+    """First stable rate on the 10 % grid (the route's rates) per (topology, M), None when there is none."""
+    sizes, rates = sorted({m for _, m, _ in route}), sorted({p for _, _, p in route})
+    return {(s, m): next((p for p in rates if route[s, m, p][1]), None) for s in STRATEGIES for m in sizes}
 
 
 def check_agreement(name: str, route: dict, grid_route: dict, refined_route: dict) -> float:
@@ -154,12 +156,18 @@ def interleaved_best_of(repeat: int, routes: dict, setup: TrafficSetup) -> tuple
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--smoke", action="store_true", help="a tiny size for the smoke test: M = 4, p = 0.3, 0.6, once")
     args = parser.parse_args()
+    sizes, rates = ((4,), (0.3, 0.6)) if args.smoke else (MPS, RATES)
+    if args.smoke:
+        args.repeat = 1
     setup = TrafficSetup()
     setup.hdv_linearization, setup.cav_linearization  # symbolic linearization is not part of the timing
     times, routes = interleaved_best_of(
-        args.repeat, {"symplatoon": symplatoon_route, "grid": partial(symplatoon_route, refine=False),
-                      "fair": fair_control_route, "naive": naive_control_route}, setup)
+        args.repeat, {"symplatoon": partial(symplatoon_route, sizes=sizes, rates=rates),
+                      "grid": partial(symplatoon_route, refine=False, sizes=sizes, rates=rates),
+                      "fair": partial(fair_control_route, sizes=sizes, rates=rates),
+                      "naive": partial(naive_control_route, sizes=sizes, rates=rates)}, setup)
     ours, grid, fair, naive = times["symplatoon"], times["grid"], times["fair"], times["naive"]
     our_route, grid_route = routes["symplatoon"], routes["grid"]  # grid: the python-control routes' grid
     fair_route, naive_route = routes["fair"], routes["naive"]
@@ -167,7 +175,7 @@ def main() -> None:
              for name, route in (("fair", fair_route), ("naive", naive_route))}
     gain = max(our_route[k][0] - grid_route[k][0] for k in grid_route)
     critical = grid_critical(our_route)
-    print(f"Fig. 2 analysis: {len(MPS)} M x {len(STRATEGIES)} topologies x {len(RATES)} rates, "
+    print(f"Fig. 2 analysis: {len(sizes)} M x {len(STRATEGIES)} topologies x {len(rates)} rates, "
           f"{OPTIONS.n_omega} frequencies, LQR included (best of {args.repeat})")
     print(f"  symplatoon                        {ours:8.3f} s   (peak refinement included)")
     print(f"  symplatoon, grid peaks only       {grid:8.3f} s   (the work the python-control routes do)")

@@ -27,6 +27,8 @@ and prints the ratios.
 Best of ``--repeat`` (the full workload: of ``--full-repeat``); ratios printed, nothing asserted.
 Run with single-threaded BLAS (``OPENBLAS_NUM_THREADS=1``, see the README):
 ``python benchmarks/bench_hetero.py [--samples 16] [--repeat 2] [--full-samples 256] [--baseline DIR]``.
+``--smoke`` (the smoke test, tests/test_benchmarks.py): 2 drivers, once; the full workload with 4 samples
+and quadrature for the 1-HDV kind only (``max_nodes=27``).
 """
 
 from __future__ import annotations
@@ -59,12 +61,16 @@ def best(function, repeat: int) -> float:
     return min(times)
 
 
-def full_workload(samples: int, repeat: int) -> dict[str, float]:
-    """Seconds of each step of the full workload (module docs), keyed ``"<step> tau=<tau>"``."""
+def full_workload(samples: int, repeat: int, **population: int) -> dict[str, float]:
+    """Seconds of each step of the full workload (module docs), keyed ``"<step> tau=<tau>"``.
+
+    ``population``: more options of the drivers' population (the smoke test's ``max_nodes``).
+    """
     t: dict[str, float] = {}
     refinement = np.logspace(-1.0, -0.5, 99)
     for tau in (0.0, 0.3):
-        setup = TrafficSetup(hdv=ovm(s_max=35.0), delays=Delays(hdv=tau)).with_drivers(BOX, samples=samples)
+        setup = TrafficSetup(hdv=ovm(s_max=35.0), delays=Delays(hdv=tau)).with_drivers(BOX, samples=samples,
+                                                                                      **population)
         setup.hdv_linearization  # noqa: B018 - the nominal sympy linearization (cached on the setup) outside the timing
         analyses: list[StringStabilityAnalysis] = []
 
@@ -91,7 +97,13 @@ def main() -> None:
     parser.add_argument("--full-repeat", type=int, default=1)
     parser.add_argument("--baseline", help="package directory to time the full workload against (subprocess)")
     parser.add_argument("--full-json", action="store_true", help="only time the full workload; print JSON")
+    parser.add_argument("--smoke", action="store_true",
+                        help="a tiny size for the smoke test: 2 drivers, once, a full workload of 4 samples")
     args = parser.parse_args()
+    population = {}
+    if args.smoke:
+        args.samples, args.repeat, args.full_samples, args.full_repeat = 2, 1, 4, 1
+        population = {"max_nodes": 27}
     if args.full_json:
         print(json.dumps(full_workload(args.full_samples, args.full_repeat)))
         return
@@ -125,7 +137,7 @@ def main() -> None:
     print(f"  peer loop of analyses      {t['peer']:.3f} s  (expected is {t['peer'] / t['expected']:.1f} x faster)")
     print(f"  linearization: vectorised {t['vectorised']:.4f} s, with_parameters loop {t['scalar']:.3f} s "
           f"({t['scalar'] / t['vectorised']:.0f} x)")
-    full = full_workload(args.full_samples, args.full_repeat)
+    full = full_workload(args.full_samples, args.full_repeat, **population)
     before = None
     if args.baseline:
         command = [sys.executable, __file__, "--full-json", "--full-samples", str(args.full_samples),

@@ -6,6 +6,8 @@ LMI. Target: m = 8 under 1 s with Clarabel. Best of ``--repeat`` runs; ``nan`` m
 raised (SCS cannot certify the MSL optimum, which needs gains of order 1e7).
 
     python benchmarks/bench_lmi.py [--repeat 3] [--no-scs]
+
+``--smoke`` (the smoke test, tests/test_benchmarks.py) runs m = 2 and 3 once.
 """
 
 from __future__ import annotations
@@ -38,13 +40,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--no-scs", action="store_true", help="skip the SCS peer (slow)")
+    parser.add_argument("--smoke", action="store_true", help="a tiny size for the smoke test: m = 2, 3, once")
     args = parser.parse_args()
+    sizes = range(2, 4) if args.smoke else range(2, 11)
+    if args.smoke:
+        args.repeat = 1
     lin = ovm().linearize(15.0)
     synthesis.hinf_synthesis(synthesis.GeneralizedPlant.from_weights(A=-1.0, Bw=1.0, Bu=1.0, Q=1.0, R=1.0))  # warm-up
     print(f"{'topology':<8} {'m':>2} {'n':>3} {'Hinf LMI':>9} {'Hinf Ric':>9} {'LMI/Ric':>7} {'Hinf SCS':>9} "
           f"{'H2 LMI':>8} {'H2 Ric':>8} {'LMI/Ric':>7}")
     for topology in ("MPF", "MSL"):
-        for m in range(2, 11):
+        for m in sizes:
             plant = assemble(Topology.parse(topology, m), lin)
             Q, R = LQRDesign().weights(plant)
             gp = synthesis.GeneralizedPlant.from_weights(A=plant.A, Bw=plant.H, Bu=plant.B, Q=Q, R=R)

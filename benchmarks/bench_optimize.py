@@ -11,11 +11,13 @@ are not, so the whole search is run with each solver too (``OptimizationOptions(
 its default ``starts`` searches). Every route runs with BLAS pinned to one thread, as the library's
 solves do (:func:`symplatoon.optimal.nlp.single_threaded`), so the timings do not depend on the thread count.
 
-Run: ``python benchmarks/bench_optimize.py``. Timings are printed, never asserted.
+Run: ``python benchmarks/bench_optimize.py``; ``--smoke`` (the smoke test, tests/test_benchmarks.py) runs
+MSL(2) with one search, each single NLP once. Timings are printed, never asserted.
 """
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import time
 from collections.abc import Callable
@@ -51,10 +53,10 @@ def attempt(solve: Callable[[], tuple[object, float, str]]) -> tuple[float, str]
     return float(t), status
 
 
-def timed(function: Callable[[], object]) -> tuple[float, object]:
-    """Median wall time over ``REPEATS`` calls, and the last call's value."""
+def timed(function: Callable[[], object], repeats: int = REPEATS) -> tuple[float, object]:
+    """Median wall time over ``repeats`` calls, and the last call's value."""
     times, value = [], None
-    for _ in range(REPEATS):
+    for _ in range(repeats):
         start = time.perf_counter()
         value = function()
         times.append(time.perf_counter() - start)
@@ -62,8 +64,16 @@ def timed(function: Callable[[], object]) -> tuple[float, object]:
 
 
 def main() -> None:
-    for topology in (Topology.mpf(4), Topology.msl(4)):
-        results = {solver: optimize_gains(topology, options=OptimizationOptions(solver=solver)) for solver in SOLVERS}
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--smoke", action="store_true",
+                        help="a tiny size for the smoke test: MSL(2), one search, each NLP once")
+    args = parser.parse_args()
+    topologies = (Topology.msl(2),) if args.smoke else (Topology.mpf(4), Topology.msl(4))
+    search = {"starts": 1} if args.smoke else {}
+    repeats = 1 if args.smoke else REPEATS
+    for topology in topologies:
+        results = {solver: optimize_gains(topology, options=OptimizationOptions(solver=solver, **search))
+                   for solver in SOLVERS}
         for solver, result in results.items():
             print(f"{topology.label}, {solver.upper()}: optimize_gains {result.seconds:.1f} s, {len(result.trials)} "
                   f"solves, critical {result.lqr_critical_penetration:.4f} (LQR) -> {result.critical_penetration:.4f} "
@@ -75,12 +85,12 @@ def main() -> None:
         slsqp = CriterionProblem(topology, options=OptimizationOptions(solver="slsqp"))
         x0 = problem.vector(problem.reference_gains())
         p = 0.5 * results["ipopt"].lqr_critical_penetration
-        ipopt, (t_ipopt, status) = timed(lambda: attempt(lambda: problem.solve(p, x0)))
-        exact, (t_exact, status_exact) = timed(lambda: attempt(lambda: slsqp.solve(p, x0)))
-        fd, (t_fd, status_fd) = timed(lambda: slsqp_finite_differences(slsqp, p, x0))
+        ipopt, (t_ipopt, status) = timed(lambda: attempt(lambda: problem.solve(p, x0)), repeats)
+        exact, (t_exact, status_exact) = timed(lambda: attempt(lambda: slsqp.solve(p, x0)), repeats)
+        fd, (t_fd, status_fd) = timed(lambda: slsqp_finite_differences(slsqp, p, x0), repeats)
         print(f"  {problem.n_variables} gains, {problem.aggregate.size1_out(0)} criterion and "
               f"{problem.stability.size1_out(0)} Routh constraints; CasADi build {build:.2f} s (once per grid)")
-        print(f"  one NLP at p = {p:.4f}, median of {REPEATS}:")
+        print(f"  one NLP at p = {p:.4f}, median of {repeats}:")
         print(f"    IPOPT, exact derivatives     {ipopt:7.3f} s  t = {t_ipopt:+.4f}  ({status})")
         print(f"    SLSQP, exact Jacobians       {exact:7.3f} s  t = {t_exact:+.4f}  ({status_exact})")
         print(f"    SLSQP, finite differences    {fd:7.3f} s  t = {t_fd:+.4f}  ({status_fd})")

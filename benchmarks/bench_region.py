@@ -21,7 +21,9 @@ Routh-Hurwitz) and prints the time against the delay-free map and the area fract
 Where the two verdicts disagree the script decides by a dense sweep (``--dense`` log-spaced
 frequencies over 1e-4..1e2 rad/s of the closed loop's state space, plus the analytic w -> 0
 coefficient) and prints the points. Run: ``python benchmarks/bench_region.py [--vary -2 1]
-[--subset 2000] [--seed 0] [--show 15] [--delays 0.2 0.4]``. Timings are printed, never asserted.
+[--subset 2000] [--seed 0] [--show 15] [--delays 0.2 0.4]``; ``--smoke`` (the smoke test,
+tests/test_benchmarks.py) maps the 41 x 41 grid (step 0.5), 200 fminbound points, 2001 dense frequencies,
+tau = 0.2 s. Timings are printed, never asserted.
 """
 
 from __future__ import annotations
@@ -80,8 +82,8 @@ def dense_peak(plant, vary, mu, k, omega):
     return float(magnitude[i]), float(omega[i]), float(loop.low_frequency_coefficient), loop.is_internally_stable
 
 
-def compare(plant, vary, subset, seed, dense, args_show=15):
-    axis = grid_axis(-10.0, 10.0, 0.02)
+def compare(plant, vary, subset, seed, dense, args_show=15, step=0.02):
+    axis = grid_axis(-10.0, 10.0, step)
     started = time.perf_counter()
     region = region_map(plant, vary, axis, axis)
     ours = time.perf_counter() - started
@@ -123,9 +125,9 @@ def compare(plant, vary, subset, seed, dense, args_show=15):
         print(f"  right by the dense sweep: symplatoon {right['symplatoon']}, fminbound {right['fminbound']}")
 
 
-def delayed(plant, vary, taus):
+def delayed(plant, vary, taus, step=0.02):
     """The delayed maps against the delay-free one: time ratio and area fractions."""
-    axis = grid_axis(-10.0, 10.0, 0.02)
+    axis = grid_axis(-10.0, 10.0, step)
     free = region_map(plant, vary, axis, axis)
     print(f"vary {vary}, delays: tau = 0 in {free.seconds:.2f} s (string stable {free.string_stable_fraction:.4f}, "
           f"plant stable {free.plant_stable_fraction:.4f}, both {free.both_fraction:.4f})")
@@ -145,12 +147,17 @@ def main() -> None:
     parser.add_argument("--show", type=int, default=15, help="disagreeing points printed per case")
     parser.add_argument("--delays", type=float, nargs="*", default=[0.2, 0.4], metavar="TAU",
                         help="reaction times of the delayed maps of vehicle 1 (none: skip them)")
+    parser.add_argument("--smoke", action="store_true",
+                        help="a tiny size for the smoke test: step 0.5, 200 points, 2001 frequencies, tau = 0.2 s")
     args = parser.parse_args()
+    step = 0.5 if args.smoke else 0.02
+    if args.smoke:
+        args.subset, args.dense, args.delays = 200, 2001, [0.2]
     plant = assemble(SHAPE, ovm(s_min=5, s_max=35).linearize(15.0))
     for vary in args.vary:
-        compare(plant, vary, args.subset, args.seed, args.dense, args.show)
+        compare(plant, vary, args.subset, args.seed, args.dense, args.show, step)
     if args.delays:
-        delayed(plant, 1, args.delays)
+        delayed(plant, 1, args.delays, step)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """Vehicle-steps per second of the simulator, numba and numpy backends side by side (run by hand).
 
-    python benchmarks/bench_simulation.py [--threads T] [--quick] [--repeat R]
+    python benchmarks/bench_simulation.py [--threads T] [--quick] [--repeat R] [--smoke]
 
 Paper set-up (OVM HDVs, LQR platoon gains, M = 6, p = 0.2, eq. 30 head, dt = 0.1 s, 1500 steps):
 
@@ -12,7 +12,8 @@ Paper set-up (OVM HDVs, LQR platoon gains, M = 6, p = 0.2, eq. 30 head, dt = 0.1
 
 Each line gives the numba and the numpy engine's seconds (the best of ``--repeat`` runs)
 and rates and the ratios numba / numpy and numba / Python loop. The numba JIT compile time
-(or the time to load the on-disk cache) is reported apart and not counted in the rates.
+(or the time to load the on-disk cache) is reported apart and not counted in the rates. ``--smoke``
+(the smoke test, tests/test_benchmarks.py): a batch of 4, N = 1000 for case 3, a Python loop of 30 steps.
 """
 
 from __future__ import annotations
@@ -85,6 +86,8 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="batch of 100 instead of 1000, N = 10 000 for case 3")
     parser.add_argument("--repeat", type=int, default=1, metavar="R",
                         help="time every case R times and report the best (default: 1; this machine is noisy)")
+    parser.add_argument("--smoke", action="store_true",
+                        help="a tiny size for the smoke test: batch of 4, N = 1000 for case 3, loop of 30 steps")
     args = parser.parse_args()
     if args.repeat < 1 or args.threads < 1:
         parser.error(f"--repeat and --threads must be >= 1; got {args.repeat} and {args.threads}")
@@ -98,12 +101,13 @@ def main() -> None:
     reference = {s: Simulator(Topology.parse(s, 6), config=SimulationConfig(threads=args.threads, backend="numpy"))
                  for s in ("MSL", "MPF")}
     reference["MSL"].run(random_placement(100, 0.2, seed=0))  # warm-up (lambdify, caches)
-    loop = python_loop(100, 300)
-    print(f"threads = {args.threads}; per-vehicle Python loop (N = 100, 300 steps): {loop:.3g} vehicle-steps/s")
+    loop_steps = 30 if args.smoke else 300
+    loop = python_loop(100, loop_steps)
+    print(f"threads = {args.threads}; per-vehicle Python loop (N = 100, {loop_steps} steps): {loop:.3g} vehicle-steps/s")
     print(f"{'case':34s} {'numba s':>8s} {'numba v-s/s':>12s} {'numpy s':>8s} {'numpy v-s/s':>12s} "
           f"{'numba/numpy':>11s} {'numba/loop':>10s}")
-    batch = 100 if args.quick else 1000
-    big = 10_000 if args.quick else 100_000
+    batch = 4 if args.smoke else 100 if args.quick else 1000
+    big = 1000 if args.smoke else 10_000 if args.quick else 100_000
     cases = [("1. one run, N = 100", "MSL", random_placement(100, 0.2, seed=1)),
              (f"2. batch {batch} x N = 100, MSL", "MSL", random_placement(100, 0.2, seed=2, n_runs=batch)),
              (f"2. batch {batch} x N = 100, MPF", "MPF", random_placement(100, 0.2, seed=2, n_runs=batch)),

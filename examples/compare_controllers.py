@@ -6,6 +6,8 @@ and the design time; then plots the aggregate Bode magnitude of every design sid
 (MPF | MSL) at one penetration rate and writes it as a PNG.
 
     python examples/compare_controllers.py [results/compare_controllers.png] [--penetration 0.3]
+
+``--smoke`` runs M = 2 only (the smoke test, tests/test_examples.py).
 """
 
 from __future__ import annotations
@@ -23,7 +25,10 @@ def main() -> None:
     parser.add_argument("output", nargs="?", default="results/compare_controllers.png", help="PNG path")
     parser.add_argument("--penetration", type=float, default=0.3, help="rate of the Bode plot (default 0.3)")
     parser.add_argument("--mps", type=int, nargs="+", default=[4, 6, 8], help="maximum platoon sizes")
+    parser.add_argument("--smoke", action="store_true", help="a tiny size for the smoke test: M = 2 only")
     args = parser.parse_args()
+    if args.smoke:
+        args.mps = [2]
 
     import matplotlib
 

@@ -8,6 +8,8 @@ it, are then unstable themselves), the delay-aware cell reads "no gain". Prints 
 and the wall time::
 
     python examples/delay_aware_design.py [--order 3] [--step 0.05]
+
+``--smoke`` runs M = 4 only at tau = 0 and 1 s (the smoke test, tests/test_examples.py).
 """
 
 from __future__ import annotations
@@ -25,17 +27,19 @@ from symplatoon.errors import AnalysisError
 from symplatoon.traffic.delays import Delays
 
 FAMILIES = [[Topology.mpf(4), Topology.mpf(6)], [Topology.msl(4), Topology.msl(6)]]
-TOPOLOGIES = [t for family in FAMILIES for t in family]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--order", type=int, default=3, help="Pade order (default: 3)")
     parser.add_argument("--step", type=float, default=0.05, help="tau grid step, s (default: 0.05)")
+    parser.add_argument("--smoke", action="store_true", help="a tiny size for the smoke test: M = 4, tau = 0 and 1 s")
     args = parser.parse_args()
-    taus = [round(float(t), 4) for t in np.arange(0.0, 1.0 + 1e-9, args.step)]
+    families = [family[:1] for family in FAMILIES] if args.smoke else FAMILIES
+    topologies = [t for family in families for t in family]
+    taus = [round(float(t), 4) for t in np.arange(0.0, 1.0 + 1e-9, 1.0 if args.smoke else args.step)]
     start = time.perf_counter()
-    lqr = critical_rate_chart(TOPOLOGIES, taus)
+    lqr = critical_rate_chart(topologies, taus)
     lqr_seconds = time.perf_counter() - start
     start = time.perf_counter()
     aware: list[list[float | None | str]] = []
@@ -43,7 +47,7 @@ def main() -> None:
         design = DelayAwareLQRDesign(Delays(hdv=tau), order=args.order)
         setup = dataclasses.replace(TrafficSetup(), design=design)
         column: list[float | None | str] = []
-        for family in FAMILIES:
+        for family in families:
             try:
                 column.extend(row[0] for row in critical_rate_chart(family, [tau], setup).rates)
             except AnalysisError:
@@ -56,11 +60,11 @@ def main() -> None:
             return rate
         return "none" if rate is None else ("1" if rate == 1.0 else f"{rate:.4f}")
 
-    names = [f"{t.name} {t.size}" for t in TOPOLOGIES]
+    names = [f"{t.name} {t.size}" for t in topologies]
     print("| tau (s) | " + " | ".join(f"{n} LQR | {n} delay-LQR" for n in names) + " |")
     print("|---" * (1 + 2 * len(names)) + "|")
     for j, tau in enumerate(taus):
-        cells = [f"{cell(lqr.rates[i][j])} | {cell(aware[j][i])}" for i in range(len(TOPOLOGIES))]
+        cells = [f"{cell(lqr.rates[i][j])} | {cell(aware[j][i])}" for i in range(len(topologies))]
         print(f"| {tau:g} | " + " | ".join(cells) + " |")
     print(f"\nLQR chart: {lqr_seconds:.1f} s; delay-aware (designs included): {aware_seconds:.1f} s")
 

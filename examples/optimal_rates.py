@@ -12,7 +12,9 @@ already saved there (so they hold the best over all routes); ``--plot`` then dra
 iterations (``RETRY_MAX_ITER``; the row records ``max_iter_from_*``); rows are written as they
 finish and an interrupted run resumes. Run from the repository root:
 ``python examples/optimal_rates.py [--solver ipopt] MSL`` (one family per process),
-``python examples/optimal_rates.py --plot``.
+``python examples/optimal_rates.py --plot``. ``--out DIR`` writes (and resumes from) ``DIR`` in place of
+``docs/``; ``--smoke`` (the smoke test, tests/test_examples.py) optimises MPF at M = 2 only (or the
+families given) into ``--out``, by default the current folder, then draws the figure from those tables.
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ from symplatoon.optimal.nlp import SOLVERS, OptimizationOptions, OptimizedGains,
 from symplatoon.linear.state_space import spectral_abscissa
 
 ROOT = Path(__file__).resolve().parents[1]
+#: The folder of the tables, gains and figure (``--out`` replaces it).
+DOCS = ROOT / "docs"
 #: Stability margins (1/s) of the margin study, the simulated rate and placements.
 MARGINS = (0.05, 0.1, 0.2, 0.5, 1.0)
 SIMULATION_RATE = 0.35
@@ -47,11 +51,12 @@ RETRY_MAX_ITER = 1000
 FAMILIES = {"MPF": sp.Topology.mpf, "MSL": sp.Topology.msl, "LCC": lambda m: sp.Topology.lcc(0, m - 1, "replace")}
 
 
-def main(families: list[str], sizes: range = range(2, 9), solver: str = OptimizationOptions().solver) -> dict:
+def main(families: list[str], sizes: range = range(2, 9), solver: str = OptimizationOptions().solver,
+         docs: Path = DOCS) -> dict:
     rows = []
     cacc = sp.critical_penetration(sp.Topology.cacc()).critical
     for name in families:
-        path = table_path(name, solver)
+        path = table_path(name, solver, docs)
         done = {r["mps"]: r for r in json.loads(path.read_text())["rows"]} if path.exists() else {}
         family_rows = []
         for m in sizes:
@@ -88,7 +93,7 @@ def main(families: list[str], sizes: range = range(2, 9), solver: str = Optimiza
             row.update(best_of(row))
             best_start = min(results, key=lambda s: _rate(results[s].critical_penetration), default=None)
             if m == 4 and name in ("MPF", "MSL") and best_start is not None:
-                save_if_better(results[best_start], ROOT / "docs" / "gains" / f"{name.lower()}4.json")
+                save_if_better(results[best_start], docs / "gains" / f"{name.lower()}4.json")
             family_rows.append(row)
             # written after every row, so an interrupted run keeps what finished (rows of other M kept)
             kept = {**done, **{r["mps"]: r for r in family_rows}}
@@ -98,9 +103,9 @@ def main(families: list[str], sizes: range = range(2, 9), solver: str = Optimiza
     return {"cacc_critical_penetration": cacc, "rows": rows}
 
 
-def table_path(name: str, solver: str) -> Path:
+def table_path(name: str, solver: str, docs: Path = DOCS) -> Path:
     """``docs/optimal_rates/mpf.json`` (IPOPT, the first table) or ``docs/optimal_rates/mpf_slsqp.json``."""
-    return ROOT / "docs" / "optimal_rates" / f"{name.lower()}{'' if solver == 'ipopt' else '_' + solver}.json"
+    return docs / "optimal_rates" / f"{name.lower()}{'' if solver == 'ipopt' else '_' + solver}.json"
 
 
 def save_if_better(result: OptimizedGains, path: Path) -> None:
@@ -161,15 +166,15 @@ def _family(row: dict) -> str:
     return row["topology"]
 
 
-def merged() -> dict:
+def merged(docs: Path = DOCS) -> dict:
     """The per-family, per-solver files of ``docs/optimal_rates/`` as one table (rows carry ``solver``)."""
-    parts = [(solver, json.loads(table_path(name, solver).read_text())) for name in FAMILIES for solver in SOLVERS
-             if table_path(name, solver).exists()]
+    parts = [(solver, json.loads(table_path(name, solver, docs).read_text())) for name in FAMILIES
+             for solver in SOLVERS if table_path(name, solver, docs).exists()]
     return {"cacc_critical_penetration": parts[0][1]["cacc_critical_penetration"],
             "rows": [{"solver": solver, **row} for solver, part in parts for row in part["rows"]]}
 
 
-def margin_study(margins: tuple[float, ...] = MARGINS, p_sim: float = SIMULATION_RATE) -> dict:
+def margin_study(margins: tuple[float, ...] = MARGINS, p_sim: float = SIMULATION_RATE, docs: Path = DOCS) -> dict:
     """MPF(4) and MSL(4) optimised from LQR at each stability margin, with the physical price.
 
     Per design: the verified critical rate, the slowest pole, the largest gap deviation per unit
@@ -217,7 +222,7 @@ def margin_study(margins: tuple[float, ...] = MARGINS, p_sim: float = SIMULATION
                          "min_gap": float(np.min(run.min_gap)), "collisions": int(np.sum(run.collision))})
             print(rows[-1], file=sys.stderr, flush=True)
     payload = {"s_eq": sp.TrafficSetup().hdv_linearization.s_eq, "rows": rows}
-    atomic_write_text(ROOT / "docs" / "optimal_rates" / "margins.json", json.dumps(payload, indent=1) + "\n")
+    atomic_write_text(docs / "optimal_rates" / "margins.json", json.dumps(payload, indent=1) + "\n")
     return payload
 
 
@@ -233,7 +238,7 @@ def uncontrollable_abscissa(plants: list) -> float | None:
     return max(fixed) if fixed else None
 
 
-def plot(payload: dict) -> None:
+def plot(payload: dict, docs: Path = DOCS) -> None:
     """LQR, H-infinity and the optimised rates per solver (the better of its two starts), per family."""
     import matplotlib
 
@@ -264,7 +269,7 @@ def plot(payload: dict) -> None:
     axes[0].set_yscale("log")
     axes[0].legend(fontsize=8)
     figure.tight_layout()
-    save_figure(figure, ROOT / "docs" / "figures" / "optimal_rates.png")
+    save_figure(figure, docs / "figures" / "optimal_rates.png")
 
 
 if __name__ == "__main__":
@@ -276,12 +281,20 @@ if __name__ == "__main__":
     parser.add_argument("--plot", action="store_true", help="draw docs/figures/optimal_rates.png from the tables")
     parser.add_argument("--margins", action="store_true",
                         help=f"the margin study of MPF(4) and MSL(4) ({MARGIN_SOLVER.upper()})")
+    parser.add_argument("--out", type=Path, metavar="DIR",
+                        help="the folder of the tables, gains and figure (default: docs/; with --smoke: .)")
+    parser.add_argument("--smoke", action="store_true",
+                        help="a tiny size for the smoke test: MPF at M = 2 (or --mps), then the figure")
     args = parser.parse_args()
     if set(args.families) - set(FAMILIES):
         parser.error(f"FAMILY must be among {list(FAMILIES)}; got {args.families}")
-    if args.plot:
-        plot(merged())
+    docs = args.out or (Path.cwd() if args.smoke else DOCS)
+    if args.smoke:
+        main(args.families or ["MPF"], sizes=args.mps or [2], solver=args.solver, docs=docs)
+        plot(merged(docs), docs)
+    elif args.plot:
+        plot(merged(docs), docs)
     elif args.margins:
-        margin_study()
+        margin_study(docs=docs)
     else:
-        main(args.families or list(FAMILIES), sizes=args.mps or range(2, 9), solver=args.solver)
+        main(args.families or list(FAMILIES), sizes=args.mps or range(2, 9), solver=args.solver, docs=docs)
