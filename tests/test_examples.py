@@ -1,0 +1,95 @@
+"""Every script of ``examples/`` runs at its tiny size (``--smoke``) and prints its table, so none can rot.
+
+Each script found in ``examples/`` runs as a subprocess (this interpreter, the checkout's packages first
+on ``PYTHONPATH``, a temporary folder as the working directory) and must exit with status 0, print the
+lines of :data:`EXPECTED` and write its files under the working directory. A new script is collected
+by the glob and fails until it has a ``--smoke`` flag and an entry here.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPTS = sorted((ROOT / "examples").glob("*.py"))
+#: Every script's smoke run, in seconds at most (a script that ignores ``--smoke`` runs for minutes).
+TIMEOUT = 300
+
+
+@dataclass(frozen=True)
+class Expected:
+    """What a script's smoke run prints (regular expressions, one line each) and writes (paths in its cwd)."""
+
+    stdout: tuple[str, ...] = ()
+    stderr: tuple[str, ...] = ()
+    files: tuple[str, ...] = ()
+    check: Callable[[subprocess.CompletedProcess, Path], None] | None = None  #: more checks: the run, its cwd
+
+
+def _one_optimised_row(done: subprocess.CompletedProcess, cwd: Path) -> None:
+    """The smoke table holds the one row it optimised (not the repository's), better than its LQR start."""
+    rows = json.loads((cwd / "optimal_rates" / "mpf_slsqp.json").read_text(encoding="utf-8"))["rows"]
+    assert [(row["topology"], row["mps"], row["solver"]) for row in rows] == [("MPF", 2, "slsqp")]
+    assert rows[0]["best_critical_penetration"] < rows[0]["lqr_critical_penetration"]
+
+
+EXPECTED = {
+    "compare_controllers.py": Expected(
+        stdout=(r"M = 2",
+                r"  design +topology +\|\|G_M\|\|inf +peak w +effort H2 +critical p +seconds",
+                r"  LQR +MPF \(M = 2\) +1\.000000 +0\.0000 +0\.4870 +0\.3660 +\d+\.\d\d",
+                r"  Hinf +MSL \(M = 2\) +1\.000000 +0\.0000 +1\.5236 +0\.4612 +\d+\.\d\d",
+                r"wrote results/compare_controllers\.png"),
+        files=("results/compare_controllers.png",)),
+    "delay_aware_design.py": Expected(
+        stdout=(r"\| tau \(s\) \| MPF 4 LQR \| MPF 4 delay-LQR \| MSL 4 LQR \| MSL 4 delay-LQR \|",
+                r"\| 0 \| 0\.3427 \| 0\.3427 \| 0\.2254 \| 0\.2254 \|",
+                r"\| 1 \| 1 \| no gain \| 1 \| 1 \|",
+                r"LQR chart: \d+\.\d s; delay-aware \(designs included\): \d+\.\d s")),
+    "optimal_rates.py": Expected(
+        stderr=(r"MPF \(M = 2\) from lqr: 0\.\d+ -> 0\.0\d+ \(\d+\.\d s, \d+ solves\)",
+                r"MPF \(M = 2\) from hinf: 0\.\d+ -> 0\.0\d+ \(\d+\.\d s, \d+ solves\)"),
+        files=("optimal_rates/mpf_slsqp.json", "figures/optimal_rates.png"), check=_one_optimised_row),
+}
+
+
+def run_smoke(script: Path, cwd: Path) -> subprocess.CompletedProcess:
+    """``python SCRIPT --smoke`` in ``cwd``, this checkout's packages first; stdout and stderr captured."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
+               PYTHONDONTWRITEBYTECODE="1", MPLBACKEND="Agg")
+    return subprocess.run([sys.executable, str(script), "--smoke"], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=TIMEOUT)
+
+
+def check_run(done: subprocess.CompletedProcess, expected: Expected, cwd: Path) -> None:
+    """Exit status 0, every expected line (a full-line match) printed, every expected file written."""
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    for stream, patterns in (("stdout", expected.stdout), ("stderr", expected.stderr)):
+        text = getattr(done, stream)
+        missing = [p for p in patterns if not re.search(rf"^{p}$", text, flags=re.M)]
+        assert not missing, f"not in {stream}: {missing}\n{text[-3000:]}"
+    empty = [name for name in expected.files if not (cwd / name).is_file() or (cwd / name).stat().st_size == 0]
+    assert not empty, f"not written under the working directory: {empty}"
+    if expected.check is not None:
+        expected.check(done, cwd)
+
+
+def test_every_entry_names_an_example():
+    assert {path.name for path in SCRIPTS} >= set(EXPECTED)
+
+
+@pytest.mark.slow  # each a process importing the whole stack: 3-10 s
+@pytest.mark.parametrize("script", SCRIPTS, ids=lambda path: path.name)
+def test_example_runs_at_its_smoke_size(script, tmp_path):
+    assert "--smoke" in script.read_text(encoding="utf-8"), f"{script.name} has no --smoke flag"
+    assert script.name in EXPECTED, f"add the lines {script.name} prints with --smoke to EXPECTED"
+    check_run(run_smoke(script, tmp_path), EXPECTED[script.name], tmp_path)
