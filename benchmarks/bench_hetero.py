@@ -42,9 +42,8 @@ import time
 
 import numpy as np
 
-from symplatoon import StringStabilityAnalysis, Topology, TrafficSetup
+from symplatoon import StringStabilityAnalysis, Topology, TrafficSetup, ovm
 from symplatoon.models.drivers import Uniform, VectorLinearizer
-from symplatoon.models import ovm
 from symplatoon.traffic.delays import Delays
 
 BOX = {"alpha": Uniform(0.5, 0.7), "beta": Uniform(0.8, 1.0), "s_max": Uniform(30.0, 40.0)}

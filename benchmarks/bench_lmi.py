@@ -17,10 +17,7 @@ import time
 from collections.abc import Callable
 
 import synthesis
-from symplatoon.design.lqr import LQRDesign
-from symplatoon.models import ovm
-from symplatoon.traffic.plant import assemble
-from symplatoon.traffic.topology import Topology
+from symplatoon import LQRDesign, Topology, assemble, ovm
 
 
 def best_of(repeat: int, run: Callable[[], object]) -> float:

@@ -24,8 +24,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from symplatoon import Topology
-from symplatoon.errors import AnalysisError
+from symplatoon import AnalysisError, Topology
 from symplatoon.optimal.nlp import SOLVERS, CriterionProblem, OptimizationOptions, optimize_gains, single_threaded
 
 #: Repetitions of each single-NLP timing (the median is printed).

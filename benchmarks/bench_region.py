@@ -34,14 +34,11 @@ import time
 import numpy as np
 import scipy.optimize
 
-from symplatoon import ovm
+from symplatoon import Platoon, StateSpaceResponse, assemble, ovm
 from symplatoon.design.static import StaticGainDesign
 from symplatoon.lcc.analysis import PeakSearch
-from symplatoon.traffic.plant import assemble
 from symplatoon.lcc.regions import grid_axis, region_map
 from symplatoon.traffic.delays import Delays
-from symplatoon.traffic.topology import Platoon
-from symplatoon.linear.state_space import StateSpaceResponse
 
 SHAPE = Platoon(2, 2, "add")
 

@@ -17,11 +17,9 @@ import argparse
 
 from bench_simulation import timed  # the same timing (best of R, every realisation must finish)
 
-from symplatoon import TrafficSetup
-from symplatoon.traffic.composition import random_placement
-from symplatoon.traffic.delays import Delays
+from symplatoon import Topology, TrafficSetup, random_placement
 from symplatoon.simulation import SimulationConfig, Simulator
-from symplatoon.traffic.topology import Topology
+from symplatoon.traffic.delays import Delays
 
 DELAYS = Delays(hdv=0.25, cav=0.2, actuation=0.1)
 

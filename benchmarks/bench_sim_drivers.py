@@ -19,11 +19,9 @@ import time
 
 import numpy as np
 
-from symplatoon.traffic.composition import random_placement
+from symplatoon import Topology, ovm, random_placement
 from symplatoon.models.drivers import DriverPopulation, Uniform
-from symplatoon.models import ovm
 from symplatoon.simulation import SimulationConfig, Simulator, draw_hdv_parameters
-from symplatoon.traffic.topology import Topology
 
 BOX = DriverPopulation(ovm(), {"alpha": Uniform(0.5, 0.7), "beta": Uniform(0.8, 1.0), "s_max": Uniform(30.0, 40.0)})
 

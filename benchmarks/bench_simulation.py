@@ -24,10 +24,8 @@ import time
 import numpy as np
 import sympy as sp
 
-from symplatoon import DS, S, TrafficSetup, V
+from symplatoon import DS, Role, S, Topology, TrafficSetup, V, decompose, random_placement
 from symplatoon.simulation import PaperPerturbation, SimulationConfig, Simulator
-from symplatoon.traffic.composition import Role, decompose, random_placement
-from symplatoon.traffic.topology import Topology
 
 
 def timed(simulator: Simulator, placements: np.ndarray, repeat: int = 1) -> tuple[float, float]:

@@ -15,9 +15,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from symplatoon import Topology
 from symplatoon.cli.compare import format_table
 from symplatoon.criterion.comparison import compare_designs, default_designs
-from symplatoon.traffic.topology import Topology
 
 
 def main() -> None:

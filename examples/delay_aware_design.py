@@ -20,10 +20,8 @@ import time
 
 import numpy as np
 
-from symplatoon import Topology, TrafficSetup
+from symplatoon import AnalysisError, DelayAwareLQRDesign, Topology, TrafficSetup
 from symplatoon.criterion.delay_charts import critical_rate_chart
-from symplatoon.design.delay_aware import DelayAwareLQRDesign
-from symplatoon.errors import AnalysisError
 from symplatoon.traffic.delays import Delays
 
 FAMILIES = [[Topology.mpf(4), Topology.mpf(6)], [Topology.msl(4), Topology.msl(6)]]

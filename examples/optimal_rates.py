@@ -30,12 +30,12 @@ from pathlib import Path
 import numpy as np
 
 import symplatoon as sp
+from symplatoon import AnalysisError
 from symplatoon._files import atomic_write_text, save_figure
 from symplatoon.design.lmi import HinfDesign
 from symplatoon.design.precomputed import PrecomputedDesign
-from symplatoon.errors import AnalysisError
-from symplatoon.optimal.nlp import SOLVERS, OptimizationOptions, OptimizedGains, optimize_gains, spacing_peak
 from symplatoon.linear.state_space import spectral_abscissa
+from symplatoon.optimal.nlp import SOLVERS, OptimizationOptions, OptimizedGains, optimize_gains, spacing_peak
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The folder of the tables, gains and figure (``--out`` replaces it).
