@@ -14,7 +14,8 @@ finish and an interrupted run resumes. Run from the repository root:
 ``python examples/optimal_rates.py [--solver ipopt] MSL`` (one family per process),
 ``python examples/optimal_rates.py --plot``. ``--out DIR`` writes (and resumes from) ``DIR`` in place of
 ``docs/``; ``--smoke`` (the smoke test, tests/test_examples.py) optimises MPF at M = 2 only (or the
-families given) into ``--out``, by default the current folder, then draws the figure from those tables.
+families given), one search per start, into ``--out`` (by default the current folder), then draws the
+figure from those tables.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ FAMILIES = {"MPF": sp.Topology.mpf, "MSL": sp.Topology.msl, "LCC": lambda m: sp.
 
 
 def main(families: list[str], sizes: range = range(2, 9), solver: str = OptimizationOptions().solver,
-         docs: Path = DOCS) -> dict:
+         docs: Path = DOCS, starts: int | None = None) -> dict:
     rows = []
     cacc = sp.critical_penetration(sp.Topology.cacc()).critical
     for name in families:
@@ -69,7 +70,7 @@ def main(families: list[str], sizes: range = range(2, 9), solver: str = Optimiza
             for start in ("lqr", "hinf"):
                 clock = time.perf_counter()
                 try:
-                    result = optimize(topology, start, solver=solver)
+                    result = optimize(topology, start, solver=solver, starts=starts)
                 except AnalysisError as exc:  # every solve failed, twice: no gains, the statuses are the result
                     print(f"{topology.label} from {start}: {exc}", file=sys.stderr, flush=True)
                     row[f"optimised_from_{start}"] = None
@@ -128,10 +129,13 @@ def family(name: str, m: int) -> sp.Topology:
 
 
 def optimize(topology: sp.Topology, start: str = "lqr", margin: float | None = None,
-             solver: str = OptimizationOptions().solver) -> OptimizedGains:
-    """:func:`optimize_gains` with the default options (or another ``margin``) and ``solver``; if every
-    solve fails, once more with ``RETRY_MAX_ITER`` iterations per solve (the larger MPF platoons need more)."""
+             solver: str = OptimizationOptions().solver, starts: int | None = None) -> OptimizedGains:
+    """:func:`optimize_gains` with the default options (or another ``margin``, or ``starts`` searches) and
+    ``solver``; if every solve fails, once more with ``RETRY_MAX_ITER`` iterations per solve (the larger MPF
+    platoons need more)."""
     options = OptimizationOptions(solver=solver) if margin is None else OptimizationOptions(margin=margin, solver=solver)
+    if starts is not None:
+        options = dataclasses.replace(options, starts=starts)
     try:
         return optimize_gains(topology, start=start, options=options)
     except AnalysisError as exc:
@@ -284,13 +288,13 @@ if __name__ == "__main__":
     parser.add_argument("--out", type=Path, metavar="DIR",
                         help="the folder of the tables, gains and figure (default: docs/; with --smoke: .)")
     parser.add_argument("--smoke", action="store_true",
-                        help="a tiny size for the smoke test: MPF at M = 2 (or --mps), then the figure")
+                        help="a tiny size for the smoke test: MPF at M = 2 (or --mps), one search, then the figure")
     args = parser.parse_args()
     if set(args.families) - set(FAMILIES):
         parser.error(f"FAMILY must be among {list(FAMILIES)}; got {args.families}")
     docs = args.out or (Path.cwd() if args.smoke else DOCS)
     if args.smoke:
-        main(args.families or ["MPF"], sizes=args.mps or [2], solver=args.solver, docs=docs)
+        main(args.families or ["MPF"], sizes=args.mps or [2], solver=args.solver, docs=docs, starts=1)
         plot(merged(docs), docs)
     elif args.plot:
         plot(merged(docs), docs)
