@@ -1,7 +1,7 @@
 """Every script of ``benchmarks/`` runs at its tiny size (``--smoke``) and prints its ratio lines, so none can rot.
 
-The same runner as ``tests/test_examples.py``: each script found in ``benchmarks/`` runs as a
-subprocess in a temporary folder and must exit with status 0 and print the lines of
+The same runner as ``tests/test_examples.py``: each script found in ``benchmarks/`` runs as
+``__main__`` in this process, in a temporary folder and must exit with status 0 and print the lines of
 :data:`EXPECTED`: its comparison against the peer route with the ratio. Timings are matched as
 numbers of any value, never asserted. A new script is collected by the glob and fails until it has
 a ``--smoke`` flag and an entry here.

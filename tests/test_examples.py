@@ -1,16 +1,19 @@
 """Every script of ``examples/`` runs at its tiny size (``--smoke``) and prints its table, so none can rot.
 
-Each script found in ``examples/`` runs as a subprocess (this interpreter, the checkout's packages first
-on ``PYTHONPATH``, a temporary folder as the working directory) and must exit with status 0, print the
+Each script found in ``examples/`` runs as ``__main__`` in this process (``runpy``, a temporary folder
+as the working directory) and must exit with status 0, print the
 lines of :data:`EXPECTED` and write its files under the working directory. A new script is collected
 by the glob and fails until it has a ``--smoke`` flag and an entry here.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 import re
+import runpy
 import subprocess
 import sys
 from collections.abc import Callable
@@ -21,8 +24,6 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = sorted((ROOT / "examples").glob("*.py"))
-#: Every script's smoke run, in seconds at most (a script that ignores ``--smoke`` runs for minutes).
-TIMEOUT = 300
 
 
 @dataclass(frozen=True)
@@ -63,11 +64,31 @@ EXPECTED = {
 
 
 def run_smoke(script: Path, cwd: Path) -> subprocess.CompletedProcess:
-    """``python SCRIPT --smoke`` in ``cwd``, this checkout's packages first; stdout and stderr captured."""
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
-               PYTHONDONTWRITEBYTECODE="1", MPLBACKEND="Agg")
-    return subprocess.run([sys.executable, str(script), "--smoke"], cwd=cwd, env=env, capture_output=True,
-                          text=True, timeout=TIMEOUT)
+    """``python SCRIPT --smoke`` in ``cwd``, run in this process (``runpy``); stdout and stderr captured.
+
+    In-process, the scripts share this interpreter's imports and numba's compiled kernels: a
+    subprocess per script paid 2-5 s of start-up each. The script runs as ``__main__`` with
+    ``sys.argv`` and ``sys.path[0]`` set as ``python SCRIPT --smoke`` would; an exit status comes from ``SystemExit``.
+    """
+    out, err = io.StringIO(), io.StringIO()
+    argv, path, folder = sys.argv[:], sys.path[:], os.getcwd()
+    code = 0
+    try:
+        sys.argv = [str(script), "--smoke"]
+        sys.path.insert(0, str(script.parent))  # as ``python SCRIPT`` does: its folder's modules import
+        os.chdir(cwd)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                runpy.run_path(str(script), run_name="__main__")
+            except SystemExit as stop:
+                code = stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 1)
+    finally:
+        sys.argv, sys.path[:] = argv, path
+        os.chdir(folder)
+        import matplotlib.pyplot as plt
+
+        plt.close("all")
+    return subprocess.CompletedProcess([sys.executable, str(script), "--smoke"], code, out.getvalue(), err.getvalue())
 
 
 def check_run(done: subprocess.CompletedProcess, expected: Expected, cwd: Path) -> None:
