@@ -28,7 +28,7 @@ if TYPE_CHECKING:
     from .models import BUILTIN_MODELS, DS, S, V, CarFollowingModel, Linearization, Parameter, cacc, idm, ovm
     from .traffic.plant import PlatoonPlant, assemble, assemble_symbolic
     from .setup import TrafficSetup
-    from .criterion.spectra import PAPER_GRID, CriterionOptions
+    from .criterion.spectra import PAPER_GRID
     from .criterion.stability import (
         CriticalPenetration,
         StringStabilityAnalysis,
@@ -37,6 +37,7 @@ if TYPE_CHECKING:
         string_stability,
     )
     from .traffic.topology import MixtureWeights, Platoon, Topology
+    from .linear.frequency import FrequencyGrid
     from .linear.rational import RationalTransferFunction
     from .linear.state_space import StateSpaceResponse, frequency_response
     from .models.base import car_following_transfer_function
@@ -53,10 +54,11 @@ _EXPORTS: dict[str, str] = {
                      "idm", "ovm"], "models"),
     **dict.fromkeys(["PlatoonPlant", "assemble", "assemble_symbolic"], "traffic.plant"),
     **dict.fromkeys(["TrafficSetup"], "setup"),
-    **dict.fromkeys(["PAPER_GRID", "CriterionOptions"], "criterion.spectra"),
+    **dict.fromkeys(["PAPER_GRID"], "criterion.spectra"),
     **dict.fromkeys(["CriticalPenetration", "StringStabilityAnalysis", "StringStabilityResult",
                      "critical_penetration", "string_stability"], "criterion.stability"),
     **dict.fromkeys(["MixtureWeights", "Platoon", "Topology"], "traffic.topology"),
+    **dict.fromkeys(["FrequencyGrid"], "linear.frequency"),
     **dict.fromkeys(["RationalTransferFunction"], "linear.rational"),
     **dict.fromkeys(["StateSpaceResponse", "frequency_response"], "linear.state_space"),
     **dict.fromkeys(["car_following_transfer_function"], "models.base"),
@@ -88,8 +90,8 @@ def __dir__() -> list[str]:
 __version__ = "0.1.0"
 
 __all__ = [
-    "AnalysisError", "BUILTIN_MODELS", "CarFollowingModel", "CriterionOptions", "CriticalPenetration", "DS",
-    "Decomposition", "DelayAwareLQRDesign", "Design", "EquilibriumError", "LQRDesign", "Linearization", "MixtureWeights", "ModelError",
+    "AnalysisError", "BUILTIN_MODELS", "CarFollowingModel", "CriticalPenetration", "DS",
+    "Decomposition", "DelayAwareLQRDesign", "Design", "EquilibriumError", "FrequencyGrid", "LQRDesign", "Linearization", "MixtureWeights", "ModelError",
     "PAPER_GRID", "Parameter", "ParameterError", "Platoon", "PlatoonPlant", "RationalTransferFunction", "Role", "S",
     "StateSpaceResponse", "StringStabilityAnalysis", "StringStabilityResult", "SymplatoonError", "Topology",
     "TrafficSetup", "V", "assemble", "assemble_symbolic", "cacc", "car_following_transfer_function", "closed_loop",

@@ -3,8 +3,8 @@
 :class:`TrafficSetup` holds what both branches need and nothing of either: the HDV and
 independent-CAV models, the equilibrium velocity, the number of vehicles, the delays
 (:class:`Delays`), the platoon CAV's design, and from those the linearizations, the platoon plants and their gains. The
-criterion's own options (frequency grid, tolerance) live with the criterion
-(:class:`symplatoon.criterion.spectra.CriterionOptions`).
+frequency grid and tolerance of the criterion and of the LCC analyses are not traffic: they are a
+:class:`symplatoon.linear.frequency.FrequencyGrid`, given to those analyses.
 """
 
 from __future__ import annotations

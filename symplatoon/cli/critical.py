@@ -61,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
         payload = result.to_dict()
         payload.update(alphas={"alpha1": lin.alpha1, "alpha2": lin.alpha2, "alpha3": lin.alpha3},
                        s_eq=lin.s_eq, v_eq=lin.v_eq, hdv=setup.hdv.name, n_vehicles=setup.n_vehicles,
-                       tolerance_db=analysis.options.tolerance_db, delays=setup.delays.to_dict(),
+                       tolerance_db=analysis.frequency_grid.tolerance_db, delays=setup.delays.to_dict(),
                        critical_penetration_low=low, critical_penetration_high=high)
         if analysis.spectra.unstable_fractions:
             payload["unstable_fractions"] = {str(k): f for k, f in analysis.spectra.unstable_fractions.items()}

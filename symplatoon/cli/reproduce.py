@@ -105,7 +105,7 @@ def write_linear_outputs(folder: Path, setup: TrafficSetup, report: Progress | N
     (folder / "critical_penetration.csv").write_text(_csv(rows), encoding="utf-8")
     payload = {"setup": {"hdv": setup.hdv.name, "hdv_parameters": setup.hdv.values, "cav": setup.cav.name,
                          "cav_parameters": setup.cav.values, "v_eq": setup.v_eq, "n_vehicles": setup.n_vehicles,
-                         "tolerance_db": analyses[0].options.tolerance_db,
+                         "tolerance_db": analyses[0].frequency_grid.tolerance_db,
                          "alphas": setup.hdv_linearization.to_dict()},
                "rows": [{"M": mps, **r.to_dict()} for (mps, _), r in rows.items()]}
     (folder / "critical_penetration.json").write_text(json.dumps(payload, indent=2, allow_nan=False), encoding="utf-8")

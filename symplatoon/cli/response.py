@@ -37,7 +37,8 @@ def run(args: argparse.Namespace) -> int:
     from .._validation import integer
     from ..linear.delayed import DelayedStateSpace
     from ..errors import ParameterError
-    from ..criterion.spectra import CriterionOptions, subsystem_model
+    from ..criterion.spectra import subsystem_model
+    from ..linear.frequency import FrequencyGrid
 
     if args.subsystem == "platoon":
         if args.topology is None:
@@ -56,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     model = subsystem_model(setup, key)
     if pade is not None and isinstance(model, DelayedStateSpace):
         model = model.pade(pade)
-    omega = CriterionOptions().omega
+    omega = FrequencyGrid().omega
     magnitude = np.abs(model.frequency_response(omega))
     index = int(np.argmax(magnitude))
     peak, frequency = float(magnitude[index]), float(omega[index])

@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json({**result.to_dict(), "delays": setup.delays.to_dict()})
         return 0
-    verdict = "string stable" if result.stable else "string unstable"
+    verdict = "string stable" if result.string_stable else "string unstable"
     if result.unstable_subsystems:
         print(f"{topology.label}, p = {result.p:.4g}: unstable")
         print(f"  {result.reason}, so the flow is unstable whatever its frequency response")

@@ -24,7 +24,8 @@ from .._progress import progress_bar
 from .._validation import penetration, real
 from ..errors import ParameterError
 from ..setup import TrafficSetup
-from .spectra import CriterionOptions, SubsystemKey, describe_unstable
+from ..linear.frequency import FrequencyGrid
+from .spectra import SubsystemKey, describe_unstable
 from ..traffic.topology import Topology
 
 __all__ = ["CriticalDelay", "critical_delay"]
@@ -92,7 +93,7 @@ class CriticalDelay:
 
 def critical_delay(topology: Topology, p: float, setup: TrafficSetup | None = None, *, which: str = "hdv",
                    max_delay: float = 3.0, step: float = 0.1, resolution: float = 1e-3,
-                   options: CriterionOptions | None = None, progress: bool = False) -> CriticalDelay:
+                   frequency_grid: FrequencyGrid | None = None, progress: bool = False) -> CriticalDelay:
     """Largest delay ``which`` (tau or sigma) with a string-stable flow at ``(topology, p)`` (module docs).
 
     Parameters
@@ -111,7 +112,8 @@ def critical_delay(topology: Topology, p: float, setup: TrafficSetup | None = No
     resolution : float
         The bisection stops once the bracket is no wider (> 0); a value coarser than the scan
         step leaves the scan's bracket.
-    options : CriterionOptions, optional
+    frequency_grid : FrequencyGrid, optional
+        The criterion's grid and tolerance (its defaults when omitted).
     progress : bool
         Draw a progress bar on stderr, one tick per verdict; its total is an upper bound (the
         scan may stop early).
@@ -160,9 +162,10 @@ def critical_delay(topology: Topology, p: float, setup: TrafficSetup | None = No
 
         def verdict(delay: float) -> tuple[bool, dict[SubsystemKey, float]]:
             delays = dataclasses.replace(setup.delays, **{which: delay})
-            result = StringStabilityAnalysis(topology, dataclasses.replace(setup, delays=delays), options=options).at(p)
+            result = StringStabilityAnalysis(topology, dataclasses.replace(setup, delays=delays),
+                                             frequency_grid=frequency_grid).at(p)
             tick(1)
-            return result.stable, result.unstable_subsystems
+            return result.string_stable, result.unstable_subsystems
 
         stable, unstable = verdict(0.0)
         if not stable:

@@ -29,7 +29,8 @@ import numpy as np
 from .._validation import real
 from ..errors import ParameterError
 from ..setup import TrafficSetup
-from .spectra import CriterionOptions, SubsystemSpectra, subsystem_model
+from ..linear.frequency import FrequencyGrid
+from .spectra import SubsystemSpectra, subsystem_model
 from .stability import CriticalPenetration, StringStabilityAnalysis
 from ..traffic.topology import Topology
 
@@ -213,7 +214,7 @@ class CriticalRateChart:
 
 
 def critical_rate_chart(topologies: Sequence[Topology], taus: Sequence[float], setup: TrafficSetup | None = None,
-                        which: str = "hdv", *, options: CriterionOptions | None = None,
+                        which: str = "hdv", *, frequency_grid: FrequencyGrid | None = None,
                         resolution: float = 1e-4, scan: int = 101) -> CriticalRateChart:
     """Strict critical penetration rate of every topology at every delay of ``taus`` (module docs).
 
@@ -226,7 +227,8 @@ def critical_rate_chart(topologies: Sequence[Topology], taus: Sequence[float], s
         The paper's setup by default; its other delays are kept.
     which : {"hdv", "cav"}
         The delay to vary.
-    options : CriterionOptions, optional
+    frequency_grid : FrequencyGrid, optional
+        The criterion's grid and tolerance (its defaults when omitted).
     resolution : float
         Bisection resolution of the critical rate.
     scan : int
@@ -289,7 +291,7 @@ def critical_rate_chart(topologies: Sequence[Topology], taus: Sequence[float], s
     abscissa: list[float] = []
     for tau in grid:
         delayed = dataclasses.replace(setup, delays=dataclasses.replace(setup.delays, **{which: tau}))
-        spectra = SubsystemSpectra(delayed, keys, options)
+        spectra = SubsystemSpectra(delayed, keys, frequency_grid)
         analyses = {family: StringStabilityAnalysis(family, spectra=spectra) for family in families}
         columns.append([analyses[owner[t]].critical_penetration(None if owner[t] == t else t.size,
                                                                 resolution=resolution, scan=scan)

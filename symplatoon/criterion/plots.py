@@ -148,7 +148,7 @@ def fig2_panel(analyses: Sequence[StringStabilityAnalysis], mps: int | None = No
         for color, p in zip(colors, rates):
             result = analysis.at(p, mps)
             keep = (result.omega >= omega_range[0]) & (result.omega <= omega_range[1])
-            style = "-" if result.stable else "--"
+            style = "-" if result.string_stable else "--"
             ax.semilogx(result.omega[keep], result.magnitude_db[keep], style, color=color, lw=1.4)
         ax.axhline(0.0, color="k", lw=0.8)
         ax.set_xlim(*omega_range)

@@ -22,7 +22,8 @@ from .._validation import json_number, penetration
 from ..traffic.composition import Decomposition, decompose, random_placement
 from ..errors import ParameterError
 from ..setup import TrafficSetup
-from .spectra import CriterionOptions, Segment, SubsystemKey, SubsystemSpectra, describe_unstable, subsystem_model
+from ..linear.frequency import FrequencyGrid
+from .spectra import Segment, SubsystemKey, SubsystemSpectra, describe_unstable, subsystem_model
 from .stability import StringStabilityAnalysis, StringStabilityResult
 from ..traffic.topology import Topology
 
@@ -136,10 +137,11 @@ class RealisationStability:
     omega, magnitude_db : ndarray
         ``20 log10 |prod_k G_k(j w)|`` on the setup's grid.
     peak_db, peak_frequency : float
-        Supremum (0 dB at w -> 0 included) and where it sits, refined near the grid maximum.
+        Supremum in dB (0 dB at w -> 0 included) and where it sits, refined near the grid maximum;
+        :attr:`peak_magnitude` is the same as a magnitude.
     low_frequency_coefficient : float
         ``sum_k n_k c_k`` (the sign of the curvature of ``|G|^2`` at w = 0).
-    stable : bool
+    string_stable : bool
         Every sub-system present is internally stable, ``low_frequency_coefficient <= 0`` and
         ``peak_db <= tolerance_db``.
     unstable_subsystems : dict
@@ -155,10 +157,10 @@ class RealisationStability:
 
     >>> setup = TrafficSetup()
     >>> msl = string_stability_of(decompose([1, 0, 0, 0] * 25, Topology.msl(4)), setup)
-    >>> msl.to_dict()["counts"], msl.stable, msl.peak_db
+    >>> msl.to_dict()["counts"], msl.string_stable, msl.peak_db
     ({'hdv': 0, 'cav': 0, '0C1+': 0, '0C2+': 0, '0C3+': 25}, True, 0.0)
     >>> mpf = string_stability_of(decompose([0, 0, 0, 1] * 25, Topology.mpf(4)), setup)
-    >>> mpf.to_dict()["counts"], mpf.stable, round(mpf.peak_db, 3), round(mpf.peak_frequency, 3)
+    >>> mpf.to_dict()["counts"], mpf.string_stable, round(mpf.peak_db, 3), round(mpf.peak_frequency, 3)
     ({'hdv': 0, 'cav': 0, '1C0': 0, '2C0': 0, '3C0': 25}, False, 0.262, 0.154)
 
     With an HDV law that is itself unstable, a string holding one independent HDV is
@@ -167,7 +169,7 @@ class RealisationStability:
     >>> from symplatoon.models import S, V, CarFollowingModel
     >>> repelled = TrafficSetup(hdv=CarFollowingModel("repelled", 1 / S - V / 10, {}))
     >>> one_free = string_stability_of(decompose([0, 1, 0, 0, 0], Topology.msl(4)), repelled)
-    >>> one_free.stable, one_free.reason
+    >>> one_free.string_stable, one_free.reason
     (False, 'the independent HDV is not internally stable (spectral abscissa +1.45)')
     >>> string_stability_of(decompose([1, 0, 0, 0], Topology.msl(4)), repelled).unstable_subsystems
     {}
@@ -180,9 +182,14 @@ class RealisationStability:
     peak_db: float
     peak_frequency: float
     low_frequency_coefficient: float
-    stable: bool
+    string_stable: bool
     tolerance_db: float
     unstable_subsystems: dict[SubsystemKey, float] = field(default_factory=dict)
+
+    @property
+    def peak_magnitude(self) -> float:
+        """:attr:`peak_db` as a magnitude, ``10^(peak_db / 20)`` (NaN like it)."""
+        return 10.0 ** (self.peak_db / 20.0)
 
     @property
     def reason(self) -> str:
@@ -192,14 +199,15 @@ class RealisationStability:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready scalars (NaN figures become None)."""
         return {**self.topology.to_dict(), "counts": {str(k): v for k, v in self.counts.items()},
-                "peak_db": json_number(self.peak_db), "peak_frequency": json_number(self.peak_frequency), "stable": self.stable,
+                "peak_db": json_number(self.peak_db), "peak_frequency": json_number(self.peak_frequency),
+                "string_stable": self.string_stable,
                 "low_frequency_coefficient": json_number(self.low_frequency_coefficient),
                 "tolerance_db": self.tolerance_db,
                 "unstable_subsystems": {str(k): a for k, a in self.unstable_subsystems.items()}, "reason": self.reason}
 
 
 def string_stability_of(decomposition: Decomposition, setup: TrafficSetup | None = None, *,
-                        options: CriterionOptions | None = None,
+                        frequency_grid: FrequencyGrid | None = None,
                         hdv_parameters: Mapping[str, ArrayLike] | None = None) -> RealisationStability:
     """Exact linear string stability of one realisation (product of its sub-systems, not eq. 15).
 
@@ -220,16 +228,16 @@ def string_stability_of(decomposition: Decomposition, setup: TrafficSetup | None
     setup = TrafficSetup() if setup is None else setup
     counts = decomposition.counts()
     if hdv_parameters is None:
-        spectra = SubsystemSpectra(setup, decomposition.topology.subsystems(), options)
+        spectra = SubsystemSpectra(setup, decomposition.topology.subsystems(), frequency_grid)
         ev = spectra.evaluate(spectra.weight_matrix([counts]))
     else:
         models = segment_models(decomposition, setup, hdv_parameters)
-        spectra = SubsystemSpectra(setup, (), options, models=models)
+        spectra = SubsystemSpectra(setup, (), frequency_grid, models=models)
         ev = spectra.evaluate(np.ones((1, len(models))))
     return RealisationStability(decomposition.topology, counts, spectra.omega, ev.magnitude_db[0],
                                 float(ev.peak_db[0]), float(ev.peak_frequency[0]),
-                                float(ev.low_frequency_coefficient[0]), bool(ev.stable[0]),
-                                spectra.options.tolerance_db, ev.unstable_subsystems[0])
+                                float(ev.low_frequency_coefficient[0]), bool(ev.string_stable[0]),
+                                spectra.frequency_grid.tolerance_db, ev.unstable_subsystems[0])
 
 
 @dataclass(frozen=True)
@@ -241,7 +249,7 @@ class MonteCarloStability:
     peaks_db : ndarray, shape (R,)
         Peak of every realisation's aggregate magnitude.
     peak_frequencies : ndarray, shape (R,)
-    stable : ndarray of bool, shape (R,)
+    string_stable : ndarray of bool, shape (R,)
         Every realisation's verdict.
     mean_field : StringStabilityResult
         The mean-field criterion at the same ``p``, ``M`` and ``N``.
@@ -252,7 +260,7 @@ class MonteCarloStability:
     placements of 1000 vehicles are still string unstable:
 
     >>> mc = monte_carlo_stability(Topology.msl(4), 0.23, placements=40, seed=0)
-    >>> mc.n_vehicles, mc.peaks_db.shape, mc.mean_field.stable, mc.stable_fraction
+    >>> mc.n_vehicles, mc.peaks_db.shape, mc.mean_field.string_stable, mc.string_stable_fraction
     (1000, (40,), True, 0.8)
     >>> round(mc.to_dict()["peak_db_q95"], 3)
     0.036
@@ -263,22 +271,23 @@ class MonteCarloStability:
     n_vehicles: int
     peaks_db: NDArray[np.float64] = field(repr=False)
     peak_frequencies: NDArray[np.float64] = field(repr=False)
-    stable: NDArray[np.bool_] = field(repr=False)
+    string_stable: NDArray[np.bool_] = field(repr=False)
     mean_field: StringStabilityResult = field(repr=False)
 
     @property
-    def stable_fraction(self) -> float:
+    def string_stable_fraction(self) -> float:
         """Share of the realisations that are string stable."""
-        return float(np.mean(self.stable))
+        return float(np.mean(self.string_stable))
 
     def to_dict(self) -> dict[str, Any]:
         """Summary statistics (JSON-ready)."""
         q = np.quantile(self.peaks_db, [0.05, 0.5, 0.95])
         return {**self.topology.to_dict(), "p": self.p, "n_vehicles": self.n_vehicles,
-                "placements": int(self.peaks_db.size), "stable_fraction": self.stable_fraction,
+                "placements": int(self.peaks_db.size), "string_stable_fraction": self.string_stable_fraction,
                 "peak_db_mean": float(self.peaks_db.mean()), "peak_db_q05": float(q[0]),
                 "peak_db_median": float(q[1]), "peak_db_q95": float(q[2]),
-                "mean_field_peak_db": self.mean_field.peak_db, "mean_field_stable": self.mean_field.stable}
+                "mean_field_peak_db": self.mean_field.peak_db,
+                "mean_field_string_stable": self.mean_field.string_stable}
 
     def plot(self, ax: matplotlib.axes.Axes | None = None) -> matplotlib.axes.Axes:
         """Histogram of the peaks with the mean-field peak marked."""
@@ -294,20 +303,20 @@ class MonteCarloStability:
 
 
 def monte_carlo_stability(topology: Topology, p: float, *, placements: int, seed: int | np.random.Generator,
-                          setup: TrafficSetup | None = None, options: CriterionOptions | None = None,
+                          setup: TrafficSetup | None = None, frequency_grid: FrequencyGrid | None = None,
                           method: Literal["count", "bernoulli"] = "count") -> MonteCarloStability:
     """Exact peaks of ``placements`` random realisations of ``N = setup.n_vehicles`` vehicles.
 
     Examples
     --------
     >>> mc = monte_carlo_stability(Topology.msl(6), 0.2, placements=50, seed=0)
-    >>> mc.peaks_db.shape, mc.mean_field.stable
+    >>> mc.peaks_db.shape, mc.mean_field.string_stable
     ((50,), True)
     """
     setup = TrafficSetup() if setup is None else setup
-    analysis = StringStabilityAnalysis(topology, setup, options=options)
+    analysis = StringStabilityAnalysis(topology, setup, frequency_grid=frequency_grid)
     cav = random_placement(setup.n_vehicles, p, seed=seed, n_runs=placements, method=method)
     spectra = analysis.spectra
     ev = spectra.evaluate(spectra.weight_matrix([decompose(row, topology).counts() for row in cav]))
     return MonteCarloStability(topology, penetration(p), setup.n_vehicles, ev.peak_db, ev.peak_frequency,
-                               ev.stable, analysis.at(p))
+                               ev.string_stable, analysis.at(p))

@@ -100,7 +100,7 @@ class RobustAnalysis:
     >>> len(robust.vertices), robust.vertices[0]
     (4, {'alpha': 0.54, 'beta': 0.81})
     >>> envelope = robust.at(0.3)  # the largest magnitude over the vertices, per frequency
-    >>> envelope.stable, bool(envelope.peak_db <= 1e-6)
+    >>> envelope.string_stable, bool(envelope.peak_db <= 1e-6)
     (False, False)
     """
 
@@ -142,8 +142,9 @@ class RobustAnalysis:
         worst = int(np.nanargmax([r.peak_db for r in results]))
         return dataclasses.replace(results[worst], magnitude_db=magnitude,
                                    low_frequency_coefficient=max(r.low_frequency_coefficient for r in results),
-                                   stable=all(r.stable for r in results),
-                                   unstable_subsystems={k: a for r in results for k, a in r.unstable_subsystems.items()})
+                                   string_stable=all(r.string_stable for r in results),
+                                   unstable_subsystems={k: a for r in results
+                                                        for k, a in r.unstable_subsystems.items()})
 
     def critical_penetration(self, *, search: bool = True, resolution: float = 1e-4,
                              max_evaluations: int = 40, progress: bool = False) -> RobustCritical:

@@ -12,9 +12,10 @@ for many weight vectors at once and applies the verdict:
   otherwise ``G_k(jw)`` is not the response to a disturbance, the flow is unstable whatever
   the magnitudes say, and the evaluation names the culprits (``unstable_subsystems``) and
   reports no peak, coefficient or magnitude (NaN);
-- then stable iff ``sum_k w_k c_k <= 0`` (``|G_k(jw)|^2 = 1 + c_k w^2 + ...``: the magnitude
+- then string stable iff ``sum_k w_k c_k <= 0`` (``|G_k(jw)|^2 = 1 + c_k w^2 + ...``: the magnitude
   leaves 0 dB downwards at w -> 0) **and** the peak over the grid, refined around an interior
-  maximum, is at most ``tolerance_db`` (:class:`CriterionOptions`);
+  maximum, is at most ``tolerance_db`` (:class:`~symplatoon.linear.frequency.FrequencyGrid`, whose
+  defaults are the criterion's);
 - the reported peak includes the w -> 0 limit (0 dB at frequency 0).
 """
 
@@ -28,69 +29,24 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._validation import PAPER_GRID, integer, real
-from .subsystems import delayed_subsystem_model
-from ..linear.delayed import DelayedStateSpace
+from .._validation import PAPER_GRID, real
 from ..errors import ParameterError
-from ..setup import TrafficSetup
-from ..traffic.topology import Platoon, SubsystemKey
+from ..linear.delayed import DelayedStateSpace
+from ..linear.frequency import FrequencyGrid
 from ..linear.state_space import StateSpaceResponse
+from ..setup import TrafficSetup
 from ..traffic.responses import car_following_state_space
+from ..traffic.topology import Platoon, SubsystemKey
+from .subsystems import delayed_subsystem_model
 
 if TYPE_CHECKING:  # pragma: no cover
     from .expectation import ExpectedSubsystem
 
-__all__ = ["CriterionOptions", "SubsystemKey", "Segment", "subsystem_model", "subsystem_label", "describe_unstable",
+__all__ = ["SubsystemKey", "Segment", "subsystem_model", "subsystem_label", "describe_unstable",
            "Evaluation", "SubsystemSpectra", "DB_PER_NEPER", "PAPER_GRID"]
 
 #: ``20 / ln 10``: dB per neper, so that ``20 log10 |G| = DB_PER_NEPER * ln |G|``.
 DB_PER_NEPER = 20.0 / math.log(10.0)
-#: Points per zoom level of the peak refinement (two levels).
-_ZOOM = 33
-
-
-@dataclass(frozen=True)
-class CriterionOptions:
-    """How the verdict is computed: the frequency grid and the tolerance.
-
-    Parameters
-    ----------
-    tolerance_db : float
-        Allowed peak above 0 dB (the default only absorbs rounding: the sum is multiplied by N).
-    omega_min, omega_max : float
-        Frequency grid bounds, rad/s.
-    n_omega : int
-        Number of logarithmically spaced grid frequencies.
-
-    Examples
-    --------
-    >>> options = CriterionOptions(n_omega=17, omega_min=0.01, omega_max=1.0)
-    >>> options.omega[::4].round(4).tolist()
-    [0.01, 0.0316, 0.1, 0.3162, 1.0]
-    >>> CriterionOptions(omega_min=1.0, omega_max=0.5)
-    Traceback (most recent call last):
-    ...
-    symplatoon.errors.ParameterError: omega_max must be > 1; got 0.5
-    """
-
-    tolerance_db: float = 1e-6
-    omega_min: float = 1e-4
-    omega_max: float = 100.0
-    n_omega: int = 2000
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "tolerance_db", real("tolerance_db", self.tolerance_db, low=0.0))
-        low = real("omega_min", self.omega_min, low=0.0, low_open=True)
-        object.__setattr__(self, "omega_min", low)
-        object.__setattr__(self, "omega_max", real("omega_max", self.omega_max, low=low, low_open=True))
-        object.__setattr__(self, "n_omega", integer("n_omega", self.n_omega, low=16))
-
-    @property
-    def omega(self) -> NDArray[np.float64]:
-        """The logarithmic frequency grid, rad/s."""
-        return np.logspace(math.log10(self.omega_min), math.log10(self.omega_max), self.n_omega)
-
-
 def subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpaceResponse | DelayedStateSpace | ExpectedSubsystem:
     """Closed-loop state space of one sub-system kind (states ``[s~, v~]`` per vehicle, front to back).
 
@@ -182,12 +138,14 @@ class Evaluation:
     ----------
     magnitude_db : ndarray, shape (R, F)
         On the grid.
-    local_omega, local_db : ndarray, shape (R, 2 * 33)
-        Refinement points and magnitudes (NaN where a row needed none).
+    local_omega, local_db : ndarray, shape (R, levels * (2 zoom + 1))
+        Refinement points and magnitudes (NaN where a row needed none), ``(R, 66)`` with the
+        default :class:`~symplatoon.linear.frequency.FrequencyGrid`.
     peak_db, peak_frequency, low_frequency_coefficient : ndarray, shape (R,)
         NaN, like the row's magnitudes, where the row weighs a sub-system that is not
         internally stable.
-    stable : ndarray of bool, shape (R,)
+    string_stable : ndarray of bool, shape (R,)
+        The verdicts (module docs).
     unstable_subsystems : tuple of dict, length R
         Per row, the sub-systems of positive weight that are not internally stable, mapped to
         their spectral abscissae (empty for most flows).
@@ -202,7 +160,7 @@ class Evaluation:
     >>> spectra = SubsystemSpectra(TrafficSetup(), Topology.msl(4).subsystems())
     >>> msl4 = Platoon(0, 3, "add")
     >>> ev = spectra.evaluate(spectra.weight_matrix([{"hdv": 1000.0}, {"hdv": 300.0, msl4: 100.0}, {msl4: 250.0}]))
-    >>> ev.magnitude_db.shape, ev.stable.tolist()
+    >>> ev.magnitude_db.shape, ev.string_stable.tolist()
     ((3, 2000), [False, False, True])
     >>> np.round(ev.peak_db, 3).tolist(), np.round(ev.peak_frequency, 3).tolist()
     ([207.516, 3.084, 0.0], [0.451, 0.174, 0.0])
@@ -218,7 +176,7 @@ class Evaluation:
     peak_db: NDArray[np.float64]
     peak_frequency: NDArray[np.float64]
     low_frequency_coefficient: NDArray[np.float64]
-    stable: NDArray[np.bool_]
+    string_stable: NDArray[np.bool_]
     unstable_subsystems: tuple[dict[SubsystemKey, float], ...]
 
 
@@ -231,7 +189,9 @@ class SubsystemSpectra:
     keys : iterable of SubsystemKey
         ``"hdv"``, ``"cav"`` and :class:`~symplatoon.traffic.topology.Platoon` shapes, e.g. the union of
         :meth:`Topology.subsystems` of every topology to be analysed (each is designed once).
-    options : CriterionOptions, optional
+    frequency_grid : FrequencyGrid, optional
+        The grid, the refinement of the peak and the tolerance (``FrequencyGrid()``, the
+        criterion's defaults, when omitted).
     models : mapping, optional
         Ready sub-system models keyed by any label (e.g. :class:`Segment` for the
         per-vehicle realisation analysis) instead of ``subsystem_model(setup, key)``; ``keys``
@@ -247,20 +207,20 @@ class SubsystemSpectra:
     >>> from symplatoon.traffic.topology import Topology
     >>> spectra = SubsystemSpectra(TrafficSetup(), Topology.msl(4).subsystems())
     >>> ev = spectra.evaluate(spectra.weight_matrix([{"hdv": 1000.0}]))  # 1000 OVM HDVs
-    >>> bool(ev.stable[0]), round(float(ev.peak_frequency[0]), 2)
+    >>> bool(ev.string_stable[0]), round(float(ev.peak_frequency[0]), 2)
     (False, 0.45)
     >>> round(spectra.abscissae["hdv"], 6)  # the OVM HDV itself is internally stable
     -0.75
     """
 
     def __init__(self, setup: TrafficSetup, keys: Iterable[SubsystemKey],
-                 options: CriterionOptions | None = None, *, models: Mapping[Any, Any] | None = None) -> None:
+                 frequency_grid: FrequencyGrid | None = None, *, models: Mapping[Any, Any] | None = None) -> None:
         if not isinstance(setup, TrafficSetup):
             raise ParameterError(f"setup must be a TrafficSetup; got {type(setup).__name__}")
         self.setup = setup
-        self.options = CriterionOptions() if options is None else options
-        if not isinstance(self.options, CriterionOptions):
-            raise ParameterError(f"options must be CriterionOptions; got {type(self.options).__name__}")
+        self.frequency_grid = FrequencyGrid() if frequency_grid is None else frequency_grid
+        if not isinstance(self.frequency_grid, FrequencyGrid):
+            raise ParameterError(f"frequency_grid must be a FrequencyGrid; got {type(self.frequency_grid).__name__}")
         if models is not None:
             self.keys: list[SubsystemKey] = list(models)
             self.models = dict(models)
@@ -269,7 +229,7 @@ class SubsystemSpectra:
             self.models = {key: subsystem_model(setup, key) for key in self.keys}
         self.abscissae: dict[SubsystemKey, float] = {k: self.models[k].spectral_abscissa for k in self.keys}
         self._internally_stable = np.array([self.abscissae[k] < 0.0 for k in self.keys])
-        self.omega = self.options.omega
+        self.omega = self.frequency_grid.omega
         self.unstable_fractions: dict[SubsystemKey, float] = {
             k: m.unstable_fraction for k, m in self.models.items() if hasattr(m, "unstable_fraction")}
         self.logs, self.log_se = self.log_moments(self.omega)
@@ -334,24 +294,26 @@ class SubsystemSpectra:
         rows_all = np.arange(weights.shape[0])
         index = np.argmax(magnitude, axis=1)
         grid_peak = magnitude[rows_all, index]
-        local_w = np.full((weights.shape[0], 2 * _ZOOM), np.nan)
+        zoom, levels = self.frequency_grid.zoom, self.frequency_grid.levels
+        width = 2 * zoom + 1  # points per zoom level
+        local_w = np.full((weights.shape[0], levels * width), np.nan)
         local_db = np.full_like(local_w, np.nan)
         interior = (index > 0) & (index < self.omega.size - 1)
         if refine and interior.any():
             rows = np.flatnonzero(interior)
             logw = np.log10(self.omega)
             low, high = logw[index[rows] - 1], logw[index[rows] + 1]
-            for level in range(2):
-                points = 10.0 ** (low[:, None] + (high - low)[:, None] * np.linspace(0.0, 1.0, _ZOOM))
+            for level in range(levels):
+                points = 10.0 ** (low[:, None] + (high - low)[:, None] * np.linspace(0.0, 1.0, width))
                 logs, errors = self.log_moments(points)
                 values = DB_PER_NEPER * np.einsum("rk,krl->rl", weights[rows], logs)
                 if band:
                     values = values + band * DB_PER_NEPER * np.sqrt(
                         np.einsum("rk,krl->rl", weights[rows] ** 2, errors**2))
-                local_w[rows, level * _ZOOM:(level + 1) * _ZOOM] = points
-                local_db[rows, level * _ZOOM:(level + 1) * _ZOOM] = values
+                local_w[rows, level * width:(level + 1) * width] = points
+                local_db[rows, level * width:(level + 1) * width] = values
                 best = np.log10(points[np.arange(rows.size), np.argmax(values, axis=1)])
-                step = (high - low) / (_ZOOM - 1)
+                step = (high - low) / (2 * zoom)
                 low, high = best - step, best + step
         peak, frequency = grid_peak.copy(), self.omega[index].copy()
         if refine and interior.any():
@@ -370,5 +332,5 @@ class SubsystemSpectra:
         broken = np.array([bool(u) for u in unstable])
         for array in (magnitude, local_w, local_db, peak, frequency, coefficient):
             array[broken] = np.nan
-        stable = ~broken & (coefficient <= 0.0) & (peak <= self.options.tolerance_db)
-        return Evaluation(magnitude, local_w, local_db, peak, frequency, coefficient, stable, unstable)
+        string_stable = ~broken & (coefficient <= 0.0) & (peak <= self.frequency_grid.tolerance_db)
+        return Evaluation(magnitude, local_w, local_db, peak, frequency, coefficient, string_stable, unstable)

@@ -17,7 +17,8 @@ from typing import TYPE_CHECKING, Any
 from .._progress import progress_bar
 from .._validation import max_platoon_size
 from ..setup import TrafficSetup
-from .spectra import PAPER_GRID, CriterionOptions, SubsystemSpectra, describe_unstable
+from ..linear.frequency import FrequencyGrid
+from .spectra import PAPER_GRID, SubsystemSpectra, describe_unstable
 from .stability import CriticalPenetration, StringStabilityAnalysis
 from ..traffic.topology import CAV_LAWS, Topology
 
@@ -99,7 +100,7 @@ class SplitStudy:
         return pandas.DataFrame(self.to_dict())
 
 
-def split_study(mps: int, setup: TrafficSetup | None = None, *, options: CriterionOptions | None = None,
+def split_study(mps: int, setup: TrafficSetup | None = None, *, frequency_grid: FrequencyGrid | None = None,
                 grid: Sequence[float] = PAPER_GRID, resolution: float = 1e-4, progress: bool = False) -> SplitStudy:
     """Critical rates of the ``2M`` topologies with ``a + b = M - 1`` (see :class:`SplitStudy`).
 
@@ -109,7 +110,8 @@ def split_study(mps: int, setup: TrafficSetup | None = None, *, options: Criteri
         The maximum platoon size M.
     setup : TrafficSetup, optional
         Models, delays, drivers (default: the paper's).
-    options : CriterionOptions, optional
+    frequency_grid : FrequencyGrid, optional
+        The criterion's grid and tolerance (its defaults when omitted).
     grid : sequence of float
         The coarse grid of the grid critical rate (default: the paper's 10 %).
     resolution : float
@@ -128,7 +130,7 @@ def split_study(mps: int, setup: TrafficSetup | None = None, *, options: Criteri
     mps = max_platoon_size(mps)
     topologies = [split for law in CAV_LAWS for split in Topology(mps - 1, 0, law).splits()]  # type: ignore[arg-type]
     keys = [key for topology in topologies for key in topology.subsystems()]
-    spectra = SubsystemSpectra(TrafficSetup() if setup is None else setup, keys, options)
+    spectra = SubsystemSpectra(TrafficSetup() if setup is None else setup, keys, frequency_grid)
     rows = []
     with progress_bar(len(topologies), f"splits of M = {mps}", enabled=progress, unit="split") as tick:
         for topology in topologies:  # most of the time: a critical-rate search per split

@@ -37,9 +37,10 @@ from numpy.typing import NDArray
 
 from .._validation import integer, json_number, penetration, real
 from ..errors import AnalysisError, ParameterError
+from ..linear.frequency import FrequencyGrid
 from ..setup import TrafficSetup
-from .spectra import PAPER_GRID, CriterionOptions, SubsystemKey, SubsystemSpectra, describe_unstable
 from ..traffic.topology import MixtureWeights, Topology
+from .spectra import PAPER_GRID, SubsystemKey, SubsystemSpectra, describe_unstable
 
 if TYPE_CHECKING:  # pragma: no cover
     import matplotlib.axes
@@ -68,14 +69,15 @@ class StringStabilityResult:
     magnitude_db : ndarray
         ``20 log10 |G_flow(jw)|``.
     peak_db, peak_frequency : float
-        Supremum of the magnitude (including the 0 dB limit at w -> 0) and where it sits.
-        NaN (like the magnitudes) when :attr:`unstable_subsystems` is not empty.
+        Supremum of the magnitude in dB (including the 0 dB limit at w -> 0) and where it sits;
+        :attr:`peak_magnitude` is the same as ``sup |G_flow|``. NaN (like the magnitudes) when
+        :attr:`unstable_subsystems` is not empty.
     low_frequency_coefficient : float
         ``N sum_k p_k c_k`` (the curvature of ``|G_flow(jw)|^2`` at w = 0 is this times
         ``ln 10 / 10`` in dB); positive means unstable however small the bump. NaN when
         :attr:`unstable_subsystems` is not empty.
-    stable : bool
-        The verdict (see module docs).
+    string_stable : bool
+        The verdict (see module docs): magnitude bounded and every sub-system internally stable.
     tolerance_db : float
     weights : MixtureWeights
     unstable_subsystems : dict
@@ -88,13 +90,15 @@ class StringStabilityResult:
 
     >>> analysis = StringStabilityAnalysis(Topology.msl(4))
     >>> result = analysis.at(0.2)
-    >>> result.stable, round(result.peak_db, 3), round(result.peak_frequency, 2)
+    >>> result.string_stable, round(result.peak_db, 3), round(result.peak_frequency, 2)
     (False, 1.612, 0.14)
+    >>> round(result.peak_magnitude, 4)  # 10^(peak_db / 20)
+    1.2039
     >>> result.low_frequency_coefficient > 0  # the magnitude leaves 0 dB upwards
     True
     >>> result.omega.shape == result.magnitude_db.shape, round(result.weights.hdv, 4)
     (True, 0.4096)
-    >>> analysis.at(0.3).stable, analysis.at(0.3).peak_db
+    >>> analysis.at(0.3).string_stable, analysis.at(0.3).peak_db
     (True, 0.0)
 
     An HDV law that is itself unstable (``dF/ds < 0``: a real pole at +1.45) makes every flow
@@ -103,7 +107,7 @@ class StringStabilityResult:
     >>> from symplatoon.models import S, V, CarFollowingModel
     >>> setup = TrafficSetup(hdv=CarFollowingModel("repelled", 1 / S - V / 10, {}))
     >>> result = string_stability(Topology.msl(4), 0.0, setup)
-    >>> result.stable, result.unstable_subsystems.keys(), result.peak_db
+    >>> result.string_stable, result.unstable_subsystems.keys(), result.peak_db
     (False, dict_keys(['hdv']), nan)
     >>> result.reason
     'the independent HDV is not internally stable (spectral abscissa +1.45)'
@@ -116,7 +120,7 @@ class StringStabilityResult:
     peak_db: float
     peak_frequency: float
     low_frequency_coefficient: float
-    stable: bool
+    string_stable: bool
     tolerance_db: float
     weights: MixtureWeights = field(repr=False)
     unstable_subsystems: dict[SubsystemKey, float] = field(default_factory=dict)
@@ -127,6 +131,11 @@ class StringStabilityResult:
         return self.topology.size
 
     @property
+    def peak_magnitude(self) -> float:
+        """:attr:`peak_db` as a magnitude, ``sup |G_flow(jw)| = 10^(peak_db / 20)`` (NaN like it)."""
+        return 10.0 ** (self.peak_db / 20.0)
+
+    @property
     def reason(self) -> str:
         """Which sub-systems are not internally stable (empty when all are)."""
         return describe_unstable(self.unstable_subsystems)
@@ -135,7 +144,7 @@ class StringStabilityResult:
         """Scalars only, JSON-ready (NaN figures become None)."""
         return {**self.topology.to_dict(), "p": self.p,
                 "peak_db": json_number(self.peak_db), "peak_frequency": json_number(self.peak_frequency),
-                "stable": self.stable, "low_frequency_coefficient": json_number(self.low_frequency_coefficient),
+                "string_stable": self.string_stable, "low_frequency_coefficient": json_number(self.low_frequency_coefficient),
                 "tolerance_db": self.tolerance_db,
                 "unstable_subsystems": {str(k): a for k, a in self.unstable_subsystems.items()},
                 "reason": self.reason}
@@ -228,28 +237,29 @@ class StringStabilityAnalysis:
         A one-sided topology (MPF, MSL) covers every smaller maximum platoon size too:
         :meth:`at` takes ``mps <= topology.size``.
     setup : TrafficSetup, optional
-    options : CriterionOptions, optional
-        Frequency grid and tolerance.
+    frequency_grid : FrequencyGrid, optional
+        Frequency grid, peak refinement and tolerance (the criterion's defaults, ``FrequencyGrid()``).
     spectra : SubsystemSpectra, optional
         Spectra to share with other analyses (they must hold this topology's sub-systems;
-        their setup and options are used).
+        their setup and frequency grid are used).
 
     Examples
     --------
     >>> analysis = StringStabilityAnalysis(Topology.msl(6))
-    >>> analysis.at(0.3, 4).stable, analysis.at(0.2, 4).stable, analysis.at(0.2).stable
+    >>> analysis.at(0.3, 4).string_stable, analysis.at(0.2, 4).string_stable, analysis.at(0.2).string_stable
     (True, False, True)
     >>> StringStabilityAnalysis(Topology.mpf(4)).at(0.4).topology
     Topology(ahead=3, behind=0, cav_law='replace')
     """
 
     def __init__(self, topology: Topology, setup: TrafficSetup | None = None, *,
-                 options: CriterionOptions | None = None, spectra: SubsystemSpectra | None = None) -> None:
+                 frequency_grid: FrequencyGrid | None = None, spectra: SubsystemSpectra | None = None) -> None:
         if not isinstance(topology, Topology):
             raise ParameterError(f"topology must be a Topology (e.g. Topology.msl(4)); got {topology!r}")
         self.topology = topology
         if spectra is None:
-            spectra = SubsystemSpectra(TrafficSetup() if setup is None else setup, self.topology.subsystems(), options)
+            spectra = SubsystemSpectra(TrafficSetup() if setup is None else setup, self.topology.subsystems(),
+                                       frequency_grid)
         elif not isinstance(spectra, SubsystemSpectra):
             raise ParameterError(f"spectra must be SubsystemSpectra; got {type(spectra).__name__}")
         missing = [str(k) for k in self.topology.subsystems() if k not in spectra.models]
@@ -257,7 +267,7 @@ class StringStabilityAnalysis:
             raise ParameterError(f"spectra: expected the sub-systems of {self.topology.label}; missing {missing}")
         self.spectra = spectra
         self.setup = spectra.setup
-        self.options = spectra.options
+        self.frequency_grid = spectra.frequency_grid
         self.omega = spectra.omega
 
     def resolve(self, mps: int | None = None) -> Topology:
@@ -291,12 +301,13 @@ class StringStabilityAnalysis:
         return StringStabilityResult(
             topology=weights.topology, p=weights.p, omega=omega, magnitude_db=magnitude,
             peak_db=float(ev.peak_db[0]), peak_frequency=float(ev.peak_frequency[0]),
-            low_frequency_coefficient=float(ev.low_frequency_coefficient[0]), stable=bool(ev.stable[0]),
-            tolerance_db=self.options.tolerance_db, weights=weights, unstable_subsystems=ev.unstable_subsystems[0])
+            low_frequency_coefficient=float(ev.low_frequency_coefficient[0]),
+            string_stable=bool(ev.string_stable[0]), tolerance_db=self.frequency_grid.tolerance_db, weights=weights,
+            unstable_subsystems=ev.unstable_subsystems[0])
 
-    def is_stable(self, p: float, mps: int | None = None, band: float = 0.0) -> bool:
+    def is_string_stable(self, p: float, mps: int | None = None, band: float = 0.0) -> bool:
         """The verdict alone."""
-        return self.at(p, mps, band=band).stable
+        return self.at(p, mps, band=band).string_stable
 
     def verdicts(self, rates: Sequence[float], mps: int | None = None,
                  band: float = 0.0) -> tuple[NDArray[np.bool_],
@@ -312,7 +323,7 @@ class StringStabilityAnalysis:
         n = self.setup.n_vehicles
         ev = self.spectra.evaluate(self.spectra.weight_matrix([topology.weights(p).table(n) for p in rates]),
                                    band=band)
-        return ev.stable, ev.unstable_subsystems
+        return ev.string_stable, ev.unstable_subsystems
 
     def critical_penetration(self, mps: int | None = None, grid: Sequence[float] = PAPER_GRID,
                              resolution: float = 1e-4, scan: int = 101, band: float = 0.0) -> CriticalPenetration:
@@ -355,7 +366,7 @@ class StringStabilityAnalysis:
             low, high = float(scan_p[first - 1]), float(scan_p[first])
             while high - low > resolution:
                 mid = 0.5 * (low + high)
-                if self.is_stable(mid, mps, band):
+                if self.is_string_stable(mid, mps, band):
                     high = mid
                 else:
                     low = mid
@@ -391,23 +402,23 @@ class StringStabilityAnalysis:
 
 
 def string_stability(topology: Topology, p: float, setup: TrafficSetup | None = None, *,
-                     options: CriterionOptions | None = None) -> StringStabilityResult:
+                     frequency_grid: FrequencyGrid | None = None) -> StringStabilityResult:
     """One-shot :meth:`StringStabilityAnalysis.at`.
 
     Examples
     --------
     >>> result = string_stability(Topology.msl(6), 0.2)
-    >>> result.stable, result.peak_frequency
+    >>> result.string_stable, result.peak_frequency
     (True, 0.0)
-    >>> string_stability(Topology.lcc(1, 2, "add"), 0.2).stable  # M = 4 too, the CAV one place further back
+    >>> string_stability(Topology.lcc(1, 2, "add"), 0.2).string_stable  # M = 4 too, the CAV one place further back
     False
     """
-    return StringStabilityAnalysis(topology, setup, options=options).at(p)
+    return StringStabilityAnalysis(topology, setup, frequency_grid=frequency_grid).at(p)
 
 
 def critical_penetration(topology: Topology, setup: TrafficSetup | None = None, *,
                          grid: Sequence[float] = PAPER_GRID, resolution: float = 1e-4,
-                         options: CriterionOptions | None = None) -> CriticalPenetration:
+                         frequency_grid: FrequencyGrid | None = None) -> CriticalPenetration:
     """One-shot :meth:`StringStabilityAnalysis.critical_penetration`.
 
     Examples
@@ -417,5 +428,5 @@ def critical_penetration(topology: Topology, setup: TrafficSetup | None = None, 
     >>> critical_penetration(Topology.lcc(3, 0)).critical == critical_penetration(Topology.mpf(4)).critical
     True
     """
-    return StringStabilityAnalysis(topology, setup, options=options).critical_penetration(grid=grid,
-                                                                                           resolution=resolution)
+    return StringStabilityAnalysis(topology, setup, frequency_grid=frequency_grid).critical_penetration(
+        grid=grid, resolution=resolution)

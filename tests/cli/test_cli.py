@@ -56,7 +56,7 @@ def test_critical_text_and_idm(capsys):
 def test_stability_command(capsys):
     code, out, _ = run(capsys, "stability", "--topology", "MSL", "--mps", "4", "--penetration", "0.2", "--json")
     payload = json.loads(out)
-    assert code == 0 and payload["stable"] is False and payload["peak_db"] > 1.0
+    assert code == 0 and payload["string_stable"] is False and payload["peak_db"] > 1.0
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -83,7 +83,7 @@ def test_internally_unstable_draws_make_the_flow_unstable_and_are_counted():
     assert unstable.any() and not unstable.all()
     assert spectra.unstable_fractions["hdv"] == pytest.approx(float(expected.weights[unstable].sum()))
     ev = spectra.evaluate(spectra.weight_matrix([{"hdv": 10.0}]))
-    assert not ev.stable[0] and "hdv" in ev.unstable_subsystems[0]
+    assert not ev.string_stable[0] and "hdv" in ev.unstable_subsystems[0]
 
 
 @pytest.mark.slow
@@ -179,7 +179,7 @@ def test_cli_robust_and_spread_keys(capsys):
     assert code == 0 and payload["robust_critical_penetration"] >= payload["critical_penetration"]
     code, out, _ = _cli(capsys, "stability", "--topology", "MSL", "--mps", "2", "--penetration", "0.5",
                         "--hdv-spread", "alpha=0.5:0.7", "--json")
-    assert code == 0 and json.loads(out)["stable"] in (True, False)
+    assert code == 0 and json.loads(out)["string_stable"] in (True, False)
 
 
 @pytest.mark.parametrize("option, message", [

@@ -132,7 +132,7 @@ def test_a_reaction_time_past_some_drivers_limit_makes_the_kind_unstable():
     assert np.array_equal(expected.abscissae >= 0, unstable)
     assert expected.unstable_fraction == pytest.approx(float(expected.weights[unstable].sum()))
     result = StringStabilityAnalysis(Topology.cacc(), setup).at(0.2)
-    assert not result.stable and "hdv" in result.unstable_subsystems
+    assert not result.string_stable and "hdv" in result.unstable_subsystems
 
 
 @pytest.mark.slow
@@ -282,7 +282,7 @@ def test_cli_spread_with_a_delay_and_per_realisation_gains(capsys):
     assert own["critical_penetration"] != payload["critical_penetration"]
     code, out, _ = _cli(capsys, "stability", "--topology", "MPF", "--mps", "2", "--penetration", "0.5",
                         "--hdv-delay", "0.2", "--hdv-spread", "alpha=0.5:0.7", "--per-realisation-gains", "--json")
-    assert code == 0 and json.loads(out)["stable"] in (True, False)
+    assert code == 0 and json.loads(out)["string_stable"] in (True, False)
 
 
 def test_cli_per_realisation_gains_without_drivers_is_one_line_exit_2(capsys):

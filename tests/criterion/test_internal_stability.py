@@ -43,14 +43,14 @@ def unstable_hdv() -> TrafficSetup:
 @pytest.mark.parametrize("strategy", ["CACC", "MSL"])
 def test_unstable_hdv_is_not_string_stable_at_p_zero(strategy, unstable_hdv):
     result = string_stability(Topology.parse(strategy, 4), 0.0, unstable_hdv)
-    assert result.stable is False  # was True, peak 0 dB
+    assert result.string_stable is False  # was True, peak 0 dB
     assert list(result.unstable_subsystems) == ["hdv"]
     assert result.unstable_subsystems["hdv"] == pytest.approx(POLE, rel=1e-9)
     assert result.reason == REASON
     assert math.isnan(result.peak_db) and math.isnan(result.low_frequency_coefficient)
     assert np.isnan(result.magnitude_db).all()
     payload = json.loads(json.dumps(result.to_dict(), allow_nan=False))
-    assert payload["peak_db"] is None and payload["stable"] is False
+    assert payload["peak_db"] is None and payload["string_stable"] is False
     assert payload["unstable_subsystems"] == {"hdv": pytest.approx(POLE, rel=1e-9)} and payload["reason"] == REASON
 
 
@@ -101,13 +101,13 @@ def test_rows_without_the_unstable_subsystem_keep_their_figures(unstable_hdv):
     ev = spectra.evaluate(spectra.weight_matrix([{msl4: 250.0}, {"hdv": 1e-9, msl4: 250.0}]))
     assert ev.unstable_subsystems[0] == {} and list(ev.unstable_subsystems[1]) == ["hdv"]
     assert np.isfinite(ev.magnitude_db[0]).all() and np.isfinite(ev.peak_db[0])
-    assert ev.stable.tolist() == [bool(ev.peak_db[0] <= spectra.options.tolerance_db
+    assert ev.string_stable.tolist() == [bool(ev.peak_db[0] <= spectra.frequency_grid.tolerance_db
                                        and ev.low_frequency_coefficient[0] <= 0), False]
 
 
 def test_realisation_names_its_unstable_subsystem(unstable_hdv):
     free = string_stability_of(decompose([0, 1, 0, 0, 0], Topology.msl(4)), unstable_hdv)
-    assert free.stable is False and free.reason == REASON
+    assert free.string_stable is False and free.reason == REASON
     assert json.loads(json.dumps(free.to_dict(), allow_nan=False))["unstable_subsystems"].keys() == {"hdv"}
     grabbed = string_stability_of(decompose([1, 0, 0, 0], Topology.msl(4)), unstable_hdv)
     assert grabbed.unstable_subsystems == {} and math.isfinite(grabbed.peak_db)
@@ -143,7 +143,7 @@ def test_cli_stability_reports_the_unstable_hdv(cli_with_unstable_hdv, capsys):
                                 f"  {REASON}, so the flow is unstable whatever its frequency response"]
     assert main(["stability", "--topology", "MSL", "--mps", "4", "--penetration", "0", "--json"]) == 0
     payload = json.loads(capsys.readouterr().out)
-    assert payload["stable"] is False and payload["peak_db"] is None and payload["reason"] == REASON
+    assert payload["string_stable"] is False and payload["peak_db"] is None and payload["reason"] == REASON
 
 
 def test_cli_critical_reports_the_unstable_hdv(cli_with_unstable_hdv, capsys):

@@ -109,7 +109,7 @@ def test_realisation_product_equals_mean_field_when_counts_equal_expectations(pa
     exact = string_stability_of(d, setup)
     mean_field = StringStabilityAnalysis(Topology.cacc(), setup).at(0.3, refine=False)
     assert np.allclose(exact.magnitude_db, mean_field.magnitude_db, atol=1e-9)
-    assert exact.stable == mean_field.stable
+    assert exact.string_stable == mean_field.string_stable
 
 
 def test_string_response_is_product_of_subsystems(paper_setup):
@@ -129,16 +129,16 @@ def test_all_hdv_string_peak_matches_closed_form():
     w = np.logspace(-3, 1, 200001)
     closed = 50 * 10 * np.log10((a1**2 + (a3 * w) ** 2) / ((a1 - w**2) ** 2 + (a2 * w) ** 2))
     assert result.peak_db == pytest.approx(closed.max(), rel=1e-6)
-    assert not result.stable and result.low_frequency_coefficient > 0
+    assert not result.string_stable and result.low_frequency_coefficient > 0
 
 
 def test_monte_carlo_against_mean_field():
     setup = TrafficSetup(n_vehicles=1000)
     unstable = monte_carlo_stability(Topology.msl(6), 0.1, placements=40, seed=0, setup=setup)
     stable = monte_carlo_stability(Topology.msl(6), 0.3, placements=40, seed=0, setup=setup)
-    assert not unstable.mean_field.stable and unstable.stable_fraction == 0.0
-    assert stable.mean_field.stable and stable.stable_fraction > 0.5
+    assert not unstable.mean_field.string_stable and unstable.string_stable_fraction == 0.0
+    assert stable.mean_field.string_stable and stable.string_stable_fraction > 0.5
     # the mean-field peak sits inside the Monte-Carlo distribution of exact peaks
     assert unstable.peaks_db.min() <= unstable.mean_field.peak_db <= unstable.peaks_db.max()
     summary = stable.to_dict()
-    assert summary["placements"] == 40 and summary["mean_field_stable"] is True
+    assert summary["placements"] == 40 and summary["mean_field_string_stable"] is True

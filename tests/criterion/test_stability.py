@@ -10,10 +10,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from symplatoon import (CriterionOptions, ParameterError, StringStabilityAnalysis, Topology, TrafficSetup, cacc,
+from symplatoon import (FrequencyGrid, ParameterError, StringStabilityAnalysis, Topology, TrafficSetup, cacc,
                         critical_penetration, ovm, string_stability)
 
-OPTIONS = CriterionOptions()
+GRID = FrequencyGrid()  # the criterion's defaults
 
 
 @settings(max_examples=300, deadline=None)
@@ -41,7 +41,7 @@ def test_aggregate_matches_python_control_route(topology, paper_setup):
     """N * sum_k p_k 20 log10|G_k| recomputed with control.lqr / control.ss / frequency_response on the same grid."""
     p = 0.25
     result = StringStabilityAnalysis(topology, paper_setup).at(p, refine=False)
-    omega = OPTIONS.omega
+    omega = GRID.omega
     w = topology.weights(p)
     total = np.zeros_like(omega)
 
@@ -62,7 +62,7 @@ def test_peak_and_refinement(paper_setup):
     analysis = StringStabilityAnalysis(Topology.mpf(4), paper_setup)
     coarse = analysis.at(0.3, 4, refine=False)
     fine = analysis.at(0.3, 4)
-    assert not fine.stable
+    assert not fine.string_stable
     assert fine.peak_db >= coarse.peak_db
     assert fine.peak_db - coarse.peak_db < 1e-3  # 2000 points already see it well
     # the refined peak is a local maximum in frequency: N sum_k p_k 20 log10|G_k| around it
@@ -77,7 +77,7 @@ def test_peak_and_refinement(paper_setup):
 
 def test_stable_flow_reports_dc_limit(paper_setup):
     result = string_stability(Topology.msl(6), 0.2, paper_setup)
-    assert result.stable and result.peak_db == 0.0 and result.peak_frequency == 0.0
+    assert result.string_stable and result.peak_db == 0.0 and result.peak_frequency == 0.0
     assert result.low_frequency_coefficient < 0
     assert result.magnitude_db.max() < 0
 
@@ -91,15 +91,15 @@ def test_low_frequency_coefficient_decides_near_dc(paper_setup):
         if abs(result.low_frequency_coefficient) > 1e-6:
             assert np.sign(low) == np.sign(result.low_frequency_coefficient)
         if result.low_frequency_coefficient > 0:
-            assert not result.stable
+            assert not result.string_stable
 
 
 def test_strict_critical_is_a_bracket(paper_setup):
     analysis = StringStabilityAnalysis(Topology.msl(4), paper_setup)
     c = analysis.critical_penetration(4)
-    assert analysis.is_stable(c.critical, 4)
-    assert not analysis.is_stable(c.critical - 2 * c.resolution, 4)
-    assert c.peak_db_at_critical <= OPTIONS.tolerance_db
+    assert analysis.is_string_stable(c.critical, 4)
+    assert not analysis.is_string_stable(c.critical - 2 * c.resolution, 4)
+    assert c.peak_db_at_critical <= GRID.tolerance_db
 
 
 def test_no_stable_rate_is_reported_as_none():
@@ -150,7 +150,42 @@ def test_bad_arguments(paper_setup):
     with pytest.raises(ParameterError, match="n_vehicles must be >= 1"):
         TrafficSetup(n_vehicles=0)
     with pytest.raises(ParameterError, match="omega_max"):
-        CriterionOptions(omega_min=1.0, omega_max=0.5)
+        FrequencyGrid(omega_min=1.0, omega_max=0.5)
+
+
+def test_the_frequency_grid_reproduces_the_old_criterion_and_nlp_grids_exactly():
+    # the former CriterionOptions: logspace over (omega_min, omega_max) of n_omega points, tolerance 1e-6 dB
+    assert np.array_equal(GRID.omega, np.logspace(math.log10(1e-4), math.log10(100.0), 2000))
+    assert GRID.tolerance_db == 1e-6
+    custom = FrequencyGrid(n_omega=17, omega_min=0.01, omega_max=1.0)
+    assert np.array_equal(custom.omega, np.logspace(math.log10(0.01), math.log10(1.0), 17))
+    # the optimisation's NLP grid (OptimizationOptions' omega_min, omega_max, n_omega)
+    nlp = FrequencyGrid(omega_min=1e-3, omega_max=10.0, n_omega=120)
+    assert np.array_equal(nlp.omega, np.logspace(math.log10(1e-3), math.log10(10.0), 120))
+
+
+def test_the_criterions_refinement_is_two_16x_zooms(paper_setup):
+    # the former refinement: 2 levels of 33 points spanning the two intervals next to the best point
+    spectra = StringStabilityAnalysis(Topology.mpf(4), paper_setup).spectra
+    weights = spectra.weight_matrix([Topology.mpf(4).weights(0.3).table(1000)])
+    ev = spectra.evaluate(weights)
+    assert ev.local_omega.shape == (1, 66)
+    logw = np.log10(spectra.omega)
+    index = int(np.argmax(ev.magnitude_db[0]))
+    low, high = logw[index - 1], logw[index + 1]
+    first = 10.0 ** (low + (high - low) * np.linspace(0.0, 1.0, 33))
+    assert np.array_equal(ev.local_omega[0, :33], first)
+    best = np.log10(first[np.argmax(ev.local_db[0, :33])])
+    step = (high - low) / 32
+    low, high = best - step, best + step
+    assert np.array_equal(ev.local_omega[0, 33:], 10.0 ** (low + (high - low) * np.linspace(0.0, 1.0, 33)))
+
+
+def test_the_verdict_and_the_peak_views(paper_setup):
+    result = string_stability(Topology.msl(4), 0.2, paper_setup)
+    assert result.peak_magnitude == 10.0 ** (result.peak_db / 20.0) and result.peak_magnitude > 1.0
+    payload = result.to_dict()
+    assert payload["string_stable"] is result.string_stable is False and "stable" not in payload
 
 
 def test_custom_design_plugs_in(paper_setup):
@@ -181,6 +216,6 @@ def test_shared_spectra_serve_many_topologies(paper_setup):
     for topology in topologies:
         shared = StringStabilityAnalysis(topology, spectra=spectra).at(0.3)
         alone = StringStabilityAnalysis(topology, paper_setup).at(0.3)
-        assert shared.peak_db == alone.peak_db and shared.stable == alone.stable
+        assert shared.peak_db == alone.peak_db and shared.string_stable == alone.string_stable
     with pytest.raises(ParameterError, match="missing"):
         StringStabilityAnalysis(Topology.msl(6), spectra=spectra)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.special import lambertw
 
-from symplatoon import CriterionOptions, StringStabilityAnalysis, Topology, TrafficSetup
+from symplatoon import FrequencyGrid, StringStabilityAnalysis, Topology, TrafficSetup
 from symplatoon.criterion.subsystems import delayed_subsystem_model
 from symplatoon.linear.delayed import DelayedStateSpace
 from symplatoon.traffic.responses import delayed_car_following
@@ -229,8 +229,8 @@ def test_the_characteristic_matrix_is_singular_at_a_root():
 
 def test_the_criterion_names_subsystems_made_unstable_by_delays():
     setup = TrafficSetup(delays=Delays(hdv=0.6, cav=0.2))
-    result = StringStabilityAnalysis(Topology.msl(4), setup, options=CriterionOptions(n_omega=400)).at(0.5)
-    assert not result.stable
+    result = StringStabilityAnalysis(Topology.msl(4), setup, frequency_grid=FrequencyGrid(n_omega=400)).at(0.5)
+    assert not result.string_stable
     assert Platoon(0, 3, "add") in result.unstable_subsystems
     assert "is not internally stable" in result.reason
 
@@ -238,7 +238,7 @@ def test_the_criterion_names_subsystems_made_unstable_by_delays():
 def test_an_hdv_past_its_stability_limit_makes_the_flow_unstable():
     # x' = ... with a1 = 0.24, a2 = 0.65: loses plant stability near tau = 1.63 s
     setup = TrafficSetup(hdv=range_policy(), delays=Delays(hdv=2.0))
-    result = StringStabilityAnalysis(Topology.mpf(3), setup, options=CriterionOptions(n_omega=400)).at(0.1)
+    result = StringStabilityAnalysis(Topology.mpf(3), setup, frequency_grid=FrequencyGrid(n_omega=400)).at(0.1)
     assert "hdv" in result.unstable_subsystems and np.isnan(result.peak_db)
 
 
@@ -266,7 +266,7 @@ def test_critical_reaction_time_of_a_pure_hdv_flow_matches_the_closed_form_condi
 def test_critical_delay_is_none_when_the_flow_is_unstable_without_delay():
     from symplatoon.criterion.critical_delay import critical_delay
 
-    result = critical_delay(Topology.msl(4), 0.1, which="cav", options=CriterionOptions(n_omega=300))
+    result = critical_delay(Topology.msl(4), 0.1, which="cav", frequency_grid=FrequencyGrid(n_omega=300))
     assert result.critical is None and "delay 0" in result.reason
 
 
