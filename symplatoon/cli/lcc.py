@@ -1,4 +1,4 @@
-"""``symplatoon lcc``: peak, string and plant stability of one leading-cruise-control gain setting."""
+"""``symplatoon lcc``: peak, magnitude bound, plant and string stability of one leading-cruise-control gain setting."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from ..errors import ParameterError
 from ._common import add_delay_arguments, delays_from_args, hdv_from_args, print_json
 
 if TYPE_CHECKING:
-    from ..models import Linearization
+    from ..setup import TrafficSetup
     from ..traffic.delays import Delays
 
 GAIN_HELP = ("monitor vehicle ID with u += MU s~_ID + K v~_ID (repeatable, once per ID); ids -I..-1 are the HDVs "
@@ -21,13 +21,14 @@ GAIN_HELP = ("monitor vehicle ID with u += MU s~_ID + K v~_ID (repeatable, once 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "lcc", help="leading cruise control with static gains: head-to-tail peak, string and plant stability",
+        "lcc", help="leading cruise control with static gains: head-to-tail peak, magnitude bound, plant and string "
+                    "stability",
         description="The sub-system of I HDVs, a CAV and J HDVs; the CAV keeps the HDV law and adds "
                     "u = sum over monitored vehicles of (mu s~ + k v~). Prints the peak of the head-to-tail "
                     "|G(jw)| (velocity of the vehicle ahead to velocity of the last HDV), where it sits, and whether "
-                    "the sub-system is string stable (peak <= 1, w -> 0 side decided analytically) and plant "
+                    "the sub-system is magnitude bounded (peak <= 1, w -> 0 side decided analytically), plant "
                     "stable (closed loop Hurwitz; with delays, every root of its characteristic quasi-polynomial "
-                    "in the open left half plane). Delays are exact (no Pade).")
+                    "in the open left half plane) and string stable (both). Delays are exact (no Pade).")
     add_platoon_arguments(parser)
     add_model_arguments(parser)
     add_delay_arguments(parser)
@@ -110,9 +111,17 @@ def parse_gains(items: Iterable[str] | None, ahead: int, behind: int) -> dict[in
     return gains
 
 
-def linearization_from_args(args: argparse.Namespace) -> Linearization:
-    """The HDV linearization of ``--hdv``, ``--hdv-param`` and ``--v-eq``."""
-    return hdv_from_args(args).linearize(args.v_eq)
+def setup_of(args: argparse.Namespace, delays: Delays) -> TrafficSetup:
+    """The :class:`~symplatoon.setup.TrafficSetup` of ``--hdv``, ``--hdv-param``, ``--v-eq`` and ``delays`` (shared
+    with ``region``).
+
+    The HDV model is linearized first, so a velocity without equilibrium fails with the model's message.
+    """
+    from ..setup import TrafficSetup
+
+    hdv = hdv_from_args(args)
+    hdv.linearize(args.v_eq)
+    return TrafficSetup(hdv=hdv, v_eq=args.v_eq, delays=delays)
 
 
 def delays_of(args: argparse.Namespace) -> Delays:
@@ -124,14 +133,15 @@ def delays_of(args: argparse.Namespace) -> Delays:
 
 def run(args: argparse.Namespace) -> int:
     from ..design.static import StaticGainDesign
-    from ..lcc.analysis import analyse_lcc
+    from ..lcc.analysis import analyze_lcc
     from ..traffic.topology import Platoon
 
     ahead, behind = platoon_shape(args)
     gains = parse_gains(args.gain, ahead, behind)
     delays = delays_of(args)
-    lin = linearization_from_args(args)
-    result = analyse_lcc(Platoon(ahead, behind, "add"), lin, StaticGainDesign(gains), delays=delays)
+    setup = setup_of(args, delays)
+    lin = setup.hdv_linearization
+    result = analyze_lcc(Platoon(ahead, behind, "add"), setup, design=StaticGainDesign(gains))
     if args.json:
         payload = result.to_dict()
         payload.update(hdv=args.hdv, v_eq=lin.v_eq, alphas={"alpha1": lin.alpha1, "alpha2": lin.alpha2,
@@ -145,8 +155,9 @@ def run(args: argparse.Namespace) -> int:
           f"gains {monitored}{_delay_note(delays)}")
     where = "the w -> 0 limit" if result.peak_frequency == 0 else f"{result.peak_frequency:.4f} rad/s"
     print(f"  peak |G(jw)|      = {result.peak_magnitude:.6f} at {where}")
-    print(f"  string stable     = {result.string_stable}")
+    print(f"  magnitude bounded = {result.magnitude_bounded}")
     print(f"  plant stable      = {result.plant_stable} (spectral abscissa {result.spectral_abscissa:+.4g})")
+    print(f"  string stable     = {result.string_stable} (magnitude bounded and plant stable)")
     return 0
 
 

@@ -1,4 +1,4 @@
-"""``symplatoon region``: the string- and plant-stable regions of one monitored vehicle's gains."""
+"""``symplatoon region``: where one monitored vehicle's gains are magnitude bounded, plant stable, string stable."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from typing import TYPE_CHECKING
 
 from ..errors import ParameterError
 from ._common import add_delay_arguments, add_progress_argument, output_directory, print_json
-from .lcc import (_delay_note, add_model_arguments, add_platoon_arguments, delays_of, linearization_from_args,
-                  parse_gains, platoon_shape)
+from .lcc import (_delay_note, add_model_arguments, add_platoon_arguments, delays_of, parse_gains, platoon_shape,
+                  setup_of)
 
 if TYPE_CHECKING:
     from ..lcc.regions import RegionMap
@@ -17,9 +17,11 @@ if TYPE_CHECKING:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "region", help="LCC gain-region map: where (mu, k) of one monitored vehicle is string / plant stable",
+        "region", help="LCC gain-region map: where (mu, k) of one monitored vehicle is magnitude bounded / plant "
+                       "stable / both (string stable)",
         description="Grid the gains (mu, k) of vehicle --vary (both ends of each range included), the other "
-                    "--gain values fixed, and decide string and plant stability at every point exactly (with "
+                    "--gain values fixed, and decide the magnitude bound and plant stability at every point exactly "
+                    "(string stable: both; with "
                     "delays, plant stability by D-subdivision: the curves where a root crosses the imaginary axis, "
                     "one rightmost-root search per region they cut the grid into).")
     add_platoon_arguments(parser)
@@ -39,7 +41,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..design.static import StaticGainDesign
-    from ..traffic.plant import assemble
     from ..lcc.regions import MAX_POINTS, axis_size, grid_axis, region_map
     from ..traffic.topology import Platoon
 
@@ -58,23 +59,23 @@ def run(args: argparse.Namespace) -> int:
                              f"points, more than {MAX_POINTS:.0e}; pass --force to run it anyway")
     delays = delays_of(args)
     out = None if args.out is None else output_directory(args.out, "--out")
-    lin = linearization_from_args(args)
-    plant = assemble(Platoon(ahead, behind, "add"), lin)
-    region = region_map(plant, args.vary, grid_axis(*args.mu_range, args.step, name="--mu-range"),
-                        grid_axis(*args.k_range, args.step, name="--k-range"), StaticGainDesign(gains), delays=delays,
+    setup = setup_of(args, delays)
+    region = region_map(Platoon(ahead, behind, "add"), args.vary,
+                        grid_axis(*args.mu_range, args.step, name="--mu-range"),
+                        grid_axis(*args.k_range, args.step, name="--k-range"), setup, design=StaticGainDesign(gains),
                         progress=not args.no_progress)
     payload = region.to_dict()
     if out is not None:
         payload["files"] = [str(path) for path in _write(region, out)]
     if args.json:
-        payload.update(hdv=args.hdv, v_eq=lin.v_eq)
+        payload.update(hdv=args.hdv, v_eq=setup.hdv_linearization.v_eq)
         print_json(payload)
         return 0
     print(f"LCC {ahead} ahead, {behind} behind: vehicle {args.vary}'s (mu, k) over "
           f"{region.mu.size} x {region.k.size} = {region.points} points in {region.seconds:.2f} s{_delay_note(delays)}")
-    print(f"  string stable  {region.string_stable_fraction:.4f}")
-    print(f"  plant stable   {region.plant_stable_fraction:.4f}")
-    print(f"  both           {region.both_fraction:.4f}")
+    print(f"  magnitude bounded     {region.magnitude_bounded_fraction:.4f}")
+    print(f"  plant stable          {region.plant_stable_fraction:.4f}")
+    print(f"  string stable (both)  {region.string_stable_fraction:.4f}")
     for path in payload.get("files", []):
         print(f"  wrote {path}")
     return 0

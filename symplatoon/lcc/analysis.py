@@ -1,4 +1,4 @@
-"""Leading cruise control with static gains: the law, its head-to-tail response and one-point verdicts.
+"""Leading cruise control with static gains: the head-to-tail response of one gain setting and its verdicts.
 
 The sub-system is :class:`~symplatoon.traffic.topology.Platoon` ``(i, j, "add")``: ``i`` HDVs ahead of
 the CAV, the CAV, ``j`` HDVs behind. Vehicles are named by an **id** relative to the CAV:
@@ -8,31 +8,21 @@ HDV law and adds (the LCC papers' sign convention)
     u = sum over monitored vehicles v of (mu_v s~_v + k_v v~_v),
 
 which is the gain row ``K = -[.. mu_v, k_v ..]`` of the package's ``u = -K x``
-(:class:`StaticGainDesign`), so the closed loop, frequency responses and criterion take it
-unchanged. The head-to-tail transfer function runs from the velocity of the vehicle ahead of
-the sub-system to the velocity of its last vehicle.
+(:class:`~symplatoon.design.static.StaticGainDesign`), so the closed loop, frequency responses and
+criterion take it unchanged. The head-to-tail transfer function runs from the velocity of the
+vehicle ahead of the sub-system to the velocity of its last vehicle.
 
-**Affine structure.** Let ``A_f`` be the closed loop with every gain but those of one vehicle
-``v`` (state rows ``s``, ``v``), and ``M(jw) = jwI - A_f``. The gains of ``v`` add the rank-one
-term ``B w'`` with ``w = mu e_s + k e_v``, so by Sherman-Morrison
+**Verdicts**, in the one dialect of the package:
 
-    G = C M^-1 H + (C M^-1 B)(w' M^-1 H) / (1 - w' M^-1 B)
-      = (N0 + mu N1 + k N2) / (1 + mu D1 + k D2),
+- ``magnitude_bounded``: ``sup_w |G(jw)|`` is at most the tolerance above 1 (0 dB) and the
+  ``w -> 0`` side leaves 1 downwards (``|G|^2 = 1 + c w^2 + ...`` with ``c <= 0``). This is the
+  LCC papers' "head-to-tail string stable" region, which says nothing of the plant;
+- ``plant_stable``: the closed loop is internally stable (with delays: every root of its
+  characteristic quasi-polynomial in the open left half plane);
+- ``string_stable``: both, as in the criterion (:mod:`symplatoon.criterion.stability`).
 
-    N0 = C M^-1 H,  N1 = (C M^-1 B)(e_s' M^-1 H) - N0 e_s' M^-1 B,  D1 = -e_s' M^-1 B,
-
-(``N2``, ``D2`` the same with ``e_v``): two solves per frequency, ``M^-1 [H B]``, give all six
-vectors (:class:`AffineResponse`). By the matrix determinant lemma the characteristic
-polynomial ``det(sI - A_f - B w') = det(M) (1 - w' M^-1 B)`` is affine in ``(mu, k)`` too:
-``p0 + mu (p_s - p0) + k (p_v - p0)`` with ``p_s = det(sI - A_f - B e_s')``.
-
-**With delays** (:class:`~symplatoon.traffic.delays.Delays`, split as in
-:func:`~symplatoon.traffic.responses.delayed_closed_loop`) the same holds per frequency: ``M(jw)`` becomes
-the characteristic matrix ``jwI - sum_k A_f,k e^{-jw tau_k}`` of the fixed loop, ``H`` becomes
-``sum_k H_k e^{-jw tau_k}`` and ``B`` becomes ``B e^{-jw delta}``, ``delta`` the delay of the CAV's
-feedback on vehicle ``v`` (:func:`~symplatoon.traffic.responses.feedback_delay`): the gains still form a
-rank-one term ``e^{-jw delta} B w'``, so ``G`` keeps the form above and the characteristic
-quasi-polynomial is ``det M(s) (1 + mu D1(s) + k D2(s))``, affine in ``(mu, k)``.
+The affine structure of ``G`` in one vehicle's gains, on which the gain-region maps rest, is
+:mod:`symplatoon.lcc.affine`.
 """
 
 from __future__ import annotations
@@ -42,123 +32,25 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
 
-from .._validation import integer, real
-from ..design.static import StaticGainDesign, _check_plant, state_index
-from ..errors import AnalysisError, ParameterError
+from ..design.static import StaticGainDesign
+from ..errors import ParameterError
+from ..linear.frequency import FrequencyGrid, interior_maxima
 from ..linear.state_space import SisoResponse, StateSpaceResponse
-from ..traffic.delays import Delays, as_delays
+from ..setup import TrafficSetup
+from ..traffic.delays import Delays
 from ..traffic.plant import PlatoonPlant
 from ..traffic.topology import Platoon
 
-#: Frequencies per batched solve of the delayed characteristic matrix.
-_CHUNK = 2048
+__all__ = ["LCCResult", "LCC_GRID", "analyze_lcc"]
 
-__all__ = ['AffineResponse', 'LCCAnalysis', 'PeakSearch', 'analyse_lcc', 'interior_maxima']
-
-
-@dataclass(frozen=True)
-class PeakSearch:
-    """How ``sup_w |G(jw)|`` is searched: a log grid, refined around every local maximum.
-
-    The grid holds ``points_per_decade`` frequencies per decade between ``omega_min`` and
-    ``omega_max`` (rad/s, both included). Around each interior local maximum of the grid the
-    search zooms ``levels`` times, each time on ``2 zoom + 1`` points spanning the two grid
-    intervals next to the best point so far, so the finest spacing is
-    ``1 / (points_per_decade zoom^levels)`` decades. The ``w -> 0`` side is decided
-    analytically (``|G|^2 = 1 + c w^2 + ...``, ``c > 0`` is unstable). String stable iff
-    ``c <= 0`` and the peak is at most ``tolerance_db`` above 0 dB.
-
-    Examples
-    --------
-    >>> search = PeakSearch(points_per_decade=2, omega_min=0.1, omega_max=10.0)
-    >>> search.grid().tolist(), search.finest_grid().size
-    ([0.1, 0.31622776601683794, 1.0, 3.1622776601683795, 10.0], 1025)
-    >>> PeakSearch(zoom=1)
-    Traceback (most recent call last):
-    ...
-    symplatoon.errors.ParameterError: zoom must be >= 2; got 1
-    """
-
-    omega_min: float = 1e-3
-    omega_max: float = 100.0
-    points_per_decade: int = 50
-    zoom: int = 16
-    levels: int = 2
-    tolerance_db: float = 1e-6
-
-    def __post_init__(self) -> None:
-        low = real("omega_min", self.omega_min, low=0.0, low_open=True)
-        object.__setattr__(self, "omega_min", low)
-        object.__setattr__(self, "omega_max", real("omega_max", self.omega_max, low=low, low_open=True))
-        object.__setattr__(self, "points_per_decade", integer("points_per_decade", self.points_per_decade, low=2))
-        object.__setattr__(self, "zoom", integer("zoom", self.zoom, low=2))
-        object.__setattr__(self, "levels", integer("levels", self.levels, low=1, high=4))
-        object.__setattr__(self, "tolerance_db", real("tolerance_db", self.tolerance_db, low=0.0))
-
-    @property
-    def intervals(self) -> int:
-        """Intervals of the coarse grid."""
-        decades = math.log10(self.omega_max / self.omega_min)
-        return max(1, math.ceil(decades * self.points_per_decade - 1e-9))
-
-    @property
-    def stride(self) -> int:
-        """Finest-grid points per coarse interval, ``zoom^levels``."""
-        return self.zoom ** self.levels
-
-    def finest_grid(self) -> NDArray[np.float64]:
-        """Every frequency the search can visit (the coarse grid is every :attr:`stride`-th)."""
-        return np.logspace(math.log10(self.omega_min), math.log10(self.omega_max), self.intervals * self.stride + 1)
-
-    def grid(self) -> NDArray[np.float64]:
-        """The coarse grid."""
-        return self.finest_grid()[::self.stride]
-
-    @property
-    def magnitude_limit(self) -> float:
-        """``|G|`` allowed by :attr:`tolerance_db`."""
-        return 10.0 ** (self.tolerance_db / 20.0)
-
-
-def _refine(values: Any, start: NDArray[np.intp], search: PeakSearch, size: int) -> tuple[NDArray[np.float64],
-                                                                                          NDArray[np.intp]]:
-    """Zoom around finest-grid indices ``start``; ``values(rows, index)`` evaluates the objective.
-
-    Returns the best value and its finest-grid index per row.
-    """
-    rows = np.arange(start.size)
-    best = start.copy()
-    best_value = values(rows[:, None], best[:, None])[:, 0]
-    for level in range(search.levels - 1, -1, -1):
-        offsets = search.zoom ** level * np.arange(-search.zoom, search.zoom + 1)
-        index = np.clip(best[:, None] + offsets, 0, size - 1)
-        trial = values(np.broadcast_to(rows[:, None], index.shape), index)
-        pick = np.argmax(trial, axis=1)
-        better = trial[rows, pick] > best_value
-        best = np.where(better, index[rows, pick], best)
-        best_value = np.where(better, trial[rows, pick], best_value)
-    return best_value, best
-
-
-def interior_maxima(values: NDArray[np.float64]) -> NDArray[np.bool_]:
-    """Where a row of ``values`` has an interior local maximum (``>`` left, ``>=`` right).
-
-    A plateau counts at its left end, even one that rises again (refining it only costs time).
-
-    Examples
-    --------
-    >>> interior_maxima(np.array([0.0, 2.0, 1.0, 3.0, 3.0, 4.0])).tolist()
-    [False, True, False, True, False, False]
-    """
-    mask = np.zeros(values.shape, dtype=bool)
-    mask[..., 1:-1] = (values[..., 1:-1] > values[..., :-2]) & (values[..., 1:-1] >= values[..., 2:])
-    return mask
+#: The frequency grid of the LCC analyses: 251 frequencies (50 per decade) from 1e-3 to 100 rad/s, each
+#: local maximum of a region map refined twice by 16x zooms (finest spacing 8e-5 decades); tolerance 1e-6 dB.
+LCC_GRID = FrequencyGrid(omega_min=1e-3, omega_max=100.0, n_omega=251, zoom=16, levels=2, tolerance_db=1e-6)
 
 
 @dataclass(frozen=True)
-class LCCAnalysis:
+class LCCResult:
     """Verdicts of one LCC gain setting.
 
     Attributes
@@ -166,10 +58,12 @@ class LCCAnalysis:
     platoon : Platoon
     gains : tuple of (id, mu, k)
     peak_magnitude, peak_frequency : float
-        ``sup_w |G(jw)|`` (at least 1, the ``w -> 0`` limit) and where it sits (0 for the limit).
+        ``sup_w |G(jw)|`` (linear, at least 1: the ``w -> 0`` limit) and where it sits (0 for the
+        limit); :attr:`peak_db` is the same in dB.
     low_frequency_coefficient : float
         ``c`` in ``|G|^2 = 1 + c w^2 + ...``.
-    string_stable, plant_stable : bool
+    magnitude_bounded, plant_stable : bool
+        The magnitude verdict and internal stability (module docs); :attr:`string_stable` is both.
     spectral_abscissa : float
         ``max Re(eig(A - B K))`` (with delays: of the characteristic quasi-polynomial's roots);
         plant stable iff ``< 0``.
@@ -177,10 +71,11 @@ class LCCAnalysis:
 
     Examples
     --------
-    >>> from symplatoon.models import ovm
-    >>> result = analyse_lcc(Platoon(2, 2, "add"), ovm().linearize(15.0))
-    >>> result.to_dict()["peak_magnitude"] > 1, result.string_stable
-    (True, False)
+    >>> result = analyze_lcc(Platoon(2, 2, "add"))
+    >>> result.to_dict()["peak_magnitude"] > 1, result.magnitude_bounded, result.string_stable
+    (True, False, False)
+    >>> round(result.peak_db, 4)  # 20 log10 of the peak magnitude
+    1.0376
     """
 
     platoon: Platoon
@@ -188,45 +83,73 @@ class LCCAnalysis:
     peak_magnitude: float
     peak_frequency: float
     low_frequency_coefficient: float
-    string_stable: bool
+    magnitude_bounded: bool
     plant_stable: bool
     spectral_abscissa: float
     delays: Delays = Delays()
+
+    @property
+    def string_stable(self) -> bool:
+        """Magnitude bounded and plant stable: the criterion's string stability."""
+        return self.magnitude_bounded and self.plant_stable
+
+    @property
+    def peak_db(self) -> float:
+        """:attr:`peak_magnitude` in dB, ``20 log10``."""
+        return 20.0 * math.log10(self.peak_magnitude)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready values (the keys of ``symplatoon lcc --json``)."""
         return {"ahead": self.platoon.ahead, "behind": self.platoon.behind,
                 "gains": [{"id": v, "mu": mu, "k": k} for v, mu, k in self.gains],
-                "peak_magnitude": self.peak_magnitude, "peak_frequency": self.peak_frequency,
+                "peak_magnitude": self.peak_magnitude, "peak_db": self.peak_db, "peak_frequency": self.peak_frequency,
                 "low_frequency_coefficient": self.low_frequency_coefficient,
-                "string_stable": self.string_stable, "plant_stable": self.plant_stable,
-                "spectral_abscissa": self.spectral_abscissa, "delays": self.delays.to_dict()}
+                "magnitude_bounded": self.magnitude_bounded, "plant_stable": self.plant_stable,
+                "string_stable": self.string_stable, "spectral_abscissa": self.spectral_abscissa,
+                "delays": self.delays.to_dict()}
 
 
-def analyse_lcc(platoon: Platoon | PlatoonPlant, linearization: Any = None, design: StaticGainDesign | None = None,
-                search: PeakSearch | None = None, *, delays: Delays | None = None) -> LCCAnalysis:
-    """Peak of the head-to-tail ``|G(jw)|``, string and plant stability of one LCC gain setting.
+def _lcc_plant(platoon: Any, setup: Any) -> tuple[PlatoonPlant, TrafficSetup]:
+    """The plant of an LCC sub-system under ``setup`` (``TrafficSetup()`` for None), both checked.
 
-    ``G`` is evaluated from the closed loop's state space (a Hessenberg solve per frequency):
-    on the :class:`PeakSearch` grid, then each interior local maximum is polished by a
-    bounded scalar search (``scipy.optimize.minimize_scalar``) between its two neighbours. The
-    verdicts are given for unstable plants too (``plant_stable`` says whether ``G(jw)`` is a
-    response at all).
+    The setup gives the HDV model at its equilibrium and the delays; heterogeneous drivers are refused.
+    """
+    if not isinstance(platoon, Platoon):
+        raise ParameterError(f"platoon must be a Platoon (e.g. Platoon(2, 2, 'add')); got {type(platoon).__name__}")
+    setup = TrafficSetup() if setup is None else setup
+    if not isinstance(setup, TrafficSetup):
+        raise ParameterError(f"setup must be a TrafficSetup; got {type(setup).__name__}")
+    if setup.drivers is not None and not setup.drivers.nominal:
+        raise ParameterError("the LCC analyses take one HDV model (setup.hdv); got a setup with heterogeneous "
+                             "drivers")
+    return setup.plant(platoon), setup
+
+
+def analyze_lcc(platoon: Platoon, setup: TrafficSetup | None = None, *, design: StaticGainDesign | None = None,
+                frequency_grid: FrequencyGrid | None = None) -> LCCResult:
+    """Peak of the head-to-tail ``|G(jw)|`` and the verdicts of one LCC gain setting.
+
+    ``G`` is evaluated from the closed loop's state space (a Hessenberg solve per frequency) on
+    the grid's frequencies, then each interior local maximum is polished by a bounded scalar
+    search (``scipy.optimize.minimize_scalar``) between its two neighbours. The verdicts are
+    given for unstable plants too (``plant_stable`` says whether ``G(jw)`` is a response at all).
 
     Parameters
     ----------
-    platoon : Platoon or PlatoonPlant
-        ``Platoon(i, j, "add")`` (then ``linearization`` is required) or its plant.
-    linearization : Linearization, optional
+    platoon : Platoon
+        ``Platoon(i, j, "add")``.
+    setup : TrafficSetup, optional
+        The HDV model at its equilibrium (``setup.hdv`` at ``setup.v_eq``, also the CAV's base law)
+        and the delays (``setup.delays``: reaction time of the HDVs and of the CAV's HDV part,
+        communication delay of the CAV's feedback on the other vehicles, actuation delay on its
+        own states). With a positive delay, ``G`` is the exact delayed response
+        (:func:`~symplatoon.traffic.responses.delayed_closed_loop`) and plant stability is that
+        of the characteristic quasi-polynomial. The setup's CAV model, design and flow size play
+        no part (the LCC gains are ``design``). Default: ``TrafficSetup()``.
     design : StaticGainDesign, optional
-        No gains by default.
-    search : PeakSearch, optional
-    delays : Delays, optional
-        Reaction time of the HDVs (and of the CAV's HDV part), communication delay of the
-        CAV's feedback on the other vehicles, actuation delay on its own states; none by
-        default. With a positive one, ``G`` is the exact delayed response
-        (:func:`~symplatoon.traffic.responses.delayed_closed_loop`) and plant stability is that of the
-        characteristic quasi-polynomial.
+        The LCC gains; none by default.
+    frequency_grid : FrequencyGrid, optional
+        The grid and the tolerance; :data:`LCC_GRID` by default (the zoom is not used here).
 
     Examples
     --------
@@ -234,30 +157,27 @@ def analyse_lcc(platoon: Platoon | PlatoonPlant, linearization: Any = None, desi
     vehicle, so the peak is ``|G_HDV|^5``; monitoring vehicle -2 with ``mu = 1, k = -1`` lowers it:
 
     >>> from symplatoon.models import ovm
-    >>> lin = ovm(s_min=5, s_max=35).linearize(15.0)
-    >>> free = analyse_lcc(Platoon(2, 2, "add"), lin)
+    >>> setup = TrafficSetup(hdv=ovm(s_min=5, s_max=35))
+    >>> free = analyze_lcc(Platoon(2, 2, "add"), setup)
     >>> round(free.peak_magnitude, 6), round(free.peak_frequency, 4), free.plant_stable
     (1.126883, 0.4512, True)
-    >>> monitored = analyse_lcc(Platoon(2, 2, "add"), lin, StaticGainDesign({-2: (1.0, -1.0)}))
+    >>> monitored = analyze_lcc(Platoon(2, 2, "add"), setup, design=StaticGainDesign({-2: (1.0, -1.0)}))
     >>> round(monitored.peak_magnitude, 6), round(monitored.peak_frequency, 4)
     (1.051334, 0.3764)
 
     A reaction time of 0.2 s raises the peak:
 
-    >>> delayed = analyse_lcc(Platoon(2, 2, "add"), lin, StaticGainDesign({-2: (1.0, -1.0)}), delays=Delays(hdv=0.2))
+    >>> delayed = analyze_lcc(Platoon(2, 2, "add"), TrafficSetup(hdv=ovm(s_min=5, s_max=35), delays=Delays(hdv=0.2)),
+    ...                       design=StaticGainDesign({-2: (1.0, -1.0)}))
     >>> round(delayed.peak_magnitude, 4), round(delayed.peak_frequency, 4), delayed.plant_stable
     (1.133, 0.5786, True)
     """
-    import scipy.optimize
-
-    from ..traffic.plant import assemble
-
-    plant = platoon if isinstance(platoon, PlatoonPlant) else assemble(platoon, linearization)
+    plant, setup = _lcc_plant(platoon, setup)
     design = StaticGainDesign() if design is None else design
     if not isinstance(design, StaticGainDesign):
         raise ParameterError(f"design must be a StaticGainDesign; got {type(design).__name__}")
-    search = PeakSearch() if search is None else search
-    delays = _delays(delays)
+    frequency_grid = _grid(frequency_grid)
+    delays = setup.delays
     loop: SisoResponse
     if delays.any:
         from ..traffic.responses import delayed_closed_loop
@@ -265,8 +185,28 @@ def analyse_lcc(platoon: Platoon | PlatoonPlant, linearization: Any = None, desi
         loop = delayed_closed_loop(plant, design(plant), delays)
     else:
         loop = StateSpaceResponse(A=plant.closed_loop_matrix(design(plant)), H=plant.H, C=plant.C)
-    stable = loop.is_internally_stable
-    grid = search.grid()
+    peak, where = _peak(loop, frequency_grid.omega)
+    coefficient = _low_frequency(loop)
+    bounded = bool(coefficient <= 0.0 and peak <= frequency_grid.magnitude_limit)
+    return LCCResult(platoon=plant.platoon, gains=design.gains, peak_magnitude=float(peak),
+                     peak_frequency=float(where), low_frequency_coefficient=coefficient,
+                     magnitude_bounded=bounded, plant_stable=bool(loop.is_internally_stable),
+                     spectral_abscissa=float(loop.spectral_abscissa), delays=delays)
+
+
+def _grid(frequency_grid: Any) -> FrequencyGrid:
+    """``frequency_grid`` checked, :data:`LCC_GRID` for None."""
+    if frequency_grid is None:
+        return LCC_GRID
+    if not isinstance(frequency_grid, FrequencyGrid):
+        raise ParameterError(f"frequency_grid must be a FrequencyGrid; got {type(frequency_grid).__name__}")
+    return frequency_grid
+
+
+def _peak(loop: SisoResponse, grid: np.ndarray) -> tuple[float, float]:
+    """``sup |G|`` over ``grid`` (each interior local maximum polished), at least the ``w -> 0`` limit 1."""
+    import scipy.optimize
+
     magnitude = np.abs(loop.frequency_response(grid))
     peak, where = 1.0, 0.0
     for i in np.flatnonzero(interior_maxima(magnitude)):
@@ -279,16 +219,7 @@ def analyse_lcc(platoon: Platoon | PlatoonPlant, linearization: Any = None, desi
             peak, where = value, frequency
     if magnitude[-1] > peak:
         peak, where = float(magnitude[-1]), float(grid[-1])
-    coefficient = _low_frequency(loop)
-    string_stable = bool(coefficient <= 0.0 and peak <= search.magnitude_limit)
-    return LCCAnalysis(platoon=plant.platoon, gains=design.gains, peak_magnitude=float(peak),
-                       peak_frequency=float(where), low_frequency_coefficient=coefficient,
-                       string_stable=string_stable, plant_stable=bool(stable),
-                       spectral_abscissa=float(loop.spectral_abscissa), delays=delays)
-
-
-def _delays(delays: Any) -> Delays:
-    return as_delays(delays, none_is_zero=True)
+    return peak, where
 
 
 def _low_frequency(loop: SisoResponse) -> float:
@@ -296,216 +227,3 @@ def _low_frequency(loop: SisoResponse) -> float:
         return float(loop.low_frequency_coefficient)
     except np.linalg.LinAlgError:
         return math.inf  # A - B K singular: a pole at s = 0, no unit DC gain
-
-
-@dataclass(frozen=True, eq=False)
-class AffineResponse:
-    """``G(jw; mu, k) = (N0 + mu N1 + k N2) / (1 + mu D1 + k D2)`` for the gains of one vehicle.
-
-    Built by :meth:`of`. ``A`` is the closed loop with every other gain fixed (``A_f`` of the
-    module text), ``s``, ``v`` the state indices of the varied vehicle. With delays, ``terms``
-    holds the fixed loop's delayed split ``(delay, A_k, H_k)`` (``A`` and ``H`` are then their
-    sums) and ``feedback_delay`` the delay of the varied gains; without, ``terms`` is empty.
-
-    Examples
-    --------
-    >>> from symplatoon.models import ovm
-    >>> from symplatoon.traffic.plant import assemble
-    >>> plant = assemble(Platoon(2, 2, "add"), ovm().linearize(15.0))
-    >>> response = AffineResponse.of(plant, vary=-2)
-    >>> g = response.evaluate([0.3764], 1.0, -1.0)
-    >>> round(float(np.abs(g)[0]), 6)
-    1.051334
-    >>> A_cl = plant.closed_loop_matrix(StaticGainDesign({-2: (1.0, -1.0)})(plant))
-    >>> bool(np.allclose(response.characteristic(1.0, -1.0), np.poly(A_cl)))  # det(sI - A_cl), affine in (mu, k)
-    True
-
-    With a communication delay of 0.3 s, against the delayed closed loop built directly:
-
-    >>> from symplatoon.traffic.responses import delayed_closed_loop
-    >>> delays = Delays(cav=0.3)
-    >>> delayed = AffineResponse.of(plant, vary=-2, delays=delays)
-    >>> direct = delayed_closed_loop(plant, StaticGainDesign({-2: (1.0, -1.0)})(plant), delays)
-    >>> omega = np.array([0.1, 0.5, 2.0])
-    >>> bool(np.allclose(delayed.evaluate(omega, 1.0, -1.0), direct.frequency_response(omega), rtol=0, atol=1e-12))
-    True
-    """
-
-    platoon: Platoon
-    vary: int
-    A: NDArray[np.float64]
-    B: NDArray[np.float64]
-    H: NDArray[np.float64]
-    C: NDArray[np.float64]
-    s: int
-    v: int
-    terms: tuple[tuple[float, NDArray[np.float64], NDArray[np.float64]], ...] = ()
-    feedback_delay: float = 0.0
-
-    @classmethod
-    def of(cls, plant: PlatoonPlant, vary: int, fixed: StaticGainDesign | None = None, *,
-           delays: Delays | None = None) -> AffineResponse:
-        """The structure for varying vehicle ``vary``'s gains, the others as in ``fixed``, with ``delays``.
-
-        A gain ``fixed`` gives to ``vary`` itself is ignored (the grid sets it).
-        """
-        _check_plant(plant)
-        s, v = state_index(plant.platoon, vary, option="vary: vehicle id")
-        fixed = (StaticGainDesign() if fixed is None else fixed).without(vary)
-        delays = _delays(delays)
-        K = fixed(plant)
-        A = plant.closed_loop_matrix(K)
-        if not delays.any:
-            return cls(plant.platoon, vary, A, plant.B.ravel().copy(), plant.H.ravel().copy(), plant.C.ravel().copy(),
-                       s, v)
-        from ..traffic.responses import delayed_closed_loop, feedback_delay
-
-        loop = delayed_closed_loop(plant, K, delays)
-        return cls(plant.platoon, vary, A, plant.B.ravel().copy(), plant.H.ravel().copy(), plant.C.ravel().copy(), s,
-                   v, terms=loop.terms, feedback_delay=feedback_delay(plant.platoon, s, delays))
-
-    @property
-    def delayed(self) -> bool:
-        """Whether a delay acts (then the characteristic function is a quasi-polynomial)."""
-        return bool(self.terms)
-
-    def _solutions(self, omega: NDArray[np.float64]) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
-        """``x_h = M^-1 h`` and ``x_b = M^-1 b`` at ``j omega``, each of shape ``(F, n)``."""
-        n = self.A.shape[0]
-        if not self.delayed:
-            pencil = 1j * omega[:, None, None] * np.eye(n) - self.A
-            rhs = np.broadcast_to(np.stack([self.H, self.B], axis=1).astype(complex), (omega.size, n, 2))
-            x = np.linalg.solve(pencil, rhs)
-            return x[..., 0], x[..., 1]
-        from ..linear.quasipolynomial import characteristic_matrix
-
-        x = np.empty((omega.size, n, 2), dtype=complex)
-        for start in range(0, omega.size, _CHUNK):
-            jw = 1j * omega[start:start + _CHUNK]
-            pencil = characteristic_matrix([(d, A) for d, A, _ in self.terms], jw)
-            h = sum(np.exp(-jw * d)[:, None] * H.ravel() for d, _, H in self.terms)
-            b = np.exp(-jw * self.feedback_delay)[:, None] * self.B
-            x[start:start + jw.size] = np.linalg.solve(pencil, np.stack([h, b], axis=2))
-        return x[..., 0], x[..., 1]
-
-    def coefficients(self, omega: ArrayLike) -> NDArray[np.complex128]:
-        """``[N0, N1, N2, D1, D2]`` at ``omega``, shape ``(5, F)``: two solves per frequency."""
-        xh, xb = self._solutions(np.asarray(omega, dtype=float).ravel())
-        n0, cb = xh @ self.C, xb @ self.C
-        return np.stack([n0, cb * xh[:, self.s] - n0 * xb[:, self.s], cb * xh[:, self.v] - n0 * xb[:, self.v],
-                         -xb[:, self.s], -xb[:, self.v]])
-
-    def evaluate(self, omega: ArrayLike, mu: float, k: float) -> NDArray[np.complex128]:
-        """``G(j omega)`` at one gain pair."""
-        n0, n1, n2, d1, d2 = self.coefficients(omega)
-        return (n0 + mu * n1 + k * n2) / (1.0 + mu * d1 + k * d2)
-
-    def quadratic_forms(self, omega: ArrayLike, limit: float = 1.0) -> NDArray[np.float64]:
-        """``|N|^2 - limit^2 |D|^2`` as a quadratic in ``(mu, k)``: shape ``(6, F)``.
-
-        Rows are the coefficients of ``1, mu, k, mu^2, mu k, k^2``; the form is ``<= 0`` iff
-        ``|G(j omega)| <= limit``.
-        """
-        n0, n1, n2, d1, d2 = self.coefficients(omega)
-        return _forms((n0, n1, n2), (np.ones_like(d1), d1, d2), limit)
-
-    def _series(self, order: int) -> tuple[NDArray[np.float64], ...]:
-        """Taylor coefficients at 0 of ``C x_h, x_h[s], x_h[v], C x_b, x_b[s], x_b[v]``, each ``(order,)``."""
-        outputs = (self.C, _unit(self.C.size, self.s), _unit(self.C.size, self.v))
-        if not self.delayed:
-            xh = _series(self.A, self.H, order)
-            xb = _series(self.A, self.B, order)
-            return xh @ self.C, xh[:, self.s], xh[:, self.v], xb @ self.C, xb[:, self.s], xb[:, self.v]
-        from ..linear.delayed import DelayedStateSpace
-
-        n = self.C.size
-        zero_h, zero_a = np.zeros((n, 1)), np.zeros((n, n))
-        by_b = tuple((d, A, zero_h) for d, A, _ in self.terms) + ((self.feedback_delay, zero_a, self.B),)
-        return tuple(DelayedStateSpace(terms, out.reshape(1, -1)).taylor(order)
-                     for terms in (self.terms, by_b) for out in outputs)
-
-    def taylor(self, order: int = 3) -> NDArray[np.float64]:
-        """Taylor coefficients at ``s = 0`` of ``[N0, N1, N2, D1, D2]``, shape ``(5, order)``."""
-        try:
-            n0, hs, hv, cb, bs, bv = self._series(order)
-        except np.linalg.LinAlgError:
-            raise AnalysisError(f"the closed loop with the gains other than vehicle {self.vary}'s is singular "
-                                "(a pole at s = 0): its low-frequency expansion does not exist") from None
-
-        def product(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-            return np.convolve(a, b)[:order]
-
-        return np.stack([n0, product(cb, hs) - product(n0, bs), product(cb, hv) - product(n0, bv), -bs, -bv])
-
-    def low_frequency_form(self) -> NDArray[np.float64]:
-        """The ``w^2`` coefficient of ``|N(jw)|^2 - |D(jw)|^2`` as a quadratic in ``(mu, k)`` (6 numbers).
-
-        It has the sign of ``c`` in ``|G|^2 = 1 + c w^2 + ...`` (``|D(0)|^2 > 0``).
-        """
-        t = self.taylor(3)
-        n = [np.array([t[0, i], t[1, i], t[2, i]]) for i in range(3)]
-        d = [np.array([1.0 if i == 0 else 0.0, t[3, i], t[4, i]]) for i in range(3)]
-        matrix = (np.outer(n[1], n[1]) - np.outer(n[0], n[2]) - np.outer(n[2], n[0])
-                  - np.outer(d[1], d[1]) + np.outer(d[0], d[2]) + np.outer(d[2], d[0]))
-        return _pack(matrix)
-
-    def characteristic_parts(self) -> NDArray[np.float64]:
-        """``[p0, p_s - p0, p_v - p0]``: ``det(sI - A_cl) = p0 + mu (p_s - p0) + k (p_v - p0)``, shape ``(3, n + 1)``.
-
-        Delay-free only (with delays the characteristic function is no polynomial).
-        """
-        if self.delayed:
-            raise AnalysisError("with delays the characteristic function is a quasi-polynomial, not a polynomial: "
-                                "decide plant stability by its crossings (symplatoon.lcc.crossings)")
-        p0 = np.real(np.poly(self.A))
-        ps = np.real(np.poly(self.A + np.outer(self.B, _unit(self.A.shape[0], self.s))))
-        pv = np.real(np.poly(self.A + np.outer(self.B, _unit(self.A.shape[0], self.v))))
-        return np.stack([p0, ps - p0, pv - p0])
-
-    def characteristic(self, mu: float, k: float) -> NDArray[np.float64]:
-        """Coefficients of ``det(sI - A_cl)`` at one gain pair, highest power first."""
-        p = self.characteristic_parts()
-        return p[0] + mu * p[1] + k * p[2]
-
-    def spectral_abscissa(self, mu: float, k: float) -> float:
-        """The rightmost characteristic root's real part at one gain pair (eigenvalues, or the quasi-polynomial's)."""
-        update = np.outer(self.B, mu * _unit(self.B.size, self.s) + k * _unit(self.B.size, self.v))
-        if not self.delayed:
-            from ..linear.state_space import spectral_abscissa
-
-            return spectral_abscissa(self.A + update)
-        from ..linear.quasipolynomial import spectral_abscissa_delayed
-
-        return spectral_abscissa_delayed([(d, A) for d, A, _ in self.terms] + [(self.feedback_delay, update)])
-
-
-def _unit(n: int, i: int) -> NDArray[np.float64]:
-    e = np.zeros(n)
-    e[i] = 1.0
-    return e
-
-
-def _series(A: NDArray[np.float64], x: NDArray[np.float64], order: int) -> NDArray[np.float64]:
-    """Taylor coefficients of ``(sI - A)^-1 x`` at 0: ``-A^-(k+1) x``, shape ``(order, n)``."""
-    out = np.empty((order, x.size))
-    current = x
-    for i in range(order):
-        current = np.linalg.solve(A, current)
-        out[i] = -current
-    return out
-
-
-def _pack(matrix: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Symmetric 3x3 form over ``(1, mu, k)`` -> coefficients of ``1, mu, k, mu^2, mu k, k^2``."""
-    m = 0.5 * (matrix + matrix.T)
-    return np.array([m[0, 0], 2 * m[0, 1], 2 * m[0, 2], m[1, 1], 2 * m[1, 2], m[2, 2]])
-
-
-def _forms(n: tuple[Any, ...], d: tuple[Any, ...], limit: float) -> NDArray[np.float64]:
-    """Per frequency, the coefficients of ``|n . z|^2 - limit^2 |d . z|^2`` with ``z = (1, mu, k)``."""
-    r = limit * limit
-
-    def entry(a: int, b: int) -> NDArray[np.float64]:
-        return np.real(np.conj(n[a]) * n[b]) - r * np.real(np.conj(d[a]) * d[b])
-
-    return np.stack([entry(0, 0), 2 * entry(0, 1), 2 * entry(0, 2), entry(1, 1), 2 * entry(1, 2), entry(2, 2)])

@@ -1,7 +1,7 @@
 """D-subdivision of one vehicle's gain plane: where a characteristic root crosses the imaginary axis.
 
 For the gains ``(mu, k)`` of one monitored vehicle the characteristic function of the LCC
-loop is ``det M(s) (1 + mu D1(s) + k D2(s))`` (:class:`~symplatoon.lcc.analysis.AffineResponse`; with
+loop is ``det M(s) (1 + mu D1(s) + k D2(s))`` (:class:`~symplatoon.lcc.affine.AffineResponse`; with
 delays a quasi-polynomial, without a polynomial). Its roots move continuously with the gains,
 so the number of them in the right half plane can change only where one lies on the imaginary
 axis, ``1 + mu D1(jw) + k D2(jw) = 0``:
@@ -25,7 +25,7 @@ Examples
 --------
 >>> from symplatoon.models import ovm
 >>> from symplatoon.traffic.plant import assemble
->>> from symplatoon.lcc.analysis import AffineResponse
+>>> from symplatoon.lcc.affine import AffineResponse
 >>> from symplatoon.traffic.delays import Delays
 >>> from symplatoon.traffic.topology import Platoon
 >>> plant = assemble(Platoon(1, 1, "add"), ovm().linearize(15.0))
@@ -129,7 +129,7 @@ def plant_stability(response: object, mu: ArrayLike, k: ArrayLike, omega: ArrayL
 
     >>> from symplatoon.models import ovm
     >>> from symplatoon.traffic.plant import assemble
-    >>> from symplatoon.lcc.analysis import AffineResponse
+    >>> from symplatoon.lcc.affine import AffineResponse
     >>> from symplatoon.traffic.topology import Platoon
     >>> response = AffineResponse.of(assemble(Platoon(0, 2, "add"), ovm().linearize(15.0)), 0)
     >>> axis = np.linspace(-3.0, 3.0, 14)

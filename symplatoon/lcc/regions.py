@@ -1,24 +1,27 @@
-"""Gain-region maps of leading cruise control: where a grid of ``(mu, k)`` is string and plant stable.
+"""Gain-region maps of leading cruise control: where a grid of ``(mu, k)`` is magnitude bounded, plant stable, both.
 
 One monitored vehicle's gains ``(mu, k)`` run over a grid, the other gains stay fixed. Every
-grid point is decided exactly from the affine structure of :class:`~symplatoon.lcc.analysis.AffineResponse`:
+grid point is decided exactly from the affine structure of :class:`~symplatoon.lcc.affine.AffineResponse`
+(the verdicts are those of :mod:`symplatoon.lcc.analysis`; string stable is both):
 
 - **plant stability**: the characteristic polynomial ``p0 + mu p1 + k p2`` is affine in the
   gains, so its coefficients for a whole chunk of points are one broadcast, and a vectorised
   Routh-Hurwitz test (all first-column entries positive) decides it: ``O(n^2)`` array operations
   per chunk, against a batched ``eigvals`` of ``(P, n, n)`` matrices that costs about 100 times
   more. :func:`hurwitz` is checked against eigenvalues in the tests;
-- **string stability**: ``|G(jw)| <= L`` iff ``|N|^2 - L^2 |D|^2 <= 0``, a quadratic in
+- **magnitude bound**: ``|G(jw)| <= L`` iff ``|N|^2 - L^2 |D|^2 <= 0``, a quadratic in
   ``(mu, k)`` whose six coefficients per frequency are computed once
-  (:meth:`~symplatoon.lcc.analysis.AffineResponse.quadratic_forms`). On the coarse grid of
-  :class:`~symplatoon.lcc.analysis.PeakSearch` the forms of a chunk of points are one matrix product
-  (points x 6) @ (6 x frequencies). A point is unstable as soon as one value is positive (an
-  exact witness) or the ``w -> 0`` coefficient is (decided analytically); every interior local
-  maximum of the others is refined by zooming on the search's finest grid (forms precomputed
-  there too), and only a point whose refined maxima all stay ``<= 0`` is string stable.
+  (:meth:`~symplatoon.lcc.affine.AffineResponse.quadratic_forms`). On the coarse grid of the
+  :class:`~symplatoon.linear.frequency.FrequencyGrid` (:data:`~symplatoon.lcc.analysis.LCC_GRID` by
+  default) the forms of a chunk of points are one matrix product (points x 6) @ (6 x frequencies).
+  A point is unbounded as soon as one value is positive (an exact witness) or the ``w -> 0``
+  coefficient is (decided analytically); every interior local maximum of the others is refined
+  by zooming on the grid's finest grid (:func:`~symplatoon.linear.frequency.refine_maxima`, forms
+  precomputed there too), and only a point whose refined maxima all stay ``<= 0`` is magnitude
+  bounded.
 
-**With delays** (``delays=``) the response keeps its affine form per frequency and the string
-test is unchanged, but the characteristic function is a quasi-polynomial, so plant stability is
+**With delays** (the setup's ``delays``) the response keeps its affine form per frequency and the
+magnitude test is unchanged, but the characteristic function is a quasi-polynomial, so plant stability is
 decided by D-subdivision instead of Routh-Hurwitz (:func:`~symplatoon.lcc.crossings.plant_stability`:
 the curves where a root crosses the imaginary axis cut the grid into regions, one rightmost-root
 search per region). Zero delays take the delay-free route, bit for bit.
@@ -46,17 +49,12 @@ from .._progress import progress_bar
 from .._validation import integer, real
 from ..design.static import StaticGainDesign
 from ..errors import ParameterError
+from ..linear.frequency import FrequencyGrid, interior_maxima, refine_maxima
+from ..setup import TrafficSetup
 from ..traffic.delays import Delays
-from ..traffic.plant import PlatoonPlant
 from ..traffic.topology import Platoon
-from .analysis import (
-    AffineResponse,
-    PeakSearch,
-    _delays,
-    _forms,
-    _refine,
-    interior_maxima,
-)
+from .affine import AffineResponse, _forms
+from .analysis import _grid, _lcc_plant
 from .crossings import gain_axis
 
 __all__ = ["MAX_POINTS", "RegionMap", "grid_axis", "hurwitz", "region_map"]
@@ -150,9 +148,7 @@ class _Chunk:
     parts: NDArray[np.float64] | None  # (3, n + 1); None: plant stability is decided elsewhere (delays)
     mu: NDArray[np.float64]
     k: NDArray[np.float64]
-    stride: int
-    zoom: int
-    levels: int
+    frequency_grid: FrequencyGrid
 
 
 def _monomials(mu: NDArray[np.float64], k: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -160,7 +156,7 @@ def _monomials(mu: NDArray[np.float64], k: NDArray[np.float64]) -> NDArray[np.fl
 
 
 def _evaluate(chunk: _Chunk) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
-    """``(string_stable, plant_stable)`` of the chunk's points, shape ``(len(mu), len(k))``."""
+    """``(magnitude_bounded, plant_stable)`` of the chunk's points, shape ``(len(mu), len(k))``."""
     mu = np.repeat(chunk.mu, chunk.k.size)
     k = np.tile(chunk.k, chunk.mu.size)
     shape = (chunk.mu.size, chunk.k.size)
@@ -169,11 +165,12 @@ def _evaluate(chunk: _Chunk) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     else:
         plant = hurwitz(chunk.parts[0] + mu[:, None] * chunk.parts[1] + k[:, None] * chunk.parts[2])
     z = _monomials(mu, k)
-    string = (chunk.low @ z) <= 0.0
-    candidates = np.flatnonzero(string)
-    coarse = chunk.forms[:, ::chunk.stride]
+    stride = chunk.frequency_grid.stride
+    bounded = (chunk.low @ z) <= 0.0
+    candidates = np.flatnonzero(bounded)
+    coarse = chunk.forms[:, ::stride]
     values = z[:, candidates].T @ coarse
-    string[candidates] = np.max(values, axis=1) <= 0.0
+    bounded[candidates] = np.max(values, axis=1) <= 0.0
     keep = np.max(values, axis=1) <= 0.0
     candidates, values = candidates[keep], values[keep]
     rows, peaks = np.nonzero(interior_maxima(values))
@@ -182,19 +179,18 @@ def _evaluate(chunk: _Chunk) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     bound = np.sum(np.where(zc >= 0.0, zc * chunk.upper[:, peaks], zc * chunk.lower[:, peaks]), axis=0)
     rows, peaks, zc = rows[bound > 0.0], peaks[bound > 0.0], zc[:, bound > 0.0]
     if rows.size:
-        search = PeakSearch(zoom=chunk.zoom, levels=chunk.levels)
 
         def at(row: NDArray[np.intp], index: NDArray[np.intp]) -> NDArray[np.float64]:
             return np.sum(zc[:, row] * chunk.forms[:, index], axis=0)
 
-        best, _ = _refine(at, peaks * chunk.stride, search, chunk.forms.shape[1])
-        string[candidates[rows[best > 0.0]]] = False
-    return string.reshape(shape), plant.reshape(shape)
+        best, _ = refine_maxima(at, peaks * stride, chunk.frequency_grid)
+        bounded[candidates[rows[best > 0.0]]] = False
+    return bounded.reshape(shape), plant.reshape(shape)
 
 
 @dataclass(frozen=True)
 class RegionMap:
-    """String- and plant-stable regions over a grid of one vehicle's gains ``(mu, k)``.
+    """Magnitude-bounded, plant-stable and string-stable regions over a grid of one vehicle's gains ``(mu, k)``.
 
     Attributes
     ----------
@@ -205,23 +201,23 @@ class RegionMap:
         The fixed gains of the other vehicles.
     mu, k : ndarray
         Grid axes (both ends included).
-    string_stable, plant_stable : ndarray of bool, shape ``(mu.size, k.size)``
-        Indexed ``[i_mu, i_k]``.
+    magnitude_bounded, plant_stable : ndarray of bool, shape ``(mu.size, k.size)``
+        The verdicts of :mod:`symplatoon.lcc.analysis` at each point, indexed ``[i_mu, i_k]``;
+        :attr:`string_stable` is both.
     seconds : float
         Wall time of the computation.
     delays : Delays
-        The delays the map was computed with (none by default).
+        The delays the map was computed with (the setup's; none by default).
 
     Examples
     --------
-    >>> from symplatoon.models import ovm
-    >>> from symplatoon.traffic.plant import assemble
-    >>> plant = assemble(Platoon(2, 2, "add"), ovm().linearize(15.0))
-    >>> region = region_map(plant, -2, np.linspace(-10, 10, 41), np.linspace(-10, 10, 41))
-    >>> region.points, region.string_stable.shape, round(region.string_stable_fraction, 4)
+    >>> region = region_map(Platoon(2, 2, "add"), -2, np.linspace(-10, 10, 41), np.linspace(-10, 10, 41))
+    >>> region.points, region.magnitude_bounded.shape, round(region.magnitude_bounded_fraction, 4)
     (1681, (41, 41), 0.0428)
-    >>> bool(region.string_stable[26, 15]), bool(region.plant_stable[26, 15])  # mu = 3, k = -2.5
+    >>> bool(region.magnitude_bounded[26, 15]), bool(region.plant_stable[26, 15])  # mu = 3, k = -2.5
     (True, True)
+    >>> bool(np.array_equal(region.string_stable, region.magnitude_bounded & region.plant_stable))
+    True
     >>> sorted(region.to_dict())[:3]
     ['ahead', 'behind', 'both_fraction']
     """
@@ -231,15 +227,15 @@ class RegionMap:
     gains: tuple[tuple[int, float, float], ...]
     mu: NDArray[np.float64] = field(repr=False)
     k: NDArray[np.float64] = field(repr=False)
-    string_stable: NDArray[np.bool_] = field(repr=False)
+    magnitude_bounded: NDArray[np.bool_] = field(repr=False)
     plant_stable: NDArray[np.bool_] = field(repr=False)
     seconds: float = 0.0
     delays: Delays = Delays()
 
     @property
-    def both(self) -> NDArray[np.bool_]:
-        """String stable and plant stable."""
-        return self.string_stable & self.plant_stable
+    def string_stable(self) -> NDArray[np.bool_]:
+        """Magnitude bounded and plant stable (the LCC papers' "both")."""
+        return self.magnitude_bounded & self.plant_stable
 
     @property
     def points(self) -> int:
@@ -247,63 +243,61 @@ class RegionMap:
         return int(self.mu.size * self.k.size)
 
     @property
-    def string_stable_fraction(self) -> float:
-        """Share of grid points that are string stable (whatever the plant)."""
-        return float(np.mean(self.string_stable))
+    def magnitude_bounded_fraction(self) -> float:
+        """Share of grid points that are magnitude bounded (whatever the plant)."""
+        return float(np.mean(self.magnitude_bounded))
 
     @property
     def plant_stable_fraction(self) -> float:
-        """Share of grid points whose closed loop is Hurwitz."""
+        """Share of grid points whose closed loop is internally stable."""
         return float(np.mean(self.plant_stable))
 
     @property
-    def both_fraction(self) -> float:
-        """Share of grid points that are both."""
-        return float(np.mean(self.both))
+    def string_stable_fraction(self) -> float:
+        """Share of grid points that are string stable (magnitude bounded and plant stable)."""
+        return float(np.mean(self.string_stable))
 
     def to_dict(self) -> dict[str, Any]:
-        """The summary of ``symplatoon region --json`` (no arrays)."""
+        """The summary of ``symplatoon region --json`` (no arrays); ``both_fraction`` is ``string_stable_fraction``."""
+        both = self.string_stable_fraction
         return {"ahead": self.platoon.ahead, "behind": self.platoon.behind, "vary": self.vary,
                 "gains": [{"id": v, "mu": mu, "k": k} for v, mu, k in self.gains],
                 "mu_range": [float(self.mu[0]), float(self.mu[-1])], "k_range": [float(self.k[0]), float(self.k[-1])],
                 "grid": [int(self.mu.size), int(self.k.size)],
-                "string_stable_fraction": self.string_stable_fraction,
-                "plant_stable_fraction": self.plant_stable_fraction, "both_fraction": self.both_fraction,
+                "magnitude_bounded_fraction": self.magnitude_bounded_fraction,
+                "plant_stable_fraction": self.plant_stable_fraction, "both_fraction": both,
+                "string_stable_fraction": both,
                 "points": self.points, "seconds": self.seconds, "delays": self.delays.to_dict()}
 
     def save(self, path: str | Path) -> None:
-        """Write ``mu``, ``k``, ``string_stable``, ``plant_stable`` to an ``.npz`` file, atomically.
+        """Write ``mu``, ``k``, ``magnitude_bounded``, ``plant_stable``, ``string_stable`` to an ``.npz``, atomically.
 
         Examples
         --------
         >>> import tempfile, pathlib
-        >>> from symplatoon.models import ovm
-        >>> from symplatoon.traffic.plant import assemble
-        >>> region = region_map(assemble(Platoon(1, 0, "add"), ovm().linearize(15.0)), 0, [0.0, 1.0], [0.0, 1.0])
+        >>> region = region_map(Platoon(1, 0, "add"), 0, [0.0, 1.0], [0.0, 1.0])
         >>> path = pathlib.Path(tempfile.mkdtemp()) / "region.npz"
         >>> region.save(path)
         >>> sorted(np.load(path).files)
-        ['k', 'mu', 'plant_stable', 'string_stable']
+        ['k', 'magnitude_bounded', 'mu', 'plant_stable', 'string_stable']
         """
         from .._files import atomic_path
 
         with atomic_path(Path(path)) as temporary, open(temporary, "wb") as handle:
-            np.savez_compressed(handle, mu=self.mu, k=self.k, string_stable=self.string_stable,
-                                plant_stable=self.plant_stable)
+            np.savez_compressed(handle, mu=self.mu, k=self.k, magnitude_bounded=self.magnitude_bounded,
+                                plant_stable=self.plant_stable, string_stable=self.string_stable)
 
     def plot(self, ax: Any = None) -> Any:
-        """The map in the style of the LCC papers: string-stable region shaded, plant-unstable hatched.
+        """The map in the style of the LCC papers: magnitude-bounded region shaded, plant-unstable hatched.
 
-        Axes ``mu`` (horizontal) and ``k`` (vertical). Returns the matplotlib axes.
+        Axes ``mu`` (horizontal) and ``k`` (vertical); shaded and not hatched is string stable.
+        Returns the matplotlib axes.
 
         Examples
         --------
         >>> import matplotlib
         >>> matplotlib.use("Agg")
-        >>> from symplatoon.models import ovm
-        >>> from symplatoon.traffic.plant import assemble
-        >>> plant = assemble(Platoon(2, 2, "add"), ovm().linearize(15.0))
-        >>> ax = region_map(plant, -2, np.linspace(-10, 10, 21), np.linspace(-10, 10, 21)).plot()
+        >>> ax = region_map(Platoon(2, 2, "add"), -2, np.linspace(-10, 10, 21), np.linspace(-10, 10, 21)).plot()
         >>> ax.get_xlabel(), ax.get_ylabel()
         ('$\\\\mu_{-2}$', '$k_{-2}$')
         """
@@ -313,7 +307,7 @@ class RegionMap:
         if ax is None:
             _, ax = plt.subplots(figsize=(5.0, 4.8), layout="constrained")
         extent = (self.mu[0], self.mu[-1], self.k[0], self.k[-1])
-        ax.imshow(self.string_stable.T, origin="lower", extent=extent, aspect="auto", cmap="Blues",
+        ax.imshow(self.magnitude_bounded.T, origin="lower", extent=extent, aspect="auto", cmap="Blues",
                   vmin=0.0, vmax=1.6, interpolation="nearest")
         if (~self.plant_stable).any() and self.plant_stable.any():
             ax.contourf(self.mu, self.k, (~self.plant_stable).T.astype(float), levels=[0.5, 1.5], colors="none",
@@ -325,37 +319,40 @@ class RegionMap:
                         hatches=["///"])
         ax.set_xlabel(f"$\\mu_{{{self.vary}}}$")
         ax.set_ylabel(f"$k_{{{self.vary}}}$")
-        ax.set_title(f"{self.platoon}, vehicle {self.vary}: string stable {self.string_stable_fraction:.2%}, "
-                     f"both {self.both_fraction:.2%}", fontsize=9)
-        ax.legend(handles=[Patch(facecolor=plt.get_cmap("Blues")(1 / 1.6), label="string stable"),
+        ax.set_title(f"{self.platoon}, vehicle {self.vary}: magnitude bounded {self.magnitude_bounded_fraction:.2%}, "
+                     f"string stable {self.string_stable_fraction:.2%}", fontsize=9)
+        ax.legend(handles=[Patch(facecolor=plt.get_cmap("Blues")(1 / 1.6), label="magnitude bounded"),
                            Patch(facecolor="white", edgecolor="0.3", hatch="///", label="plant unstable")],
                   loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, fontsize=8, frameon=False)
         return ax
 
 
-def region_map(plant: PlatoonPlant, vary: int, mu: ArrayLike, k: ArrayLike, gains: StaticGainDesign | None = None,
-               *, search: PeakSearch | None = None, executor: Executor | None = None,
-               chunk_points: int = CHUNK_POINTS, delays: Delays | None = None, progress: bool = False) -> RegionMap:
-    """String and plant stability over the grid ``mu x k`` of vehicle ``vary``'s gains.
+def region_map(platoon: Platoon, vary: int, mu: ArrayLike, k: ArrayLike, setup: TrafficSetup | None = None, *,
+               design: StaticGainDesign | None = None, frequency_grid: FrequencyGrid | None = None,
+               executor: Executor | None = None, chunk_points: int = CHUNK_POINTS,
+               progress: bool = False) -> RegionMap:
+    """Magnitude bound and plant stability over the grid ``mu x k`` of vehicle ``vary``'s gains.
 
     Parameters
     ----------
-    plant : PlatoonPlant
-        Of shape ``Platoon(i, j, "add")``.
+    platoon : Platoon
+        ``Platoon(i, j, "add")``.
     vary : int
         Vehicle id (``-i..j``) whose ``(mu, k)`` run over the grid.
     mu, k : array_like
         The grid axes (e.g. :func:`grid_axis`).
-    gains : StaticGainDesign, optional
+    setup : TrafficSetup, optional
+        The HDV model at its equilibrium and the delays, as in
+        :func:`~symplatoon.lcc.analysis.analyze_lcc` (module docs for the delays); ``TrafficSetup()``
+        by default.
+    design : StaticGainDesign, optional
         The other vehicles' fixed gains (a gain it gives ``vary`` is ignored).
-    search : PeakSearch, optional
-        Frequency grid, refinement and tolerance.
+    frequency_grid : FrequencyGrid, optional
+        Frequency grid, refinement and tolerance; :data:`~symplatoon.lcc.analysis.LCC_GRID` by default.
     executor : concurrent.futures.Executor, optional
         Runs the chunks (tasks of whole ``mu`` rows); in this process when omitted.
     chunk_points : int
         Points per task, at least one ``mu`` row.
-    delays : Delays, optional
-        Reaction, communication and actuation delays (module docs); none by default.
     progress : bool
         Draw a bar of the grid points on stderr (rate and time left), advanced as each chunk
         is done; with delays, the D-subdivision of plant stability follows it.
@@ -363,51 +360,50 @@ def region_map(plant: PlatoonPlant, vary: int, mu: ArrayLike, k: ArrayLike, gain
     Examples
     --------
     >>> from concurrent.futures import ThreadPoolExecutor
-    >>> from symplatoon.models import ovm
-    >>> from symplatoon.traffic.plant import assemble
-    >>> plant = assemble(Platoon(2, 2, "add"), ovm().linearize(15.0))
-    >>> axis = np.linspace(-10, 10, 21)
+    >>> shape, axis = Platoon(2, 2, "add"), np.linspace(-10, 10, 21)
     >>> with ThreadPoolExecutor(2) as pool:
-    ...     pooled = region_map(plant, -2, axis, axis, executor=pool, chunk_points=50)
-    >>> bool(np.array_equal(pooled.string_stable, region_map(plant, -2, axis, axis).string_stable))
+    ...     pooled = region_map(shape, -2, axis, axis, executor=pool, chunk_points=50)
+    >>> bool(np.array_equal(pooled.magnitude_bounded, region_map(shape, -2, axis, axis).magnitude_bounded))
     True
 
     Vehicle 1 behind the CAV with a reaction time of 0.2 s: plant stable on 0.29 of this grid
-    (0.55 without the delay), string and plant stable on 0.195 (0.438):
+    (0.55 without the delay), string stable (magnitude bounded and plant stable) on 0.195 (0.438):
 
-    >>> delayed = region_map(plant, 1, axis, axis, delays=Delays(hdv=0.2))
-    >>> round(delayed.plant_stable_fraction, 4), round(delayed.both_fraction, 4)
+    >>> delayed = region_map(shape, 1, axis, axis, TrafficSetup(delays=Delays(hdv=0.2)))
+    >>> round(delayed.plant_stable_fraction, 4), round(delayed.string_stable_fraction, 4)
     (0.2902, 0.195)
     """
     started = time.perf_counter()
-    gains = StaticGainDesign() if gains is None else gains
-    if not isinstance(gains, StaticGainDesign):
-        raise ParameterError(f"gains must be a StaticGainDesign; got {type(gains).__name__}")
-    search = PeakSearch() if search is None else search
+    plant, setup = _lcc_plant(platoon, setup)
+    design = StaticGainDesign() if design is None else design
+    if not isinstance(design, StaticGainDesign):
+        raise ParameterError(f"design must be a StaticGainDesign; got {type(design).__name__}")
+    frequency_grid = _grid(frequency_grid)
     mu_axis, k_axis = gain_axis("mu", mu), gain_axis("k", k)
     chunk_points = integer("chunk_points", chunk_points, low=1)
-    delays = _delays(delays)
-    response = AffineResponse.of(plant, vary, gains, delays=delays)
-    finest = search.finest_grid()
+    delays = setup.delays
+    response = AffineResponse.of(plant, vary, design, delays=delays)
+    finest = frequency_grid.finest
     n0, n1, n2, d1, d2 = response.coefficients(finest)
-    forms = _forms((n0, n1, n2), (np.ones_like(d1), d1, d2), search.magnitude_limit)
+    forms = _forms((n0, n1, n2), (np.ones_like(d1), d1, d2), frequency_grid.magnitude_limit)
     low = response.low_frequency_form()
     parts = None if response.delayed else response.characteristic_parts()
-    upper, lower = _window_extremes(forms, search)
+    upper, lower = _window_extremes(forms, frequency_grid)
     rows = max(1, chunk_points // k_axis.size)
-    chunks = (_Chunk(forms, upper, lower, low, parts, mu_axis[i:i + rows], k_axis, search.stride, search.zoom,
-                     search.levels) for i in range(0, mu_axis.size, rows))
+    chunks = (_Chunk(forms, upper, lower, low, parts, mu_axis[i:i + rows], k_axis, frequency_grid)
+              for i in range(0, mu_axis.size, rows))
     with progress_bar(mu_axis.size * k_axis.size, "region map", enabled=progress, unit="pt") as tick:
         results = list(_evaluate_all(chunks, executor, tick))
-    string = np.concatenate([r[0] for r in results])
+    bounded = np.concatenate([r[0] for r in results])
     if parts is None:
         from .crossings import plant_stability
 
         plant_ok = plant_stability(response, mu_axis, k_axis, finest, np.stack([d1, d2])).stable
     else:
         plant_ok = np.concatenate([r[1] for r in results])
-    return RegionMap(platoon=plant.platoon, vary=int(vary), gains=gains.without(vary).gains, mu=mu_axis, k=k_axis,
-                     string_stable=string, plant_stable=plant_ok, seconds=time.perf_counter() - started, delays=delays)
+    return RegionMap(platoon=plant.platoon, vary=int(vary), gains=design.without(vary).gains, mu=mu_axis, k=k_axis,
+                     magnitude_bounded=bounded, plant_stable=plant_ok, seconds=time.perf_counter() - started,
+                     delays=delays)
 
 
 def _evaluate_all(chunks: Iterator[_Chunk], executor: Executor | None,
@@ -426,16 +422,16 @@ def _evaluate_all(chunks: Iterator[_Chunk], executor: Executor | None,
     yield from (future.result() for future in futures)
 
 
-def _window_extremes(forms: NDArray[np.float64], search: PeakSearch) -> tuple[NDArray[np.float64],
+def _window_extremes(forms: NDArray[np.float64], grid: FrequencyGrid) -> tuple[NDArray[np.float64],
                                                                               NDArray[np.float64]]:
     """Per coarse frequency, the max and min of each form over the finest-grid points its zoom can reach.
 
-    The zoom of :func:`~symplatoon.lcc.analysis._refine` moves at most ``zoom + zoom^2 + ... + zoom^levels``
-    finest-grid points away from its start.
+    The zoom of :func:`~symplatoon.linear.frequency.refine_maxima` moves at most
+    ``zoom + zoom^2 + ... + zoom^levels`` finest-grid points away from its start.
     """
     from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
-    reach = sum(search.zoom ** (level + 1) for level in range(search.levels))
+    reach = sum(grid.zoom ** (level + 1) for level in range(grid.levels))
     size = 2 * reach + 1
-    return (maximum_filter1d(forms, size, axis=1, mode="nearest")[:, ::search.stride],
-            minimum_filter1d(forms, size, axis=1, mode="nearest")[:, ::search.stride])
+    return (maximum_filter1d(forms, size, axis=1, mode="nearest")[:, ::grid.stride],
+            minimum_filter1d(forms, size, axis=1, mode="nearest")[:, ::grid.stride])

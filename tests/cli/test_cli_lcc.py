@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -24,26 +25,40 @@ def test_lcc_json_gives_the_done_when_peak(capsys):
     code, out, err = run(capsys, "lcc", "--ahead", "2", "--behind", "2", "--gain", "-2:1:-1", *OVM_LCC, "--json")
     assert code == 0 and err == ""
     payload = json.loads(out)
-    assert {"peak_magnitude", "peak_frequency", "string_stable", "plant_stable", "spectral_abscissa"} <= set(payload)
+    assert {"peak_magnitude", "peak_db", "peak_frequency", "magnitude_bounded", "plant_stable", "string_stable",
+            "spectral_abscissa"} <= set(payload)
     assert payload["peak_magnitude"] == pytest.approx(1.051334, abs=5e-7)
+    assert payload["peak_db"] == 20.0 * math.log10(payload["peak_magnitude"])
     assert payload["peak_frequency"] == pytest.approx(0.3764, abs=5e-5)
-    assert payload["string_stable"] is False and payload["plant_stable"] is True
+    assert payload["magnitude_bounded"] is False and payload["plant_stable"] is True
+    assert payload["string_stable"] is False
     assert payload["gains"] == [{"id": -2, "mu": 1.0, "k": -1.0}]
 
 
 def test_lcc_text(capsys):
     code, out, _ = run(capsys, "lcc", "--ahead", "2", "--behind", "2")
     assert code == 0 and "peak |G(jw)|      = 1.126883 at 0.4512 rad/s" in out
+    assert "  magnitude bounded = False\n" in out and "  plant stable      = True (" in out
+    assert "  string stable     = False (magnitude bounded and plant stable)\n" in out
+
+
+def test_region_text(capsys):
+    code, out, _ = run(capsys, *REGION, "--no-progress")
+    assert code == 0
+    assert "  magnitude bounded     0.0428\n  plant stable          1.0000\n  string stable (both)  0.0428\n" in out
 
 
 def test_region_json_and_files(capsys, tmp_path):
     code, out, err = run(capsys, *REGION, "--out", str(tmp_path / "maps"), "--json", "--no-progress")
     assert code == 0 and err == ""  # no bar with --no-progress (tests/test_cli_options.py: the bar without it)
     payload = json.loads(out)
-    assert {"string_stable_fraction", "plant_stable_fraction", "both_fraction", "points", "seconds"} <= set(payload)
+    assert {"magnitude_bounded_fraction", "plant_stable_fraction", "both_fraction", "string_stable_fraction", "points",
+            "seconds"} <= set(payload)
     assert payload["points"] == 41 * 41 and payload["plant_stable_fraction"] == 1.0
+    assert payload["string_stable_fraction"] == payload["both_fraction"]
     data = np.load(tmp_path / "maps" / "region.npz")
-    assert data["mu"][0] == -10 and data["mu"][-1] == 10 and data["string_stable"].shape == (41, 41)
+    assert data["mu"][0] == -10 and data["mu"][-1] == 10 and data["magnitude_bounded"].shape == (41, 41)
+    assert data["magnitude_bounded"].mean() == pytest.approx(payload["magnitude_bounded_fraction"])
     assert data["string_stable"].mean() == pytest.approx(payload["string_stable_fraction"])
     assert (tmp_path / "maps" / "region.png").stat().st_size > 1000
     assert sorted(p.name for p in (tmp_path / "maps").iterdir()) == ["region.npz", "region.png"]  # no temporaries

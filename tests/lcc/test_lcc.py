@@ -1,4 +1,4 @@
-"""The LCC static-gain law, the affine head-to-tail structure and the one-point verdicts."""
+"""The LCC static-gain law, the affine head-to-tail structure, the one-point verdicts and the LCC grid."""
 
 from __future__ import annotations
 
@@ -11,18 +11,26 @@ from symplatoon import ovm
 from symplatoon.design.lqr import Design
 from symplatoon.errors import AnalysisError, ParameterError
 from symplatoon.design.static import StaticGainDesign, state_index, vehicle_ids
-from symplatoon.lcc.analysis import AffineResponse, PeakSearch, analyse_lcc
-from symplatoon.traffic.plant import assemble
-from symplatoon.traffic.topology import Platoon
+from symplatoon.lcc.affine import AffineResponse
+from symplatoon.lcc.analysis import LCC_GRID, analyze_lcc
+from symplatoon.linear.frequency import FrequencyGrid
 from symplatoon.linear.state_space import frequency_response
+from symplatoon.setup import TrafficSetup
+from symplatoon.traffic.plant import assemble
 from symplatoon.traffic.responses import closed_loop
+from symplatoon.traffic.topology import Platoon
 
 SHAPES = [Platoon(2, 2, "add"), Platoon(1, 1, "add"), Platoon(0, 3, "add"), Platoon(3, 0, "add"), Platoon(1, 2, "add")]
 
 
 @pytest.fixture(scope="module")
-def lin():
-    return ovm(s_min=5, s_max=35).linearize(15.0)
+def setup():
+    return TrafficSetup(hdv=ovm(s_min=5, s_max=35))
+
+
+@pytest.fixture(scope="module")
+def lin(setup):
+    return setup.hdv_linearization
 
 
 def test_the_lcc_setup_has_the_papers_alphas(lin):
@@ -30,23 +38,47 @@ def test_the_lcc_setup_has_the_papers_alphas(lin):
     assert lin.alpha3 == pytest.approx(0.9) and lin.s_eq == pytest.approx(20.0)
 
 
-def test_no_gains_gives_the_fifth_power_of_the_hdv_peak(lin):
-    result = analyse_lcc(Platoon(2, 2, "add"), lin)
+def test_no_gains_gives_the_fifth_power_of_the_hdv_peak(setup):
+    result = analyze_lcc(Platoon(2, 2, "add"), setup)
     assert result.peak_magnitude == pytest.approx(1.126883, abs=5e-7)
     assert result.peak_frequency == pytest.approx(0.4512, abs=5e-5)
-    assert result.plant_stable and not result.string_stable and result.low_frequency_coefficient > 0
+    assert result.plant_stable and not result.magnitude_bounded and result.low_frequency_coefficient > 0
+    assert not result.string_stable
 
 
-def test_monitoring_vehicle_minus_two_lowers_the_peak(lin):
-    result = analyse_lcc(Platoon(2, 2, "add"), lin, StaticGainDesign({-2: (1.0, -1.0)}))
+def test_monitoring_vehicle_minus_two_lowers_the_peak(setup):
+    result = analyze_lcc(Platoon(2, 2, "add"), setup, design=StaticGainDesign({-2: (1.0, -1.0)}))
     assert result.peak_magnitude == pytest.approx(1.051334, abs=5e-7)
     assert result.peak_frequency == pytest.approx(0.3764, abs=5e-5)
+    assert result.peak_db == 20.0 * math.log10(result.peak_magnitude)
+    assert result.to_dict()["peak_db"] == result.peak_db and result.to_dict()["peak_magnitude"] == result.peak_magnitude
 
 
-def test_the_peak_is_the_maximum_of_a_dense_sweep(lin):
+@pytest.mark.parametrize("gains", [{}, {1: (0.5, 0.5)}, {1: (-10.0, -10.0)}, {1: (-4.0, 6.0)}, {2: (8.0, 10.0)}])
+def test_string_stable_is_magnitude_bounded_and_plant_stable(setup, gains):
+    result = analyze_lcc(Platoon(2, 2, "add"), setup, design=StaticGainDesign(gains))
+    assert result.string_stable == (result.magnitude_bounded and result.plant_stable)
+    summary = result.to_dict()
+    assert (summary["string_stable"], summary["magnitude_bounded"], summary["plant_stable"]) == (
+        result.string_stable, result.magnitude_bounded, result.plant_stable)
+
+
+def test_the_lcc_default_is_the_setups_hdv_at_its_velocity(lin):
+    # TrafficSetup() holds ovm() at 15 m/s: the same alphas as the LCC papers' OVM, so the same numbers
+    assert analyze_lcc(Platoon(2, 2, "add")) == analyze_lcc(Platoon(2, 2, "add"), TrafficSetup(hdv=ovm(s_min=5,
+                                                                                                         s_max=35)))
+    with pytest.raises(ParameterError, match="platoon must be a Platoon"):
+        analyze_lcc(assemble(Platoon(2, 2, "add"), lin))
+    with pytest.raises(ParameterError, match="setup must be a TrafficSetup"):
+        analyze_lcc(Platoon(2, 2, "add"), lin)
+    with pytest.raises(ParameterError, match="frequency_grid must be a FrequencyGrid"):
+        analyze_lcc(Platoon(2, 2, "add"), frequency_grid=np.logspace(-3, 2, 251))
+
+
+def test_the_peak_is_the_maximum_of_a_dense_sweep(setup, lin):
     plant = assemble(Platoon(1, 2, "add"), lin)
     design = StaticGainDesign({1: (0.4, -0.8), -1: (0.2, 0.3)})
-    result = analyse_lcc(plant, design=design)
+    result = analyze_lcc(Platoon(1, 2, "add"), setup, design=design)
     loop = closed_loop(plant, design(plant))
     dense = np.abs(loop.frequency_response(np.logspace(-3, 2, 200_001)))
     assert result.peak_magnitude >= dense.max() - 1e-12
@@ -154,10 +186,32 @@ def test_a_singular_base_loop_has_no_low_frequency_expansion(lin):
         response.low_frequency_form()
 
 
-def test_peak_search_grids():
-    search = PeakSearch()
-    grid = search.grid()
-    assert grid[0] == pytest.approx(1e-3) and grid[-1] == pytest.approx(100.0) and grid.size == 251
-    assert np.allclose(search.finest_grid()[::search.stride], grid)
+def _old_peak_search(omega_min=1e-3, omega_max=100.0, points_per_decade=50, zoom=16, levels=2):
+    """The grids of the former ``lcc.PeakSearch``: ceil(decades * points_per_decade) intervals of zoom**levels."""
+    intervals = max(1, math.ceil(math.log10(omega_max / omega_min) * points_per_decade - 1e-9))
+    finest = np.logspace(math.log10(omega_min), math.log10(omega_max), intervals * zoom ** levels + 1)
+    return finest, finest[::zoom ** levels]
+
+
+@pytest.mark.parametrize("old, new", [
+    ({}, LCC_GRID),
+    ({"points_per_decade": 5}, FrequencyGrid(omega_min=1e-3, n_omega=26)),
+    ({"points_per_decade": 5, "zoom": 2, "levels": 1}, FrequencyGrid(omega_min=1e-3, n_omega=26, zoom=2, levels=1)),
+    ({"points_per_decade": 2, "omega_min": 0.1, "omega_max": 10.0}, FrequencyGrid(omega_min=0.1, omega_max=10.0,
+                                                                                 n_omega=5)),
+])
+def test_the_frequency_grid_reproduces_the_old_peak_search_exactly(old, new):
+    finest, coarse = _old_peak_search(**old)
+    assert np.array_equal(new.finest, finest) and np.array_equal(new.omega, coarse)
+    assert np.array_equal(new.finest[::new.stride], new.omega)
+    assert new.stride == old.get("zoom", 16) ** old.get("levels", 2)
+
+
+def test_the_lcc_grid_is_the_old_peak_search_default():
+    assert (LCC_GRID.omega_min, LCC_GRID.omega_max, LCC_GRID.n_omega) == (1e-3, 100.0, 251)
+    assert (LCC_GRID.zoom, LCC_GRID.levels, LCC_GRID.tolerance_db) == (16, 2, 1e-6)
+    assert LCC_GRID.magnitude_limit == 10.0 ** (1e-6 / 20.0)
     with pytest.raises(ParameterError, match="omega_max must be > 1"):
-        PeakSearch(omega_min=1.0, omega_max=0.5)
+        FrequencyGrid(omega_min=1.0, omega_max=0.5)
+    with pytest.raises(ParameterError, match="levels must be <= 4"):
+        FrequencyGrid(levels=5)

@@ -13,10 +13,12 @@ from symplatoon.lcc.crossings import crossing_gains, plant_stability
 from symplatoon.traffic.responses import delayed_closed_loop
 from symplatoon.errors import AnalysisError, ParameterError
 from symplatoon.design.static import StaticGainDesign, state_index
-from symplatoon.lcc.analysis import AffineResponse, analyse_lcc
-from symplatoon.traffic.plant import assemble
+from symplatoon.lcc.affine import AffineResponse
+from symplatoon.lcc.analysis import analyze_lcc
 from symplatoon.lcc.regions import _Chunk, _evaluate, hurwitz, region_map
+from symplatoon.setup import TrafficSetup
 from symplatoon.traffic.delays import Delays
+from symplatoon.traffic.plant import assemble
 from symplatoon.traffic.topology import Platoon
 
 SHAPE = Platoon(2, 2, "add")
@@ -24,9 +26,17 @@ AXIS = np.linspace(-10.0, 10.0, 21)
 DELAYS = [Delays(hdv=0.3), Delays(cav=0.25), Delays(hdv=0.4, cav=0.2, actuation=0.1)]
 
 
+HDV = ovm(s_min=5, s_max=35)
+
+
+def delayed(delays=None):
+    """The LCC papers' OVM setup with ``delays``."""
+    return TrafficSetup(hdv=HDV) if delays is None else TrafficSetup(hdv=HDV, delays=delays)
+
+
 @pytest.fixture(scope="module")
 def lin():
-    return ovm(s_min=5, s_max=35).linearize(15.0)
+    return HDV.linearize(15.0)
 
 
 @pytest.fixture(scope="module")
@@ -147,50 +157,53 @@ def test_d_subdivision_without_delays_agrees_with_routh_hurwitz(plant):
 
 @pytest.mark.slow
 def test_delays_shrink_the_string_and_plant_stable_area(plant):
-    both = [region_map(plant, 1, AXIS, AXIS, delays=Delays(hdv=tau)).both_fraction for tau in (0.0, 0.2, 0.4)]
+    both = [region_map(SHAPE, 1, AXIS, AXIS, delayed(Delays(hdv=tau))).string_stable_fraction
+            for tau in (0.0, 0.2, 0.4)]
     assert both[0] > both[1] > both[2] > 0.0
 
 
 @pytest.mark.parametrize("vary", [-1, 1])
 def test_delayed_map_verdicts_agree_with_the_one_point_analysis(plant, vary):
     delays = Delays(hdv=0.2, cav=0.2)
-    region = region_map(plant, vary, AXIS, AXIS, delays=delays)
+    region = region_map(SHAPE, vary, AXIS, AXIS, delayed(delays))
     assert region.delays == delays and region.to_dict()["delays"] == delays.to_dict()
     for i in range(0, AXIS.size, 3):
         for j in range(0, AXIS.size, 3):
-            result = analyse_lcc(plant, design=StaticGainDesign({vary: (AXIS[i], AXIS[j])}), delays=delays)
-            assert region.string_stable[i, j] == result.string_stable, (AXIS[i], AXIS[j], result.peak_magnitude)
+            result = analyze_lcc(SHAPE, delayed(delays), design=StaticGainDesign({vary: (AXIS[i], AXIS[j])}))
+            assert region.magnitude_bounded[i, j] == result.magnitude_bounded, (AXIS[i], AXIS[j],
+                                                                                 result.peak_magnitude)
             if abs(result.spectral_abscissa) > 1e-6:
                 assert region.plant_stable[i, j] == result.plant_stable, (AXIS[i], AXIS[j])
+                assert region.string_stable[i, j] == result.string_stable, (AXIS[i], AXIS[j])
 
 
 def test_zero_delays_reproduce_the_delay_free_results_bit_for_bit(plant):
     axis = np.linspace(-10.0, 10.0, 31)
     for vary in (-2, 1):
-        free = region_map(plant, vary, axis, axis)
-        zero = region_map(plant, vary, axis, axis, delays=Delays())
-        assert np.array_equal(free.string_stable, zero.string_stable)
+        free = region_map(SHAPE, vary, axis, axis, delayed())
+        zero = region_map(SHAPE, vary, axis, axis, delayed(Delays()))
+        assert np.array_equal(free.magnitude_bounded, zero.magnitude_bounded)
         assert np.array_equal(free.plant_stable, zero.plant_stable)
     design = StaticGainDesign({-2: (1.0, -1.0)})
-    a, b = analyse_lcc(plant, design=design), analyse_lcc(plant, design=design, delays=Delays())
-    assert a == b and a.peak_magnitude == analyse_lcc(plant, design=design).peak_magnitude
+    a, b = analyze_lcc(SHAPE, delayed(), design=design), analyze_lcc(SHAPE, delayed(Delays()), design=design)
+    assert a == b and a.peak_magnitude == analyze_lcc(SHAPE, delayed(), design=design).peak_magnitude
 
 
 def test_the_refinement_bound_never_changes_a_verdict(plant):
     # without the bound every interior maximum is refined: the verdicts must be the same
-    from symplatoon.lcc.analysis import PeakSearch, _forms
+    from symplatoon.lcc.affine import _forms
+    from symplatoon.lcc.analysis import LCC_GRID
     from symplatoon.lcc.regions import _window_extremes
 
-    search = PeakSearch()
+    grid = LCC_GRID
     for delays in (Delays(), Delays(hdv=0.3)):
         response = AffineResponse.of(plant, 2, delays=delays)
-        n0, n1, n2, d1, d2 = response.coefficients(search.finest_grid())
-        forms = _forms((n0, n1, n2), (np.ones_like(d1), d1, d2), search.magnitude_limit)
-        upper, lower = _window_extremes(forms, search)
+        n0, n1, n2, d1, d2 = response.coefficients(grid.finest)
+        forms = _forms((n0, n1, n2), (np.ones_like(d1), d1, d2), grid.magnitude_limit)
+        upper, lower = _window_extremes(forms, grid)
         low = response.low_frequency_form()
-        pruned = _Chunk(forms, upper, lower, low, None, AXIS, AXIS, search.stride, search.zoom, search.levels)
-        full = _Chunk(forms, np.full_like(upper, 1e300), np.full_like(lower, -1e300), low, None, AXIS, AXIS,
-                      search.stride, search.zoom, search.levels)
+        pruned = _Chunk(forms, upper, lower, low, None, AXIS, AXIS, grid)
+        full = _Chunk(forms, np.full_like(upper, 1e300), np.full_like(lower, -1e300), low, None, AXIS, AXIS, grid)
         assert np.array_equal(_evaluate(pruned)[0], _evaluate(full)[0])
 
 
@@ -202,7 +215,7 @@ def test_the_delayed_structure_has_no_polynomial(plant):
     with pytest.raises(AnalysisError, match="quasi-polynomial"):
         response.characteristic_parts()
     with pytest.raises(ParameterError, match="delays must be a Delays"):
-        analyse_lcc(plant, delays=0.3)
+        TrafficSetup(delays=0.3)
 
 
 def run(capsys, *argv):
@@ -220,7 +233,7 @@ def test_lcc_command_takes_the_delays(capsys, plant):
     assert code == 0 and err == ""
     payload = json.loads(out)
     delays = Delays(hdv=0.2, cav=0.1)
-    expected = analyse_lcc(plant, design=StaticGainDesign({-2: (1.0, -1.0)}), delays=delays)
+    expected = analyze_lcc(SHAPE, delayed(delays), design=StaticGainDesign({-2: (1.0, -1.0)}))
     assert payload["delays"] == delays.to_dict()
     assert payload["peak_magnitude"] == pytest.approx(expected.peak_magnitude, rel=1e-12)
     assert payload["peak_magnitude"] > 1.1 and payload["plant_stable"] is True
@@ -234,9 +247,11 @@ def test_region_command_takes_the_delays(capsys, plant):
                          "--no-progress")
     assert code == 0 and err == ""
     payload = json.loads(out)
-    expected = region_map(plant, 1, AXIS, AXIS, delays=Delays(hdv=0.2))
+    expected = region_map(SHAPE, 1, AXIS, AXIS, delayed(Delays(hdv=0.2)))
     assert payload["delays"]["hdv"] == 0.2
-    assert payload["both_fraction"] == expected.both_fraction and payload["plant_stable_fraction"] < 1.0
+    assert payload["both_fraction"] == payload["string_stable_fraction"] == expected.string_stable_fraction
+    assert payload["magnitude_bounded_fraction"] == expected.magnitude_bounded_fraction
+    assert payload["plant_stable_fraction"] < 1.0
 
 
 @pytest.mark.parametrize("command", ["lcc", "region"])

@@ -171,4 +171,5 @@ def test_region_with_a_tiny_reaction_time(capsys):
     tiny = _json(capsys, argv + ["--hdv-delay", "1e-20"])
     assert free["plant_stable_fraction"] > 0.5
     assert tiny["plant_stable_fraction"] == free["plant_stable_fraction"]
+    assert tiny["magnitude_bounded_fraction"] == free["magnitude_bounded_fraction"]
     assert tiny["string_stable_fraction"] == free["string_stable_fraction"]
