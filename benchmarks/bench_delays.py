@@ -34,7 +34,7 @@ def fig2_route(setup: TrafficSetup) -> dict:
         analysis = StringStabilityAnalysis(topology, setup)
         for mps in MPS:
             for p in RATES:
-                out[topology.name, mps, p] = analysis.at(p, mps).stable
+                out[topology.name, mps, p] = analysis.at(p, mps).string_stable
     return out
 
 

@@ -33,13 +33,13 @@ from functools import partial
 import control
 import numpy as np
 
-from symplatoon import CriterionOptions, StringStabilityAnalysis, Topology, TrafficSetup
+from symplatoon import FrequencyGrid, StringStabilityAnalysis, Topology, TrafficSetup
 
 MPS = (4, 6, 8)
 #: The three columns of Fig. 2 at the largest M; smaller M by ``Topology.resized``.
 TOPOLOGIES = (Topology.cacc(), Topology.mpf(max(MPS)), Topology.msl(max(MPS)))
 STRATEGIES = tuple(t.name for t in TOPOLOGIES)
-OPTIONS = CriterionOptions()
+OPTIONS = FrequencyGrid()
 RATES = tuple(k / 10 for k in range(1, 10))
 #: Relative agreement required between the grid peaks of the routes.
 PEAK_AGREEMENT = 1e-9
@@ -53,7 +53,7 @@ def symplatoon_route(setup: TrafficSetup, refine: bool = True) -> dict:
         for mps in MPS:
             for p in RATES:
                 result = analysis.at(p, mps, refine=refine)
-                out[strategy, mps, p] = (result.magnitude_db.max(), result.stable)
+                out[strategy, mps, p] = (result.magnitude_db.max(), result.string_stable)
     return out
 
 

@@ -27,6 +27,7 @@ coefficient) and prints the points. Run: ``python benchmarks/bench_region.py [--
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
@@ -34,9 +35,9 @@ import scipy.optimize
 
 from symplatoon import ovm
 from symplatoon.design.static import StaticGainDesign
-from symplatoon.lcc.analysis import PeakSearch
-from symplatoon.traffic.plant import assemble
+from symplatoon.lcc.analysis import LCC_GRID
 from symplatoon.lcc.regions import grid_axis, region_map
+from symplatoon.setup import TrafficSetup
 from symplatoon.traffic.delays import Delays
 from symplatoon.traffic.topology import Platoon
 from symplatoon.linear.state_space import StateSpaceResponse
@@ -80,15 +81,16 @@ def dense_peak(plant, vary, mu, k, omega):
     return float(magnitude[i]), float(omega[i]), float(loop.low_frequency_coefficient), loop.is_internally_stable
 
 
-def compare(plant, vary, subset, seed, dense, args_show=15):
+def compare(setup, vary, subset, seed, dense, args_show=15):
+    plant = setup.plant(SHAPE)
     axis = grid_axis(-10.0, 10.0, 0.02)
     started = time.perf_counter()
-    region = region_map(plant, vary, axis, axis)
+    region = region_map(SHAPE, vary, axis, axis, setup)
     ours = time.perf_counter() - started
     (n0, n1, n2), (d0, d1, d2) = polynomial_parts(plant, vary)
     rng = np.random.default_rng(seed)
     picks = rng.choice(region.points, size=subset, replace=False)
-    limit = PeakSearch().magnitude_limit
+    limit = LCC_GRID.magnitude_limit
     started = time.perf_counter()
     theirs = []
     for flat in picks:
@@ -97,24 +99,25 @@ def compare(plant, vary, subset, seed, dense, args_show=15):
         theirs.append(fminbound_verdict(n0 + mu * n1 + k * n2, d0 + mu * d1 + k * d2, limit))
     per_point = (time.perf_counter() - started) / subset
     print(f"vary {vary}: symplatoon map of {region.points} points in {ours:.2f} s "
-          f"(string stable {region.string_stable_fraction:.4f}, plant stable {region.plant_stable_fraction:.4f}, "
-          f"both {region.both_fraction:.4f})")
+          f"(magnitude bounded {region.magnitude_bounded_fraction:.4f}, plant stable "
+          f"{region.plant_stable_fraction:.4f}, string stable {region.string_stable_fraction:.4f})")
     print(f"  fminbound: {per_point * 1e3:.3f} ms per point on {subset} random points -> "
           f"{per_point * region.points:.0f} s for the grid; ratio {per_point * region.points / ours:.0f}x")
     omega = np.logspace(-4, 2, dense)
-    disagree = [(int(f), t) for f, t in zip(picks, theirs) if t[0] != region.string_stable.flat[int(f)]]
+    disagree = [(int(f), t) for f, t in zip(picks, theirs) if t[0] != region.magnitude_bounded.flat[int(f)]]
     print(f"  verdicts differ at {len(disagree)} of {subset} points"
           + (":" if disagree else ""))
     right = {"symplatoon": 0, "fminbound": 0}
-    for shown, (flat, (stable, peak, w)) in enumerate(disagree):
+    for shown, (flat, (bounded, peak, w)) in enumerate(disagree):
         i, j = divmod(flat, axis.size)
         true_peak, where, c, internal = dense_peak(plant, vary, axis[i], axis[j], omega)
         truth = c <= 0 and true_peak <= limit
-        winner = "symplatoon" if truth == region.string_stable.flat[flat] else "fminbound"
+        winner = "symplatoon" if truth == region.magnitude_bounded.flat[flat] else "fminbound"
         right[winner] += 1
         if shown < args_show:
-            print(f"    mu = {axis[i]:+6.2f}, k = {axis[j]:+6.2f}: symplatoon {'stable' if region.string_stable.flat[flat] else 'unstable'}, "
-                  f"fminbound {'stable' if stable else 'unstable'} (its peak {peak:.4f} at {w:.3g} rad/s); dense "
+            ours = "bounded" if region.magnitude_bounded.flat[flat] else "unbounded"
+            print(f"    mu = {axis[i]:+6.2f}, k = {axis[j]:+6.2f}: symplatoon {ours}, "
+                  f"fminbound {'bounded' if bounded else 'unbounded'} (its peak {peak:.4f} at {w:.3g} rad/s); dense "
                   f"sweep: peak {true_peak:.4f} at {where:.4f} rad/s, c = {c:+.3g}, plant "
                   f"{'stable' if internal else 'unstable'} -> {winner} is right")
     if len(disagree) > args_show:
@@ -123,17 +126,18 @@ def compare(plant, vary, subset, seed, dense, args_show=15):
         print(f"  right by the dense sweep: symplatoon {right['symplatoon']}, fminbound {right['fminbound']}")
 
 
-def delayed(plant, vary, taus):
+def delayed(setup, vary, taus):
     """The delayed maps against the delay-free one: time ratio and area fractions."""
     axis = grid_axis(-10.0, 10.0, 0.02)
-    free = region_map(plant, vary, axis, axis)
-    print(f"vary {vary}, delays: tau = 0 in {free.seconds:.2f} s (string stable {free.string_stable_fraction:.4f}, "
-          f"plant stable {free.plant_stable_fraction:.4f}, both {free.both_fraction:.4f})")
+    free = region_map(SHAPE, vary, axis, axis, setup)
+    print(f"vary {vary}, delays: tau = 0 in {free.seconds:.2f} s (magnitude bounded "
+          f"{free.magnitude_bounded_fraction:.4f}, plant stable {free.plant_stable_fraction:.4f}, string stable "
+          f"{free.string_stable_fraction:.4f})")
     for tau in taus:
-        region = region_map(plant, vary, axis, axis, delays=Delays(hdv=tau))
+        region = region_map(SHAPE, vary, axis, axis, dataclasses.replace(setup, delays=Delays(hdv=tau)))
         print(f"  tau = {tau:g} s in {region.seconds:.2f} s, ratio {region.seconds / free.seconds:.2f}x "
-              f"(string stable {region.string_stable_fraction:.4f}, plant stable {region.plant_stable_fraction:.4f}, "
-              f"both {region.both_fraction:.4f})")
+              f"(magnitude bounded {region.magnitude_bounded_fraction:.4f}, plant stable "
+              f"{region.plant_stable_fraction:.4f}, string stable {region.string_stable_fraction:.4f})")
 
 
 def main() -> None:
@@ -146,11 +150,11 @@ def main() -> None:
     parser.add_argument("--delays", type=float, nargs="*", default=[0.2, 0.4], metavar="TAU",
                         help="reaction times of the delayed maps of vehicle 1 (none: skip them)")
     args = parser.parse_args()
-    plant = assemble(SHAPE, ovm(s_min=5, s_max=35).linearize(15.0))
+    setup = TrafficSetup(hdv=ovm(s_min=5, s_max=35), v_eq=15.0)
     for vary in args.vary:
-        compare(plant, vary, args.subset, args.seed, args.dense, args.show)
+        compare(setup, vary, args.subset, args.seed, args.dense, args.show)
     if args.delays:
-        delayed(plant, 1, args.delays)
+        delayed(setup, 1, args.delays)
 
 
 if __name__ == "__main__":

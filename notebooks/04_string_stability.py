@@ -93,7 +93,7 @@ rows = []
 fig, ax = plt.subplots(figsize=(6, 3.2))
 for p in rates:
     result = msl.at(p, 4)
-    rows.append({"p": p, "stable": result.stable, "peak (dB)": result.peak_db,
+    rows.append({"p": p, "string stable": result.string_stable, "peak (dB)": result.peak_db,
                  "at (rad/s)": result.peak_frequency, "low-frequency coefficient": result.low_frequency_coefficient})
     ax.semilogx(result.omega, result.magnitude_db, label=f"p = {p:.4g}")
 ax.axhline(0.0, color="k", lw=0.8)
@@ -115,8 +115,8 @@ pd.DataFrame(rows)
 # decides the low-frequency side analytically (the sign of $\sum_k p_k c_k$) and uses the grid and
 # `tolerance_db` (default $10^{-6}$ dB, a rounding allowance) only for interior peaks.
 #
-# Both are options of the criterion, not of the traffic: `sp.CriterionOptions(tolerance_db=...,
-# omega_min=...)`, passed to the analysis as `options=`. First the library's verdict: the strict
+# Both are options of the criterion, not of the traffic: `sp.FrequencyGrid(tolerance_db=...,
+# omega_min=...)`, passed to the analysis as `frequency_grid=`. First the library's verdict: the strict
 # critical rate does **not** move when the tolerance is raised to 1 dB or the grid starts a
 # thousand times higher.
 
@@ -124,8 +124,8 @@ pd.DataFrame(rows)
 rows = []
 for tolerance_db in (0.0, 1e-6, 1.0):
     for omega_min in (1e-4, 1e-2, 1e-1):
-        options = sp.CriterionOptions(tolerance_db=tolerance_db, omega_min=omega_min)
-        crit = sp.StringStabilityAnalysis(sp.Topology.msl(4), options=options).critical_penetration()
+        grid = sp.FrequencyGrid(tolerance_db=tolerance_db, omega_min=omega_min)
+        crit = sp.StringStabilityAnalysis(sp.Topology.msl(4), frequency_grid=grid).critical_penetration()
         rows.append({"tolerance_db": tolerance_db, "omega_min": omega_min, "strict": crit.critical,
                      "10% grid": crit.grid_critical})
 robust = pd.DataFrame(rows)

@@ -89,7 +89,7 @@ for (topology, p), result in runs3.items():
     exact = string_stability_of(result.decompositions[0], setup)
     rows.append({"topology": topology.name, "p": p, "SD": result.sd[0], "MAD": result.mad[0],
                  "peak amplification": result.amplification[0], "collision": bool(result.collision[0]),
-                 "linear peak (dB)": exact.peak_db, "linear verdict": "stable" if exact.stable else "unstable"})
+                 "linear peak (dB)": exact.peak_db, "linear verdict": "stable" if exact.string_stable else "unstable"})
 table3 = pd.DataFrame(rows)
 for p in (0.1, 0.2):
     sd = table3[table3["p"] == p].set_index("topology")["SD"]

@@ -206,9 +206,9 @@ verdict = {}
 for ax, topology in zip(axes, (mpf, msl)):
     for (t, name), analysis in analyses.items():
         result = analysis.at(P, MAX_M)
-        verdict[(t, name)] = result.stable
+        verdict[(t, name)] = result.string_stable
         if t == topology and name != "H2":  # H2 = LQR
-            ax.semilogx(result.omega, result.magnitude_db, "-" if result.stable else "--",
+            ax.semilogx(result.omega, result.magnitude_db, "-" if result.string_stable else "--",
                         label=f"{name} (peak {result.peak_db:.3g} dB)")
     ax.axhline(0.0, color="k", lw=0.8)
     ax.set(title=f"{topology.label}, p = {P}", xlabel="frequency (rad/s)", xlim=(1e-3, 10), ylim=(-400, 200))

@@ -20,9 +20,13 @@
 # frequency responses of a few gain settings, the four single-monitor gain-region maps, and the
 # maps after adding a looking-behind feedback. Then it says where and why our maps differ from
 # theirs: their maps decide each grid point with a local bounded search over frequency, which
-# misses narrow peaks. Everything is decided here by `symplatoon.lcc.analysis.analyse_lcc` (one point)
+# misses narrow peaks. Everything is decided here by `symplatoon.lcc.analysis.analyze_lcc` (one point)
 # and `symplatoon.lcc.regions.region_map` (a whole grid, exactly, from the affine structure of the
 # response in one vehicle's gains).
+#
+# The words are the package's: a gain setting is **magnitude bounded** when
+# $\sup_\omega |\Gamma(j\omega)| \le 1$ (the LCC papers' "head-to-tail string stable"), **plant
+# stable** when its closed loop is internally stable, and **string stable** when it is both.
 
 # %%
 # %matplotlib inline
@@ -34,7 +38,8 @@ from IPython.display import display
 
 import symplatoon as sp
 from symplatoon.design.static import StaticGainDesign
-from symplatoon.lcc.analysis import AffineResponse, analyse_lcc
+from symplatoon.lcc.affine import AffineResponse
+from symplatoon.lcc.analysis import analyze_lcc
 from symplatoon.lcc.regions import grid_axis, region_map
 
 plt.rcParams["figure.dpi"] = 72  # keeps the committed notebook small
@@ -49,10 +54,12 @@ plt.rcParams["figure.dpi"] = 72  # keeps the committed notebook small
 # $$\dot{\tilde v}_i = \alpha_1 \tilde s_i - \alpha_2 \tilde v_i + \alpha_3 \tilde v_{i-1}.$$
 #
 # The HDV condition $\alpha_2^2 - \alpha_3^2 - 2\alpha_1 \geq 0$ (notebook 03) fails, so each HDV
-# amplifies low-frequency velocity disturbances.
+# amplifies low-frequency velocity disturbances. The analyses take this `TrafficSetup` (its HDV
+# model at its velocity, and its delays: none here), like every analysis of the package.
 
 # %%
-lin = sp.ovm(s_min=5, s_max=35).linearize(15.0)
+setup = sp.TrafficSetup(hdv=sp.ovm(s_min=5, s_max=35), v_eq=15.0)
+lin = setup.hdv_linearization
 assert np.allclose(lin.alphas, (0.3 * np.pi, 1.5, 0.9), rtol=1e-12, atol=0)
 print(f"alpha1 = {lin.alpha1:.6f} (0.3 pi = {0.3 * np.pi:.6f}), alpha2 = {lin.alpha2}, alpha3 = {lin.alpha3}; "
       f"s* = {lin.s_eq:.3f} m")
@@ -96,9 +103,9 @@ assert plant.B.ravel().tolist() == [0, 0, 0, 0, 0, 1, 0, 0, 0, 0]  # u acts on t
 # 4. **monitoring vehicle 2** with $\mu_2 = -1$, $k_2 = -1$;
 # 5. **both** $-2$ at $(1, -1)$ and $1$ at $(-1, -1)$.
 #
-# Cases 3-5 were chosen string stable by the analysis (the table below: $c < 0$ and the supremum
-# is the $\omega \to 0$ limit 1) and plant stable. Each `analyse_lcc` peak is checked against an
-# independent dense sweep of the closed loop's state space (`sp.closed_loop(plant, K)`,
+# Cases 3-5 were chosen string stable by the analysis (the table below: magnitude bounded, $c < 0$
+# and the supremum is the $\omega \to 0$ limit 1, and plant stable). Each `analyze_lcc` peak is
+# checked against an independent dense sweep of the closed loop's state space (`sp.closed_loop(plant, K)`,
 # 200 001 log-spaced frequencies over $10^{-4}..10^2$ rad/s) to $10^{-5}$; for the string-stable
 # cases the supremum is the limit $|\Gamma(0)| = 1$, which the sweep approaches from below.
 
@@ -109,7 +116,7 @@ dense = np.logspace(-4, 2, 200_001)
 rows, responses = [], {}
 for name, gains in cases.items():
     d = StaticGainDesign(gains)
-    result = analyse_lcc(plant, design=d)
+    result = analyze_lcc(shape, setup, design=d)
     loop = sp.closed_loop(plant, d(plant))  # raises if the loop is not plant stable
     magnitude = np.abs(loop.frequency_response(dense))
     i = int(np.argmax(magnitude))
@@ -120,7 +127,8 @@ for name, gains in cases.items():
     responses[name] = loop
     rows.append({"case": name, "peak |Gamma|": result.peak_magnitude, "at (rad/s)": result.peak_frequency,
                  "dense-sweep max": magnitude[i], "at": dense[i], "c": result.low_frequency_coefficient,
-                 "string stable": result.string_stable, "plant stable": result.plant_stable})
+                 "magnitude bounded": result.magnitude_bounded, "plant stable": result.plant_stable,
+                 "string stable": result.string_stable})
 peaks = pd.DataFrame(rows).set_index("case")
 peaks
 
@@ -135,7 +143,8 @@ free, monitored = peaks.loc["no feedback"], peaks.loc["-2: (1, -1)"]
 assert round(free["peak |Gamma|"], 6) == 1.126883 and round(free["at (rad/s)"], 4) == 0.4512
 assert abs(hdv5.max() - free["peak |Gamma|"]) < 1e-8 and abs(dense[hdv5.argmax()] - free["at (rad/s)"]) < 1e-4
 assert round(monitored["peak |Gamma|"], 6) == 1.051334 and round(monitored["at (rad/s)"], 4) == 0.3764
-assert not free["string stable"] and not monitored["string stable"]
+assert not free["magnitude bounded"] and not monitored["magnitude bounded"]
+assert (peaks["string stable"] == (peaks["magnitude bounded"] & peaks["plant stable"])).all()
 assert peaks.iloc[2:]["string stable"].all() and peaks["plant stable"].all()
 assert (peaks.iloc[2:]["at (rad/s)"] == 0).all() and (peaks.iloc[2:]["c"] < 0).all()
 print(f"|G_HDV|^5 peak {hdv5.max():.6f} at {dense[hdv5.argmax()]:.4f} rad/s")
@@ -160,18 +169,20 @@ plt.show()
 #
 # For each monitored vehicle $v \in \{-2, -1, 1, 2\}$, its $(\mu_v, k_v)$ run over
 # $[-10, 10]^2$ with step 0.05 ($401 \times 401$ points), every other gain zero. `RegionMap.plot`
-# shades the string-stable region and hatches the plant-unstable one. (String stability is
-# decided for every point, plant stable or not; only the points that are both are usable.)
+# shades the magnitude-bounded region (the LCC papers' string-stable region) and hatches the
+# plant-unstable one. (The magnitude bound is decided for every point, plant stable or not; only
+# the points that are both, the string-stable ones, are usable.)
 
 # %%
 axis = grid_axis(-10.0, 10.0, 0.05)
-maps = {v: region_map(plant, v, axis, axis) for v in (-2, -1, 1, 2)}
+maps = {v: region_map(shape, v, axis, axis, setup) for v in (-2, -1, 1, 2)}
 fig, axes = plt.subplots(2, 2, figsize=(10, 9.6), layout="constrained")
 for ax, region in zip(axes.flat, maps.values()):
     region.plot(ax)
 plt.show()
-fractions = pd.DataFrame({f"vehicle {v}": {"string stable": r.string_stable_fraction,
-                                           "plant stable": r.plant_stable_fraction, "both": r.both_fraction,
+fractions = pd.DataFrame({f"vehicle {v}": {"magnitude bounded": r.magnitude_bounded_fraction,
+                                           "plant stable": r.plant_stable_fraction,
+                                           "string stable (both)": r.string_stable_fraction,
                                            "seconds": r.seconds} for v, r in maps.items()}).T
 fractions.round(4)
 
@@ -179,9 +190,11 @@ fractions.round(4)
 assert all(maps[v].points == 401 * 401 for v in maps)
 assert maps[-2].plant_stable.all() and maps[-1].plant_stable.all()
 assert not maps[1].plant_stable.all() and not maps[2].plant_stable.all()
-assert max(maps[-2].both_fraction, maps[-1].both_fraction) < 0.06 < 0.4 < maps[1].both_fraction
-assert min(maps[1].string_stable_fraction, maps[2].string_stable_fraction) > 0.55
-assert not maps[-2].string_stable[np.searchsorted(axis, 0.0), np.searchsorted(axis, 0.0)]  # no feedback: unstable
+assert max(maps[-2].string_stable_fraction, maps[-1].string_stable_fraction) < 0.06
+assert 0.4 < maps[1].string_stable_fraction
+assert min(maps[1].magnitude_bounded_fraction, maps[2].magnitude_bounded_fraction) > 0.55
+assert all(np.array_equal(r.string_stable, r.magnitude_bounded & r.plant_stable) for r in maps.values())
+assert not maps[-2].magnitude_bounded[np.searchsorted(axis, 0.0), np.searchsorted(axis, 0.0)]  # no feedback
 
 # %% [markdown]
 # **Why the vehicles ahead never destabilise the plant.** The vehicles ahead of the CAV are
@@ -207,11 +220,11 @@ for v in (1, 2):
 # sliver of gains (under 5 % of the square). **Monitoring a vehicle behind** closes a loop
 # around the CAV and the HDVs behind it: the gains move the poles of the tail (the HDVs behind
 # are controllable from the CAV), and the feedback acts on the very velocities whose
-# amplification is measured, so most of the square is string stable (60-74 %); the price is
+# amplification is measured, so most of the square is magnitude bounded (60-74 %); the price is
 # that a loop can also be destabilised, and a large part of the square is plant unstable. (The
-# hatched corners that are also shaded are string "stable" only formally: for an unstable plant
-# $\Gamma(j\omega)$ is not a response to anything; the usable fraction is "both", 44 % and 19 %
-# against under 5 % for the vehicles ahead.)
+# hatched corners that are also shaded are magnitude bounded only formally: for an unstable plant
+# $\Gamma(j\omega)$ is not a response to anything; the usable fraction is the string-stable one,
+# both, 44 % and 19 % against under 5 % for the vehicles ahead.)
 #
 # ## (d) Adding a looking-behind feedback
 #
@@ -222,8 +235,9 @@ for v in (1, 2):
 # %%
 fixed_behind = StaticGainDesign({1: (-1.0, -1.0)})
 fixed_ahead = StaticGainDesign({-2: (3.0, -2.5)})
-assert analyse_lcc(plant, design=fixed_ahead).string_stable
-combined = {-2: region_map(plant, -2, axis, axis, fixed_behind), 1: region_map(plant, 1, axis, axis, fixed_ahead)}
+assert analyze_lcc(shape, setup, design=fixed_ahead).string_stable
+combined = {-2: region_map(shape, -2, axis, axis, setup, design=fixed_behind),
+            1: region_map(shape, 1, axis, axis, setup, design=fixed_ahead)}
 fig, axes = plt.subplots(2, 2, figsize=(10, 9.6), layout="constrained")
 for (ax_alone, ax_with), v in zip(axes, (-2, 1)):
     maps[v].plot(ax_alone)
@@ -232,30 +246,32 @@ for (ax_alone, ax_with), v in zip(axes, (-2, 1)):
     ax_with.set_title(ax_with.get_title() + f"\nwith vehicle {fixed[0]} at ({fixed[1]:g}, {fixed[2]:g})", fontsize=9)
 plt.show()
 growth = pd.DataFrame({
-    f"vary {v}{suffix}": {"string stable": r.string_stable_fraction, "plant stable": r.plant_stable_fraction,
-                          "both": r.both_fraction}
+    f"vary {v}{suffix}": {"magnitude bounded": r.magnitude_bounded_fraction,
+                          "plant stable": r.plant_stable_fraction, "string stable (both)": r.string_stable_fraction}
     for v in (-2, 1) for suffix, r in (("", maps[v]), (f", {combined[v].gains[0][0]} fixed", combined[v]))}).T
 growth.round(4)
 
 # %%
-assert combined[-2].both_fraction > 4 * maps[-2].both_fraction and combined[-2].plant_stable.all()
+assert combined[-2].string_stable_fraction > 4 * maps[-2].string_stable_fraction
+assert combined[-2].plant_stable.all()
+assert combined[1].magnitude_bounded_fraction > maps[1].magnitude_bounded_fraction
 assert combined[1].string_stable_fraction > maps[1].string_stable_fraction
-assert combined[1].both_fraction > maps[1].both_fraction
 assert np.array_equal(combined[1].plant_stable, maps[1].plant_stable)  # the fixed gain ahead is a feedforward
 
 # %% [markdown]
 # With vehicle 1 fixed, vehicle $-2$'s region grows from 4.6 % to about 21 % of the square and
 # now contains the origin (vehicle 1's feedback alone is string stable); the plant stays stable
 # everywhere, since vehicle $-2$'s gains still close no loop. Fixing vehicle $-2$ at a
-# string-stabilising gain widens vehicle 1's string-stable region (74 % to 81 %) and the
-# usable part (44 % to 46.5 %), while the plant-stable region is exactly the same as before:
-# the gain ahead is a feedforward and moves no pole.
+# string-stabilising gain widens vehicle 1's magnitude-bounded region (74 % to 81 %) and the
+# usable, string-stable part (44 % to 46.5 %), while the plant-stable region is exactly the same as
+# before: the gain ahead is a feedforward and moves no pole.
 #
 # ## (e) Where and why our maps differ from LCC's
 #
 # LCC's scripts decide each grid point by the peak of $|\Gamma(j\omega)|$ found by
 # `scipy.optimize.fminbound` (Brent's bounded search, default tolerance) over
-# $\omega \in [10^{-8}, 100]$ on a linear scale. That is a *local* search. Reproduced here on
+# $\omega \in [10^{-8}, 100]$ on a linear scale: their "string stable" is our magnitude bound.
+# That is a *local* search. Reproduced here on
 # 500 random points of the vehicle-2 map (the map with the most disagreements in
 # `benchmarks/bench_region.py`), with $\Gamma$ in closed form (numerator and denominator
 # polynomials of the closed loop, `StateSpaceResponse.transfer_function`) and the same tolerance
@@ -292,15 +308,15 @@ disagree = []
 for flat in picks:
     i, j = divmod(int(flat), axis.size)
     peak, w = fminbound_peak(axis[i], axis[j])
-    if (peak <= limit) != reference.string_stable[i, j]:
+    if (peak <= limit) != reference.magnitude_bounded[i, j]:
         disagree.append((i, j, peak, w))
 print(f"verdicts differ at {len(disagree)} of {picks.size} points")
 
 # %% [markdown]
 # Each disagreement is decided by a dense sweep (200 001 log-spaced frequencies over
 # $10^{-4}..10^2$ rad/s of the state space) plus the analytic $\omega \to 0$ coefficient $c$ of
-# $|\Gamma|^2 = 1 + c\,\omega^2 + \ldots$: string stable iff $c \le 0$ and the swept peak is within
-# the tolerance.
+# $|\Gamma|^2 = 1 + c\,\omega^2 + \ldots$: magnitude bounded iff $c \le 0$ and the swept peak is
+# within the tolerance.
 
 # %%
 rows = []
@@ -309,19 +325,20 @@ for i, j, peak, w in disagree:
     magnitude = np.abs(loop.frequency_response(dense))
     top = int(np.argmax(magnitude))
     truth = loop.low_frequency_coefficient <= 0 and magnitude[top] <= limit
-    rows.append({"mu_2": axis[i], "k_2": axis[j], "map": "stable" if reference.string_stable[i, j] else "unstable",
-                 "fminbound": "stable" if peak <= limit else "unstable", "1 - fminbound peak": 1.0 - peak,
+    rows.append({"mu_2": axis[i], "k_2": axis[j],
+                 "map": "bounded" if reference.magnitude_bounded[i, j] else "unbounded",
+                 "fminbound": "bounded" if peak <= limit else "unbounded", "1 - fminbound peak": 1.0 - peak,
                  "at (rad/s)": w,
                  "dense peak": magnitude[top], "at": dense[top], "c": loop.low_frequency_coefficient,
                  "plant stable": loop.is_internally_stable,
-                 "right": "map" if truth == reference.string_stable[i, j] else "fminbound"})
+                 "right": "map" if truth == reference.magnitude_bounded[i, j] else "fminbound"})
 verdicts = pd.DataFrame(rows).sort_values("dense peak")
 display(verdicts.round({"dense peak": 4, "at": 4, "c": 2}))
 
 # %%
 assert len(disagree) > 0
 assert (verdicts["right"] == "map").all()
-assert (verdicts["map"] == "unstable").all() and (verdicts["c"] < 0).all()
+assert (verdicts["map"] == "unbounded").all() and (verdicts["c"] < 0).all()
 assert (verdicts["at (rad/s)"] < 1e-4).all() and (verdicts["dense peak"] > limit).all()
 assert verdicts["at"].between(1.0, 2.5).all()
 print(f"map right at all {len(verdicts)}; fminbound settled at {verdicts['at (rad/s)'].min():.1e}.."
@@ -329,8 +346,8 @@ print(f"map right at all {len(verdicts)}; fminbound settled at {verdicts['at (ra
       f"{verdicts['dense peak'].max():.1f} at {verdicts['at'].min():.2f}..{verdicts['at'].max():.2f} rad/s")
 
 # %% [markdown]
-# Every disagreement is a point that `fminbound` calls string stable and the map does not, and
-# the dense sweep sides with the map each time. The search settled at $\omega$ of a few
+# Every disagreement is a point that `fminbound` calls bounded (string stable, in LCC's words) and
+# the map does not, and the dense sweep sides with the map each time. The search settled at $\omega$ of a few
 # $10^{-6}$ rad/s, where $|\Gamma| = 1 - 10^{-9}$ (the DC gain is 1 and $c < 0$, so $|\Gamma|$
 # approaches 1 from below): it took the low-frequency end for the maximum. The real peaks sit
 # near 1.6-2 rad/s: resonances of a lightly damped (or already unstable) pole pair of the tail
@@ -368,10 +385,10 @@ print(f"|Gamma| > 1 only on {band[0]:.3f}..{band[-1]:.3f} rad/s; the nearest eva
 
 # %% [markdown]
 # **What this means for LCC's published maps.** Their method can only err in one direction here:
-# it reports a point string stable when the search misses a peak, never the opposite (the search
-# always evaluates $|\Gamma| \approx 1$ near its left bound, so a point it calls unstable has a
-# witness above 1). Their string-stable regions for the vehicles behind are therefore too large,
-# by points with a narrow resonance near 1.6-2 rad/s. On the vehicle-2 map (below) they all lie on
+# it reports a point bounded when the search misses a peak, never the opposite (the search
+# always evaluates $|\Gamma| \approx 1$ near its left bound, so a point it calls unbounded has a
+# witness above 1). Their (magnitude-bounded) string-stable regions for the vehicles behind are
+# therefore too large, by points with a narrow resonance near 1.6-2 rad/s. On the vehicle-2 map (below) they all lie on
 # the thin unshaded strip along the lower plant-stability boundary, where a pole pair near
 # $\pm 1.6..2j$ is about to cross (or has just crossed) the imaginary axis. On this
 # random subset that is about 3 % of the square for vehicle 2 (the README's benchmark finds 184 of
@@ -384,7 +401,7 @@ print(f"|Gamma| > 1 only on {band[0]:.3f}..{band[-1]:.3f} rad/s; the nearest eva
 # %%
 fig, ax = plt.subplots(figsize=(5.5, 5.2), layout="constrained")
 reference.plot(ax)
-ax.plot(verdicts["mu_2"], verdicts["k_2"], "x", color="C3", ms=7, mew=2, label="fminbound: stable, map: unstable")
+ax.plot(verdicts["mu_2"], verdicts["k_2"], "x", color="C3", ms=7, mew=2, label="fminbound: bounded, map: unbounded")
 ax.plot([axis[divmod(int(f), axis.size)[0]] for f in picks], [axis[divmod(int(f), axis.size)[1]] for f in picks],
         ".", color="0.4", ms=2, zorder=1)
 marks = ax.get_lines()[0]
