@@ -35,7 +35,7 @@ def fig2_route(setup: TrafficSetup, sizes: tuple[int, ...] = MPS, rates: tuple[f
         analysis = StringStabilityAnalysis(topology, setup)
         for mps in sizes:
             for p in rates:
-                out[topology.name, mps, p] = analysis.at(p, mps).stable
+                out[topology.name, mps, p] = analysis.at(p, mps).string_stable
     return out
 
 

@@ -1,7 +1,7 @@
 """D-subdivision of one vehicle's gain plane: where a characteristic root crosses the imaginary axis.
 
 For the gains ``(mu, k)`` of one monitored vehicle the characteristic function of the LCC
-loop is ``det M(s) (1 + mu D1(s) + k D2(s))`` (:class:`~symplatoon.lcc.analysis.AffineResponse`; with
+loop is ``det M(s) (1 + mu D1(s) + k D2(s))`` (:class:`~symplatoon.lcc.affine.AffineResponse`; with
 delays a quasi-polynomial, without a polynomial). Its roots move continuously with the gains,
 so the number of them in the right half plane can change only where one lies on the imaginary
 axis, ``1 + mu D1(jw) + k D2(jw) = 0``:
@@ -25,16 +25,16 @@ Examples
 --------
 >>> from symplatoon.models import ovm
 >>> from symplatoon.traffic.plant import assemble
->>> from symplatoon.lcc.analysis import AffineResponse
+>>> from symplatoon.lcc.affine import AffineResponse
 >>> from symplatoon.traffic.delays import Delays
 >>> from symplatoon.traffic.topology import Platoon
 >>> plant = assemble(Platoon(1, 1, "add"), ovm().linearize(15.0))
 >>> response = AffineResponse.of(plant, 0, delays=Delays(hdv=0.3, cav=0.3))
 >>> axis = np.linspace(-4.0, 4.0, 33)
 >>> result = plant_stability(response, axis, axis)
->>> result.stable.shape, result.regions > 1
+>>> result.plant_stable.shape, result.regions > 1
 ((33, 33), True)
->>> bool(result.stable[16, 16]), response.spectral_abscissa(0.0, 0.0) < 0  # zero gains: three delayed HDV-like cars
+>>> bool(result.plant_stable[16, 16]), response.spectral_abscissa(0.0, 0.0) < 0  # zero gains: three delayed HDV-like cars
 (True, True)
 """
 
@@ -88,7 +88,7 @@ class PlantStability:
 
     Attributes
     ----------
-    stable : ndarray of bool, shape ``(mu.size, k.size)``
+    plant_stable : ndarray of bool, shape ``(mu.size, k.size)``
     regions : int
         Regions the crossing curves cut the grid into (one root search each).
     abscissae : ndarray
@@ -99,11 +99,11 @@ class PlantStability:
     Examples
     --------
     >>> result = PlantStability(np.array([[True, False]]), regions=2, abscissae=np.array([-0.5, 0.1]), frequencies=10)
-    >>> result.regions, float(result.stable.mean())
+    >>> result.regions, float(result.plant_stable.mean())
     (2, 0.5)
     """
 
-    stable: NDArray[np.bool_] = field(repr=False)
+    plant_stable: NDArray[np.bool_] = field(repr=False)
     regions: int
     abscissae: NDArray[np.float64] = field(repr=False)
     frequencies: int
@@ -129,11 +129,11 @@ def plant_stability(response: object, mu: ArrayLike, k: ArrayLike, omega: ArrayL
 
     >>> from symplatoon.models import ovm
     >>> from symplatoon.traffic.plant import assemble
-    >>> from symplatoon.lcc.analysis import AffineResponse
+    >>> from symplatoon.lcc.affine import AffineResponse
     >>> from symplatoon.traffic.topology import Platoon
     >>> response = AffineResponse.of(assemble(Platoon(0, 2, "add"), ovm().linearize(15.0)), 0)
     >>> axis = np.linspace(-3.0, 3.0, 14)
-    >>> stable = plant_stability(response, axis, axis).stable
+    >>> stable = plant_stability(response, axis, axis).plant_stable
     >>> bool(all(stable[i, j] == (response.spectral_abscissa(axis[i], axis[j]) < 0)
     ...          for i in range(14) for j in range(14)))
     True
@@ -170,7 +170,7 @@ def plant_stability(response: object, mu: ArrayLike, k: ArrayLike, omega: ArrayL
     stable_sorted = np.concatenate([[False], abscissae < 0.0])[labels]
     stable = np.empty_like(stable_sorted)
     stable[np.ix_(mu_order, k_order)] = stable_sorted
-    return PlantStability(stable=stable, regions=int(count), abscissae=abscissae, frequencies=frequencies)
+    return PlantStability(plant_stable=stable, regions=int(count), abscissae=abscissae, frequencies=frequencies)
 
 
 def _unit_step(axis: NDArray[np.float64]) -> float:

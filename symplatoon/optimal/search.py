@@ -353,4 +353,4 @@ class _Verifier:
             return None
         design = PrecomputedDesign(self.plants, tuple(gains))
         result = StringStabilityAnalysis(self.topology, dataclasses.replace(self.setup, design=design)).at(p)
-        return result.stable, result.peak_frequency
+        return result.string_stable, result.peak_frequency
