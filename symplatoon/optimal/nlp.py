@@ -127,7 +127,9 @@ class CriterionProblem:
     Examples
     --------
     >>> import numpy as np
-    >>> problem = CriterionProblem(Topology.mpf(3), options=OptimizationOptions(n_omega=20))
+    >>> from symplatoon.linear.frequency import FrequencyGrid
+    >>> grid = FrequencyGrid(omega_min=1e-3, omega_max=10.0, n_omega=20)
+    >>> problem = CriterionProblem(Topology.mpf(3), options=OptimizationOptions(frequency_grid=grid))
     >>> problem.n_variables, [str(s) for s in problem.shapes]
     (10, ['1C0', '2C0'])
     >>> x = problem.vector(problem.reference_gains())
@@ -219,11 +221,15 @@ class CriterionProblem:
 
         Examples
         --------
-        >>> problem = CriterionProblem(Topology.msl(2), options=OptimizationOptions(margin=0.5, n_omega=16))
+        >>> from symplatoon.linear.frequency import FrequencyGrid
+        >>> grid = FrequencyGrid(omega_min=1e-3, omega_max=10.0, n_omega=16)
+        >>> problem = CriterionProblem(Topology.msl(2), options=OptimizationOptions(margin=0.5, frequency_grid=grid))
         >>> lqr = problem.vector(problem.reference_gains())
         >>> [round(a, 3) for a in problem.spectral_abscissae(lqr)], problem.admissible(lqr)
         ([-0.705], True)
-        >>> problem = CriterionProblem(Topology.msl(2), options=OptimizationOptions(margin=0.75, n_omega=16))
+        >>> from symplatoon.linear.frequency import FrequencyGrid
+        >>> grid = FrequencyGrid(omega_min=1e-3, omega_max=10.0, n_omega=16)
+        >>> problem = CriterionProblem(Topology.msl(2), options=OptimizationOptions(margin=0.75, frequency_grid=grid))
         >>> problem.admissible(lqr)
         False
         """

@@ -7,7 +7,6 @@ The method the options steer (the NLP, the eigenvalue gate, the searches on p) i
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -16,14 +15,17 @@ from numpy.typing import NDArray
 
 from .._validation import integer, real
 from ..errors import ParameterError
+from ..linear.frequency import FrequencyGrid
 
 if TYPE_CHECKING:  # pragma: no cover
     from threadpoolctl import threadpool_limits
 
-__all__ = ["SOLVERS", "OptimizationOptions", "single_threaded"]
+__all__ = ["NLP_GRID", "SOLVERS", "OptimizationOptions", "single_threaded"]
 
 #: NLP solvers of :class:`OptimizationOptions` (both get CasADi's exact derivatives).
 SOLVERS: tuple[str, ...] = ("ipopt", "slsqp")
+#: The NLP's default frequency grid: 120 frequencies from 1e-3 to 10 rad/s.
+NLP_GRID = FrequencyGrid(omega_min=1e-3, omega_max=10.0, n_omega=120)
 
 
 def single_threaded() -> threadpool_limits:
@@ -59,10 +61,10 @@ class OptimizationOptions:
     routh_slack : float
         The NLP's Routh constraint asks for abscissa ``<= -margin (1 + routh_slack)``: room
         between the solver's solutions and the eigenvalue gate.
-    omega_min, omega_max : float
-        The NLP's logarithmic frequency grid, rad/s (the w -> 0 side is the analytic coefficient).
-    n_omega : int
-        Grid frequencies of the NLP (the verification uses the criterion's own grid).
+    frequency_grid : FrequencyGrid
+        The NLP's logarithmic frequency grid (only :attr:`FrequencyGrid.omega`: 120 frequencies from
+        1e-3 to 10 rad/s; the w -> 0 side is the analytic coefficient, at least 8 frequencies). The
+        verification uses the criterion's own grid.
     gain_bound : float
         ``|K_ij| <= gain_bound``.
     target : float
@@ -91,8 +93,10 @@ class OptimizationOptions:
 
     Examples
     --------
-    >>> OptimizationOptions().margin, OptimizationOptions(n_omega=60).omega.size
-    (0.1, 60)
+    >>> import dataclasses
+    >>> coarse = OptimizationOptions(frequency_grid=dataclasses.replace(NLP_GRID, n_omega=60))
+    >>> OptimizationOptions().margin, coarse.omega.size, bool(coarse.omega[-1] == NLP_GRID.omega_max)
+    (0.1, 60, True)
     >>> OptimizationOptions(solver="cobyla")
     Traceback (most recent call last):
     ...
@@ -105,9 +109,7 @@ class OptimizationOptions:
 
     margin: float = 0.1
     routh_slack: float = 1e-3
-    omega_min: float = 1e-3
-    omega_max: float = 10.0
-    n_omega: int = 120
+    frequency_grid: FrequencyGrid = NLP_GRID
     gain_bound: float = 100.0
     target: float = 0.01
     regularization: float = 1e-3
@@ -123,10 +125,9 @@ class OptimizationOptions:
         if self.solver not in SOLVERS:
             raise ParameterError(f"solver must be one of {list(SOLVERS)}; got {self.solver!r}")
         object.__setattr__(self, "margin", real("margin", self.margin, low=0.0, low_open=True))
-        low = real("omega_min", self.omega_min, low=0.0, low_open=True)
-        object.__setattr__(self, "omega_min", low)
-        object.__setattr__(self, "omega_max", real("omega_max", self.omega_max, low=low, low_open=True))
-        object.__setattr__(self, "n_omega", integer("n_omega", self.n_omega, low=8))
+        if not isinstance(self.frequency_grid, FrequencyGrid):
+            raise ParameterError(f"frequency_grid must be a FrequencyGrid; got {type(self.frequency_grid).__name__}")
+        integer("frequency_grid.n_omega", self.frequency_grid.n_omega, low=8)
         for name in ("gain_bound", "target", "trust_region"):
             object.__setattr__(self, name, real(name, getattr(self, name), low=0.0, low_open=True))
         object.__setattr__(self, "regularization", real("regularization", self.regularization, low=0.0))
@@ -139,8 +140,8 @@ class OptimizationOptions:
 
     @property
     def omega(self) -> NDArray[np.float64]:
-        """The NLP's grid, rad/s."""
-        return np.logspace(math.log10(self.omega_min), math.log10(self.omega_max), self.n_omega)
+        """The NLP's grid, rad/s (``frequency_grid.omega``)."""
+        return self.frequency_grid.omega
 
     def first_steps(self) -> tuple[float, ...]:
         """First step of each search as a fraction of the starting rate: ``1 - 0.75 * 2^(-i / starts)``.

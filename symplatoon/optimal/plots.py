@@ -23,7 +23,9 @@ def plot_aggregate(result: OptimizedGains) -> Any:
     >>> from symplatoon.optimal.options import OptimizationOptions
     >>> from symplatoon.optimal.search import optimize_gains
     >>> from symplatoon.traffic.topology import Topology
-    >>> result = optimize_gains(Topology.msl(2), options=OptimizationOptions(n_omega=16, max_solves=1))
+    >>> from symplatoon.linear.frequency import FrequencyGrid
+    >>> grid = FrequencyGrid(omega_min=1e-3, omega_max=10.0, n_omega=16)
+    >>> result = optimize_gains(Topology.msl(2), options=OptimizationOptions(frequency_grid=grid, max_solves=1))
     >>> figure = plot_aggregate(result)
     >>> [line.get_label() for line in figure.axes[0].get_lines()][:2]
     ['optimised gains', 'LQR']

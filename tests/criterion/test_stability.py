@@ -10,8 +10,18 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from symplatoon import (FrequencyGrid, ParameterError, StringStabilityAnalysis, Topology, TrafficSetup, cacc,
-                        critical_penetration, ovm, string_stability)
+from symplatoon import (
+    FrequencyGrid,
+    ParameterError,
+    StringStabilityAnalysis,
+    Topology,
+    TrafficSetup,
+    cacc,
+    critical_penetration,
+    ovm,
+    string_stability,
+)
+from symplatoon.optimal.options import OptimizationOptions
 
 GRID = FrequencyGrid()  # the criterion's defaults
 
@@ -159,8 +169,8 @@ def test_the_frequency_grid_reproduces_the_old_criterion_and_nlp_grids_exactly()
     assert GRID.tolerance_db == 1e-6
     custom = FrequencyGrid(n_omega=17, omega_min=0.01, omega_max=1.0)
     assert np.array_equal(custom.omega, np.logspace(math.log10(0.01), math.log10(1.0), 17))
-    # the optimisation's NLP grid (OptimizationOptions' omega_min, omega_max, n_omega)
-    nlp = FrequencyGrid(omega_min=1e-3, omega_max=10.0, n_omega=120)
+    # the optimisation's NLP grid (optimal.options.NLP_GRID, the default of OptimizationOptions.frequency_grid)
+    nlp = OptimizationOptions().frequency_grid
     assert np.array_equal(nlp.omega, np.logspace(math.log10(1e-3), math.log10(10.0), 120))
 
 

@@ -368,3 +368,15 @@ def test_shipped_rate_tables_report_only_gains_that_keep_their_margin(name):
             assert row[f"optimised_from_{start}"] == min(r for r in row[f"searches_from_{start}"] if r is not None)
             checked += 1
     assert checked >= 8
+
+
+def test_the_nlp_grid_is_a_frequency_grid_of_at_least_eight_frequencies():
+    from symplatoon.linear.frequency import FrequencyGrid
+
+    grid = OptimizationOptions().frequency_grid
+    assert isinstance(grid, FrequencyGrid) and grid.n_omega == 120
+    assert np.array_equal(OptimizationOptions().omega, np.logspace(-3.0, 1.0, 120))
+    with pytest.raises(ParameterError, match="frequency_grid.n_omega must be >= 8; got 4"):
+        OptimizationOptions(frequency_grid=FrequencyGrid(omega_min=1e-3, omega_max=10.0, n_omega=4))
+    with pytest.raises(ParameterError, match="frequency_grid must be a FrequencyGrid; got tuple"):
+        OptimizationOptions(frequency_grid=(1e-3, 10.0, 120))
