@@ -25,10 +25,12 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         payload = lin.to_dict()
         payload.update(parameters=model.values, hdv_stability_margin=lin.hdv_stability_margin,
+                       magnitude_bounded=lin.is_magnitude_bounded, internally_stable=lin.is_internally_stable,
                        string_stable=lin.is_string_stable)
         print_json(payload)
         return 0
-    verdict = "string stable" if lin.is_string_stable else "string unstable"
+    verdict = ("string stable" if lin.is_string_stable else "magnitude bounded, not internally stable: string unstable"
+               if lin.is_magnitude_bounded else "string unstable")
     print(f"model {model.name} at v* = {lin.v_eq:g} m/s ({lin.equilibrium_method} equilibrium)")
     print(f"  s*     = {lin.s_eq:.12g} m")
     for name, value in zip(("alpha1", "alpha2", "alpha3"), lin.alphas):

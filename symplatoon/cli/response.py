@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from ._common import add_delay_arguments, add_hdv_arguments, print_json, setup_from_args, topology_from_args
 
@@ -70,10 +71,14 @@ def run(args: argparse.Namespace) -> int:
     if peak <= 1.0:
         peak, frequency = 1.0, 0.0  # the supremum is the w -> 0 limit
     abscissa = float(model.spectral_abscissa)
-    string_stable = bool(peak <= 1.0 + 1e-12 and model.low_frequency_coefficient <= 0.0)
+    magnitude_bounded = bool(peak <= 1.0 + 1e-12 and model.low_frequency_coefficient <= 0.0)
+    plant_stable = abscissa < 0.0
+    string_stable = magnitude_bounded and plant_stable
     if args.json:
         print_json({"subsystem": args.subsystem, "key": str(key), "peak_magnitude": peak,
-                    "peak_frequency": frequency, "string_stable": string_stable, "plant_stable": abscissa < 0.0,
+                    "peak_db": 20.0 * math.log10(peak), "peak_frequency": frequency,
+                    "magnitude_bounded": magnitude_bounded, "plant_stable": plant_stable,
+                    "string_stable": string_stable,
                     "spectral_abscissa": abscissa, "low_frequency_coefficient": model.low_frequency_coefficient,
                     "hdv": setup.hdv.name, "v_eq": setup.v_eq, "delays": setup.delays.to_dict(),
                     "pade_order": pade})
@@ -81,7 +86,8 @@ def run(args: argparse.Namespace) -> int:
     where = "the w -> 0 limit" if frequency == 0.0 else f"w = {frequency:.6g} rad/s"
     print(f"{label}, {setup.hdv.name} HDVs at v* = {setup.v_eq:g} m/s, delays tau = {setup.delays.hdv:g} s, "
           f"sigma = {setup.delays.cav:g} s{'' if pade is None else f' (Pade approximants of order {pade})'}:")
-    print(f"  peak |G| = {peak:.6g} at {where}: {'string stable' if string_stable else 'string unstable'}")
+    print(f"  peak |G| = {peak:.6g} at {where}: {'' if magnitude_bounded else 'not '}magnitude bounded")
     print(f"  rightmost characteristic root: real part {abscissa:+.6g} "
-          f"({'plant stable' if abscissa < 0 else 'not internally stable'})")
+          f"({'plant stable' if plant_stable else 'not internally stable'})")
+    print(f"  {'string stable' if string_stable else 'string unstable'} (magnitude bounded and plant stable)")
     return 0

@@ -174,9 +174,19 @@ class Linearization:
         return self.alpha2**2 - self.alpha3**2 - 2.0 * self.alpha1
 
     @property
-    def is_string_stable(self) -> bool:
-        """Whether ``|G(jw)| <= 1`` for all w (the closed-form HDV criterion)."""
+    def is_magnitude_bounded(self) -> bool:
+        """Whether ``|G(jw)| <= 1`` for all w: ``alpha2^2 - alpha3^2 - 2 alpha1 >= 0`` (the closed-form HDV criterion)."""
         return self.hdv_stability_margin >= 0.0
+
+    @property
+    def is_internally_stable(self) -> bool:
+        """Whether ``s^2 + alpha2 s + alpha1`` is Hurwitz (``alpha1 > 0`` and ``alpha2 > 0``)."""
+        return self.alpha1 > 0.0 and self.alpha2 > 0.0
+
+    @property
+    def is_string_stable(self) -> bool:
+        """Magnitude bounded and internally stable: the one meaning of string stable in the package."""
+        return self.is_magnitude_bounded and self.is_internally_stable
 
     def transfer_function(self) -> RationalTransferFunction:
         """``G(s) = (alpha3 s + alpha1) / (s^2 + alpha2 s + alpha1)`` (paper eq. 20, eq. 23)."""

@@ -20,7 +20,7 @@ from symplatoon import AnalysisError, StringStabilityAnalysis, TrafficSetup, cri
 from symplatoon.cli import critical as critical_cli
 from symplatoon.cli import main
 from symplatoon.cli import stability as stability_cli
-from symplatoon.models import S, V, CarFollowingModel
+from symplatoon.models import S, V, CarFollowingModel, ovm
 from symplatoon.criterion.spectra import SubsystemSpectra
 from symplatoon.traffic.composition import decompose
 from symplatoon.criterion.realization import string_stability_of
@@ -167,3 +167,21 @@ def test_plot_refuses_a_flow_without_magnitudes(unstable_hdv):
     result = string_stability(Topology.msl(4), 0.0, unstable_hdv)
     with pytest.raises(AnalysisError, match=re.escape(f"no magnitude to plot for MSL (M = 4), p = 0: {REASON}")):
         result.plot()
+
+
+def test_a_magnitude_bounded_law_that_is_not_internally_stable_is_not_string_stable():
+    """One meaning of string stable: the closed-form |G| <= 1 test alone is magnitude bounded (issue 19)."""
+    lin = repelled().linearize(15.0)  # alpha1 = -2.25: |G(jw)| <= 1 for all w, but a pole at +1.45
+    assert lin.is_magnitude_bounded and not lin.is_internally_stable and not lin.is_string_stable
+    assert np.max(np.abs(lin.transfer_function().frequency_response(np.logspace(-3, 2, 400)))) <= 1.0 + 1e-12
+    assert ovm().linearize(15.0).is_internally_stable
+
+
+def test_response_and_linearize_json_say_magnitude_bounded_and_string_stable_apart(capsys):
+    assert main(["response", "--subsystem", "hdv", "--hdv-param", "s_max=35", "--json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["string_stable"] is (payload["magnitude_bounded"] and payload["plant_stable"])
+    assert payload["peak_db"] == pytest.approx(20 * math.log10(payload["peak_magnitude"]), abs=1e-12)
+    assert main(["linearize", "--model", "ovm", "--v-eq", "15", "--json"]) == 0
+    lin = json.loads(capsys.readouterr().out)
+    assert lin["string_stable"] is (lin["magnitude_bounded"] and lin["internally_stable"]) is False
