@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import re
 import subprocess
 import sys
@@ -71,3 +70,11 @@ def test_the_import_contracts_are_kept():
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 0, done.stdout + done.stderr
     assert "0 broken" in done.stdout
+
+
+def test_every_sub_command_is_in_the_independence_contract():
+    tomllib = pytest.importorskip("tomllib")
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]
+    (listed,) = [c["modules"] for c in config["contracts"] if c["type"] == "independence"]
+    commands = {f"symplatoon.cli.{p.stem}" for p in (ROOT / "symplatoon" / "cli").glob("*.py") if not p.stem.startswith("_")}
+    assert set(listed) == commands

@@ -18,9 +18,22 @@ from collections.abc import Mapping, MutableMapping, Sequence
 from typing import Any, NoReturn
 
 from ..errors import SymplatoonError
-from ._common import StoreOnce
-from . import compare, critical, critical_delay, lcc, linearize, optimize, region, reproduce, response, simulate, split, \
-    stability, sweep
+from . import (
+    compare,
+    critical,
+    critical_delay,
+    lcc,
+    linearize,
+    optimize,
+    region,
+    reproduce,
+    response,
+    simulate,
+    split,
+    stability,
+    sweep,
+)
+from ._parsing import StoreOnce
 
 #: Sub-command modules, in the order they appear in ``--help``.
 COMMANDS = (reproduce, critical, critical_delay, stability, response, split, lcc, region, linearize, simulate, sweep,
@@ -36,7 +49,7 @@ class UsageError(SymplatoonError, ValueError):
 class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors raise instead of printing usage and exiting.
 
-    Its plain options refuse to be given twice (:class:`~symplatoon.cli._common.StoreOnce`);
+    Its plain options refuse to be given twice (:class:`~symplatoon.cli._parsing.StoreOnce`);
     repeatable ones say so with ``action="append"``.
     """
 

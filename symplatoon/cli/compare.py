@@ -9,8 +9,9 @@ from typing import TYPE_CHECKING
 from .._validation import MAX_MPS
 from ..criterion.comparison import default_designs, design_names
 from ..errors import ParameterError
-from ._common import add_delay_arguments, add_hdv_arguments, print_json, progress, setup_from_args, \
-    topologies_from_args
+from ._flow import add_delay_arguments, setup_from_args, topologies_from_args
+from ._models import add_hdv_arguments
+from ._output import print_json, progress
 
 if TYPE_CHECKING:
     from ..criterion.comparison import DesignRow

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import (add_driver_arguments, add_flow_arguments, add_progress_argument, add_topology_arguments,
-                      print_json, setup_from_args, topology_from_args)
+from ._flow import add_flow_arguments, add_topology_arguments, setup_from_args, topology_from_args
+from ._models import add_driver_arguments
+from ._output import add_progress_argument, print_json
 
 #: Scan step of the command, s.
 STEP = 0.1

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import build_model, print_json
+from ._models import build_model
+from ._output import print_json
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

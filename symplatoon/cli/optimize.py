@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import add_hdv_arguments, add_progress_argument, add_topology_arguments, output_directory, \
-    print_json, setup_from_args, topology_from_args
+from ._flow import add_topology_arguments, setup_from_args, topology_from_args
+from ._models import add_hdv_arguments
+from ._output import add_progress_argument, output_directory, print_json
 
 #: Files written by ``--out DIR``.
 GAINS_FILE = "gains.json"

@@ -7,9 +7,17 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import ParameterError
-from ._common import add_delay_arguments, add_progress_argument, output_directory, print_json
-from .lcc import (_delay_note, add_model_arguments, add_platoon_arguments, delays_of, parse_gains, platoon_shape,
-                  setup_of)
+from ._flow import add_delay_arguments
+from ._lcc import (
+    add_model_arguments,
+    add_platoon_arguments,
+    delay_note,
+    delays_of,
+    parse_gains,
+    platoon_shape,
+    setup_of,
+)
+from ._output import add_progress_argument, output_directory, print_json
 
 if TYPE_CHECKING:
     from ..lcc.regions import RegionMap
@@ -72,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
         print_json(payload)
         return 0
     print(f"LCC {ahead} ahead, {behind} behind: vehicle {args.vary}'s (mu, k) over "
-          f"{region.mu.size} x {region.k.size} = {region.points} points in {region.seconds:.2f} s{_delay_note(delays)}")
+          f"{region.mu.size} x {region.k.size} = {region.points} points in {region.seconds:.2f} s{delay_note(delays)}")
     print(f"  magnitude bounded     {region.magnitude_bounded_fraction:.4f}")
     print(f"  plant stable          {region.plant_stable_fraction:.4f}")
     print(f"  string stable (both)  {region.string_stable_fraction:.4f}")

@@ -13,11 +13,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ._common import output_directory, progress
+from ._output import output_directory, progress
 
 if TYPE_CHECKING:
-    from ..setup import TrafficSetup
     from ..criterion.stability import CriticalPenetration, StringStabilityAnalysis
+    from ..setup import TrafficSetup
 
 #: A progress reporter: called with one line per stage.
 Progress = Callable[[str], None]

@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 import math
 
-from ._common import add_delay_arguments, add_hdv_arguments, print_json, setup_from_args, topology_from_args
+from ._flow import add_delay_arguments, setup_from_args, topology_from_args
+from ._models import add_hdv_arguments
+from ._output import print_json
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -36,9 +38,9 @@ def run(args: argparse.Namespace) -> int:
     from scipy.optimize import minimize_scalar
 
     from .._validation import integer
-    from ..linear.delayed import DelayedStateSpace
-    from ..errors import ParameterError
     from ..criterion.spectra import subsystem_model
+    from ..errors import ParameterError
+    from ..linear.delayed import DelayedStateSpace
     from ..linear.frequency import FrequencyGrid
 
     if args.subsystem == "platoon":

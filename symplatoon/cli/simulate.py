@@ -7,9 +7,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .._validation import penetration
-from ._common import QUIET_MPS, add_delay_arguments, add_hdv_arguments, add_spread_arguments, add_topology_arguments, \
-    delays_from_args, drivers_from_args, output_directory, population_from_args, print_json, progress, \
-    setup_from_args, topology_from_args
+from ._flow import QUIET_MPS, add_topology_arguments, setup_from_args, topology_from_args
+from ._models import population_from_args
+from ._output import output_directory, print_json, progress
+from ._runs import add_run_arguments, delay_columns, driver_columns
 
 if TYPE_CHECKING:
     from ..simulation import SimulationResult
@@ -32,39 +33,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def add_run_arguments(parser: argparse.ArgumentParser, *, several_delays: bool = False) -> None:
-    """``--n-vehicles``, ``--duration``, ``--dt``, ``--integrator``, the HDV options, the per-driver HDV parameters
-    and the delays (shared with ``sweep``; ``several_delays``: see :func:`add_delay_arguments`)."""
-    parser.add_argument("--n-vehicles", type=int, default=100, metavar="N", help="vehicles behind the head (default: 100)")
-    parser.add_argument("--duration", type=float, default=150.0, metavar="T", help="simulated time, s (default: 150)")
-    parser.add_argument("--dt", type=float, default=0.1, metavar="DT", help="time step, s (default: 0.1)")
-    parser.add_argument("--integrator", default="euler", help="euler (semi-implicit, default) or rk4")
-    add_hdv_arguments(parser)
-    add_spread_arguments(parser)
-    add_delay_arguments(parser, several=several_delays)
-    parser.add_argument("--delay-sampling", default="interpolate", metavar="MODE",
-                        help="interpolate (default: a delay that is a multiple of --dt reads a stored sample, any "
-                             "other is interpolated linearly between samples) or exact (refuses a delay --dt does "
-                             "not divide, and rk4 with delays)")
-
-
-def delay_columns(args: argparse.Namespace) -> dict[str, float]:
-    """``{"hdv_delay": tau, "cav_delay": sigma, ...}``: the checked delays of the options, as output keys."""
-    return {f"{name}_delay": value for name, value in delays_from_args(args).items()}
-
-
-def driver_columns(args: argparse.Namespace) -> dict[str, dict[str, list[float]]]:
-    """``{"hdv_spread": {name: [low, high]}, "hdv_values": {name: [v1, ...]}}``: the checked options, as output keys."""
-    from ..models.drivers import Fixed
-
-    table = drivers_from_args(args)
-    return {"hdv_spread": {n: [d.low, d.high] for n, d in table.items() if not isinstance(d, Fixed)},
-            "hdv_values": {n: list(d.values) for n, d in table.items() if isinstance(d, Fixed)}}
-
-
 def run(args: argparse.Namespace) -> int:
-    from ..traffic.composition import random_placement
     from ..simulation import SimulationConfig, Simulator, draw_hdv_parameters
+    from ..traffic.composition import random_placement
 
     topology = topology_from_args(args)
     p = penetration(args.penetration, "--penetration")

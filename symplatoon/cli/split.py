@@ -7,13 +7,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .._validation import MAX_MPS, max_platoon_size
-from ._common import QUIET_MPS, add_driver_arguments, add_flow_arguments, add_progress_argument, output_file, \
-    print_json, setup_from_args
-from ._common import progress as report
+from ._flow import QUIET_MPS, add_flow_arguments, setup_from_args
+from ._models import add_driver_arguments
+from ._output import add_progress_argument, output_file, print_json
+from ._output import progress as report
 
 if TYPE_CHECKING:
-    from ..setup import TrafficSetup
     from ..criterion.splits import SplitStudy
+    from ..setup import TrafficSetup
 
 #: The maximum platoon sizes of the ``--figure``.
 FIGURE_MPS = tuple(range(2, 11))

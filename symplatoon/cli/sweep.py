@@ -10,9 +10,11 @@ from typing import TYPE_CHECKING
 from .._progress import progress_bar
 from .._validation import PENETRATIONS
 from ..errors import ParameterError
-from ._common import add_progress_argument, add_topology_arguments, build_model, hdv_from_args, output_file, parse_assignments, \
-    population_from_args, print_json, topologies_from_args
-from .simulate import add_run_arguments, driver_columns
+from ._flow import add_topology_arguments, topologies_from_args
+from ._models import build_model, hdv_from_args, population_from_args
+from ._output import add_progress_argument, output_file, print_json
+from ._parsing import parse_assignments
+from ._runs import add_run_arguments, driver_columns
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..simulation.sweep import SweepSpec

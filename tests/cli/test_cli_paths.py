@@ -10,7 +10,7 @@ import pytest
 import symplatoon.simulation
 import symplatoon.criterion.stability
 from symplatoon.cli import main, reproduce
-from symplatoon.cli._common import output_directory, output_file
+from symplatoon.cli._output import output_directory, output_file
 from symplatoon.errors import ParameterError
 
 SIMULATE = ["simulate", "--topology", "MSL", "--mps", "4", "--penetration", "0.2", "--n-vehicles", "10",
