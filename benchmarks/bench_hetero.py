@@ -6,13 +6,13 @@ kind on the 2000-point grid and the verdicts at the paper's nine rates.
 
 - homogeneous: ``StringStabilityAnalysis`` of the nominal setup (the cost of one criterion);
 - expected: the same with ``setup.with_drivers(box, samples=S, max_nodes=1)`` (every kind
-  sampled with S drivers per HDV seat, vectorised linearization, nominal gains);
+  sampled with S drivers per HDV seat, vectorized linearization, nominal gains);
 - peer route: what a user without the population would write: a Python loop over the same S
   draws of one homogeneous analysis each (``TrafficSetup(hdv=ovm(...))``: one sympy
   linearization and one design per draw), every HDV of the flow taking that draw's parameters.
   (It answers a different question, a common driver per flow, at the same number of spectra.)
 
-Also the vectorised linearization of S drivers against S calls of
+Also the vectorized linearization of S drivers against S calls of
 ``model.with_parameters(...).linearize(v)``.
 
 Full workload (the README's table): the same box around ``s_max = 35`` with the default
@@ -121,7 +121,7 @@ def main() -> None:
             model = ovm(**{name: float(values[i]) for name, values in draws.items()})
             StringStabilityAnalysis(TOPOLOGY, TrafficSetup(hdv=model)).verdicts(RATES)
 
-    def vectorised() -> None:
+    def vectorized() -> None:
         VectorLinearizer(ovm()).linearize(15.0, **draws)
 
     def scalar() -> None:
@@ -130,13 +130,13 @@ def main() -> None:
 
     t = {name: best(f, args.repeat) for name, f in
          (("homogeneous", homogeneous), ("expected", expected), ("peer", peer),
-          ("vectorised", vectorised), ("scalar", scalar))}
+          ("vectorized", vectorized), ("scalar", scalar))}
     print(f"MSL M = 4, {args.samples} drivers per HDV seat, 9 rates (best of {args.repeat}):")
     print(f"  homogeneous criterion      {t['homogeneous']:.3f} s")
     print(f"  expected criterion         {t['expected']:.3f} s  ({t['expected'] / t['homogeneous']:.1f} x homogeneous)")
     print(f"  peer loop of analyses      {t['peer']:.3f} s  (expected is {t['peer'] / t['expected']:.1f} x faster)")
-    print(f"  linearization: vectorised {t['vectorised']:.4f} s, with_parameters loop {t['scalar']:.3f} s "
-          f"({t['scalar'] / t['vectorised']:.0f} x)")
+    print(f"  linearization: vectorized {t['vectorized']:.4f} s, with_parameters loop {t['scalar']:.3f} s "
+          f"({t['scalar'] / t['vectorized']:.0f} x)")
     full = full_workload(args.full_samples, args.full_repeat, **population)
     before = None
     if args.baseline:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import argparse
 
-from bench_simulation import timed  # the same timing (best of R, every realisation must finish)
+from bench_simulation import timed  # the same timing (best of R, every realization must finish)
 
 from symplatoon import Topology, TrafficSetup, random_placement
 from symplatoon.simulation import SimulationConfig, Simulator

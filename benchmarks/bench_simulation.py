@@ -36,7 +36,7 @@ def timed(simulator: Simulator, placements: np.ndarray, repeat: int = 1) -> tupl
         result = simulator.run(placements)
         elapsed.append(time.perf_counter() - started)
         if result.failed.any():
-            raise RuntimeError("a benchmark realisation failed")
+            raise RuntimeError("a benchmark realization failed")
     steps = simulator.config.n_steps
     return min(elapsed), placements.reshape(-1, placements.shape[-1]).size * steps / min(elapsed)
 

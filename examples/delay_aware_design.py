@@ -58,7 +58,7 @@ def main() -> None:
             return rate
         return "none" if rate is None else ("1" if rate == 1.0 else f"{rate:.4f}")
 
-    names = [f"{t.name} {t.size}" for t in topologies]
+    names = [f"{t.name} {t.mps}" for t in topologies]
     print("| tau (s) | " + " | ".join(f"{n} LQR | {n} delay-LQR" for n in names) + " |")
     print("|---" * (1 + 2 * len(names)) + "|")
     for j, tau in enumerate(taus):

@@ -1,6 +1,6 @@
 """Criterion-optimal critical penetration rates, M = 2..8: MPF, MSL, LCC (0 ahead, M-1 behind, replace), CACC.
 
-For every topology and M: LQR and H-infinity critical rates, and the optimised gains
+For every topology and M: LQR and H-infinity critical rates, and the optimized gains
 started from each (:func:`symplatoon.optimal.search.optimize_gains`, default options and the NLP solver
 of ``--solver``, by default the library's). Writes ``docs/optimal_rates/{mpf,msl,lcc}.json`` (IPOPT) or
 ``docs/optimal_rates/{mpf,msl,lcc}_slsqp.json`` (SLSQP): rates, seconds, solver statuses, and the
@@ -13,7 +13,7 @@ iterations (``RETRY_MAX_ITER``; the row records ``max_iter_from_*``); rows are w
 finish and an interrupted run resumes. Run from the repository root:
 ``python examples/optimal_rates.py [--solver ipopt] MSL`` (one family per process),
 ``python examples/optimal_rates.py --plot``. ``--out DIR`` writes (and resumes from) ``DIR`` in place of
-``docs/``; ``--smoke`` (the smoke test, tests/test_examples.py) optimises MPF at M = 2 only (or the
+``docs/``; ``--smoke`` (the smoke test, tests/test_examples.py) optimizes MPF at M = 2 only (or the
 families given), one search per start, into ``--out`` (by default the current folder), then draws the
 figure from those tables.
 """
@@ -75,7 +75,7 @@ def main(families: list[str], sizes: range = range(2, 9), solver: str = Optimiza
                     result = optimize(topology, start, solver=solver, starts=starts)
                 except AnalysisError as exc:  # every solve failed, twice: no gains, the statuses are the result
                     print(f"{topology.label} from {start}: {exc}", file=sys.stderr, flush=True)
-                    row[f"optimised_from_{start}"] = None
+                    row[f"optimized_from_{start}"] = None
                     row[f"seconds_from_{start}"] = round(time.perf_counter() - clock, 2)
                     row[f"solver_status_from_{start}"] = str(exc)
                     continue
@@ -84,14 +84,14 @@ def main(families: list[str], sizes: range = range(2, 9), solver: str = Optimiza
                       f"{result.critical_penetration} ({result.seconds:.1f} s, {len(result.trials)} solves)",
                       file=sys.stderr, flush=True)
                 row[f"{start}_critical_penetration"] = result.start_critical_penetration
-                row[f"optimised_from_{start}"] = result.critical_penetration
+                row[f"optimized_from_{start}"] = result.critical_penetration
                 row[f"seconds_from_{start}"] = round(result.seconds, 2)
                 row[f"solver_status_from_{start}"] = result.solver_status
                 row[f"searches_from_{start}"] = list(result.searches)
                 row[f"spread_from_{start}"] = result.spread
                 row[f"spectral_abscissa_from_{start}"] = max(result.spectral_abscissa)
                 results[start] = result
-            for start in ("lqr", "hinf"):  # the starting rates also when the optimiser failed
+            for start in ("lqr", "hinf"):  # the starting rates also when the optimizer failed
                 row.setdefault(f"{start}_critical_penetration", start_rate(topology, start))
             row.update(best_of(row))
             best_start = min(results, key=lambda s: _rate(results[s].critical_penetration), default=None)
@@ -146,12 +146,12 @@ def optimize(topology: sp.Topology, start: str = "lqr", margin: float | None = N
 
 
 def best_of(row: dict) -> dict:
-    """The lowest verified rate of a row, over both optimised designs and both starting designs.
+    """The lowest verified rate of a row, over both optimized designs and both starting designs.
 
-    A start is a candidate too: where the optimiser failed from one start, the best design known
+    A start is a candidate too: where the optimizer failed from one start, the best design known
     may be that start itself. Returns ``best_critical_penetration`` and ``best_from``.
     """
-    candidates = {"optimised from LQR": row["optimised_from_lqr"], "optimised from H-inf": row["optimised_from_hinf"],
+    candidates = {"optimized from LQR": row["optimized_from_lqr"], "optimized from H-inf": row["optimized_from_hinf"],
                   "LQR": row["lqr_critical_penetration"], "H-inf": row["hinf_critical_penetration"]}
     source = min(candidates, key=lambda key: _rate(candidates[key]))
     return {"best_critical_penetration": candidates[source], "best_from": source}
@@ -181,7 +181,7 @@ def merged(docs: Path = DOCS) -> dict:
 
 
 def margin_study(margins: tuple[float, ...] = MARGINS, p_sim: float = SIMULATION_RATE, docs: Path = DOCS) -> dict:
-    """MPF(4) and MSL(4) optimised from LQR at each stability margin, with the physical price.
+    """MPF(4) and MSL(4) optimized from LQR at each stability margin, with the physical price.
 
     Per design: the verified critical rate, the slowest pole, the largest gap deviation per unit
     velocity deviation of the vehicle ahead (:func:`~symplatoon.optimal.spacing.spacing_peak`, worst
@@ -205,7 +205,7 @@ def margin_study(margins: tuple[float, ...] = MARGINS, p_sim: float = SIMULATION
                 result = optimize(topology, margin=margin, solver=MARGIN_SOLVER)
             except AnalysisError as exc:  # e.g. a margin beyond the uncontrollable HDV poles ahead of an MPF CAV
                 print(f"{topology.label}, margin {margin:g}: {exc}", file=sys.stderr, flush=True)
-                rows.append({**topology.to_dict(), "design": "optimised", "margin": margin,
+                rows.append({**topology.to_dict(), "design": "optimized", "margin": margin,
                              "critical_penetration": None, "max_iter": RETRY_MAX_ITER, "solver_status": str(exc),
                              "uncontrollable_abscissa": uncontrollable_abscissa(plants)})
                 continue
@@ -219,7 +219,7 @@ def margin_study(margins: tuple[float, ...] = MARGINS, p_sim: float = SIMULATION
             peak, frequency, vehicle, shape = max(spacing_peak(plant, K) + (str(plant.platoon),)
                                                   for plant, K in zip(plants, gains))
             run = simulate(topology, p_sim, seed=0, n_runs=SIMULATION_RUNS, n_vehicles=100, setup=setup)
-            rows.append({**topology.to_dict(), "design": "LQR" if margin is None else "optimised", "margin": margin,
+            rows.append({**topology.to_dict(), "design": "LQR" if margin is None else "optimized", "margin": margin,
                          "max_iter": None if margin is None else results[margin].options.max_iter,
                          "critical_penetration": critical, "spectral_abscissa": abscissa,
                          "spacing_peak": peak, "spacing_peak_frequency": frequency,
@@ -245,7 +245,7 @@ def uncontrollable_abscissa(plants: list) -> float | None:
 
 
 def plot(payload: dict, docs: Path = DOCS) -> None:
-    """LQR, H-infinity and the optimised rates per solver (the better of its two starts), per family."""
+    """LQR, H-infinity and the optimized rates per solver (the better of its two starts), per family."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -264,10 +264,10 @@ def plot(payload: dict, docs: Path = DOCS) -> None:
             ax.plot(ms, [math.nan if r[key] is None else r[key] for r in first], style, label=label)
         for solver, style in zip(SOLVERS, ("^-", "v--")):
             rows = by_solver[solver]
-            best = [min(_rate(r["optimised_from_lqr"]), _rate(r["optimised_from_hinf"])) for r in rows]
+            best = [min(_rate(r["optimized_from_lqr"]), _rate(r["optimized_from_hinf"])) for r in rows]
             ax.plot([r["mps"] for r in rows], [math.nan if math.isinf(b) else b for b in best], style,
-                    label=f"optimised, {solver.upper()}")
-        ax.axhline(payload["cacc_critical_penetration"], color="grey", ls=":", label="CACC")
+                    label=f"optimized, {solver.upper()}")
+        ax.axhline(payload["cacc_critical_penetration"], color="gray", ls=":", label="CACC")
         ax.set_title(name if name != "LCC" else "LCC (0 ahead, M-1 behind)")
         ax.set_xlabel("maximum platoon size M")
         ax.grid(alpha=0.3)

@@ -144,7 +144,7 @@ for model in (sp.ovm(), sp.cacc()):
 # %%
 show("G_{HDV}(0)", G_hdv.subs(s, 0))
 for topology, (G, gains) in {**G2, **G3}.items():
-    show(rf"G_{{{topology.name},{topology.size}}}(0)", sympy.cancel(G.subs(s, 0)))
+    show(rf"G_{{{topology.name},{topology.mps}}}(0)", sympy.cancel(G.subs(s, 0)))
 
 # %% [markdown]
 # The physical reason: at a steady state every derivative vanishes, and

@@ -86,7 +86,7 @@ table.pivot(index="M", columns="topology", values=["strict", "10% grid", "paper 
 # leaves. MSL, $M = 4$:
 
 # %%
-msl = analyses[2]  # MSL, analysed up to M = 8; used at M = 4 below
+msl = analyses[2]  # MSL, analyzed up to M = 8; used at M = 4 below
 p_crit = msl.critical_penetration(4).critical
 rates = [0.20, 0.22, 0.225, round(p_crit, 4), 0.25]
 rows = []
@@ -167,7 +167,7 @@ grid_only
 # $\dot v = u$; "add": $\dot v = f_{HDV} + u$): `sp.Topology.lcc(a, b, law)`, maximum platoon
 # size $M = a + b + 1$. MPF($M$) is $(M - 1, 0, \text{replace})$ and MSL($M$) is
 # $(0, M - 1, \text{add})$. The topology decides which platoon shapes form and how often
-# (`topology.weights(p)`, eq. 16 generalised); the LQR weights stay $Q = I$, $R = 1$.
+# (`topology.weights(p)`, eq. 16 generalized); the LQR weights stay $Q = I$, $R = 1$.
 #
 # Every split $a + b = 3$ ($M = 4$) under both laws: eight topologies whose analyses share one
 # `SubsystemSpectra`, built on the union of their sub-systems, so each platoon shape is designed

@@ -66,7 +66,7 @@ run.summary()
 #
 # `figure3_runs` simulates one placement of 100 vehicles at 10 % and 20 %, the **same placement**
 # for CACC, MPF and MSL, and records the trajectories (a dict keyed by `(topology, p)`); `figure3`
-# draws them on one colour scale (head at the bottom, black triangles just right of each map: the
+# draws them on one color scale (head at the bottom, black triangles just right of each map: the
 # CAVs).
 
 # %%
@@ -161,9 +161,9 @@ at_02
 #
 # For a small sinusoidal head velocity the nonlinear string behaves like its linearization, so
 # the steady-state amplitude ratio tail / head at frequency $\omega$ must be the magnitude of the
-# product of the realisation's sub-system transfer functions,
+# product of the realization's sub-system transfer functions,
 # $|\prod_k G_k(j\omega)|$ (`string_frequency_response`, or `predicted_amplification(d, w)`).
-# We drive one realisation -- MSL, $M = 6$, 50 vehicles at 20 % -- and, for reference, a string
+# We drive one realization -- MSL, $M = 6$, 50 vehicles at 20 % -- and, for reference, a string
 # of 50 HDVs in the same batch, with `Sinusoid` (amplitude 0.01 m/s, $\omega = 0.3$ rad/s) for
 # 200 s, and read the $\omega$-harmonic of every velocity over the last four periods with
 # `harmonic_amplitude`.

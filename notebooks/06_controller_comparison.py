@@ -23,7 +23,7 @@
 # | `LQRDesign()` | $\int x'Qx + u'Ru$ | Riccati |
 # | `H2Design()` | H2 norm from $v_p$ (velocity of the vehicle ahead) to $z = [Q^{1/2}x;\ R^{1/2}u]$ | LMI |
 # | `HinfDesign()` | H-infinity norm from $v_p$ to the same $z$ | bounded real lemma LMI |
-# | `StructuredHinfDesign(neighbours=k, method=...)` | the same, with the CAV feeding back only its own and its $k$ nearest vehicles' states | block-Lyapunov LMI, or a non-smooth local search on the true norm started from it |
+# | `StructuredHinfDesign(neighbors=k, method=...)` | the same, with the CAV feeding back only its own and its $k$ nearest vehicles' states | block-Lyapunov LMI, or a non-smooth local search on the true norm started from it |
 #
 # All share the LQR weights, so they are judged on one performance output. This notebook
 # compares them on the string-stability criterion ($M = 4$ and $6$), explains why the platoon's
@@ -70,9 +70,9 @@ def designed(design, topology):
 
 
 designs = {"LQR": LQRDesign(), "H2": H2Design(), "Hinf": HinfDesign(),
-           "Hinf k=1 convex": StructuredHinfDesign(neighbours=1, method="block-lyapunov")}
+           "Hinf k=1 convex": StructuredHinfDesign(neighbors=1, method="block-lyapunov")}
 cases = {(mpf, name): designed(design, mpf) for name, design in designs.items()}
-cases[(mpf, "Hinf k=1 nonsmooth")] = designed(StructuredHinfDesign(neighbours=1, method="nonsmooth"), mpf)
+cases[(mpf, "Hinf k=1 nonsmooth")] = designed(StructuredHinfDesign(neighbors=1, method="nonsmooth"), mpf)
 cases.update({(msl, name): designed(design, msl) for name, design in designs.items()})
 
 

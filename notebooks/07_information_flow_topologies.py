@@ -271,7 +271,7 @@ summary.round(4)
 # "add", it penalizes only the correction on top of a car-following law that the CAV keeps
 # whether or not it helps. In particular, the "replace" law at the head of the platoon gives the
 # CAV **full authority over its own acceleration**, while the "add" CAV starts from the HDV
-# behaviour -- so the comparison of laws is also a comparison of control authority, not only of
+# behavior -- so the comparison of laws is also a comparison of control authority, not only of
 # where the CAV looks. A fair comparison of the laws would match effort (or retune $R$ per law),
 # and the criterion says nothing about comfort, gaps or actuator limits.
 #

@@ -197,7 +197,7 @@ assert all(np.array_equal(r.string_stable, r.magnitude_bounded & r.plant_stable)
 assert not maps[-2].magnitude_bounded[np.searchsorted(axis, 0.0), np.searchsorted(axis, 0.0)]  # no feedback
 
 # %% [markdown]
-# **Why the vehicles ahead never destabilise the plant.** The vehicles ahead of the CAV are
+# **Why the vehicles ahead never destabilize the plant.** The vehicles ahead of the CAV are
 # driven by the head of the sub-system only: their states do not react to the CAV, so in
 # $A - BK$ their block stays as it is, and feeding $\tilde s_{-2}, \tilde v_{-2}$ (or vehicle
 # $-1$) back into the CAV closes no loop -- it is a feedforward from the head, through the HDVs
@@ -221,15 +221,15 @@ for v in (1, 2):
 # around the CAV and the HDVs behind it: the gains move the poles of the tail (the HDVs behind
 # are controllable from the CAV), and the feedback acts on the very velocities whose
 # amplification is measured, so most of the square is magnitude bounded (60-74 %); the price is
-# that a loop can also be destabilised, and a large part of the square is plant unstable. (The
+# that a loop can also be destabilized, and a large part of the square is plant unstable. (The
 # hatched corners that are also shaded are magnitude bounded only formally: for an unstable plant
 # $\Gamma(j\omega)$ is not a response to anything; the usable fraction is the string-stable one,
 # both, 44 % and 19 % against under 5 % for the vehicles ahead.)
 #
 # ## (d) Adding a looking-behind feedback
 #
-# Two combinations: vehicle 1 fixed at the string-stabilising $(\mu_1, k_1) = (-1, -1)$ of case 3
-# while vehicle $-2$'s gains vary, and vehicle $-2$ fixed at the string-stabilising
+# Two combinations: vehicle 1 fixed at the string-stabilizing $(\mu_1, k_1) = (-1, -1)$ of case 3
+# while vehicle $-2$'s gains vary, and vehicle $-2$ fixed at the string-stabilizing
 # $(\mu_{-2}, k_{-2}) = (3, -2.5)$ (a point of its own map) while vehicle 1's gains vary.
 
 # %%
@@ -262,7 +262,7 @@ assert np.array_equal(combined[1].plant_stable, maps[1].plant_stable)  # the fix
 # With vehicle 1 fixed, vehicle $-2$'s region grows from 4.6 % to about 21 % of the square and
 # now contains the origin (vehicle 1's feedback alone is string stable); the plant stays stable
 # everywhere, since vehicle $-2$'s gains still close no loop. Fixing vehicle $-2$ at a
-# string-stabilising gain widens vehicle 1's magnitude-bounded region (74 % to 81 %) and the
+# string-stabilizing gain widens vehicle 1's magnitude-bounded region (74 % to 81 %) and the
 # usable, string-stable part (44 % to 46.5 %), while the plant-stable region is exactly the same as
 # before: the gain ahead is a feedforward and moves no pole.
 #

@@ -16,19 +16,19 @@
 # %% [markdown]
 # # 10. Criterion-optimal controllers: the lowest critical rate a topology can reach
 #
-# LQR and H-infinity optimise a proxy; here the platoon gains $K_m$ of every shape of a topology
+# LQR and H-infinity optimize a proxy; here the platoon gains $K_m$ of every shape of a topology
 # are chosen to make the mixed flow string stable at the lowest penetration rate
 # (`symplatoon.optimal`: a CasADi NLP, solved by scipy's SLSQP with CasADi's exact derivatives, the
 # default, or by IPOPT, `OptimizationOptions(solver="ipopt")`).
 #
 # **Formulation.** At a trial rate $p$ the mixture weights $w_k(p)$ are constants. Every
 # $G_k(j\omega) \to 1$, so the per-vehicle aggregate $L(\omega) = \sum_k w_k \ln|G_k(j\omega)|$
-# behaves as $\tfrac12 (\sum_k w_k c_k)\,\omega^2$ near 0; the NLP bounds the normalised aggregate
+# behaves as $\tfrac12 (\sum_k w_k c_k)\,\omega^2$ near 0; the NLP bounds the normalized aggregate
 #
 # $$\ell(\omega) = L(\omega)\,\frac{1+\omega^2}{\omega^2} \le t \ \text{(grid)}, \qquad
 #   \tfrac12 \sum_k w_k c_k \le t \ (\omega \to 0),$$
 #
-# and minimises $t + \rho\,\|x - x_0\|^2$ with $t \ge -0.01$, in a trust region around the best
+# and minimizes $t + \rho\,\|x - x_0\|^2$ with $t \ge -0.01$, in a trust region around the best
 # gains so far. $B$ has rank one, so with the LQR gain $K_0$ and $R_0 = (sI - A + BK_0)^{-1}$,
 #
 # $$G(s;K) = \frac{C R_0 H + \Delta K\,\alpha(s)}{1 + \Delta K\, R_0 B}, \qquad
@@ -42,7 +42,7 @@
 # search steps $p$ down from the starting design's rate; each candidate is judged by the ordinary
 # criterion, and the rate reported is `critical_penetration()` of the final gains, the lowest of
 # `OptimizationOptions.starts` (default 3) deterministic searches with different first steps; the
-# whole optimisation runs with BLAS pinned to one thread, so the thread count changes nothing.
+# whole optimization runs with BLAS pinned to one thread, so the thread count changes nothing.
 
 # %%
 import dataclasses
@@ -83,8 +83,8 @@ for topology in (sp.Topology.mpf(4), sp.Topology.msl(4)):
           f"searches {[round(r, 4) for r in result.searches]}, spread {result.spread:.4f}")
 
 # %% [markdown]
-# The aggregate magnitude of the optimised gains against LQR, at the optimised and at the LQR
-# critical rate: the optimised flow stays at or below 0 dB at a far lower penetration rate.
+# The aggregate magnitude of the optimized gains against LQR, at the optimized and at the LQR
+# critical rate: the optimized flow stays at or below 0 dB at a far lower penetration rate.
 
 # %%
 for result in results.values():
@@ -110,10 +110,10 @@ for result in results.values():
         lqr_peak = spacing_peak(plant, sp.TrafficSetup().gain(plant))
         peak = spacing_peak(plant, K)
         print(f"{plant.platoon}: LQR {lqr_peak[0]:.2f} s (vehicle {lqr_peak[2]}, w = {lqr_peak[1]:.2f}), "
-              f"optimised {peak[0]:.2f} s (vehicle {peak[2]}, w = {peak[1]:.2f})")
+              f"optimized {peak[0]:.2f} s (vehicle {peak[2]}, w = {peak[1]:.2f})")
 
 # %% [markdown]
-# The margin sets the trade-off. MSL(4), optimised from LQR at four margins: a larger margin
+# The margin sets the trade-off. MSL(4), optimized from LQR at four margins: a larger margin
 # (faster platoons) costs a higher critical rate and buys smaller gap deviations. At margin 1 the
 # search from LQR finds no feasible gains (SLSQP and IPOPT fail in every solve, although pole
 # placement shows such gains exist); `python examples/optimal_rates.py --margins` adds MPF(4) and the
@@ -130,7 +130,7 @@ for margin in (0.05, 0.1, 0.2, 0.5):
 # ## The nonlinear simulator at the paper's setup
 #
 # N = 100 vehicles, the head perturbation of eq. 30, at the LQR critical rate, five placements:
-# SD and MAD (eq. 31-32) and the smallest gap of the optimised gains against LQR (equilibrium gap 17 m).
+# SD and MAD (eq. 31-32) and the smallest gap of the optimized gains against LQR (equilibrium gap 17 m).
 
 # %%
 from symplatoon.simulation import simulate
@@ -138,7 +138,7 @@ from symplatoon.simulation import simulate
 for name, result in results.items():
     p = round(result.lqr_critical_penetration, 2)
     rows = {}
-    for label, setup in (("LQR", sp.TrafficSetup()), ("optimised", dataclasses.replace(result.setup, design=result.design()))):
+    for label, setup in (("LQR", sp.TrafficSetup()), ("optimized", dataclasses.replace(result.setup, design=result.design()))):
         run = simulate(result.topology, p, seed=0, n_runs=5, n_vehicles=100, setup=setup)
         rows[label] = (float(np.mean(run.sd)), float(np.mean(run.mad)), float(np.min(run.min_gap)),
                        int(np.sum(run.collision)))

@@ -22,7 +22,7 @@
 #
 # Small sub-systems use tensor Gauss quadrature, larger ones Monte Carlo with a standard error,
 # which gives a confidence band on the critical rate. Then the robust view (a $\pm 10\,\%$ box,
-# every HDV the same worst driver) and the exact realisation with the DeeP-LCC eight drivers.
+# every HDV the same worst driver) and the exact realization with the DeeP-LCC eight drivers.
 
 # %%
 import numpy as np
@@ -37,7 +37,7 @@ from symplatoon.traffic.delays import Delays
 from symplatoon.criterion.stability import StringStabilityAnalysis
 from symplatoon.traffic.topology import Topology
 
-# nominal = the centre of the soc-ucsd box (s_go is the OVM's s_max)
+# nominal = the center of the soc-ucsd box (s_go is the OVM's s_max)
 nominal = TrafficSetup(hdv=ovm(alpha=0.6, beta=0.9, s_max=35.0))
 box = {"alpha": Uniform(0.5, 0.7), "beta": Uniform(0.8, 1.0), "s_max": Uniform(30.0, 40.0)}
 population = nominal.with_drivers(box, samples=64, seed=0)
@@ -64,14 +64,14 @@ for topology in topologies:
 # MSL (M = 4) on the same box with a human reaction time $\tau$: every quadrature node or Monte
 # Carlo sample is then the delayed model of its drivers (its internal stability from its own
 # quasi-polynomial). The platoon gains are either designed on the nominal model or per
-# realisation (`gains="per-realisation"`: each node's CAV gets an LQR design on the plant of its
+# realization (`gains="per-realization"`: each node's CAV gets an LQR design on the plant of its
 # own drivers). To keep the notebook fast (every delayed node has its own quasi-polynomial), a
 # small population: 2 quadrature nodes per parameter (8 per driver) for the kinds with one HDV,
 # 24 Monte Carlo samples for the others. Its band is about $\pm 0.007$ wide, too wide to
 # resolve the gains' effect, and its expected rates sit 0.005-0.007 below the README's. The
 # README's table uses the default population (quadrature up to 729 nodes, 256 samples):
 # expected rates 0.1344 / 0.1338 at
-# $\tau = 0$ and 0.1505 / 0.1498 at $\tau = 0.3$ s (nominal / per-realisation gains), bands about
+# $\tau = 0$ and 0.1505 / 0.1498 at $\tau = 0.3$ s (nominal / per-realization gains), bands about
 # $\pm 0.0025$; the reaction time raises every rate by about 0.016 either way.
 
 # %%
@@ -79,7 +79,7 @@ for tau in (0.0, 0.3):
     delayed = TrafficSetup(hdv=nominal.hdv, delays=Delays(hdv=tau))
     homogeneous = StringStabilityAnalysis(Topology.msl(4), delayed).critical_penetration().critical
     line = f"tau = {tau:.1f} s: homogeneous {homogeneous:.4f}"
-    for gains in ("nominal", "per-realisation"):
+    for gains in ("nominal", "per-realization"):
         drivers = delayed.with_drivers(box, nodes=2, max_nodes=8, samples=24, seed=0, gains=gains)
         analysis = StringStabilityAnalysis(Topology.msl(4), drivers)
         low, high = analysis.critical_band()
@@ -107,7 +107,7 @@ for topology in topologies[:2]:
           f"worst {robust.worst_parameters}")
 
 # %% [markdown]
-# ## The DeeP-LCC eight drivers in one exact realisation
+# ## The DeeP-LCC eight drivers in one exact realization
 #
 # Ten vehicles behind the head, CAVs at positions 3 and 7 (MSL, M = 4): each HDV has its own
 # $(\alpha, \beta, s_\mathrm{go})$; the string's response is the exact product of its

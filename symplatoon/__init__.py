@@ -1,4 +1,4 @@
-"""symplatoon: symbolic modelling, controller synthesis and string-stability analysis of mixed traffic.
+"""symplatoon: symbolic modeling, controller synthesis and string-stability analysis of mixed traffic.
 
 The public API, re-exported from the sub-modules::
 

@@ -1,6 +1,6 @@
 """Progress bars on stderr for long studies (tqdm, the field's convention), off unless asked for.
 
-A study that runs for seconds to minutes (a region map, a robust search, an optimisation, a
+A study that runs for seconds to minutes (a region map, a robust search, an optimization, a
 split table, a critical-delay scan) takes ``progress: bool = False`` and wraps its outer loop
 in :func:`progress_bar`. The bar goes to stderr, so stdout (and JSON on it) stays clean; the
 command line turns it on unless ``--no-progress`` is given. With ``enabled=False`` nothing is

@@ -70,7 +70,7 @@ class TrafficSetup:
         :meth:`with_drivers`): the criterion then weighs each sub-system's expected
         log-magnitude (:mod:`symplatoon.criterion.expectation`), each driver's model delayed by
         :attr:`delays`; the platoon gains stay designed on :attr:`hdv` unless the population
-        asks for per-realisation gains, the CAVs stay nominal. A population whose every driver
+        asks for per-realization gains, the CAVs stay nominal. A population whose every driver
         is :attr:`hdv` itself (zero width at its values) changes nothing.
 
     Examples

@@ -118,7 +118,7 @@ def uncontrollable_unstable_modes(
 def lqr(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> LQRResult:
     """Infinite-horizon continuous-time LQR, ``u = -K x``.
 
-    Minimises ``integral(x'Qx + u'Ru) dt`` subject to ``dx/dt = A x + B u``.
+    Minimizes ``integral(x'Qx + u'Ru) dt`` subject to ``dx/dt = A x + B u``.
 
     Parameters
     ----------
@@ -190,7 +190,7 @@ def lqr(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> LQRResult:
     relative = float(np.linalg.norm(residual) / scale)
     if not np.isfinite(relative) or relative > _RESIDUAL_TOLERANCE:
         raise SolverError(f"the Riccati solution does not verify: relative residual {relative:.2e}")
-    closed_loop = A - B @ K
-    if not is_hurwitz(closed_loop):
+    A_cl = A - B @ K
+    if not is_hurwitz(A_cl):
         raise SolverError("the Riccati solution does not stabilize the closed loop")
-    return LQRResult(K=K, P=P, closed_loop_poles=np.linalg.eigvals(closed_loop), riccati_residual=relative)
+    return LQRResult(K=K, P=P, closed_loop_poles=np.linalg.eigvals(A_cl), riccati_residual=relative)

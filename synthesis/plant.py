@@ -197,7 +197,7 @@ class GeneralizedPlant:
         """``nz``, the number of rows of ``Cz``."""
         return self.Cz.shape[0]
 
-    def gain(self, K: ArrayLike) -> NDArray[np.float64]:
+    def as_gain(self, K: ArrayLike) -> NDArray[np.float64]:
         """``K`` validated as a ``(nu, n)`` matrix."""
         return as_matrix(K, "K", rows=self.n_inputs, cols=self.n_states)
 
@@ -211,5 +211,5 @@ class GeneralizedPlant:
         >>> loop.A.tolist(), loop.C.tolist()
         ([[-2.0]], [[1.0], [-2.0]])
         """
-        K = self.gain(K)
+        K = self.as_gain(K)
         return ClosedLoop(A=self.A - self.Bu @ K, B=np.array(self.Bw), C=self.Cz - self.Dzu @ K)

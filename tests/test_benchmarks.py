@@ -46,7 +46,7 @@ EXPECTED = {
         r"MSL M = 4, 2 drivers per HDV seat, 9 rates \(best of 1\):",
         rf"  expected criterion +{T} s  \({T} x homogeneous\)",
         rf"  peer loop of analyses +{T} s  \(expected is {T} x faster\)",
-        rf"  linearization: vectorised {T} s, with_parameters loop {T} s \(\d+ x\)",
+        rf"  linearization: vectorized {T} s, with_parameters loop {T} s \(\d+ x\)",
         r"MSL M = 4, soc-ucsd box around s_max = 35, 4 samples \(best of 1\):",
         r"  tau = 0\.3 s, \d+ nodes and samples:",
         rf"    critical search +{T} s",

@@ -144,7 +144,7 @@ def test_rk4_step_limit_is_the_scalar_stability_region():
 
 @pytest.mark.slow
 def test_simulator_refuses_a_step_beyond_the_stable_one_and_keeps_the_usual_ones():
-    """dt = 10 s reported a collision that was an artefact of the step; the paper's 0.01 s and the tests' steps pass."""
+    """dt = 10 s reported a collision that was an artifact of the step; the paper's 0.01 s and the tests' steps pass."""
     from symplatoon import Topology
     from symplatoon.simulation import SimulationConfig, Simulator
 
@@ -178,7 +178,7 @@ def test_simulator_refuses_a_delay_as_long_as_the_run(name):
     (["--dt", "10"], "dt must be <= 0.726 s"),
     (["--hdv-delay", "1e6", "--duration", "20"], "setup.delays.hdv must be shorter than the run's duration = 20 s"),
 ])
-def test_cli_simulate_refuses_artefacts(capsys, argv, fragment):
+def test_cli_simulate_refuses_artifacts(capsys, argv, fragment):
     line = _cli_error(capsys, ["simulate", "--topology", "MSL", "--mps", "4", "--penetration", "0.3",
                                "--n-vehicles", "20", *argv])
     assert fragment in line

@@ -36,8 +36,8 @@ class Expected:
     check: Callable[[subprocess.CompletedProcess, Path], None] | None = None  #: more checks: the run, its cwd
 
 
-def _one_optimised_row(done: subprocess.CompletedProcess, cwd: Path) -> None:
-    """The smoke table holds the one row it optimised (not the repository's), better than its LQR start."""
+def _one_optimized_row(done: subprocess.CompletedProcess, cwd: Path) -> None:
+    """The smoke table holds the one row it optimized (not the repository's), better than its LQR start."""
     rows = json.loads((cwd / "optimal_rates" / "mpf_slsqp.json").read_text(encoding="utf-8"))["rows"]
     assert [(row["topology"], row["mps"], row["solver"]) for row in rows] == [("MPF", 2, "slsqp")]
     assert rows[0]["best_critical_penetration"] < rows[0]["lqr_critical_penetration"]
@@ -59,7 +59,7 @@ EXPECTED = {
     "optimal_rates.py": Expected(
         stderr=(r"MPF \(M = 2\) from lqr: 0\.\d+ -> 0\.0\d+ \(\d+\.\d s, \d+ solves\)",
                 r"MPF \(M = 2\) from hinf: 0\.\d+ -> 0\.0\d+ \(\d+\.\d s, \d+ solves\)"),
-        files=("optimal_rates/mpf_slsqp.json", "figures/optimal_rates.png"), check=_one_optimised_row),
+        files=("optimal_rates/mpf_slsqp.json", "figures/optimal_rates.png"), check=_one_optimized_row),
 }
 
 

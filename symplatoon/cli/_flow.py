@@ -218,12 +218,12 @@ def setup_from_args(args: argparse.Namespace, *, with_drivers: bool = True, **op
                          **{"delays": delays, **gains, **options})
     for linearization in ("hdv_linearization", "cav_linearization"):
         getattr(setup, linearization)  # cached: a model without equilibrium fails now, not mid-way
-    per_realisation = getattr(args, "per_realisation_gains", False)
+    per_realization = getattr(args, "per_realization_gains", False)
     sampling = {name: getattr(args, name) for name in ("samples", "seed") if getattr(args, name, None) is not None}
-    population = population_from_args(args, setup.hdv, gains="per-realisation" if per_realisation else "nominal",
+    population = population_from_args(args, setup.hdv, gains="per-realization" if per_realization else "nominal",
                                       **sampling) if with_drivers else None
-    if per_realisation and population is None:
-        raise ParameterError("--per-realisation-gains: needs heterogeneous drivers (--hdv-spread/--hdv-values); "
+    if per_realization and population is None:
+        raise ParameterError("--per-realization-gains: needs heterogeneous drivers (--hdv-spread/--hdv-values); "
                              "got none")
     if with_drivers and sampling and population is None:
         given = " and ".join(f"--{name} {value}" for name, value in sampling.items())

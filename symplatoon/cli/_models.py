@@ -35,10 +35,10 @@ def add_hdv_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--v-eq", type=float, default=15.0, metavar="V", help="equilibrium velocity v*, m/s (default: 15)")
 
 
-def add_spread_arguments(parser: argparse.ArgumentParser, *, per_realisation: bool = False) -> None:
+def add_spread_arguments(parser: argparse.ArgumentParser, *, per_realization: bool = False) -> None:
     """``--hdv-spread`` and ``--hdv-values``: per-driver HDV parameters (analyses, ``simulate`` and ``sweep``);
-    ``per_realisation``: the command also takes ``--per-realisation-gains`` (:func:`add_gain_arguments`)."""
-    unless = " unless --per-realisation-gains" if per_realisation else ""
+    ``per_realization``: the command also takes ``--per-realization-gains`` (:func:`add_gain_arguments`)."""
+    unless = " unless --per-realization-gains" if per_realization else ""
     parser.add_argument("--hdv-spread", action="append", metavar="NAME=LOW:HIGH",
                         help="HDV parameter drawn per driver from U[LOW, HIGH] (repeatable; the platoon gains "
                              f"stay designed on the nominal --hdv model{unless})")
@@ -46,13 +46,13 @@ def add_spread_arguments(parser: argparse.ArgumentParser, *, per_realisation: bo
                         help="HDV parameter per vehicle, cycled over the string (repeatable; lists of equal length)")
 
 
-def add_driver_arguments(parser: argparse.ArgumentParser, *, per_realisation: bool = False) -> None:
+def add_driver_arguments(parser: argparse.ArgumentParser, *, per_realization: bool = False) -> None:
     """``--hdv-spread``, ``--hdv-values``, ``--samples``, ``--seed``: heterogeneous HDV drivers.
 
     ``--samples`` and ``--seed`` default to None, so that :func:`setup_from_args` can refuse them
     without drivers (the population's own defaults, 256 and 0, apply when they are not given).
     """
-    add_spread_arguments(parser, per_realisation=per_realisation)
+    add_spread_arguments(parser, per_realization=per_realization)
     parser.add_argument("--samples", type=int, metavar="S",
                         help="with --hdv-spread/--hdv-values: Monte Carlo samples per sub-system when quadrature "
                              "is too large (default: 256)")
@@ -61,8 +61,8 @@ def add_driver_arguments(parser: argparse.ArgumentParser, *, per_realisation: bo
 
 
 def add_gain_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--per-realisation-gains``: with heterogeneous drivers, a design per realisation of every platoon."""
-    parser.add_argument("--per-realisation-gains", action="store_true",
+    """``--per-realization-gains``: with heterogeneous drivers, a design per realization of every platoon."""
+    parser.add_argument("--per-realization-gains", action="store_true",
                         help="with --hdv-spread/--hdv-values: design every quadrature node or Monte Carlo sample "
                              "of a platoon on the plant of its own drivers (the CAV knows its followers; one "
                              "design each) instead of once on the nominal --hdv model")

@@ -38,9 +38,9 @@ def progress(message: str) -> None:
     >>> import contextlib, io
     >>> err = io.StringIO()
     >>> with contextlib.redirect_stderr(err):
-    ...     progress("analysing platoons 2..40")
+    ...     progress("analyzing platoons 2..40")
     >>> err.getvalue()
-    'symplatoon: analysing platoons 2..40\\n'
+    'symplatoon: analyzing platoons 2..40\\n'
     """
     print(f"symplatoon: {message}", file=sys.stderr, flush=True)
 

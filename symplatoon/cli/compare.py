@@ -52,8 +52,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="LCC: replace (dv/dt = u) or add (dv/dt = HDV law + u) (default: replace)")
     parser.add_argument("--design", action="append", metavar="NAME",
                         help=f"compare only these designs (repeatable; default: all): {', '.join(design_names('K'))}, "
-                             "where K is --neighbours")
-    parser.add_argument("--neighbours", type=int, default=1, metavar="K",
+                             "where K is --neighbors")
+    parser.add_argument("--neighbors", type=int, default=1, metavar="K",
                         help="vehicles the structured CAV may use besides itself (default: 1)")
     add_hdv_arguments(parser)
     add_delay_arguments(parser)
@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
 
     topologies = topologies_from_args(args, [args.mps])
     setup = setup_from_args(args)
-    designs = default_designs(args.neighbours, setup.delays)
+    designs = default_designs(args.neighbors, setup.delays)
     if args.design:
         unknown = sorted(set(args.design) - set(designs))
         if unknown:

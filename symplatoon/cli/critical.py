@@ -18,7 +18,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "(bisection to 1e-4), and the first stable rate on the paper's 10% grid.")
     add_topology_arguments(parser)
     add_flow_arguments(parser)
-    add_driver_arguments(parser, per_realisation=True)
+    add_driver_arguments(parser, per_realization=True)
     add_gain_arguments(parser)
     parser.add_argument("--robust", type=float, metavar="PERCENT",
                         help="also the robust critical rate over a +-PERCENT box on the HDV parameters "
@@ -43,11 +43,11 @@ def run(args: argparse.Namespace) -> int:
     if percent is not None and setup.drivers is not None:
         raise ParameterError("--robust judges a box around the nominal drivers; it cannot be combined with "
                              "--hdv-spread/--hdv-values")
-    if topology.size > QUIET_MPS:
+    if topology.mps > QUIET_MPS:
         progress(f"designing and evaluating the {len(topology.platoons)} platoons of {topology.label} "
                  "(cost grows about as M^4)")
     analysis = StringStabilityAnalysis(topology, setup)
-    if topology.size > QUIET_MPS:
+    if topology.mps > QUIET_MPS:
         progress("searching the critical penetration rate")
     result = analysis.critical_penetration()
     low, high = analysis.critical_band() if analysis.spectra.sampled else (result.critical, result.critical)

@@ -15,7 +15,7 @@ FIGURE_FILE = "bode.png"
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "optimize", help="platoon gains that minimise the critical penetration rate (CasADi; IPOPT or SLSQP)",
+        "optimize", help="platoon gains that minimize the critical penetration rate (CasADi; IPOPT or SLSQP)",
         description="Choose the gain of every platoon shape of the topology to make the mixed flow string stable "
                     "at the lowest penetration rate (closed-loop spectral abscissa <= -EPS for every platoon, "
                     "--margin, checked by the eigenvalues of A - BK); the reported rate is verified by the ordinary "
@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
 
     topology = topology_from_args(args)
     if not topology.platoons:
-        raise ParameterError("--topology: CACC forms no platoon, so there is no gain to optimise; got CACC")
+        raise ParameterError("--topology: CACC forms no platoon, so there is no gain to optimize; got CACC")
     structure = None if args.structure is None else integer("--structure", args.structure, low=0)
     chosen: dict[str, object] = {} if args.solver is None else {"solver": args.solver}
     if args.margin is not None:

@@ -45,11 +45,11 @@ def run(args: argparse.Namespace) -> int:
     hdv_parameters = None if population is None else draw_hdv_parameters(population, setup.n_vehicles, args.seed)
     config = SimulationConfig(duration=args.duration, dt=args.dt, integrator=args.integrator,
                               record=out is not None, delay_sampling=args.delay_sampling)
-    if topology.size > QUIET_MPS:
+    if topology.mps > QUIET_MPS:
         progress(f"designing the {len(topology.platoons)} platoons of {topology.label}")
     simulator = Simulator(topology, setup, config)
     placement = random_placement(setup.n_vehicles, p, seed=args.seed)
-    if topology.size > QUIET_MPS:
+    if topology.mps > QUIET_MPS:
         progress(f"simulating {setup.n_vehicles} vehicles for {config.duration:g} s")
     result = simulator.run(placement, hdv_parameters=hdv_parameters)
     summary = result.summary()

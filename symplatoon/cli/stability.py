@@ -17,7 +17,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_topology_arguments(parser)
     parser.add_argument("--penetration", type=float, required=True, metavar="P", help="CAV penetration rate in [0, 1]")
     add_flow_arguments(parser)
-    add_driver_arguments(parser, per_realisation=True)
+    add_driver_arguments(parser, per_realization=True)
     add_gain_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run)
@@ -29,7 +29,7 @@ def run(args: argparse.Namespace) -> int:
     topology = topology_from_args(args)
     p = penetration(args.penetration, "--penetration")
     setup = setup_from_args(args, n_vehicles=args.n_vehicles)
-    if topology.size > QUIET_MPS:
+    if topology.mps > QUIET_MPS:
         progress(f"designing and evaluating the {len(topology.platoons)} platoons of {topology.label} "
                  "(cost grows about as M^4)")
     result = StringStabilityAnalysis(topology, setup).at(p)

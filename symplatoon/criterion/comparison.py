@@ -32,7 +32,7 @@ if TYPE_CHECKING:
 
 __all__ = ["DESIGNS", "DesignRow", "compare_designs", "default_designs", "design_names"]
 
-#: The registry of compared designs: name (``{k}`` stands for the structured design's neighbours),
+#: The registry of compared designs: name (``{k}`` stands for the structured design's neighbors),
 #: ``module.Class`` of a module of :mod:`symplatoon.design`, keyword arguments; a class
 #: with a ``delays`` field is given the setup's delays. Names are listed without importing the designs.
 DESIGNS: tuple[tuple[str, str, dict[str, Any]], ...] = (
@@ -45,18 +45,18 @@ DESIGNS: tuple[tuple[str, str, dict[str, Any]], ...] = (
 )
 
 
-def design_names(neighbours: int | str = 1) -> list[str]:
-    """The registry's design names for ``neighbours`` (a string such as ``"K"`` gives the templates).
+def design_names(neighbors: int | str = 1) -> list[str]:
+    """The registry's design names for ``neighbors`` (a string such as ``"K"`` gives the templates).
 
     Examples
     --------
     >>> design_names(2)
     ['LQR', 'H2', 'Hinf', 'Hinf-k2-convex', 'Hinf-k2-nonsmooth', 'delay-LQR']
     """
-    return [name.format(k=neighbours) for name, _, _ in DESIGNS]
+    return [name.format(k=neighbors) for name, _, _ in DESIGNS]
 
 
-def default_designs(neighbours: int = 1, delays: Delays | None = None) -> dict[str, Design]:
+def default_designs(neighbors: int = 1, delays: Delays | None = None) -> dict[str, Design]:
     """The compared designs, all on the LQR weights ``Q = I``, ``R = 1``, by name.
 
     ``delays`` (none by default) go to the designs that are designed knowing them.
@@ -74,13 +74,13 @@ def default_designs(neighbours: int = 1, delays: Delays | None = None) -> dict[s
 
     from ..traffic.delays import as_delays
 
-    k = integer("neighbours", neighbours, low=0)
+    k = integer("neighbors", neighbors, low=0)
     delays = as_delays(delays, none_is_zero=True)
     designs = {}
     for name, path, options in DESIGNS:
         module, _, class_name = path.rpartition(".")
         factory: Callable[..., Design] = getattr(importlib.import_module(f"symplatoon.design.{module}"), class_name)
-        extra = {"neighbours": k} if "{k}" in name else {}
+        extra = {"neighbors": k} if "{k}" in name else {}
         if "delays" in {f.name for f in dataclasses.fields(factory)}:  # type: ignore[arg-type]
             extra["delays"] = delays
         designs[name.format(k=k)] = factory(**options, **extra)

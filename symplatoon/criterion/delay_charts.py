@@ -176,7 +176,7 @@ class CriticalRateChart:
         return pandas.DataFrame([{c: row[c] for c in columns} for row in rows], columns=columns)
 
     def plot(self, ax: matplotlib.axes.Axes | None = None) -> matplotlib.axes.Axes:
-        """Critical rate against the delay, one line per topology (colour: family, line style: M).
+        """Critical rate against the delay, one line per topology (color: family, line style: M).
 
         Delays where the independent HDV is not internally stable are shaded.
 
@@ -193,12 +193,12 @@ class CriticalRateChart:
         if ax is None:
             _, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
         colors = {"MPF": "tab:blue", "MSL": "tab:red", "CACC": "black", "LCC": "tab:green"}
-        sizes = sorted({t.size for t in self.topologies if t.size > 1})
+        sizes = sorted({t.mps for t in self.topologies if t.mps > 1})
         styles = ["-", "--", ":", "-."]
         taus = np.asarray(self.taus)
         for topology, row in zip(self.topologies, self.results):
             rate = [np.nan if r.critical is None else r.critical for r in row]
-            style = "-." if topology.size == 1 else styles[sizes.index(topology.size) % len(styles)]
+            style = "-." if topology.mps == 1 else styles[sizes.index(topology.mps) % len(styles)]
             ax.plot(taus, rate, style, color=colors.get(topology.name, None), marker="o", ms=2.5, lw=1.3,
                     label=topology.label)
         unstable = np.asarray(self.hdv_abscissa) >= 0.0
@@ -274,7 +274,7 @@ def critical_rate_chart(topologies: Sequence[Topology], taus: Sequence[float], s
     # One representative per family: the largest topology that resizes to the others.
     families: list[Topology] = []
     owner: dict[Topology, Topology] = {}
-    for topology in sorted(topologies, key=lambda t: -t.size):
+    for topology in sorted(topologies, key=lambda t: -t.mps):
         for family in families:
             if _covers(family, topology):
                 owner[topology] = family
@@ -293,7 +293,7 @@ def critical_rate_chart(topologies: Sequence[Topology], taus: Sequence[float], s
         delayed = dataclasses.replace(setup, delays=dataclasses.replace(setup.delays, **{which: tau}))
         spectra = SubsystemSpectra(delayed, keys, frequency_grid)
         analyses = {family: StringStabilityAnalysis(family, spectra=spectra) for family in families}
-        columns.append([analyses[owner[t]].critical_penetration(None if owner[t] == t else t.size,
+        columns.append([analyses[owner[t]].critical_penetration(None if owner[t] == t else t.mps,
                                                                 resolution=resolution, scan=scan)
                         for t in topologies])
         abscissa.append(float(subsystem_model(delayed, "hdv").spectral_abscissa))
@@ -303,9 +303,9 @@ def critical_rate_chart(topologies: Sequence[Topology], taus: Sequence[float], s
 
 def _covers(family: Topology, topology: Topology) -> bool:
     """Whether ``family``'s analysis answers ``topology`` (same kind, not smaller)."""
-    if family.size < topology.size or topology.size == 1 or family.size == 1:
+    if family.mps < topology.mps or topology.mps == 1 or family.mps == 1:
         return family == topology
     try:
-        return family.resized(topology.size) == topology
+        return family.resized(topology.mps) == topology
     except ParameterError:
         return False

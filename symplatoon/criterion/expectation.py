@@ -14,8 +14,8 @@ and the HDVs of a platoon are independent draws). :class:`ExpectedSubsystem` com
 
 The platoon CAV stays nominal (under the ``"add"`` law it keeps the nominal HDV law as its
 base). Its gain is designed once on the nominal model (``setup.gain(setup.plant(key))``) and
-applied to every realisation of the HDVs, unless the population asks for
-``gains="per-realisation"``: then every node or sample gets its own design, run on the plant of
+applied to every realization of the HDVs, unless the population asks for
+``gains="per-realization"``: then every node or sample gets its own design, run on the plant of
 its drivers (the CAV knows its followers; one design per node, so a design other than LQR is
 refused past :data:`MAX_DESIGNS` of them). The low-frequency side is the expectation of the
 Taylor coefficient ``c_k``.
@@ -24,8 +24,8 @@ Taylor coefficient ``c_k``.
 (:func:`~symplatoon.criterion.subsystems.delayed_subsystem_model` with ``members``; the gains are designed
 delay-free, as without drivers). **Internal stability**: the kind's spectral abscissa is the
 largest over the nodes or samples (with delays, each from the rightmost roots of its
-quasi-polynomial), so a kind with any internally unstable realisation counts as unstable (the
-flow then is not string stable); the weighted share of such realisations is
+quasi-polynomial), so a kind with any internally unstable realization counts as unstable (the
+flow then is not string stable); the weighted share of such realizations is
 :attr:`ExpectedSubsystem.unstable_fraction`.
 
 **Cost**: :meth:`ExpectedSubsystem.log_moments` evaluates every node's frequency response at
@@ -54,9 +54,9 @@ from ..setup import TrafficSetup
 from ..traffic.topology import Platoon, SubsystemKey
 from ..linear.state_space import StateSpaceResponse, check_omega, _hessenberg_form, _hessenberg_response
 
-__all__ = ["ExpectedSubsystem", "member_response", "realisation_gain", "MAX_DESIGNS"]
+__all__ = ["ExpectedSubsystem", "member_response", "realization_gain", "MAX_DESIGNS"]
 
-#: Most per-realisation designs of one sub-system kind with a design other than
+#: Most per-realization designs of one sub-system kind with a design other than
 #: :class:`~symplatoon.design.lqr.LQRDesign` (the LMI and non-smooth ones take 0.1-10 s each).
 MAX_DESIGNS = 32
 
@@ -67,7 +67,7 @@ def member_response(setup: TrafficSetup, key: SubsystemKey, members: Sequence[Li
 
     ``"hdv"`` takes one linearization; a :class:`~symplatoon.traffic.topology.Platoon` takes
     ``size - 1`` and ``gain`` (default: the design on the nominal plant; see
-    :func:`realisation_gain`). With delays on the setup, the delayed model
+    :func:`realization_gain`). With delays on the setup, the delayed model
     (:func:`~symplatoon.criterion.subsystems.delayed_subsystem_model`, whose internal stability is that of its
     quasi-polynomial). Unlike :func:`~symplatoon.traffic.responses.closed_loop`, an internally unstable
     result is returned, not refused: the caller judges it.
@@ -89,12 +89,12 @@ def member_response(setup: TrafficSetup, key: SubsystemKey, members: Sequence[Li
     return delayed_subsystem_model(setup, key, members=members, gain=gain)
 
 
-def realisation_gain(setup: TrafficSetup, key: Platoon, members: Sequence[Linearization] | None = None) -> NDArray[np.float64]:
-    """The platoon CAV's gain: the setup's design on the nominal plant, or on the realisation's own plant.
+def realization_gain(setup: TrafficSetup, key: Platoon, members: Sequence[Linearization] | None = None) -> NDArray[np.float64]:
+    """The platoon CAV's gain: the setup's design on the nominal plant, or on the realization's own plant.
 
     With ``members`` (the HDVs' linearizations, front to back) the design runs on
     ``assemble(key, setup.hdv_linearization, members)``: the CAV knows its drivers
-    (``DriverPopulation(gains="per-realisation")``); without, on ``setup.plant(key)``.
+    (``DriverPopulation(gains="per-realization")``); without, on ``setup.plant(key)``.
 
     Raises
     ------
@@ -107,7 +107,7 @@ def realisation_gain(setup: TrafficSetup, key: Platoon, members: Sequence[Linear
     --------
     >>> from symplatoon.models import ovm
     >>> slow = ovm(alpha=0.5).linearize(15.0)
-    >>> nominal, own = realisation_gain(TrafficSetup(), Platoon(0, 1, "add")), realisation_gain(
+    >>> nominal, own = realization_gain(TrafficSetup(), Platoon(0, 1, "add")), realization_gain(
     ...     TrafficSetup(), Platoon(0, 1, "add"), [slow])
     >>> own.shape, bool(np.abs(own - nominal).max() > 1e-3)
     ((1, 4), True)
@@ -115,7 +115,7 @@ def realisation_gain(setup: TrafficSetup, key: Platoon, members: Sequence[Linear
     if members is None:
         return setup.gain(setup.plant(key))
     if isinstance(setup.design, PrecomputedDesign):
-        raise ParameterError("per-realisation gains need a design that runs on every realisation's plant; "
+        raise ParameterError("per-realization gains need a design that runs on every realization's plant; "
                              "got a PrecomputedDesign (its gains are fixed): pass the design itself")
     return setup.gain(assemble(key, setup.hdv_linearization, members))
 
@@ -173,17 +173,17 @@ class ExpectedSubsystem:
             members = population.sample_drivers(rng, (population.samples, hdvs))
             self.weights = np.full(population.samples, 1.0 / population.samples)
         lins = population.linearize(setup.v_eq, members)
-        per_realisation = key != "hdv" and population.gains == "per-realisation"
-        if per_realisation and not isinstance(setup.design, LQRDesign) and self.weights.size > MAX_DESIGNS:
-            raise ParameterError(f"per-realisation gains: {self.weights.size} designs of the platoon {key} with "
+        per_realization = key != "hdv" and population.gains == "per-realization"
+        if per_realization and not isinstance(setup.design, LQRDesign) and self.weights.size > MAX_DESIGNS:
+            raise ParameterError(f"per-realization gains: {self.weights.size} designs of the platoon {key} with "
                                  f"{type(setup.design).__name__} (at most {MAX_DESIGNS} outside LQRDesign); "
                                  "use LQRDesign, fewer nodes or samples, or nominal gains")
-        gain = None if key == "hdv" or per_realisation else realisation_gain(setup, key)
+        gain = None if key == "hdv" or per_realization else realization_gain(setup, key)
         self.responses = []
         for p in range(self.weights.size):
-            realisation = [lins.at((p, i)) for i in range(hdvs)]
-            own = realisation_gain(setup, key, realisation) if per_realisation else gain
-            self.responses.append(member_response(setup, key, realisation, own))
+            realization = [lins.at((p, i)) for i in range(hdvs)]
+            own = realization_gain(setup, key, realization) if per_realization else gain
+            self.responses.append(member_response(setup, key, realization, own))
         self.abscissae = np.array([r.spectral_abscissa for r in self.responses])
         self.coefficients = np.array([r.low_frequency_coefficient for r in self.responses])
         self._stack = _Stack(self.responses)

@@ -20,7 +20,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["figure_format", "plot_magnitude", "shade_stability_regions", "fig2_panel"]
 
-#: Paper Fig. 2: dark grey = string-stable region (|G| <= 1), light grey = unstable.
+#: Paper Fig. 2: dark gray = string-stable region (|G| <= 1), light gray = unstable.
 STABLE_COLOR = "0.55"
 UNSTABLE_COLOR = "0.85"
 
@@ -63,7 +63,7 @@ def figure_format(path: str | os.PathLike[str], option: str = "path") -> str:
 
 
 def shade_stability_regions(ax: matplotlib.axes.Axes, low: float, high: float) -> None:
-    """Shade ``y <= 0 dB`` dark grey (stable) and ``y > 0 dB`` light grey (unstable), as in Fig. 2.
+    """Shade ``y <= 0 dB`` dark gray (stable) and ``y > 0 dB`` light gray (unstable), as in Fig. 2.
 
     Also sets the y limits to ``(low, high)``.
 
@@ -124,7 +124,7 @@ def fig2_panel(analyses: Sequence[StringStabilityAnalysis], mps: int | None = No
     mps : int, optional
         Maximum platoon size of the panel (each analysis's own when None).
     rates : sequence of float
-        Penetration rates, one curve each (colour-coded).
+        Penetration rates, one curve each (color-coded).
     omega_range, db_range : (float, float)
         Axis limits.
 

@@ -1,7 +1,7 @@
-"""Exact linear string stability of realisations: the product of a string's actual sub-systems.
+"""Exact linear string stability of realizations: the product of a string's actual sub-systems.
 
 Where the mean-field criterion (:mod:`symplatoon.criterion.stability`) weighs every sub-system kind by
-its expected frequency, one realisation (a CAV placement, decomposed by
+its expected frequency, one realization (a CAV placement, decomposed by
 :func:`symplatoon.traffic.composition.decompose`) has a head-to-tail transfer function that is exactly
 the product of its sub-systems' transfer functions; :func:`monte_carlo_stability` samples
 placements and compares their peaks with the mean-field verdict. Both use the one verdict rule
@@ -30,7 +30,7 @@ from ..traffic.topology import Topology
 if TYPE_CHECKING:  # pragma: no cover
     import matplotlib.axes
 
-__all__ = ["segment_models", "string_frequency_response", "RealisationStability", "string_stability_of", "MonteCarloStability",
+__all__ = ["segment_models", "string_frequency_response", "RealizationStability", "string_stability_of", "MonteCarloStability",
            "monte_carlo_stability"]
 
 
@@ -47,7 +47,7 @@ def segment_models(decomposition: Decomposition, setup: TrafficSetup,
     ``hdv_parameters`` maps parameter names of ``setup.hdv`` to arrays of shape ``(N,)``
     (the entries at CAVs do not enter any model, but every entry must be an admissible value of
     the parameter: all N drivers are linearized); the CAVs stay nominal, and so do the platoon gains unless
-    ``setup.drivers`` asks for ``gains="per-realisation"`` (then each platoon's design runs on
+    ``setup.drivers`` asks for ``gains="per-realization"`` (then each platoon's design runs on
     the plant of its own HDVs). With delays on the setup, every sub-system is its delayed model.
 
     Examples
@@ -62,7 +62,7 @@ def segment_models(decomposition: Decomposition, setup: TrafficSetup,
     1.142857142857
     """
     from ..models.vectorized import VectorLinearizer
-    from .expectation import member_response, realisation_gain
+    from .expectation import member_response, realization_gain
 
     decomposition = _decomposition(decomposition)
     n = decomposition.n_vehicles
@@ -71,7 +71,7 @@ def segment_models(decomposition: Decomposition, setup: TrafficSetup,
     if wrong:
         raise ParameterError(f"hdv_parameters must be arrays of shape ({n},) (one value per vehicle 1..N); got {wrong}")
     lins = VectorLinearizer(setup.hdv).linearize(setup.v_eq, **arrays)
-    per_realisation = setup.drivers is not None and setup.drivers.gains == "per-realisation"
+    per_realization = setup.drivers is not None and setup.drivers.gains == "per-realization"
     nominal = dataclasses.replace(setup, drivers=None)
     models: dict[Segment, Any] = {}
     gains: dict[SubsystemKey, Any] = {}
@@ -83,10 +83,10 @@ def segment_models(decomposition: Decomposition, setup: TrafficSetup,
             members = [lins.at(first - 1)]
         else:
             members = [lins.at(first - 1 + i) for i in range(key.size) if i != key.cav_index]
-            if per_realisation:
-                gains[key] = realisation_gain(nominal, key, members)
+            if per_realization:
+                gains[key] = realization_gain(nominal, key, members)
             elif key not in gains:
-                gains[key] = realisation_gain(nominal, key)
+                gains[key] = realization_gain(nominal, key)
         models[Segment(first, key)] = member_response(nominal, key, members, gains.get(key))
     return models
 
@@ -126,14 +126,14 @@ def string_frequency_response(decomposition: Decomposition, omega: ArrayLike,
 
 
 @dataclass(frozen=True)
-class RealisationStability:
-    """Aggregate magnitude of one realisation's string and its verdict (same rule as the mean-field one).
+class RealizationStability:
+    """Aggregate magnitude of one realization's string and its verdict (same rule as the mean-field one).
 
     Attributes
     ----------
     topology : Topology
     counts : dict
-        Sub-system counts of the realisation.
+        Sub-system counts of the realization.
     omega, magnitude_db : ndarray
         ``20 log10 |prod_k G_k(j w)|`` on the setup's grid.
     peak_db, peak_frequency : float
@@ -208,8 +208,8 @@ class RealisationStability:
 
 def string_stability_of(decomposition: Decomposition, setup: TrafficSetup | None = None, *,
                         frequency_grid: FrequencyGrid | None = None,
-                        hdv_parameters: Mapping[str, ArrayLike] | None = None) -> RealisationStability:
-    """Exact linear string stability of one realisation (product of its sub-systems, not eq. 15).
+                        hdv_parameters: Mapping[str, ArrayLike] | None = None) -> RealizationStability:
+    """Exact linear string stability of one realization (product of its sub-systems, not eq. 15).
 
     ``hdv_parameters``: per-vehicle parameter arrays of shape ``(N,)`` (vehicles 1..N; CAV
     entries unused but checked), e.g. the DeeP-LCC set; every sub-system then uses its own HDVs'
@@ -234,7 +234,7 @@ def string_stability_of(decomposition: Decomposition, setup: TrafficSetup | None
         models = segment_models(decomposition, setup, hdv_parameters)
         spectra = SubsystemSpectra(setup, (), frequency_grid, models=models)
         ev = spectra.evaluate(np.ones((1, len(models))))
-    return RealisationStability(decomposition.topology, counts, spectra.omega, ev.magnitude_db[0],
+    return RealizationStability(decomposition.topology, counts, spectra.omega, ev.magnitude_db[0],
                                 float(ev.peak_db[0]), float(ev.peak_frequency[0]),
                                 float(ev.low_frequency_coefficient[0]), bool(ev.string_stable[0]),
                                 spectra.frequency_grid.tolerance_db, ev.unstable_subsystems[0])
@@ -247,10 +247,10 @@ class MonteCarloStability:
     Attributes
     ----------
     peaks_db : ndarray, shape (R,)
-        Peak of every realisation's aggregate magnitude.
+        Peak of every realization's aggregate magnitude.
     peak_frequencies : ndarray, shape (R,)
     string_stable : ndarray of bool, shape (R,)
-        Every realisation's verdict.
+        Every realization's verdict.
     mean_field : StringStabilityResult
         The mean-field criterion at the same ``p``, ``M`` and ``N``.
 
@@ -276,7 +276,7 @@ class MonteCarloStability:
 
     @property
     def string_stable_fraction(self) -> float:
-        """Share of the realisations that are string stable."""
+        """Share of the realizations that are string stable."""
         return float(np.mean(self.string_stable))
 
     def to_dict(self) -> dict[str, Any]:
@@ -305,7 +305,7 @@ class MonteCarloStability:
 def monte_carlo_stability(topology: Topology, p: float, *, placements: int, seed: int | np.random.Generator,
                           setup: TrafficSetup | None = None, frequency_grid: FrequencyGrid | None = None,
                           method: Literal["count", "bernoulli"] = "count") -> MonteCarloStability:
-    """Exact peaks of ``placements`` random realisations of ``N = setup.n_vehicles`` vehicles.
+    """Exact peaks of ``placements`` random realizations of ``N = setup.n_vehicles`` vehicles.
 
     Examples
     --------

@@ -11,7 +11,7 @@ With delays on the setup, every point's flow is the delayed one (its internal st
 the quasi-polynomials, see :mod:`symplatoon.delays`).
 
 The points are the ``2^d`` vertices, then a bounded local search (Powell) from the worst vertex
-maximising the critical rate over the box; the robust critical rate is the largest critical
+maximizing the critical rate over the box; the robust critical rate is the largest critical
 rate found.
 """
 

@@ -1,10 +1,10 @@
 """Sub-system spectra of a mixed flow and the one string-stability verdict rule.
 
 Both the mean-field criterion of eq. 15-16 (:mod:`symplatoon.criterion.stability`) and the exact
-analysis of one realisation (:mod:`symplatoon.criterion.realization`) aggregate
+analysis of one realization (:mod:`symplatoon.criterion.realization`) aggregate
 ``sum_k w_k 20 log10 |G_k(jw)|`` over the sub-system kinds k (independent HDV ``"hdv"``,
 independent CAV ``"cav"``, mixed platoons :class:`~symplatoon.traffic.topology.Platoon`); they differ only in the weights
-``w_k`` (``N p_k`` there, the counts of the realisation here). This module evaluates that sum
+``w_k`` (``N p_k`` there, the counts of the realization here). This module evaluates that sum
 for many weight vectors at once and applies the verdict:
 
 - first, every sub-system of positive weight must be **internally stable** (spectral abscissa
@@ -117,7 +117,7 @@ def describe_unstable(unstable: Mapping[SubsystemKey, float]) -> str:
     """The reason a flow holding the sub-systems ``unstable`` (key -> spectral abscissa) is unstable.
 
     Empty when ``unstable`` is empty. Used by every verdict of the package (mean field,
-    realisations, critical rates), so the wording is the same everywhere.
+    realizations, critical rates), so the wording is the same everywhere.
 
     Examples
     --------
@@ -188,13 +188,13 @@ class SubsystemSpectra:
     setup : TrafficSetup
     keys : iterable of SubsystemKey
         ``"hdv"``, ``"cav"`` and :class:`~symplatoon.traffic.topology.Platoon` shapes, e.g. the union of
-        :meth:`Topology.subsystems` of every topology to be analysed (each is designed once).
+        :meth:`Topology.subsystems` of every topology to be analyzed (each is designed once).
     frequency_grid : FrequencyGrid, optional
         The grid, the refinement of the peak and the tolerance (``FrequencyGrid()``, the
         criterion's defaults, when omitted).
     models : mapping, optional
         Ready sub-system models keyed by any label (e.g. :class:`Segment` for the
-        per-vehicle realisation analysis) instead of ``subsystem_model(setup, key)``; ``keys``
+        per-vehicle realization analysis) instead of ``subsystem_model(setup, key)``; ``keys``
         is then ignored.
 
     Attributes

@@ -128,7 +128,7 @@ class StringStabilityResult:
     @property
     def mps(self) -> int:
         """The topology's maximum platoon size."""
-        return self.topology.size
+        return self.topology.mps
 
     @property
     def peak_magnitude(self) -> float:
@@ -217,7 +217,7 @@ class CriticalPenetration:
     @property
     def mps(self) -> int:
         """The topology's maximum platoon size."""
-        return self.topology.size
+        return self.topology.mps
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary."""
@@ -235,7 +235,7 @@ class StringStabilityAnalysis:
     ----------
     topology : Topology
         A one-sided topology (MPF, MSL) covers every smaller maximum platoon size too:
-        :meth:`at` takes ``mps <= topology.size``.
+        :meth:`at` takes ``mps <= topology.mps``.
     setup : TrafficSetup, optional
     frequency_grid : FrequencyGrid, optional
         Frequency grid, peak refinement and tolerance (the criterion's defaults, ``FrequencyGrid()``).
@@ -271,16 +271,16 @@ class StringStabilityAnalysis:
         self.omega = spectra.omega
 
     def resolve(self, mps: int | None = None) -> Topology:
-        """The topology analysed at maximum platoon size ``mps`` (None: the analysis's own)."""
+        """The topology analyzed at maximum platoon size ``mps`` (None: the analysis's own)."""
         if mps is None:
             return self.topology
         topology = self.topology.resized(mps)
-        if topology.size > self.topology.size:
-            raise ParameterError(f"M must be <= {self.topology.size} for this analysis; got {mps}")
+        if topology.mps > self.topology.mps:
+            raise ParameterError(f"M must be <= {self.topology.mps} for this analysis; got {mps}")
         return topology
 
     def weights(self, p: float, mps: int | None = None) -> MixtureWeights:
-        """The mixture weights (eq. 16 generalised, :meth:`Topology.weights`)."""
+        """The mixture weights (eq. 16 generalized, :meth:`Topology.weights`)."""
         return self.resolve(mps).weights(p)
 
     def at(self, p: float, mps: int | None = None, refine: bool = True, band: float = 0.0) -> StringStabilityResult:

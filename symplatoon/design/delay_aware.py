@@ -14,21 +14,21 @@ Pade approximant of ``e^{-s delay}``,
   positive delay; a zero delay is a direct path),
 
 which gives a finite-dimensional closed loop ``dz/dt = A_cl(K) z`` on ``z = [x; filter states]``.
-``K`` minimises the LQR cost of that closed loop, ``J(K) = E int (x'Qx + u_c'R u_c) dt`` with
+``K`` minimizes the LQR cost of that closed loop, ``J(K) = E int (x'Qx + u_c'R u_c) dt`` with
 ``u_c = -K x`` the commanded control, for a random initial ``x(0)`` of covariance ``I`` and zero
 filter states (no past excitation): ``J = trace(P X_0)`` with
 ``A_cl' P + P A_cl + C_x'(Q + K'RK) C_x = 0``, ``X_0 = C_x' C_x``, the Levine-Athans
 static-output-feedback LQR. Its gradient is ``dJ/dK = 2 (R K C_x L C_x' - sum_j G_j' P L M_j')``
 with ``A_cl L + L A_cl' + X_0 = 0`` (``A_cl = A_open - sum_j G_j K M_j``, one term per
 control channel). BFGS with a backtracking line search that refuses non-Hurwitz ``A_cl``
-minimises it, starting from the delay-free LQR gain; where that gain does not stabilize the
+minimizes it, starting from the delay-free LQR gain; where that gain does not stabilize the
 approximated loop, the delays are scaled up from zero (continuation), each step warm-started.
 
 Why this formulation: an LQR on the augmented state would feed back the Pade states, which do
 not exist in the vehicle (and a predictor needs the delay model inside the controller); the
-brief of the analysis is a static gain on ``x``, so the gain is optimised over exactly the
+brief of the analysis is a static gain on ``x``, so the gain is optimized over exactly the
 controllers the analysis evaluates. With every delay zero no filter exists, ``A_cl = A - B K``
-and the minimiser is the Riccati gain (:class:`~symplatoon.design.lqr.LQRDesign`): the iteration
+and the minimizer is the Riccati gain (:class:`~symplatoon.design.lqr.LQRDesign`): the iteration
 is then an independent route to it (tested to 1e-8 from another start).
 """
 
@@ -44,7 +44,7 @@ from scipy.linalg.lapack import dtrsyl as _trsyl
 
 from .._validation import integer, real
 from ..errors import AnalysisError, ParameterError
-from ..linear.delayed import pade_realisation
+from ..linear.delayed import pade_realization
 from ..traffic.delays import Delays, as_delays
 from ..traffic.plant import PlatoonPlant
 from ..traffic.responses import _own_states
@@ -86,7 +86,7 @@ class AugmentedPlatoon:
     >>> loop.A_open.shape, len(loop.G)
     ((10, 10), 1)
     >>> K = LQRDesign()(plant)
-    >>> bool(np.linalg.eigvals(loop.closed_loop(K)).real.max() < 0)
+    >>> bool(np.linalg.eigvals(loop.closed_loop_matrix(K)).real.max() < 0)
     True
     """
 
@@ -105,7 +105,7 @@ class AugmentedPlatoon:
         blocks: list[tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]] = []
         A_x = plant.A.copy()
         if delays.hdv and law_rows:
-            a, b, c, d = pade_realisation(delays.hdv, order)
+            a, b, c, d = pade_realization(delays.hdv, order)
             for r in law_rows:  # dx_r/dt = P_tau(A[r] x): output c xi + d A[r] x, input A[r] x
                 row = plant.A[r].copy()
                 A_x[r] = d * row
@@ -130,7 +130,7 @@ class AugmentedPlatoon:
         for delay, mask in channels.items():
             g = np.zeros((size, 1))
             if delay:
-                a, b, c, d = pade_realisation(delay, order)
+                a, b, c, d = pade_realization(delay, order)
                 A_open[start:start + order, start:start + order] = a
                 A_open[:n_x, start:start + order] = plant.B @ c
                 g[:n_x] = d * plant.B
@@ -149,7 +149,7 @@ class AugmentedPlatoon:
         """Dimension of ``z``."""
         return self.A_open.shape[0]
 
-    def closed_loop(self, K: NDArray[np.float64]) -> NDArray[np.float64]:
+    def closed_loop_matrix(self, K: NDArray[np.float64]) -> NDArray[np.float64]:
         """``A_cl(K) = A_open - sum_j G_j K M_j``."""
         K = np.asarray(K, dtype=float).reshape(1, -1)
         return self.A_open - sum((g @ K @ m for g, m in zip(self.G, self.M)), np.zeros_like(self.A_open))
@@ -158,8 +158,8 @@ class AugmentedPlatoon:
              R: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
         """``(J, dJ/dK)`` (module docs); ``(inf, 0)`` where ``A_cl(K)`` is not Hurwitz."""
         K = np.asarray(K, dtype=float).reshape(1, -1)
-        T, U = scipy.linalg.schur(self.closed_loop(K))  # one real Schur form serves both equations
-        if np.diag(T).max() >= 0.0:  # standardised 2 x 2 blocks: the diagonal holds the real parts
+        T, U = scipy.linalg.schur(self.closed_loop_matrix(K))  # one real Schur form serves both equations
+        if np.diag(T).max() >= 0.0:  # standardized 2 x 2 blocks: the diagonal holds the real parts
             return math.inf, np.zeros_like(K)
         n = self.n_x
         Ux = U[:n]
@@ -175,7 +175,7 @@ class AugmentedPlatoon:
         return float(np.trace(P[:n, :n])), gradient
 
 
-def _minimise(loop: AugmentedPlatoon, K: NDArray[np.float64], Q: NDArray[np.float64], R: NDArray[np.float64],
+def _minimize(loop: AugmentedPlatoon, K: NDArray[np.float64], Q: NDArray[np.float64], R: NDArray[np.float64],
               tolerance: float, max_iter: int) -> tuple[NDArray[np.float64], float, int]:
     """BFGS from the stabilizing ``K``; the line search backtracks out of non-Hurwitz gains."""
     k = K.ravel().astype(float)
@@ -285,7 +285,7 @@ class DelayAwareLQRDesign:
             loop = self.approximation(plant, scale)
             if math.isfinite(loop.cost(K, Q, R)[0]):
                 tight = scale == 1.0
-                K, _, _ = _minimise(loop, K, Q, R, self.tolerance if tight else 1e-4, self.max_iter)
+                K, _, _ = _minimize(loop, K, Q, R, self.tolerance if tight else 1e-4, self.max_iter)
                 done, step = scale, 2.0 * step
                 continue
             step /= 2.0

@@ -106,15 +106,15 @@ class HinfDesign(_WeightedDesign):
 
 @dataclass(frozen=True)
 class StructuredHinfDesign(_WeightedDesign):
-    """Sparse H-infinity feedback: the CAV uses only its own states and those of its ``neighbours`` nearest vehicles.
+    """Sparse H-infinity feedback: the CAV uses only its own states and those of its ``neighbors`` nearest vehicles.
 
     The CAV's ``k`` nearest vehicles are those at most ``k`` places ahead of or behind it in
     its platoon (the ``k`` adjacent ones when it sits at an end, as under MPF and MSL);
-    ``neighbours >= m - 1`` gives the full pattern.
+    ``neighbors >= m - 1`` gives the full pattern.
 
     Parameters
     ----------
-    neighbours : int
+    neighbors : int
         ``k >= 0``, vehicles whose ``[s~, v~]`` the CAV may feed back.
     method : str
         ``"block-lyapunov"`` (convex) or ``"nonsmooth"`` (local optimization of the true norm
@@ -128,14 +128,14 @@ class StructuredHinfDesign(_WeightedDesign):
     >>> from symplatoon.traffic.plant import assemble
     >>> from symplatoon.traffic.topology import Topology
     >>> plant = assemble(Topology.mpf(4), ovm().linearize(15.0))
-    >>> StructuredHinfDesign(neighbours=1).pattern(plant).astype(int).tolist()
+    >>> StructuredHinfDesign(neighbors=1).pattern(plant).astype(int).tolist()
     [[0, 0, 0, 0, 1, 1, 1, 1]]
-    >>> K = StructuredHinfDesign(neighbours=1)(plant)
+    >>> K = StructuredHinfDesign(neighbors=1)(plant)
     >>> K[0, :4].tolist()
     [0.0, 0.0, 0.0, 0.0]
     """
 
-    neighbours: int = 1
+    neighbors: int = 1
     method: str = "block-lyapunov"
     backoff: float = 0.01
     max_iter: int = 100
@@ -143,7 +143,7 @@ class StructuredHinfDesign(_WeightedDesign):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        object.__setattr__(self, "neighbours", integer("neighbours", self.neighbours, low=0))
+        object.__setattr__(self, "neighbors", integer("neighbors", self.neighbors, low=0))
         object.__setattr__(self, "max_iter", integer("max_iter", self.max_iter, low=1))
         object.__setattr__(self, "backoff", real("backoff", self.backoff, low=0.0, high=1.0))
         from synthesis.lmi import METHODS
@@ -155,7 +155,7 @@ class StructuredHinfDesign(_WeightedDesign):
         """Boolean ``(1, 2m)`` mask of the states the CAV may use."""
         cav = plant.platoon.cav_index
         vehicles = np.arange(plant.m)
-        allowed = np.abs(vehicles - cav) <= self.neighbours
+        allowed = np.abs(vehicles - cav) <= self.neighbors
         return np.repeat(allowed, 2).reshape(1, -1)
 
     def synthesize(self, plant: PlatoonPlant) -> synthesis.StructuredHinfResult:

@@ -1,4 +1,4 @@
-"""Gains computed elsewhere (a file, an optimisation): a design that returns them per platoon shape."""
+"""Gains computed elsewhere (a file, an optimization): a design that returns them per platoon shape."""
 
 from __future__ import annotations
 

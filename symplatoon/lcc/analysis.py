@@ -131,7 +131,7 @@ def analyze_lcc(platoon: Platoon, setup: TrafficSetup | None = None, *, design: 
 
     ``G`` is evaluated from the closed loop's state space (a Hessenberg solve per frequency) on
     the grid's frequencies, then each interior local maximum is polished by a bounded scalar
-    search (``scipy.optimize.minimize_scalar``) between its two neighbours. The verdicts are
+    search (``scipy.optimize.minimize_scalar``) between its two neighbors. The verdicts are
     given for unstable plants too (``plant_stable`` says whether ``G(jw)`` is a response at all).
 
     Parameters

@@ -7,7 +7,7 @@ so the number of them in the right half plane can change only where one lies on 
 axis, ``1 + mu D1(jw) + k D2(jw) = 0``:
 
 - at ``w > 0`` these are two real equations, **linear** in ``(mu, k)``:
-  ``mu = -Im D2 / q``, ``k = Im D1 / q`` with ``q = Im(conj(D1) D2)``, a curve parametrised by ``w``;
+  ``mu = -Im D2 / q``, ``k = Im D1 / q`` with ``q = Im(conj(D1) D2)``, a curve parametrized by ``w``;
 - at ``w = 0`` one: the line ``1 + mu D1(0) + k D2(0) = 0``, where the curve also starts.
 
 No root crosses beyond ``w = a + max|mu| + max|k|`` (``a = sum_k ||A_k||``: there
@@ -218,9 +218,9 @@ def _curves(response: object, origin: NDArray[np.float64], unit: NDArray[np.floa
         normal = np.array([t[0, 0], t[1, 0]])
         if np.any(normal != 0.0):
             foot = -normal / normal.dot(normal)  # the line's point nearest the origin
-            centre = origin + unit * extent / 2
+            center = origin + unit * extent / 2
             along = np.array([-normal[1], normal[0]]) / np.linalg.norm(normal)
-            reach = np.linalg.norm(centre - foot) + np.linalg.norm(unit * (extent + 2))
+            reach = np.linalg.norm(center - foot) + np.linalg.norm(unit * (extent + 2))
             lines.append(np.array([foot - reach * along, foot + reach * along]))
     low, high = -1.0, extent + 1.0
     for _ in range(_ROUNDS):

@@ -5,7 +5,7 @@ grid point is decided exactly from the affine structure of :class:`~symplatoon.l
 (the verdicts are those of :mod:`symplatoon.lcc.analysis`; string stable is both):
 
 - **plant stability**: the characteristic polynomial ``p0 + mu p1 + k p2`` is affine in the
-  gains, so its coefficients for a whole chunk of points are one broadcast, and a vectorised
+  gains, so its coefficients for a whole chunk of points are one broadcast, and a vectorized
   Routh-Hurwitz test (all first-column entries positive) decides it: ``O(n^2)`` array operations
   per chunk, against a batched ``eigvals`` of ``(P, n, n)`` matrices that costs about 100 times
   more. :func:`hurwitz` is checked against eigenvalues in the tests;
@@ -110,7 +110,7 @@ def _axis(low: float, high: float, step: float, size: int) -> NDArray[np.float64
 def hurwitz(coefficients: ArrayLike) -> NDArray[np.bool_]:
     """Whether each polynomial (rows, highest power first, leading coefficient > 0) is Hurwitz.
 
-    The Routh array, vectorised over rows: stable iff every first-column entry is strictly
+    The Routh array, vectorized over rows: stable iff every first-column entry is strictly
     positive. A zero or negative entry (a root on or right of the imaginary axis) is unstable.
 
     Examples

@@ -9,7 +9,7 @@ acceleration acts on delayed information:
   ``sigma`` (V2V data), on its own two states by ``actuation``. Under the ``"add"`` law its
   HDV part ``a1 s~ - a2 v~ + a3 v~_ahead`` is delayed by ``tau``, like an HDV's: the
   additive law keeps the human-like base law and only adds the connected feedback, so it
-  reacts to it as a human would (a modelling choice; with ``tau = sigma`` nothing depends on it).
+  reacts to it as a human would (a modeling choice; with ``tau = sigma`` nothing depends on it).
 
 Each sub-system becomes ``dx/dt = sum_k A_k x(t - tau_k) + sum_k H_k v~_p(t - tau_k)``,
 ``y = C x`` (:class:`DelayedStateSpace`), split row by row from the same block pattern as
@@ -37,7 +37,7 @@ from ..errors import ParameterError
 from .quasipolynomial import DEFAULT_NODES, rightmost_roots
 from .state_space import SisoResponse, StateSpaceResponse, check_omega
 
-__all__ = ['DelayedStateSpace', 'pade_realisation']
+__all__ = ['DelayedStateSpace', 'pade_realization']
 
 
 #: Frequencies per batched solve.
@@ -176,12 +176,12 @@ class DelayedStateSpace(SisoResponse):
         Only on request (the analysis uses the exact delays). ``sum_k A_k x(t - tau_k) + H_k v(t - tau_k)``
         is ``sum_k (A_k x + H_k v)(t - tau_k)``, and only the nonzero rows ``R_k`` of ``[A_k H_k]``
         are delayed signals, so each gets one copy of the approximant ``e^{-s tau_k} ~ c (sI - a)^-1 b + d``
-        of :func:`control.pade`, realised as a cascade of all-pass sections: ``order * |R_k|``
+        of :func:`control.pade`, realized as a cascade of all-pass sections: ``order * |R_k|``
         extra states per delay. A zero delay adds none, and neither does a delay so small that
         ``tau * sum_k ||A_k||`` is below ``sqrt(eps)`` (1.5e-8): its approximant's poles, about
         ``order / tau``, would swamp the system's scale and the model would keep an error of about
         ``eps / (tau sum_k ||A_k||)``, more than the ``tau sum_k ||A_k||`` of ``e^{-s tau} ~ 1``
-        (at ``tau = 1e-20`` the realised model has a root at +4e4).
+        (at ``tau = 1e-20`` the realized model has a root at +4e4).
 
         Parameters
         ----------
@@ -213,7 +213,7 @@ class DelayedStateSpace(SisoResponse):
         scale = sum(np.linalg.norm(A, 2) for _, A, _ in self.terms)
         for delay, A, H in self.terms:
             negligible = delay * scale < _SQRT_EPS
-            a, b, c, d = pade_realisation(0.0 if negligible else delay, order)
+            a, b, c, d = pade_realization(0.0 if negligible else delay, order)
             A0 = A0 + d * A
             H0 = H0 + d * H
             rows = np.flatnonzero(np.any(A != 0.0, axis=1) | (H[:, 0] != 0.0))
@@ -286,22 +286,22 @@ def _split_rows(A: NDArray[np.float64], H: NDArray[np.float64], law_delay: float
             (law_delay, np.where(mask, A, 0.0), np.where(mask, H, 0.0))]
 
 
-def pade_realisation(delay: float, order: int) -> tuple[NDArray[np.float64], ...]:
+def pade_realization(delay: float, order: int) -> tuple[NDArray[np.float64], ...]:
     """``(a, b, c, d)`` with ``c (sI - a)^-1 b + d`` the ``(order, order)`` Pade approximant of ``e^{-s delay}``.
 
     The diagonal approximant is all-pass, ``den(-s) / den(s)`` (:func:`control.pade` gives
     ``den``), so it is the product of sections ``(-s - r) / (s - r)`` over the roots ``r`` of
-    ``den``; a real root is one state, a complex pair two in real rotation form. Realised as
+    ``den``; a real root is one state, a complex pair two in real rotation form. Realized as
     their cascade, which stays well conditioned where the companion form of ``den`` (its
     coefficients span ``(order / delay)^order``) loses every digit. Empty ``a`` and ``d = 1``
     for a zero delay.
 
     Examples
     --------
-    >>> a, b, c, d = pade_realisation(0.5, 1)           # (1 - s/4) / (1 + s/4) = -1 + 8 / (s + 4)
+    >>> a, b, c, d = pade_realization(0.5, 1)           # (1 - s/4) / (1 + s/4) = -1 + 8 / (s + 4)
     >>> a.tolist(), b.tolist(), c.tolist(), d
     ([[-4.0]], [[1.0]], [[8.0]], -1.0)
-    >>> a, b, c, d = pade_realisation(0.5, 4)
+    >>> a, b, c, d = pade_realization(0.5, 4)
     >>> bool(abs((c @ np.linalg.solve(0.3j * np.eye(4) - a, b))[0, 0] + d - np.exp(-0.15j)) < 1e-9)
     True
     """

@@ -2,7 +2,7 @@
 
 :class:`FrequencyGrid` is the one options class of every frequency grid of the package: the
 criterion's (:mod:`symplatoon.criterion.spectra`, its defaults), the LCC analyses'
-(:data:`symplatoon.lcc.analysis.LCC_GRID`) and the optimisation's. A grid is logarithmic
+(:data:`symplatoon.lcc.analysis.LCC_GRID`) and the optimization's. A grid is logarithmic
 between two bounds, both included; a peak found on it is refined around the local maximum by
 zooms (:func:`refine_maxima` on the nested :attr:`FrequencyGrid.finest` grid, or continuously
 by the criterion), and judged against a tolerance.
@@ -47,7 +47,7 @@ class FrequencyGrid:
 
     The defaults are the criterion's (eq. 15-16: 2000 frequencies from 1e-4 to 100 rad/s); the
     LCC analyses use :data:`~symplatoon.lcc.analysis.LCC_GRID` (251 frequencies, 50 per decade,
-    from 1e-3 to 100 rad/s), the optimisation's NLP ``FrequencyGrid(omega_min=1e-3,
+    from 1e-3 to 100 rad/s), the optimization's NLP ``FrequencyGrid(omega_min=1e-3,
     omega_max=10.0, n_omega=120)`` (its grid only).
 
     Parameters

@@ -7,7 +7,7 @@ rightmost ones decide.
 
 They are found as DDE-BIFTOOL does:
 
-1. **spectral discretisation** of the infinitesimal generator of the solution semigroup
+1. **spectral discretization** of the infinitesimal generator of the solution semigroup
    (Breda, Maset and Vermiglio): the state is a function on ``[-tau_max, 0]``, represented by
    its values at ``N + 1`` Chebyshev points; the generator differentiates it (Chebyshev
    differentiation matrix) and, at ``theta = 0``, applies the system
@@ -27,7 +27,7 @@ delay-free eigenvalues and every other root to ``Re s = -inf``. When ``tau_max``
 against ``a = sum_k ||A_k||`` (``sum_k ||A_k|| (e^{r tau_k} - 1) < (r - a) / 2`` with
 ``r = 2 a + 1``), Rouche's theorem proves that exactly ``n`` roots lie in ``|s| < r`` and every
 other one has ``Re s < -ln(r / a) / tau_max``; those ``n`` are then found by Newton's method
-from the delay-free eigenvalues, without the discretisation. Delays down to the smallest
+from the delay-free eigenvalues, without the discretization. Delays down to the smallest
 double (5e-324) give the delay-free spectrum to within about ``tau`` (tests/test_tiny_delays.py).
 
 :func:`winding_number` counts the roots inside a rectangle by the argument principle, an
@@ -54,12 +54,12 @@ from ..errors import AnalysisError, ParameterError
 
 __all__ = ["characteristic_matrix", "rightmost_roots", "spectral_abscissa_delayed", "winding_number"]
 
-#: Chebyshev intervals of the default discretisation.
+#: Chebyshev intervals of the default discretization.
 DEFAULT_NODES = 12
 #: Candidates refined by Newton's method (the rightmost ones, upper half plane).
 _REFINED = 6
 _NEWTON_STEPS = 40
-#: Relative residual (:func:`_residual`) above which a discretisation eigenvalue is not refined.
+#: Relative residual (:func:`_residual`) above which a discretization eigenvalue is not refined.
 _NEWTON_RESIDUAL = 0.5
 #: Relative residual below which a converged Newton iterate is a root.
 _ROOT_RESIDUAL = 1e-9
@@ -132,7 +132,7 @@ def _interpolation_row(x: NDArray[np.float64], point: float) -> NDArray[np.float
 
 
 def generator_matrix(terms: Sequence[tuple[float, ArrayLike]], nodes: int = DEFAULT_NODES) -> NDArray[np.float64]:
-    """The ``n (N + 1)`` square discretisation of the infinitesimal generator (module docs).
+    """The ``n (N + 1)`` square discretization of the infinitesimal generator (module docs).
 
     Examples
     --------
@@ -259,14 +259,14 @@ def rightmost_roots(terms: Sequence[tuple[float, ArrayLike]], nodes: int = DEFAU
     matrices are block triangular, so ``det Delta`` is the product of the diagonal blocks'
     determinants and each block is solved on its own. A platoon's HDVs ahead of its CAV are
     such blocks (copies of the independent HDV): their repeated roots are then found once, as
-    simple roots, to full accuracy, and the discretisation stays small.
+    simple roots, to full accuracy, and the discretization stays small.
 
     Parameters
     ----------
     terms : sequence of (delay, A)
         ``dx/dt = sum_k A_k x(t - tau_k)``; a delay of 0 is the undelayed part.
     nodes : int
-        Chebyshev intervals ``N`` of the discretisation on ``[-tau_max, 0]``.
+        Chebyshev intervals ``N`` of the discretization on ``[-tau_max, 0]``.
     count : int
         At most this many roots per block, the rightmost. Fewer when fewer true roots were
         found: a candidate that does not satisfy the characteristic equation (module docs) is
@@ -340,7 +340,7 @@ def _continued_roots(terms: list[tuple[float, NDArray[np.float64]]],
     distinct = np.abs(roots[:, None] - roots[None, :]) > _SAME_ROOT * np.maximum(1.0, np.abs(roots))[:, None]
     counted = np.count_nonzero(real) + 2 * np.count_nonzero(~real)
     if counted != n or not np.all(distinct | np.eye(roots.size, dtype=bool)):
-        return None  # a multiple root split, or two seeds met one root: leave it to the discretisation
+        return None  # a multiple root split, or two seeds met one root: leave it to the discretization
     return roots[np.argsort(-roots.real, kind="stable")]
 
 
@@ -358,9 +358,9 @@ def _block_roots(terms: list[tuple[float, NDArray[np.float64]]], nodes: int, cou
     eigenvalues = eigenvalues[np.isfinite(eigenvalues)]
     eigenvalues = eigenvalues[eigenvalues.imag >= -1e-12 * np.maximum(1.0, np.abs(eigenvalues))]
     seeds = delay_free[delay_free.imag >= 0]
-    # the discretisation's rightmost eigenvalues, as many more as the delay-free ones they may hide
+    # the discretization's rightmost eigenvalues, as many more as the delay-free ones they may hide
     candidates = eigenvalues[np.argsort(-eigenvalues.real, kind="stable")][:count + seeds.size]
-    # no root near a candidate this far from being one (the discretisation's spurious eigenvalues,
+    # no root near a candidate this far from being one (the discretization's spurious eigenvalues,
     # or its noise, of order eps / tau, for a tiny tau): Newton from it would only wander
     candidates = candidates[_residual(terms, candidates) <= _NEWTON_RESIDUAL]
     start = np.concatenate([candidates, seeds])
@@ -372,7 +372,7 @@ def _block_roots(terms: list[tuple[float, NDArray[np.float64]]], nodes: int, cou
     roots = [*refined[converged], *start[estimates]]
     if not roots:
         raise AnalysisError(f"no characteristic root found for a block of {terms[0][1].shape[0]} states with delays "
-                            f"up to {tau:g} s: neither the discretisation's {candidates.size} nor the delay-free "
+                            f"up to {tau:g} s: neither the discretization's {candidates.size} nor the delay-free "
                             f"{seeds.size} candidates led to one; try more nodes (got {nodes})")
     roots = [complex(r.real, abs(r.imag)) for r in roots]
     roots.sort(key=lambda r: -r.real)

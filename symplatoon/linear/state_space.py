@@ -115,7 +115,7 @@ def _hessenberg_sweep(T: NDArray[np.float64], b0: NDArray[np.complex128], c: NDA
 
     One forward sweep: Gaussian elimination with adjacent-row pivoting produces the rows
     of ``U`` in order (``P (jwI - T) = L U``); ``z' = c U^-1`` is accumulated by forward
-    substitution as each row is finalised, and the result is ``z' (L^-1 P b0)``. Only
+    substitution as each row is finalized, and the result is ``z' (L^-1 P b0)``. Only
     O(n) rows of length B F are alive at a time, so the sweep stays in cache.
     """
     n = T.shape[-1]

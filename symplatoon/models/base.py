@@ -4,7 +4,7 @@ A model is an acceleration law ``dv/dt = f(s, ds, v; theta)`` written as a sympy
 expression in the three state symbols :data:`S` (bumper-to-bumper gap, m),
 :data:`DS` (``v_{i-1} - v_i``, m/s) and :data:`V` (own speed, m/s), plus named
 parameters. Everything else (equilibrium, linearization, the CasADi function, the
-vectorised numeric callable used by the simulator) is derived from that one
+vectorized numeric callable used by the simulator) is derived from that one
 expression.
 """
 
@@ -233,7 +233,7 @@ def _format_roots(roots: list[float]) -> str:
 
 @lru_cache(maxsize=128)
 def _compile_scalar(name: str, expr: sp.Expr) -> Callable[[float, float, float], float]:
-    """numba-jitted scalar ``expr`` in (s, ds, v); memoised so each expression compiles once per process."""
+    """numba-jitted scalar ``expr`` in (s, ds, v); memoized so each expression compiles once per process."""
     try:
         import numba
     except ImportError as exc:
@@ -552,7 +552,7 @@ class CarFollowingModel:
                              f"evaluated with {module} ({clip(reason)})") from exc
 
     def acceleration_function(self) -> Callable[[Any, Any, Any], np.ndarray]:
-        """A vectorised numpy callable ``f(s, ds, v)`` that broadcasts its arguments.
+        """A vectorized numpy callable ``f(s, ds, v)`` that broadcasts its arguments.
 
         Examples
         --------

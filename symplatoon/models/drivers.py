@@ -10,7 +10,7 @@ truncated. It gives
 - the quadrature nodes of one driver (:meth:`DriverPopulation.driver_nodes`) and Monte Carlo
   samples of drivers (:meth:`DriverPopulation.sample_drivers`), used by the expected criterion
   of :mod:`symplatoon.criterion.expectation`;
-- every driver's equilibrium and linearization at the common v*, vectorised over drivers
+- every driver's equilibrium and linearization at the common v*, vectorized over drivers
   (:class:`~symplatoon.models.vectorized.VectorLinearizer`: the symbolic acceleration and its
   partial derivatives are lambdified once with the parameters as arguments).
 
@@ -39,7 +39,7 @@ from .vectorized import DriverLinearizations, VectorLinearizer, _check_names
 __all__ = ["Fixed", "Uniform", "Normal", "Distribution", "DriverPopulation", "GAINS"]
 
 #: How the platoon gains meet the drivers (:class:`DriverPopulation` ``gains``).
-GAINS = ("nominal", "per-realisation")
+GAINS = ("nominal", "per-realization")
 
 
 def _float_tuple(name: str, values: Any) -> tuple[float, ...]:
@@ -101,7 +101,7 @@ class Uniform:
         return self.low == self.high
 
     @property
-    def centre(self) -> float:
+    def center(self) -> float:
         """The value of a zero-width box."""
         return self.low
 
@@ -154,7 +154,7 @@ class Normal:
         return self.std == 0.0
 
     @property
-    def centre(self) -> float:
+    def center(self) -> float:
         """The value of a zero-width law."""
         return self.mean
 
@@ -219,9 +219,9 @@ class DriverPopulation:
     max_nodes : int
         Largest tensor quadrature (nodes per driver to the power of the HDVs of a sub-system);
         past it the sub-system is sampled.
-    gains : {"nominal", "per-realisation"}
+    gains : {"nominal", "per-realization"}
         ``"nominal"``: every platoon's gain is designed once, on the nominal model.
-        ``"per-realisation"``: each node or sample of a platoon (and each platoon of a realisation
+        ``"per-realization"``: each node or sample of a platoon (and each platoon of a realization
         with per-vehicle parameters) gets its own design on the plant of its drivers.
 
     Examples
@@ -242,7 +242,7 @@ class DriverPopulation:
     >>> DriverPopulation(ovm(), {"alpha": Uniform(0.5, 0.7)}, gains="own")
     Traceback (most recent call last):
     ...
-    symplatoon.errors.ParameterError: gains must be one of ['nominal', 'per-realisation']; got 'own'
+    symplatoon.errors.ParameterError: gains must be one of ['nominal', 'per-realization']; got 'own'
     """
 
     model: CarFollowingModel
@@ -273,7 +273,7 @@ class DriverPopulation:
 
     @cached_property
     def linearizer(self) -> VectorLinearizer:
-        """The vectorised linearizer of :attr:`model`."""
+        """The vectorized linearizer of :attr:`model`."""
         return VectorLinearizer(self.model)
 
     @property
@@ -288,7 +288,7 @@ class DriverPopulation:
 
     def point_values(self) -> dict[str, float]:
         """The common parameters of a zero-width population."""
-        return {n: d.values[0] if isinstance(d, Fixed) else d.centre for n, d in self.distributions.items()}
+        return {n: d.values[0] if isinstance(d, Fixed) else d.center for n, d in self.distributions.items()}
 
     @property
     def nominal(self) -> bool:

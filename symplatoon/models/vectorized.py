@@ -73,7 +73,7 @@ class DriverLinearizations:
         """
         return Linearization(alpha1=float(self.alpha1[index]), alpha2=float(self.alpha2[index]),
                              alpha3=float(self.alpha3[index]), s_eq=float(self.s_eq[index]), v_eq=self.v_eq,
-                             model=self.model, equilibrium_method="numeric (vectorised)")
+                             model=self.model, equilibrium_method="numeric (vectorized)")
 
 
 class VectorLinearizer:

@@ -1,6 +1,6 @@
 """Criterion-optimal platoon gains: the lowest critical penetration rate a topology can reach.
 
-The existing designs (LQR, H2, H-infinity) optimise a proxy and only then ask whether the
+The existing designs (LQR, H2, H-infinity) optimize a proxy and only then ask whether the
 mixed flow is string stable. Here the gains ``K_m`` of every platoon shape of a topology are
 the decision variables of a nonlinear program (CasADi; solved by IPOPT or by scipy's SLSQP, both
 with CasADi's exact derivatives) built on the criterion itself.
@@ -8,16 +8,16 @@ with CasADi's exact derivatives) built on the criterion itself.
 **Formulation.** At a fixed penetration rate ``p`` the mixture weights ``w_k(p)`` are
 constants and the per-vehicle aggregate ``L(w) = sum_k w_k ln|G_k(jw)|`` must stay ``<= 0``.
 Every ``G_k(jw) -> 1`` as ``w -> 0``, so ``L(w) ~ (sum_k w_k c_k / 2) w^2`` there; the NLP
-therefore bounds the *normalised* aggregate
+therefore bounds the *normalized* aggregate
 
     l(w) = L(w) (1 + w^2) / w^2 <= t   on a frequency grid,   sum_k w_k c_k / 2 <= t   (its w -> 0 limit),
 
-and minimises ``t`` (``t < 0``: string stable with room to spare). ``c_k`` is the exact
+and minimizes ``t`` (``t < 0``: string stable with room to spare). ``c_k`` is the exact
 second-order coefficient of ``|G_k(jw)|^2 = 1 + c_k w^2 + ...`` (the criterion's analytic
 low-frequency side), so no grid has to reach w = 0.
 
 **Closed-form responses.** ``B`` has rank one, so with a reference gain ``K0`` (the LQR gain,
-which always stabilises) and ``R0(s) = (sI - A + B K0)^-1`` the Sherman-Morrison formula gives
+which always stabilizes) and ``R0(s) = (sI - A + B K0)^-1`` the Sherman-Morrison formula gives
 
     G(s; K) = (C R0 H + dK alpha(s)) / (1 + dK R0 B),  alpha = (C R0 H) R0 B - (C R0 B) R0 H,  dK = K - K0,
 

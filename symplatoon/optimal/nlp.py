@@ -119,7 +119,7 @@ class CriterionProblem:
         Models and v*; its design gives the reference gains ``K0`` (LQR by default).
     options : OptimizationOptions, optional
     structure : int, optional
-        Neighbours the CAV may feed back (the sparsity of
+        Neighbors the CAV may feed back (the sparsity of
         :class:`~symplatoon.design.lmi.StructuredHinfDesign`); None: full rows.
     omega : sequence of float, optional
         The NLP grid (default: ``options.omega``).
@@ -175,7 +175,7 @@ class CriterionProblem:
         self.shapes: tuple[Platoon, ...] = topology.platoons
         self.plants = tuple(self.setup.plant(shape) for shape in self.shapes)
         masks = [np.ones(p.n_states, dtype=bool) if self.structure is None
-                 else StructuredHinfDesign(neighbours=self.structure).pattern(p).reshape(-1) for p in self.plants]
+                 else StructuredHinfDesign(neighbors=self.structure).pattern(p).reshape(-1) for p in self.plants]
         references = [self.setup.gain(p).reshape(-1) for p in self.plants]
         shift = self.options.margin * (1.0 + self.options.routh_slack)
         self._shapes = [_Shape(p, K, mask, shift) for p, K, mask in zip(self.plants, references, masks)]
@@ -300,8 +300,8 @@ class CriterionProblem:
         for index in range(len(self._shapes)):
             aggregate = aggregate + weights[2 + index] * self._log_magnitude(x, index, self.omega)
             coefficient = coefficient + weights[2 + index] * self._coefficient(x, index)
-        normalised = casadi.vertcat(aggregate.T * casadi.DM(scale), 0.5 * coefficient)
-        self.aggregate = casadi.Function("aggregate", [x, weights], [normalised], ["k", "w"], ["l"])
+        normalized = casadi.vertcat(aggregate.T * casadi.DM(scale), 0.5 * coefficient)
+        self.aggregate = casadi.Function("aggregate", [x, weights], [normalized], ["k", "w"], ["l"])
         self.stability = casadi.Function("routh", [x], [casadi.vertcat(*[self._routh(x, i) for i in
                                                                           range(len(self._shapes))])])
         t = casadi.SX.sym("t")
@@ -309,15 +309,15 @@ class CriterionProblem:
         z, parameters = casadi.vertcat(x, t), casadi.vertcat(weights, anchor)
         objective = t + self.options.regularization * casadi.sumsqr(x - anchor)
         routh = self.stability(x)
-        self._n_criterion = normalised.numel()
+        self._n_criterion = normalized.numel()
         if self.options.solver == "ipopt":
-            nlp = {"x": z, "p": parameters, "f": objective, "g": casadi.vertcat(normalised - t, routh)}
+            nlp = {"x": z, "p": parameters, "f": objective, "g": casadi.vertcat(normalized - t, routh)}
             self.solver = casadi.nlpsol("criterion", "ipopt", nlp, {
                 "ipopt.print_level": 0, "print_time": False, "ipopt.max_iter": self.options.max_iter,
                 "ipopt.sb": "yes"})
             return
         # SLSQP: the same objective and constraints as "value >= 0" rows, with CasADi's exact derivatives
-        inequalities = casadi.vertcat(t - normalised, routh)
+        inequalities = casadi.vertcat(t - normalized, routh)
         self._objective = casadi.Function("objective", [z, parameters], [objective])
         self._objective_gradient = casadi.Function("objective_gradient", [z, parameters],
                                                    [casadi.gradient(objective, z)])
@@ -405,7 +405,7 @@ class CriterionProblem:
                 "options": {"maxiter": self.options.max_iter}}
 
     def solve(self, p: float, x0: NDArray[np.float64]) -> tuple[NDArray[np.float64], float, str]:
-        """Minimise ``t + rho |x - x0|^2`` at penetration ``p``, in the trust region around ``x0``.
+        """Minimize ``t + rho |x - x0|^2`` at penetration ``p``, in the trust region around ``x0``.
 
         ``t >= -options.target`` and ``|x_i - x0_i| <= options.trust_region (1 + |x0_i|)``
         (intersected with ``|x_i| <= options.gain_bound``): each solve is a local step from the

@@ -68,7 +68,7 @@ class OptimizationOptions:
     gain_bound : float
         ``|K_ij| <= gain_bound``.
     target : float
-        The NLP stops pushing once the normalised aggregate is ``<= -target`` everywhere
+        The NLP stops pushing once the normalized aggregate is ``<= -target`` everywhere
         (``t >= -target``): room for the dense verification.
     regularization : float
         ``rho`` of the objective ``t + rho |x - x0|^2`` (keeps each step near the previous gains).

@@ -14,7 +14,7 @@ __all__ = ["plot_aggregate"]
 
 
 def plot_aggregate(result: OptimizedGains) -> Any:
-    """Aggregate magnitude of the optimised gains against LQR at both critical rates (a matplotlib figure).
+    """Aggregate magnitude of the optimized gains against LQR at both critical rates (a matplotlib figure).
 
     Examples
     --------
@@ -28,13 +28,13 @@ def plot_aggregate(result: OptimizedGains) -> Any:
     >>> result = optimize_gains(Topology.msl(2), options=OptimizationOptions(frequency_grid=grid, max_solves=1))
     >>> figure = plot_aggregate(result)
     >>> [line.get_label() for line in figure.axes[0].get_lines()][:2]
-    ['optimised gains', 'LQR']
+    ['optimized gains', 'LQR']
     """
     import matplotlib.pyplot as plt
 
     from ..criterion.stability import StringStabilityAnalysis
 
-    designs = {"optimised gains": result.design(), "LQR": LQRDesign()}
+    designs = {"optimized gains": result.design(), "LQR": LQRDesign()}
     rates = [p for p in (result.critical_penetration, result.lqr_critical_penetration) if p is not None]
     figure, axes = plt.subplots(1, len(rates), figsize=(5.5 * len(rates), 3.8), squeeze=False)
     for ax, p in zip(axes[0], rates):
@@ -42,7 +42,7 @@ def plot_aggregate(result: OptimizedGains) -> Any:
             analysis = StringStabilityAnalysis(result.topology, dataclasses.replace(result.setup, design=design))
             at = analysis.at(p)
             ax.semilogx(at.omega, at.magnitude_db, label=label)
-        ax.axhline(0.0, color="grey", lw=0.8)
+        ax.axhline(0.0, color="gray", lw=0.8)
         ax.set_title(f"{result.topology.label}, p = {p:.4f}")
         ax.set_xlabel("frequency, rad/s")
         ax.set_ylabel("aggregate magnitude, dB")

@@ -153,9 +153,9 @@ def _start_gains(start: str, structure: int | None, setup: TrafficSetup, plants:
     if start == "lqr":
         if structure is None:
             return list(lqr)
-        masks = [StructuredHinfDesign(neighbours=structure).pattern(p) for p in plants]
+        masks = [StructuredHinfDesign(neighbors=structure).pattern(p) for p in plants]
         return [np.where(mask, K, 0.0) for K, mask in zip(lqr, masks)]
-    design = HinfDesign() if structure is None else StructuredHinfDesign(neighbours=structure)
+    design = HinfDesign() if structure is None else StructuredHinfDesign(neighbors=structure)
     designed = dataclasses.replace(setup, design=design)
     return [designed.gain(p) for p in plants]
 
@@ -163,7 +163,7 @@ def _start_gains(start: str, structure: int | None, setup: TrafficSetup, plants:
 def optimize_gains(topology: Topology, setup: TrafficSetup | None = None, *, start: str = "lqr",
                    structure: int | None = None, options: OptimizationOptions | None = None,
                    progress: bool = False) -> OptimizedGains:
-    """Platoon gains of ``topology`` that minimise its verified critical penetration rate.
+    """Platoon gains of ``topology`` that minimize its verified critical penetration rate.
 
     Runs ``options.starts`` deterministic searches (:mod:`symplatoon.optimal`) with the BLAS and
     OpenMP thread pools pinned to one thread (:func:`~symplatoon.optimal.options.single_threaded`):
@@ -180,7 +180,7 @@ def optimize_gains(topology: Topology, setup: TrafficSetup | None = None, *, sta
         Starting gains: LQR (``Q = I``, ``R = 1``) or the H-infinity design (structured if
         ``structure`` is given).
     structure : int, optional
-        Neighbours the CAV may use (the pattern of :class:`~symplatoon.design.lmi.StructuredHinfDesign`).
+        Neighbors the CAV may use (the pattern of :class:`~symplatoon.design.lmi.StructuredHinfDesign`).
     options : OptimizationOptions, optional
     progress : bool
         Draw a progress bar of the NLP solves on stderr (``options.starts * options.max_solves``
@@ -284,7 +284,7 @@ def _optimize(topology: Topology, setup: TrafficSetup | None, start: str, struct
                    for K in _start_gains(start, base.structure, setup, plants, lqr_gains)]
     try:
         start_critical = _verified_critical(topology, setup, PrecomputedDesign(plants, tuple(start_gains)))
-    except AnalysisError:  # a masked LQR gain that does not stabilise some platoon
+    except AnalysisError:  # a masked LQR gain that does not stabilize some platoon
         start_critical = None
     x_start = base.vector(start_gains)
     start_usable = start_critical is not None and base.admissible(x_start)  # a result only through the gate

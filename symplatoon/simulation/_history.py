@@ -144,7 +144,7 @@ class DelayHistory:
         return (1.0 - f) * s0 + f * s1, (1.0 - f) * v0 + f * v1
 
     def subset(self, keep: NDArray[np.bool_]) -> DelayHistory:
-        """The buffer of the rows ``keep`` (after some realisations stopped)."""
+        """The buffer of the rows ``keep`` (after some realizations stopped)."""
         new = DelayHistory.__new__(DelayHistory)
         new.depth, new.count = self.depth, self.count
         new.s, new.v = self.s[:, keep], self.v[:, keep]

@@ -1,6 +1,6 @@
 """Flat index tables of a batch of decompositions: who runs which law, and the platoon gains.
 
-The engine keeps, per block of ``B`` realisations of ``N`` vehicles, one state buffer whose
+The engine keeps, per block of ``B`` realizations of ``N`` vehicles, one state buffer whose
 first ``B N`` entries are the gaps ``s`` (row-major ``(B, N)``) and whose next ``B (N + 1)``
 entries are the velocities ``v`` (``(B, N + 1)``, head in column 0). A platoon CAV's control
 ``u = -K x`` with ``x = [s - s*, v - v*]`` of its members (front to back) is then
@@ -9,7 +9,7 @@ entries are the velocities ``v`` (``(B, N + 1)``, head in column 0). A platoon C
 
 evaluated for all platoons at once with one gather and one ``bincount``.
 
-:func:`row_tables` re-expresses the same tables per realisation for the fused numba loop,
+:func:`row_tables` re-expresses the same tables per realization for the fused numba loop,
 which keeps each row's state as ``z = [s_1..s_N, v_0..v_N]`` (the buffer layout of one row).
 """
 
@@ -96,7 +96,7 @@ HDV, CACC, PLATOON = 0, 1, 2
 
 @dataclass(frozen=True, eq=False)
 class RowTables:
-    """The tables of a :class:`BatchLayout` per realisation (for the numba backend).
+    """The tables of a :class:`BatchLayout` per realization (for the numba backend).
 
     Platoon ``c``'s control is ``sum_{e = start[c]}^{start[c+1]-1} weight[e] * z[b, index[e]]
     + offset[c]``, its gap entries first then its velocity entries, front to back: the order
@@ -131,7 +131,7 @@ def row_tables(layout: BatchLayout) -> RowTables:
         member_row = np.where(velocity, vel_row, gap_row)
         owner = (layout.platoon_gap // n)[layout.platoon_rows[order]]
         if not np.array_equal(member_row, owner):  # pragma: no cover - a platoon never spans two rows
-            raise AssertionError("platoon members must lie in their CAV's realisation")
+            raise AssertionError("platoon members must lie in their CAV's realization")
     start = np.concatenate([[0], np.cumsum(np.bincount(layout.platoon_rows, minlength=layout.n_platoons))])
     return RowTables(kind=kind.reshape(rows, n), platoon=platoon.reshape(rows, n), start=start.astype(np.intp),
                      index=index.astype(np.intp), weight=np.array(layout.platoon_weights[order], dtype=float),

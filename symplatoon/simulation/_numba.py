@@ -2,7 +2,7 @@
 
 Imported only when that backend runs; ``import symplatoon`` never imports numba.
 
-One jitted function advances every realisation of a batch (``prange`` over rows) through all
+One jitted function advances every realization of a batch (``prange`` over rows) through all
 steps and, per step, does what the numpy kernel (:class:`~symplatoon.simulation._numpy.NumpyKernel`)
 does: gaps and ``ds``, the HDV / CACC / platoon-CAV accelerations, clipping, the velocity
 floor, the position update, the head profile, the metrics of
@@ -11,7 +11,7 @@ checks, in the same order and with the same rounding (fastmath off, numpy's erro
 the per-sample sums over vehicles in numpy's pairwise order). The laws come from the models'
 sympy expressions: the CACC law as the CAV model's
 :meth:`~symplatoon.models.CarFollowingModel.compiled_acceleration`, the HDV law as a row
-callback (:func:`symplatoon.simulation._row_law.row_law`: the whole row at once, vectorised,
+callback (:func:`symplatoon.simulation._row_law.row_law`: the whole row at once, vectorized,
 with ``cos``/``sin`` kernels within about an ulp but not libm's bits). So the two backends
 agree to rounding, not bit for bit (the tests check 1e-9 and the same stops); with OVM the
 paper setup's metrics even come out bit-identical (measured, docs/simulation.md).
@@ -252,9 +252,9 @@ def _accelerations(b, hdv, cav, kind, platoon, start, index, weight, offset, own
     ``zh``/``dsh`` (the HDV law), ``zc``/``dsc`` (CACC), ``zs`` (a platoon CAV's feedback on the
     other members) and ``za`` (on its own two states) are row states ``[s, v]`` and their ds:
     the current ones without delays, the delayed ones otherwise. The HDV law is evaluated for
-    the whole row first (one vectorised call, into ``out``); each vehicle then takes it, the
+    the whole row first (one vectorized call, into ``out``); each vehicle then takes it, the
     CACC law or its platoon feedback. ``theta[b]`` holds the row's HDV parameters (read by a
-    parameterised row law only).
+    parameterized row law only).
     """
     n = dsh.shape[0]
     hdv(_data(zh), _data(dsh), _data(zh[n + 1:]), _data(theta[b]), _data(out[b]), n)
@@ -283,7 +283,7 @@ def _accelerations(b, hdv, cav, kind, platoon, start, index, weight, offset, own
 def _run_row(b, hdv, cav, kind, platoon, start, index, weight, offset, own, additive, y, z, ds, dev, square, accel,  # type: ignore[no-untyped-def]
              head, dt, low, high, v_eq, sumsq, sumabs, samples, vmax, vmin, min_gap, min_headway, status,
              stop_vehicle, stop_step, delayed, hist, zd, dsd, back, frac, theta):
-    """All steps of realisation ``b``, in the order of the numpy kernel's ``run_block``."""
+    """All steps of realization ``b``, in the order of the numpy kernel's ``run_block``."""
     n = kind.shape[1]
     steps = head.size - 1
     accel[b, :] = 0.0  # sample 0: an update with dt = 0 changes no bit, it only fills s, ds and the sums
@@ -349,7 +349,7 @@ def run_euler(hdv: Any, cav: Any, tables: RowTables, additive: bool, head: NDArr
     ``delays``: None (no delays), or the sample shifts ``m`` and fractions ``f`` of the HDV,
     CAV and actuation delays (:class:`~symplatoon.simulation._history.Tap`) and the ring-buffer
     depth; each row then keeps ``depth`` samples of its state. ``theta``: ``(B, P N)``, row ``b``'s HDV
-    parameters for a parameterised ``hdv`` law (parameter ``p`` of vehicle ``i`` at ``p N + i``).
+    parameters for a parameterized ``hdv`` law (parameter ``p`` of vehicle ``i`` at ``p N + i``).
 
     ``hdv`` is a :func:`~symplatoon.simulation._row_law.row_law`, ``cav`` a :func:`callback`;
     ``head`` holds the head velocity at the samples ``0..K``. ``threads = 1`` runs a serial loop (numba starts no thread pool); more

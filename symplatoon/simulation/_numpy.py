@@ -1,11 +1,11 @@
-"""The numpy reference kernel of the simulator: blocks of realisations stepped as ``(B, N)`` arrays.
+"""The numpy reference kernel of the simulator: blocks of realizations stepped as ``(B, N)`` arrays.
 
 :class:`~symplatoon.simulation.engine.Simulator` builds a :class:`NumpyKernel` per run and hands
-it blocks of realisations (:meth:`NumpyKernel.run_block`, possibly on several threads); each
+it blocks of realizations (:meth:`NumpyKernel.run_block`, possibly on several threads); each
 block keeps its state in one buffer (:class:`Block`), evaluates the laws (the HDV law, the
 independent CAVs' CACC law, the platoon feedback ``u = -K x``, reading the delay history when
 the setup has delays), steps by semi-implicit Euler or RK4, adds every sample to the metrics
-and drops the realisations that collide or blow up. The numba backend
+and drops the realizations that collide or blow up. The numba backend
 (:mod:`symplatoon.simulation._numba`) does the same in one fused loop.
 """
 
@@ -34,7 +34,7 @@ def _flat_state(s: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.fl
 
 
 class Block:
-    """The mutable working state of one block of realisations (private to a run)."""
+    """The mutable working state of one block of realizations (private to a run)."""
 
     def __init__(self, rows: NDArray[np.intp], decompositions: list[Decomposition], layout: BatchLayout,
                  v_eq: float, length: float, hdv_law: Any, drivers: HdvDrivers | None) -> None:
@@ -70,7 +70,7 @@ class NumpyKernel:
     """The numpy steps of one run's blocks (the simulator's laws, delays and layout; no state of its own).
 
     ``taps`` and ``depth`` are the simulator's delay taps per RK4 stage (None without delays) and
-    its history depth; ``hdv_law`` and ``cav_law`` the models' vectorised accelerations;
+    its history depth; ``hdv_law`` and ``cav_law`` the models' vectorized accelerations;
     ``layout(decompositions, rows, drivers)`` builds a block's
     :class:`~symplatoon.simulation._layout.BatchLayout`.
     """
@@ -183,7 +183,7 @@ class NumpyKernel:
     # -- blocks -------------------------------------------------------------------------------
     def _block(self, rows: NDArray[np.intp], decompositions: list[Decomposition],
                drivers: HdvDrivers | None) -> Block:
-        """A block of the realisations ``rows`` (indices into the batch), its HDV law reading their parameters."""
+        """A block of the realizations ``rows`` (indices into the batch), its HDV law reading their parameters."""
         law = self._hdv
         if drivers is not None:
             f, theta = drivers.linearizer.acceleration, drivers.theta(rows)
@@ -196,7 +196,7 @@ class NumpyKernel:
 
     def run_block(self, rows: NDArray[np.intp], decompositions: list[Decomposition], head: NDArray[np.float64],
                   half: NDArray[np.float64], out: _Outputs, drivers: HdvDrivers | None) -> None:
-        """Step the realisations ``rows`` (one block) through the run, writing their metrics and stops to ``out``."""
+        """Step the realizations ``rows`` (one block) through the run, writing their metrics and stops to ``out``."""
         cfg = self.config
         block = self._block(rows, decompositions, drivers)
         accel = np.empty_like(block.ds)

@@ -4,13 +4,13 @@ Imported only by the numba backend (:mod:`symplatoon.simulation._numba`).
 
 :func:`row_law` turns a model's sympy expression into a C callback
 ``law(s, ds, v, theta, out, n)`` over ``n`` contiguous doubles, compiled so that the loop over
-the vehicles vectorises (4 lanes on AVX2): every ``Piecewise`` branch is computed and one
+the vehicles vectorizes (4 lanes on AVX2): every ``Piecewise`` branch is computed and one
 selected, and ``cos``/``sin`` are the kernels below instead of libm's. Why the kernels:
 on the 2-core machine this project is measured on, glibc's ``cos`` costs 12 ns per call
 in a hot loop (about 25 ns inside the simulator), the OVM law needs one per human-driven
 vehicle and step, and it was two thirds of the simulator's time; numba's pip build has no
 vector math library (``numba -s``: "SVML Operational: False"), so no library routine is
-faster. The kernel costs ~5 ns per element here, vectorised.
+faster. The kernel costs ~5 ns per element here, vectorized.
 
 Kernel: Cody-Waite reduction ``r = x - k pi/2`` (``k = round(2x / pi)``) with pi/2 split in
 three parts, the first two 33 bits long so that ``k * part`` is exact for ``|k| < 2^20``, then
@@ -178,7 +178,7 @@ def _law_over_rows(fast: Any, reach: Any, exact: Any, count: int) -> Any:
     def law(s_pointer, ds_pointer, v_pointer, theta_pointer, out_pointer, n):  # type: ignore[no-untyped-def]
         s, ds = numba.carray(s_pointer, n), numba.carray(ds_pointer, n)
         v, out = numba.carray(v_pointer, n), numba.carray(out_pointer, n)
-        theta = numba.carray(theta_pointer, count * n)  # read by the parameterised laws only
+        theta = numba.carray(theta_pointer, count * n)  # read by the parameterized laws only
         outside = 0
         for i in range(n):
             out[i] = fast(s[i], ds[i], v[i], theta, i, n)
@@ -191,7 +191,7 @@ def _law_over_rows(fast: Any, reach: Any, exact: Any, count: int) -> Any:
 
 
 def row_law(model: CarFollowingModel, parameters: Sequence[str] = ()) -> Any:
-    """The C callback ``law(s, ds, v, theta, out, n)`` of ``model`` (memoised per expression).
+    """The C callback ``law(s, ds, v, theta, out, n)`` of ``model`` (memoized per expression).
 
     ``out[i]`` is the model's acceleration at ``(s[i], ds[i], v[i])``, within an ulp or two of
     :meth:`~symplatoon.models.CarFollowingModel.compiled_acceleration` (exactly it when any

@@ -43,9 +43,9 @@ class SimulationConfig:
     record_every : int
         Keep every k-th sample when recording.
     threads : int
-        Threads over blocks of realisations (numpy releases the GIL).
+        Threads over blocks of realizations (numpy releases the GIL).
     block_elements : int
-        Target vehicles per block (realisations per block = ``max(1, block_elements // N)``).
+        Target vehicles per block (realizations per block = ``max(1, block_elements // N)``).
     backend : {"auto", "numpy", "numba"}
         ``"numba"``: the fused jitted loop (needs numba, ``integrator="euler"``,
         ``record=False``; ``threads`` caps its threads); ``"numpy"``: the reference engine;
@@ -177,4 +177,4 @@ def check_step(topology: Topology, setup: TrafficSetup, config: SimulationConfig
         raise ParameterError(
             f"dt must be <= {limit:.3g} s, the largest step at which the {config.integrator} integrator is stable "
             f"for the linearized dynamics of the {what} at v* = {setup.v_eq:g} m/s; got dt = {config.dt:g} s (a "
-            f"collision or blow-up there would be an artefact of the step)")
+            f"collision or blow-up there would be an artifact of the step)")

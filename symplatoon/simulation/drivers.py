@@ -1,17 +1,17 @@
 """Per-vehicle HDV parameters of the simulator (``hdv_parameters``): checks, equilibria, the seeded draw.
 
 ``Simulator.run(..., hdv_parameters=...)`` maps parameter names of ``setup.hdv`` to arrays of
-shape ``(N,)`` (every realisation) or ``(B, N)`` (one row per realisation): the values of
+shape ``(N,)`` (every realization) or ``(B, N)`` (one row per realization): the values of
 vehicles 1..N. They apply to the human drivers only, the independent HDVs and the HDVs inside
 platoons; entries at CAV positions are ignored. The CAVs keep the nominal models: a CACC CAV
 its CAV model, a platoon CAV its gain designed on the nominal HDV model (the setup's design)
 and, under the ``"add"`` law, the nominal HDV law as its base law, as in the linear analysis
 (:func:`symplatoon.criterion.realization.segment_models`).
 
-Each HDV starts at its own equilibrium gap at v* (the vectorised solver of
+Each HDV starts at its own equilibrium gap at v* (the vectorized solver of
 :class:`symplatoon.models.vectorized.VectorLinearizer`), and a platoon CAV's feedback
 ``u = -K (x - x*)`` uses each member's own ``s*``. A driver without an equilibrium is an
-:class:`~symplatoon.errors.EquilibriumError` naming the vehicle and the realisation.
+:class:`~symplatoon.errors.EquilibriumError` naming the vehicle and the realization.
 
 :func:`draw_hdv_parameters` draws a population's drivers for a simulation seed, from a
 stream of its own (a spawned ``numpy.random.SeedSequence``): the same seed also places the
@@ -67,7 +67,7 @@ class HdvDrivers:
     linearizer: VectorLinearizer
 
     def theta(self, rows: NDArray[np.intp]) -> list[Any]:
-        """Every model parameter for the realisations ``rows``: a ``(b, N)`` array or the nominal value."""
+        """Every model parameter for the realizations ``rows``: a ``(b, N)`` array or the nominal value."""
         nominal = self.linearizer.model.values
         return [self.values[rows, self.names.index(name)] if name in self.names else nominal[name]
                 for name in self.linearizer.names]
@@ -89,9 +89,9 @@ def hdv_drivers(setup: TrafficSetup, hdv_parameters: Mapping[str, ArrayLike] | N
     ------
     ParameterError
         Not a mapping, an unknown parameter name, a wrong shape, a non-finite value, or a value
-        outside the parameter's range (naming the vehicle and realisation).
+        outside the parameter's range (naming the vehicle and realization).
     EquilibriumError
-        An HDV without a unique equilibrium at v* (naming the vehicle and realisation).
+        An HDV without a unique equilibrium at v* (naming the vehicle and realization).
 
     Examples
     --------
@@ -104,7 +104,7 @@ def hdv_drivers(setup: TrafficSetup, hdv_parameters: Mapping[str, ArrayLike] | N
     >>> hdv_drivers(TrafficSetup(), {"v_max": [30.0, 30.0, 12.0]}, [d])
     Traceback (most recent call last):
     ...
-    symplatoon.errors.EquilibriumError: hdv_parameters: vehicle 3 of realisation 0 (v_max=12) of model OVM has no equilibrium at v = 15 m/s; admissible velocities are 0 < v < 12 m/s
+    symplatoon.errors.EquilibriumError: hdv_parameters: vehicle 3 of realization 0 (v_max=12) of model OVM has no equilibrium at v = 15 m/s; admissible velocities are 0 < v < 12 m/s
     """
     if hdv_parameters is None:
         return None
@@ -136,7 +136,7 @@ def hdv_drivers(setup: TrafficSetup, hdv_parameters: Mapping[str, ArrayLike] | N
         if not np.isfinite(a).all():
             b, i = np.argwhere(~np.isfinite(a))[0]
             raise ParameterError(f"hdv_parameters[{name!r}] must be finite; got {a[b, i]} at vehicle {i + 1} of "
-                                 f"realisation {b}")
+                                 f"realization {b}")
         if not np.array_equal(a[human], np.full(int(human.sum()), model.values[name])):
             arrays[name] = np.where(human, a, model.values[name])
     if not arrays:
@@ -149,7 +149,7 @@ def hdv_drivers(setup: TrafficSetup, hdv_parameters: Mapping[str, ArrayLike] | N
 
 def _equilibria(linearizer: VectorLinearizer, v_eq: float, flat: dict[str, NDArray[np.float64]],
                 where: NDArray[np.intp], arrays: Mapping[str, NDArray[np.float64]]) -> NDArray[np.float64]:
-    """Equilibrium gaps of the drivers ``flat`` (at ``where``: realisation, vehicle - 1), naming a failing one."""
+    """Equilibrium gaps of the drivers ``flat`` (at ``where``: realization, vehicle - 1), naming a failing one."""
     try:
         return linearizer.linearize(v_eq, **flat).s_eq
     except (EquilibriumError, ParameterError):
@@ -167,7 +167,7 @@ def _equilibria(linearizer: VectorLinearizer, v_eq: float, flat: dict[str, NDArr
     except (EquilibriumError, ParameterError) as exc:
         b, i = (int(x) for x in where[low])
         reason = str(exc).replace(f"driver 0 ({_shown(flat, (low,))}) ", "", 1)
-        raise type(exc)(f"hdv_parameters: vehicle {i + 1} of realisation {b} ({_shown(arrays, (b, i))}) "
+        raise type(exc)(f"hdv_parameters: vehicle {i + 1} of realization {b} ({_shown(arrays, (b, i))}) "
                         f"{reason}") from None
     raise AssertionError("a batch of drivers failed while each of its halves passed")  # pragma: no cover
 

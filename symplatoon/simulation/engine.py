@@ -2,10 +2,10 @@
 
 Vehicles ``0..N`` drive on one lane; vehicle 0 follows a prescribed velocity profile
 (:mod:`~symplatoon.simulation.scenarios`). Every follower's law comes from the decomposition of
-its realisation (:func:`symplatoon.traffic.composition.decompose`, the topology's rule):
+its realization (:func:`symplatoon.traffic.composition.decompose`, the topology's rule):
 
 - HDVs: the HDV ``CarFollowingModel``, evaluated by ``model.acceleration_function()`` (the
-  vectorised callable generated from the model's sympy expression);
+  vectorized callable generated from the model's sympy expression);
 - independent CAVs: the CAV model (CACC, eq. 22) the same way;
 - platoon CAVs: ``u = -K x`` on the deviations ``x = [s - s*, v - v*]`` of their platoon's
   members, with ``K`` from the setup's design; acceleration ``= u`` under the ``"replace"`` law
@@ -35,22 +35,22 @@ all delays zero the delay-free code runs, bit for bit.
 **Refused settings.** Building a :class:`Simulator` refuses (``ParameterError``) a ``dt``
 beyond the integrator's stable step for the linearized dynamics at v* (about 0.73 s for
 semi-implicit Euler with the paper's models and LQR gains, 2.5 s for RK4; see
-:mod:`~symplatoon.simulation._step`): a collision there would be an artefact of the step. It
+:mod:`~symplatoon.simulation._step`): a collision there would be an artifact of the step. It
 also refuses a delay at least as long as the run (``duration``): the laws it delays would
 read the equilibrium history throughout, so those vehicles would never react.
 
-**Batches.** ``B`` realisations advance together as ``(B, N)`` arrays, in blocks of about
+**Batches.** ``B`` realizations advance together as ``(B, N)`` arrays, in blocks of about
 ``block_elements`` vehicles (cache-sized) that may run on several threads; the metrics are
 accumulated while stepping, full trajectories are kept only when ``record=True``.
 
 **Safety.** A gap ``<= 0`` (collision) or a non-finite gap or velocity stops that
-realisation; its status, vehicle and time are reported and its metrics cover the samples
+realization; its status, vehicle and time are reported and its metrics cover the samples
 up to the stop.
 
 **Backends.** The numpy kernel (:mod:`symplatoon.simulation._numpy`) is the reference.
 ``SimulationConfig(backend=...)`` ``"numba"`` runs the semi-implicit Euler scheme (without
 recorded trajectories) through one fused, jitted loop (:mod:`symplatoon.simulation._numba`) whose laws are compiled from the
-models' sympy expressions (the HDV law over whole rows, vectorised, with its own ``cos`` /
+models' sympy expressions (the HDV law over whole rows, vectorized, with its own ``cos`` /
 ``sin`` kernels: :mod:`symplatoon.simulation._row_law`); it agrees with numpy to rounding
 (metrics to ~1e-12 relative, the same stops), not bit for bit. ``"auto"`` (default) takes numba when
 it is installed, the scheme is Euler, nothing is recorded and both models compile; else numpy.
@@ -131,7 +131,7 @@ class Simulator:
         self._cav = self.setup.cav.acceleration_function()
         self._s_hdv = self.setup.hdv_linearization.s_eq
         self._s_cav = self.setup.cav_linearization.s_eq
-        self._gains = np.zeros((topology.ahead + 1, topology.behind + 1, 2 * topology.size))
+        self._gains = np.zeros((topology.ahead + 1, topology.behind + 1, 2 * topology.mps))
         for shape in topology.platoons:
             self._gains[shape.ahead, shape.behind, :2 * shape.size] = self.setup.gain(self.setup.plant(shape)).ravel()
         check_step(self.topology, self.setup, self.config, self._gains)

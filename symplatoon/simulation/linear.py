@@ -2,7 +2,7 @@
 
 For a small sinusoidal head perturbation the simulated steady-state amplitude of the last
 vehicle divided by the head's is ``|G(j w)|`` for the continuous dynamics, the product of the
-realisation's sub-system transfer functions (:func:`symplatoon.criterion.realization.string_frequency_response`).
+realization's sub-system transfer functions (:func:`symplatoon.criterion.realization.string_frequency_response`).
 A finely integrated run (``dt = 0.01`` s, or RK4) matches it.
 
 The default scheme, semi-implicit Euler at ``dt = 0.1`` s, is itself a linear discrete-time
@@ -18,7 +18,7 @@ where ``Z`` holds ``z`` in the (gap row, velocity column) entries and 1 elsewher
 Per vehicle the two responses differ by ``O(w dt)`` in magnitude, which compounds along
 the string: over 50 OVM HDVs at 0.3 rad/s and ``dt = 0.1`` s the discrete amplification is
 about 10 % below the continuous one (see ``docs/simulation.md``). That gap is the
-discretisation, not a simulator error: the discrete prediction matches the default scheme.
+discretization, not a simulator error: the discrete prediction matches the default scheme.
 
 **Delays.** With the setup's delays each sub-system is ``sum_k A_k x(t - tau_k) + H_k u(t - tau_k)``
 (:mod:`symplatoon.delays`); the scheme reads the delayed terms ``tau_k / dt = m + f`` samples
@@ -132,7 +132,7 @@ def _model_terms(model: object) -> tuple[list[tuple[float, NDArray[np.float64], 
 
 def _segment_models(decomposition: Decomposition, setup: TrafficSetup,
                     hdv_parameters: Mapping[str, ArrayLike] | None) -> list[Any]:
-    """The linear model of every sub-system of the realisation, front to back (per-vehicle drivers optional)."""
+    """The linear model of every sub-system of the realization, front to back (per-vehicle drivers optional)."""
     from ..criterion.spectra import subsystem_model
 
     if hdv_parameters is None:
@@ -156,7 +156,7 @@ def linear_euler_trajectories(decomposition: Decomposition, head_deviation: Arra
                               ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Gap and velocity deviations of the linearized (delayed) string under semi-implicit Euler, step by step.
 
-    A time-domain recursion independent of the simulator: each sub-system of the realisation
+    A time-domain recursion independent of the simulator: each sub-system of the realization
     (front to back, :meth:`~symplatoon.traffic.composition.Decomposition.subsystems`) is the linear model
     of the linear branch (:func:`symplatoon.criterion.spectra.subsystem_model`, delayed when the setup has
     delays), driven by the velocity deviation of the vehicle ahead of it, with
@@ -221,7 +221,7 @@ def linear_euler_trajectories(decomposition: Decomposition, head_deviation: Arra
 def discrete_string_response(decomposition: Decomposition, omega: ArrayLike, dt: float,
                              setup: TrafficSetup | None = None, *,
                              hdv_parameters: Mapping[str, ArrayLike] | None = None) -> NDArray[np.complex128]:
-    """Head-to-tail response of one realisation under semi-implicit Euler (product over its sub-systems).
+    """Head-to-tail response of one realization under semi-implicit Euler (product over its sub-systems).
 
     ``hdv_parameters``: per-vehicle HDV parameters (module docs).
 

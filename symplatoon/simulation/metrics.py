@@ -6,7 +6,7 @@ mean velocity of vehicles ``1..N`` at sample ``t``; the sums over ``t`` run over
 
 - ``SD  = sqrt( 1/(N-1) sum_t sum_i (v_i(t) - vbar(t))^2 )``   (eq. 31, as printed)
 - ``MAD = 1/N sum_t sum_i |v_i(t) - vbar(t)|``                  (eq. 32, as printed)
-- time-normalised variants: the same with ``sum_t`` replaced by the mean over the samples, so
+- time-normalized variants: the same with ``sum_t`` replaced by the mean over the samples, so
   they do not grow with the number of samples (``SD_norm = SD / sqrt(K + 1)``,
   ``MAD_norm = MAD / (K + 1)``) and compare across ``dt`` and ``T``;
 - per-vehicle peak ``max_t |v_i(t) - v*|`` (head included) and the head-to-tail
@@ -30,12 +30,12 @@ from ..errors import ParameterError
 
 __all__ = ["MetricAccumulator", "trajectory_metrics", "harmonic_amplitude", "METRIC_NAMES"]
 
-#: Per-realisation scalar metrics, in table order.
+#: Per-realization scalar metrics, in table order.
 METRIC_NAMES = ("sd", "mad", "sd_normalized", "mad_normalized", "amplification", "min_gap", "min_time_headway")
 
 
 class MetricAccumulator:
-    """Running sums and extrema of one block of ``B`` realisations of ``N`` vehicles.
+    """Running sums and extrema of one block of ``B`` realizations of ``N`` vehicles.
 
     Examples
     --------

@@ -26,16 +26,16 @@ __all__ = ["plot_velocity_field", "velocity_limits", "figure3", "figure4", "VELO
 _STYLE = {"CACC": ("k", "o"), "MPF": ("C0", "s"), "MSL": ("C3", "^")}
 #: Fig. 4 line style by maximum platoon size (CACC, size 1, solid).
 _LINESTYLE = {1: "-", 4: ":", 6: "--", 8: "-"}
-#: Colour map of every velocity field (Fig. 3 and ``simulate --out``'s ``velocity.png``).
+#: Color map of every velocity field (Fig. 3 and ``simulate --out``'s ``velocity.png``).
 VELOCITY_CMAP = "jet"
-#: Half-width of the colour scale when no velocity leaves the equilibrium, m/s.
+#: Half-width of the color scale when no velocity leaves the equilibrium, m/s.
 _FLAT_HALF_WIDTH = 1.0
 
 
 def velocity_limits(results: Iterable[SimulationResult]) -> tuple[float, float]:
-    """Colour limits shared by velocity fields: ``v* -/+`` the largest ``|v - v*|`` recorded.
+    """Color limits shared by velocity fields: ``v* -/+`` the largest ``|v - v*|`` recorded.
 
-    Symmetric about the equilibrium velocity, so ``v*`` always gets the middle colour of
+    Symmetric about the equilibrium velocity, so ``v*`` always gets the middle color of
     :data:`VELOCITY_CMAP` and one run looks the same alone (``simulate --out``) as in Fig. 3.
     NaN samples (after a stop) are ignored; results without trajectories are skipped.
 
@@ -47,19 +47,19 @@ def velocity_limits(results: Iterable[SimulationResult]) -> tuple[float, float]:
     >>> round(low, 6), round(high, 6)  # the head's 3 m/s dip around v* = 15 m/s
     (12.0, 18.0)
     """
-    centres, spread = [], 0.0
+    centers, spread = [], 0.0
     for result in results:
         if result.v is None:
             continue
         deviation = np.abs(np.asarray(result.v, dtype=float) - result.v_eq)
         finite = deviation[np.isfinite(deviation)]
-        centres.append(float(result.v_eq))
+        centers.append(float(result.v_eq))
         spread = max(spread, float(finite.max()) if finite.size else 0.0)
-    if not centres:
+    if not centers:
         raise ParameterError("velocity_limits needs results with trajectories; simulate with "
                              "SimulationConfig(record=True)")
     spread = spread if spread > 0.0 else _FLAT_HALF_WIDTH
-    return min(centres) - spread, max(centres) + spread
+    return min(centers) - spread, max(centers) + spread
 
 
 def plot_velocity_field(result: SimulationResult, index: int = 0, ax: matplotlib.axes.Axes | None = None,
@@ -67,7 +67,7 @@ def plot_velocity_field(result: SimulationResult, index: int = 0, ax: matplotlib
                         vmax: float | None = None) -> matplotlib.axes.Axes:
     """Heat map of velocity over time (x) and vehicle index (y, head at the bottom).
 
-    Black triangles just right of the map mark the CAVs' positions in the string. The colour
+    Black triangles just right of the map mark the CAVs' positions in the string. The color
     scale is :data:`VELOCITY_CMAP` between ``vmin`` and ``vmax``, by default
     :func:`velocity_limits` of this result (the logic of Fig. 3). Without ``ax`` the figure
     is new and uses the constrained layout, so no label is clipped when it is saved.
@@ -114,7 +114,7 @@ def figure3(results: Mapping[tuple[Topology, float], SimulationResult]) -> matpl
     """Paper Fig. 3: one velocity field per (topology, penetration), topologies as rows, rates as columns.
 
     ``results`` needs recorded trajectories (:func:`~symplatoon.simulation.reproduce.figure3_runs`
-    gives them); all panels share one colour scale, :func:`velocity_limits` of all the results.
+    gives them); all panels share one color scale, :func:`velocity_limits` of all the results.
     Titles name the topology by its label (M for the platoon topologies only: CACC has no platoons).
 
     Examples
@@ -127,7 +127,7 @@ def figure3(results: Mapping[tuple[Topology, float], SimulationResult]) -> matpl
     >>> from symplatoon.criterion.stability import TrafficSetup
     >>> runs = figure3_runs(rates=(0.2,), setup=TrafficSetup(), config=SimulationConfig(duration=20.0, record=True))
     >>> fig = figure3(runs)
-    >>> [ax.get_title() for ax in fig.axes[:3]]  # each panel also has a colour bar
+    >>> [ax.get_title() for ax in fig.axes[:3]]  # each panel also has a color bar
     ['CACC, 20% penetration rate', 'MPF (M = 6), 20% penetration rate', 'MSL (M = 6), 20% penetration rate']
     >>> fig.axes[0].images[0].get_clim() == velocity_limits(runs.values())
     True
@@ -190,7 +190,7 @@ def figure4(summary: pandas.DataFrame) -> matplotlib.figure.Figure:
             topology = Topology.from_dict(dict(zip(TOPOLOGY_COLUMNS, key)))
             color, marker = _STYLE.get(topology.name, ("C2", "x"))
             style: dict[str, Any] = {"color": color, "marker": marker, "label": topology.label,
-                                     "linestyle": _LINESTYLE.get(topology.size, "-.")}
+                                     "linestyle": _LINESTYLE.get(topology.mps, "-.")}
             group = group.sort_values("penetration")
             ax.plot(group["penetration"], group[f"{metric}_mean"], **style)
             ax.fill_between(group["penetration"], group[f"{metric}_q10"], group[f"{metric}_q90"], color=color, alpha=0.08)

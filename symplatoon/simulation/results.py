@@ -1,6 +1,6 @@
 """What a simulation returns: the status codes and :class:`SimulationResult` (metrics, stops, trajectories).
 
-:class:`SimulationResult` holds the metrics of ``B`` realisations (and their trajectories when
+:class:`SimulationResult` holds the metrics of ``B`` realizations (and their trajectories when
 recorded); :class:`Status` the codes of how each ended. Both backends of
 :class:`~symplatoon.simulation.engine.Simulator` fill the same result arrays while they step.
 """
@@ -57,7 +57,7 @@ class Status:
 
 @dataclass(frozen=True, eq=False)
 class SimulationResult:
-    """Metrics of ``B`` realisations (and trajectories when recorded).
+    """Metrics of ``B`` realizations (and trajectories when recorded).
 
     Attributes
     ----------
@@ -119,16 +119,16 @@ class SimulationResult:
 
     @property
     def collision(self) -> NDArray[np.bool_]:
-        """Realisations stopped by a collision."""
+        """Realizations stopped by a collision."""
         return self.status == Status.COLLISION
 
     @property
     def failed(self) -> NDArray[np.bool_]:
-        """Realisations stopped early (collision or non-finite state)."""
+        """Realizations stopped early (collision or non-finite state)."""
         return self.status != Status.OK
 
     def summary(self, index: int = 0) -> dict[str, Any]:
-        """JSON-ready scalars of one realisation (NaN and inf become None)."""
+        """JSON-ready scalars of one realization (NaN and inf become None)."""
         index = integer("index", index, low=0)
         if index >= self.n_runs:
             raise ParameterError(f"index must be < {self.n_runs}; got {index}")
@@ -142,7 +142,7 @@ class SimulationResult:
         return row
 
     def to_frame(self) -> pandas.DataFrame:
-        """One row per realisation."""
+        """One row per realization."""
         import pandas
 
         return pandas.DataFrame([self.summary(i) for i in range(self.n_runs)])

@@ -27,7 +27,7 @@ class HeadProfile(Protocol):
 
     Examples
     --------
-    Any object with ``v_eq`` and a vectorised ``velocity(t)`` will do, here a 1 m/s step down
+    Any object with ``v_eq`` and a vectorized ``velocity(t)`` will do, here a 1 m/s step down
     at t = 5 s:
 
     >>> import numpy as np
@@ -152,7 +152,7 @@ class EmergencyBraking:
 
 @dataclass(frozen=True)
 class CustomProfile:
-    """A user callable ``function(t) -> velocity`` (vectorised over a numpy array of times).
+    """A user callable ``function(t) -> velocity`` (vectorized over a numpy array of times).
 
     Examples
     --------

@@ -3,10 +3,10 @@
 One function, :func:`decompose`, turns a boolean CAV placement of vehicles ``1..N`` (vehicle 0
 is the head vehicle, neither CAV nor HDV) into sub-systems by the topology's rule
 (:meth:`symplatoon.traffic.topology.Topology.claims`). The nonlinear simulator and the exact linear
-analysis of one realisation both call it; this module imports neither of them.
+analysis of one realization both call it; this module imports neither of them.
 
 The sub-systems partition ``1..N`` into consecutive blocks, each driven only by the vehicle
-ahead of it, so the head-to-tail transfer function of a realisation is the product of the
+ahead of it, so the head-to-tail transfer function of a realization is the product of the
 sub-systems' transfer functions. With independent Bernoulli(p) placements, the expected
 number of sub-systems of each kind per vehicle is :meth:`Topology.weights` (up to end effects
 of the finite string).

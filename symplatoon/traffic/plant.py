@@ -1,4 +1,4 @@
-"""Mixed-platoon state-space models of any topology (paper eq. 8-14, generalised).
+"""Mixed-platoon state-space models of any topology (paper eq. 8-14, generalized).
 
 A mixed platoon holds ``i`` HDVs ahead of its CAV and ``j`` behind it
 (:class:`~symplatoon.traffic.topology.Platoon`). Its state stacks the per-vehicle error states

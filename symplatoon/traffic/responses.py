@@ -79,7 +79,7 @@ def symbolic_closed_loop(platoon: Platoon | Topology, simplify: bool = True) -> 
     Returns the rational expression and the gain symbols. Practical for ``m <= 3``. With
     ``simplify=True`` numerator and denominator are expanded and their polynomial gcd is
     cancelled (``sympy.cancel``: deterministic, about 1 s for m = 3). ``sympy.factor`` is not
-    applied: its multivariate factorisation picks random evaluation points and was seen to take
+    applied: its multivariate factorization picks random evaluation points and was seen to take
     from 0.05 s to minutes on the same input; call it yourself if you want factors.
 
     Examples

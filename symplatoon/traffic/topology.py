@@ -40,7 +40,7 @@ variables, ``P(G = g) = q^g p``. The CAV claims ``j = min(G_behind, b)`` HDVs be
 Examples
 --------
 >>> mpf = Topology.mpf(4)
->>> mpf, mpf.name, mpf.size
+>>> mpf, mpf.name, mpf.mps
 (Topology(ahead=3, behind=0, cav_law='replace'), 'MPF', 4)
 >>> Topology.lcc(1, 2, "add").platoons[:3]
 (Platoon(ahead=0, behind=1, cav_law='add'), Platoon(ahead=0, behind=2, cav_law='add'), Platoon(ahead=1, behind=0, cav_law='add'))
@@ -174,7 +174,7 @@ class Topology:
         if self.ahead == self.behind == 0:
             object.__setattr__(self, "cav_law", "replace")
         else:
-            max_platoon_size(self.size, "ahead + behind + 1")
+            max_platoon_size(self.mps, "ahead + behind + 1")
 
     # -- construction ------------------------------------------------------------------
     @classmethod
@@ -205,11 +205,11 @@ class Topology:
 
         Examples
         --------
-        >>> Topology.lcc(2, 1).size
+        >>> Topology.lcc(2, 1).mps
         4
         """
         topology = cls(ahead, behind, cav_law)
-        if topology.size < 2:
+        if topology.mps < 2:
             raise ParameterError(f"an LCC topology needs ahead + behind >= 1; got ahead={ahead}, behind={behind}")
         return topology
 
@@ -262,15 +262,15 @@ class Topology:
             if ahead is None or behind is None:
                 raise ParameterError(f"topology LCC needs ahead and behind; got ahead={ahead!r}, behind={behind!r}")
             topology = cls.lcc(ahead, behind, "replace" if cav_law is None else cav_law)  # type: ignore[arg-type]
-        if mps is not None and topology.platoons and _mps(mps) != topology.size:
-            raise ParameterError(f"mps must equal ahead + behind + 1 = {topology.size} for "
+        if mps is not None and topology.platoons and _mps(mps) != topology.mps:
+            raise ParameterError(f"mps must equal ahead + behind + 1 = {topology.mps} for "
                                  f"{topology.name}; got {mps}")
         return topology
 
     @classmethod
-    def named(cls, name: object, sizes: Iterable[int], *, ahead: int | None = None, behind: int | None = None,
+    def named(cls, name: object, mps: Iterable[int], *, ahead: int | None = None, behind: int | None = None,
               cav_law: str | None = None) -> list[Topology]:
-        """Every topology a name stands for: MPF and MSL at each of ``sizes``, CACC once, LCC from its slots.
+        """Every topology a name stands for: MPF and MSL at each of ``mps``, CACC once, LCC from its slots.
 
         Examples
         --------
@@ -281,18 +281,18 @@ class Topology:
         """
         if str(getattr(name, "value", name)).upper() == "LCC":
             return [cls.parse(name, ahead=ahead, behind=behind, cav_law=cav_law)]
-        return list(dict.fromkeys(cls.parse(name, size) for size in sizes))
+        return list(dict.fromkeys(cls.parse(name, value) for value in mps))
 
     # -- facts -------------------------------------------------------------------------
     @property
-    def size(self) -> int:
+    def mps(self) -> int:
         """Maximum platoon size ``M = ahead + behind + 1`` (1 for CACC)."""
         return self.ahead + self.behind + 1
 
     @property
     def name(self) -> str:
         """``"CACC"``, ``"MPF"``, ``"MSL"`` (the paper's extremes) or ``"LCC"`` (anything else)."""
-        if self.size == 1:
+        if self.mps == 1:
             return "CACC"
         if self.behind == 0 and self.cav_law == "replace":
             return "MPF"
@@ -313,7 +313,7 @@ class Topology:
             return "CACC"
         if self.name == "LCC":
             return f"LCC ({self.ahead} ahead, {self.behind} behind, {self.cav_law})"
-        return f"{self.name} (M = {self.size})"
+        return f"{self.name} (M = {self.mps})"
 
     @property
     def additive(self) -> bool:
@@ -339,7 +339,7 @@ class Topology:
     def to_dict(self) -> dict[str, Any]:
         """The JSON / CSV naming used by every command: ``topology``, ``ahead``, ``behind``, ``cav_law``, ``mps``."""
         return {"topology": self.name, "ahead": self.ahead, "behind": self.behind, "cav_law": self.cav_law,
-                "mps": self.size}
+                "mps": self.mps}
 
     def resized(self, mps: int) -> Topology:
         """The same kind of topology at maximum platoon size ``mps``.
@@ -353,13 +353,13 @@ class Topology:
         (Topology(ahead=2, behind=0, cav_law='replace'), True)
         """
         mps = _mps(mps)
-        if self.size == 1 or mps == self.size:
+        if self.mps == 1 or mps == self.mps:
             return self
         if self.behind == 0:
             return Topology(mps - 1, 0, self.cav_law)
         if self.ahead == 0:
             return Topology(0, mps - 1, self.cav_law)
-        raise ParameterError(f"mps: a two-sided topology ({self.label}) has only its own size {self.size}; got {mps}")
+        raise ParameterError(f"mps: a two-sided topology ({self.label}) has only its own size {self.mps}; got {mps}")
 
     @classmethod
     def from_dict(cls, row: Mapping[str, Any]) -> Topology:
@@ -374,7 +374,7 @@ class Topology:
             topology = cls(int(row["ahead"]), int(row["behind"]), str(row["cav_law"]))
         except (KeyError, TypeError, ValueError) as exc:
             raise ParameterError(f"row: expected the keys {list(TOPOLOGY_COLUMNS)}; got {dict(row)!r}") from exc
-        if (row.get("topology", topology.name), int(row.get("mps", topology.size))) != (topology.name, topology.size):
+        if (row.get("topology", topology.name), int(row.get("mps", topology.mps))) != (topology.name, topology.mps):
             raise ParameterError(f"row: topology {row.get('topology')!r} with mps {row.get('mps')!r} does not match "
                                  f"ahead={topology.ahead}, behind={topology.behind}, cav_law={topology.cav_law!r}")
         return topology
@@ -387,8 +387,8 @@ class Topology:
         >>> [t.name for t in Topology.mpf(3).splits()]
         ['MPF', 'LCC', 'LCC']
         """
-        for ahead in range(self.size - 1, -1, -1):
-            yield Topology(ahead, self.size - 1 - ahead, self.cav_law)
+        for ahead in range(self.mps - 1, -1, -1):
+            yield Topology(ahead, self.mps - 1 - ahead, self.cav_law)
 
     # -- the decomposition rule ----------------------------------------------------------
     def claims(self, positions: NDArray[np.int64], n_vehicles: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
@@ -451,7 +451,7 @@ class Topology:
 
 @dataclass(frozen=True)
 class MixtureWeights:
-    """Per-vehicle probabilities of each sub-system kind (eq. 16, generalised in :mod:`symplatoon.traffic.topology`).
+    """Per-vehicle probabilities of each sub-system kind (eq. 16, generalized in :mod:`symplatoon.traffic.topology`).
 
     ``platoons[shape]`` is the probability that a given vehicle position is the CAV of a mixed
     platoon of that shape; a platoon holds ``shape.size`` vehicles, so
@@ -475,7 +475,7 @@ class MixtureWeights:
     @property
     def mps(self) -> int:
         """The topology's maximum platoon size."""
-        return self.topology.size
+        return self.topology.mps
 
     @property
     def expected_vehicles(self) -> float:

@@ -160,7 +160,7 @@ class BRLProgram:
     A, Bw, Cz : ndarray
         Open loop (or closed loop when ``Bu`` is None).
     Bu, Dzu : ndarray or None
-        Control input and feedthrough; None analyses the fixed system ``(A, Bw, Cz)``.
+        Control input and feedthrough; None analyzes the fixed system ``(A, Bw, Cz)``.
     margin : float
     blocks : sequence of index arrays, optional
         Restrict ``X`` to be block diagonal on these state groups (a partition).

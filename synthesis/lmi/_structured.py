@@ -256,7 +256,7 @@ def structured_hinf_synthesis(plant: GeneralizedPlant, pattern: ArrayLike, *, me
     mask = _pattern(pattern, plant)
     margin = check_margin(margin)
     if method == "nonsmooth" and initial is not None:
-        K0 = plant.gain(initial)
+        K0 = plant.as_gain(initial)
         if np.any(K0[~mask] != 0.0):
             raise ArgumentError("initial gain has non-zero entries off the pattern")
         if not np.all(np.linalg.eigvals(plant.closed_loop(K0).A).real < 0.0):

@@ -65,7 +65,7 @@ def test_every_option_the_top_level_help_names_exists(monkeypatch):
 def test_the_help_check_catches_a_lie():
     commands = _commands()
     split = commands["split"]
-    assert _unknown_options("unless --per-realisation-gains", split, commands)  # split takes no such option
+    assert _unknown_options("unless --per-realization-gains", split, commands)  # split takes no such option
     assert not _unknown_options("written by `symplatoon optimize --out`", split, commands)
     assert _unknown_options("load it with critical/region --gains", split, commands)  # region has no --gains
     assert not _unknown_options("load it with critical/stability --gains", split, commands)

@@ -79,7 +79,7 @@ def test_simulate_creates_the_folder_but_not_its_parents(tmp_path, capsys):
     capsys.readouterr()
 
 
-def test_reproduce_into_an_existing_folder_keeps_the_neighbours_clean(tmp_path, capsys, monkeypatch):
+def test_reproduce_into_an_existing_folder_keeps_the_neighbors_clean(tmp_path, capsys, monkeypatch):
     out = tmp_path / "results"
     out.mkdir()
     (out / "notes.txt").write_text("mine")

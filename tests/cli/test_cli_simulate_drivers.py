@@ -45,7 +45,7 @@ def test_simulate_draws_the_drivers_with_its_seed_and_matches_the_api(capsys):
     (("--hdv-spread", "gamma=0:1"), "--hdv-spread/--hdv-values: the OVM model has no parameter gamma"),
     (("--hdv-spread", "alpha=0.7:0.5"), "--hdv-spread alpha: LOW must be <= HIGH; got 0.7:0.5"),
     (("--hdv-values", "alpha=0.5,x"), "--hdv-values alpha: expected numbers; got '0.5,x'"),
-    (("--hdv-values", "v_max=30,12"), "hdv_parameters: vehicle 2 of realisation 0 (v_max=12) of model OVM has no "
+    (("--hdv-values", "v_max=30,12"), "hdv_parameters: vehicle 2 of realization 0 (v_max=12) of model OVM has no "
                                       "equilibrium at v = 15 m/s"),
 ])
 @pytest.mark.parametrize("command", ["simulate", "sweep"])

@@ -68,7 +68,7 @@ def test_critical_help_shows_a_plain_percent_sign(capsys):
 
 def test_compare_controllers_help_lists_the_design_names(capsys):
     text = " ".join(_help(capsys, "compare-controllers").split())
-    assert "LQR, H2, Hinf, Hinf-kK-convex, Hinf-kK-nonsmooth, delay-LQR, where K is --neighbours" in text
+    assert "LQR, H2, Hinf, Hinf-kK-convex, Hinf-kK-nonsmooth, delay-LQR, where K is --neighbors" in text
 
 
 @pytest.mark.parametrize("command", ["critical", "stability", "simulate", "compare-controllers"])

@@ -1,4 +1,4 @@
-"""Heterogeneous drivers in the criterion, the robust box, the realisation analysis and the CLI."""
+"""Heterogeneous drivers in the criterion, the robust box, the realization analysis and the CLI."""
 
 from __future__ import annotations
 

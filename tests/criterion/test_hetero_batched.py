@@ -23,8 +23,8 @@ CASES = {
     "MSL platoon, quadrature (729 nodes)": (TrafficSetup().with_drivers(BOX, nodes=3), Platoon(0, 3, "add")),
     "MPF platoon, Monte Carlo": (TrafficSetup().with_drivers(BOX, max_nodes=1, samples=60, seed=3), Platoon(2, 0, "add")),
     "delayed HDV, quadrature": (TrafficSetup(delays=DELAYS).with_drivers(BOX, nodes=5), "hdv"),
-    "delayed MSL platoon, per-realisation gains, Monte Carlo": (
-        TrafficSetup(delays=DELAYS).with_drivers(BOX, max_nodes=1, samples=50, seed=1, gains="per-realisation"),
+    "delayed MSL platoon, per-realization gains, Monte Carlo": (
+        TrafficSetup(delays=DELAYS).with_drivers(BOX, max_nodes=1, samples=50, seed=1, gains="per-realization"),
         Platoon(0, 2, "add")),
     "delayed LCC platoon, quadrature": (TrafficSetup(delays=DELAYS).with_drivers(BOX, nodes=2), Platoon(1, 1, "replace")),
 }

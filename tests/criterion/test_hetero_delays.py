@@ -1,4 +1,4 @@
-"""Heterogeneous drivers together with delays, and per-realisation gains."""
+"""Heterogeneous drivers together with delays, and per-realization gains."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from symplatoon.criterion.subsystems import delayed_subsystem_model
 from symplatoon.design.lmi import HinfDesign
 from symplatoon.models.drivers import Fixed, Uniform
 from symplatoon.errors import ParameterError
-from symplatoon.criterion.expectation import ExpectedSubsystem, realisation_gain
+from symplatoon.criterion.expectation import ExpectedSubsystem, realization_gain
 from symplatoon.models import ovm
 from symplatoon.traffic.plant import assemble
 from symplatoon.criterion.realization import segment_models, string_frequency_response, string_stability_of
@@ -84,7 +84,7 @@ def test_zero_width_with_delays_reproduces_the_delayed_homogeneous_numbers():
 @pytest.mark.parametrize("key", ["hdv", Platoon(0, 2, "add"), Platoon(2, 0, "replace"), Platoon(1, 1, "add")], ids=str)
 def test_each_zero_width_node_is_the_delayed_homogeneous_model(key):
     # ExpectedSubsystem does not short-circuit a zero-width population: its one node goes through
-    # the vectorised linearization and the members path of the delayed builder
+    # the vectorized linearization and the members path of the delayed builder
     setup = TrafficSetup(delays=DELAYS).with_drivers({"alpha": Uniform(0.6, 0.6), "beta": Fixed((0.9,))})
     expected = ExpectedSubsystem(setup, key)
     reference = delayed_subsystem_model(TrafficSetup(delays=DELAYS), key)
@@ -186,22 +186,22 @@ def test_robust_box_with_delays_is_the_worst_delayed_homogeneous_rate():
         Topology.cacc(), TrafficSetup(delays=delays)).critical_penetration().critical
 
 
-# -- per-realisation gains ----------------------------------------------------------------
+# -- per-realization gains ----------------------------------------------------------------
 
 @pytest.mark.parametrize("delays", [Delays(), DELAYS], ids=["no delay", "delays"])
-def test_per_realisation_gains_of_a_zero_width_population_are_the_nominal_gains(delays):
+def test_per_realization_gains_of_a_zero_width_population_are_the_nominal_gains(delays):
     key = Platoon(0, 3, "add")
     distributions = {"alpha": Uniform(0.6, 0.6)}
-    own = ExpectedSubsystem(TrafficSetup(delays=delays).with_drivers(distributions, gains="per-realisation"), key)
+    own = ExpectedSubsystem(TrafficSetup(delays=delays).with_drivers(distributions, gains="per-realization"), key)
     nominal = ExpectedSubsystem(TrafficSetup(delays=delays).with_drivers(distributions), key)
     assert np.max(np.abs(own.log_moments(OMEGA)[0] - nominal.log_moments(OMEGA)[0])) < 1e-9
 
 
 @pytest.mark.slow
-def test_per_realisation_gains_are_lqr_on_each_realisations_plant():
+def test_per_realization_gains_are_lqr_on_each_realizations_plant():
     import control
 
-    setup = TrafficSetup().with_drivers({"alpha": Uniform(0.5, 0.7)}, nodes=2, gains="per-realisation")
+    setup = TrafficSetup().with_drivers({"alpha": Uniform(0.5, 0.7)}, nodes=2, gains="per-realization")
     key = Platoon(0, 2, "add")
     expected = ExpectedSubsystem(setup, key)
     alphas = setup.drivers.driver_nodes()[0]["alpha"]
@@ -212,38 +212,38 @@ def test_per_realisation_gains_are_lqr_on_each_realisations_plant():
         assert np.allclose(expected.responses[p].A, plant.A - plant.B @ K, atol=1e-8)
 
 
-def test_per_realisation_gains_on_an_mpf_platoon_give_the_homogeneous_flow_of_those_drivers():
+def test_per_realization_gains_on_an_mpf_platoon_give_the_homogeneous_flow_of_those_drivers():
     # under the "replace" law the CAV's own row has no HDV law, so a zero-width population at
-    # alpha = 0.5 with per-realisation gains is exactly the homogeneous flow of alpha = 0.5 drivers
+    # alpha = 0.5 with per-realization gains is exactly the homogeneous flow of alpha = 0.5 drivers
     topology = Topology.mpf(3)
-    own = StringStabilityAnalysis(topology, TrafficSetup().with_drivers({"alpha": Fixed((0.5,))}, gains="per-realisation"))
+    own = StringStabilityAnalysis(topology, TrafficSetup().with_drivers({"alpha": Fixed((0.5,))}, gains="per-realization"))
     homogeneous = StringStabilityAnalysis(topology, TrafficSetup(hdv=ovm(alpha=0.5)))
     nominal = StringStabilityAnalysis(topology, TrafficSetup().with_drivers({"alpha": Fixed((0.5,))}))
     assert np.max(np.abs(own.spectra.logs - homogeneous.spectra.logs)) < 1e-9
     assert np.max(np.abs(nominal.spectra.logs - homogeneous.spectra.logs)) > 1e-3  # the option does act
 
 
-def test_segment_models_with_per_realisation_gains_design_each_platoon_on_its_drivers():
+def test_segment_models_with_per_realization_gains_design_each_platoon_on_its_drivers():
     cav = [1, 0, 0, 1, 0, 0]
     alpha = np.array([0.6, 0.45, 0.75, 0.6, 0.5, 0.7])
-    setup = TrafficSetup(delays=DELAYS).with_drivers({"alpha": Uniform(0.5, 0.7)}, gains="per-realisation")
+    setup = TrafficSetup(delays=DELAYS).with_drivers({"alpha": Uniform(0.5, 0.7)}, gains="per-realization")
     d = decompose(cav, Topology.msl(3))
     models = segment_models(d, setup, {"alpha": alpha})
     for first in (1, 4):
         key = Platoon(0, 2, "add")
         lins = [ovm(alpha=float(alpha[first])).linearize(15.0), ovm(alpha=float(alpha[first + 1])).linearize(15.0)]
-        K = realisation_gain(setup, key, lins)
+        K = realization_gain(setup, key, lins)
         reference = _delayed_platoon(key, lins, setup.hdv_linearization, K, DELAYS, OMEGA)
         got = models[Segment(first, key)].frequency_response(OMEGA)
         assert np.max(np.abs(got - reference) / np.abs(reference)) < 1e-10
 
 
-def test_per_realisation_gains_refuse_costly_or_fixed_designs():
+def test_per_realization_gains_refuse_costly_or_fixed_designs():
     distributions = {"alpha": Uniform(0.5, 0.7), "beta": Uniform(0.8, 1.0)}
-    costly = TrafficSetup(design=HinfDesign()).with_drivers(distributions, gains="per-realisation")
-    with pytest.raises(ParameterError, match=r"per-realisation gains: 81 designs of the platoon 0C2\+ with HinfDesign"):
+    costly = TrafficSetup(design=HinfDesign()).with_drivers(distributions, gains="per-realization")
+    with pytest.raises(ParameterError, match=r"per-realization gains: 81 designs of the platoon 0C2\+ with HinfDesign"):
         ExpectedSubsystem(costly, Platoon(0, 2, "add"))
-    fixed = TrafficSetup().precomputed([Topology.msl(2)]).with_drivers(distributions, gains="per-realisation")
+    fixed = TrafficSetup().precomputed([Topology.msl(2)]).with_drivers(distributions, gains="per-realization")
     with pytest.raises(ParameterError, match="got a PrecomputedDesign"):
         ExpectedSubsystem(fixed, Platoon(0, 1, "add"))
     with pytest.raises(ParameterError, match="gains must be one of"):
@@ -271,21 +271,21 @@ def test_cli_zero_width_spread_with_a_delay_is_the_homogeneous_output(capsys, co
 
 
 @pytest.mark.slow
-def test_cli_spread_with_a_delay_and_per_realisation_gains(capsys):
+def test_cli_spread_with_a_delay_and_per_realization_gains(capsys):
     base = ["critical", "--topology", "MSL", "--mps", "2", "--hdv-delay", "0.3", "--hdv-spread", "alpha=0.5:0.7", "--json"]
     code, out, _ = _cli(capsys, *base)
-    code_own, out_own, _ = _cli(capsys, *base, "--per-realisation-gains")
+    code_own, out_own, _ = _cli(capsys, *base, "--per-realization-gains")
     payload, own = json.loads(out), json.loads(out_own)
     assert code == code_own == 0 and payload["delays"]["hdv"] == 0.3
-    setup = TrafficSetup(delays=Delays(hdv=0.3)).with_drivers({"alpha": Uniform(0.5, 0.7)}, gains="per-realisation")
+    setup = TrafficSetup(delays=Delays(hdv=0.3)).with_drivers({"alpha": Uniform(0.5, 0.7)}, gains="per-realization")
     assert own["critical_penetration"] == StringStabilityAnalysis(Topology.msl(2), setup).critical_penetration().critical
     assert own["critical_penetration"] != payload["critical_penetration"]
     code, out, _ = _cli(capsys, "stability", "--topology", "MPF", "--mps", "2", "--penetration", "0.5",
-                        "--hdv-delay", "0.2", "--hdv-spread", "alpha=0.5:0.7", "--per-realisation-gains", "--json")
+                        "--hdv-delay", "0.2", "--hdv-spread", "alpha=0.5:0.7", "--per-realization-gains", "--json")
     assert code == 0 and json.loads(out)["string_stable"] in (True, False)
 
 
-def test_cli_per_realisation_gains_without_drivers_is_one_line_exit_2(capsys):
-    code, out, err = _cli(capsys, "critical", "--topology", "MSL", "--mps", "2", "--per-realisation-gains")
+def test_cli_per_realization_gains_without_drivers_is_one_line_exit_2(capsys):
+    code, out, err = _cli(capsys, "critical", "--topology", "MSL", "--mps", "2", "--per-realization-gains")
     assert code == 2 and out == "" and err.count("\n") == 1
-    assert err.startswith("symplatoon: error: --per-realisation-gains: needs heterogeneous drivers")
+    assert err.startswith("symplatoon: error: --per-realization-gains: needs heterogeneous drivers")

@@ -105,7 +105,7 @@ def test_rows_without_the_unstable_subsystem_keep_their_figures(unstable_hdv):
                                        and ev.low_frequency_coefficient[0] <= 0), False]
 
 
-def test_realisation_names_its_unstable_subsystem(unstable_hdv):
+def test_realization_names_its_unstable_subsystem(unstable_hdv):
     free = string_stability_of(decompose([0, 1, 0, 0, 0], Topology.msl(4)), unstable_hdv)
     assert free.string_stable is False and free.reason == REASON
     assert json.loads(json.dumps(free.to_dict(), allow_nan=False))["unstable_subsystems"].keys() == {"hdv"}

@@ -1,5 +1,5 @@
 """Platoon decomposition (Sec. II-A) of the paper's topologies, eq. 16 against empirical frequencies, and the
-exact linear analysis of realisations (the general rule is checked in test_topology.py)."""
+exact linear analysis of realizations (the general rule is checked in test_topology.py)."""
 
 from __future__ import annotations
 
@@ -102,7 +102,7 @@ def test_bad_input_raises_parameter_error(call):
         call()
 
 
-def test_realisation_product_equals_mean_field_when_counts_equal_expectations(paper_setup):
+def test_realization_product_equals_mean_field_when_counts_equal_expectations(paper_setup):
     """With exactly N p CAVs under CACC, the counts are the eq. 16 weights times N."""
     setup = TrafficSetup(n_vehicles=100)
     d = decompose(random_placement(100, 0.3, seed=0), Topology.cacc())

@@ -22,7 +22,7 @@ def test_endpoints_are_mpf_and_msl(study4):
     assert rows[3, "replace"].topology == Topology.mpf(4) and rows[0, "add"].topology == Topology.msl(4)
     assert rows[3, "replace"].critical == critical_penetration(Topology.mpf(4)).critical == pytest.approx(0.34265625)
     assert rows[0, "add"].critical == critical_penetration(Topology.msl(4)).critical == pytest.approx(0.225390625)
-    # a split on the shared spectra equals the same topology analysed alone
+    # a split on the shared spectra equals the same topology analyzed alone
     assert rows[1, "add"].critical == critical_penetration(Topology.lcc(1, 2, "add")).critical
 
 

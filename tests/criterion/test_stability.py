@@ -169,7 +169,7 @@ def test_the_frequency_grid_reproduces_the_old_criterion_and_nlp_grids_exactly()
     assert GRID.tolerance_db == 1e-6
     custom = FrequencyGrid(n_omega=17, omega_min=0.01, omega_max=1.0)
     assert np.array_equal(custom.omega, np.logspace(math.log10(0.01), math.log10(1.0), 17))
-    # the optimisation's NLP grid (optimal.options.NLP_GRID, the default of OptimizationOptions.frequency_grid)
+    # the optimization's NLP grid (optimal.options.NLP_GRID, the default of OptimizationOptions.frequency_grid)
     nlp = OptimizationOptions().frequency_grid
     assert np.array_equal(nlp.omega, np.logspace(math.log10(1e-3), math.log10(10.0), 120))
 
@@ -199,7 +199,7 @@ def test_the_verdict_and_the_peak_views(paper_setup):
 
 
 def test_custom_design_plugs_in(paper_setup):
-    """Any callable plant -> K is a design; a destabilising one is rejected clearly."""
+    """Any callable plant -> K is a design; a destabilizing one is rejected clearly."""
     from symplatoon import AnalysisError, LQRDesign
 
     heavier = TrafficSetup(design=LQRDesign(u_max=0.5))

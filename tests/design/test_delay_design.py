@@ -12,8 +12,8 @@ import scipy.linalg
 from symplatoon import Topology, TrafficSetup
 from symplatoon.cli import main
 from symplatoon.criterion.comparison import compare_designs, default_designs
-from symplatoon.design.delay_aware import AugmentedPlatoon, DelayAwareLQRDesign, _minimise
-from symplatoon.linear.delayed import pade_realisation
+from symplatoon.design.delay_aware import AugmentedPlatoon, DelayAwareLQRDesign, _minimize
+from symplatoon.linear.delayed import pade_realization
 from symplatoon.criterion.subsystems import delayed_subsystem_model
 from symplatoon.design.lqr import LQRDesign
 from symplatoon.errors import AnalysisError, ParameterError
@@ -27,11 +27,11 @@ def _tf(a, b, c, d, s):
 
 
 @pytest.mark.parametrize("delay, order", [(0.1, 1), (0.6, 3), (1.0, 5), (0.35, 8)])
-def test_pade_realisation_matches_python_control(delay, order):
+def test_pade_realization_matches_python_control(delay, order):
     import control
 
     num, den = control.pade(delay, order)
-    a, b, c, d = pade_realisation(delay, order)
+    a, b, c, d = pade_realization(delay, order)
     for w in (0.01, 0.4, 3.0, 40.0):
         s = 1j * w
         assert _tf(a, b, c, d, s) == pytest.approx(np.polyval(num, s) / np.polyval(den, s), rel=1e-10, abs=1e-12)
@@ -79,9 +79,9 @@ def test_augmented_loop_and_cost_agree_with_python_control(delays):
     loop = AugmentedPlatoon.of(plant, delays, order=3)
     # with sigma = actuation one filter carries both channels: python-control's second copy only adds its poles
     merged = delays.cav == delays.actuation and delays.cav > 0
-    copies = np.linalg.eigvals(pade_realisation(delays.cav, 3)[0]) if merged else []
+    copies = np.linalg.eigvals(pade_realization(delays.cav, 3)[0]) if merged else []
     for K in (LQRDesign()(plant), DelayAwareLQRDesign(delays)(plant)):
-        ours = np.linalg.eigvals(loop.closed_loop(K))
+        ours = np.linalg.eigvals(loop.closed_loop_matrix(K))
         theirs = list(np.linalg.eigvals(_pythoncontrol_loop(plant, delays, 3, K)))
         worst = 0.0
         for root in [*ours, *copies]:  # match root by root (identical filters give clustered roots)
@@ -89,7 +89,7 @@ def test_augmented_loop_and_cost_agree_with_python_control(delays):
         assert theirs == [] and worst < 1e-6
     # the cost: trace of the Lyapunov solution over the physical states (x comes first in both)
     Q, R = LQRDesign().weights(plant)
-    A = loop.closed_loop(K)
+    A = loop.closed_loop_matrix(K)
     weight = scipy.linalg.block_diag(Q + K.T @ R @ K, np.zeros((A.shape[0] - plant.n_states,) * 2))
     P = control.lyap(A.T, weight)
     J, gradient = loop.cost(K, Q, R)
@@ -109,7 +109,7 @@ def test_without_delays_the_iteration_reaches_the_riccati_gain(topology):
     lqr = LQRDesign()(plant)
     loop = AugmentedPlatoon.of(plant, Delays(), order=3)
     assert loop.n_states == plant.n_states  # no filter without delays
-    K, _, iterations = _minimise(loop, 1.5 * lqr, Q, R, 1e-12, 500)
+    K, _, iterations = _minimize(loop, 1.5 * lqr, Q, R, 1e-12, 500)
     assert iterations > 5 and np.abs(K - lqr).max() < 1e-8
     assert np.array_equal(DelayAwareLQRDesign()(plant), lqr)  # starts at the optimum and stays
     small = DelayAwareLQRDesign(Delays(hdv=1e-4, cav=1e-4))(plant)
@@ -132,7 +132,7 @@ def test_the_pade_loop_converges_to_the_exact_delayed_loop():
     plant = setup.plant(Topology.msl(3))
     K = setup.gain(plant)
     exact = delayed_subsystem_model(setup, plant.platoon).spectral_abscissa
-    errors = [abs(np.linalg.eigvals(AugmentedPlatoon.of(plant, delays, n).closed_loop(K)).real.max() - exact)
+    errors = [abs(np.linalg.eigvals(AugmentedPlatoon.of(plant, delays, n).closed_loop_matrix(K)).real.max() - exact)
               for n in (1, 3, 6)]
     assert errors[2] < 1e-6 and errors[2] < errors[0]
 

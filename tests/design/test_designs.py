@@ -28,8 +28,8 @@ def test_h2_design_reproduces_lqr(topology, paper_lin):
 @pytest.mark.parametrize("topology", ["MPF", "MSL"])
 def test_hinf_designs_stabilize_and_keep_unit_dc_gain(topology, paper_lin):
     plant = assemble(Topology.parse(topology, 4), paper_lin)
-    for design in (HinfDesign(), StructuredHinfDesign(neighbours=1),
-                   StructuredHinfDesign(neighbours=1, method="nonsmooth", max_iter=20)):
+    for design in (HinfDesign(), StructuredHinfDesign(neighbors=1),
+                   StructuredHinfDesign(neighbors=1, method="nonsmooth", max_iter=20)):
         K = design(plant)
         assert K.shape == (1, 8)
         loop = closed_loop(plant, K)
@@ -42,10 +42,10 @@ def test_every_design_stabilizes_lcc_platoons(shape, paper_lin):
     plant = assemble(shape, paper_lin)
     lqr = LQRDesign()(plant)
     assert np.linalg.norm(H2Design()(plant) - lqr) <= 1e-4 * np.linalg.norm(lqr)  # H2 = LQR on any shape
-    pattern = StructuredHinfDesign(neighbours=1).pattern(plant).astype(int).ravel().tolist()
+    pattern = StructuredHinfDesign(neighbors=1).pattern(plant).astype(int).ravel().tolist()
     cav = 2 * shape.ahead  # the CAV in the middle: itself and one vehicle on each side
     assert pattern == [int(abs(k // 2 - shape.ahead) <= 1) for k in range(2 * shape.size)] and pattern[cav] == 1
-    for design in (HinfDesign(), StructuredHinfDesign(neighbours=1)):
+    for design in (HinfDesign(), StructuredHinfDesign(neighbors=1)):
         K = design(plant)
         loop = closed_loop(plant, K)  # refuses a gain that does not stabilize
         assert loop.dc_gain == pytest.approx(1.0, abs=1e-9)
@@ -55,18 +55,18 @@ def test_every_design_stabilizes_lcc_platoons(shape, paper_lin):
 
 def test_structured_pattern_uses_nearest_vehicles(paper_lin):
     mpf, msl = assemble(Topology.mpf(4), paper_lin), assemble(Topology.msl(4), paper_lin)
-    assert StructuredHinfDesign(neighbours=1).pattern(mpf).astype(int).tolist() == [[0, 0, 0, 0, 1, 1, 1, 1]]
-    assert StructuredHinfDesign(neighbours=2).pattern(msl).astype(int).tolist() == [[1, 1, 1, 1, 1, 1, 0, 0]]
-    assert StructuredHinfDesign(neighbours=9).pattern(msl).all()
-    K = StructuredHinfDesign(neighbours=0)(msl)
+    assert StructuredHinfDesign(neighbors=1).pattern(mpf).astype(int).tolist() == [[0, 0, 0, 0, 1, 1, 1, 1]]
+    assert StructuredHinfDesign(neighbors=2).pattern(msl).astype(int).tolist() == [[1, 1, 1, 1, 1, 1, 0, 0]]
+    assert StructuredHinfDesign(neighbors=9).pattern(msl).all()
+    K = StructuredHinfDesign(neighbors=0)(msl)
     assert np.all(K[0, 2:] == 0.0) and np.any(K[0, :2] != 0.0)
 
 
 def test_designs_validate_their_parameters():
     with pytest.raises(ParameterError, match="method"):
         StructuredHinfDesign(method="magic")
-    with pytest.raises(ParameterError, match="neighbours"):
-        StructuredHinfDesign(neighbours=-1)
+    with pytest.raises(ParameterError, match="neighbors"):
+        StructuredHinfDesign(neighbors=-1)
     with pytest.raises(ParameterError, match="backoff"):
         HinfDesign(backoff=2.0)
     with pytest.raises(ParameterError, match="weights"):

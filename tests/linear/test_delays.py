@@ -199,7 +199,7 @@ def test_random_similar_triangular_systems_have_the_roots_of_their_diagonal():
         assert rightmost_roots([(0.0, A0), (tau, A1)])[0].real == pytest.approx(expected, abs=1e-8)
 
 
-def test_the_discretisation_has_converged_at_the_default_number_of_nodes():
+def test_the_discretization_has_converged_at_the_default_number_of_nodes():
     setup = TrafficSetup(delays=Delays(hdv=1.2, cav=0.5))
     for key in ["hdv", "cav"] + SHAPES:
         model = subsystem_model(setup, key)

@@ -93,7 +93,7 @@ def test_a_bad_pade_order_is_one_line_and_exit_2(capsys):
 
 @pytest.mark.parametrize("tau", [1e-9, 1e-20, 1e-160, 1e-300])
 def test_a_tiny_delay_gives_the_delay_free_pade_model(orosz, tau):
-    """Below tau ||A|| = sqrt(eps) the realisation would lose every digit (at 1e-20 a root at +4e4, at 1e-160
+    """Below tau ||A|| = sqrt(eps) the realization would lose every digit (at 1e-20 a root at +4e4, at 1e-160
     an overflow): the delay adds no states and the model is the delay-free one, within tau ||A|| of exact."""
     import warnings
 

@@ -118,7 +118,7 @@ def test_a_delay_below_the_smallest_double_gives_the_delay_free_roots():
 
 
 def test_moderate_delays_keep_only_true_roots(paper_setup):
-    """A returned root satisfies the characteristic equation (the discretisation's spurious eigenvalues,
+    """A returned root satisfies the characteristic equation (the discretization's spurious eigenvalues,
     which the search used to return unrefined, are left out), and none is lost: the count to the right
     of a vertical line matches the argument principle."""
     from symplatoon.linear.quasipolynomial import characteristic_matrix, winding_number

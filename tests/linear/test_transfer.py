@@ -136,7 +136,7 @@ def test_frequency_response_rejects_bad_omega():
         frequency_response(np.eye(1), np.ones((1, 1)), np.ones((1, 1)), [-1.0])
 
 
-def test_closed_loop_refuses_a_destabilising_gain(paper_lin):
+def test_closed_loop_refuses_a_destabilizing_gain(paper_lin):
     """Before: the frequency response of an unstable loop came back without a word."""
     from symplatoon import AnalysisError
 

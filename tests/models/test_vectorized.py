@@ -1,4 +1,4 @@
-"""The vectorised linearization of many drivers: equal to the scalar model's, and naming the driver that fails."""
+"""The vectorized linearization of many drivers: equal to the scalar model's, and naming the driver that fails."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from symplatoon.models.vectorized import VectorLinearizer
 
 
 @pytest.mark.slow
-def test_vectorised_linearization_matches_the_scalar_model():
+def test_vectorized_linearization_matches_the_scalar_model():
     rng = np.random.default_rng(3)
     a, b, s = rng.uniform(0.5, 0.7, 3), rng.uniform(0.8, 1.0, 3), rng.uniform(30.0, 40.0, 3)
     lins = VectorLinearizer(ovm()).linearize(15.0, alpha=a, beta=b, s_max=s)
@@ -25,7 +25,7 @@ def test_vectorised_linearization_matches_the_scalar_model():
         assert got.s_eq == pytest.approx(ref.s_eq, rel=1e-13)
 
 
-def test_vectorised_linearization_with_an_unbounded_spacing_range():
+def test_vectorized_linearization_with_an_unbounded_spacing_range():
     lins = VectorLinearizer(idm()).linearize(12.0, T=[1.2, 1.8])
     for i, T in enumerate((1.2, 1.8)):
         ref = idm().with_parameters(T=T).linearize(12.0)

@@ -101,7 +101,7 @@ def test_slsqp_receives_exact_derivatives(topology):
     np.testing.assert_allclose(values[n:], np.asarray(problem.stability(z[:-1])).ravel())
 
 
-def test_aggregate_is_the_criterion_normalised():
+def test_aggregate_is_the_criterion_normalized():
     """The NLP's aggregate at the LQR gains is the criterion's, times (1 + w^2) / w^2 per vehicle."""
     from symplatoon.criterion.stability import StringStabilityAnalysis
 
@@ -202,8 +202,8 @@ def test_bad_input():
 @pytest.mark.slow
 @pytest.mark.parametrize("solver", ["ipopt", "slsqp"])
 def test_cli_optimize_writes_gains_that_critical_reproduces(solver, tmp_path, capsys):
-    optimised_dir = tmp_path / "msl3"
-    assert main(["optimize", "--topology", "MSL", "--mps", "3", "--out", str(optimised_dir), "--solver", solver,
+    optimized_dir = tmp_path / "msl3"
+    assert main(["optimize", "--topology", "MSL", "--mps", "3", "--out", str(optimized_dir), "--solver", solver,
                  "--json"]) == 0
     captured = capsys.readouterr()
     payload = json.loads(captured.out)
@@ -213,17 +213,17 @@ def test_cli_optimize_writes_gains_that_critical_reproduces(solver, tmp_path, ca
         assert key in payload
     assert payload["solver"] == solver and payload["critical_penetration"] < payload["lqr_critical_penetration"]
     assert sorted(payload["gains"]) == ["2", "3"] and len(payload["gains"]["3"]) == 6
-    assert sorted(p.name for p in optimised_dir.iterdir()) == ["bode.png", "gains.json"]
+    assert sorted(p.name for p in optimized_dir.iterdir()) == ["bode.png", "gains.json"]
     assert payload["critical_penetration"] == min(payload["searches"]) and len(payload["searches"]) == 3
     assert payload["spread"] == max(payload["searches"]) - min(payload["searches"])
-    assert main(["critical", "--topology", "MSL", "--mps", "3", "--gains", str(optimised_dir / "gains.json"),
+    assert main(["critical", "--topology", "MSL", "--mps", "3", "--gains", str(optimized_dir / "gains.json"),
                  "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["critical_penetration"] == payload["critical_penetration"]
-    loaded = PrecomputedDesign.load(optimised_dir / "gains.json")
+    loaded = PrecomputedDesign.load(optimized_dir / "gains.json")
     assert dataclasses.replace(TrafficSetup(), design=loaded).gain(TrafficSetup().plant(Topology.msl(3))).tolist() \
         == [payload["gains"]["3"]]
     # another equilibrium speed: refused, naming what the gains were made for
-    assert main(["critical", "--topology", "MSL", "--mps", "3", "--gains", str(optimised_dir / "gains.json"),
+    assert main(["critical", "--topology", "MSL", "--mps", "3", "--gains", str(optimized_dir / "gains.json"),
                  "--v-eq", "20"]) == 2
     assert "were made for OVM HDVs at v* = 15 m/s" in capsys.readouterr().err
 
@@ -347,7 +347,7 @@ def test_nan_in_a_gains_file_is_named(tmp_path, capsys):
 
 @pytest.mark.parametrize("name", ["mpf", "msl", "lcc", "mpf_slsqp", "msl_slsqp", "lcc_slsqp", "margins"])
 def test_shipped_rate_tables_report_only_gains_that_keep_their_margin(name):
-    """docs/optimal_rates/*.json hold no gains, only the eigenvalue abscissa recorded for each optimised design
+    """docs/optimal_rates/*.json hold no gains, only the eigenvalue abscissa recorded for each optimized design
     when it was made: every one must be <= -margin (tables made before the eigenvalue gate broke this), and a
     rate table's rows must come from several searches (they record each search's rate)."""
     from pathlib import Path
@@ -356,16 +356,16 @@ def test_shipped_rate_tables_report_only_gains_that_keep_their_margin(name):
     checked = 0
     for row in table["rows"]:
         if name == "margins":
-            if row["design"] == "optimised" and row["critical_penetration"] is not None:
+            if row["design"] == "optimized" and row["critical_penetration"] is not None:
                 assert row["spectral_abscissa"] <= -row["margin"], row
                 checked += 1
             continue
         for start in ("lqr", "hinf"):
-            if row[f"optimised_from_{start}"] is None:
+            if row[f"optimized_from_{start}"] is None:
                 continue
             assert row[f"spectral_abscissa_from_{start}"] <= -OptimizationOptions().margin, (row["mps"], start)
             assert len(row[f"searches_from_{start}"]) == OptimizationOptions().starts, (row["mps"], start)
-            assert row[f"optimised_from_{start}"] == min(r for r in row[f"searches_from_{start}"] if r is not None)
+            assert row[f"optimized_from_{start}"] == min(r for r in row[f"searches_from_{start}"] if r is not None)
             checked += 1
     assert checked >= 8
 

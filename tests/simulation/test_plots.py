@@ -1,4 +1,4 @@
-"""Velocity fields (Fig. 3, ``simulate --out``'s velocity.png) and Fig. 4: titles, labels, colour scales."""
+"""Velocity fields (Fig. 3, ``simulate --out``'s velocity.png) and Fig. 4: titles, labels, color scales."""
 
 from __future__ import annotations
 
@@ -46,7 +46,7 @@ def test_figure3_titles_give_m_for_platoons_only(fig3):
                       "MSL (M = 6), 10% penetration rate", "MSL (M = 6), 20% penetration rate"]
 
 
-def test_figure3_shares_one_scale_centred_on_the_equilibrium(fig3, runs3):
+def test_figure3_shares_one_scale_centered_on_the_equilibrium(fig3, runs3):
     low, high = velocity_limits(runs3.values())
     v_eq = next(iter(runs3.values())).v_eq
     assert (low + high) / 2 == pytest.approx(v_eq)

@@ -43,7 +43,7 @@ def ulp_errors(values, exact_function, x):
 
 
 def hard_arguments(rng, n):
-    """Doubles nearest to k pi/2 (the cancellation cases), their neighbours, O(1) and log-spread values."""
+    """Doubles nearest to k pi/2 (the cancellation cases), their neighbors, O(1) and log-spread values."""
     k = rng.integers(-2**20 + 1, 2**20, n)
     near = k * (np.pi / 2)
     x = np.concatenate([near, np.nextafter(near, np.inf), rng.uniform(-4.0, 4.0, n),
@@ -129,7 +129,7 @@ def test_arguments_outside_the_kernels_fall_back_to_libm():
     assert np.isnan(fast[9]) and np.allclose(np.delete(fast, 9), np.delete(scalar(ovm(), s, ds, v), 9), atol=1e-14)
 
 
-def test_row_laws_are_memoised_and_uncompilable_models_raise():
+def test_row_laws_are_memoized_and_uncompilable_models_raise():
     assert row_law(ovm()) is row_law(ovm())
     with pytest.raises(ModelError, match="numba cannot compile"):
         row_law(CarFollowingModel("zeta", 0.6 * (15 + sp.zeta(S) - V) + 0.9 * DS, {}))

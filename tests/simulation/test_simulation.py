@@ -78,7 +78,7 @@ def test_determinism_and_batch_independence():
     assert np.array_equal(threaded.sd, a.sd)
 
 
-def test_collision_is_reported_and_other_realisations_continue():
+def test_collision_is_reported_and_other_realizations_continue():
     cfg = SimulationConfig(duration=40.0, record=True)
     cav = random_placement(20, 0.2, seed=0, n_runs=2)
     braking = EmergencyBraking(15.0, deceleration=8.0, start=5.0, hold=30.0)
@@ -88,7 +88,7 @@ def test_collision_is_reported_and_other_realisations_continue():
     k = int(round(result.stop_time[0] / cfg.dt))
     gaps = result.x[k, 0, :-1] - result.x[k, 0, 1:] - 5.0
     assert gaps[result.stop_vehicle[0] - 1] <= 0.0  # the reported vehicle has hit its predecessor then
-    assert np.isnan(result.v[k + 1:, 0]).all()  # and the realisation stopped there
+    assert np.isnan(result.v[k + 1:, 0]).all()  # and the realization stopped there
     summary = result.summary(0)
     assert summary["collision"] is True and summary["status"] == "collision"
 

@@ -64,7 +64,7 @@ def test_collisions_agree():
 
 
 def test_non_finite_states_agree():
-    # undefined (NaN) below a 16 m gap: must stop the realisation, as the numpy engine does
+    # undefined (NaN) below a 16 m gap: must stop the realization, as the numpy engine does
     fragile = CarFollowingModel("fragile", 0.6 * (sp.sqrt(S - 16) * 15 - V) + 0.9 * DS, {}, spacing_range=(16, 100))
     setup = TrafficSetup(hdv=fragile, v_eq=15.0)
     reference, fast = run_both(Topology.msl(3), random_placement(12, 0.25, seed=1, n_runs=3), setup, duration=30.0)

@@ -154,7 +154,7 @@ def test_backends_agree_with_delays_including_stops(delays):
                                                                                 reference.stop_vehicle)
 
 
-def test_a_stopped_realisation_leaves_the_history_of_the_others_intact():
+def test_a_stopped_realization_leaves_the_history_of_the_others_intact():
     placements = np.vstack([random_placement(40, p, seed=0) for p in (0.0, 0.3, 0.6, 1.0)])
     braking = EmergencyBraking(15.0, deceleration=1.5, start=5.0, hold=4.0)
     sim = Simulator(Topology.msl(4), TrafficSetup(delays=Delays(hdv=0.6, cav=0.2)),

@@ -116,7 +116,7 @@ def test_the_per_vehicle_recursion_agrees_with_its_z_transform_with_and_without_
 
 @pytest.mark.slow
 def test_fine_steps_approach_the_continuous_per_vehicle_amplification_of_string_stability_of():
-    """dt = 0.01 s, driven at the peak frequency of the exact realisation analysis: its peak to 2 %."""
+    """dt = 0.01 s, driven at the peak frequency of the exact realization analysis: its peak to 2 %."""
     d = decompose(random_placement(30, 0.1, seed=3), Topology.mpf(4))
     parameters = draw_hdv_parameters(BOX, 30, seed=1)
     exact = string_stability_of(d, TrafficSetup(), hdv_parameters=parameters)
@@ -135,7 +135,7 @@ def test_fine_steps_approach_the_continuous_per_vehicle_amplification_of_string_
 
 # -- batches, stops, backends -----------------------------------------------------------------------
 @pytest.mark.slow
-def test_per_realisation_rows_blocks_and_stops():
+def test_per_realization_rows_blocks_and_stops():
     placements = np.vstack([random_placement(N, p, seed=0) for p in (0.0, 0.3, 0.6, 1.0)])
     braking = EmergencyBraking(15.0, deceleration=1.5, start=5.0, hold=4.0)
     rows = np.vstack([DEEP["alpha"], SOC["alpha"], DEEP["alpha"][::-1], SOC["alpha"][::-1]])
@@ -185,11 +185,11 @@ def test_simulate_passes_the_parameters_and_the_draw_has_its_own_stream():
     ({"alpha": np.ones(5)}, ParameterError, r"hdv_parameters\['alpha'\] must have shape \(N,\) = \(24,\) or "
                                             r"\(B, N\) = \(2, 24\); got \(5,\)"),
     ({"alpha": np.r_[np.full(N - 1, 0.6), np.nan]}, ParameterError,
-     r"hdv_parameters\['alpha'\] must be finite; got nan at vehicle 24 of realisation 0"),
+     r"hdv_parameters\['alpha'\] must be finite; got nan at vehicle 24 of realization 0"),
     ({"alpha": np.full(N, 0.6), "v_max": np.r_[np.full(N - 1, 30.0), 12.0]}, EquilibriumError,
-     r"hdv_parameters: vehicle 24 of realisation 0 \(v_max=12\) of model OVM has no equilibrium at v = 15 m/s"),
+     r"hdv_parameters: vehicle 24 of realization 0 \(v_max=12\) of model OVM has no equilibrium at v = 15 m/s"),
     ({"beta": np.r_[np.full(N - 2, 0.9), -1.0, 0.9]}, ParameterError,
-     r"vehicle 23 of realisation 0 \(beta=-1\) of model OVM: parameter beta must be"),
+     r"vehicle 23 of realization 0 \(beta=-1\) of model OVM: parameter beta must be"),
     (["alpha"], ParameterError, "hdv_parameters must be a mapping"),
 ])
 def test_bad_parameters_name_the_argument_the_expected_and_the_actual_value(parameters, error, message):

@@ -24,7 +24,7 @@ PERIOD = 2 * np.pi / OMEGA
 
 
 def steady_amplification(result):
-    """|v~_N| / |v~_0| of the omega harmonic over the last four periods, per realisation."""
+    """|v~_N| / |v~_0| of the omega harmonic over the last four periods, per realization."""
     amplitude = harmonic_amplitude(result.t, result.v - result.v_eq, OMEGA, t_start=DURATION - 4 * PERIOD)
     return amplitude[:, -1] / amplitude[:, 0]
 
