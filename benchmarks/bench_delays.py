@@ -20,8 +20,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from symplatoon import StringStabilityAnalysis, Topology, TrafficSetup
-from symplatoon.traffic.delays import Delays
+from symplatoon import Delays, StringStabilityAnalysis, Topology, TrafficSetup
 
 MPS = (4, 6, 8)
 TOPOLOGIES = (Topology.cacc(), Topology.mpf(max(MPS)), Topology.msl(max(MPS)))

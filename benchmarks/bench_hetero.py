@@ -42,10 +42,7 @@ import time
 
 import numpy as np
 
-from symplatoon import StringStabilityAnalysis, Topology, TrafficSetup, ovm
-from symplatoon.models.drivers import Uniform
-from symplatoon.models.vectorized import VectorLinearizer
-from symplatoon.traffic.delays import Delays
+from symplatoon import Delays, StringStabilityAnalysis, Topology, TrafficSetup, Uniform, VectorLinearizer, ovm
 
 BOX = {"alpha": Uniform(0.5, 0.7), "beta": Uniform(0.8, 1.0), "s_max": Uniform(30.0, 40.0)}
 RATES = [k / 10 for k in range(1, 10)]

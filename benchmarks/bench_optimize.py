@@ -24,10 +24,15 @@ from collections.abc import Callable
 
 import numpy as np
 
-from symplatoon import AnalysisError, Topology
-from symplatoon.optimal.nlp import CriterionProblem
-from symplatoon.optimal.options import SOLVERS, OptimizationOptions, single_threaded
-from symplatoon.optimal.search import optimize_gains
+from symplatoon import (
+    SOLVERS,
+    AnalysisError,
+    CriterionProblem,
+    OptimizationOptions,
+    Topology,
+    optimize_gains,
+    single_threaded,
+)
 
 #: Repetitions of each single-NLP timing (the median is printed).
 REPEATS = 3

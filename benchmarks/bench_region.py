@@ -35,11 +35,17 @@ import time
 import numpy as np
 import scipy.optimize
 
-from symplatoon import Platoon, StateSpaceResponse, TrafficSetup, ovm
-from symplatoon.design.static import StaticGainDesign
-from symplatoon.lcc.analysis import LCC_GRID
-from symplatoon.lcc.regions import grid_axis, region_map
-from symplatoon.traffic.delays import Delays
+from symplatoon import (
+    LCC_GRID,
+    Delays,
+    Platoon,
+    StateSpaceResponse,
+    StaticGainDesign,
+    TrafficSetup,
+    grid_axis,
+    ovm,
+    region_map,
+)
 
 SHAPE = Platoon(2, 2, "add")
 

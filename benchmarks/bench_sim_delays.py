@@ -17,9 +17,7 @@ import argparse
 
 from bench_simulation import timed  # the same timing (best of R, every realization must finish)
 
-from symplatoon import Topology, TrafficSetup, random_placement
-from symplatoon.simulation import SimulationConfig, Simulator
-from symplatoon.traffic.delays import Delays
+from symplatoon import Delays, SimulationConfig, Simulator, Topology, TrafficSetup, random_placement
 
 DELAYS = Delays(hdv=0.25, cav=0.2, actuation=0.1)
 

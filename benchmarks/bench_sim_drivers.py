@@ -19,9 +19,16 @@ import time
 
 import numpy as np
 
-from symplatoon import Topology, ovm, random_placement
-from symplatoon.models.drivers import DriverPopulation, Uniform
-from symplatoon.simulation import SimulationConfig, Simulator, draw_hdv_parameters
+from symplatoon import (
+    DriverPopulation,
+    SimulationConfig,
+    Simulator,
+    Topology,
+    Uniform,
+    draw_hdv_parameters,
+    ovm,
+    random_placement,
+)
 
 BOX = DriverPopulation(ovm(), {"alpha": Uniform(0.5, 0.7), "beta": Uniform(0.8, 1.0), "s_max": Uniform(30.0, 40.0)})
 

@@ -24,8 +24,19 @@ import time
 import numpy as np
 import sympy as sp
 
-from symplatoon import DS, Role, S, Topology, TrafficSetup, V, decompose, random_placement
-from symplatoon.simulation import PaperPerturbation, SimulationConfig, Simulator
+from symplatoon import (
+    DS,
+    PaperPerturbation,
+    Role,
+    S,
+    SimulationConfig,
+    Simulator,
+    Topology,
+    TrafficSetup,
+    V,
+    decompose,
+    random_placement,
+)
 
 
 def timed(simulator: Simulator, placements: np.ndarray, repeat: int = 1) -> tuple[float, float]:

@@ -15,9 +15,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from symplatoon import Topology
-from symplatoon.cli.compare import format_table
-from symplatoon.criterion.comparison import compare_designs, default_designs
+from symplatoon import Topology, compare_designs, default_designs, format_table
 
 
 def main() -> None:

@@ -20,9 +20,7 @@ import time
 
 import numpy as np
 
-from symplatoon import AnalysisError, DelayAwareLQRDesign, Topology, TrafficSetup
-from symplatoon.criterion.delay_charts import critical_rate_chart
-from symplatoon.traffic.delays import Delays
+from symplatoon import AnalysisError, DelayAwareLQRDesign, Delays, Topology, TrafficSetup, critical_rate_chart
 
 FAMILIES = [[Topology.mpf(4), Topology.mpf(6)], [Topology.msl(4), Topology.msl(6)]]
 

@@ -31,14 +31,18 @@ from pathlib import Path
 import numpy as np
 
 import symplatoon as sp
-from symplatoon import AnalysisError
+from symplatoon import (
+    SOLVERS,
+    AnalysisError,
+    HinfDesign,
+    OptimizationOptions,
+    OptimizedGains,
+    PrecomputedDesign,
+    optimize_gains,
+    spacing_peak,
+    spectral_abscissa,
+)
 from symplatoon._files import atomic_write_text, save_figure
-from symplatoon.design.lmi import HinfDesign
-from symplatoon.design.precomputed import PrecomputedDesign
-from symplatoon.linear.state_space import spectral_abscissa
-from symplatoon.optimal.options import SOLVERS, OptimizationOptions
-from symplatoon.optimal.search import OptimizedGains, optimize_gains
-from symplatoon.optimal.spacing import spacing_peak
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The folder of the tables, gains and figure (``--out`` replaces it).
@@ -189,7 +193,7 @@ def margin_study(margins: tuple[float, ...] = MARGINS, p_sim: float = SIMULATION
     head, N = 100, ``SIMULATION_RUNS`` placements), SD, MAD and the minimum gap.
     Writes ``docs/optimal_rates/margins.json``.
     """
-    from symplatoon.simulation import simulate
+    from symplatoon import simulate
 
     rows = []
     for topology in (sp.Topology.mpf(4), sp.Topology.msl(4)):

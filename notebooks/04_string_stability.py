@@ -31,8 +31,7 @@ import numpy as np
 import pandas as pd
 
 import symplatoon as sp
-import symplatoon.criterion.plots
-from symplatoon.criterion.spectra import SubsystemSpectra
+from symplatoon import SubsystemSpectra
 
 plt.rcParams["figure.dpi"] = 72  # keeps the committed notebook small
 
@@ -50,7 +49,7 @@ plt.rcParams["figure.dpi"] = 72  # keeps the committed notebook small
 topologies = (sp.Topology.cacc(), sp.Topology.mpf(8), sp.Topology.msl(8))
 analyses = [sp.StringStabilityAnalysis(topology) for topology in topologies]
 for M in (4, 6, 8):
-    fig = symplatoon.criterion.plots.fig2_panel(analyses, M)
+    fig = sp.fig2_panel(analyses, M)
     plt.show()
 
 # %% [markdown]

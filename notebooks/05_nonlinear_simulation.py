@@ -38,12 +38,23 @@ import numpy as np
 import pandas as pd
 
 import symplatoon as sp
-from symplatoon.simulation import (SimulationConfig, Simulator, Sinusoid, harmonic_amplitude,
-                                   predicted_amplification, simulate)
-from symplatoon.simulation.plots import figure3, figure4
-from symplatoon.traffic.composition import decompose, random_placement
-from symplatoon.criterion.realization import string_frequency_response, string_stability_of
-from symplatoon.simulation.reproduce import figure3_runs, figure4_runs, figure4_summary
+from symplatoon import (
+    SimulationConfig,
+    Simulator,
+    Sinusoid,
+    decompose,
+    figure3,
+    figure3_runs,
+    figure4,
+    figure4_runs,
+    figure4_summary,
+    harmonic_amplitude,
+    predicted_amplification,
+    random_placement,
+    simulate,
+    string_frequency_response,
+    string_stability_of,
+)
 
 plt.rcParams["figure.dpi"] = 72  # keeps the committed notebook small
 setup = sp.TrafficSetup()  # the paper's models at v* = 15 m/s; shared, so they are linearized once

@@ -39,10 +39,7 @@ import pandas as pd
 
 import symplatoon as sp
 import synthesis
-from symplatoon.traffic.composition import random_placement
-from symplatoon.design.lmi import H2Design, HinfDesign, StructuredHinfDesign
-from symplatoon.design.lqr import LQRDesign
-from symplatoon.simulation import Simulator
+from symplatoon import H2Design, HinfDesign, LQRDesign, Simulator, StructuredHinfDesign, random_placement
 
 plt.rcParams["figure.dpi"] = 72  # keeps the committed notebook small
 setup = sp.TrafficSetup()  # OVM HDVs at v* = 15 m/s, N = 1000

@@ -43,9 +43,7 @@ import pandas as pd
 from IPython.display import display
 
 import symplatoon as sp
-from symplatoon.traffic.composition import decompose, random_placement
-from symplatoon.simulation import simulate
-from symplatoon.criterion.splits import plot_splits, split_study
+from symplatoon import decompose, plot_splits, random_placement, simulate, split_study
 
 plt.rcParams["figure.dpi"] = 72  # keeps the committed notebook small
 

@@ -37,10 +37,7 @@ import scipy.optimize
 from IPython.display import display
 
 import symplatoon as sp
-from symplatoon.design.static import StaticGainDesign
-from symplatoon.lcc.affine import AffineResponse
-from symplatoon.lcc.analysis import analyze_lcc
-from symplatoon.lcc.regions import grid_axis, region_map
+from symplatoon import AffineResponse, StaticGainDesign, analyze_lcc, grid_axis, region_map
 
 plt.rcParams["figure.dpi"] = 72  # keeps the committed notebook small
 

@@ -37,9 +37,7 @@ from IPython.display import Math, display
 from scipy.optimize import minimize_scalar
 
 import symplatoon as sp
-from symplatoon.criterion.delay_charts import critical_rate_chart
-from symplatoon.traffic.responses import delayed_car_following
-from symplatoon.linear.quasipolynomial import characteristic_matrix, winding_number
+from symplatoon import characteristic_matrix, critical_rate_chart, delayed_car_following, winding_number
 
 plt.rcParams["figure.dpi"] = 72  # keeps the committed notebook small
 

@@ -51,12 +51,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import symplatoon as sp
-from symplatoon.optimal.nlp import CriterionProblem
-from symplatoon.optimal.options import OptimizationOptions
-from symplatoon.optimal.plots import plot_aggregate
-from symplatoon.optimal.search import optimize_gains
-from symplatoon.optimal.spacing import spacing_peak
-from symplatoon.traffic.responses import closed_loop
+from symplatoon import CriterionProblem, OptimizationOptions, closed_loop, optimize_gains, plot_aggregate, spacing_peak
 
 # %% [markdown]
 # The closed form against the state-space response of `transfer.py`, at gains away from LQR:
@@ -133,7 +128,7 @@ for margin in (0.05, 0.1, 0.2, 0.5):
 # SD and MAD (eq. 31-32) and the smallest gap of the optimized gains against LQR (equilibrium gap 17 m).
 
 # %%
-from symplatoon.simulation import simulate
+from symplatoon import simulate
 
 for name, result in results.items():
     p = round(result.lqr_critical_penetration, 2)

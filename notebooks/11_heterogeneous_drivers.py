@@ -27,15 +27,17 @@
 # %%
 import numpy as np
 
-from symplatoon.traffic.composition import decompose
-from symplatoon.models.drivers import Fixed, Uniform
-from symplatoon.models import ovm
-from symplatoon.criterion.realization import string_stability_of
-from symplatoon.criterion.robust import robust_critical_penetration
-from symplatoon.setup import TrafficSetup
-from symplatoon.traffic.delays import Delays
-from symplatoon.criterion.stability import StringStabilityAnalysis
-from symplatoon.traffic.topology import Topology
+from symplatoon import (
+    Delays,
+    StringStabilityAnalysis,
+    Topology,
+    TrafficSetup,
+    Uniform,
+    decompose,
+    ovm,
+    robust_critical_penetration,
+    string_stability_of,
+)
 
 # nominal = the center of the soc-ucsd box (s_go is the OVM's s_max)
 nominal = TrafficSetup(hdv=ovm(alpha=0.6, beta=0.9, s_max=35.0))

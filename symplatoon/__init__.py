@@ -1,6 +1,8 @@
 """symplatoon: symbolic modeling, controller synthesis and string-stability analysis of mixed traffic.
 
-The public API, re-exported from the sub-modules::
+The face: every public name of the layers (each module's ``__all__``: models, drivers, topologies,
+delays, plants, designs, the criterion and its studies, LCC maps, optimal gains, the simulator and
+its results) is an attribute of this package, so ``import symplatoon as sp`` is all a user needs::
 
     model -> linearize -> topology -> plant -> design -> criterion -> figure
 
@@ -21,48 +23,174 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from .traffic.composition import Decomposition, Role, decompose, random_placement
-    from .design.delay_aware import DelayAwareLQRDesign
-    from .design.lqr import Design, LQRDesign
-    from .errors import AnalysisError, EquilibriumError, ModelError, ParameterError, SymplatoonError
-    from .models import BUILTIN_MODELS, DS, S, V, CarFollowingModel, Linearization, Parameter, cacc, idm, ovm
-    from .traffic.plant import PlatoonPlant, assemble, assemble_symbolic
-    from .setup import TrafficSetup
-    from .criterion.spectra import PAPER_GRID
-    from .criterion.stability import (
-        CriticalPenetration,
-        StringStabilityAnalysis,
-        StringStabilityResult,
-        critical_penetration,
-        string_stability,
+    from .criterion.comparison import compare_designs, default_designs, design_names, DesignRow, DESIGNS, format_table
+    from .criterion.critical_delay import critical_delay, CriticalDelay
+    from .criterion.delay_charts import critical_rate_chart, CriticalRateChart
+    from .criterion.expectation import ExpectedSubsystem, MAX_DESIGNS, member_response, realization_gain
+    from .criterion.plots import fig2_panel, figure_format, plot_magnitude, shade_stability_regions
+    from .criterion.realization import (
+        monte_carlo_stability, MonteCarloStability, RealizationStability, segment_models, string_frequency_response,
+        string_stability_of
     )
-    from .traffic.topology import MixtureWeights, Platoon, Topology
-    from .linear.frequency import FrequencyGrid
-    from .linear.rational import RationalTransferFunction
-    from .linear.state_space import StateSpaceResponse, frequency_response
-    from .models.base import car_following_transfer_function
-    from .traffic.responses import closed_loop, symbolic_closed_loop
+    from .criterion.robust import robust_critical_penetration, RobustAnalysis, RobustCritical
+    from .criterion.spectra import (
+        DB_PER_NEPER, describe_unstable, Evaluation, Segment, subsystem_label, subsystem_model, SubsystemSpectra
+    )
+    from .criterion.splits import plot_splits, split_study, SplitStudy
+    from .criterion.stability import (
+        critical_penetration, CriticalPenetration, string_stability, StringStabilityAnalysis, StringStabilityResult
+    )
+    from .criterion.subsystems import delayed_subsystem_model
+    from .design.delay_aware import AugmentedPlatoon, DelayAwareLQRDesign
+    from .design.lmi import H2Design, HinfDesign, StructuredHinfDesign
+    from .design.lqr import Design, LQRDesign
+    from .design.precomputed import PrecomputedDesign
+    from .design.static import state_index, StaticGainDesign, vehicle_ids
+    from .errors import AnalysisError, EquilibriumError, ModelError, ParameterError, SymplatoonError
+    from .lcc.affine import AffineResponse
+    from .lcc.analysis import analyze_lcc, LCC_GRID, LCCResult
+    from .lcc.crossings import crossing_gains, plant_stability, PlantStability
+    from .lcc.regions import grid_axis, hurwitz, MAX_POINTS, region_map, RegionMap
+    from .linear.delayed import DelayedStateSpace, pade_realization
+    from .linear.frequency import check_omega, FrequencyGrid, interior_maxima, refine_maxima
+    from .linear.quasipolynomial import (
+        characteristic_matrix, rightmost_roots, spectral_abscissa_delayed, winding_number
+    )
+    from .linear.rational import COEFFICIENT_RTOL, low_frequency_coefficient, RationalTransferFunction
+    from .linear.state_space import frequency_response, SisoResponse, spectral_abscissa, StateSpaceResponse
+    from .models import BUILTIN_MODELS, model_from_name
+    from .models.base import CarFollowingModel, DS, Linearization, Parameter, S, V
+    from .models.cacc import cacc
+    from .models.drivers import Distribution, DriverPopulation, Fixed, GAINS, Normal, Uniform
+    from .models.idm import idm
+    from .models.ovm import ovm
+    from .models.range_policy import range_policy
+    from .models.vectorized import DriverLinearizations, VectorLinearizer
+    from .optimal.nlp import CriterionProblem
+    from .optimal.options import NLP_GRID, OptimizationOptions, single_threaded, SOLVERS
+    from .optimal.plots import plot_aggregate
+    from .optimal.search import optimize_gains, OptimizedGains, STARTS
+    from .optimal.spacing import spacing_peak
+    from .setup import TrafficSetup
+    from .simulation.config import check_delays, check_step, SimulationConfig
+    from .simulation.drivers import draw_hdv_parameters, hdv_drivers, HdvDrivers
+    from .simulation.engine import simulate, Simulator
+    from .simulation.linear import (
+        delayed_euler_response, discrete_string_response, linear_euler_trajectories, predicted_amplification,
+        semi_implicit_euler_response
+    )
+    from .simulation.metrics import harmonic_amplitude, METRIC_NAMES, MetricAccumulator, trajectory_metrics
+    from .simulation.plots import figure3, figure4, plot_velocity_field, VELOCITY_CMAP, velocity_limits
+    from .simulation.reproduce import (
+        FIG3_TOPOLOGIES, FIG4_TOPOLOGIES, figure3_runs, figure4_runs, figure4_summary, reproduce_figures
+    )
+    from .simulation.results import SimulationResult, Status
+    from .simulation.scenarios import CustomProfile, EmergencyBraking, HeadProfile, PaperPerturbation, Sinusoid
+    from .simulation.sweep import run_sweep, run_tasks, RunTask, SweepSpec
+    from .traffic.composition import decompose, Decomposition, generator, random_placement, Role
+    from .traffic.delays import as_delays, Delays
+    from .traffic.plant import assemble, assemble_symbolic, block_pattern, PlatoonPlant, vehicle_chain
+    from .traffic.responses import car_following_state_space, closed_loop, delayed_car_following, symbolic_closed_loop
+    from .traffic.topology import (
+        CAV_LAWS, CavLaw, MixtureWeights, Platoon, SubsystemKey, Topology, TOPOLOGY_COLUMNS, TOPOLOGY_NAMES
+    )
 
 #: Public name -> sub-module defining it. The sub-modules (and numpy, scipy, sympy with them) are
 #: imported on first use, so ``python -m symplatoon --help`` and ``import symplatoon.errors`` stay light.
 _EXPORTS: dict[str, str] = {
-    **dict.fromkeys(["Decomposition", "Role", "decompose", "random_placement"], "traffic.composition"),
+    **dict.fromkeys([
+        "compare_designs", "default_designs", "design_names", "DesignRow", "DESIGNS", "format_table"
+    ], "criterion.comparison"),
+    **dict.fromkeys(["critical_delay", "CriticalDelay"], "criterion.critical_delay"),
+    **dict.fromkeys(["critical_rate_chart", "CriticalRateChart"], "criterion.delay_charts"),
+    **dict.fromkeys([
+        "ExpectedSubsystem", "MAX_DESIGNS", "member_response", "realization_gain"
+    ], "criterion.expectation"),
+    **dict.fromkeys(["fig2_panel", "figure_format", "plot_magnitude", "shade_stability_regions"], "criterion.plots"),
+    **dict.fromkeys([
+        "monte_carlo_stability", "MonteCarloStability", "RealizationStability", "segment_models",
+        "string_frequency_response", "string_stability_of"
+    ], "criterion.realization"),
+    **dict.fromkeys(["robust_critical_penetration", "RobustAnalysis", "RobustCritical"], "criterion.robust"),
+    **dict.fromkeys([
+        "DB_PER_NEPER", "describe_unstable", "Evaluation", "Segment", "subsystem_label", "subsystem_model",
+        "SubsystemSpectra"
+    ], "criterion.spectra"),
+    **dict.fromkeys(["plot_splits", "split_study", "SplitStudy"], "criterion.splits"),
+    **dict.fromkeys([
+        "critical_penetration", "CriticalPenetration", "string_stability", "StringStabilityAnalysis",
+        "StringStabilityResult"
+    ], "criterion.stability"),
+    **dict.fromkeys(["delayed_subsystem_model"], "criterion.subsystems"),
+    **dict.fromkeys(["AugmentedPlatoon", "DelayAwareLQRDesign"], "design.delay_aware"),
+    **dict.fromkeys(["H2Design", "HinfDesign", "StructuredHinfDesign"], "design.lmi"),
     **dict.fromkeys(["Design", "LQRDesign"], "design.lqr"),
-    **dict.fromkeys(["DelayAwareLQRDesign"], "design.delay_aware"),
-    **dict.fromkeys(["AnalysisError", "EquilibriumError", "ModelError", "ParameterError", "SymplatoonError"], "errors"),
-    **dict.fromkeys(["BUILTIN_MODELS", "DS", "S", "V", "CarFollowingModel", "Linearization", "Parameter", "cacc",
-                     "idm", "ovm"], "models"),
-    **dict.fromkeys(["PlatoonPlant", "assemble", "assemble_symbolic"], "traffic.plant"),
+    **dict.fromkeys(["PrecomputedDesign"], "design.precomputed"),
+    **dict.fromkeys(["state_index", "StaticGainDesign", "vehicle_ids"], "design.static"),
+    **dict.fromkeys([
+        "AnalysisError", "EquilibriumError", "ModelError", "ParameterError", "SymplatoonError"
+    ], "errors"),
+    **dict.fromkeys(["AffineResponse"], "lcc.affine"),
+    **dict.fromkeys(["analyze_lcc", "LCC_GRID", "LCCResult"], "lcc.analysis"),
+    **dict.fromkeys(["crossing_gains", "plant_stability", "PlantStability"], "lcc.crossings"),
+    **dict.fromkeys(["grid_axis", "hurwitz", "MAX_POINTS", "region_map", "RegionMap"], "lcc.regions"),
+    **dict.fromkeys(["DelayedStateSpace", "pade_realization"], "linear.delayed"),
+    **dict.fromkeys(["check_omega", "FrequencyGrid", "interior_maxima", "refine_maxima"], "linear.frequency"),
+    **dict.fromkeys([
+        "characteristic_matrix", "rightmost_roots", "spectral_abscissa_delayed", "winding_number"
+    ], "linear.quasipolynomial"),
+    **dict.fromkeys(["COEFFICIENT_RTOL", "low_frequency_coefficient", "RationalTransferFunction"], "linear.rational"),
+    **dict.fromkeys([
+        "frequency_response", "SisoResponse", "spectral_abscissa", "StateSpaceResponse"
+    ], "linear.state_space"),
+    **dict.fromkeys(["BUILTIN_MODELS", "model_from_name"], "models"),
+    **dict.fromkeys(["CarFollowingModel", "DS", "Linearization", "Parameter", "S", "V"], "models.base"),
+    **dict.fromkeys(["cacc"], "models.cacc"),
+    **dict.fromkeys(["Distribution", "DriverPopulation", "Fixed", "GAINS", "Normal", "Uniform"], "models.drivers"),
+    **dict.fromkeys(["idm"], "models.idm"),
+    **dict.fromkeys(["ovm"], "models.ovm"),
+    **dict.fromkeys(["range_policy"], "models.range_policy"),
+    **dict.fromkeys(["DriverLinearizations", "VectorLinearizer"], "models.vectorized"),
+    **dict.fromkeys(["CriterionProblem"], "optimal.nlp"),
+    **dict.fromkeys(["NLP_GRID", "OptimizationOptions", "single_threaded", "SOLVERS"], "optimal.options"),
+    **dict.fromkeys(["plot_aggregate"], "optimal.plots"),
+    **dict.fromkeys(["optimize_gains", "OptimizedGains", "STARTS"], "optimal.search"),
+    **dict.fromkeys(["spacing_peak"], "optimal.spacing"),
     **dict.fromkeys(["TrafficSetup"], "setup"),
-    **dict.fromkeys(["PAPER_GRID"], "criterion.spectra"),
-    **dict.fromkeys(["CriticalPenetration", "StringStabilityAnalysis", "StringStabilityResult",
-                     "critical_penetration", "string_stability"], "criterion.stability"),
-    **dict.fromkeys(["MixtureWeights", "Platoon", "Topology"], "traffic.topology"),
-    **dict.fromkeys(["FrequencyGrid"], "linear.frequency"),
-    **dict.fromkeys(["RationalTransferFunction"], "linear.rational"),
-    **dict.fromkeys(["StateSpaceResponse", "frequency_response"], "linear.state_space"),
-    **dict.fromkeys(["car_following_transfer_function"], "models.base"),
-    **dict.fromkeys(["closed_loop", "symbolic_closed_loop"], "traffic.responses"),
+    **dict.fromkeys(["check_delays", "check_step", "SimulationConfig"], "simulation.config"),
+    **dict.fromkeys(["draw_hdv_parameters", "hdv_drivers", "HdvDrivers"], "simulation.drivers"),
+    **dict.fromkeys(["simulate", "Simulator"], "simulation.engine"),
+    **dict.fromkeys([
+        "delayed_euler_response", "discrete_string_response", "linear_euler_trajectories",
+        "predicted_amplification", "semi_implicit_euler_response"
+    ], "simulation.linear"),
+    **dict.fromkeys([
+        "harmonic_amplitude", "METRIC_NAMES", "MetricAccumulator", "trajectory_metrics"
+    ], "simulation.metrics"),
+    **dict.fromkeys([
+        "figure3", "figure4", "plot_velocity_field", "VELOCITY_CMAP", "velocity_limits"
+    ], "simulation.plots"),
+    **dict.fromkeys([
+        "FIG3_TOPOLOGIES", "FIG4_TOPOLOGIES", "figure3_runs", "figure4_runs", "figure4_summary",
+        "reproduce_figures"
+    ], "simulation.reproduce"),
+    **dict.fromkeys(["SimulationResult", "Status"], "simulation.results"),
+    **dict.fromkeys([
+        "CustomProfile", "EmergencyBraking", "HeadProfile", "PaperPerturbation", "Sinusoid"
+    ], "simulation.scenarios"),
+    **dict.fromkeys(["run_sweep", "run_tasks", "RunTask", "SweepSpec"], "simulation.sweep"),
+    **dict.fromkeys(["decompose", "Decomposition", "generator", "random_placement", "Role"], "traffic.composition"),
+    **dict.fromkeys(["as_delays", "Delays"], "traffic.delays"),
+    **dict.fromkeys([
+        "assemble", "assemble_symbolic", "block_pattern", "PlatoonPlant", "vehicle_chain"
+    ], "traffic.plant"),
+    **dict.fromkeys([
+        "car_following_state_space", "closed_loop", "delayed_car_following", "symbolic_closed_loop"
+    ], "traffic.responses"),
+    **dict.fromkeys([
+        "CAV_LAWS", "CavLaw", "MixtureWeights", "Platoon", "SubsystemKey", "Topology", "TOPOLOGY_COLUMNS",
+        "TOPOLOGY_NAMES"
+    ], "traffic.topology"),
 }
 
 
@@ -90,11 +218,35 @@ def __dir__() -> list[str]:
 __version__ = "0.1.0"
 
 __all__ = [
-    "AnalysisError", "BUILTIN_MODELS", "CarFollowingModel", "CriticalPenetration", "DS",
-    "Decomposition", "DelayAwareLQRDesign", "Design", "EquilibriumError", "FrequencyGrid", "LQRDesign", "Linearization", "MixtureWeights", "ModelError",
-    "PAPER_GRID", "Parameter", "ParameterError", "Platoon", "PlatoonPlant", "RationalTransferFunction", "Role", "S",
-    "StateSpaceResponse", "StringStabilityAnalysis", "StringStabilityResult", "SymplatoonError", "Topology",
-    "TrafficSetup", "V", "assemble", "assemble_symbolic", "cacc", "car_following_transfer_function", "closed_loop",
-    "critical_penetration", "decompose", "frequency_response", "idm", "ovm", "random_placement",
-    "string_stability", "symbolic_closed_loop",
+    "AffineResponse", "AnalysisError", "analyze_lcc", "as_delays", "assemble", "assemble_symbolic",
+    "AugmentedPlatoon", "block_pattern", "BUILTIN_MODELS", "cacc", "car_following_state_space",
+    "CarFollowingModel", "CAV_LAWS", "CavLaw", "characteristic_matrix", "check_delays", "check_omega",
+    "check_step", "closed_loop", "COEFFICIENT_RTOL", "compare_designs", "CriterionProblem", "critical_delay",
+    "critical_penetration", "critical_rate_chart", "CriticalDelay", "CriticalPenetration", "CriticalRateChart",
+    "crossing_gains", "CustomProfile", "DB_PER_NEPER", "decompose", "Decomposition", "default_designs",
+    "DelayAwareLQRDesign", "delayed_car_following", "delayed_euler_response", "delayed_subsystem_model",
+    "DelayedStateSpace", "Delays", "describe_unstable", "Design", "design_names", "DesignRow", "DESIGNS",
+    "discrete_string_response", "Distribution", "draw_hdv_parameters", "DriverLinearizations", "DriverPopulation",
+    "DS", "EmergencyBraking", "EquilibriumError", "Evaluation", "ExpectedSubsystem", "fig2_panel",
+    "FIG3_TOPOLOGIES", "FIG4_TOPOLOGIES", "figure3", "figure3_runs", "figure4", "figure4_runs", "figure4_summary",
+    "figure_format", "Fixed", "format_table", "frequency_response", "FrequencyGrid", "GAINS", "generator",
+    "grid_axis", "H2Design", "harmonic_amplitude", "hdv_drivers", "HdvDrivers", "HeadProfile", "HinfDesign",
+    "hurwitz", "idm", "interior_maxima", "LCC_GRID", "LCCResult", "linear_euler_trajectories", "Linearization",
+    "low_frequency_coefficient", "LQRDesign", "MAX_DESIGNS", "MAX_POINTS", "member_response", "METRIC_NAMES",
+    "MetricAccumulator", "MixtureWeights", "model_from_name", "ModelError", "monte_carlo_stability",
+    "MonteCarloStability", "NLP_GRID", "Normal", "OptimizationOptions", "optimize_gains", "OptimizedGains", "ovm",
+    "pade_realization", "PaperPerturbation", "Parameter", "ParameterError", "plant_stability", "PlantStability",
+    "Platoon", "PlatoonPlant", "plot_aggregate", "plot_magnitude", "plot_splits", "plot_velocity_field",
+    "PrecomputedDesign", "predicted_amplification", "random_placement", "range_policy",
+    "RationalTransferFunction", "realization_gain", "RealizationStability", "refine_maxima", "region_map",
+    "RegionMap", "reproduce_figures", "rightmost_roots", "robust_critical_penetration", "RobustAnalysis",
+    "RobustCritical", "Role", "run_sweep", "run_tasks", "RunTask", "S", "Segment", "segment_models",
+    "semi_implicit_euler_response", "shade_stability_regions", "simulate", "SimulationConfig", "SimulationResult",
+    "Simulator", "single_threaded", "Sinusoid", "SisoResponse", "SOLVERS", "spacing_peak", "spectral_abscissa",
+    "spectral_abscissa_delayed", "split_study", "SplitStudy", "STARTS", "state_index", "StateSpaceResponse",
+    "StaticGainDesign", "Status", "string_frequency_response", "string_stability", "string_stability_of",
+    "StringStabilityAnalysis", "StringStabilityResult", "StructuredHinfDesign", "subsystem_label",
+    "subsystem_model", "SubsystemKey", "SubsystemSpectra", "SweepSpec", "symbolic_closed_loop", "SymplatoonError",
+    "Topology", "TOPOLOGY_COLUMNS", "TOPOLOGY_NAMES", "TrafficSetup", "trajectory_metrics", "Uniform", "V",
+    "VectorLinearizer", "vehicle_chain", "vehicle_ids", "VELOCITY_CMAP", "velocity_limits", "winding_number"
 ]

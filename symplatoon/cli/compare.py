@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from .._validation import MAX_MPS
-from ..criterion.comparison import default_designs, design_names
+from ..criterion.comparison import default_designs, design_names, format_table
 from ..errors import ParameterError
 from ._flow import add_delay_arguments, setup_from_args, topologies_from_args
 from ._models import add_hdv_arguments

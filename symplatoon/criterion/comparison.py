@@ -16,7 +16,7 @@ Lyapunov equation does not give for a delay system, is None.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -30,7 +30,7 @@ if TYPE_CHECKING:
     from ..traffic.delays import Delays
     from .stability import StringStabilityAnalysis
 
-__all__ = ["DESIGNS", "DesignRow", "compare_designs", "default_designs", "design_names"]
+__all__ = ["DESIGNS", "DesignRow", "compare_designs", "default_designs", "design_names", "format_table"]
 
 #: The registry of compared designs: name (``{k}`` stands for the structured design's neighbors),
 #: ``module.Class`` of a module of :mod:`symplatoon.design`, keyword arguments; a class
@@ -138,8 +138,8 @@ def compare_designs(designs: Mapping[str, Design], topologies: Iterable[Topology
     import synthesis
 
     from ..setup import TrafficSetup
-    from .stability import StringStabilityAnalysis
     from ..traffic.responses import closed_loop
+    from .stability import StringStabilityAnalysis
 
     setup = setup if setup is not None else TrafficSetup()
     parsed = list(topologies)
@@ -171,3 +171,29 @@ def compare_designs(designs: Mapping[str, Design], topologies: Iterable[Topology
                               effort_h2=effort, critical_penetration=critical, seconds=designed.design.seconds,
                               delays=setup.delays), analysis))
     return out
+
+
+def format_table(rows: Sequence[DesignRow]) -> list[str]:
+    """Fixed-width text table of design rows, one line per row (``compare-controllers`` prints it).
+
+    Examples
+    --------
+    >>> from symplatoon.design.lqr import LQRDesign
+    >>> from symplatoon.traffic.topology import Topology
+    >>> rows = [row for row, _ in compare_designs({"LQR": LQRDesign()}, [Topology.msl(2)])]
+    >>> table = format_table(rows)
+    >>> table[0].split()[:3], table[1].split()[:4]
+    (['design', 'topology', '||G_M||inf'], ['LQR', 'MSL', '(M', '='])
+    """
+    lines = [f"{'design':<20} {'topology':<30} {'||G_M||inf':>11} {'peak w':>9} {'effort H2':>10} "
+             f"{'critical p':>10} {'seconds':>8}"]
+    for row in rows:
+        critical = _cell(row.critical_penetration, ".4f", "none")
+        lines.append(f"{row.design:<20} {row.topology.label:<30} {_cell(row.hinf_norm, '.6f'):>11} "
+                     f"{_cell(row.peak_frequency, '.4f'):>9} {_cell(row.effort_h2, '.4f'):>10} {critical:>10} "
+                     f"{row.seconds:>8.2f}")
+    return lines
+
+
+def _cell(value: float | None, spec: str, missing: str = "n/a") -> str:
+    return missing if value is None else format(value, spec)
