@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
-from typing import TYPE_CHECKING
-
 from .._validation import MAX_MPS
 from ..criterion.comparison import default_designs, design_names, format_table
 from ..errors import ParameterError
@@ -13,26 +10,7 @@ from ._flow import add_delay_arguments, setup_from_args, topologies_from_args
 from ._models import add_hdv_arguments
 from ._output import print_json, progress
 
-if TYPE_CHECKING:
-    from ..criterion.comparison import DesignRow
-
-__all__ = ["format_table", "register", "run"]
-
-
-def format_table(rows: Sequence[DesignRow]) -> list[str]:
-    """Fixed-width text table, one line per row."""
-    lines = [f"{'design':<20} {'topology':<30} {'||G_M||inf':>11} {'peak w':>9} {'effort H2':>10} "
-             f"{'critical p':>10} {'seconds':>8}"]
-    for row in rows:
-        critical = _cell(row.critical_penetration, ".4f", "none")
-        lines.append(f"{row.design:<20} {row.topology.label:<30} {_cell(row.hinf_norm, '.6f'):>11} "
-                     f"{_cell(row.peak_frequency, '.4f'):>9} {_cell(row.effort_h2, '.4f'):>10} {critical:>10} "
-                     f"{row.seconds:>8.2f}")
-    return lines
-
-
-def _cell(value: float | None, spec: str, missing: str = "n/a") -> str:
-    return missing if value is None else format(value, spec)
+__all__ = ["register", "run"]
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
