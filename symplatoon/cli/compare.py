@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+
 from .._validation import MAX_MPS
 from ..criterion.comparison import default_designs, design_names, format_table
 from ..errors import ParameterError
