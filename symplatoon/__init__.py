@@ -34,7 +34,8 @@ if TYPE_CHECKING:
     )
     from .criterion.robust import robust_critical_penetration, RobustAnalysis, RobustCritical
     from .criterion.spectra import (
-        DB_PER_NEPER, describe_unstable, Evaluation, Segment, subsystem_label, subsystem_model, SubsystemSpectra
+        DB_PER_NEPER, describe_unstable, Evaluation, PAPER_GRID, Segment, subsystem_label, subsystem_model,
+        SubsystemSpectra
     )
     from .criterion.splits import plot_splits, split_study, SplitStudy
     from .criterion.stability import (
@@ -58,8 +59,8 @@ if TYPE_CHECKING:
     )
     from .linear.rational import COEFFICIENT_RTOL, low_frequency_coefficient, RationalTransferFunction
     from .linear.state_space import frequency_response, SisoResponse, spectral_abscissa, StateSpaceResponse
-    from .models import BUILTIN_MODELS, model_from_name
-    from .models.base import CarFollowingModel, DS, Linearization, Parameter, S, V
+    from .models import BUILTIN_MODELS, model_from_name, STRING_FUNCTIONS
+    from .models.base import car_following_transfer_function, CarFollowingModel, DS, Linearization, Parameter, S, V
     from .models.cacc import cacc
     from .models.drivers import Distribution, DriverPopulation, Fixed, GAINS, Normal, Uniform
     from .models.idm import idm
@@ -86,7 +87,7 @@ if TYPE_CHECKING:
     )
     from .simulation.results import SimulationResult, Status
     from .simulation.scenarios import CustomProfile, EmergencyBraking, HeadProfile, PaperPerturbation, Sinusoid
-    from .simulation.sweep import run_sweep, run_tasks, RunTask, SweepSpec
+    from .simulation.sweep import COLUMNS, read_rows, run_sweep, run_tasks, RunTask, SweepSpec
     from .traffic.composition import decompose, Decomposition, generator, random_placement, Role
     from .traffic.delays import as_delays, Delays
     from .traffic.plant import assemble, assemble_symbolic, block_pattern, PlatoonPlant, vehicle_chain
@@ -113,8 +114,8 @@ _EXPORTS: dict[str, str] = {
     ], "criterion.realization"),
     **dict.fromkeys(["robust_critical_penetration", "RobustAnalysis", "RobustCritical"], "criterion.robust"),
     **dict.fromkeys([
-        "DB_PER_NEPER", "describe_unstable", "Evaluation", "Segment", "subsystem_label", "subsystem_model",
-        "SubsystemSpectra"
+        "DB_PER_NEPER", "describe_unstable", "Evaluation", "PAPER_GRID", "Segment", "subsystem_label",
+        "subsystem_model", "SubsystemSpectra"
     ], "criterion.spectra"),
     **dict.fromkeys(["plot_splits", "split_study", "SplitStudy"], "criterion.splits"),
     **dict.fromkeys([
@@ -143,8 +144,10 @@ _EXPORTS: dict[str, str] = {
     **dict.fromkeys([
         "frequency_response", "SisoResponse", "spectral_abscissa", "StateSpaceResponse"
     ], "linear.state_space"),
-    **dict.fromkeys(["BUILTIN_MODELS", "model_from_name"], "models"),
-    **dict.fromkeys(["CarFollowingModel", "DS", "Linearization", "Parameter", "S", "V"], "models.base"),
+    **dict.fromkeys(["BUILTIN_MODELS", "model_from_name", "STRING_FUNCTIONS"], "models"),
+    **dict.fromkeys([
+        "car_following_transfer_function", "CarFollowingModel", "DS", "Linearization", "Parameter", "S", "V"
+    ], "models.base"),
     **dict.fromkeys(["cacc"], "models.cacc"),
     **dict.fromkeys(["Distribution", "DriverPopulation", "Fixed", "GAINS", "Normal", "Uniform"], "models.drivers"),
     **dict.fromkeys(["idm"], "models.idm"),
@@ -178,7 +181,7 @@ _EXPORTS: dict[str, str] = {
     **dict.fromkeys([
         "CustomProfile", "EmergencyBraking", "HeadProfile", "PaperPerturbation", "Sinusoid"
     ], "simulation.scenarios"),
-    **dict.fromkeys(["run_sweep", "run_tasks", "RunTask", "SweepSpec"], "simulation.sweep"),
+    **dict.fromkeys(["COLUMNS", "read_rows", "run_sweep", "run_tasks", "RunTask", "SweepSpec"], "simulation.sweep"),
     **dict.fromkeys(["decompose", "Decomposition", "generator", "random_placement", "Role"], "traffic.composition"),
     **dict.fromkeys(["as_delays", "Delays"], "traffic.delays"),
     **dict.fromkeys([
@@ -220,31 +223,32 @@ __version__ = "0.1.0"
 __all__ = [
     "AffineResponse", "AnalysisError", "analyze_lcc", "as_delays", "assemble", "assemble_symbolic",
     "AugmentedPlatoon", "block_pattern", "BUILTIN_MODELS", "cacc", "car_following_state_space",
-    "CarFollowingModel", "CAV_LAWS", "CavLaw", "characteristic_matrix", "check_delays", "check_omega",
-    "check_step", "closed_loop", "COEFFICIENT_RTOL", "compare_designs", "CriterionProblem", "critical_delay",
-    "critical_penetration", "critical_rate_chart", "CriticalDelay", "CriticalPenetration", "CriticalRateChart",
-    "crossing_gains", "CustomProfile", "DB_PER_NEPER", "decompose", "Decomposition", "default_designs",
-    "DelayAwareLQRDesign", "delayed_car_following", "delayed_euler_response", "delayed_subsystem_model",
-    "DelayedStateSpace", "Delays", "describe_unstable", "Design", "design_names", "DesignRow", "DESIGNS",
-    "discrete_string_response", "Distribution", "draw_hdv_parameters", "DriverLinearizations", "DriverPopulation",
-    "DS", "EmergencyBraking", "EquilibriumError", "Evaluation", "ExpectedSubsystem", "fig2_panel",
-    "FIG3_TOPOLOGIES", "FIG4_TOPOLOGIES", "figure3", "figure3_runs", "figure4", "figure4_runs", "figure4_summary",
-    "figure_format", "Fixed", "format_table", "frequency_response", "FrequencyGrid", "GAINS", "generator",
-    "grid_axis", "H2Design", "harmonic_amplitude", "hdv_drivers", "HdvDrivers", "HeadProfile", "HinfDesign",
-    "hurwitz", "idm", "interior_maxima", "LCC_GRID", "LCCResult", "linear_euler_trajectories", "Linearization",
-    "low_frequency_coefficient", "LQRDesign", "MAX_DESIGNS", "MAX_POINTS", "member_response", "METRIC_NAMES",
-    "MetricAccumulator", "MixtureWeights", "model_from_name", "ModelError", "monte_carlo_stability",
-    "MonteCarloStability", "NLP_GRID", "Normal", "OptimizationOptions", "optimize_gains", "OptimizedGains", "ovm",
-    "pade_realization", "PaperPerturbation", "Parameter", "ParameterError", "plant_stability", "PlantStability",
-    "Platoon", "PlatoonPlant", "plot_aggregate", "plot_magnitude", "plot_splits", "plot_velocity_field",
-    "PrecomputedDesign", "predicted_amplification", "random_placement", "range_policy",
-    "RationalTransferFunction", "realization_gain", "RealizationStability", "refine_maxima", "region_map",
-    "RegionMap", "reproduce_figures", "rightmost_roots", "robust_critical_penetration", "RobustAnalysis",
-    "RobustCritical", "Role", "run_sweep", "run_tasks", "RunTask", "S", "Segment", "segment_models",
-    "semi_implicit_euler_response", "shade_stability_regions", "simulate", "SimulationConfig", "SimulationResult",
-    "Simulator", "single_threaded", "Sinusoid", "SisoResponse", "SOLVERS", "spacing_peak", "spectral_abscissa",
-    "spectral_abscissa_delayed", "split_study", "SplitStudy", "STARTS", "state_index", "StateSpaceResponse",
-    "StaticGainDesign", "Status", "string_frequency_response", "string_stability", "string_stability_of",
+    "car_following_transfer_function", "CarFollowingModel", "CAV_LAWS", "CavLaw", "characteristic_matrix",
+    "check_delays", "check_omega", "check_step", "closed_loop", "COEFFICIENT_RTOL", "COLUMNS", "compare_designs",
+    "CriterionProblem", "critical_delay", "critical_penetration", "critical_rate_chart", "CriticalDelay",
+    "CriticalPenetration", "CriticalRateChart", "crossing_gains", "CustomProfile", "DB_PER_NEPER", "decompose",
+    "Decomposition", "default_designs", "DelayAwareLQRDesign", "delayed_car_following", "delayed_euler_response",
+    "delayed_subsystem_model", "DelayedStateSpace", "Delays", "describe_unstable", "Design", "design_names",
+    "DesignRow", "DESIGNS", "discrete_string_response", "Distribution", "draw_hdv_parameters",
+    "DriverLinearizations", "DriverPopulation", "DS", "EmergencyBraking", "EquilibriumError", "Evaluation",
+    "ExpectedSubsystem", "fig2_panel", "FIG3_TOPOLOGIES", "FIG4_TOPOLOGIES", "figure3", "figure3_runs", "figure4",
+    "figure4_runs", "figure4_summary", "figure_format", "Fixed", "format_table", "frequency_response",
+    "FrequencyGrid", "GAINS", "generator", "grid_axis", "H2Design", "harmonic_amplitude", "hdv_drivers",
+    "HdvDrivers", "HeadProfile", "HinfDesign", "hurwitz", "idm", "interior_maxima", "LCC_GRID", "LCCResult",
+    "linear_euler_trajectories", "Linearization", "low_frequency_coefficient", "LQRDesign", "MAX_DESIGNS",
+    "MAX_POINTS", "member_response", "METRIC_NAMES", "MetricAccumulator", "MixtureWeights", "model_from_name",
+    "ModelError", "monte_carlo_stability", "MonteCarloStability", "NLP_GRID", "Normal", "OptimizationOptions",
+    "optimize_gains", "OptimizedGains", "ovm", "pade_realization", "PAPER_GRID", "PaperPerturbation", "Parameter",
+    "ParameterError", "plant_stability", "PlantStability", "Platoon", "PlatoonPlant", "plot_aggregate",
+    "plot_magnitude", "plot_splits", "plot_velocity_field", "PrecomputedDesign", "predicted_amplification",
+    "random_placement", "range_policy", "RationalTransferFunction", "read_rows", "realization_gain",
+    "RealizationStability", "refine_maxima", "region_map", "RegionMap", "reproduce_figures", "rightmost_roots",
+    "robust_critical_penetration", "RobustAnalysis", "RobustCritical", "Role", "run_sweep", "run_tasks",
+    "RunTask", "S", "Segment", "segment_models", "semi_implicit_euler_response", "shade_stability_regions",
+    "simulate", "SimulationConfig", "SimulationResult", "Simulator", "single_threaded", "Sinusoid",
+    "SisoResponse", "SOLVERS", "spacing_peak", "spectral_abscissa", "spectral_abscissa_delayed", "split_study",
+    "SplitStudy", "STARTS", "state_index", "StateSpaceResponse", "StaticGainDesign", "Status",
+    "string_frequency_response", "STRING_FUNCTIONS", "string_stability", "string_stability_of",
     "StringStabilityAnalysis", "StringStabilityResult", "StructuredHinfDesign", "subsystem_label",
     "subsystem_model", "SubsystemKey", "SubsystemSpectra", "SweepSpec", "symbolic_closed_loop", "SymplatoonError",
     "Topology", "TOPOLOGY_COLUMNS", "TOPOLOGY_NAMES", "TrafficSetup", "trajectory_metrics", "Uniform", "V",

@@ -27,7 +27,7 @@ def _public_modules() -> list[str]:
 
 
 def _defined_exports(module: str) -> list[str]:
-    """The names of ``module.__all__`` that the module defines itself (re-exports are counted where defined)."""
+    """The names of ``module.__all__`` the module defines itself, or re-exports from a private module."""
     path = PACKAGE.joinpath(*module.split(".")[1:])
     path = path / "__init__.py" if path.is_dir() else path.with_suffix(".py")
     tree = ast.parse(path.read_text(encoding="utf-8"))
@@ -41,7 +41,9 @@ def _defined_exports(module: str) -> list[str]:
             if names == ["__all__"]:
                 exports = ast.literal_eval(node.value)
             defined.update(names)
-    return [name for name in exports if name in defined]
+    private = {alias.asname or alias.name for node in tree.body if isinstance(node, ast.ImportFrom)
+               and node.module and node.module.split(".")[-1].startswith("_") for alias in node.names}
+    return [name for name in exports if name in defined or name in private]
 
 
 MODULES = _public_modules()

@@ -29,7 +29,7 @@ if TYPE_CHECKING:  # pragma: no cover
     import casadi
 
 
-__all__ = ["S", "DS", "V", "STRING_FUNCTIONS", "Parameter", "Linearization", "CarFollowingModel"]
+__all__ = ["S", "DS", "V", "STRING_FUNCTIONS", "Parameter", "Linearization", "CarFollowingModel", "car_following_transfer_function"]
 
 #: Gap to the preceding vehicle (bumper to bumper), m.
 S = sp.Symbol("s", real=True)
