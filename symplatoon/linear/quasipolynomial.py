@@ -28,7 +28,7 @@ against ``a = sum_k ||A_k||`` (``sum_k ||A_k|| (e^{r tau_k} - 1) < (r - a) / 2``
 ``r = 2 a + 1``), Rouche's theorem proves that exactly ``n`` roots lie in ``|s| < r`` and every
 other one has ``Re s < -ln(r / a) / tau_max``; those ``n`` are then found by Newton's method
 from the delay-free eigenvalues, without the discretization. Delays down to the smallest
-double (5e-324) give the delay-free spectrum to within about ``tau`` (tests/test_tiny_delays.py).
+double (5e-324) give the delay-free spectrum to within about ``tau`` (tests/linear/test_tiny_delays.py).
 
 :func:`winding_number` counts the roots inside a rectangle by the argument principle, an
 independent check used in the tests.

@@ -17,7 +17,7 @@ three parts, the first two 33 bits long so that ``k * part`` is exact for ``|k| 
 the Taylor polynomials of ``cos r`` (degree 18) and ``sin r`` (degree 19) on
 ``|r| <= pi/4``, whose truncation errors (< 1e-20) are far below an ulp; the coefficients
 are ``(-1)^j / n!`` rounded once. The result is within one ulp of the exact value (checked
-against mpmath in ``tests/test_row_law.py``), as libm's is, but the two differ in the last bit
+against mpmath in ``tests/simulation/test_row_law.py``), as libm's is, but the two differ in the last bit
 for ~15 % of arguments: the numba backend agrees with the numpy engine to rounding, not bit
 for bit.
 
