@@ -1,26 +1,13 @@
-"""Time delays: human reaction time, V2V communication delay, actuation delay.
+"""Delayed state spaces: ``dx/dt = sum_k A_k x(t - tau_k) + sum_k H_k u(t - tau_k)``, ``y = C x``.
 
-**Delayed models.** A vehicle's kinematics ``ds~_i/dt = v~_{i-1} - v~_i`` carry no delay. Its
-acceleration acts on delayed information:
-
-- an HDV (Orosz's form): ``dv~_i/dt(t) = a1 s~_i(t - tau) - a2 v~_i(t - tau) + a3 v~_{i-1}(t - tau)``;
-- the independent CAV (CACC) with ``sigma`` on the same three terms;
-- a platoon's CAV: its feedback ``-K x`` on the *other* vehicles' states is delayed by
-  ``sigma`` (V2V data), on its own two states by ``actuation``. Under the ``"add"`` law its
-  HDV part ``a1 s~ - a2 v~ + a3 v~_ahead`` is delayed by ``tau``, like an HDV's: the
-  additive law keeps the human-like base law and only adds the connected feedback, so it
-  reacts to it as a human would (a modeling choice; with ``tau = sigma`` nothing depends on it).
-
-Each sub-system becomes ``dx/dt = sum_k A_k x(t - tau_k) + sum_k H_k v~_p(t - tau_k)``,
-``y = C x`` (:class:`DelayedStateSpace`), split row by row from the same block pattern as
-the delay-free model (:func:`~symplatoon.traffic.plant.block_pattern`), so the HDV blocks are
-written once. Its frequency response
-``C (jw I - sum_k A_k e^{-jw tau_k})^-1 sum_k H_k e^{-jw tau_k}`` is exact (no Pade).
-
-The designs are computed on the delay-free model and evaluated with the delays. With every
-delay of a sub-system zero, :func:`delayed_subsystem_model` returns today's
-:class:`~symplatoon.linear.state_space.StateSpaceResponse`, so zero delays reproduce every number bit
-for bit.
+:class:`DelayedStateSpace` gives the exact frequency response
+``C (jw I - sum_k A_k e^{-jw tau_k})^-1 sum_k H_k e^{-jw tau_k}`` (no Pade), the ``w -> 0``
+Taylor coefficients, the rightmost roots of the characteristic quasi-polynomial
+(:mod:`symplatoon.linear.quasipolynomial`) and, on request, a Pade realization. It knows nothing
+of traffic: the delayed vehicle models are built in :mod:`symplatoon.traffic.responses` and
+:mod:`symplatoon.criterion.subsystems` (the delay model is described in
+:mod:`symplatoon.traffic.delays`). With every delay zero it is its delay-free
+:class:`~symplatoon.linear.state_space.StateSpaceResponse`, bit for bit.
 """
 
 from __future__ import annotations
