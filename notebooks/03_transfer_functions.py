@@ -29,9 +29,13 @@
 import numpy as np
 import pandas as pd
 import sympy
+import sympy.core.random
 from IPython.display import Math, display
 
 import symplatoon as sp
+# sympy.factor (Wang's algorithm) draws random evaluation points from sympy's own generator: the
+# factors are unique, the run time is not (seconds to minutes). A fixed seed makes every run alike.
+sympy.core.random.seed(0)
 
 s = sympy.Symbol("s")
 w = sympy.Symbol("omega", positive=True)

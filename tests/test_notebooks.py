@@ -1,14 +1,20 @@
 """The derivation notebooks: each jupytext source executes without error, and each .ipynb matches it.
 
 The reviewed source of a notebook is ``notebooks/NN_name.py`` (jupytext percent format); the
-committed ``NN_name.ipynb`` is generated from it by ``python notebooks/build.py``. The tests run
-the ``.py`` sources (through the same functions as the build) in a fresh kernel whose working
-directory is a temporary folder, so nothing is written into the repository.
+committed ``NN_name.ipynb`` is generated from it by ``python notebooks/build.py``, which executes it
+in a Jupyter kernel. The tests run each ``.py`` source cell by cell in one namespace of this
+process (as a kernel would, ``display`` included; matplotlib's settings restored afterwards), with
+a temporary folder as the working directory, so nothing is written into the repository: the
+notebooks share this interpreter's imports and numba's kernels, where a fresh kernel per notebook
+paid 3-7 s of start-up each. The kernel route of the build is checked on a broken notebook.
 """
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
+import io
+import os
 from pathlib import Path
 
 import nbformat
@@ -36,11 +42,23 @@ def test_notebooks_exist():
 @pytest.mark.slow
 @pytest.mark.parametrize("source", SOURCES, ids=[p.stem for p in SOURCES])
 def test_notebook_executes(source, tmp_path):
+    import matplotlib
+    import matplotlib.pyplot as plt
+    from IPython.display import display
+
     notebook = build.load(source)
-    build.execute(notebook, tmp_path)
-    errors = [out for cell in notebook.cells if cell.cell_type == "code"
-              for out in cell.outputs if out.output_type == "error"]
-    assert not errors
+    namespace = {"__name__": "__main__", "display": display}
+    folder = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        with matplotlib.rc_context(), contextlib.redirect_stdout(io.StringIO()):
+            for index, cell in enumerate(notebook.cells):
+                if cell.cell_type == "code":  # ``%matplotlib inline`` is the kernel's; here the backend is Agg
+                    code = "\n".join(line for line in cell.source.splitlines() if line.strip() != "%matplotlib inline")
+                    exec(compile(code, f"{source.name}, code cell {index}", "exec"), namespace)  # noqa: S102
+    finally:
+        os.chdir(folder)
+        plt.close("all")
     assert list(tmp_path.iterdir()) == [], "a notebook should not write files"
 
 
