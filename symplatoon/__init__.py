@@ -53,7 +53,7 @@ if TYPE_CHECKING:
     from .lcc.crossings import crossing_gains, plant_stability, PlantStability
     from .lcc.regions import grid_axis, hurwitz, MAX_POINTS, region_map, RegionMap
     from .linear.delayed import DelayedStateSpace, pade_realization
-    from .linear.frequency import check_omega, FrequencyGrid, interior_maxima, refine_maxima
+    from .linear.frequency import check_omega, FrequencyGrid, from_db, interior_maxima, refine_maxima, to_db
     from .linear.quasipolynomial import (
         characteristic_matrix, rightmost_roots, spectral_abscissa_delayed, winding_number
     )
@@ -136,7 +136,9 @@ _EXPORTS: dict[str, str] = {
     **dict.fromkeys(["crossing_gains", "plant_stability", "PlantStability"], "lcc.crossings"),
     **dict.fromkeys(["grid_axis", "hurwitz", "MAX_POINTS", "region_map", "RegionMap"], "lcc.regions"),
     **dict.fromkeys(["DelayedStateSpace", "pade_realization"], "linear.delayed"),
-    **dict.fromkeys(["check_omega", "FrequencyGrid", "interior_maxima", "refine_maxima"], "linear.frequency"),
+    **dict.fromkeys([
+        "check_omega", "FrequencyGrid", "from_db", "interior_maxima", "refine_maxima", "to_db"
+    ], "linear.frequency"),
     **dict.fromkeys([
         "characteristic_matrix", "rightmost_roots", "spectral_abscissa_delayed", "winding_number"
     ], "linear.quasipolynomial"),
@@ -233,24 +235,24 @@ __all__ = [
     "DriverLinearizations", "DriverPopulation", "DS", "EmergencyBraking", "EquilibriumError", "Evaluation",
     "ExpectedSubsystem", "fig2_panel", "FIG3_TOPOLOGIES", "FIG4_TOPOLOGIES", "figure3", "figure3_runs", "figure4",
     "figure4_runs", "figure4_summary", "figure_format", "Fixed", "format_table", "frequency_response",
-    "FrequencyGrid", "GAINS", "generator", "grid_axis", "H2Design", "harmonic_amplitude", "hdv_drivers",
-    "HdvDrivers", "HeadProfile", "HinfDesign", "hurwitz", "idm", "interior_maxima", "LCC_GRID", "LCCResult",
-    "linear_euler_trajectories", "Linearization", "low_frequency_coefficient", "LQRDesign", "MAX_DESIGNS",
-    "MAX_POINTS", "member_response", "METRIC_NAMES", "MetricAccumulator", "MixtureWeights", "model_from_name",
-    "ModelError", "monte_carlo_stability", "MonteCarloStability", "NLP_GRID", "Normal", "OptimizationOptions",
-    "optimize_gains", "OptimizedGains", "ovm", "pade_realization", "PAPER_GRID", "PaperPerturbation", "Parameter",
-    "ParameterError", "plant_stability", "PlantStability", "Platoon", "PlatoonPlant", "plot_aggregate",
-    "plot_magnitude", "plot_splits", "plot_velocity_field", "PrecomputedDesign", "predicted_amplification",
-    "random_placement", "range_policy", "RationalTransferFunction", "read_rows", "realization_gain",
-    "RealizationStability", "refine_maxima", "region_map", "RegionMap", "reproduce_figures", "rightmost_roots",
-    "robust_critical_penetration", "RobustAnalysis", "RobustCritical", "Role", "run_sweep", "run_tasks",
-    "RunTask", "S", "Segment", "segment_models", "semi_implicit_euler_response", "shade_stability_regions",
-    "simulate", "SimulationConfig", "SimulationResult", "Simulator", "single_threaded", "Sinusoid",
-    "SisoResponse", "SOLVERS", "spacing_peak", "spectral_abscissa", "spectral_abscissa_delayed", "split_study",
-    "SplitStudy", "STARTS", "state_index", "StateSpaceResponse", "StaticGainDesign", "Status",
+    "FrequencyGrid", "from_db", "GAINS", "generator", "grid_axis", "H2Design", "harmonic_amplitude",
+    "hdv_drivers", "HdvDrivers", "HeadProfile", "HinfDesign", "hurwitz", "idm", "interior_maxima", "LCC_GRID",
+    "LCCResult", "linear_euler_trajectories", "Linearization", "low_frequency_coefficient", "LQRDesign",
+    "MAX_DESIGNS", "MAX_POINTS", "member_response", "METRIC_NAMES", "MetricAccumulator", "MixtureWeights",
+    "model_from_name", "ModelError", "monte_carlo_stability", "MonteCarloStability", "NLP_GRID", "Normal",
+    "OptimizationOptions", "optimize_gains", "OptimizedGains", "ovm", "pade_realization", "PAPER_GRID",
+    "PaperPerturbation", "Parameter", "ParameterError", "plant_stability", "PlantStability", "Platoon",
+    "PlatoonPlant", "plot_aggregate", "plot_magnitude", "plot_splits", "plot_velocity_field", "PrecomputedDesign",
+    "predicted_amplification", "random_placement", "range_policy", "RationalTransferFunction", "read_rows",
+    "realization_gain", "RealizationStability", "refine_maxima", "region_map", "RegionMap", "reproduce_figures",
+    "rightmost_roots", "robust_critical_penetration", "RobustAnalysis", "RobustCritical", "Role", "run_sweep",
+    "run_tasks", "RunTask", "S", "Segment", "segment_models", "semi_implicit_euler_response",
+    "shade_stability_regions", "simulate", "SimulationConfig", "SimulationResult", "Simulator", "single_threaded",
+    "Sinusoid", "SisoResponse", "SOLVERS", "spacing_peak", "spectral_abscissa", "spectral_abscissa_delayed",
+    "split_study", "SplitStudy", "STARTS", "state_index", "StateSpaceResponse", "StaticGainDesign", "Status",
     "string_frequency_response", "STRING_FUNCTIONS", "string_stability", "string_stability_of",
     "StringStabilityAnalysis", "StringStabilityResult", "StructuredHinfDesign", "subsystem_label",
     "subsystem_model", "SubsystemKey", "SubsystemSpectra", "SweepSpec", "symbolic_closed_loop", "SymplatoonError",
-    "Topology", "TOPOLOGY_COLUMNS", "TOPOLOGY_NAMES", "TrafficSetup", "trajectory_metrics", "Uniform", "V",
-    "VectorLinearizer", "vehicle_chain", "vehicle_ids", "VELOCITY_CMAP", "velocity_limits", "winding_number"
+    "to_db", "Topology", "TOPOLOGY_COLUMNS", "TOPOLOGY_NAMES", "TrafficSetup", "trajectory_metrics", "Uniform",
+    "V", "VectorLinearizer", "vehicle_chain", "vehicle_ids", "VELOCITY_CMAP", "velocity_limits", "winding_number"
 ]

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 
 from ._flow import add_delay_arguments, setup_from_args, topology_from_args
 from ._models import add_hdv_arguments
@@ -41,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     from ..criterion.spectra import subsystem_model
     from ..errors import ParameterError
     from ..linear.delayed import DelayedStateSpace
-    from ..linear.frequency import FrequencyGrid
+    from ..linear.frequency import FrequencyGrid, to_db
 
     if args.subsystem == "platoon":
         if args.topology is None:
@@ -78,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     string_stable = magnitude_bounded and plant_stable
     if args.json:
         print_json({"subsystem": args.subsystem, "key": str(key), "peak_magnitude": peak,
-                    "peak_db": 20.0 * math.log10(peak), "peak_frequency": frequency,
+                    "peak_db": float(to_db(peak)), "peak_frequency": frequency,
                     "magnitude_bounded": magnitude_bounded, "plant_stable": plant_stable,
                     "string_stable": string_stable,
                     "spectral_abscissa": abscissa, "low_frequency_coefficient": model.low_frequency_coefficient,

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 from .._validation import integer
 from ..errors import ParameterError
+from ..linear.frequency import from_db
 from ..traffic.topology import Topology
 
 if TYPE_CHECKING:
@@ -160,7 +161,7 @@ def compare_designs(designs: Mapping[str, Design], topologies: Iterable[Topology
             spectra = analysis.spectra
             ev = spectra.evaluate(spectra.weight_matrix([{topology.platoons[-1]: 1.0}]))
             peak, frequency = float(ev.peak_db[0]), float(ev.peak_frequency[0])
-            norm = None if math.isnan(peak) else 10.0 ** (peak / 20.0)
+            norm = None if math.isnan(peak) else float(from_db(peak))
             peak_frequency, effort = (None if math.isnan(frequency) else frequency), None
         else:
             loop = closed_loop(plant, gain)

@@ -19,13 +19,19 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validation import json_number, penetration
-from ..traffic.composition import Decomposition, decompose, random_placement
 from ..errors import ParameterError
+from ..linear.frequency import FrequencyGrid, from_db
 from ..setup import TrafficSetup
-from ..linear.frequency import FrequencyGrid
-from .spectra import Segment, SubsystemKey, SubsystemSpectra, describe_unstable, subsystem_model
-from .stability import StringStabilityAnalysis, StringStabilityResult
+from ..traffic.composition import Decomposition, decompose, random_placement
 from ..traffic.topology import Topology
+from .spectra import (
+    Segment,
+    SubsystemKey,
+    SubsystemSpectra,
+    describe_unstable,
+    subsystem_model,
+)
+from .stability import StringStabilityAnalysis, StringStabilityResult
 
 if TYPE_CHECKING:  # pragma: no cover
     import matplotlib.axes
@@ -189,7 +195,7 @@ class RealizationStability:
     @property
     def peak_magnitude(self) -> float:
         """:attr:`peak_db` as a magnitude, ``10^(peak_db / 20)`` (NaN like it)."""
-        return 10.0 ** (self.peak_db / 20.0)
+        return float(from_db(self.peak_db))
 
     @property
     def reason(self) -> str:

@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 
 from .._validation import integer, json_number, penetration, real
 from ..errors import AnalysisError, ParameterError
-from ..linear.frequency import FrequencyGrid
+from ..linear.frequency import FrequencyGrid, from_db
 from ..setup import TrafficSetup
 from ..traffic.topology import MixtureWeights, Topology
 from .spectra import PAPER_GRID, SubsystemKey, SubsystemSpectra, describe_unstable
@@ -133,7 +133,7 @@ class StringStabilityResult:
     @property
     def peak_magnitude(self) -> float:
         """:attr:`peak_db` as a magnitude, ``sup |G_flow(jw)| = 10^(peak_db / 20)`` (NaN like it)."""
-        return 10.0 ** (self.peak_db / 20.0)
+        return float(from_db(self.peak_db))
 
     @property
     def reason(self) -> str:

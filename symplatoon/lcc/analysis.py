@@ -35,7 +35,7 @@ import numpy as np
 
 from ..design.static import StaticGainDesign
 from ..errors import ParameterError
-from ..linear.frequency import FrequencyGrid, interior_maxima
+from ..linear.frequency import FrequencyGrid, interior_maxima, to_db
 from ..linear.state_space import SisoResponse, StateSpaceResponse
 from ..setup import TrafficSetup
 from ..traffic.delays import Delays
@@ -96,7 +96,7 @@ class LCCResult:
     @property
     def peak_db(self) -> float:
         """:attr:`peak_magnitude` in dB, ``20 log10``."""
-        return 20.0 * math.log10(self.peak_magnitude)
+        return float(to_db(self.peak_magnitude))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready values (the keys of ``symplatoon lcc --json``)."""

@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._validation import integer, real
 from ..errors import ParameterError
 
-__all__ = ["FrequencyGrid", "check_omega", "interior_maxima", "refine_maxima"]
+__all__ = ["from_db", "to_db", "FrequencyGrid", "check_omega", "interior_maxima", "refine_maxima"]
 
 
 def check_omega(omega: ArrayLike) -> NDArray[np.float64]:
@@ -39,6 +39,28 @@ def check_omega(omega: ArrayLike) -> NDArray[np.float64]:
     if omega.ndim != 1 or not np.all(np.isfinite(omega)) or np.any(omega < 0):
         raise ParameterError("omega must be a 1-D array of finite, non-negative frequencies (rad/s)")
     return omega
+
+
+def to_db(magnitude: ArrayLike) -> NDArray[np.float64]:
+    """``20 log10 |G|``: a magnitude in dB (the package's one conversion; scalars give 0-d arrays).
+
+    Examples
+    --------
+    >>> float(to_db(10.0)), to_db([1.0, 0.1]).tolist()
+    (20.0, [0.0, -20.0])
+    """
+    return 20.0 * np.log10(magnitude)
+
+
+def from_db(db: ArrayLike) -> NDArray[np.float64]:
+    """``10^(dB / 20)``: the magnitude of a value in dB, the inverse of :func:`to_db` (NaN stays NaN).
+
+    Examples
+    --------
+    >>> float(from_db(20.0)), bool(np.isnan(from_db(float("nan"))))
+    (10.0, True)
+    """
+    return 10.0 ** (np.asarray(db, dtype=float) / 20.0)
 
 
 @dataclass(frozen=True)
@@ -119,7 +141,7 @@ class FrequencyGrid:
     @property
     def magnitude_limit(self) -> float:
         """``|G|`` allowed by :attr:`tolerance_db`, ``10^(tolerance_db / 20)``."""
-        return 10.0 ** (self.tolerance_db / 20.0)
+        return float(from_db(self.tolerance_db))
 
 
 def interior_maxima(values: NDArray[np.float64]) -> NDArray[np.bool_]:

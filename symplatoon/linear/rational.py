@@ -10,7 +10,7 @@ import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ParameterError
-from .frequency import check_omega
+from .frequency import check_omega, to_db
 
 if TYPE_CHECKING:  # pragma: no cover
     import control
@@ -88,7 +88,7 @@ class RationalTransferFunction:
 
     def magnitude_db(self, omega: ArrayLike) -> NDArray[np.float64]:
         """``20 log10 |G(j w)|``."""
-        return 20.0 * np.log10(np.abs(self.frequency_response(omega)))
+        return to_db(np.abs(self.frequency_response(omega)))
 
     @property
     def dc_gain(self) -> float:

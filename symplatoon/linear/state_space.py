@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ParameterError
-from .frequency import check_omega
+from .frequency import check_omega, to_db
 from .rational import RationalTransferFunction, _trim_leading, low_frequency_coefficient
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -173,7 +173,7 @@ class SisoResponse:
 
     def magnitude_db(self, omega: ArrayLike) -> NDArray[np.float64]:
         """``20 log10 |G(j w)|``."""
-        return 20.0 * np.log10(np.abs(self.frequency_response(omega)))
+        return to_db(np.abs(self.frequency_response(omega)))
 
     @property
     def dc_gain(self) -> float:
