@@ -54,7 +54,7 @@ import symplatoon as sp
 from symplatoon import CriterionProblem, OptimizationOptions, closed_loop, optimize_gains, plot_aggregate, spacing_peak
 
 # %% [markdown]
-# The closed form against the state-space response of `transfer.py`, at gains away from LQR:
+# The closed form against the state-space response of `sp.closed_loop`, at gains away from LQR:
 
 # %%
 problem = CriterionProblem(sp.Topology.mpf(4))
