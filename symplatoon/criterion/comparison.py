@@ -22,7 +22,6 @@ from typing import TYPE_CHECKING, Any
 
 from .._validation import integer
 from ..errors import ParameterError
-from ..linear.frequency import from_db
 from ..traffic.topology import Topology
 
 if TYPE_CHECKING:
@@ -138,6 +137,7 @@ def compare_designs(designs: Mapping[str, Design], topologies: Iterable[Topology
 
     import synthesis
 
+    from ..linear.frequency import from_db
     from ..setup import TrafficSetup
     from ..traffic.responses import closed_loop
     from .stability import StringStabilityAnalysis
