@@ -197,7 +197,7 @@ def _size(value: int) -> int:
 
 
 def setup_from_args(args: argparse.Namespace, *, with_drivers: bool = True, **options: Any) -> TrafficSetup:
-    """The :class:`TrafficSetup` of ``--hdv``, ``--hdv-param``, ``--cav-param``, ``--v-eq`` and the delays (plus ``options``).
+    """The :class:`~symplatoon.setup.TrafficSetup` of ``--hdv``, ``--hdv-param``, ``--cav-param``, ``--v-eq`` and the delays (plus ``options``).
 
     Both linearizations are computed here, so a model without equilibrium fails before any
     progress line is printed. ``with_drivers=False`` leaves ``--hdv-spread``/``--hdv-values``

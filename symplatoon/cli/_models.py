@@ -49,7 +49,7 @@ def add_spread_arguments(parser: argparse.ArgumentParser, *, per_realization: bo
 def add_driver_arguments(parser: argparse.ArgumentParser, *, per_realization: bool = False) -> None:
     """``--hdv-spread``, ``--hdv-values``, ``--samples``, ``--seed``: heterogeneous HDV drivers.
 
-    ``--samples`` and ``--seed`` default to None, so that :func:`setup_from_args` can refuse them
+    ``--samples`` and ``--seed`` default to None, so that :func:`~symplatoon.cli._flow.setup_from_args` can refuse them
     without drivers (the population's own defaults, 256 and 0, apply when they are not given).
     """
     add_spread_arguments(parser, per_realization=per_realization)

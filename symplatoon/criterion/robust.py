@@ -8,7 +8,7 @@ point the flow is the homogeneous one of those drivers; the box is robustly stri
 ``p`` iff every point is, i.e. iff the per-frequency envelope (largest aggregate magnitude over
 the points) stays at or below 0 dB and every point's low-frequency coefficient is ``<= 0``.
 With delays on the setup, every point's flow is the delayed one (its internal stability from
-the quasi-polynomials, see :mod:`symplatoon.delays`).
+the quasi-polynomials, see :mod:`symplatoon.traffic.delays`).
 
 The points are the ``2^d`` vertices, then a bounded local search (Powell) from the worst vertex
 maximizing the critical rate over the box; the robust critical rate is the largest critical

@@ -188,7 +188,7 @@ class SubsystemSpectra:
     setup : TrafficSetup
     keys : iterable of SubsystemKey
         ``"hdv"``, ``"cav"`` and :class:`~symplatoon.traffic.topology.Platoon` shapes, e.g. the union of
-        :meth:`Topology.subsystems` of every topology to be analyzed (each is designed once).
+        :meth:`~symplatoon.traffic.topology.Topology.subsystems` of every topology to be analyzed (each is designed once).
     frequency_grid : FrequencyGrid, optional
         The grid, the refinement of the peak and the tolerance (``FrequencyGrid()``, the
         criterion's defaults, when omitted).

@@ -1,6 +1,6 @@
 """A delay-aware design: the static LQR gain of the Pade-approximated delayed platoon.
 
-The delayed platoon (:mod:`symplatoon.delays`) is ``dx/dt = A_0 x(t) + A_tau x(t - tau) + B u``
+The delayed platoon (:mod:`symplatoon.traffic.delays`) is ``dx/dt = A_0 x(t) + A_tau x(t - tau) + B u``
 with ``A_tau`` the HDV-law rows (every HDV's velocity row, and the CAV's under the ``"add"``
 law), and ``u(t) = -(K E_own x)(t - actuation) - (K E_other x)(t - sigma)``, where ``E_own``
 keeps the CAV's own two states. :class:`DelayAwareLQRDesign` keeps exactly that controller

@@ -19,7 +19,7 @@ Accelerations are clipped to ``acceleration_bounds`` and velocities kept ``>= 0`
 ``(x, v)`` with the head's velocity sampled at the stage times.
 
 **Delays.** The setup's :class:`~symplatoon.traffic.delays.Delays` act as in the linear analysis
-(:mod:`symplatoon.delays`): an HDV's law reads its own gap and velocity and its predecessor's
+(:mod:`symplatoon.traffic.delays`): an HDV's law reads its own gap and velocity and its predecessor's
 velocity ``tau`` seconds old (the nonlinear law at the delayed ``(s, ds, v)``); an
 independent CAV's CACC law the same with ``sigma``; a platoon CAV's ``u = -K x`` reads the other
 members' states ``sigma`` old and its own two states ``actuation`` old, and under ``"add"`` its

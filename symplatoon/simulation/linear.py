@@ -21,7 +21,7 @@ about 10 % below the continuous one (see ``docs/simulation.md``). That gap is th
 discretization, not a simulator error: the discrete prediction matches the default scheme.
 
 **Delays.** With the setup's delays each sub-system is ``sum_k A_k x(t - tau_k) + H_k u(t - tau_k)``
-(:mod:`symplatoon.delays`); the scheme reads the delayed terms ``tau_k / dt = m + f`` samples
+(:mod:`symplatoon.traffic.delays`); the scheme reads the delayed terms ``tau_k / dt = m + f`` samples
 back (linearly interpolated when ``f > 0``, as the simulator does), which in the z-domain is the
 factor ``z^-m ((1 - f) + f z^-1)`` (:func:`delayed_euler_response`). The time-domain recursion
 :func:`linear_euler_trajectories` gives the same discrete system sample by sample, for any head
@@ -31,7 +31,7 @@ signal: the simulator matches it to ~1e-7 of a 1e-5 m/s perturbation.
 :meth:`Simulator.run <symplatoon.simulation.engine.Simulator.run>` takes them) every
 sub-system is built from its own HDVs' linearizations
 (:func:`symplatoon.criterion.realization.segment_models`; with delays, the same per-member plants with
-the delay rule of :mod:`symplatoon.delays`), the CAVs and gains nominal.
+the delay rule of :mod:`symplatoon.traffic.delays`), the CAVs and gains nominal.
 """
 
 from __future__ import annotations
