@@ -11,12 +11,9 @@ import os
 import sys
 import tempfile
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from ..errors import ParameterError
-
-if TYPE_CHECKING:
-    pass
 
 
 def print_json(payload: Any) -> None:

@@ -9,12 +9,9 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Iterable
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from ..errors import ParameterError
-
-if TYPE_CHECKING:
-    pass
 
 
 class StoreOnce(argparse._StoreAction):

@@ -6,13 +6,9 @@ Only the standard library is imported here at module level.
 from __future__ import annotations
 
 import argparse
-from typing import TYPE_CHECKING
 
 from ._flow import add_delay_arguments, delays_from_args
 from ._models import add_hdv_arguments, add_spread_arguments, drivers_from_args
-
-if TYPE_CHECKING:
-    pass
 
 
 def add_run_arguments(parser: argparse.ArgumentParser, *, several_delays: bool = False) -> None:

@@ -6,7 +6,13 @@ import argparse
 
 from .._validation import real
 from ..errors import ParameterError
-from ._flow import QUIET_MPS, add_flow_arguments, add_topology_arguments, setup_from_args, topology_from_args
+from ._flow import (
+    QUIET_MPS,
+    add_flow_arguments,
+    add_topology_arguments,
+    setup_from_args,
+    topology_from_args,
+)
 from ._models import add_driver_arguments, add_gain_arguments
 from ._output import add_progress_argument, print_json, progress
 

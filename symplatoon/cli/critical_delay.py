@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import argparse
 
-from ._flow import add_flow_arguments, add_topology_arguments, setup_from_args, topology_from_args
+from ._flow import (
+    add_flow_arguments,
+    add_topology_arguments,
+    setup_from_args,
+    topology_from_args,
+)
 from ._models import add_driver_arguments
 from ._output import add_progress_argument, print_json
 

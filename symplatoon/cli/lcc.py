@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import math
-from typing import TYPE_CHECKING
 
 from ._flow import add_delay_arguments
 from ._lcc import (
@@ -17,9 +16,6 @@ from ._lcc import (
     setup_of,
 )
 from ._output import print_json
-
-if TYPE_CHECKING:
-    pass
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

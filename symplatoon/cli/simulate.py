@@ -7,7 +7,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .._validation import penetration
-from ._flow import QUIET_MPS, add_topology_arguments, setup_from_args, topology_from_args
+from ._flow import (
+    QUIET_MPS,
+    add_topology_arguments,
+    setup_from_args,
+    topology_from_args,
+)
 from ._models import population_from_args
 from ._output import output_directory, print_json, progress
 from ._runs import add_run_arguments, delay_columns, driver_columns

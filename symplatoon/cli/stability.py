@@ -5,7 +5,13 @@ from __future__ import annotations
 import argparse
 
 from .._validation import penetration
-from ._flow import QUIET_MPS, add_flow_arguments, add_topology_arguments, setup_from_args, topology_from_args
+from ._flow import (
+    QUIET_MPS,
+    add_flow_arguments,
+    add_topology_arguments,
+    setup_from_args,
+    topology_from_args,
+)
 from ._models import add_driver_arguments, add_gain_arguments
 from ._output import print_json, progress
 
