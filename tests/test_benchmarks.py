@@ -26,6 +26,19 @@ def _backends_agree(done: subprocess.CompletedProcess, cwd: Path) -> None:
     assert [backend for backend, _ in figures] == ["numba", "numpy"] and figures[0][1] == figures[1][1], figures
 
 
+def _ring_routes_agree(done: subprocess.CompletedProcess, cwd: Path) -> None:
+    """The closed form and numpy's dense eig print the same abscissa and verdict, their eigenvalues 1e-10 apart."""
+    routes = re.findall(r"^  (?:closed form, mode by mode|numpy dense eig, reduced ring) +\S+ s   spectral abscissa "
+                        r"(\S+) 1/s, (\w+)", done.stdout, flags=re.M)
+    assert len(routes) == 2 and routes[0][1] == routes[1][1], routes
+    assert abs(float(routes[0][0]) - float(routes[1][0])) < 1e-10, routes
+    distance = re.search(r"largest distance closed form - dense: (\S+) ", done.stdout)
+    assert distance and float(distance.group(1)) < 1e-10, distance
+
+
+ABSCISSA = r"[+-]\d\.\d{6}e[+-]\d\d"  #: a spectral abscissa, of any value
+VERDICT = r"(?:asymptotically stable|unstable|marginal)"
+
 EXPECTED = {
     "bench_delays.py": Expected(stdout=(
         r"Fig\. 2 analysis: 1 M x 3 topologies x 2 rates, 2000 frequencies, LQR and peak refinement included "
@@ -51,6 +64,16 @@ EXPECTED = {
         r"  tau = 0\.3 s, \d+ nodes and samples:",
         rf"    critical search +{T} s",
         rf"    responses, refine   batched {T} s, per-node loop {T} s \({T} x\)")),
+    "bench_kernels.py": Expected(stdout=(
+        rf"load average at the start: {T} {T} {T} on \d+ cores",
+        r"Fig\. 2 analysis \(1 M x 3 topologies x 2 rates, LQR included, best of 1\):",
+        rf"  symplatoon +{T} s, grid peaks only +{T} s; python-control, responses reused +{T} s; ratio {T}x "
+        rf"\(grid peaks only: {T}x\)",
+        r"critical_penetration in-process, a fresh setup per call \(best of 1\):",
+        *(rf"  {name}\(8\) +{T} s   critical 0\.\d{{6}} \(grid 0\.\d\); Hessenberg sweeps and QZ designs +{T} s, "
+          rf"ratio {T}x" for name in ("MSL", "MPF")),
+        rf"CLI wall time \(best of 1\): symplatoon critical --topology MSL --mps 4 +{T} s; --help +{T} s; ratio {T}x",
+        rf"load average at the end: {T} {T} {T} on \d+ cores")),
     "bench_lmi.py": Expected(stdout=(
         r"topology +m +n +Hinf LMI +Hinf Ric +LMI/Ric +Hinf SCS +H2 LMI +H2 Ric +LMI/Ric",
         *(rf"{name} +{m} +{2 * m} +{T}s +{T}s +\d+ +(?:{T}|nan)s +{T}s +{T}s +\d+"
@@ -67,6 +90,23 @@ EXPECTED = {
         r"  verdicts differ at \d+ of 200 points:?",
         rf"vary 1, delays: tau = 0 in {T} s \(.*\)",
         rf"  tau = 0\.2 s in {T} s, ratio {T}x \(.*\)")),
+    "bench_ring_design.py": Expected(stdout=(
+        r"ring H2 designs: OVM alpha 0\.6, beta 0\.9, s\* = 20 m, two CAVs N/2 apart, weights \(0\.01, 0\.05, 0\.1\), "
+        r"BLAS threads 1",
+        r" +N +states +Schur s +scipy QZ s +QZ/Schur +design s +objective",
+        rf" +20 +39 +{T} +{T} +{T}x +{T} +\S+",
+        rf"SDP N = 8 \((?:SCS|CLARABEL)\) {T} s, reduced Riccati {T} s, ratio \d+x; SDP optimum 0\.434760 "
+        r"\(mixed-traffic 0\.434760\), relative lift over the Riccati optimum \S+")),
+    "bench_ring_spectrum.py": Expected(stdout=(
+        r"ring of N = 20 identical IDM drivers \(Flow's density, s\* = 5\.4545 m\), best of 1:",
+        rf"  closed form, mode by mode +{T} s   spectral abscissa {ABSCISSA} 1/s, {VERDICT}",
+        rf"  numpy dense eig, reduced ring +{T} s   spectral abscissa {ABSCISSA} 1/s, {VERDICT}   ratio {T}x",
+        rf"  largest distance closed form - dense: \S+ \(39 eigenvalues\); building the dense matrices \(not timed "
+        rf"above\): {T} s",
+        rf"  delayed closed form, tau = 0\.3 s +{T} s   spectral abscissa {ABSCISSA} 1/s, {VERDICT}",
+        rf"mixed ring of N = 20, 1 CAVs \(every 20th\), local gain, dense route \(matrices included\): {T} s   "
+        rf"spectral abscissa {ABSCISSA} 1/s, {VERDICT}"),
+        check=_ring_routes_agree),
     "bench_sim_delays.py": Expected(stdout=(
         r"N = 100, 1500 steps, delays Delays\(hdv=0\.25, cav=0\.2, actuation=0\.1\)",
         *(rf"{backend} MSL \(M = 6\) +B = +{runs}: delay-free +{T} s, delayed +{T} s \(\S+ vehicle-steps/s\), "

@@ -23,7 +23,7 @@ reaches it. It is a fact of the geometry, not a stability verdict, and every ana
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Any, Literal
 
@@ -204,7 +204,10 @@ class RingPlant:
         E = np.eye(n)[keep]
         T = E.T.copy()
         T[n - 2, 0:n - 2:2] = -1.0  # s~_{N-1} = -(s~_0 + ... + s~_{N-2})
-        return ReducedRing(A=E @ self.A @ T, B=E @ self.B, B1=E @ self.B1, T=T, E=E)
+        rows = self.A[keep]  # E A T by slicing, O(N^2) (the products with E and T only pick and subtract)
+        A = rows[:, keep]
+        A[:, 0:n - 2:2] -= rows[:, [n - 2]]
+        return ReducedRing(A=A, B=self.B[keep], B1=self.B1[keep], T=T, E=E)
 
     def closed_loop_matrix(self, K: ArrayLike) -> NDArray[np.float64]:
         """``A - B K`` for ``u = -K x`` (``K`` of shape ``(n_cav, 2N)``).
@@ -313,6 +316,20 @@ class RingRoad:
         return tuple(self.hdv.with_parameters(**{k: column[i] for k, column in self.hdv_parameters.items()})
                      for i in range(self.n_vehicles))
 
+    def with_cav_positions(self, cav_positions: Sequence[int]) -> RingRoad:
+        """The same road and drivers with the CAVs at ``cav_positions`` (the drivers' models shared, not rebuilt).
+
+        Examples
+        --------
+        >>> ring = RingRoad(6, (0,), s_eq=17.0, hdv_parameters={"s_max": [32, 33, 34, 35, 36, 37]})
+        >>> moved = ring.with_cav_positions((4, 2))
+        >>> moved.cav_positions, moved.drivers is ring.drivers
+        ((2, 4), True)
+        """
+        moved = replace(self, cav_positions=cav_positions)
+        moved.__dict__["drivers"] = self.drivers  # where cached_property keeps it
+        return moved
+
     def _gap_models(self) -> tuple[CarFollowingModel, ...]:
         """The model whose ``S(v*)`` sets each vehicle's gap (a ``"replace"`` CAV keeps the nominal one)."""
         return tuple(self.hdv if (cav and self.cav_law == "replace") else model
@@ -343,7 +360,10 @@ class RingRoad:
             return RingEquilibrium(v, (s,) * n, float(self.length))
         else:
             v = self._velocity_for_length(models)
-        spacings = tuple(float(m.equilibrium_spacing(v)) for m in models)
+        gaps = {id(m): float(m.equilibrium_spacing(v)) for m in {id(m): m for m in models}.values()}
+        if self.s_eq is not None:  # the nominal driver keeps the gap given, not its round trip through V(s)
+            gaps[id(self.hdv)] = self.s_eq
+        spacings = tuple(gaps[id(m)] for m in models)
         return RingEquilibrium(float(v), spacings, float(sum(spacings) + n * ell))
 
     def _velocity_for_length(self, models: tuple[CarFollowingModel, ...]) -> float:
@@ -373,8 +393,8 @@ class RingRoad:
     def linearizations(self) -> tuple[Linearization, ...]:
         """Every vehicle's linearization at the equilibrium velocity."""
         v = self.equilibrium.v_eq
-        cache: dict[int, Linearization] = {}
-        return tuple(cache.setdefault(id(m), m.linearize(v)) for m in self.drivers)
+        cache = {id(m): m.linearize(v) for m in {id(m): m for m in self.drivers}.values()}  # once per model
+        return tuple(cache[id(m)] for m in self.drivers)
 
     @cached_property
     def plant(self) -> RingPlant:
