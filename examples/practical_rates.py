@@ -44,9 +44,9 @@ SETS = {"nominal": {}, "delay 0.3": {"robust_delay": 0.3}, "robust 10": {"robust
 #: M in the order the rows are computed (M = 4 first: the rows the README quotes).
 SIZES = (4, 2, 3, 5, 6, 7, 8)
 COLUMNS = ("topology", "ahead", "behind", "cav_law", "mps", "max_time_gap", "set", "robust_delay", "robust_percent",
-           "worst_case", "nominal", "searches", "spread", "time_gap", "spectral_abscissa", "lqr_worst_case",
-           "lqr_nominal", "lqr_time_gap", "hinf_worst_case", "hinf_nominal", "hinf_time_gap", "solves", "seconds",
-           "status")
+           "worst_case", "nominal", "searches", "spread", "time_gap", "worst_case_time_gap", "spectral_abscissa",
+           "lqr_worst_case", "lqr_nominal", "lqr_time_gap", "lqr_worst_case_time_gap", "hinf_worst_case",
+           "hinf_nominal", "hinf_time_gap", "hinf_worst_case_time_gap", "solves", "seconds", "status")
 #: The nonlinear check: placements, vehicles, and the rows it runs for.
 RUNS, VEHICLES = 20, 100
 NONLINEAR_COLUMNS = ("topology", "mps", "max_time_gap", "set", "rate", "hdv_delay", "design", "sd", "mad", "min_gap",
@@ -93,7 +93,8 @@ _BASELINES: dict[tuple[str, int, str], dict] = {}
 
 
 def baselines(topology: sp.Topology, name: str) -> dict:
-    """LQR and H-infinity under the set ``name``: worst case, nominal rate, largest time gap (once per process)."""
+    """LQR and H-infinity under the set ``name``: worst case, nominal rate, largest time gap nominal and over the set
+    (once per process)."""
     key = (topology.name, topology.mps, name)
     if key not in _BASELINES:
         options = OptimizationOptions(**SETS[name])
@@ -102,10 +103,12 @@ def baselines(topology: sp.Topology, name: str) -> dict:
             setup = sp.TrafficSetup(design=design)
             plants = [setup.plant(shape) for shape in topology.platoons]
             gains = [setup.gain(plant) for plant in plants]
-            result = WorstCase(topology, sp.TrafficSetup(), options, plants).critical(gains)
+            worst = WorstCase(topology, sp.TrafficSetup(), options, plants)
+            result = worst.critical(gains)
             out.update({f"{label}_worst_case": result.critical,
                         f"{label}_nominal": result.by_delay[0]["critical_penetration"],
-                        f"{label}_time_gap": max(time_gaps(plants, gains))})
+                        f"{label}_time_gap": max(time_gaps(plants, gains)),
+                        f"{label}_worst_case_time_gap": max(gap for gap, _, _ in worst.time_gaps(gains))})
         _BASELINES[key] = out
     return _BASELINES[key]
 
@@ -133,6 +136,7 @@ def row(topology: sp.Topology, gap: float, name: str, starts: int | None = None,
         result.save(gains_path(docs, topology, gap, name))
     return {**out, "worst_case": result.worst_case_critical_penetration, "nominal": result.critical_penetration,
             "searches": list(result.searches), "spread": result.spread, "time_gap": max(result.time_gaps),
+            "worst_case_time_gap": max(result.worst_case_time_gaps),
             "spectral_abscissa": max(result.spectral_abscissa), "solves": len(result.trials),
             "seconds": round(result.seconds, 1), "status": result.solver_status}
 
@@ -186,7 +190,7 @@ def nonlinear(docs: Path = DOCS, sizes: tuple[int, ...] = (4,)) -> None:
 
 def markdown(docs: Path = DOCS) -> str:
     """The table as README markdown: per topology and M, the optimized worst case (nominal) at each H, LQR and
-    H-infinity, per uncertainty set; a missing row is ``-``."""
+    H-infinity with their largest time gaps over the set, per uncertainty set; a missing row is ``-``."""
     table = _done(table_path(docs), ("topology", "mps", "max_time_gap", "set"))
 
     def rate(value: str) -> str:
@@ -204,8 +208,8 @@ def markdown(docs: Path = DOCS) -> str:
                 optimized = ["-" if c is None else f"{rate(c['worst_case'])} ({rate(c['nominal'])})" for c in cells]
                 first = known[0]
                 lines.append(f"| {family} | {m} | {name} | " + " | ".join(optimized)
-                             + f" | {rate(first['lqr_worst_case'])} ({float(first['lqr_time_gap']):.2f} s) | "
-                             f"{rate(first['hinf_worst_case'])} ({float(first['hinf_time_gap']):.2f} s) |")
+                             + f" | {rate(first['lqr_worst_case'])} ({float(first['lqr_worst_case_time_gap']):.2f} s) | "
+                             f"{rate(first['hinf_worst_case'])} ({float(first['hinf_worst_case_time_gap']):.2f} s) |")
     return "\n".join(lines)
 
 

@@ -158,7 +158,10 @@ for name, result in results.items():
 #   (the HDV parameter box of `critical --robust`): the NLP bounds the aggregate of sampled scenarios (the delays
 #   enter the closed form as phase factors $e^{-j\omega d}$ of the same rank-one update), and the reported rate
 #   is the worst case verified by the ordinary analyses (exact delayed responses and rightmost roots on delays
-#   0, 0.05, ..., TAU; the robust box search).
+#   0, 0.05, ..., TAU; the robust box search). The spacing policy holds over the set too: in every scenario the
+#   gaps the gain moves (the CAV's and those behind it) keep $|S_i| \le H$, with the delayed gap responses in the
+#   same closed form. Without it a design string stable over the set may resonate inside it (an earlier MSL(4)
+#   design reached a 5.9 s gap peak at 2 rad/s under a 0.3 s delay, and collided where LQR did not).
 #
 # The issue's case: MPF(4) and MSL(4) at $H = 1.5$ s, robust to HDV delays up to 0.3 s.
 
@@ -171,23 +174,41 @@ for topology in (sp.Topology.mpf(4), sp.Topology.msl(4)):
     by_delay = {row["hdv_delay"]: round(row["critical_penetration"], 4) for row in result.worst_case}
     print(f"{topology.label}: worst case {result.worst_case_critical_penetration:.4f} (LQR "
           f"{result.lqr_worst_case_critical_penetration:.4f}), nominal {result.critical_penetration:.4f}; "
-          f"per HDV delay {by_delay}; time gaps {np.round(result.time_gaps, 3).tolist()} s")
+          f"per HDV delay {by_delay}; time gaps {np.round(result.time_gaps, 3).tolist()} s, over the delays "
+          f"{np.round(result.worst_case_time_gaps, 3).tolist()} s")
 
 # %% [markdown]
 # An independent look at the gap responses: one linear solve per frequency of the closed loop, for the
-# unconstrained gains above and the practical ones (the CAV's gap is the last vehicle of 3C0 in MPF, the first of
-# 0C3+ in MSL; HDVs keep their own 0.64 s at $\omega = 0$ and 0.81 s at their peak).
+# unconstrained gains above and the practical ones, delay-free and with every HDV reacting after 0.3 s (the CAV's
+# gap is the last vehicle of 3C0 in MPF, the first of 0C3+ in MSL; HDVs keep their own 0.64 s at $\omega = 0$ and
+# 0.81 s at their peak; with the delay, the vehicles from the CAV back).
 
 # %%
+from symplatoon.traffic.responses import delayed_closed_loop
+
 omega = np.logspace(-3, 1, 400)
+
+
+def largest_gap(plant, K, tau):
+    """max over the vehicles from the CAV back (all of them delay-free) of |S_i(jw)|, one solve per frequency."""
+    terms = delayed_closed_loop(plant, K, sp.Delays(hdv=tau)).terms
+    first = plant.platoon.cav_index if tau else 0
+    rows = []
+    for w in omega:
+        delta = 1j * w * np.eye(plant.n_states) - sum(A * np.exp(-1j * w * d) for d, A, _ in terms)
+        states = np.linalg.solve(delta, sum(H * np.exp(-1j * w * d) for d, _, H in terms))
+        rows.append(np.abs(states[2 * first::2, 0]).max())
+    return np.array(rows)
+
+
 figure, axes = plt.subplots(1, 2, figsize=(11, 3.6))
 for ax, name in zip(axes, ("MPF", "MSL")):
-    for label, result in (("unconstrained", results[name]), ("H = 1.5 s, delays <= 0.3 s", practical[name])):
+    for label, result, tau in (("unconstrained", results[name], 0.0),
+                               ("H = 1.5 s, delays <= 0.3 s", practical[name], 0.0),
+                               ("the same at a 0.3 s HDV delay", practical[name], 0.3)):
         plant, K = result.design().plants[-1], result.gains[-1]
-        A = plant.closed_loop_matrix(K)
-        gaps = np.array([[abs(np.linalg.solve(1j * w * np.eye(plant.n_states) - A, plant.H)[2 * i, 0]) for w in omega]
-                         for i in range(plant.m)])
-        ax.loglog(omega, gaps.max(axis=0), label=f"{label} (peak {gaps.max():.2f} s)")
+        gaps = largest_gap(plant, K, tau)
+        ax.loglog(omega, gaps, ls="--" if tau else "-", label=f"{label} (peak {gaps.max():.2f} s)")
     ax.axhline(1.5, color="gray", ls=":")
     ax.set_title(f"{name}(4), largest platoon: max_i |S_i(jw)|")
     ax.set_xlabel("frequency, rad/s")
@@ -213,21 +234,51 @@ for name, result in practical.items():
                   f"collisions {int(np.sum(run.collision))}/5")
 
 # %% [markdown]
-# Delay-free, neither design collides at the practical rate. With every HDV reacting after 0.3 s both collide:
-# the rate is far below LQR's own, and a run of about $1/p \approx 25$ HDVs between two CAVs amplifies the dip by
-# the HDV's peak gain to the 25th power before any CAV filters it (the linear mean-field criterion bounds the
-# average over the whole flow, not the transient inside one stretch). A second effect belongs to the platoons
-# themselves: the criterion bounds the aggregate, not each platoon's own gain, and under the delay a platoon may
-# resonate where the HDVs around it attenuate. Each platoon's peak $|G_k(j\omega)|$, delay-free and at 0.3 s:
+# Delay-free, neither design collides at the practical rate. With every HDV reacting after 0.3 s both collide, and
+# no CAV controller could prevent it at such rates: a human string alone, the head's dip followed by $n$ HDVs,
+# collides from some $n$ on, and at a few percent of CAVs every placement of 100 vehicles holds a longer stretch
+# of HDVs (the mean-field criterion bounds the average over the whole flow, not the transient inside one stretch).
 
 # %%
-from symplatoon.traffic.responses import delayed_car_following, delayed_closed_loop
+human = sp.Topology.mpf(4)  # no CAV: the topology does not matter
+for tau in (0.0, 0.3):
+    colliding = [n for n in range(5, 41) if simulate(human, 0.0, seed=0, n_vehicles=n,
+                                                     setup=sp.TrafficSetup(delays=sp.Delays(hdv=tau))).collision[0]]
+    print(f"HDV delay {tau:.1f} s: a human string collides from {colliding[0] if colliding else 'none'} vehicles on "
+          f"(5..40 tried)")
+from symplatoon.traffic.composition import random_placement
+
+for name, result in practical.items():
+    placements = random_placement(100, result.worst_case_critical_penetration, seed=0, n_runs=5)
+    stretches = [max(len(run) for run in "".join("C" if c else "H" for c in row).split("C")) for row in placements]
+    print(f"{name}(4) at p = {result.worst_case_critical_penetration:.4f}: longest HDV stretch per placement "
+          f"{stretches}")
+
+# %% [markdown]
+# Where the CAVs are frequent enough that no stretch collides by itself, the design decides. With every HDV at
+# 0.3 s, 20 placements per rate, the practical gains against LQR:
+
+# %%
+for name, result in practical.items():
+    for p in (0.2, 0.3, 0.4):
+        counts = {label: int(simulate(result.topology, p, seed=0, n_runs=20, n_vehicles=100, setup=sp.TrafficSetup(
+            design=design, delays=sp.Delays(hdv=0.3))).collision.sum())
+            for label, design in (("practical", result.design()), ("LQR", sp.LQRDesign()))}
+        print(f"{name}(4), p = {p:.1f}, HDV delay 0.3 s: collisions {counts}")
+
+# %% [markdown]
+# The platoons' own peaks $|G_k(j\omega)|$, delay-free and at 0.3 s: with the policy over the delays no platoon
+# resonates under the delay (the criterion bounds the aggregate, not each platoon's gain; the gap bound over the
+# set is what keeps a platoon from amplifying where the HDVs around it attenuate).
+
+# %%
+from symplatoon.traffic.responses import delayed_car_following
 
 omega = np.logspace(-2, 1, 3000)
 lin = sp.TrafficSetup().hdv_linearization
 for tau in (0.0, 0.3):
     peak = np.abs(delayed_car_following(lin, tau).frequency_response(omega)).max()
-    print(f"HDV, delay {tau:.1f} s: peak {peak:.4f}, over 25 HDVs {peak ** 25:.2f}")
+    print(f"HDV, delay {tau:.1f} s: peak {peak:.4f}")
 for name, result in practical.items():
     for plant, K in zip(result.design().plants, result.gains):
         peaks = [np.abs(delayed_closed_loop(plant, gain, sp.Delays(hdv=tau)).frequency_response(omega)).max()

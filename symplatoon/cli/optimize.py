@@ -39,7 +39,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--max-time-gap", metavar="H", default="2",
                         help="spacing policy, s: every vehicle's largest gap deviation per m/s of the velocity "
                              "deviation of the platoon's lead, over all frequencies, stays <= H in every platoon "
-                             "(nominal, delay-free); 'none' for no bound, the design without a spacing policy "
+                             "(nominal, delay-free; with --robust-delay/--robust also in every scenario, for the "
+                             "CAV and the vehicles behind it); 'none' for no bound, the design without a spacing policy "
                              "(default: 2, a common ACC time-gap setting)")
     parser.add_argument("--robust-delay", type=float, default=0.0, metavar="TAU",
                         help="the rate must hold for every HDV reaction delay in [0, TAU] s (verified on a grid of "
@@ -152,6 +153,9 @@ def _print(result, start: str, structure: int | None) -> None:  # type: ignore[n
     bound = "no bound" if options.max_time_gap is None else f"at most {options.max_time_gap:g} s"
     print(f"  time gaps (largest gap deviation per m/s): {', '.join(f'{g:.3f}' for g in result.time_gaps)} s "
           f"({bound})")
+    if options.uncertain:
+        print(f"  worst-case time gaps over the set (the CAV and the vehicles behind it): "
+              f"{', '.join(f'{g:.3f}' for g in result.worst_case_time_gaps)} s")
     searches = ", ".join(_rate(r) for r in result.searches)
     spread = None if result.spread is None else round(result.spread, 4)
     print(f"  {len(result.searches)} searches: {searches} (spread {spread})")

@@ -54,7 +54,11 @@ aggregate of each scenario it holds (delays enter the closed form as phase facto
 :mod:`symplatoon.optimal.closed_form`), starting with three delays of ``[0, TAU]`` and adding every scenario where a
 candidate fails; acceptance and the reported worst case are the ordinary analyses
 (:mod:`symplatoon.optimal.uncertainty`): exact delayed responses and rightmost roots on a grid of delays of step
-<= 0.05 s, the box's vertices at each trial rate, and the robust box search for the reported rate.
+<= 0.05 s, the box's vertices at each trial rate, and the robust box search for the reported rate. The spacing
+policy holds over the set as well: in every scenario the gaps the gain moves (the CAV's and those behind it) keep
+``|S_i| <= H`` (rows of the NLP for the scenarios it holds, the delayed gap responses in the same closed form; the
+gate by :meth:`WorstCase.time_gaps <symplatoon.optimal.uncertainty.WorstCase.time_gaps>`, a failing scenario joining
+the NLP), reported as ``worst_case_time_gaps``: a design string stable over the set may otherwise resonate inside it.
 
 **Search over p.** A step search down from the starting design's critical rate (first step a
 quarter of it; the step halves after a trial that fails and grows by half after one that

@@ -173,9 +173,9 @@ class DelayedShape:
                for k in range(order)]
         return num, den
 
-    def response_data(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
-        """Rows ``[C R0 N, phi o alpha]`` (numerator) and ``[1, phi o R0 B]`` (denominator) per frequency:
-        (2, n + 1, F)."""
+    def _solves(self, omega: NDArray[np.float64]) -> tuple[NDArray[np.complex128], NDArray[np.complex128],
+                                                          NDArray[np.complex128]]:
+        """``R0(jw) B``, ``R0(jw) N(jw)`` (F, n each) and the feedback phases ``phi(jw)`` (F, n)."""
         n = self.n
         phases = {d: np.exp(-1j * omega * d) for d, _, _ in self.terms}
         delta = 1j * omega[:, None, None] * np.eye(n) - sum(A[None] * phases[d][:, None, None]
@@ -183,13 +183,43 @@ class DelayedShape:
         inputs = sum(H[None] * phases[d][:, None] for d, _, H in self.terms)
         X = np.linalg.solve(delta, np.stack([np.broadcast_to(self.B, (omega.size, n)).astype(complex), inputs],
                                             axis=2))
-        rB, rN = X[:, :, 0], X[:, :, 1]
+        return X[:, :, 0], X[:, :, 1], np.exp(-1j * omega[:, None] * self.feedback_delays[None, :])
+
+    def response_data(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
+        """Rows ``[C R0 N, phi o alpha]`` (numerator) and ``[1, phi o R0 B]`` (denominator) per frequency:
+        (2, n + 1, F)."""
+        rB, rN, phi = self._solves(omega)
         a, b = rN @ self.C, rB @ self.C
         alpha = a[:, None] * rB - b[:, None] * rN
-        phi = np.exp(-1j * omega[:, None] * self.feedback_delays[None, :])
         num = np.concatenate([a[:, None], phi * alpha], axis=1).T
         den = np.concatenate([np.ones((omega.size, 1)), phi * rB], axis=1).T
         return np.stack([num, den])
+
+    def spacing_data(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
+        """Per vehicle, the numerator and denominator rows of its gap response ``S_i(jw; K)`` with the delays:
+        (m, 2, n + 1, F), as :meth:`DelayFreeShape.spacing_data` (``omega`` may hold 0).
+
+        Examples
+        --------
+        >>> import dataclasses
+        >>> from symplatoon.setup import TrafficSetup
+        >>> from symplatoon.traffic.topology import Topology
+        >>> setup = TrafficSetup()
+        >>> plant = setup.plant(Topology.msl(3))
+        >>> K0, delays = setup.gain(plant), Delays(hdv=0.3)
+        >>> data = DelayedShape(plant, K0, np.ones(6, dtype=bool), delays).spacing_data(np.array([0.0, 2.0]))
+        >>> gap = dataclasses.replace(delayed_closed_loop(plant, K0, delays), C=np.eye(6)[[4]])
+        >>> bool(np.allclose(data[2, 0, 0] / data[2, 1, 0], gap.frequency_response([0.0, 2.0], method="solve")))
+        True
+        """
+        rB, rN, phi = self._solves(omega)
+        den = np.concatenate([np.ones((omega.size, 1)), phi * rB], axis=1).T
+        rows = []
+        for i in range(self.plant.m):
+            gap, push = rN[:, 2 * i], rB[:, 2 * i]
+            num = np.concatenate([gap[:, None], phi * (gap[:, None] * rB - push[:, None] * rN)], axis=1).T
+            rows.append(np.stack([num, den]))
+        return np.stack(rows)
 
 
 class PadeRouth:

@@ -91,7 +91,8 @@ class CriterionProblem:
         ``robust_delay``).
     spacing_omega : sequence of float, optional
         The spacing constraint's grid (default: w = 0 and ``options.spacing_grid``); used with
-        ``options.max_time_gap``.
+        ``options.max_time_gap``, for every vehicle of the nominal delay-free platoons and, in the other scenarios,
+        for the CAV and the vehicles behind it.
 
     Examples
     --------
@@ -324,11 +325,21 @@ class CriterionProblem:
 
         bound = (self.options.max_time_gap * (1.0 - self.options.time_gap_slack)) ** 2
         rows = []
-        for index, shape in enumerate(self._shapes):
-            for data in shape.spacing_data(self.spacing_omega):
+        for index, shape in self._spacing_shapes():
+            first = 0 if shape is self._shapes[index] else self.shapes[index].cav_index
+            for data in shape.spacing_data(self.spacing_omega)[first:]:
                 nr, ni, dr, di = self._parts(x, index, data)
                 rows.append((dr**2 + di**2 - (nr**2 + ni**2) / bound).T)
         return casadi.vertcat(*rows)
+
+    def _spacing_shapes(self) -> list[tuple[int, DelayFreeShape | DelayedShape]]:
+        """The platoons whose gaps the spacing rows bound: the nominal delay-free ones (every vehicle) and those of
+        every other scenario the NLP holds (from the CAV back: the policy over the uncertainty set,
+        :meth:`WorstCase.time_gaps <symplatoon.optimal.uncertainty.WorstCase.time_gaps>`)."""
+        out: list[tuple[int, DelayFreeShape | DelayedShape]] = list(enumerate(self._shapes))
+        for _, shapes in self._scenario_data:
+            out += [(index, shape) for index, shape in enumerate(shapes) if shape is not self._shapes[index]]
+        return out
 
     def _build(self) -> None:
         import casadi

@@ -66,8 +66,13 @@ class OptimizedGains:
     spectral_abscissa : tuple of float
         Per shape, ``max Re eig(A - B K)``; every one is ``<= -options.margin`` (the gate).
     time_gaps : tuple of float
-        Per shape, the exact spacing peak (:func:`~symplatoon.optimal.spacing.time_gaps`), s; every one is
-        ``<= options.max_time_gap`` when it is set.
+        Per shape, the exact spacing peak (:func:`~symplatoon.optimal.spacing.time_gaps`), s, nominal and
+        delay-free; every one is ``<= options.max_time_gap`` when it is set.
+    worst_case_time_gaps : tuple of float
+        Per shape, the largest spacing peak over the uncertainty set
+        (:meth:`WorstCase.time_gaps <symplatoon.optimal.uncertainty.WorstCase.time_gaps>`: the CAV and the
+        vehicles behind it in every scenario, every vehicle nominally); ``<= options.max_time_gap`` too. Without an
+        uncertainty set, :attr:`time_gaps`.
     start : str
     structure : int or None
     solver_status : str
@@ -117,6 +122,7 @@ class OptimizedGains:
     lqr_worst_case_critical_penetration: float | None = None
     worst_case: tuple[dict[str, Any], ...] = field(default=(), repr=False)
     time_gaps: tuple[float, ...] = ()
+    worst_case_time_gaps: tuple[float, ...] = ()
 
     @property
     def spread(self) -> float | None:
@@ -136,7 +142,7 @@ class OptimizedGains:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready: the topology keys, the rates (nominal and worst case), ``gains`` (m -> row),
-        ``spectral_abscissa`` and ``time_gap`` (m -> value), the constraints (``max_time_gap``, ``robust_delay``,
+        ``spectral_abscissa``, ``time_gap`` and ``worst_case_time_gap`` (m -> value), the constraints (``max_time_gap``, ``robust_delay``,
         ``robust_percent``, ``delays`` of the CAV, ``margin``), ``worst_case`` (per HDV delay), ``searches`` (each
         search's worst-case rate), ``spread``, ``solver``; ``seconds`` is the only timing."""
         keys = list(self.gain_map())
@@ -148,7 +154,9 @@ class OptimizedGains:
                 "lqr_worst_case_critical_penetration": self.lqr_worst_case_critical_penetration,
                 "structure": self.structure,
                 "gains": self.gain_map(), "spectral_abscissa": dict(zip(keys, self.spectral_abscissa)),
-                "time_gap": dict(zip(keys, self.time_gaps)), "max_time_gap": self.options.max_time_gap,
+                "time_gap": dict(zip(keys, self.time_gaps)),
+                "worst_case_time_gap": dict(zip(keys, self.worst_case_time_gaps)),
+                "max_time_gap": self.options.max_time_gap,
                 "robust_delay": self.options.robust_delay, "robust_percent": self.options.robust_percent,
                 "delays": {"cav": self.setup.delays.cav, "actuation": self.setup.delays.actuation},
                 "worst_case": [dict(row) for row in self.worst_case],
@@ -161,8 +169,9 @@ class OptimizedGains:
         """Write the gains file (:meth:`PrecomputedDesign.save`, with :meth:`to_dict` as metadata: the rates and the
         constraints the gains were made under).
 
-        The eigenvalues of every ``A - B K`` are checked first, and the exact spacing peaks: gains with a
-        spectral abscissa above ``-options.margin`` or a time gap above ``options.max_time_gap`` are refused
+        The eigenvalues of every ``A - B K`` are checked first, and the exact spacing peaks (with the worst cases
+        of :attr:`worst_case_time_gaps`): gains with a spectral abscissa above ``-options.margin`` or a time gap
+        above ``options.max_time_gap`` are refused
         (:class:`AnalysisError`, nothing written).
         """
         with single_threaded():
@@ -176,6 +185,8 @@ class OptimizedGains:
             limit = self.options.max_time_gap
             if limit is not None:
                 wide = [(s.label, g) for s, g in zip(self.shapes, time_gaps(plants, self.gains)) if g > limit]
+                wide += [(f"{s.label} (worst case)", g) for s, g in zip(self.shapes, self.worst_case_time_gaps)
+                         if g > limit]
                 if wide:
                     raise AnalysisError(f"gains: expected time gaps <= {limit:g} s for every platoon; got "
                                         + ", ".join(f"{label} {g:.6g} s" for label, g in wide)
@@ -277,11 +288,23 @@ class _Search:
         widest = max(peaks, key=lambda peak: peak[0])
         return (widest[0], widest[1], widest[3]) if widest[0] > limit else None
 
+    def _wide_gap_over_set(self, gains: Sequence[NDArray[np.float64]]) -> tuple[float, Scenario, float, str] | None:
+        """The widest time gap above ``options.max_time_gap`` over the uncertainty set (value, scenario, frequency,
+        shape; :meth:`WorstCase.time_gaps <symplatoon.optimal.uncertainty.WorstCase.time_gaps>`), or None."""
+        limit = self.problem.options.max_time_gap
+        if limit is None or not self.problem.options.uncertain:
+            return None
+        gaps = self.worst.time_gaps(gains)
+        index = int(np.argmax([gap for gap, _, _ in gaps]))
+        value, scenario, frequency = gaps[index]
+        return (value, scenario, frequency, str(self.problem.shapes[index])) if value > limit else None
+
     def attempt(self, p: float, x0: NDArray[np.float64]) -> NDArray[np.float64] | None:
         """Gains accepted at ``p`` (admissible, within the time gap, with the margin and verified string stable in every
-        scenario: :meth:`WorstCase.check <symplatoon.optimal.uncertainty.WorstCase.check>`), or None (a solver failure
-        counts as not reached). A missed spacing peak, a failing scenario the NLP does not hold, or a criterion peak
-        between grid points joins the NLP (up to ``options.exchange_rounds`` times)."""
+        scenario: :meth:`WorstCase.check <symplatoon.optimal.uncertainty.WorstCase.check>`, within the time gap in
+        every scenario: :meth:`WorstCase.time_gaps <symplatoon.optimal.uncertainty.WorstCase.time_gaps>`), or None (a
+        solver failure counts as not reached). A missed spacing peak, a failing scenario the NLP does not hold, or a
+        criterion peak between grid points joins the NLP (up to ``options.exchange_rounds`` times)."""
         options = self.problem.options
         for _ in range(options.exchange_rounds + 1):
             try:
@@ -309,9 +332,24 @@ class _Search:
                 x0 = x
                 continue
             verdict = self.worst.check(gains, p)
-            if verdict.stable:
+            wide_over_set = self._wide_gap_over_set(gains) if verdict.stable else None
+            if verdict.stable and wide_over_set is None:
                 self.record(p, status, True)
                 return x
+            if wide_over_set is not None:  # the policy broken in a scenario: it joins the NLP, or its frequency does
+                value, scenario, frequency, shape = wide_over_set
+                self.record(p, f"{status}; rejected: time gap {value:.6g} s of {shape} at w = {frequency:.4g} at "
+                               f"{scenario.label} > {options.max_time_gap:g} s", False)
+                if t > 0.0 or last:
+                    return None
+                if scenario not in self.problem.scenarios:
+                    self._grow(scenarios=(*self.problem.scenarios, scenario))
+                elif np.isfinite(frequency) and not np.any(self.problem.spacing_omega == frequency):
+                    self._grow(spacing_omega=np.append(self.problem.spacing_omega, frequency))
+                else:
+                    return None
+                x0 = x
+                continue
             self.record(p, self._failure(status, verdict), False)
             if verdict.scenario is None or t > 0.0 or last:
                 return None
@@ -377,7 +415,8 @@ def _optimize(topology: Topology, setup: TrafficSetup | None, start: str, struct
     x_start = base.vector(start_gains)
     start_usable = start_result.critical is not None and base.admissible(x_start) \
         and _Search(base, worst, lambda n: None)._wide_gap(start_gains) is None \
-        and (not options.uncertain or worst.margin_holds(start_gains))  # a result only through the gates
+        and (not options.uncertain or worst.margin_holds(start_gains)) \
+        and _Search(base, worst, lambda n: None)._wide_gap_over_set(start_gains) is None  # only through the gates
     name = options.solver.upper()
     trials: list[tuple[float, str, bool]] = []
     solved = 0
@@ -434,7 +473,8 @@ def _optimize(topology: Topology, setup: TrafficSetup | None, start: str, struct
                           worst_case_critical_penetration=result.critical,
                           start_worst_case_critical_penetration=start_result.critical,
                           lqr_worst_case_critical_penetration=lqr.critical, worst_case=result.by_delay,
-                          time_gaps=time_gaps(plants, gains))
+                          time_gaps=time_gaps(plants, gains),
+                          worst_case_time_gaps=tuple(gap for gap, _, _ in worst.time_gaps(gains)))
 
 
 def _statuses(trials: Sequence[tuple[float, str, bool]]) -> str:

@@ -1,9 +1,12 @@
 """The gap deviation a platoon's gains cost (:func:`spacing_peak`, per shape :func:`time_gaps`): the physical price
 of a slow controller, which the string-stability criterion (velocities only) does not see.
 
-The peak is exact: per vehicle the H-infinity norm of ``S_i(s) = e_i' (sI - A + B K)^-1 H`` by the Hamiltonian
-level-set iteration (:func:`synthesis.norms.hinf_norm`, relative accuracy 1e-10; the value returned is one that
-``|S_i(jw)|`` takes, so it never overshoots), not a grid maximum.
+Delay-free the peak is exact: per vehicle the H-infinity norm of ``S_i(s) = e_i' (sI - A + B K)^-1 H`` by the
+Hamiltonian level-set iteration (:func:`synthesis.norms.hinf_norm`, relative accuracy 1e-10; the value returned is
+one that ``|S_i(jw)|`` takes, so it never overshoots), not a grid maximum. With delays (no Hamiltonian test exists
+for a quasi-polynomial) it is the maximum over :data:`DELAYED_SPACING_GRID` and w = 0 of the exact delayed gap
+responses, refined by a bounded scalar search between the grid neighbours of the largest one: again a value
+``|S_i(jw)|`` takes.
 """
 
 from __future__ import annotations
@@ -14,14 +17,21 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import AnalysisError, ParameterError
+from ..linear.frequency import FrequencyGrid
 from ..linear.state_space import frequency_response, spectral_abscissa
+from ..traffic.delays import Delays
 from ..traffic.plant import PlatoonPlant
+from ..traffic.responses import delayed_closed_loop
 
-__all__ = ["fixed_time_gap", "spacing_peak", "time_gaps"]
+__all__ = ["DELAYED_SPACING_GRID", "fixed_time_gap", "spacing_peak", "time_gaps"]
+
+#: The frequencies (w = 0 added) whose largest delayed gap response :func:`spacing_peak` refines: 600 from 1e-3 to
+#: 30 rad/s (a lightly damped delayed platoon resonates at 1-3 rad/s).
+DELAYED_SPACING_GRID = FrequencyGrid(omega_min=1e-3, omega_max=30.0, n_omega=600)
 
 
-def spacing_peak(plant: PlatoonPlant, K: NDArray[np.float64],
-                 omega: Sequence[float] | None = None) -> tuple[float, float, int]:
+def spacing_peak(plant: PlatoonPlant, K: NDArray[np.float64], omega: Sequence[float] | None = None, *,
+                 delays: Delays | None = None, first_vehicle: int = 0) -> tuple[float, float, int]:
     """The largest gap deviation of a closed-loop platoon per unit velocity deviation of the vehicle ahead.
 
     ``S_i(s) = e_i' (sI - A + B K)^-1 H`` maps the velocity of the vehicle ahead of the
@@ -39,7 +49,14 @@ def spacing_peak(plant: PlatoonPlant, K: NDArray[np.float64],
         ``(1, 2m)``, ``u = -K x``; the closed loop must be internally stable.
     omega : sequence of float, optional
         Frequencies, rad/s: the maximum over this grid. Default: the exact supremum over every
-        frequency (the H-infinity norm of each ``S_i``, :func:`synthesis.norms.hinf_norm`).
+        frequency (the H-infinity norm of each ``S_i``, :func:`synthesis.norms.hinf_norm`; with delays
+        the refined maximum of the module docs).
+    delays : Delays, optional
+        The closed loop of :func:`~symplatoon.traffic.responses.delayed_closed_loop` (HDV reaction delay,
+        the CAV's delays); its rightmost root must lie in the open left half-plane. None: delay-free.
+    first_vehicle : int
+        The peak over vehicles ``first_vehicle, ...`` only (e.g. the CAV's index: the HDVs ahead of it keep their
+        own gaps, whatever the gain).
 
     Returns
     -------
@@ -62,22 +79,80 @@ def spacing_peak(plant: PlatoonPlant, K: NDArray[np.float64],
     >>> lin = setup.hdv_linearization
     >>> round((lin.alpha2 - lin.alpha3) / lin.alpha1, 4), round(spacing_peak(plant, setup.gain(plant), [0.0])[0], 4)
     (0.6366, 1.0847)
+
+    With every HDV reacting after 0.3 s, LQR's MPF(3) platoon (two HDVs ahead of the CAV): the second HDV's gap
+    now peaks highest; a dense grid (1e-5 rad/s steps) around it agrees with the refined peak and never exceeds it:
+
+    >>> from symplatoon.traffic.delays import Delays
+    >>> plant = setup.plant(Topology.mpf(3))
+    >>> K = setup.gain(plant)
+    >>> round(spacing_peak(plant, K)[0], 4)
+    0.809
+    >>> peak, frequency, vehicle = spacing_peak(plant, K, delays=Delays(hdv=0.3))
+    >>> round(peak, 4), round(frequency, 3), vehicle
+    (0.9018, 1.045, 1)
+    >>> dense = spacing_peak(plant, K, np.linspace(0.9, 1.2, 30001), delays=Delays(hdv=0.3))[0]
+    >>> bool(dense <= peak + 1e-12 and peak - dense < 1e-9)
+    True
     """
-    A = plant.closed_loop_matrix(np.asarray(K, dtype=float).reshape(1, -1))
+    K = np.asarray(K, dtype=float).reshape(1, -1)
+    vehicles = range(_first(first_vehicle, plant), plant.m)
+    if delays is not None and delays.any:
+        return _delayed_peak(plant, K, delays, vehicles, omega)
+    A = plant.closed_loop_matrix(K)
     if spectral_abscissa(A) >= 0.0:
         raise AnalysisError(f"K: expected a gain that makes platoon {plant.platoon} internally stable; "
                             f"got spectral abscissa {spectral_abscissa(A):+.3g}")
     if omega is None:
         from synthesis.norms import hinf_norm
 
-        norms = [hinf_norm(A, plant.H, np.eye(plant.n_states)[[2 * i]]) for i in range(plant.m)]
-        vehicle = int(np.argmax([n.norm for n in norms]))
+        norms = {i: hinf_norm(A, plant.H, np.eye(plant.n_states)[[2 * i]]) for i in vehicles}
+        vehicle = max(norms, key=lambda i: norms[i].norm)
         return float(norms[vehicle].norm), float(norms[vehicle].peak_frequency), vehicle
     omega = np.asarray(omega, dtype=float)
     magnitudes = np.array([np.abs(frequency_response(A, plant.H, np.eye(plant.n_states)[[2 * i]], omega))
-                           for i in range(plant.m)])
-    vehicle, index = np.unravel_index(int(np.argmax(magnitudes)), magnitudes.shape)
-    return float(magnitudes[vehicle, index]), float(omega[index]), int(vehicle)
+                           for i in vehicles])
+    row, index = np.unravel_index(int(np.argmax(magnitudes)), magnitudes.shape)
+    return float(magnitudes[row, index]), float(omega[index]), vehicles[row]
+
+
+def _first(first_vehicle: int, plant: PlatoonPlant) -> int:
+    if isinstance(first_vehicle, bool) or not isinstance(first_vehicle, (int, np.integer)) \
+            or not 0 <= first_vehicle < plant.m:
+        raise ParameterError(f"first_vehicle: expected an integer in 0..{plant.m - 1} (a vehicle of {plant.platoon}); "
+                             f"got {first_vehicle!r}")
+    return int(first_vehicle)
+
+
+def _delayed_peak(plant: PlatoonPlant, K: NDArray[np.float64], delays: Delays, vehicles: range,
+                  omega: Sequence[float] | None) -> tuple[float, float, int]:
+    """:func:`spacing_peak` with delays: gap responses by one batched solve per frequency (module docs)."""
+    model = delayed_closed_loop(plant, K, delays)
+    if model.spectral_abscissa >= 0.0:
+        raise AnalysisError(f"K: expected a gain that makes platoon {plant.platoon} internally stable with {delays}; "
+                            f"got rightmost root {model.spectral_abscissa:+.3g}")
+    n = plant.n_states
+
+    def gaps(w: NDArray[np.float64]) -> NDArray[np.float64]:
+        phases = [(np.exp(-1j * w * d), A, H) for d, A, H in model.terms]
+        delta = 1j * w[:, None, None] * np.eye(n) - sum(A[None] * e[:, None, None] for e, A, _ in phases)
+        inputs = sum(H.reshape(1, n) * e[:, None] for e, _, H in phases)
+        states = np.linalg.solve(delta, inputs[:, :, None])[:, :, 0]
+        return np.abs(states[:, [2 * i for i in vehicles]]).T  # (vehicles, F)
+
+    grid = np.concatenate(([0.0], DELAYED_SPACING_GRID.omega)) if omega is None else np.asarray(omega, dtype=float)
+    magnitudes = gaps(grid)
+    row, index = np.unravel_index(int(np.argmax(magnitudes)), magnitudes.shape)
+    peak, frequency = float(magnitudes[row, index]), float(grid[index])
+    if omega is None and 0 < index < grid.size - 1:
+        import scipy.optimize
+
+        search = scipy.optimize.minimize_scalar(lambda w: -gaps(np.array([w]))[row, 0], method="bounded",
+                                                bounds=(grid[index - 1], grid[index + 1]),
+                                                options={"xatol": 1e-9 * grid[index + 1]})
+        if -search.fun > peak:
+            peak, frequency = float(-search.fun), float(search.x)
+    return peak, frequency, vehicles[row]
 
 
 def time_gaps(plants: Sequence[PlatoonPlant], gains: Sequence[NDArray[np.float64]]) -> tuple[float, ...]:

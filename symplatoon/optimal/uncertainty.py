@@ -15,6 +15,14 @@ responses, internal stability from the rightmost roots of the quasi-polynomials)
 reported worst case (:meth:`WorstCase.critical`) is, over those delays, the largest of the critical rate at the
 nominal parameters and the robust critical rate of the box (vertices, then its Powell search inside the box):
 a rate the NLP's model never decides.
+
+**The spacing policy over the set.** With ``options.max_time_gap``, the gains must keep every gap they move within
+the policy in every scenario too (:meth:`WorstCase.time_gaps`): the exact spacing peak
+(:func:`~symplatoon.optimal.spacing.spacing_peak`, with the scenario's delays and HDVs) of the CAV and the vehicles
+behind it. The HDVs ahead of the CAV keep their own gaps, whatever the gain (nominal and delay-free they count: a bound
+below them is refused). Without this, a design that is string stable over the set may resonate inside it: MSL(4) at
+H = 1.5 s with HDV delays up to 0.3 s reached a 5.9 s gap peak at 2 rad/s with the delay (1.5 s without), and collided
+in the simulator where LQR did not.
 """
 
 from __future__ import annotations
@@ -33,15 +41,16 @@ from ..criterion.spectra import SubsystemSpectra
 from ..criterion.stability import StringStabilityAnalysis
 from ..criterion.subsystems import delayed_subsystem_model
 from ..design.precomputed import PrecomputedDesign
-from ..errors import ParameterError
+from ..errors import AnalysisError, ParameterError
 from ..linear.state_space import spectral_abscissa
 from ..models.base import CarFollowingModel, Linearization
 from ..models.vectorized import VectorLinearizer
 from ..setup import TrafficSetup
 from ..traffic.delays import Delays
-from ..traffic.plant import PlatoonPlant
+from ..traffic.plant import PlatoonPlant, assemble
 from ..traffic.topology import Topology
 from .options import OptimizationOptions
+from .spacing import spacing_peak
 
 __all__ = ["Scenario", "Verdict", "WorstCase", "WorstCaseCritical"]
 
@@ -271,6 +280,47 @@ class WorstCase:
         if abscissae["hdv"] > -self.options.margin:
             return False
         return max(abscissae[plant.platoon] for plant in self.plants) > -self.options.margin
+
+    def plant(self, plant: PlatoonPlant, scenario: Scenario) -> PlatoonPlant:
+        """``plant`` (a nominal platoon) in ``scenario``: its HDVs the box point's, its CAV nominal."""
+        if not scenario.parameters:
+            return plant
+        lin = self._linearizations.get(scenario.parameters) or scenario.linearization(self.setup)
+        return assemble(plant.platoon, self.setup.hdv_linearization, [lin] * (plant.m - 1))
+
+    def time_gaps(self, gains: Sequence[NDArray[np.float64]]) -> tuple[tuple[float, Scenario, float], ...]:
+        """Per platoon, its largest spacing peak over the uncertainty set (module docs), with the scenario and the
+        frequency where it occurs: every vehicle nominal and delay-free, the CAV and the vehicles behind it elsewhere.
+
+        A platoon internally unstable in a scenario has an infinite peak there (frequency NaN).
+
+        Examples
+        --------
+        >>> setup = TrafficSetup()
+        >>> plants = [setup.plant(s) for s in Topology.mpf(3).platoons]
+        >>> worst = WorstCase(Topology.mpf(3), setup, OptimizationOptions(robust_delay=0.3), plants)
+        >>> [(round(gap, 4), scenario.label) for gap, scenario, _ in worst.time_gaps([setup.gain(p) for p in plants])]  # LQR
+        [(1.0847, 'nominal'), (0.809, 'nominal')]
+        """
+        if len(gains) != len(self.plants):
+            raise ParameterError(f"gains: expected one per platoon ({len(self.plants)}); got {len(gains)}")
+        out = []
+        for plant, K in zip(self.plants, gains):
+            peak, frequency, _ = spacing_peak(plant, K)
+            worst = (peak, Scenario(), frequency)
+            for scenario in self.scenarios:
+                delays = scenario.delays(self.setup.delays)
+                if scenario.nominal and not delays.any:
+                    continue
+                try:
+                    peak, frequency, _ = spacing_peak(self.plant(plant, scenario), K, delays=delays,
+                                                      first_vehicle=plant.platoon.cav_index)
+                except AnalysisError:  # internally unstable there: no finite gap
+                    peak, frequency = np.inf, np.nan
+                if peak > worst[0]:
+                    worst = (peak, scenario, frequency)
+            out.append(worst)
+        return tuple(out)
 
     def margin_holds(self, gains: Sequence[NDArray[np.float64]]) -> bool:
         """Whether every platoon keeps the margin in every scenario (as :meth:`check` asks).

@@ -152,6 +152,101 @@ def test_delayed_closed_form_matches_the_delayed_state_space(shape, delays):
         assert g1 * g1 - 2 * g0 * g2 == pytest.approx(exact.low_frequency_coefficient, rel=1e-9, abs=1e-12)
 
 
+        for vehicle, (gap_num, gap_den) in enumerate(data.spacing_data(np.append(0.0, omega))):
+            gap = dataclasses.replace(exact, C=np.eye(plant.n_states)[[2 * vehicle]])
+            np.testing.assert_allclose((row @ gap_num) / (row @ gap_den),
+                                       gap.frequency_response(np.append(0.0, omega), method="solve"), rtol=1e-10)
+
+
+def _delayed_gap_peak(plant, K, delays, first):
+    """sup_w max_{i >= first} |S_i(jw)| with delays, by the linear layer's delayed response (a dense grid, then a
+    bounded scalar search around the largest grid value): independent of spacing_peak's batched solve."""
+    model = delayed_closed_loop(plant, K, delays)
+    gaps = [dataclasses.replace(model, C=np.eye(plant.n_states)[[2 * i]]) for i in range(first, plant.m)]
+    omega = np.concatenate(([0.0], np.logspace(-4, 1.7, 4000)))
+    best = 0.0
+    for gap in gaps:
+        magnitudes = np.abs(gap.frequency_response(omega, method="solve"))
+        j = int(magnitudes.argmax())
+        best = max(best, float(magnitudes[j]))
+        if 0 < j < omega.size - 1:
+            found = scipy.optimize.minimize_scalar(lambda w: -abs(gap.frequency_response([w], method="solve")[0]),
+                                                   bounds=(omega[j - 1], omega[j + 1]), method="bounded",
+                                                   options={"xatol": 1e-12})
+            best = max(best, -found.fun)
+    return best
+
+
+#: MSL(4) gains of an earlier practical design (H = 1.5 s, HDV delays <= 0.3 s, worst case 0.1131) that kept the
+#: spacing policy only nominally: with every HDV reacting after 0.3 s, the 0C3+ CAV's gap peaks at 5.9 s near
+#: 2 rad/s, and the flow collided in the simulator where LQR did not (tests/optimal/test_practical.py, below).
+RESONANT_MSL4 = [
+    [-0.5820777573496014, 0.6181374193787249, 0.6336614852012423, 0.6630076469640322],
+    [-0.7257934617884062, 0.44914988739846307, 0.4373380343979327, 0.4630159571820726, 0.692809372368752,
+     0.2682644504931185],
+    [-1.9861535782738722, -0.6267421781760013, 0.8697065596846352, 0.8442468821402214, 0.8946762441720207,
+     0.23031430526047342, 1.8352885145255846, 1.0491131699333822]]
+
+
+@pytest.mark.parametrize("topology, delays", [(Topology.mpf(3), Delays(hdv=0.3)), (Topology.msl(3), Delays(hdv=0.2)),
+                                              (Topology.lcc(1, 1, "add"), Delays(hdv=0.25, cav=0.1))],
+                         ids=lambda v: getattr(v, "label", str(v)))
+def test_delayed_spacing_peak_is_the_refined_supremum(topology, delays):
+    setup = TrafficSetup()
+    plant = setup.plant(topology)
+    K = setup.gain(plant)
+    for first in range(plant.m):
+        peak = spacing_peak(plant, K, delays=delays, first_vehicle=first)[0]
+        assert peak == pytest.approx(_delayed_gap_peak(plant, K, delays, first), rel=1e-8)
+    with pytest.raises(ParameterError, match=r"first_vehicle: expected an integer in 0..2 \(a vehicle of"):
+        spacing_peak(plant, K, first_vehicle=3)
+
+
+def test_the_spacing_policy_is_asked_over_the_uncertainty_set():
+    """The resonant MSL(4) gains keep 1.5 s nominally and break it at a 0.3 s HDV delay (by the independent route
+    too); the gate names that scenario, the NLP's rows of that scenario see it, and the saved file is refused."""
+    setup = TrafficSetup()
+    topology = Topology.msl(4)
+    plants = [setup.plant(s) for s in topology.platoons]
+    gains = [np.array([row]) for row in RESONANT_MSL4]
+    assert max(time_gaps(plants, gains)) <= 1.5
+    options = OptimizationOptions(max_time_gap=1.5, robust_delay=0.3)
+    worst = WorstCase(topology, setup, options, plants)
+    gap, scenario, frequency = worst.time_gaps(gains)[2]
+    assert scenario == Scenario(0.3) and 1.5 < frequency < 2.5
+    assert gap == pytest.approx(_delayed_gap_peak(plants[2], gains[2], Delays(hdv=0.3), 0), rel=1e-8)
+    assert gap > 5.0
+    problem = CriterionProblem(topology, setup, options=options, scenarios=[Scenario(0.0), Scenario(0.3)],
+                               spacing_omega=[0.0, frequency])
+    nominal = CriterionProblem(topology, setup, options=options, scenarios=[Scenario(0.0)],
+                               spacing_omega=[0.0, frequency])
+    x = problem.vector(gains)
+    assert np.min(np.asarray(nominal.spacing(x))) > -1e-9  # at the bound (1 - slack) nominally: rows ~ 0
+    assert np.min(np.asarray(problem.spacing(x))) < -0.1
+
+
+@pytest.mark.slow
+def test_the_resonant_gains_collide_where_the_policy_over_the_set_keeps_the_flow_apart():
+    """The nonlinear check of the policy: at p = 0.3 with every HDV reacting after 0.3 s (the paper's head dip,
+    N = 100, 20 placements), the resonant gains collide, LQR and the shipped MSL(4) practical gains do not."""
+    from pathlib import Path
+
+    from symplatoon.simulation import simulate
+
+    topology = Topology.msl(4)
+    setup = TrafficSetup()
+    resonant = PrecomputedDesign(tuple(setup.plant(s) for s in topology.platoons),
+                                 tuple(np.array([row]) for row in RESONANT_MSL4))
+    shipped = PrecomputedDesign.load(Path(__file__).resolve().parents[2] / "docs" / "gains" / "practical"
+                                     / "msl4_h1.5_delay0.3.json")
+    collisions = {}
+    for name, design in (("resonant", resonant), ("shipped", shipped), ("LQR", None)):
+        run_setup = TrafficSetup(delays=Delays(hdv=0.3)) if design is None \
+            else TrafficSetup(design=design, delays=Delays(hdv=0.3))
+        collisions[name] = int(simulate(topology, 0.3, seed=0, n_runs=20, n_vehicles=100, setup=run_setup).collision.sum())
+    assert collisions["resonant"] >= 15 and collisions["shipped"] == 0 and collisions["LQR"] == 0, collisions
+
+
 def _criterion_rows(topology, setup, omega, p):
     """The criterion's per-vehicle aggregate on ``omega`` (ln units) times (1 + w^2) / w^2, and c / 2."""
     spectra = StringStabilityAnalysis(topology, setup).spectra
@@ -365,6 +460,12 @@ def test_shipped_practical_gains_keep_their_margin_and_time_gap(path):
         human_front = platoon["ahead"] > 0 or platoon["cav_law"] == "add"
         H[1, 0] = platoon["linearization"]["alpha3"] if human_front else 0.0
         assert _refined_peak(closed, H, A.shape[0] // 2) <= metadata["max_time_gap"]
+    if metadata["robust_delay"]:  # the policy at the largest delay too, from the CAV back (the linear layer's route)
+        design = PrecomputedDesign.load(path)
+        for plant, K in zip(design.plants, design.gains):
+            peak = _delayed_gap_peak(plant, K, Delays(hdv=metadata["robust_delay"]), plant.platoon.cav_index)
+            assert peak <= metadata["max_time_gap"]
+            assert peak <= metadata["worst_case_time_gap"][str(plant.platoon.size)] * (1 + 1e-8)
 
 
 #: MSL(4) gains an earlier verification accepted for HDV delays up to 0.3 s (string stable there at p = 0.1068) although
