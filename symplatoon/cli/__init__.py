@@ -22,6 +22,7 @@ from . import (
     compare,
     critical,
     critical_delay,
+    export_sumo,
     lcc,
     linearize,
     optimize,
@@ -38,7 +39,7 @@ from ._parsing import StoreOnce
 
 #: Sub-command modules, in the order they appear in ``--help``.
 COMMANDS = (reproduce, critical, critical_delay, stability, response, split, lcc, region, linearize, simulate, sweep,
-            compare, optimize, ring)
+            compare, optimize, ring, export_sumo)
 
 __all__ = ["build_parser", "main", "COMMANDS"]
 

@@ -17,6 +17,7 @@ from ._models import population_from_args
 from ._output import output_directory, print_json, progress
 from ._ring_simulate import add_ring_arguments, refuse_ring_options, run_ring
 from ._runs import add_run_arguments, delay_columns, driver_columns
+from ._sumo import add_engine_argument, refuse_sumo_on_ring, straight_simulator
 
 if TYPE_CHECKING:
     from ..simulation import SimulationResult
@@ -45,6 +46,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_run_arguments(parser)
     parser.set_defaults(n_vehicles=None, v_eq=None)  # the defaults of --road straight (100, 15) are set in run
     add_ring_arguments(parser)
+    add_engine_argument(parser)
     parser.add_argument("--out", metavar="DIR",
                         help="write trajectories.npz and velocity.png (ring: spacetime.png) into DIR (created if "
                              "missing; its parent must exist)")
@@ -66,13 +68,14 @@ def _not_required(parser: argparse.ArgumentParser, dest: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.road == "ring":
+        refuse_sumo_on_ring(args)
         return run_ring(args)
     return _run_straight(args)
 
 
 def _run_straight(args: argparse.Namespace) -> int:
     from ..errors import ParameterError
-    from ..simulation import SimulationConfig, Simulator, draw_hdv_parameters
+    from ..simulation import SimulationConfig, draw_hdv_parameters
     from ..traffic.composition import random_placement
 
     missing = [option for option, dest in (("--topology", "topology"), ("--penetration", "penetration"))
@@ -94,14 +97,14 @@ def _run_straight(args: argparse.Namespace) -> int:
                               record=out is not None, delay_sampling=args.delay_sampling)
     if topology.mps > QUIET_MPS:
         progress(f"designing the {len(topology.platoons)} platoons of {topology.label}")
-    simulator = Simulator(topology, setup, config)
+    simulator = straight_simulator(args, topology, setup, config)
     placement = random_placement(setup.n_vehicles, p, seed=args.seed)
     if topology.mps > QUIET_MPS:
         progress(f"simulating {setup.n_vehicles} vehicles for {config.duration:g} s")
     result = simulator.run(placement, hdv_parameters=hdv_parameters)
     summary = result.summary()
     summary.update(penetration=args.penetration, seed=args.seed, n_vehicles=setup.n_vehicles, hdv=setup.hdv.name,
-                   v_eq=setup.v_eq, dt=config.dt, duration=config.duration, integrator=config.integrator,
+                   v_eq=setup.v_eq, engine=args.engine, dt=config.dt, duration=config.duration, integrator=config.integrator,
                    **delay_columns(args), delay_sampling=config.delay_sampling, **driver_columns(args),
                    placement=result.decompositions[0].describe())
     if out is not None:
@@ -113,7 +116,7 @@ def _run_straight(args: argparse.Namespace) -> int:
         ", delays " + ", ".join(f"{name} {value:g} s" for name, value in setup.delays.to_dict().items() if value)
     drivers = "" if population is None else " (per-driver " + ", ".join(population.names) + ")"
     print(f"{topology.label}, p = {args.penetration:g} ({summary['cavs']} CAVs of "
-          f"{setup.n_vehicles}), {setup.hdv.name} HDVs{drivers}{delays}, seed {args.seed}:")
+          f"{setup.n_vehicles}), {setup.hdv.name} HDVs{drivers}{delays}, seed {args.seed}{' (SUMO)' if args.engine == 'sumo' else ''}:")
     for name in ("sd", "mad", "sd_normalized", "mad_normalized", "amplification", "min_gap", "min_time_headway"):
         value = summary[name]
         print(f"  {name:<19}= {'n/a' if value is None else f'{value:.6g}'}")

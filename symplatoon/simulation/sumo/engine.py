@@ -27,6 +27,10 @@ SUMO is imported when a run starts, never when this module is.
 
 from __future__ import annotations
 
+import contextlib
+import io
+import socket
+import subprocess
 import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
@@ -47,7 +51,7 @@ from ..engine import Simulator
 from ..metrics import METRIC_NAMES, trajectory_metrics
 from ..results import SimulationResult, Status
 from ..scenarios import HeadProfile, PaperPerturbation
-from ._install import import_libsumo, import_traci, sumo_binary
+from ._install import import_libsumo, import_traci, sumo_binary, sumo_environment
 from .export import export_scenario
 from .scenario import SumoScenario
 
@@ -168,8 +172,14 @@ class SumoSimulator:
             libsumo.start(command)
             return libsumo, libsumo.close
         traci = import_traci()
-        label = f"symplatoon-{id(self)}-{config_file.stat().st_mtime_ns}"
-        traci.start(command, label=label)
+        with socket.socket() as probe:  # a free port for the child's TraCI server
+            probe.bind(("localhost", 0))
+            port = probe.getsockname()[1]
+        process = subprocess.Popen([*command, "--remote-port", str(port)], env=sumo_environment(),
+                                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        label = f"symplatoon-{port}"
+        with contextlib.redirect_stdout(io.StringIO()):  # traci prints every retry while the child starts
+            traci.connect(port, numRetries=400, proc=process, waitBetweenRetries=0.025, label=label)
         connection = traci.getConnection(label)
         return connection, connection.close
 
