@@ -16,7 +16,14 @@ an export starts, never on import of this package or of :mod:`symplatoon.simulat
 from ._install import SUMO_RELEASE, SumoNotInstalledError
 from .engine import SumoSimulator, simulate_sumo
 from .export import CONFIG_NAME, FILES, export_scenario
-from .mapping import VehicleType, cav_type, check_representable, hdv_type, head_type, is_idm
+from .mapping import (
+    VehicleType,
+    cav_type,
+    check_representable,
+    hdv_type,
+    head_type,
+    is_idm,
+)
 from .scenario import SumoScenario
 
 __all__ = [

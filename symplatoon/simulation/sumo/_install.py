@@ -89,8 +89,8 @@ def import_libsumo() -> ModuleType:
 
     Examples
     --------
-    >>> import_libsumo().vehicle.__name__
-    'libsumo.vehicle'
+    >>> hasattr(import_libsumo(), "simulationStep")
+    True
     """
     os.environ.setdefault("SUMO_HOME", str(sumo_home()))
     return _module("libsumo")

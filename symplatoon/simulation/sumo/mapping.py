@@ -32,6 +32,9 @@ integrator uses. SUMO's IDM then computes, step for step, what ours does, except
 - SUMO writes ``s* = s0 + max(0, v T + v (v - v_lead) / (2 sqrt(a b)))``: when the leader is
   faster by more than ``2 sqrt(a b) T`` (3.67 m/s with the defaults) its ``s*`` stops at ``s0``
   while ours drops below it, and the two accelerations differ;
+- once a vehicle ahead stands still (0 m/s), SUMO's vehicles two and more behind it brake at
+  ``emergencyDecel`` instead of by their IDM (observed with SUMO 1.28: a head braking to 0 m/s;
+  braking to 1 m/s the engines agree up to the collision);
 - a gap below ``NUMERICAL_EPS`` is floored there (only after a collision, where ours stops);
 - everything else agrees to rounding (1e-13 m/s over a run in the tests).
 

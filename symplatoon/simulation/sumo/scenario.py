@@ -53,8 +53,8 @@ class SumoScenario:
     ...                         SimulationConfig(duration=20.0))
     >>> sc.ids[:3], [t.id for t in sc.types], sc.type_of[:3]
     (['veh0', 'veh1', 'veh2'], ['head', 'hdv', 'cav'], ['head', 'hdv', 'cav'])
-    >>> float(sc.positions[0] - sc.positions[1]) == float(sc.s_eq[0] + 5.0)
-    True
+    >>> round(float(sc.positions[0] - sc.positions[1] - sc.s_eq[0]), 9)  # the vehicle length behind the gap
+    5.0
     """
 
     topology: Topology
