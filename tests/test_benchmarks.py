@@ -116,6 +116,14 @@ EXPECTED = {
         *(rf"{backend} MPF \(M = 4\) +homogeneous SD {T} MAD {T} \(0 failed\), heterogeneous SD {T} MAD {T} "
           rf"\(0 failed\); {T} s vs {T} s, heterogeneous / homogeneous {T}x" for backend in ("numba", "numpy"))),
         check=_backends_agree),
+    "bench_sumo.py": Expected(stdout=(
+        rf"load average at the start: {T} {T} {T} on \d+ cores",
+        r"MSL \(M = 4\), p = 0\.3, N = 10, 100 steps of 0\.1 s, IDM HDVs \(best of 1\):",
+        *(rf"  {re.escape(name)} +{T} s +\d+ vehicle-steps/s   ratio {T}x"
+          for name in ("symplatoon numpy, recorded", "symplatoon default backend", "SUMO libsumo",
+                       "SUMO TraCI socket")),
+        r"  largest \|v_SUMO - v_symplatoon\| over every vehicle and step: \d\.\de-1[0-9] m/s",
+        rf"load average at the end: {T} {T} {T} on \d+ cores")),
     "bench_simulation.py": Expected(stdout=(
         rf"numba JIT compile \(or cache load\) of the laws and the loop, both strategies: {T} s",
         r"threads = 2; per-vehicle Python loop \(N = 100, 30 steps\): \S+ vehicle-steps/s",
