@@ -122,7 +122,7 @@ EXPECTED = {
         *(rf"  {re.escape(name)} +{T} s +\d+ vehicle-steps/s   ratio {T}x"
           for name in ("symplatoon numpy, recorded", "symplatoon default backend", "SUMO libsumo",
                        "SUMO TraCI socket")),
-        r"  largest \|v_SUMO - v_symplatoon\| over every vehicle and step: \d\.\de-1[0-9] m/s",
+        r"  largest \|v_SUMO - v_symplatoon\| over every vehicle and step: (?:\d\.\de-1\d|0\.0e\+00) m/s",
         rf"load average at the end: {T} {T} {T} on \d+ cores")),
     "bench_simulation.py": Expected(stdout=(
         rf"numba JIT compile \(or cache load\) of the laws and the loop, both strategies: {T} s",
