@@ -36,7 +36,7 @@ SOURCES = build.sources()
 
 
 def test_notebooks_exist():
-    assert [p.name[:3] for p in SOURCES] == ["01_", "02_", "03_", "04_", "05_", "06_", "07_", "08_", "09_", "10_", "11_", "12_"]
+    assert [p.name[:3] for p in SOURCES] == ["01_", "02_", "03_", "04_", "05_", "06_", "07_", "08_", "09_", "10_", "11_", "12_", "13_"]
 
 
 @pytest.mark.slow

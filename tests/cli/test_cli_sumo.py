@@ -53,7 +53,7 @@ def test_ring_refuses_sumo(capsys):
 
 
 def test_export_sumo_runs_with_sumo_c(capsys, tmp_path):
-    from symplatoon.simulation.sumo import FILES
+    from symplatoon.simulation.sumo.export import FILES
     from symplatoon.simulation.sumo._install import sumo_binary, sumo_environment
 
     code, out, _ = run(capsys, "export-sumo", "--topology", "LCC", "--ahead", "2", "--behind", "1",

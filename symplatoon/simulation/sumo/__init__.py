@@ -15,18 +15,11 @@ an export starts, never on import of this package or of :mod:`symplatoon.simulat
 
 from ._install import SUMO_RELEASE, SumoNotInstalledError
 from .engine import SumoSimulator, simulate_sumo
-from .export import CONFIG_NAME, FILES, export_scenario
-from .mapping import (
-    VehicleType,
-    cav_type,
-    check_representable,
-    hdv_type,
-    head_type,
-    is_idm,
-)
+from .export import export_scenario
+from .mapping import VehicleType, check_representable
 from .scenario import SumoScenario
 
 __all__ = [
-    "CONFIG_NAME", "FILES", "SUMO_RELEASE", "SumoNotInstalledError", "SumoScenario", "SumoSimulator", "VehicleType",
-    "cav_type", "check_representable", "export_scenario", "hdv_type", "head_type", "is_idm", "simulate_sumo",
+    "SUMO_RELEASE", "SumoNotInstalledError", "SumoScenario", "SumoSimulator", "VehicleType", "check_representable",
+    "export_scenario", "simulate_sumo",
 ]

@@ -47,7 +47,7 @@ from ..results import Status
 from ._install import sumo_binary, sumo_environment
 from .scenario import SumoScenario
 
-__all__ = ["FILES", "CONFIG_NAME", "export_scenario", "sumo_time"]
+__all__ = ["export_scenario"]
 
 #: The file of the configuration in an exported folder.
 CONFIG_NAME = "scenario.sumocfg"

@@ -67,7 +67,7 @@ from ...models.idm import idm
 from ...setup import TrafficSetup
 from ..config import SimulationConfig
 
-__all__ = ["SPEED_FACTOR", "VehicleType", "cav_type", "check_representable", "hdv_type", "head_type", "is_idm"]
+__all__ = ["VehicleType", "check_representable"]
 
 #: ``speedFactor`` of the HDVs: their desired speed ``min(maxSpeed, lane speed x speedFactor)`` is ``maxSpeed`` while
 #: the lane speed (set by the head's variable speed sign) stays above ``maxSpeed / SPEED_FACTOR``.
