@@ -32,7 +32,7 @@ flow then is not string stable); the weighted share of such realizations is
 once, the nodes stacked: delay-free, the Hessenberg sweep of
 :func:`~symplatoon.linear.state_space.frequency_response` runs on all of them; with delays, one batched
 linear solve per block of nodes and frequencies. Each node gets the arithmetic it would get
-alone, so the result is that of a loop over :attr:`ExpectedSubsystem.responses`.
+alone, so the result is that of a loop over ``ExpectedSubsystem.responses``.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 The flow of ``N`` vehicles behind the head vehicle is a cascade of sub-systems:
 independent HDVs (``G_HDV``), independent CAVs (``G_CAV``, CACC) and mixed platoons
 of size ``m = 2..M`` (``G_m``, one CAV with LQR or any other design). In the
-mean-field mixture of eq. 15 each sub-system appears ``N p_k`` times, so
+mean-field mixture of eq. 15 each sub-system appears ``N p_k`` times, so::
 
     20 log10 |G_flow(jw)| = N * sum_k p_k * 20 log10 |G_k(jw)|.
 

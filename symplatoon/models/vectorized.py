@@ -121,7 +121,7 @@ class VectorLinearizer:
 
     @property
     def acceleration(self) -> Any:
-        """``f(s, ds, v, *theta)`` for numpy, ``theta`` the parameters in :attr:`names` order (arrays broadcast).
+        """``f(s, ds, v, *theta)`` for numpy, ``theta`` the parameters in ``names`` order (arrays broadcast).
 
         Examples
         --------

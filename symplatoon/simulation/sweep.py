@@ -249,8 +249,9 @@ class SweepSpec:
                                                                            self.hdv_delays, self.cav_delays, seeds)]
 
     def check_step(self) -> None:
-        """Raise what every run would raise when ``dt`` is beyond the integrator's stable step (:func:`~symplatoon.
-        simulation.check_step`) for one of the topologies; :func:`run_sweep` calls it before the file is made.
+        """Raise what every run would raise when ``dt`` is beyond the integrator's stable step
+        (:func:`~symplatoon.simulation.check_step`) for one of the topologies; :func:`run_sweep` calls it before
+        the file is made.
 
         The check is delay-free and uses the nominal models, as the simulator's own.
 
