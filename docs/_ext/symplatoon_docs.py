@@ -7,12 +7,10 @@ Loaded by ``docs/conf.py`` (``extensions = [..., "symplatoon_docs"]``); parallel
 from __future__ import annotations
 
 import argparse
-import contextlib
 import importlib
 import inspect
 import os
 import re
-from typing import Any
 
 from docutils import nodes
 from docutils.parsers.rst import directives
@@ -85,8 +83,6 @@ def _lookup(target, module):
 
     Returns ``(object, owner, attribute)`` or None.
     """
-    import importlib
-
     target = target.lstrip("~.")
     for candidate in (target, f"{module}.{target}" if module else None, f"symplatoon.{target}"):
         if not candidate:
@@ -163,10 +159,6 @@ def _module_data(app, docname, source):
     """
     if not docname.startswith("api/"):
         return
-    import importlib
-    import inspect
-    import re
-
     from sphinx.pycode import ModuleAnalyzer
 
     def extra(match):
