@@ -20,9 +20,14 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["figure_format", "plot_magnitude", "shade_stability_regions", "fig2_panel"]
 
-#: Paper Fig. 2: dark gray = string-stable region (|G| <= 1), light gray = unstable.
-STABLE_COLOR = "0.55"
-UNSTABLE_COLOR = "0.85"
+#: Fig. 2's bands: a pale blue-gray for the string-stable region (``|G| <= 1``, the paper's dark
+#: gray, lightened so that dark curves stay readable on it) and a near-white for the unstable one.
+STABLE_COLOR = "#c9d6e3"
+UNSTABLE_COLOR = "#f4f4f4"
+#: Fig. 2's curve colors, one per rate: matplotlib's ``plasma`` from dark purple to orange (its
+#: yellow end is left out: it would vanish on the pale bands).
+CURVE_CMAP = "plasma"
+CURVE_RANGE = (0.0, 0.82)
 
 
 def figure_format(path: str | os.PathLike[str], option: str = "path") -> str:
@@ -63,7 +68,7 @@ def figure_format(path: str | os.PathLike[str], option: str = "path") -> str:
 
 
 def shade_stability_regions(ax: matplotlib.axes.Axes, low: float, high: float) -> None:
-    """Shade ``y <= 0 dB`` dark gray (stable) and ``y > 0 dB`` light gray (unstable), as in Fig. 2.
+    """Shade ``y <= 0 dB`` as stable (:data:`STABLE_COLOR`) and ``y > 0 dB`` as unstable, as in Fig. 2.
 
     Also sets the y limits to ``(low, high)``.
 
@@ -78,8 +83,8 @@ def shade_stability_regions(ax: matplotlib.axes.Axes, low: float, high: float) -
     ([-40.0, 150.0], 2)
     >>> plt.close(fig)
     """
-    ax.axhspan(low, 0.0, color=STABLE_COLOR, alpha=0.6, lw=0, zorder=0)
-    ax.axhspan(0.0, high, color=UNSTABLE_COLOR, alpha=0.6, lw=0, zorder=0)
+    ax.axhspan(low, 0.0, color=STABLE_COLOR, lw=0, zorder=0)
+    ax.axhspan(0.0, high, color=UNSTABLE_COLOR, lw=0, zorder=0)
     ax.set_ylim(low, high)
 
 
@@ -142,24 +147,24 @@ def fig2_panel(analyses: Sequence[StringStabilityAnalysis], mps: int | None = No
 
     fig, axes = plt.subplots(1, len(analyses), figsize=(4.2 * len(analyses), 3.6), sharey=True,
                              squeeze=False, layout="constrained")
-    colors = plt.get_cmap("viridis")(np.linspace(0.0, 0.9, len(rates)))
+    colors = plt.get_cmap(CURVE_CMAP)(np.linspace(*CURVE_RANGE, len(rates)))
     for ax, analysis in zip(axes[0], analyses):
         shade_stability_regions(ax, *db_range)
         for color, p in zip(colors, rates):
             result = analysis.at(p, mps)
             keep = (result.omega >= omega_range[0]) & (result.omega <= omega_range[1])
             style = "-" if result.string_stable else "--"
-            ax.semilogx(result.omega[keep], result.magnitude_db[keep], style, color=color, lw=1.4)
+            ax.semilogx(result.omega[keep], result.magnitude_db[keep], style, color=color, lw=1.6)
         ax.axhline(0.0, color="k", lw=0.8)
         ax.set_xlim(*omega_range)
         ax.set_title(analysis.resolve(mps).label)
         ax.set_xlabel("frequency (rad/s)")
-        ax.grid(True, which="both", alpha=0.3)
+        ax.grid(True, which="major", color="0.7", lw=0.5, alpha=0.6)
     axes[0][0].set_ylabel("aggregate magnitude (dB)")
     from matplotlib.lines import Line2D
 
-    handles = [Line2D([], [], color=color, lw=1.4, label=f"{p:.0%}") for color, p in zip(colors, rates)]
+    handles = [Line2D([], [], color=color, lw=1.6, label=f"{p:.0%}") for color, p in zip(colors, rates)]
     fig.legend(handles=handles, title="penetration", fontsize=7, title_fontsize=8, loc="outside right center")
     fig.suptitle(f"String stability of mixed traffic, N = {analyses[0].setup.n_vehicles} "
-                 "(dark grey: stable region, light grey: unstable; dashed curve: string unstable)", fontsize=10)
+                 "(blue band: stable region, |G| <= 1; dashed curve: string unstable flow)", fontsize=10)
     return fig

@@ -114,7 +114,8 @@ def figure3(results: Mapping[tuple[Topology, float], SimulationResult]) -> matpl
     """Paper Fig. 3: one velocity field per (topology, penetration), topologies as rows, rates as columns.
 
     ``results`` needs recorded trajectories (:func:`~symplatoon.simulation.reproduce.figure3_runs`
-    gives them); all panels share one color scale, :func:`velocity_limits` of all the results.
+    gives them); all panels share one color scale, :func:`velocity_limits` of all the results,
+    drawn once as a color bar beside the grid.
     Titles name the topology by its label (M for the platoon topologies only: CACC has no platoons).
 
     Examples
@@ -127,8 +128,10 @@ def figure3(results: Mapping[tuple[Topology, float], SimulationResult]) -> matpl
     >>> from symplatoon.criterion.stability import TrafficSetup
     >>> runs = figure3_runs(rates=(0.2,), setup=TrafficSetup(), config=SimulationConfig(duration=20.0, record=True))
     >>> fig = figure3(runs)
-    >>> [ax.get_title() for ax in fig.axes[:3]]  # each panel also has a color bar
+    >>> [ax.get_title() for ax in fig.axes[:3]]
     ['CACC, 20% penetration rate', 'MPF (M = 6), 20% penetration rate', 'MSL (M = 6), 20% penetration rate']
+    >>> len(fig.axes)  # the three panels and their one color bar
+    4
     >>> fig.axes[0].images[0].get_clim() == velocity_limits(runs.values())
     True
     >>> plt.close(fig)
@@ -143,6 +146,12 @@ def figure3(results: Mapping[tuple[Topology, float], SimulationResult]) -> matpl
     for (topology, p), result in results.items():
         ax = axes[topologies.index(topology), rates.index(p)]
         plot_velocity_field(result, ax=ax, vmin=low, vmax=high, title=f"{topology.label}, {p:.0%} penetration rate")
+        ax.images[0].colorbar.remove()  # the panels share one scale: one bar for the grid, below
+        if ax.get_subplotspec().is_last_row() is False:
+            ax.set_xlabel("")
+        if ax.get_subplotspec().is_first_col() is False:
+            ax.set_ylabel("")
+    fig.colorbar(axes[0, 0].images[0], ax=axes, label="velocity (m/s)", shrink=0.6, aspect=30)
     return fig
 
 
