@@ -43,15 +43,16 @@ def _contract_layers() -> list[str]:
     return layers
 
 
-def _readme_layers() -> list[str]:
-    text = (ROOT / "README.md").read_text()
-    block = text.split("## Layout", 1)[1].split("```\n", 2)[1]
+def _documented_layers() -> list[str]:
+    """The layer table of the docs' layout page (the README's Layout section links to it)."""
+    text = (ROOT / "docs" / "layout.md").read_text()
+    block = text.split("# Layout", 1)[1].split("```\n", 2)[1]
     rows = block.splitlines()[1:]  # after the header row
     return [re.split(r"\s{2,}", row.strip())[0] for row in rows if row.strip()]
 
 
-def test_the_readme_layout_lists_the_contract_layers_in_order():
-    assert _readme_layers() == _contract_layers()
+def test_the_documented_layout_lists_the_contract_layers_in_order():
+    assert _documented_layers() == _contract_layers()
 
 
 def test_every_package_module_sits_in_a_layer():

@@ -68,7 +68,7 @@ def figure_format(path: str | os.PathLike[str], option: str = "path") -> str:
 
 
 def shade_stability_regions(ax: matplotlib.axes.Axes, low: float, high: float) -> None:
-    """Shade ``y <= 0 dB`` as stable (:data:`STABLE_COLOR`) and ``y > 0 dB`` as unstable, as in Fig. 2.
+    """Shade ``y <= 0 dB`` as stable (``STABLE_COLOR``, a pale blue-gray) and ``y > 0 dB`` as unstable, as in Fig. 2.
 
     Also sets the y limits to ``(low, high)``.
 
