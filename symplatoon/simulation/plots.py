@@ -146,10 +146,10 @@ def figure3(results: Mapping[tuple[Topology, float], SimulationResult]) -> matpl
     for (topology, p), result in results.items():
         ax = axes[topologies.index(topology), rates.index(p)]
         plot_velocity_field(result, ax=ax, vmin=low, vmax=high, title=f"{topology.label}, {p:.0%} penetration rate")
-        ax.images[0].colorbar.remove()  # the panels share one scale: one bar for the grid, below
-        if ax.get_subplotspec().is_last_row() is False:
-            ax.set_xlabel("")
-        if ax.get_subplotspec().is_first_col() is False:
+        ax.images[0].colorbar.remove()  # the panels share one scale: one bar for the grid
+        if not ax.get_subplotspec().is_last_row():
+            ax.set_xlabel("")  # the rows and columns share their axes' meaning: label the outer ones
+        if not ax.get_subplotspec().is_first_col():
             ax.set_ylabel("")
     fig.colorbar(axes[0, 0].images[0], ax=axes, label="velocity (m/s)", shrink=0.6, aspect=30)
     return fig
