@@ -43,6 +43,7 @@ INVENTORIES: dict[str, tuple[str, dict[tuple[str, str], str]]] = {
         ("class", "argparse.ArgumentParser"): PY + "argparse.html#$",
         ("class", "argparse.Namespace"): PY + "argparse.html#$",
         ("class", "random.Random"): PY + "random.html#$",
+        ("module", "xml.etree.ElementTree"): PY + "xml.etree.elementtree.html#module-$",
         **{("class", n): PY + "functions.html#$" for n in (
             "int", "float", "complex", "bool", "str", "bytes", "object", "tuple", "list", "dict", "set",
             "frozenset", "range", "slice", "type")},

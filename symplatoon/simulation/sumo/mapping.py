@@ -2,27 +2,27 @@
 
 **HDVs (IDM).** SUMO's ``carFollowModel="IDM"`` (``MSCFModel_IDM``) with
 
-==================  ==========================  ====================================================
-ours                SUMO vType attribute        why
-==================  ==========================  ====================================================
-``v0``              ``maxSpeed``                IDM's desired speed is ``min(maxSpeed, lane speed x
-                                                speedFactor)``; ``speedFactor`` is set so high that
-                                                the lane speed never binds (:data:`SPEED_FACTOR`)
-``T``               ``tau``                     the safe time headway
-``s0``              ``minGap``                  SUMO's ``gap2pred`` is the bumper gap minus
-                                                ``minGap``, and its IDM adds ``minGap`` back: ``s*``
-                                                then starts at ``s0`` and the gap is bumper to bumper
-``a``, ``b``        ``accel``, ``decel``        IDM's ``a`` and ``b`` (``2 sqrt(a b)`` in ``s*``)
+==================  ============================  ====================================================
+ours                SUMO vType attribute          why
+==================  ============================  ====================================================
+``v0``              ``maxSpeed``                  IDM's desired speed is ``min(maxSpeed, lane speed x
+                                                  speedFactor)``; ``speedFactor`` is set so high that
+                                                  the lane speed never binds (:data:`SPEED_FACTOR`)
+``T``               ``tau``                       the safe time headway
+``s0``              ``minGap``                    SUMO's ``gap2pred`` is the bumper gap minus
+                                                  ``minGap``, and its IDM adds ``minGap`` back: ``s*``
+                                                  then starts at ``s0`` and the gap is bumper to bumper
+``a``, ``b``        ``accel``, ``decel``          IDM's ``a`` and ``b`` (``2 sqrt(a b)`` in ``s*``)
 ``delta``           ``delta``
-``dt``              ``stepping`` = ``dt``       one internal iteration per step: the Euler step
-                                                ``v + dt a(s, ds, v)``
+``dt``              ``stepping`` = ``dt``         one internal iteration per step: the Euler step
+                                                  ``v + dt a(s, ds, v)``
 clip ``[lo, hi]``   ``emergencyDecel`` = ``-lo``  SUMO bounds a step's deceleration by
-                                                ``emergencyDecel`` (``max(v + dt a, v + lo dt)``);
-                                                IDM never exceeds ``a``, so ``hi >= a`` never binds
-                                                (``hi < a`` is refused)
+                                                  ``emergencyDecel`` (``max(v + dt a, v + lo dt)``);
+                                                  IDM never exceeds ``a``, so ``hi >= a`` never binds
+                                                  (``hi < a`` is refused)
 ``vehicle_length``  ``length``
-``v >= 0``          (built in)                  SUMO's speeds are ``>= 0`` under the Euler update
-==================  ==========================  ====================================================
+``v >= 0``          (built in)                    SUMO's speeds are ``>= 0`` under the Euler update
+==================  ============================  ====================================================
 
 with ``speedDev = 0`` (no random speed factor), ``collisionMinGapFactor = 0`` (a collision is a
 bumper gap ``< 0``, as ours ``<= 0``), and the semi-implicit Euler position update that is
