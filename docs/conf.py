@@ -77,6 +77,6 @@ intersphinx_mapping = {
 html_theme = "pydata_sphinx_theme"
 html_title = "symplatoon"
 html_static_path: list[str] = []
-html_theme_options = {"navigation_with_keys": False, "show_toc_level": 2}
+html_theme_options = {"navigation_with_keys": False, "show_toc_level": 2, "header_links_before_dropdown": 4}
 
 
