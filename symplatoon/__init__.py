@@ -114,9 +114,9 @@ if TYPE_CHECKING:
     from .simulation.ring_plots import plot_ring_spacetime
     from .simulation.ring_results import RingSimulationResult
     from .simulation.scenarios import CustomProfile, EmergencyBraking, HeadProfile, PaperPerturbation, Sinusoid
-    from .simulation.sumo import SUMO_RELEASE, SumoNotInstalledError
     from .simulation.sumo.engine import simulate_sumo, SumoSimulator
     from .simulation.sumo.export import export_scenario
+    from .simulation.sumo.install import sumo_binary, sumo_environment, SUMO_RELEASE, SumoNotInstalledError
     from .simulation.sumo.mapping import check_representable, VehicleType
     from .simulation.sumo.scenario import SumoScenario
     from .simulation.sweep import COLUMNS, read_rows, run_sweep, run_tasks, RunTask, SweepSpec
@@ -248,9 +248,11 @@ _EXPORTS: dict[str, str] = {
     **dict.fromkeys([
         "CustomProfile", "EmergencyBraking", "HeadProfile", "PaperPerturbation", "Sinusoid"
     ], "simulation.scenarios"),
-    **dict.fromkeys(["SUMO_RELEASE", "SumoNotInstalledError"], "simulation.sumo"),
     **dict.fromkeys(["simulate_sumo", "SumoSimulator"], "simulation.sumo.engine"),
     **dict.fromkeys(["export_scenario"], "simulation.sumo.export"),
+    **dict.fromkeys([
+        "sumo_binary", "sumo_environment", "SUMO_RELEASE", "SumoNotInstalledError"
+    ], "simulation.sumo.install"),
     **dict.fromkeys(["check_representable", "VehicleType"], "simulation.sumo.mapping"),
     **dict.fromkeys(["SumoScenario"], "simulation.sumo.scenario"),
     **dict.fromkeys(["COLUMNS", "read_rows", "run_sweep", "run_tasks", "RunTask", "SweepSpec"], "simulation.sweep"),
@@ -334,9 +336,9 @@ __all__ = [
     "StaticGainDesign", "Status", "string_frequency_response", "STRING_FUNCTIONS", "string_stability",
     "string_stability_of", "StringStabilityAnalysis", "StringStabilityResult", "structured_ring_h2",
     "StructuredHinfDesign", "StructuredRingDesign", "subsystem_label", "subsystem_model", "SubsystemKey",
-    "SubsystemSpectra", "SUMO_RELEASE", "SumoNotInstalledError", "SumoScenario", "SumoSimulator", "SweepSpec",
-    "symbolic_closed_loop", "SymplatoonError", "to_db", "Topology", "TOPOLOGY_COLUMNS", "TOPOLOGY_NAMES",
-    "TrafficSetup", "trajectory_metrics", "UncontrollableMode", "Uniform", "uniform_cav_positions", "V",
-    "VectorLinearizer", "vehicle_chain", "vehicle_ids", "vehicle_specific_power", "VehicleType", "VELOCITY_CMAP",
-    "velocity_limits", "VSP_COEFFICIENTS", "winding_number"
+    "SubsystemSpectra", "sumo_binary", "sumo_environment", "SUMO_RELEASE", "SumoNotInstalledError",
+    "SumoScenario", "SumoSimulator", "SweepSpec", "symbolic_closed_loop", "SymplatoonError", "to_db", "Topology",
+    "TOPOLOGY_COLUMNS", "TOPOLOGY_NAMES", "TrafficSetup", "trajectory_metrics", "UncontrollableMode", "Uniform",
+    "uniform_cav_positions", "V", "VectorLinearizer", "vehicle_chain", "vehicle_ids", "vehicle_specific_power",
+    "VehicleType", "VELOCITY_CMAP", "velocity_limits", "VSP_COEFFICIENTS", "winding_number"
 ]

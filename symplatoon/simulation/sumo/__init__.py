@@ -13,9 +13,9 @@ an export starts, never on import of this package or of :mod:`symplatoon.simulat
 'ok'
 """
 
-from ._install import SUMO_RELEASE, SumoNotInstalledError
 from .engine import SumoSimulator, simulate_sumo
 from .export import export_scenario
+from .install import SUMO_RELEASE, SumoNotInstalledError
 from .mapping import VehicleType, check_representable
 from .scenario import SumoScenario
 

@@ -51,8 +51,8 @@ from ..engine import Simulator
 from ..metrics import METRIC_NAMES, trajectory_metrics
 from ..results import SimulationResult, Status
 from ..scenarios import HeadProfile, PaperPerturbation
-from ._install import import_libsumo, import_traci, sumo_binary, sumo_environment
 from .export import export_scenario
+from .install import import_libsumo, import_traci, sumo_binary, sumo_environment
 from .scenario import SumoScenario
 
 __all__ = ["SumoSimulator", "simulate_sumo"]

@@ -1,6 +1,6 @@
 """A :class:`~symplatoon.simulation.sumo.scenario.SumoScenario` as a SUMO folder that ``sumo -c`` runs as is.
 
-Files (:data:`FILES`):
+Files (``FILES``):
 
 - ``road.nod.xml``, ``road.edg.xml``: the straight one-lane road as plain nodes and edges;
 - ``road.net.xml``: the network, compiled from them by the package's ``netconvert`` (the
@@ -44,7 +44,7 @@ import numpy as np
 
 from ...errors import ParameterError
 from ..results import Status
-from ._install import sumo_binary, sumo_environment
+from .install import sumo_binary, sumo_environment
 from .scenario import SumoScenario
 
 __all__ = ["export_scenario"]

@@ -10,7 +10,7 @@ import pytest
 from symplatoon.cli import main
 from symplatoon.errors import SymplatoonError
 from symplatoon.simulation.sumo import SumoNotInstalledError
-from symplatoon.simulation.sumo._install import import_libsumo
+from symplatoon.simulation.sumo.install import import_libsumo
 
 
 def test_missing_packages_raise_one_install_hint(monkeypatch):

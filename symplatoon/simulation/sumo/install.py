@@ -13,7 +13,7 @@ from types import ModuleType
 
 from ...errors import SymplatoonError
 
-__all__ = ["SUMO_RELEASE", "SumoNotInstalledError", "import_libsumo", "import_traci", "sumo_binary", "sumo_environment"]
+__all__ = ["SUMO_RELEASE", "SumoNotInstalledError", "sumo_binary", "sumo_environment"]
 
 #: The SUMO release of the ``sumo`` extra (the four packages are pinned to it).
 SUMO_RELEASE = "1.28.0"
