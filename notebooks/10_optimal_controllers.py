@@ -244,8 +244,8 @@ human = sp.Topology.mpf(4)  # no CAV: the topology does not matter
 for tau in (0.0, 0.3):
     colliding = [n for n in range(5, 41) if simulate(human, 0.0, seed=0, n_vehicles=n,
                                                      setup=sp.TrafficSetup(delays=sp.Delays(hdv=tau))).collision[0]]
-    print(f"HDV delay {tau:.1f} s: a human string collides from {colliding[0] if colliding else 'none'} vehicles on "
-          f"(5..40 tried)")
+    verdict = f"collides from {colliding[0]} vehicles on" if colliding else "does not collide"
+    print(f"HDV delay {tau:.1f} s: a human string {verdict} (5..40 vehicles tried)")
 from symplatoon.traffic.composition import random_placement
 
 for name, result in practical.items():
@@ -256,7 +256,8 @@ for name, result in practical.items():
 
 # %% [markdown]
 # Where the CAVs are frequent enough that no stretch collides by itself, the design decides. With every HDV at
-# 0.3 s, 20 placements per rate, the practical gains against LQR:
+# 0.3 s, 20 placements per rate, the practical gains against LQR (MPF's practical gains stop colliding at a lower
+# rate than LQR's; MSL's keep colliding where LQR does not, see below):
 
 # %%
 for name, result in practical.items():
@@ -267,9 +268,13 @@ for name, result in practical.items():
         print(f"{name}(4), p = {p:.1f}, HDV delay 0.3 s: collisions {counts}")
 
 # %% [markdown]
-# The platoons' own peaks $|G_k(j\omega)|$, delay-free and at 0.3 s: with the policy over the delays no platoon
-# resonates under the delay (the criterion bounds the aggregate, not each platoon's gain; the gap bound over the
-# set is what keeps a platoon from amplifying where the HDVs around it attenuate).
+# The platoons' own peaks $|G_k(j\omega)|$, delay-free and at 0.3 s. The criterion bounds the aggregate, not each
+# platoon's gain: a platoon may amplify where the HDVs around it attenuate. The gap bound over the delays removed
+# the worst of it (the earlier MSL(4) design's 4.6 at 2 rad/s), but it bounds gaps, not velocities: MSL's practical
+# platoons still amplify under the delay (this design's 0C3+ by 1.26; the table's H = 1.5 s design up to 1.7 near
+# 3 rad/s: lightly damped poles whose accelerations saturate in the simulator), and that is where they collide and
+# LQR (peaks 1.00) does not. A bound on each platoon's own gain over the uncertainty set is the next requirement a
+# deployable MSL design needs; MPF's practical platoons stay at 1.00.
 
 # %%
 from symplatoon.traffic.responses import delayed_car_following

@@ -70,11 +70,15 @@ if TYPE_CHECKING:
     from .models.ovm import ovm
     from .models.range_policy import range_policy
     from .models.vectorized import DriverLinearizations, VectorLinearizer
+    from .optimal.closed_form import DelayedShape, DelayFreeShape, PadeRouth
     from .optimal.nlp import CriterionProblem
-    from .optimal.options import NLP_GRID, OptimizationOptions, single_threaded, SOLVERS
+    from .optimal.options import (
+        DEFAULT_MAX_TIME_GAP, NLP_GRID, OptimizationOptions, single_threaded, SOLVERS, SPACING_GRID
+    )
     from .optimal.plots import plot_aggregate
     from .optimal.search import optimize_gains, OptimizedGains, STARTS
-    from .optimal.spacing import spacing_peak
+    from .optimal.spacing import DELAYED_SPACING_GRID, fixed_time_gap, spacing_peak, time_gaps
+    from .optimal.uncertainty import Scenario, Verdict, WorstCase, WorstCaseCritical
     from .ring.charts import CHART_QUANTITIES, ring_stability_chart, RingStabilityChart
     from .ring.controllability import (
         PBH_CLUSTER_RTOL, PBH_RTOL, ring_controllability, RingControllability, UncontrollableMode
@@ -189,11 +193,16 @@ _EXPORTS: dict[str, str] = {
     **dict.fromkeys(["ovm"], "models.ovm"),
     **dict.fromkeys(["range_policy"], "models.range_policy"),
     **dict.fromkeys(["DriverLinearizations", "VectorLinearizer"], "models.vectorized"),
+    **dict.fromkeys(["DelayedShape", "DelayFreeShape", "PadeRouth"], "optimal.closed_form"),
     **dict.fromkeys(["CriterionProblem"], "optimal.nlp"),
-    **dict.fromkeys(["NLP_GRID", "OptimizationOptions", "single_threaded", "SOLVERS"], "optimal.options"),
+    **dict.fromkeys([
+        "DEFAULT_MAX_TIME_GAP", "NLP_GRID", "OptimizationOptions", "single_threaded", "SOLVERS",
+        "SPACING_GRID"
+    ], "optimal.options"),
     **dict.fromkeys(["plot_aggregate"], "optimal.plots"),
     **dict.fromkeys(["optimize_gains", "OptimizedGains", "STARTS"], "optimal.search"),
-    **dict.fromkeys(["spacing_peak"], "optimal.spacing"),
+    **dict.fromkeys(["DELAYED_SPACING_GRID", "fixed_time_gap", "spacing_peak", "time_gaps"], "optimal.spacing"),
+    **dict.fromkeys(["Scenario", "Verdict", "WorstCase", "WorstCaseCritical"], "optimal.uncertainty"),
     **dict.fromkeys(["CHART_QUANTITIES", "ring_stability_chart", "RingStabilityChart"], "ring.charts"),
     **dict.fromkeys([
         "PBH_CLUSTER_RTOL", "PBH_RTOL", "ring_controllability", "RingControllability", "UncontrollableMode"
@@ -302,43 +311,45 @@ __all__ = [
     "check_representable", "check_step", "closed_loop", "COEFFICIENT_RTOL", "COLUMNS", "communication_pattern",
     "compare_designs", "CriterionProblem", "critical_delay", "critical_penetration", "critical_rate_chart",
     "CriticalDelay", "CriticalPenetration", "CriticalRateChart", "crossing_gains", "CustomProfile",
-    "DB_PER_NEPER", "decompose", "Decomposition", "default_designs", "DelayAwareLQRDesign",
-    "delayed_car_following", "delayed_euler_response", "DELAYED_METHODS", "delayed_mode_roots",
-    "delayed_subsystem_model", "DelayedStateSpace", "Delays", "describe_unstable", "Design", "design_names",
-    "DesignRow", "DESIGNS", "discrete_string_response", "Distribution", "draw_hdv_parameters",
-    "DriverLinearizations", "DriverPopulation", "DS", "EmergencyBraking", "EquilibriumError", "Evaluation",
-    "ExpectedSubsystem", "export_scenario", "fig2_panel", "FIG3_TOPOLOGIES", "FIG4_TOPOLOGIES", "figure3",
-    "figure3_runs", "figure4", "figure4_runs", "figure4_summary", "figure_format", "fitted_growth_rate", "Fixed",
-    "FollowerStopper", "format_table", "formation_study", "FormationStudy", "frequency_response", "FrequencyGrid",
-    "from_db", "GAINS", "generator", "grid_axis", "H2Design", "harmonic_amplitude", "hdv_drivers", "HdvDrivers",
+    "DB_PER_NEPER", "decompose", "Decomposition", "default_designs", "DEFAULT_MAX_TIME_GAP",
+    "DelayAwareLQRDesign", "delayed_car_following", "delayed_euler_response", "DELAYED_METHODS",
+    "delayed_mode_roots", "DELAYED_SPACING_GRID", "delayed_subsystem_model", "DelayedShape", "DelayedStateSpace",
+    "DelayFreeShape", "Delays", "describe_unstable", "Design", "design_names", "DesignRow", "DESIGNS",
+    "discrete_string_response", "Distribution", "draw_hdv_parameters", "DriverLinearizations", "DriverPopulation",
+    "DS", "EmergencyBraking", "EquilibriumError", "Evaluation", "ExpectedSubsystem", "export_scenario",
+    "fig2_panel", "FIG3_TOPOLOGIES", "FIG4_TOPOLOGIES", "figure3", "figure3_runs", "figure4", "figure4_runs",
+    "figure4_summary", "figure_format", "fitted_growth_rate", "Fixed", "fixed_time_gap", "FollowerStopper",
+    "format_table", "formation_study", "FormationStudy", "frequency_response", "FrequencyGrid", "from_db",
+    "GAINS", "generator", "grid_axis", "H2Design", "harmonic_amplitude", "hdv_drivers", "HdvDrivers",
     "HeadProfile", "HinfDesign", "hurwitz", "identical_ring_spectrum", "idm", "interior_maxima",
     "invariant_blocks", "LCC_GRID", "LCCResult", "linear_euler_trajectories", "linear_ring_trajectories",
     "Linearization", "low_frequency_coefficient", "LQRDesign", "MAX_DESIGNS", "MAX_POINTS", "member_response",
     "METRIC_NAMES", "MetricAccumulator", "MixtureWeights", "mode_delay_terms", "mode_eigenvalues",
     "model_from_name", "ModelError", "monte_carlo_stability", "MonteCarloStability", "NLP_GRID", "Normal",
-    "OptimizationOptions", "optimize_gains", "OptimizedGains", "ovm", "pade_realization", "PAPER_GRID",
-    "PaperPerturbation", "Parameter", "ParameterError", "PBH_CLUSTER_RTOL", "PBH_RTOL", "PISaturation",
-    "plant_stability", "PlantStability", "Platoon", "platoon_cav_positions", "PlatoonPlant", "plot_aggregate",
-    "plot_magnitude", "plot_ring_spacetime", "plot_splits", "plot_velocity_field", "PrecomputedDesign",
-    "predicted_amplification", "random_placement", "range_policy", "RationalTransferFunction", "read_rows",
-    "realization_gain", "RealizationStability", "reduced_delay_terms", "ReducedRing", "refine_maxima",
-    "region_map", "RegionMap", "reproduce_figures", "RESPONSE_METHODS", "rightmost_roots", "ring_controllability",
-    "ring_delay_terms", "ring_h2", "ring_h2_controller", "ring_objective", "ring_spectrum",
-    "ring_stability_chart", "RING_STABILITY_RTOL", "ring_trajectory_metrics", "RingControllability",
-    "RingController", "RingDesign", "RingEquilibrium", "RingGainController", "RingMetricAccumulator",
-    "RingPlacement", "RingPlant", "RingRoad", "RingSimulationResult", "RingSimulator", "RingSpectrum",
-    "RingStabilityChart", "RingWeights", "robust_critical_penetration", "RobustAnalysis", "RobustCritical",
-    "Role", "run_sweep", "run_tasks", "RunTask", "S", "SDPCertificate", "Segment", "segment_models",
-    "semi_implicit_euler_response", "settling_time", "shade_stability_regions", "simulate", "simulate_ring",
-    "simulate_sumo", "SimulationConfig", "SimulationResult", "Simulator", "single_threaded", "Sinusoid",
-    "SisoResponse", "SOLVERS", "spacing_peak", "spectral_abscissa", "spectral_abscissa_delayed",
-    "SPECTRUM_METHODS", "split_study", "SplitStudy", "STARTS", "state_index", "StateSpaceResponse",
-    "StaticGainDesign", "Status", "string_frequency_response", "STRING_FUNCTIONS", "string_stability",
-    "string_stability_of", "StringStabilityAnalysis", "StringStabilityResult", "structured_ring_h2",
-    "StructuredHinfDesign", "StructuredRingDesign", "subsystem_label", "subsystem_model", "SubsystemKey",
-    "SubsystemSpectra", "sumo_binary", "sumo_environment", "SUMO_RELEASE", "SumoNotInstalledError",
-    "SumoScenario", "SumoSimulator", "SweepSpec", "symbolic_closed_loop", "SymplatoonError", "to_db", "Topology",
-    "TOPOLOGY_COLUMNS", "TOPOLOGY_NAMES", "TrafficSetup", "trajectory_metrics", "UncontrollableMode", "Uniform",
-    "uniform_cav_positions", "V", "VectorLinearizer", "vehicle_chain", "vehicle_ids", "vehicle_specific_power",
-    "VehicleType", "VELOCITY_CMAP", "velocity_limits", "VSP_COEFFICIENTS", "winding_number"
+    "OptimizationOptions", "optimize_gains", "OptimizedGains", "ovm", "pade_realization", "PadeRouth",
+    "PAPER_GRID", "PaperPerturbation", "Parameter", "ParameterError", "PBH_CLUSTER_RTOL", "PBH_RTOL",
+    "PISaturation", "plant_stability", "PlantStability", "Platoon", "platoon_cav_positions", "PlatoonPlant",
+    "plot_aggregate", "plot_magnitude", "plot_ring_spacetime", "plot_splits", "plot_velocity_field",
+    "PrecomputedDesign", "predicted_amplification", "random_placement", "range_policy",
+    "RationalTransferFunction", "read_rows", "realization_gain", "RealizationStability", "reduced_delay_terms",
+    "ReducedRing", "refine_maxima", "region_map", "RegionMap", "reproduce_figures", "RESPONSE_METHODS",
+    "rightmost_roots", "ring_controllability", "ring_delay_terms", "ring_h2", "ring_h2_controller",
+    "ring_objective", "ring_spectrum", "ring_stability_chart", "RING_STABILITY_RTOL", "ring_trajectory_metrics",
+    "RingControllability", "RingController", "RingDesign", "RingEquilibrium", "RingGainController",
+    "RingMetricAccumulator", "RingPlacement", "RingPlant", "RingRoad", "RingSimulationResult", "RingSimulator",
+    "RingSpectrum", "RingStabilityChart", "RingWeights", "robust_critical_penetration", "RobustAnalysis",
+    "RobustCritical", "Role", "run_sweep", "run_tasks", "RunTask", "S", "Scenario", "SDPCertificate", "Segment",
+    "segment_models", "semi_implicit_euler_response", "settling_time", "shade_stability_regions", "simulate",
+    "simulate_ring", "simulate_sumo", "SimulationConfig", "SimulationResult", "Simulator", "single_threaded",
+    "Sinusoid", "SisoResponse", "SOLVERS", "SPACING_GRID", "spacing_peak", "spectral_abscissa",
+    "spectral_abscissa_delayed", "SPECTRUM_METHODS", "split_study", "SplitStudy", "STARTS", "state_index",
+    "StateSpaceResponse", "StaticGainDesign", "Status", "string_frequency_response", "STRING_FUNCTIONS",
+    "string_stability", "string_stability_of", "StringStabilityAnalysis", "StringStabilityResult",
+    "structured_ring_h2", "StructuredHinfDesign", "StructuredRingDesign", "subsystem_label", "subsystem_model",
+    "SubsystemKey", "SubsystemSpectra", "sumo_binary", "sumo_environment", "SUMO_RELEASE",
+    "SumoNotInstalledError", "SumoScenario", "SumoSimulator", "SweepSpec", "symbolic_closed_loop",
+    "SymplatoonError", "time_gaps", "to_db", "Topology", "TOPOLOGY_COLUMNS", "TOPOLOGY_NAMES", "TrafficSetup",
+    "trajectory_metrics", "UncontrollableMode", "Uniform", "uniform_cav_positions", "V", "VectorLinearizer",
+    "vehicle_chain", "vehicle_ids", "vehicle_specific_power", "VehicleType", "VELOCITY_CMAP", "velocity_limits",
+    "Verdict", "VSP_COEFFICIENTS", "winding_number", "WorstCase", "WorstCaseCritical"
 ]

@@ -5,8 +5,8 @@ Delay-free the peak is exact: per vehicle the H-infinity norm of ``S_i(s) = e_i'
 Hamiltonian level-set iteration (:func:`synthesis.norms.hinf_norm`, relative accuracy 1e-10; the value returned is
 one that ``|S_i(jw)|`` takes, so it never overshoots), not a grid maximum. With delays (no Hamiltonian test exists
 for a quasi-polynomial) it is the maximum over :data:`DELAYED_SPACING_GRID` and w = 0 of the exact delayed gap
-responses, refined by a bounded scalar search between the grid neighbours of the largest one: again a value
-``|S_i(jw)|`` takes.
+responses, refined by a bounded scalar search between the grid neighbours of every local maximum (a resonance may
+sit below the grid's largest value between two grid points): again a value ``|S_i(jw)|`` takes.
 """
 
 from __future__ import annotations
@@ -144,14 +144,17 @@ def _delayed_peak(plant: PlatoonPlant, K: NDArray[np.float64], delays: Delays, v
     magnitudes = gaps(grid)
     row, index = np.unravel_index(int(np.argmax(magnitudes)), magnitudes.shape)
     peak, frequency = float(magnitudes[row, index]), float(grid[index])
-    if omega is None and 0 < index < grid.size - 1:
+    if omega is None:  # every interior local maximum of every vehicle: a resonance may sit below the grid's maximum
         import scipy.optimize
 
-        search = scipy.optimize.minimize_scalar(lambda w: -gaps(np.array([w]))[row, 0], method="bounded",
-                                                bounds=(grid[index - 1], grid[index + 1]),
-                                                options={"xatol": 1e-9 * grid[index + 1]})
-        if -search.fun > peak:
-            peak, frequency = float(-search.fun), float(search.x)
+        inner = (magnitudes[:, 1:-1] >= magnitudes[:, :-2]) & (magnitudes[:, 1:-1] >= magnitudes[:, 2:])
+        for r, j in zip(*np.nonzero(inner)):
+            j = int(j) + 1
+            search = scipy.optimize.minimize_scalar(lambda w: -gaps(np.array([w]))[r, 0], method="bounded",
+                                                    bounds=(grid[j - 1], grid[j + 1]),
+                                                    options={"xatol": 1e-9 * grid[j + 1]})
+            if -search.fun > peak:
+                row, peak, frequency = int(r), float(-search.fun), float(search.x)
     return peak, frequency, vehicles[row]
 
 

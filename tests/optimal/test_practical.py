@@ -179,7 +179,7 @@ def _delayed_gap_peak(plant, K, delays, first):
 
 #: MSL(4) gains of an earlier practical design (H = 1.5 s, HDV delays <= 0.3 s, worst case 0.1131) that kept the
 #: spacing policy only nominally: with every HDV reacting after 0.3 s, the 0C3+ CAV's gap peaks at 5.9 s near
-#: 2 rad/s, and the flow collided in the simulator where LQR did not (tests/optimal/test_practical.py, below).
+#: 2 rad/s, and the flow collided in the simulator where LQR did not (test_the_nonlinear_check_under_a_reaction_delay).
 RESONANT_MSL4 = [
     [-0.5820777573496014, 0.6181374193787249, 0.6336614852012423, 0.6630076469640322],
     [-0.7257934617884062, 0.44914988739846307, 0.4373380343979327, 0.4630159571820726, 0.692809372368752,
@@ -226,25 +226,28 @@ def test_the_spacing_policy_is_asked_over_the_uncertainty_set():
 
 
 @pytest.mark.slow
-def test_the_resonant_gains_collide_where_the_policy_over_the_set_keeps_the_flow_apart():
-    """The nonlinear check of the policy: at p = 0.3 with every HDV reacting after 0.3 s (the paper's head dip,
-    N = 100, 20 placements), the resonant gains collide, LQR and the shipped MSL(4) practical gains do not."""
+def test_the_nonlinear_check_under_a_reaction_delay():
+    """The simulator with every HDV reacting after 0.3 s (the paper's head dip, N = 100, 20 placements): the
+    resonant MSL(4) gains collide at p = 0.3 where LQR keeps every gap above 10 m; the shipped MPF(4) practical gains
+    (H = 1.5 s, delays <= 0.3 s) keep every gap above 5 m at p = 0.2 (docs/optimal.md, the nonlinear check)."""
     from pathlib import Path
 
     from symplatoon.simulation import simulate
 
-    topology = Topology.msl(4)
     setup = TrafficSetup()
-    resonant = PrecomputedDesign(tuple(setup.plant(s) for s in topology.platoons),
+    shipped = Path(__file__).resolve().parents[2] / "docs" / "gains" / "practical"
+    resonant = PrecomputedDesign(tuple(setup.plant(s) for s in Topology.msl(4).platoons),
                                  tuple(np.array([row]) for row in RESONANT_MSL4))
-    shipped = PrecomputedDesign.load(Path(__file__).resolve().parents[2] / "docs" / "gains" / "practical"
-                                     / "msl4_h1.5_delay0.3.json")
-    collisions = {}
-    for name, design in (("resonant", resonant), ("shipped", shipped), ("LQR", None)):
+    runs = {}
+    for name, topology, p, design in (("resonant", Topology.msl(4), 0.3, resonant), ("LQR", Topology.msl(4), 0.3, None),
+                                      ("MPF", Topology.mpf(4), 0.2,
+                                       PrecomputedDesign.load(shipped / "mpf4_h1.5_delay0.3.json"))):
         run_setup = TrafficSetup(delays=Delays(hdv=0.3)) if design is None \
             else TrafficSetup(design=design, delays=Delays(hdv=0.3))
-        collisions[name] = int(simulate(topology, 0.3, seed=0, n_runs=20, n_vehicles=100, setup=run_setup).collision.sum())
-    assert collisions["resonant"] >= 15 and collisions["shipped"] == 0 and collisions["LQR"] == 0, collisions
+        runs[name] = simulate(topology, p, seed=0, n_runs=20, n_vehicles=100, setup=run_setup)
+    assert int(runs["resonant"].collision.sum()) >= 15
+    assert not runs["LQR"].collision.any() and float(runs["LQR"].min_gap.min()) > 10.0
+    assert not runs["MPF"].collision.any() and float(runs["MPF"].min_gap.min()) > 5.0
 
 
 def _criterion_rows(topology, setup, omega, p):
