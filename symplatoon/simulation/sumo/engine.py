@@ -62,6 +62,27 @@ _SPEED, _POSITION = 0x40, 0x56
 _CONNECTIONS = ("libsumo", "traci")
 
 
+def start_sumo(config_file: Path, connection: str) -> tuple[Any, Any]:
+    """``(api, close)``: SUMO started on ``config_file`` (``"libsumo"`` in this process, ``"traci"`` the package's
+    binary over a socket), its module-like API and how to stop it."""
+    command = [str(sumo_binary()), "-c", str(config_file)]
+    if connection == "libsumo":
+        libsumo = import_libsumo()
+        libsumo.start(command)
+        return libsumo, libsumo.close
+    traci = import_traci()
+    with socket.socket() as probe:  # a free port for the child's TraCI server
+        probe.bind(("localhost", 0))
+        port = probe.getsockname()[1]
+    process = subprocess.Popen([*command, "--remote-port", str(port)], env=sumo_environment(),
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    label = f"symplatoon-{port}"
+    with contextlib.redirect_stdout(io.StringIO()):  # traci prints every retry while the child starts
+        traci.connect(port, numRetries=400, proc=process, waitBetweenRetries=0.025, label=label)
+    api = traci.getConnection(label)
+    return api, api.close
+
+
 class SumoSimulator:
     """Simulate one topology in SUMO, the CAVs driven by the toolkit's controllers (module docs).
 
@@ -164,25 +185,6 @@ class SumoSimulator:
             t=samples if cfg.record else None, x=xs, v=vs)
 
     # -- one SUMO run ---------------------------------------------------------------------------
-    def _start(self, config_file: Path) -> tuple[Any, Any]:
-        """``(api, close)``: the module-like API of the started SUMO and how to stop it."""
-        command = [str(sumo_binary()), "-c", str(config_file)]
-        if self.connection == "libsumo":
-            libsumo = import_libsumo()
-            libsumo.start(command)
-            return libsumo, libsumo.close
-        traci = import_traci()
-        with socket.socket() as probe:  # a free port for the child's TraCI server
-            probe.bind(("localhost", 0))
-            port = probe.getsockname()[1]
-        process = subprocess.Popen([*command, "--remote-port", str(port)], env=sumo_environment(),
-                                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        label = f"symplatoon-{port}"
-        with contextlib.redirect_stdout(io.StringIO()):  # traci prints every retry while the child starts
-            traci.connect(port, numRetries=400, proc=process, waitBetweenRetries=0.025, label=label)
-        connection = traci.getConnection(label)
-        return connection, connection.close
-
     def _controller(self, scenario: SumoScenario) -> tuple[NumpyKernel, Any]:
         sim = self.reference
         drivers = hdv_drivers(self.setup, scenario.hdv_values or None, [scenario.decomposition], sim._linearizer)
@@ -201,7 +203,7 @@ class SumoSimulator:
         accel = np.empty_like(block.ds)
         x = np.full((steps + 1, len(ids)), np.nan)
         v = np.full_like(x, np.nan)
-        api, close = self._start(config_file)
+        api, close = start_sumo(config_file, self.connection)
         try:
             api.simulationStep()  # inserts the vehicles: sample 0
             for vid in ids:

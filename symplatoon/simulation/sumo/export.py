@@ -38,11 +38,13 @@ import shutil
 import subprocess
 import tempfile
 import xml.etree.ElementTree as ET
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from ...errors import ParameterError
+from ..config import SimulationConfig
 from ..results import Status
 from ._install import sumo_binary, sumo_environment
 from .scenario import SumoScenario
@@ -68,6 +70,7 @@ def sumo_time(sample: int, dt: float) -> float:
     (0.1, 1.0)
     """
     return round((sample + 1) * dt, 6)
+
 
 
 def _write(element: ET.Element, path: Path) -> None:
@@ -121,10 +124,16 @@ def _head_sign(scenario: SumoScenario, folder: Path) -> None:
 
 
 def _config(scenario: SumoScenario, folder: Path) -> None:
-    cfg = scenario.config
+    write_config(folder, {"net-file": "road.net.xml", "route-files": "vehicles.rou.xml",
+                          "additional-files": "head.add.xml"}, scenario.config)
+
+
+def write_config(folder: Path, inputs: dict[str, str], cfg: SimulationConfig) -> None:
+    """``scenario.sumocfg`` in ``folder``: the ``inputs`` files, the clock of ``cfg`` (module docs), no teleports,
+    collisions only reported, outputs at 12 decimals."""
     root = ET.Element("configuration")
     sections = {
-        "input": {"net-file": "road.net.xml", "route-files": "vehicles.rou.xml", "additional-files": "head.add.xml"},
+        "input": inputs,
         "time": {"begin": "0", "end": _number(sumo_time(cfg.n_steps + 1, cfg.dt)), "step-length": _number(cfg.dt)},
         "processing": {"time-to-teleport": "-1", "collision.action": "warn", "collision.mingap-factor": "0",
                        "collision.check-junctions": "false", "default.speeddev": "0"},
@@ -170,6 +179,19 @@ def export_scenario(scenario: SumoScenario, folder: str | os.PathLike[str]) -> P
     >>> cfg.name, sorted(p.name for p in cfg.parent.iterdir()) == sorted(FILES)
     ('scenario.sumocfg', True)
     """
+    def write(staging: Path) -> None:
+        _network(scenario, staging)
+        _routes(scenario, staging)
+        _head_sign(scenario, staging)
+        _config(scenario, staging)
+        _manifest(scenario, staging)
+
+    return install_folder(folder, FILES, write)
+
+
+def install_folder(folder: str | os.PathLike[str], files: tuple[str, ...], write: Callable[[Path], None]) -> Path:
+    """Let ``write`` fill a temporary folder beside ``folder`` with ``files``, then move them into place (module
+    docs); returns the ``.sumocfg``."""
     target = Path(folder)
     if target.exists() and not target.is_dir():
         raise ParameterError(f"folder must be a folder; got the file {target}")
@@ -177,13 +199,9 @@ def export_scenario(scenario: SumoScenario, folder: str | os.PathLike[str]) -> P
         raise ParameterError(f"folder's parent must exist; got {target}")
     staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
     try:
-        _network(scenario, staging)
-        _routes(scenario, staging)
-        _head_sign(scenario, staging)
-        _config(scenario, staging)
-        _manifest(scenario, staging)
+        write(staging)
         if target.exists():
-            for name in FILES:
+            for name in files:
                 os.replace(staging / name, target / name)
         else:
             os.replace(staging, target)

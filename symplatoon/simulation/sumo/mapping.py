@@ -65,9 +65,10 @@ from ...errors import ParameterError
 from ...models.base import CarFollowingModel
 from ...models.idm import idm
 from ...setup import TrafficSetup
+from ...traffic.delays import Delays
 from ..config import SimulationConfig
 
-__all__ = ["VehicleType", "check_representable"]
+__all__ = ["VehicleType", "check_model", "check_representable"]
 
 #: ``speedFactor`` of the HDVs: their desired speed ``min(maxSpeed, lane speed x speedFactor)`` is ``maxSpeed`` while
 #: the lane speed (set by the head's variable speed sign) stays above ``maxSpeed / SPEED_FACTOR``.
@@ -123,19 +124,36 @@ def check_representable(setup: TrafficSetup, config: SimulationConfig) -> None:
     >>> from symplatoon.models import idm
     >>> check_representable(TrafficSetup(hdv=idm()), SimulationConfig())
     """
-    if not is_idm(setup.hdv):
-        raise ParameterError(f"hdv: SUMO has no car-following model equal to {setup.hdv.name} (its IDM is the only one "
+    check_model(setup.hdv, setup.delays, config)
+
+
+def check_model(hdv: CarFollowingModel, delays: Delays, config: SimulationConfig) -> None:
+    """The checks of :func:`check_representable` on a driver model, delays and a configuration (both roads).
+
+    Examples
+    --------
+    >>> from symplatoon.models import idm
+    >>> check_model(idm(), Delays(hdv=0.2), SimulationConfig())  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: delays: SUMO has no reaction or actuation delay of a car-following law ...
+    """
+    if not is_idm(hdv):
+        raise ParameterError(f"hdv: SUMO has no car-following model equal to {hdv.name} (its IDM is the only one "
                              "mapped exactly); use the IDM (--hdv idm) or the symplatoon engine")
-    if setup.delays.any:
+    if delays.any:
         raise ParameterError(f"delays: SUMO has no reaction or actuation delay of a car-following law (its "
-                             f"actionStepLength is a sampling period); got {setup.delays.to_dict()}")
+                             f"actionStepLength is a sampling period); got {delays.to_dict()}")
     if config.integrator != "euler":
         raise ParameterError(f"integrator: SUMO steps by semi-implicit Euler only; got {config.integrator!r}")
     low, high = config.acceleration_bounds
-    a = setup.hdv.values["a"]
+    a = hdv.values["a"]
     if high < a:
         raise ParameterError(f"acceleration_bounds[1] must be >= the IDM's a = {a:g} m/s^2 (SUMO does not clip an "
                              f"IDM acceleration from above); got {high:g}")
+    milliseconds = config.dt * 1000.0
+    if abs(milliseconds - round(milliseconds)) > 1e-9 * milliseconds:
+        raise ParameterError(f"dt must be a whole number of milliseconds for SUMO's clock; got {config.dt!r} s")
 
 
 def hdv_type(type_id: str, model: CarFollowingModel, config: SimulationConfig,

@@ -88,9 +88,6 @@ class SumoScenario:
         setup = TrafficSetup() if setup is None else setup
         config = SimulationConfig() if config is None else config
         check_representable(setup, config)
-        milliseconds = config.dt * 1000.0
-        if abs(milliseconds - round(milliseconds)) > 1e-9 * milliseconds:
-            raise ParameterError(f"dt must be a whole number of milliseconds for SUMO's clock; got {config.dt!r} s")
         d = placement if isinstance(placement, Decomposition) else decompose(placement, topology)
         if d.topology != topology:
             raise ParameterError(f"placement must be a decomposition of {topology.label}; got {d.topology.label}")
