@@ -71,7 +71,8 @@ def refuse_ring_options(args: argparse.Namespace) -> None:
                              f"--road {args.road}")
 
 
-def _refuse_straight_options(args: argparse.Namespace) -> None:
+def refuse_straight_options(args: argparse.Namespace) -> None:
+    """With ``--road ring``: the straight road's topology options and the CAV delays are an error (one line)."""
     given = _given(args, STRAIGHT_ONLY)
     delays = [option for option, dest in (("--cav-delay", "cav_delay"), ("--actuation-delay", "actuation_delay"))
               if getattr(args, dest, 0.0)]
@@ -113,12 +114,12 @@ def run_ring(args: argparse.Namespace) -> int:
     """Check the options, build, run, print (and write) one ring simulation; returns the exit status."""
     from .._validation import real
     from ..simulation import SimulationConfig
-    from ..simulation.ring import RingSimulator
     from ..traffic.delays import Delays
     from ._output import output_directory, print_json
     from ._runs import driver_columns
+    from ._sumo import ring_simulator
 
-    _refuse_straight_options(args)
+    refuse_straight_options(args)
     threshold = real("--settling-threshold", DEFAULT_SETTLING if args.settling_threshold is None else
                      args.settling_threshold, low=0.0, low_open=True)
     dv = real("--initial-perturbation", DEFAULT_PERTURBATION if args.initial_perturbation is None else
@@ -130,8 +131,9 @@ def run_ring(args: argparse.Namespace) -> int:
                               vehicle_length=road.vehicle_length, record=out is not None,
                               delay_sampling=args.delay_sampling)
     delays = Delays(hdv=real("--hdv-delay", args.hdv_delay, low=0.0))
-    result = RingSimulator(road, controller, config, delays=delays).run(dv)
-    summary = {"road": "ring", **result.summary(threshold=threshold)}
+    engine = getattr(args, "engine", "symplatoon")
+    result = ring_simulator(args, road, controller, config, delays).run(dv)
+    summary = {"road": "ring", "engine": engine, **result.summary(threshold=threshold)}
     summary.update(initial_perturbation=dv, dt=config.dt, duration=config.duration, integrator=config.integrator,
                    hdv_delay=delays.hdv, delay_sampling=config.delay_sampling, seed=args.seed,
                    penetration=args.penetration, **driver_columns(args))
@@ -154,7 +156,7 @@ def _print(summary: dict[str, Any]) -> None:
         (f", on at t = {summary['t_on']:g} s)" if summary["t_on"] else ")")
     print(f"ring of {summary['n_vehicles']} {summary['hdv']} vehicles on {summary['length']:g} m "
           f"(v* = {summary['v_eq']:.6g} m/s, s* = {summary['s_eq']:.6g} m), {control}, kick "
-          f"{summary['initial_perturbation']:g} m/s on vehicle 0:")
+          f"{summary['initial_perturbation']:g} m/s on vehicle 0{' (SUMO)' if summary.get('engine') == 'sumo' else ''}:")
     for name in ("sd_initial", "sd_max", "sd_at_t_on", "sd_final", "settling_time", "min_gap", "mean_velocity_final",
                  "energy_per_km"):
         if name == "sd_at_t_on" and summary["t_on"] is None:

@@ -1,4 +1,4 @@
-"""The SUMO options of the command line: ``--engine`` of ``simulate`` and the straight-road scenario of ``export-sumo``.
+"""The SUMO options of the command line: ``--engine`` of ``simulate`` and the simulators it selects on either road.
 
 Only the standard library is imported here at module level; SUMO itself is imported by the
 simulation layer when a run or an export starts.
@@ -16,17 +16,9 @@ ENGINES = ("symplatoon", "sumo")
 def add_engine_argument(parser: argparse.ArgumentParser) -> None:
     """``--engine {symplatoon,sumo}`` (default symplatoon)."""
     parser.add_argument("--engine", choices=ENGINES, default="symplatoon", metavar="ENGINE",
-                        help="symplatoon (default: the toolkit's simulator) or sumo (Eclipse SUMO through libsumo: "
-                             "its IDM drives the HDVs, the toolkit's controllers the CAVs over TraCI; needs --hdv idm, "
-                             "no delays, --integrator euler; pip install \"symplatoon[sumo]\")")
-
-
-def refuse_sumo_on_ring(args: argparse.Namespace) -> None:
-    """``--engine sumo`` runs the straight road only."""
-    from ..errors import ParameterError
-
-    if getattr(args, "engine", "symplatoon") == "sumo":
-        raise ParameterError("--engine sumo runs the straight road only; got --road ring")
+                        help="symplatoon (default: the toolkit's simulator) or sumo (Eclipse SUMO through libsumo, on "
+                             "either road: its IDM drives the HDVs, the toolkit's controllers the CAVs over TraCI; needs "
+                             "--hdv idm, no delays, --integrator euler; pip install \"symplatoon[sumo]\")")
 
 
 def straight_simulator(args: argparse.Namespace, topology: Any, setup: Any, config: Any) -> Any:
@@ -38,3 +30,14 @@ def straight_simulator(args: argparse.Namespace, topology: Any, setup: Any, conf
 
         return SumoSimulator(topology, setup, config)
     return Simulator(topology, setup, config)
+
+
+def ring_simulator(args: argparse.Namespace, road: Any, controller: Any, config: Any, delays: Any) -> Any:
+    """The ring simulator of ``--engine``: :class:`~symplatoon.simulation.ring.RingSimulator` or the SUMO one."""
+    if getattr(args, "engine", "symplatoon") == "sumo":
+        from ..simulation.sumo import SumoRingSimulator
+
+        return SumoRingSimulator(road, controller, config, delays=delays)
+    from ..simulation.ring import RingSimulator
+
+    return RingSimulator(road, controller, config, delays=delays)

@@ -17,7 +17,7 @@ from ._models import population_from_args
 from ._output import output_directory, print_json, progress
 from ._ring_simulate import add_ring_arguments, refuse_ring_options, run_ring
 from ._runs import add_run_arguments, delay_columns, driver_columns
-from ._sumo import add_engine_argument, refuse_sumo_on_ring, straight_simulator
+from ._sumo import add_engine_argument, straight_simulator
 
 if TYPE_CHECKING:
     from ..simulation import SimulationResult
@@ -68,7 +68,6 @@ def _not_required(parser: argparse.ArgumentParser, dest: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.road == "ring":
-        refuse_sumo_on_ring(args)
         return run_ring(args)
     return _run_straight(args)
 

@@ -73,25 +73,27 @@ def sumo_time(sample: int, dt: float) -> float:
 
 
 
-def _write(element: ET.Element, path: Path) -> None:
+def write_xml(element: ET.Element, path: Path) -> None:
+    """Write ``element`` indented, as UTF-8 with a declaration."""
     ET.indent(element)
     ET.ElementTree(element).write(path, encoding="UTF-8", xml_declaration=True)
 
 
-def _number(value: float) -> str:
+def xml_number(value: float) -> str:
+    """A float as SUMO reads it back exactly (``repr`` round-trips)."""
     return repr(float(value))
 
 
 def _network(scenario: SumoScenario, folder: Path) -> None:
     nodes = ET.Element("nodes")
     ET.SubElement(nodes, "node", id="start", x="0", y="0")
-    ET.SubElement(nodes, "node", id="end", x=_number(scenario.road_length), y="0")
-    _write(nodes, folder / "road.nod.xml")
+    ET.SubElement(nodes, "node", id="end", x=xml_number(scenario.road_length), y="0")
+    write_xml(nodes, folder / "road.nod.xml")
     edges = ET.Element("edges")
     lane_speed = 2.0 * max(float(np.max(scenario.head)), 1.0)
     ET.SubElement(edges, "edge", id=_EDGE, attrib={"from": "start", "to": "end", "numLanes": "1",
-                                                   "speed": _number(lane_speed)})
-    _write(edges, folder / "road.edg.xml")
+                                                   "speed": xml_number(lane_speed)})
+    write_xml(edges, folder / "road.edg.xml")
     command = [str(sumo_binary("netconvert")), "--node-files", "road.nod.xml", "--edge-files", "road.edg.xml",
                "--output-file", "road.net.xml", "--no-internal-links", "--precision", "6", "--no-turnarounds",
                "--offset.disable-normalization"]
@@ -107,8 +109,8 @@ def _routes(scenario: SumoScenario, folder: Path) -> None:
     ET.SubElement(routes, "route", id="road", edges=_EDGE)
     for vid, kind, position in zip(scenario.ids, scenario.type_of, scenario.positions):
         ET.SubElement(routes, "vehicle", id=vid, type=kind, route="road", depart="0", departLane="0",
-                      departPos=_number(position), departSpeed=_number(scenario.setup.v_eq), insertionChecks="none")
-    _write(routes, folder / "vehicles.rou.xml")
+                      departPos=xml_number(position), departSpeed=xml_number(scenario.setup.v_eq), insertionChecks="none")
+    write_xml(routes, folder / "vehicles.rou.xml")
 
 
 def _head_sign(scenario: SumoScenario, folder: Path) -> None:
@@ -116,11 +118,11 @@ def _head_sign(scenario: SumoScenario, folder: Path) -> None:
     sign = ET.SubElement(root, "variableSpeedSign", id="head_profile", lanes=LANE)
     head, dt = scenario.head, scenario.config.dt
     floor = 1e-3  # a speed sign of 0 m/s would stop the HDVs' desired speed too
-    ET.SubElement(sign, "step", time="0", speed=_number(max(head[0], floor)))
+    ET.SubElement(sign, "step", time="0", speed=xml_number(max(head[0], floor)))
     for k in range(len(head) - 1):
         if head[k + 1] != head[k]:
-            ET.SubElement(sign, "step", time=_number(sumo_time(k + 1, dt)), speed=_number(max(head[k + 1], floor)))
-    _write(root, folder / "head.add.xml")
+            ET.SubElement(sign, "step", time=xml_number(sumo_time(k + 1, dt)), speed=xml_number(max(head[k + 1], floor)))
+    write_xml(root, folder / "head.add.xml")
 
 
 def _config(scenario: SumoScenario, folder: Path) -> None:
@@ -134,7 +136,7 @@ def write_config(folder: Path, inputs: dict[str, str], cfg: SimulationConfig) ->
     root = ET.Element("configuration")
     sections = {
         "input": inputs,
-        "time": {"begin": "0", "end": _number(sumo_time(cfg.n_steps + 1, cfg.dt)), "step-length": _number(cfg.dt)},
+        "time": {"begin": "0", "end": xml_number(sumo_time(cfg.n_steps + 1, cfg.dt)), "step-length": xml_number(cfg.dt)},
         "processing": {"time-to-teleport": "-1", "collision.action": "warn", "collision.mingap-factor": "0",
                        "collision.check-junctions": "false", "default.speeddev": "0"},
         "output": {"precision": "12"},
@@ -145,7 +147,7 @@ def write_config(folder: Path, inputs: dict[str, str], cfg: SimulationConfig) ->
         node = ET.SubElement(root, section)
         for name, value in options.items():
             ET.SubElement(node, name, value=value)
-    _write(root, folder / CONFIG_NAME)
+    write_xml(root, folder / CONFIG_NAME)
 
 
 def _manifest(scenario: SumoScenario, folder: Path) -> None:

@@ -32,7 +32,14 @@ from pathlib import Path
 from ...errors import ParameterError
 from ..results import Status
 from ._install import sumo_binary, sumo_environment
-from .export import CONFIG_NAME, _number, _write, install_folder, sumo_time, write_config
+from .export import (
+    CONFIG_NAME,
+    install_folder,
+    sumo_time,
+    write_config,
+    write_xml,
+    xml_number,
+)
 from .ring_scenario import RING_EDGES, SumoRingScenario
 
 __all__ = ["export_ring_scenario"]
@@ -49,14 +56,14 @@ def edge_id(k: int) -> str:
 def _network(scenario: SumoRingScenario, folder: Path) -> None:
     nodes = ET.Element("nodes")
     for k, (x, y) in enumerate(scenario.nodes):
-        ET.SubElement(nodes, "node", id=f"n{k}", x=_number(x), y=_number(y))
-    _write(nodes, folder / "ring.nod.xml")
+        ET.SubElement(nodes, "node", id=f"n{k}", x=xml_number(x), y=xml_number(y))
+    write_xml(nodes, folder / "ring.nod.xml")
     edges = ET.Element("edges")
     for k in range(RING_EDGES):
         ET.SubElement(edges, "edge", id=edge_id(k), attrib={
-            "from": f"n{k}", "to": f"n{(k + 1) % RING_EDGES}", "numLanes": "1", "speed": _number(scenario.lane_speed),
-            "length": _number(scenario.edge_length)})
-    _write(edges, folder / "ring.edg.xml")
+            "from": f"n{k}", "to": f"n{(k + 1) % RING_EDGES}", "numLanes": "1", "speed": xml_number(scenario.lane_speed),
+            "length": xml_number(scenario.edge_length)})
+    write_xml(edges, folder / "ring.edg.xml")
     command = [str(sumo_binary("netconvert")), "--node-files", "ring.nod.xml", "--edge-files", "ring.edg.xml",
                "--output-file", "ring.net.xml", "--no-internal-links", "--precision", "17", "--no-turnarounds",
                "--offset.disable-normalization"]
@@ -74,8 +81,8 @@ def _routes(scenario: SumoRingScenario, folder: Path) -> None:
                       repeat=str(scenario.laps))
     for vid, kind, (edge, position), speed in zip(scenario.ids, scenario.type_of, scenario.departures, scenario.v0):
         ET.SubElement(routes, "vehicle", id=vid, type=kind, route=f"from{edge}", depart="0", departLane="0",
-                      departPos=_number(position), departSpeed=_number(speed), insertionChecks="none")
-    _write(routes, folder / "vehicles.rou.xml")
+                      departPos=xml_number(position), departSpeed=xml_number(speed), insertionChecks="none")
+    write_xml(routes, folder / "vehicles.rou.xml")
 
 
 def _manifest(scenario: SumoRingScenario, folder: Path) -> None:
