@@ -115,8 +115,8 @@ def test_export_sumo_straight_refuses_ring_options(capsys, tmp_path):
 
 
 def test_export_sumo_runs_with_sumo_c(capsys, tmp_path):
-    from symplatoon.simulation.sumo.export import FILES
     from symplatoon.simulation.sumo._install import sumo_binary, sumo_environment
+    from symplatoon.simulation.sumo.export import FILES
 
     code, out, _ = run(capsys, "export-sumo", "--topology", "LCC", "--ahead", "2", "--behind", "1",
                        "--penetration", "0.3", "--n-vehicles", "12", "--duration", "20", "--hdv", "idm",

@@ -130,13 +130,15 @@ def _config(scenario: SumoScenario, folder: Path) -> None:
                           "additional-files": "head.add.xml"}, scenario.config)
 
 
-def write_config(folder: Path, inputs: dict[str, str], cfg: SimulationConfig) -> None:
-    """``scenario.sumocfg`` in ``folder``: the ``inputs`` files, the clock of ``cfg`` (module docs), no teleports,
-    collisions only reported, outputs at 12 decimals."""
+def write_config(folder: Path, inputs: dict[str, str], cfg: SimulationConfig, *, last_sample: int | None = None) -> None:
+    """``scenario.sumocfg`` in ``folder``: the ``inputs`` files, the clock of ``cfg`` (module docs; the run ends after
+    the step at ``sumo_time(last_sample)``, default ``K + 1``), no teleports, collisions only reported, outputs at 12
+    decimals."""
+    last = cfg.n_steps + 1 if last_sample is None else last_sample
     root = ET.Element("configuration")
     sections = {
         "input": inputs,
-        "time": {"begin": "0", "end": xml_number(sumo_time(cfg.n_steps + 1, cfg.dt)), "step-length": xml_number(cfg.dt)},
+        "time": {"begin": "0", "end": xml_number(sumo_time(last, cfg.dt)), "step-length": xml_number(cfg.dt)},
         "processing": {"time-to-teleport": "-1", "collision.action": "warn", "collision.mingap-factor": "0",
                        "collision.check-junctions": "false", "default.speeddev": "0"},
         "output": {"precision": "12"},

@@ -14,8 +14,12 @@ Files (:data:`RING_FILES`):
   the vehicles, all departing at t = 0 at their exact initial positions and speeds
   (``insertionChecks="none"``);
 - ``scenario.sumocfg``: the straight road's configuration (:func:`~symplatoon.simulation.sumo.export.write_config`:
-  step ``dt``, sample ``k`` at SUMO time ``(k + 1) dt``, no teleports, collisions reported,
-  outputs at 12 decimals);
+  step ``dt``, no teleports, collisions reported, outputs at 12 decimals), ending after the
+  ``K + 1`` steps of the run. The vehicles are inserted in SUMO's first step (at time 0) in their
+  initial state, so sample ``k`` is the state SUMO's outputs stamp ``k dt`` (``sumo -c ...
+  --fcd-output`` writes samples ``0..K``), and the one a TraCI client reads after its
+  ``(k + 1)``-th ``simulationStep`` (there is no head whose speed sign needs the straight road's
+  one-step shift);
 - ``symplatoon.json``: ids, roles, the ring, the controller and the settings.
 
 The folder is written through a temporary folder and moved into place, as on the straight road.
@@ -35,7 +39,6 @@ from ._install import sumo_binary, sumo_environment
 from .export import (
     CONFIG_NAME,
     install_folder,
-    sumo_time,
     write_config,
     write_xml,
     xml_number,
@@ -95,7 +98,7 @@ def _manifest(scenario: SumoRingScenario, folder: Path) -> None:
         "controller": None if c is None else c.name, "t_on": None if c is None else c.t_on,
         "initial_positions": scenario.y0.tolist(), "initial_velocities": scenario.v0.tolist(),
         "dt": scenario.config.dt, "duration": scenario.config.duration, "vehicle_length": road.vehicle_length,
-        "first_sample_time": sumo_time(0, scenario.config.dt), "status_codes": {"ok": Status.OK},
+        "first_sample_time": 0.0, "status_codes": {"ok": Status.OK},
         "note": "CAVs follow the toolkit's ring controllers only when driven over TraCI "
                 "(symplatoon.simulation.sumo.SumoRingSimulator); sumo -c alone drives them as their drivers' IDM",
     }
@@ -120,7 +123,8 @@ def export_ring_scenario(scenario: SumoRingScenario, folder: str | os.PathLike[s
     def write(staging: Path) -> None:
         _network(scenario, staging)
         _routes(scenario, staging)
-        write_config(staging, {"net-file": "ring.net.xml", "route-files": "vehicles.rou.xml"}, scenario.config)
+        write_config(staging, {"net-file": "ring.net.xml", "route-files": "vehicles.rou.xml"}, scenario.config,
+                     last_sample=scenario.config.n_steps)
         _manifest(scenario, staging)
 
     return install_folder(folder, RING_FILES, write)

@@ -28,8 +28,8 @@ from symplatoon.simulation import (  # noqa: E402
     Status,
 )
 from symplatoon.simulation.sumo import SumoScenario, SumoSimulator, export_scenario  # noqa: E402
-from symplatoon.simulation.sumo.export import FILES  # noqa: E402
 from symplatoon.simulation.sumo._install import sumo_binary, sumo_environment  # noqa: E402
+from symplatoon.simulation.sumo.export import FILES  # noqa: E402
 from symplatoon.traffic.composition import random_placement  # noqa: E402
 from symplatoon.traffic.delays import Delays  # noqa: E402
 
