@@ -8,8 +8,10 @@ default backend without recording), SUMO through libsumo (in process) and over a
 socket (the package's ``sumo`` binary), the CAVs driven by the toolkit's controllers in both.
 Each line gives the best of ``--repeat`` wall times (SUMO's include writing the folder and
 starting SUMO), the vehicle-steps per second and the ratio to the symplatoon numpy engine; the
-last line the largest velocity difference between SUMO and symplatoon. ``--smoke``
-(tests/test_benchmarks.py): N = 10, T = 10 s, one repeat.
+last line the largest velocity difference between SUMO and symplatoon. The ring rows: Flow's ring (22 IDM
+drivers on 230 m, one CAV under a FollowerStopper from T / 2 on, a 1 m/s kick), the ring simulator
+(numpy, recorded; and its default backend) against SUMO through libsumo and over TraCI, in the same
+run. ``--smoke`` (tests/test_benchmarks.py): N = 10, T = 10 s, one repeat.
 """
 
 from __future__ import annotations
@@ -23,7 +25,10 @@ import numpy as np
 
 from symplatoon import SimulationConfig, Simulator, Topology, TrafficSetup, random_placement
 from symplatoon.models import idm
-from symplatoon.simulation.sumo import SumoSimulator
+from symplatoon.ring.plant import RingRoad
+from symplatoon.simulation.ring import RingSimulator
+from symplatoon.simulation.ring_controllers import FollowerStopper
+from symplatoon.simulation.sumo import SumoRingSimulator, SumoSimulator
 
 
 def best(run, repeat: int) -> tuple[float, object]:
@@ -67,8 +72,34 @@ def main() -> None:
     deviation = max(float(np.abs(results[name].v - results["symplatoon numpy, recorded"].v).max())
                     for name in ("SUMO libsumo", "SUMO TraCI socket"))
     print(f"  largest |v_SUMO - v_symplatoon| over every vehicle and step: {deviation:.1e} m/s")
+    ring(args)
     load = os.getloadavg()
     print(f"load average at the end: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")
+
+
+def ring(args: argparse.Namespace) -> None:
+    """The ring rows (module docs)."""
+    road = RingRoad(22, (0,), hdv=idm(v0=30, T=1, a=1, b=1.5, delta=4, s0=2), length=230.0)
+    controller = FollowerStopper(t_on=args.duration / 2.0)
+    config = SimulationConfig(duration=args.duration, record=True, backend="numpy")
+    steps = road.n_vehicles * config.n_steps
+    print(f"ring: 22 IDM drivers on 230 m, one FollowerStopper CAV (on at {controller.t_on:g} s), {config.n_steps} "
+          f"steps of {config.dt:g} s (best of {args.repeat}):")
+    engines = {
+        "symplatoon numpy, recorded": lambda: RingSimulator(road, controller, config).run(1.0),
+        "symplatoon default backend": lambda: RingSimulator(road, controller, replace(config, record=False,
+                                                                                       backend="auto")).run(1.0),
+        "SUMO libsumo": lambda: SumoRingSimulator(road, controller, config).run(1.0),
+        "SUMO TraCI socket": lambda: SumoRingSimulator(road, controller, config, connection="traci").run(1.0),
+    }
+    results, reference = {}, None
+    for name, run in engines.items():
+        seconds, results[name] = best(run, args.repeat)
+        reference = seconds if reference is None else reference
+        print(f"  {name:<28}{seconds:9.3f} s  {steps / seconds:12.0f} vehicle-steps/s   ratio {seconds / reference:.2f}x")
+    deviation = max(float(np.abs(results[name].v - results["symplatoon numpy, recorded"].v).max())
+                    for name in ("SUMO libsumo", "SUMO TraCI socket"))
+    print(f"  largest |v_SUMO - v_symplatoon| over every vehicle and step: {deviation:.1e} m/s")
 
 
 if __name__ == "__main__":

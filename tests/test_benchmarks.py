@@ -123,6 +123,7 @@ EXPECTED = {
           for name in ("symplatoon numpy, recorded", "symplatoon default backend", "SUMO libsumo",
                        "SUMO TraCI socket")),
         r"  largest \|v_SUMO - v_symplatoon\| over every vehicle and step: (?:\d\.\de-1\d|0\.0e\+00) m/s",
+        r"ring: 22 IDM drivers on 230 m, one FollowerStopper CAV \(on at 5 s\), 100 steps of 0\.1 s \(best of 1\):",
         rf"load average at the end: {T} {T} {T} on \d+ cores")),
     "bench_simulation.py": Expected(stdout=(
         rf"numba JIT compile \(or cache load\) of the laws and the loop, both strategies: {T} s",
