@@ -99,3 +99,56 @@ folder = Path(tempfile.mkdtemp()) / "msl_p03"
 scenario = SumoScenario.build(Topology.msl(4), random_placement(30, 0.3, seed=3), setup, config)
 cfg = export_scenario(scenario, folder)
 sorted(path.name for path in folder.iterdir())
+
+# %% [markdown]
+# ## The ring road in SUMO
+#
+# The ring of notebook 12 (Flow's: 22 IDM drivers on 230 m, linearly unstable) as a SUMO loop:
+# three straight one-lane edges of exactly $L/3$ without junction lanes (`netconvert
+# --no-internal-links --precision 17`), every route the loop repeated (`repeat`), the vehicles
+# departing at the ring's equilibrium plus the kick, to the last bit. SUMO's IDM drives the HDVs;
+# `SumoRingSimulator` drives the CAV every step by the toolkit's ring controllers from the gaps
+# read out of SUMO, and returns the same `RingSimulationResult` (`simulate --road ring --engine
+# sumo` on the command line, `export-sumo --road ring` for the folder). Human first, each
+# controller from 150 s on:
+
+# %%
+from symplatoon.ring.plant import RingRoad
+from symplatoon.simulation.ring import RingSimulator
+from symplatoon.simulation.ring_controllers import FollowerStopper, PISaturation, ring_h2_controller
+from symplatoon.simulation.sumo import SumoRingSimulator
+
+flow_idm = idm(v0=30, T=1, a=1, b=1.5, delta=4, s0=2)
+ring_road = RingRoad(22, (0,), hdv=flow_idm, length=230.0)
+ring_config = SimulationConfig(duration=300.0, record=True)
+ring_rows = []
+for name, controller in [("none (Sugiyama)", None), ("gain (H2)", ring_h2_controller(ring_road, t_on=150.0)),
+                         ("FollowerStopper", FollowerStopper(t_on=150.0)), ("PI with saturation", PISaturation(t_on=150.0))]:
+    ours = RingSimulator(ring_road, controller, ring_config).run(1.0)
+    sumo = SumoRingSimulator(ring_road, controller, ring_config).run(1.0)
+    ring_rows.append({"controller": name, "SD at 150 s": ours.sd[0, 1500], "SD at 300 s symplatoon": ours.sd[0, -1],
+                      "SD at 300 s SUMO": sumo.sd[0, -1], "max |dv| (m/s)": float(np.abs(sumo.v - ours.v).max())})
+ring_table = pd.DataFrame(ring_rows)
+ring_table
+
+# %% [markdown]
+# The engines stay within rounding of each other (SUMO's gaps come from lane positions, ours
+# from unwrapped positions): about 1e-11 m/s, up to 1e-9 where a wave amplifies the rounding
+# (the FollowerStopper switched on inside the waves); the issue asks for 1e-6.
+
+# %%
+assert (ring_table["max |dv| (m/s)"] < 1e-6).all()
+
+# %% [markdown]
+# Where agreement ends on the loop: SUMO looks for a leader on the current and the next lane
+# always, further only within its stopping distance. A leader more than one edge ($L/3$) and
+# more than that distance ahead is not seen, and SUMO's IDM drives as on a free road. Two slow
+# drivers on 400 m (gaps of 195 m, edges of 133 m) show it within a second:
+
+# %%
+sparse = RingRoad(2, hdv=idm(v0=5.0), length=400.0)
+short_ring = SimulationConfig(duration=20.0, record=True)
+ours = RingSimulator(sparse, None, short_ring).run(0.0)
+sumo = SumoRingSimulator(sparse, None, short_ring).run(0.0)
+apart = np.abs(sumo.v - ours.v)[:, 0].max(axis=1)
+print(f"first step apart: t = {np.argmax(apart > 1e-9) * short_ring.dt:.1f} s; largest |dv| over 20 s: {apart.max():.1e} m/s")
