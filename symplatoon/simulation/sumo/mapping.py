@@ -68,7 +68,7 @@ from ...setup import TrafficSetup
 from ...traffic.delays import Delays
 from ..config import SimulationConfig
 
-__all__ = ["VehicleType", "check_model", "check_representable"]
+__all__ = ["VehicleType", "check_representable"]
 
 #: ``speedFactor`` of the HDVs: their desired speed ``min(maxSpeed, lane speed x speedFactor)`` is ``maxSpeed`` while
 #: the lane speed (set by the head's variable speed sign) stays above ``maxSpeed / SPEED_FACTOR``.

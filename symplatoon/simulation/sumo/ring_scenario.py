@@ -45,7 +45,7 @@ from ..ring import RingSimulator
 from ..ring_controllers import RingController
 from .mapping import VehicleType, check_model, hdv_type
 
-__all__ = ["RING_EDGES", "SumoRingScenario"]
+__all__ = ["SumoRingScenario"]
 
 #: Edges of the loop (the fewest straight edges that close a polygon without a turnaround).
 RING_EDGES = 3
