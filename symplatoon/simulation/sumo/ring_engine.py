@@ -28,7 +28,7 @@ current lane and the next one always, further only within its stopping distance
 ``dt v + v T + v^2 / (2 b)`` (``MSVehicle::planMoveInternal``). A vehicle whose leader is more than
 one edge (``L / 3``) and more than that distance ahead drives as on a free road in SUMO, while our
 IDM still feels its leader. Every gap below ``L / 3`` keeps the engines together (any ring of at
-least four vehicles near its equilibrium).
+least three vehicles near its equilibrium).
 
 SUMO is imported when a run starts, never when this module is.
 """
