@@ -118,6 +118,9 @@ if TYPE_CHECKING:
     from .simulation.sumo.export import export_scenario
     from .simulation.sumo.install import sumo_binary, sumo_environment, SUMO_RELEASE, SumoNotInstalledError
     from .simulation.sumo.mapping import check_representable, VehicleType
+    from .simulation.sumo.ring_engine import simulate_ring_sumo, SumoRingSimulator
+    from .simulation.sumo.ring_export import export_ring_scenario
+    from .simulation.sumo.ring_scenario import SumoRingScenario
     from .simulation.sumo.scenario import SumoScenario
     from .simulation.sweep import COLUMNS, read_rows, run_sweep, run_tasks, RunTask, SweepSpec
     from .traffic.composition import decompose, Decomposition, generator, random_placement, Role
@@ -254,6 +257,9 @@ _EXPORTS: dict[str, str] = {
         "sumo_binary", "sumo_environment", "SUMO_RELEASE", "SumoNotInstalledError"
     ], "simulation.sumo.install"),
     **dict.fromkeys(["check_representable", "VehicleType"], "simulation.sumo.mapping"),
+    **dict.fromkeys(["simulate_ring_sumo", "SumoRingSimulator"], "simulation.sumo.ring_engine"),
+    **dict.fromkeys(["export_ring_scenario"], "simulation.sumo.ring_export"),
+    **dict.fromkeys(["SumoRingScenario"], "simulation.sumo.ring_scenario"),
     **dict.fromkeys(["SumoScenario"], "simulation.sumo.scenario"),
     **dict.fromkeys(["COLUMNS", "read_rows", "run_sweep", "run_tasks", "RunTask", "SweepSpec"], "simulation.sweep"),
     **dict.fromkeys(["decompose", "Decomposition", "generator", "random_placement", "Role"], "traffic.composition"),
@@ -307,29 +313,30 @@ __all__ = [
     "delayed_subsystem_model", "DelayedStateSpace", "Delays", "describe_unstable", "Design", "design_names",
     "DesignRow", "DESIGNS", "discrete_string_response", "Distribution", "draw_hdv_parameters",
     "DriverLinearizations", "DriverPopulation", "DS", "EmergencyBraking", "EquilibriumError", "Evaluation",
-    "ExpectedSubsystem", "export_scenario", "fig2_panel", "FIG3_TOPOLOGIES", "FIG4_TOPOLOGIES", "figure3",
-    "figure3_runs", "figure4", "figure4_runs", "figure4_summary", "figure_format", "fitted_growth_rate", "Fixed",
-    "FollowerStopper", "format_table", "formation_study", "FormationStudy", "frequency_response", "FrequencyGrid",
-    "from_db", "GAINS", "generator", "grid_axis", "H2Design", "harmonic_amplitude", "hdv_drivers", "HdvDrivers",
-    "HeadProfile", "HinfDesign", "hurwitz", "identical_ring_spectrum", "idm", "interior_maxima",
-    "invariant_blocks", "LCC_GRID", "LCCResult", "linear_euler_trajectories", "linear_ring_trajectories",
-    "Linearization", "low_frequency_coefficient", "LQRDesign", "MAX_DESIGNS", "MAX_POINTS", "member_response",
-    "METRIC_NAMES", "MetricAccumulator", "MixtureWeights", "mode_delay_terms", "mode_eigenvalues",
-    "model_from_name", "ModelError", "monte_carlo_stability", "MonteCarloStability", "NLP_GRID", "Normal",
-    "OptimizationOptions", "optimize_gains", "OptimizedGains", "ovm", "pade_realization", "PAPER_GRID",
-    "PaperPerturbation", "Parameter", "ParameterError", "PBH_CLUSTER_RTOL", "PBH_RTOL", "PISaturation",
-    "plant_stability", "PlantStability", "Platoon", "platoon_cav_positions", "PlatoonPlant", "plot_aggregate",
-    "plot_magnitude", "plot_ring_spacetime", "plot_splits", "plot_velocity_field", "PrecomputedDesign",
-    "predicted_amplification", "random_placement", "range_policy", "RationalTransferFunction", "read_rows",
-    "realization_gain", "RealizationStability", "reduced_delay_terms", "ReducedRing", "refine_maxima",
-    "region_map", "RegionMap", "reproduce_figures", "RESPONSE_METHODS", "rightmost_roots", "ring_controllability",
-    "ring_delay_terms", "ring_h2", "ring_h2_controller", "ring_objective", "ring_spectrum",
-    "ring_stability_chart", "RING_STABILITY_RTOL", "ring_trajectory_metrics", "RingControllability",
-    "RingController", "RingDesign", "RingEquilibrium", "RingGainController", "RingMetricAccumulator",
-    "RingPlacement", "RingPlant", "RingRoad", "RingSimulationResult", "RingSimulator", "RingSpectrum",
-    "RingStabilityChart", "RingWeights", "robust_critical_penetration", "RobustAnalysis", "RobustCritical",
-    "Role", "run_sweep", "run_tasks", "RunTask", "S", "SDPCertificate", "Segment", "segment_models",
-    "semi_implicit_euler_response", "settling_time", "shade_stability_regions", "simulate", "simulate_ring",
+    "ExpectedSubsystem", "export_ring_scenario", "export_scenario", "fig2_panel", "FIG3_TOPOLOGIES",
+    "FIG4_TOPOLOGIES", "figure3", "figure3_runs", "figure4", "figure4_runs", "figure4_summary", "figure_format",
+    "fitted_growth_rate", "Fixed", "FollowerStopper", "format_table", "formation_study", "FormationStudy",
+    "frequency_response", "FrequencyGrid", "from_db", "GAINS", "generator", "grid_axis", "H2Design",
+    "harmonic_amplitude", "hdv_drivers", "HdvDrivers", "HeadProfile", "HinfDesign", "hurwitz",
+    "identical_ring_spectrum", "idm", "interior_maxima", "invariant_blocks", "LCC_GRID", "LCCResult",
+    "linear_euler_trajectories", "linear_ring_trajectories", "Linearization", "low_frequency_coefficient",
+    "LQRDesign", "MAX_DESIGNS", "MAX_POINTS", "member_response", "METRIC_NAMES", "MetricAccumulator",
+    "MixtureWeights", "mode_delay_terms", "mode_eigenvalues", "model_from_name", "ModelError",
+    "monte_carlo_stability", "MonteCarloStability", "NLP_GRID", "Normal", "OptimizationOptions", "optimize_gains",
+    "OptimizedGains", "ovm", "pade_realization", "PAPER_GRID", "PaperPerturbation", "Parameter", "ParameterError",
+    "PBH_CLUSTER_RTOL", "PBH_RTOL", "PISaturation", "plant_stability", "PlantStability", "Platoon",
+    "platoon_cav_positions", "PlatoonPlant", "plot_aggregate", "plot_magnitude", "plot_ring_spacetime",
+    "plot_splits", "plot_velocity_field", "PrecomputedDesign", "predicted_amplification", "random_placement",
+    "range_policy", "RationalTransferFunction", "read_rows", "realization_gain", "RealizationStability",
+    "reduced_delay_terms", "ReducedRing", "refine_maxima", "region_map", "RegionMap", "reproduce_figures",
+    "RESPONSE_METHODS", "rightmost_roots", "ring_controllability", "ring_delay_terms", "ring_h2",
+    "ring_h2_controller", "ring_objective", "ring_spectrum", "ring_stability_chart", "RING_STABILITY_RTOL",
+    "ring_trajectory_metrics", "RingControllability", "RingController", "RingDesign", "RingEquilibrium",
+    "RingGainController", "RingMetricAccumulator", "RingPlacement", "RingPlant", "RingRoad",
+    "RingSimulationResult", "RingSimulator", "RingSpectrum", "RingStabilityChart", "RingWeights",
+    "robust_critical_penetration", "RobustAnalysis", "RobustCritical", "Role", "run_sweep", "run_tasks",
+    "RunTask", "S", "SDPCertificate", "Segment", "segment_models", "semi_implicit_euler_response",
+    "settling_time", "shade_stability_regions", "simulate", "simulate_ring", "simulate_ring_sumo",
     "simulate_sumo", "SimulationConfig", "SimulationResult", "Simulator", "single_threaded", "Sinusoid",
     "SisoResponse", "SOLVERS", "spacing_peak", "spectral_abscissa", "spectral_abscissa_delayed",
     "SPECTRUM_METHODS", "split_study", "SplitStudy", "STARTS", "state_index", "StateSpaceResponse",
@@ -337,8 +344,9 @@ __all__ = [
     "string_stability_of", "StringStabilityAnalysis", "StringStabilityResult", "structured_ring_h2",
     "StructuredHinfDesign", "StructuredRingDesign", "subsystem_label", "subsystem_model", "SubsystemKey",
     "SubsystemSpectra", "sumo_binary", "sumo_environment", "SUMO_RELEASE", "SumoNotInstalledError",
-    "SumoScenario", "SumoSimulator", "SweepSpec", "symbolic_closed_loop", "SymplatoonError", "to_db", "Topology",
-    "TOPOLOGY_COLUMNS", "TOPOLOGY_NAMES", "TrafficSetup", "trajectory_metrics", "UncontrollableMode", "Uniform",
-    "uniform_cav_positions", "V", "VectorLinearizer", "vehicle_chain", "vehicle_ids", "vehicle_specific_power",
-    "VehicleType", "VELOCITY_CMAP", "velocity_limits", "VSP_COEFFICIENTS", "winding_number"
+    "SumoRingScenario", "SumoRingSimulator", "SumoScenario", "SumoSimulator", "SweepSpec", "symbolic_closed_loop",
+    "SymplatoonError", "to_db", "Topology", "TOPOLOGY_COLUMNS", "TOPOLOGY_NAMES", "TrafficSetup",
+    "trajectory_metrics", "UncontrollableMode", "Uniform", "uniform_cav_positions", "V", "VectorLinearizer",
+    "vehicle_chain", "vehicle_ids", "vehicle_specific_power", "VehicleType", "VELOCITY_CMAP", "velocity_limits",
+    "VSP_COEFFICIENTS", "winding_number"
 ]
