@@ -29,10 +29,12 @@ flow then is not string stable); the weighted share of such realizations is
 :attr:`ExpectedSubsystem.unstable_fraction`.
 
 **Cost**: :meth:`ExpectedSubsystem.log_moments` evaluates every node's frequency response at
-once, the nodes stacked: delay-free, the Hessenberg sweep of
-:func:`~symplatoon.linear.state_space.frequency_response` runs on all of them; with delays, one batched
-linear solve per block of nodes and frequencies. Each node gets the arithmetic it would get
-alone, so the result is that of a loop over :attr:`ExpectedSubsystem.responses`.
+once, the nodes stacked in one :class:`~symplatoon.linear.chain.ChainBatch` (O(n) per node and
+frequency, delays included). The previous route stays as the check (``method="dense"``):
+delay-free, the Hessenberg sweep of :func:`~symplatoon.linear.state_space.frequency_response` on
+all of them; with delays, one batched linear solve per block of nodes and frequencies. Each
+node gets the arithmetic it would get alone, so the result is that of a loop over
+:attr:`ExpectedSubsystem.responses`.
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .subsystems import delayed_subsystem_model
+from ..linear.chain import ChainBatch
 from ..linear.delayed import DelayedStateSpace, _delayed_response
 from ..design.lqr import LQRDesign
 from ..design.precomputed import PrecomputedDesign
@@ -54,11 +57,13 @@ from ..setup import TrafficSetup
 from ..traffic.topology import Platoon, SubsystemKey
 from ..linear.state_space import StateSpaceResponse, check_omega, _hessenberg_form, _hessenberg_response
 
-__all__ = ["ExpectedSubsystem", "member_response", "realization_gain", "MAX_DESIGNS"]
+__all__ = ["ExpectedSubsystem", "member_response", "realization_gain", "MAX_DESIGNS", "STACK_METHODS"]
 
 #: Most per-realization designs of one sub-system kind with a design other than
 #: :class:`~symplatoon.design.lqr.LQRDesign` (the LMI and non-smooth ones take 0.1-10 s each).
 MAX_DESIGNS = 32
+#: Routes of :meth:`ExpectedSubsystem.log_moments`: the chain batch (``"auto"``, ``"chain"``) or the dense check.
+STACK_METHODS = ("auto", "chain", "dense")
 
 
 def member_response(setup: TrafficSetup, key: SubsystemKey, members: Sequence[Linearization],
@@ -214,9 +219,15 @@ class ExpectedSubsystem:
         """Standard error of :attr:`low_frequency_coefficient` (0 for quadrature)."""
         return float(self._mean_and_error(self.coefficients)[1])
 
-    def log_moments(self, omega: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """``E[ln|G(j omega)|]`` and its standard error (zeros for quadrature), shaped like ``omega``."""
-        logs = np.log(np.abs(self._stack.frequency_responses(check_omega(np.asarray(omega, dtype=float).ravel()))))
+    def log_moments(self, omega: ArrayLike, method: str = "auto") -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``E[ln|G(j omega)|]`` and its standard error (zeros for quadrature), shaped like ``omega``.
+
+        ``method``: ``"auto"`` and ``"chain"`` evaluate every node in one chain batch
+        (:mod:`symplatoon.linear.chain`), ``"dense"`` by the previous route (batched Hessenberg
+        sweeps, or batched solves with delays), kept as the check.
+        """
+        flat = check_omega(np.asarray(omega, dtype=float).ravel())
+        logs = np.log(np.abs(self._stack.frequency_responses(flat, method)))
         mean, se = self._mean_and_error(logs)
         return mean.reshape(np.shape(omega)), se.reshape(np.shape(omega))
 
@@ -224,28 +235,52 @@ class ExpectedSubsystem:
 class _Stack:
     """The nodes' or samples' models of one kind stacked, for frequency responses of all of them at once.
 
-    Delay-free: the Hessenberg forms ``(P, n, n)`` for one batched sweep
-    (:func:`~symplatoon.linear.state_space.frequency_response`'s route); with delays: the terms
+    When every model is a chain (:mod:`symplatoon.linear.chain`: every platoon and HDV, with
+    or without delays), one :class:`~symplatoon.linear.chain.ChainBatch` of all of them, O(n)
+    per node and frequency. The previous route stays as the check (``method="dense"``):
+    delay-free, the Hessenberg forms ``(P, n, n)`` for one batched sweep
+    (:func:`~symplatoon.linear.state_space.frequency_response`'s route); with delays, the terms
     ``(P, n, n)`` per delay for batched solves (:func:`~symplatoon.linear.delayed._delayed_response`).
-    Every node gets the operations it gets alone, so the result equals the per-node loop.
+    Either way every node gets the operations it gets alone, so the result equals the per-node loop.
     """
 
     def __init__(self, responses: Sequence[StateSpaceResponse | DelayedStateSpace]) -> None:
+        self.responses = list(responses)
+        forms = [getattr(r, "chain_form", None) for r in self.responses]
+        self.chain = ChainBatch(forms) if all(f is not None for f in forms) else None
+
+    def _dense(self) -> tuple:
+        """The previous route's stacked forms, built on first use."""
+        cached = self.__dict__.get("_dense_forms")
+        if cached is not None:
+            return cached
+        responses = self.responses
         if isinstance(responses[0], DelayedStateSpace):
             terms = [{delay: (A, H) for delay, A, H in r.terms} for r in responses]  # type: ignore[union-attr]
             n = responses[0].C.shape[1]
             absent = (np.zeros((n, n)), np.zeros((n, 1)))
-            self.terms: list[tuple[float, NDArray[np.float64], NDArray[np.float64]]] | None = [
-                (delay, np.stack([t.get(delay, absent)[0] for t in terms]), np.stack([t.get(delay, absent)[1] for t in terms]))
-                for delay in sorted(set().union(*terms))]
-            self.C = np.stack([r.C.reshape(-1) for r in responses])
+            cached = ("delayed", [(delay, np.stack([t.get(delay, absent)[0] for t in terms]),
+                                   np.stack([t.get(delay, absent)[1] for t in terms]))
+                                  for delay in sorted(set().union(*terms))],
+                      np.stack([r.C.reshape(-1) for r in responses]))
         else:
-            self.terms = None
             T, b0, c = zip(*(_hessenberg_form(r.A, r.H, r.C) for r in responses))  # type: ignore[union-attr]
-            self.hessenberg = np.stack(T), np.stack(b0), np.stack(c)
+            cached = ("hessenberg", np.stack(T), np.stack(b0), np.stack(c))
+        self.__dict__["_dense_forms"] = cached
+        return cached
 
-    def frequency_responses(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
-        """``G_p(j omega)`` of every node, shape ``(P, F)``, for a checked 1-D ``omega``."""
-        if self.terms is not None:
-            return _delayed_response(self.terms, self.C, omega)
-        return _hessenberg_response(*self.hessenberg, omega)
+    def frequency_responses(self, omega: NDArray[np.float64], method: str = "auto") -> NDArray[np.complex128]:
+        """``G_p(j omega)`` of every node, shape ``(P, F)``, for a checked 1-D ``omega``.
+
+        ``method``: ``"auto"`` (the chain batch when every node is a chain), ``"chain"`` or ``"dense"``.
+        """
+        if method not in STACK_METHODS:
+            raise ParameterError(f"method must be one of {STACK_METHODS}; got {method!r}")
+        if method == "chain" and self.chain is None:
+            raise ParameterError("method 'chain': some node's model is not a chain of 2x2 blocks")
+        if method != "dense" and self.chain is not None:
+            return self.chain.frequency_response(omega)
+        forms = self._dense()
+        if forms[0] == "delayed":
+            return _delayed_response(forms[1], forms[2], omega)
+        return _hessenberg_response(*forms[1:], omega)

@@ -48,6 +48,10 @@ __all__ = ["SubsystemKey", "Segment", "subsystem_model", "subsystem_label", "des
 
 #: ``20 / ln 10``: dB per neper, so that ``20 log10 |G| = DB_PER_NEPER * ln |G|``.
 DB_PER_NEPER = 20.0 / math.log(10.0)
+#: Refinement rows (one zoom level of one flow) that :meth:`SubsystemSpectra.evaluate` keeps per spectra.
+_LOCAL_ROWS = 256
+
+
 def subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpaceResponse | DelayedStateSpace | ExpectedSubsystem:
     """Closed-loop state space of one sub-system kind (states ``[s~, v~]`` per vehicle, front to back).
 
@@ -307,41 +311,81 @@ class SubsystemSpectra:
 
     def weight_matrix(self, tables: Sequence[Mapping[SubsystemKey, float]]) -> NDArray[np.float64]:
         """Rows of weights in the order of :attr:`keys` (missing kinds weigh 0, unknown ones must)."""
-        unknown = {k for table in tables for k, w in table.items() if w} - set(self.keys)
+        index = self.__dict__.get("_index")
+        if index is None:
+            index = self.__dict__["_index"] = {k: i for i, k in enumerate(self.keys)}
+        matrix = np.zeros((len(tables), len(self.keys)))
+        unknown = set()
+        for row, table in enumerate(tables):
+            for k, w in table.items():
+                i = index.get(k)
+                if i is not None:
+                    matrix[row, i] = float(w)
+                elif w:
+                    unknown.add(k)
         if unknown:
             raise ParameterError(f"sub-systems: expected some of {[str(k) for k in self.keys]}; "
                                  f"got {sorted(map(str, unknown))}")
-        return np.array([[float(table.get(k, 0.0)) for k in self.keys] for table in tables], dtype=float)
+        return matrix
 
-    def evaluate(self, weights: NDArray[np.float64], refine: bool = True, band: float = 0.0) -> Evaluation:
+    def evaluate(self, weights: NDArray[np.float64], refine: bool | str = True, band: float = 0.0) -> Evaluation:
         """Magnitudes ``DB_PER_NEPER * weights @ logs``, peaks, coefficients and verdicts.
 
         ``band`` shifts the magnitudes and the coefficient by that many Monte Carlo standard
         errors of the weighted sum (``sqrt(sum_k w_k^2 se_k^2)``, the kinds being sampled
         independently): ``-2`` and ``+2`` give the optimistic and the pessimistic edge of the
         confidence band. Without sampled kinds, or with ``band = 0``, it changes nothing.
+
+        ``refine``: True refines every interior grid peak, False none; ``"undecided"`` only
+        the rows whose verdict the refinement can still change (internally stable, coefficient
+        ``<= 0`` and grid peak within the tolerance: the refinement only ever raises a peak), so
+        the verdicts are those of ``refine=True`` while the other rows keep their grid peaks.
+        The refinement points of a row depend only on its grid peak's index (and on the zoom's
+        path from there), so their log-magnitudes are kept for the flows that come back to them
+        (nearby rates, the steps of a bisection): the values are the same as computed afresh.
+
+        Examples
+        --------
+        >>> from symplatoon.traffic.topology import Topology
+        >>> spectra = SubsystemSpectra(TrafficSetup(), Topology.msl(4).subsystems())
+        >>> w = spectra.weight_matrix([{"hdv": 1000.0}, {"hdv": 5.0}])
+        >>> full, fast = spectra.evaluate(w), spectra.evaluate(w, refine="undecided")
+        >>> full.string_stable.tolist() == fast.string_stable.tolist(), bool(full.peak_db[0] > fast.peak_db[0])
+        (True, True)
         """
+        if refine not in (True, False, "undecided"):
+            raise ParameterError(f"refine must be True, False or 'undecided'; got {refine!r}")
         weights = np.atleast_2d(np.asarray(weights, dtype=float))
         band = real("band", band) if self.sampled else 0.0
         magnitude = DB_PER_NEPER * weights @ self.logs
         if band:
             magnitude = magnitude + band * DB_PER_NEPER * np.sqrt(weights**2 @ self.log_se**2)
-        rows_all = np.arange(weights.shape[0])
+        n_rows = weights.shape[0]
+        rows_all = np.arange(n_rows)
         index = np.argmax(magnitude, axis=1)
         grid_peak = magnitude[rows_all, index]
+        coefficient = weights @ self.coefficients
+        if band:
+            coefficient = coefficient + band * np.sqrt(weights**2 @ self.coefficient_se**2)
+        unstable = self.unstable_in(weights)
+        broken = np.array([bool(u) for u in unstable])
+        tolerance = self.frequency_grid.tolerance_db
         zoom, levels = self.frequency_grid.zoom, self.frequency_grid.levels
         width = 2 * zoom + 1  # points per zoom level
-        local_w = np.full((weights.shape[0], levels * width), np.nan)
+        local_w = np.full((n_rows, levels * width), np.nan)
         local_db = np.full_like(local_w, np.nan)
         interior = (index > 0) & (index < self.omega.size - 1)
-        if refine and interior.any():
+        if refine == "undecided":
+            interior &= ~broken & (coefficient <= 0.0) & (grid_peak <= tolerance)
+        refined = bool(refine) and bool(interior.any())
+        if refined:
             rows = np.flatnonzero(interior)
             logw, fractions = self._zoom_grid(width)
             low, high = logw[index[rows] - 1], logw[index[rows] + 1]
             active = np.any(weights[rows] != 0.0, axis=0)
             for level in range(levels):
                 points = 10.0 ** (low[:, None] + (high - low)[:, None] * fractions)
-                logs, errors = self.log_moments(points, active=active)
+                logs, errors = self._local_moments(points, active)
                 values = DB_PER_NEPER * np.einsum("rk,krl->rl", weights[rows], logs)
                 if band:
                     values = values + band * DB_PER_NEPER * np.sqrt(
@@ -352,7 +396,7 @@ class SubsystemSpectra:
                 step = (high - low) / (2 * zoom)
                 low, high = best - step, best + step
         peak, frequency = grid_peak.copy(), self.omega[index].copy()
-        if refine and interior.any():
+        if refined:
             filled = np.where(np.isnan(local_db), -np.inf, local_db)
             best_local = np.argmax(filled, axis=1)
             local_peak = filled[rows_all, best_local]
@@ -361,13 +405,29 @@ class SubsystemSpectra:
             frequency[better] = local_w[rows_all, best_local][better]
         at_dc = peak < 0.0  # the supremum is the w -> 0 limit
         peak[at_dc], frequency[at_dc] = 0.0, 0.0
-        coefficient = weights @ self.coefficients
-        if band:
-            coefficient = coefficient + band * np.sqrt(weights**2 @ self.coefficient_se**2)
-        unstable = self.unstable_in(weights)
-        broken = np.array([bool(u) for u in unstable])
         if broken.any():
             for array in (magnitude, local_w, local_db, peak, frequency, coefficient):
                 array[broken] = np.nan
-        string_stable = ~broken & (coefficient <= 0.0) & (peak <= self.frequency_grid.tolerance_db)
+        string_stable = ~broken & (coefficient <= 0.0) & (peak <= tolerance)
         return Evaluation(magnitude, local_w, local_db, peak, frequency, coefficient, string_stable, unstable)
+
+    def _local_moments(self, points: NDArray[np.float64],
+                       active: NDArray[np.bool_]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`log_moments` of the refinement points ``(R, L)``, each row kept for the next flow that needs it.
+
+        A row is computed as before (the rows not yet known in one call, ``active`` the same
+        mask), so a kept row holds the values that computing it afresh gives.
+        """
+        cache = self.__dict__.setdefault("_local", {})
+        mask = active.tobytes()
+        keys = [(mask, row.tobytes()) for row in points]
+        missing = [i for i, key in enumerate(keys) if key not in cache]
+        if missing:
+            logs, errors = self.log_moments(points[missing], active=active)
+            if len(cache) + len(missing) > _LOCAL_ROWS:
+                cache.clear()
+            for j, i in enumerate(missing):
+                cache[keys[i]] = (logs[:, j], errors[:, j])
+        if len(missing) == len(keys):
+            return logs, errors
+        return (np.stack([cache[key][0] for key in keys], axis=1), np.stack([cache[key][1] for key in keys], axis=1))

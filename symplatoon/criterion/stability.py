@@ -306,8 +306,8 @@ class StringStabilityAnalysis:
             unstable_subsystems=ev.unstable_subsystems[0])
 
     def is_string_stable(self, p: float, mps: int | None = None, band: float = 0.0) -> bool:
-        """The verdict alone."""
-        return self.at(p, mps, band=band).string_stable
+        """The verdict alone (:meth:`at`'s; the refinement runs only where it can change it)."""
+        return bool(self.verdicts([p], mps, band)[0][0])
 
     def verdicts(self, rates: Sequence[float], mps: int | None = None,
                  band: float = 0.0) -> tuple[NDArray[np.bool_],
@@ -322,7 +322,7 @@ class StringStabilityAnalysis:
         topology = self.resolve(mps)
         n = self.setup.n_vehicles
         ev = self.spectra.evaluate(self.spectra.weight_matrix([topology.weights(p).table(n) for p in rates]),
-                                   band=band)
+                                   refine="undecided", band=band)
         return ev.string_stable, ev.unstable_subsystems
 
     def critical_penetration(self, mps: int | None = None, grid: Sequence[float] = PAPER_GRID,

@@ -53,6 +53,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import TYPE_CHECKING, Any, Literal, NamedTuple, Union
 
 from .._validation import integer, max_platoon_size, penetration
@@ -323,8 +324,7 @@ class Topology:
     @property
     def platoons(self) -> tuple[Platoon, ...]:
         """Every mixed-platoon shape this topology forms: ``i <= a``, ``j <= b``, ``i + j >= 1``."""
-        return tuple(Platoon(i, j, self.cav_law) for i in range(self.ahead + 1) for j in range(self.behind + 1)
-                     if i + j >= 1)
+        return _platoons(self.ahead, self.behind, self.cav_law)
 
     def subsystems(self) -> tuple[SubsystemKey, ...]:
         """``"hdv"``, ``"cav"`` and :attr:`platoons`: every sub-system kind of a flow.
@@ -352,6 +352,12 @@ class Topology:
         >>> Topology.mpf(6).resized(3), Topology.cacc().resized(5) == Topology.cacc()
         (Topology(ahead=2, behind=0, cav_law='replace'), True)
         """
+        if mps.__class__ is int:
+            return _resized(self, mps)
+        return self._resized(mps)
+
+    def _resized(self, mps: object) -> Topology:
+        """:meth:`resized` itself (:func:`_resized` keeps its answers for integer sizes)."""
         mps = _mps(mps)
         if self.mps == 1 or mps == self.mps:
             return self
@@ -500,3 +506,15 @@ class MixtureWeights:
 
 def _mps(mps: object) -> int:
     return max_platoon_size(mps)
+
+
+@lru_cache(maxsize=256)
+def _platoons(ahead: int, behind: int, cav_law: str) -> tuple[Platoon, ...]:
+    """:attr:`Topology.platoons`, built once per shape (an analysis asks for them at every rate)."""
+    return tuple(Platoon(i, j, cav_law) for i in range(ahead + 1) for j in range(behind + 1) if i + j >= 1)
+
+
+@lru_cache(maxsize=256)
+def _resized(topology: Topology, mps: int) -> Topology:
+    """:meth:`Topology.resized` at an integer size, once per (topology, size)."""
+    return topology._resized(mps)

@@ -95,3 +95,24 @@ def test_negative_frequencies_are_refused():
     expected = ExpectedSubsystem(TrafficSetup().with_drivers(BOX, nodes=2), "hdv")
     with pytest.raises(ParameterError, match="omega must be"):
         expected.log_moments([0.1, -1.0])
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_chain_batch_agrees_with_the_dense_route(case):
+    """The expectation's chain batch (the default) against the Hessenberg sweeps / batched solves it replaced."""
+    expected = _expected(case)
+    assert expected._stack.chain is not None  # every node of these kinds is a chain
+    omega = np.concatenate([np.logspace(-4, 2, 40), REFINEMENT.ravel()])
+    chain = expected._stack.frequency_responses(omega, "chain")
+    dense = expected._stack.frequency_responses(omega, "dense")
+    assert np.abs(chain - dense).max() <= 1e-10 * np.abs(dense).max()
+    for method in ("chain", "dense"):
+        mean, se = expected.log_moments(omega, method)
+        auto_mean, auto_se = expected.log_moments(omega)
+        assert np.abs(mean - auto_mean).max() <= 1e-10 and np.abs(se - auto_se).max() <= 1e-10
+
+
+def test_unknown_stack_method_is_refused():
+    expected = ExpectedSubsystem(TrafficSetup().with_drivers(BOX, nodes=2), "hdv")
+    with pytest.raises(ParameterError, match="method must be one of"):
+        expected.log_moments([0.1], "qz")
