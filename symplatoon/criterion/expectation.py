@@ -45,17 +45,22 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .subsystems import delayed_subsystem_model
-from ..linear.chain import ChainBatch
-from ..linear.delayed import DelayedStateSpace, _delayed_response
 from ..design.lqr import LQRDesign
 from ..design.precomputed import PrecomputedDesign
 from ..errors import ParameterError
+from ..linear.chain import ChainBatch
+from ..linear.delayed import DelayedStateSpace, _delayed_response
+from ..linear.state_space import (
+    StateSpaceResponse,
+    _hessenberg_form,
+    _hessenberg_response,
+    check_omega,
+)
 from ..models.base import Linearization
-from ..traffic.plant import assemble
 from ..setup import TrafficSetup
+from ..traffic.plant import assemble
 from ..traffic.topology import Platoon, SubsystemKey
-from ..linear.state_space import StateSpaceResponse, check_omega, _hessenberg_form, _hessenberg_response
+from .subsystems import delayed_subsystem_model
 
 __all__ = ["ExpectedSubsystem", "member_response", "realization_gain", "MAX_DESIGNS", "STACK_METHODS"]
 

@@ -7,9 +7,9 @@ from functools import cache
 import numpy as np
 import pytest
 
-from symplatoon.models.drivers import Uniform
-from symplatoon.errors import ParameterError
 from symplatoon.criterion.expectation import ExpectedSubsystem
+from symplatoon.errors import ParameterError
+from symplatoon.models.drivers import Uniform
 from symplatoon.setup import TrafficSetup
 from symplatoon.traffic.delays import Delays
 from symplatoon.traffic.topology import Platoon
