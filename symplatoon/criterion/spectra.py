@@ -383,16 +383,47 @@ class SubsystemSpectra:
             logw, fractions = self._zoom_grid(width)
             low, high = logw[index[rows] - 1], logw[index[rows] + 1]
             active = np.any(weights[rows] != 0.0, axis=0)
+            rows_index = np.arange(rows.size)
+            # the best point of the first zoom as the grid's parabola places it (and its two neighbors): the
+            # next zoom's points around them are computed with the first's, in one sweep; a row whose best
+            # point is none of them gets its next points computed afterwards
+            guesses = _parabola_guesses(magnitude[rows], index[rows], zoom) if levels > 1 else None
+            ahead: list = []
             for level in range(levels):
                 points = 10.0 ** (low[:, None] + (high - low)[:, None] * fractions)
-                logs, errors = self._local_moments(points, active)
+                if level == 0 and guesses is not None:
+                    step = (high - low) / (2 * zoom)
+                    following = []
+                    for guess in guesses:
+                        best = np.log10(points[rows_index, guess])
+                        low1, high1 = best - step, best + step
+                        following.append(10.0 ** (low1[:, None] + (high1 - low1)[:, None] * fractions))
+                    found = self._local_moments([points] + following, active)
+                    logs, errors = found[0]
+                    ahead = found[1:]
+                elif level == 1 and ahead:
+                    pick = np.full(rows.size, -1)
+                    for c, guess in enumerate(guesses):
+                        pick[(pick < 0) & (guess == chosen)] = c
+                    if np.all(pick == pick[0]) and pick[0] >= 0:
+                        logs, errors = ahead[pick[0]]
+                    else:
+                        logs = np.stack([a[0] for a in ahead])[pick, :, rows_index].transpose(1, 0, 2)
+                        errors = np.stack([a[1] for a in ahead])[pick, :, rows_index].transpose(1, 0, 2)
+                        missed = np.flatnonzero(pick < 0)
+                        if missed.size:
+                            redo = self._local_moments([points[missed]], active)[0]
+                            logs[:, missed], errors[:, missed] = redo
+                else:
+                    logs, errors = self._local_moments([points], active)[0]
                 values = DB_PER_NEPER * np.einsum("rk,krl->rl", weights[rows], logs)
                 if band:
                     values = values + band * DB_PER_NEPER * np.sqrt(
                         np.einsum("rk,krl->rl", weights[rows] ** 2, errors**2))
                 local_w[rows, level * width:(level + 1) * width] = points
                 local_db[rows, level * width:(level + 1) * width] = values
-                best = np.log10(points[np.arange(rows.size), np.argmax(values, axis=1)])
+                chosen = np.argmax(values, axis=1)
+                best = np.log10(points[rows_index, chosen])
                 step = (high - low) / (2 * zoom)
                 low, high = best - step, best + step
         peak, frequency = grid_peak.copy(), self.omega[index].copy()
@@ -411,23 +442,51 @@ class SubsystemSpectra:
         string_stable = ~broken & (coefficient <= 0.0) & (peak <= tolerance)
         return Evaluation(magnitude, local_w, local_db, peak, frequency, coefficient, string_stable, unstable)
 
-    def _local_moments(self, points: NDArray[np.float64],
-                       active: NDArray[np.bool_]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """:meth:`log_moments` of the refinement points ``(R, L)``, each row kept for the next flow that needs it.
+    def _local_moments(self, blocks: Sequence[NDArray[np.float64]],
+                       active: NDArray[np.bool_]) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+        """:meth:`log_moments` of blocks of refinement points ``(R, L)``, each row kept for the next flow that needs it.
 
-        A row is computed as before (the rows not yet known in one call, ``active`` the same
-        mask), so a kept row holds the values that computing it afresh gives.
+        The rows not yet known are computed in one call, one after the other (as one block of
+        rows always was), ``active`` the same mask: a kept row holds the values that computing it
+        afresh gives (the chain sweep treats every frequency alike).
         """
         cache = self.__dict__.setdefault("_local", {})
         mask = active.tobytes()
-        keys = [(mask, row.tobytes()) for row in points]
-        missing = [i for i, key in enumerate(keys) if key not in cache]
+        keys = [[(mask, row.tobytes()) for row in block] for block in blocks]
+        missing: dict[tuple[bytes, bytes], NDArray[np.float64]] = {}
+        for block, block_keys in zip(blocks, keys):
+            for row, key in zip(block, block_keys):
+                if key not in cache:
+                    missing.setdefault(key, row)
         if missing:
-            logs, errors = self.log_moments(points[missing], active=active)
+            points = np.concatenate(list(missing.values()))
+            logs, errors = self.log_moments(points, active=active)
             if len(cache) + len(missing) > _LOCAL_ROWS:
                 cache.clear()
-            for j, i in enumerate(missing):
-                cache[keys[i]] = (logs[:, j], errors[:, j])
-        if len(missing) == len(keys):
-            return logs, errors
-        return (np.stack([cache[key][0] for key in keys], axis=1), np.stack([cache[key][1] for key in keys], axis=1))
+            start = 0
+            for key, row in missing.items():
+                cache[key] = (logs[:, start:start + row.size], errors[:, start:start + row.size])
+                start += row.size
+        out = []
+        for block_keys in keys:
+            if len(block_keys) == 1:
+                logs, errors = cache[block_keys[0]]
+                out.append((logs[:, None], errors[:, None]))
+            else:
+                out.append((np.stack([cache[key][0] for key in block_keys], axis=1),
+                            np.stack([cache[key][1] for key in block_keys], axis=1)))
+        return out
+
+
+def _parabola_guesses(magnitude: NDArray[np.float64], index: NDArray[np.intp], zoom: int) -> list[NDArray[np.intp]]:
+    """Per row, the point of the first zoom (``0..2 zoom``) nearest the vertex of the parabola through the
+    grid peak, then its two neighbors (clipped to the zoom's points)."""
+    rows = np.arange(index.size)
+    left, middle, right = (magnitude[rows, index - 1], magnitude[rows, index], magnitude[rows, index + 1])
+    curvature = left - 2.0 * middle + right
+    with np.errstate(divide="ignore", invalid="ignore"):
+        offset = np.where(curvature < 0.0, 0.5 * (left - right) / curvature, 0.0)
+    offset = np.where(np.isfinite(offset), np.clip(offset, -1.0, 1.0), 0.0)
+    guess = np.rint(zoom * (1.0 + offset)).astype(np.intp)
+    below, above = np.maximum(guess - 1, 0), np.minimum(guess + 1, 2 * zoom)
+    return [guess, np.where(below == guess, above, below), np.where(above == guess, below, above)]
