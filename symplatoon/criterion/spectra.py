@@ -389,6 +389,7 @@ class SubsystemSpectra:
             # point is none of them gets its next points computed afterwards
             guesses = _parabola_guesses(magnitude[rows], index[rows], zoom) if levels > 1 else None
             ahead: list = []
+            chosen = np.zeros(rows.size, dtype=np.intp)
             for level in range(levels):
                 points = 10.0 ** (low[:, None] + (high - low)[:, None] * fractions)
                 if level == 0 and guesses is not None:

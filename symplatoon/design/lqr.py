@@ -9,6 +9,7 @@ from __future__ import annotations
 import inspect
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -107,13 +108,9 @@ class LQRDesign:
             object.__setattr__(self, "input_weight", real("input_weight", self.input_weight, low=0.0, low_open=True))
 
     def weights(self, plant: PlatoonPlant) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """``(Q, R)`` for ``plant``."""
-        Q, R = synthesis.bryson(np.tile([self.spacing_max, self.velocity_max], plant.m), self.u_max)
-        if self.state_weights is not None:
-            Q = np.diag(np.tile(self.state_weights, plant.m))
-        if self.input_weight is not None:
-            R = np.array([[self.input_weight]])
-        return Q, R
+        """``(Q, R)`` for ``plant`` (built once per design and platoon size; each call returns copies)."""
+        Q, R = _weights(self, plant.m)
+        return Q.copy(), R.copy()
 
     def __call__(self, plant: PlatoonPlant) -> NDArray[np.float64]:
         Q, R = self.weights(plant)
@@ -169,6 +166,17 @@ class LQRDesign:
         return gains  # type: ignore[return-value]
 
 
+@lru_cache(maxsize=128)
+def _weights(design: LQRDesign, m: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:meth:`LQRDesign.weights` of a platoon of ``m`` vehicles."""
+    Q, R = synthesis.bryson(np.tile([design.spacing_max, design.velocity_max], m), design.u_max)
+    if design.state_weights is not None:
+        Q = np.diag(np.tile(design.state_weights, m))
+    if design.input_weight is not None:
+        R = np.array([[design.input_weight]])
+    return Q, R
+
+
 #: The relative tolerance of the PBH tests of :func:`synthesis.lqr` (the default of ``uncontrollable_unstable_modes``).
 _PBH_TOLERANCE = float(inspect.signature(uncontrollable_unstable_modes).parameters["tol"].default)
 
@@ -190,8 +198,13 @@ def _refused_by_lqr(plant: PlatoonPlant, Q: NDArray[np.float64]) -> bool:
     eigenvalues = np.unique(eigenvalues.ravel())  # a repeated eigenvalue has one PBH test
     if uncontrollable_unstable_modes(plant.A, plant.B, eigenvalues=eigenvalues):
         return True
-    values, vectors = np.linalg.eigh((Q + Q.T) / 2)
-    Q_half = (vectors * np.sqrt(np.clip(values, 0.0, None))).T
+    diagonal = np.diagonal(Q)
+    if np.count_nonzero(Q) == np.count_nonzero(diagonal):  # a diagonal Q (every LQRDesign's): its own eigenvalues
+        values = np.sort(diagonal)
+        Q_half = np.diag(np.sqrt(np.clip(diagonal, 0.0, None)))
+    else:
+        values, vectors = np.linalg.eigh((Q + Q.T) / 2)
+        Q_half = (vectors * np.sqrt(np.clip(values, 0.0, None))).T
     scale = max(1.0, float(np.linalg.norm(plant.A)), float(np.linalg.norm(Q_half)))
     if np.sqrt(max(values[0], 0.0)) > _PBH_TOLERANCE * scale:
         # sigma_min([A' - lambda I, Q_half']) >= sigma_min(Q_half): every mode is detectable, as lqr's test finds
