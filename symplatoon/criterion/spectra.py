@@ -241,6 +241,7 @@ class SubsystemSpectra:
         self.abscissae: dict[SubsystemKey, float] = {k: self.models[k].spectral_abscissa for k in self.keys}
         self._is_chain = [getattr(self.models[k], "chain_form", None) is not None for k in self.keys]
         self._internally_stable = np.array([self.abscissae[k] < 0.0 for k in self.keys])
+        self._all_stable = bool(self._internally_stable.all())
         self.omega = self.frequency_grid.omega
         self.unstable_fractions: dict[SubsystemKey, float] = {
             k: m.unstable_fraction for k, m in self.models.items() if hasattr(m, "unstable_fraction")}
@@ -306,6 +307,8 @@ class SubsystemSpectra:
     def unstable_in(self, weights: NDArray[np.float64]) -> tuple[dict[SubsystemKey, float], ...]:
         """Per row of ``weights``: the sub-systems of non-zero weight that are not internally stable."""
         weights = np.atleast_2d(np.asarray(weights, dtype=float))
+        if self._all_stable:
+            return ({},) * weights.shape[0]
         return tuple({k: self.abscissae[k] for k, w, ok in zip(self.keys, row, self._internally_stable)
                       if w != 0.0 and not ok} for row in weights)
 
@@ -382,7 +385,7 @@ class SubsystemSpectra:
             rows = np.flatnonzero(interior)
             logw, fractions = self._zoom_grid(width)
             low, high = logw[index[rows] - 1], logw[index[rows] + 1]
-            active = np.any(weights[rows] != 0.0, axis=0)
+            active = weights[rows[0]] != 0.0 if rows.size == 1 else np.any(weights[rows] != 0.0, axis=0)
             rows_index = np.arange(rows.size)
             # the best point of the first zoom as the grid's parabola places it (and its two neighbors): the
             # next zoom's points around them are computed with the first's, in one sweep; a row whose best
@@ -482,12 +485,12 @@ class SubsystemSpectra:
 def _parabola_guesses(magnitude: NDArray[np.float64], index: NDArray[np.intp], zoom: int) -> list[NDArray[np.intp]]:
     """Per row, the point of the first zoom (``0..2 zoom``) nearest the vertex of the parabola through the
     grid peak, then its two neighbors (clipped to the zoom's points)."""
-    rows = np.arange(index.size)
-    left, middle, right = (magnitude[rows, index - 1], magnitude[rows, index], magnitude[rows, index + 1])
-    curvature = left - 2.0 * middle + right
-    with np.errstate(divide="ignore", invalid="ignore"):
-        offset = np.where(curvature < 0.0, 0.5 * (left - right) / curvature, 0.0)
-    offset = np.where(np.isfinite(offset), np.clip(offset, -1.0, 1.0), 0.0)
-    guess = np.rint(zoom * (1.0 + offset)).astype(np.intp)
-    below, above = np.maximum(guess - 1, 0), np.minimum(guess + 1, 2 * zoom)
-    return [guess, np.where(below == guess, above, below), np.where(above == guess, below, above)]
+    guesses = []
+    for row, i in zip(magnitude, index.tolist()):
+        left, middle, right = float(row[i - 1]), float(row[i]), float(row[i + 1])
+        curvature = left - 2.0 * middle + right
+        offset = 0.5 * (left - right) / curvature if curvature < 0.0 else 0.0
+        guess = round(zoom * (1.0 + min(max(offset, -1.0), 1.0))) if math.isfinite(offset) else zoom
+        below, above = max(guess - 1, 0), min(guess + 1, 2 * zoom)
+        guesses.append((guess, above if below == guess else below, below if above == guess else above))
+    return [np.array(column, dtype=np.intp) for column in zip(*guesses)]
