@@ -135,7 +135,8 @@ class TrafficSetup:
 
     @cached_property
     def _cache(self) -> dict[str, dict[Platoon, object]]:
-        """This setup's plants and verified designs per platoon shape (``"plants"``, ``"designs"``)."""
+        """This setup's plants and verified designs per platoon shape (``"plants"``, ``"designs"``), and its
+        single-vehicle models (``"vehicles"``, :meth:`vehicle`)."""
         return {"plants": {}, "designs": {}}
 
     def plant(self, platoon: Platoon | Topology) -> PlatoonPlant:
@@ -148,6 +149,25 @@ class TrafficSetup:
             cached = assemble(platoon, self.hdv_linearization)
             plants[cached.platoon] = cached
         return cached  # type: ignore[return-value]
+
+    def vehicle(self, kind: str) -> StateSpaceResponse:
+        """The single-vehicle model ``"hdv"`` (eq. 20) or ``"cav"`` (eq. 23) at v*, built once per setup.
+
+        Examples
+        --------
+        >>> setup = TrafficSetup()
+        >>> setup.vehicle("hdv") is setup.vehicle("hdv"), setup.vehicle("cav").A.shape
+        (True, (2, 2))
+        """
+        from .traffic.responses import car_following_state_space
+
+        if kind not in ("hdv", "cav"):
+            raise ParameterError(f"kind must be 'hdv' or 'cav'; got {kind!r}")
+        models = self._cache.setdefault("vehicles", {})
+        if kind not in models:
+            models[kind] = car_following_state_space(self.hdv_linearization if kind == "hdv"
+                                                     else self.cav_linearization)
+        return models[kind]  # type: ignore[return-value]
 
     def _own(self, plant: PlatoonPlant) -> bool:
         """Whether ``plant`` is this setup's plant of its shape (then its design is cached)."""

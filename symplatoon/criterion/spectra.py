@@ -36,7 +36,6 @@ from ..linear.delayed import DelayedStateSpace
 from ..linear.frequency import FrequencyGrid
 from ..linear.state_space import StateSpaceResponse
 from ..setup import TrafficSetup
-from ..traffic.responses import car_following_state_space
 from ..traffic.topology import Platoon, SubsystemKey
 from .subsystems import delayed_subsystem_model
 
@@ -75,10 +74,8 @@ def subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpaceRespons
         return ExpectedSubsystem(setup, key)
     if setup.delays.any:
         return delayed_subsystem_model(setup, key)
-    if key == "hdv":
-        return car_following_state_space(setup.hdv_linearization)
-    if key == "cav":
-        return car_following_state_space(setup.cav_linearization)
+    if key == "hdv" or key == "cav":
+        return setup.vehicle(key)
     if isinstance(key, Platoon):
         return setup.closed_loop(key)
     raise ParameterError(f"sub-system must be 'hdv', 'cav' or a Platoon; got {key!r}")
@@ -392,34 +389,36 @@ class SubsystemSpectra:
             # point is none of them gets its next points computed afterwards
             guesses = _parabola_guesses(magnitude[rows], index[rows], zoom) if levels > 1 else None
             ahead: list = []
+            following: list = []
             chosen = np.zeros(rows.size, dtype=np.intp)
             for level in range(levels):
-                points = 10.0 ** (low[:, None] + (high - low)[:, None] * fractions)
-                if level == 0 and guesses is not None:
-                    step = (high - low) / (2 * zoom)
-                    following = []
-                    for guess in guesses:
-                        best = np.log10(points[rows_index, guess])
-                        low1, high1 = best - step, best + step
-                        following.append(10.0 ** (low1[:, None] + (high1 - low1)[:, None] * fractions))
-                    found = self._local_moments([points] + following, active)
-                    logs, errors = found[0]
-                    ahead = found[1:]
-                elif level == 1 and ahead:
-                    pick = np.full(rows.size, -1)
-                    for c, guess in enumerate(guesses):
-                        pick[(pick < 0) & (guess == chosen)] = c
-                    if np.all(pick == pick[0]) and pick[0] >= 0:
-                        logs, errors = ahead[pick[0]]
+                points = None
+                if level == 1 and ahead:
+                    if rows.size == 1:  # one flow (at): which guess, if any, was right
+                        best_index = int(chosen[0])
+                        pick = next((c for c, guess in enumerate(guesses) if guess[0] == best_index), -1)
+                        if pick >= 0:
+                            points, (logs, errors) = following[pick], ahead[pick]
                     else:
-                        logs = np.stack([a[0] for a in ahead])[pick, :, rows_index].transpose(1, 0, 2)
-                        errors = np.stack([a[1] for a in ahead])[pick, :, rows_index].transpose(1, 0, 2)
-                        missed = np.flatnonzero(pick < 0)
-                        if missed.size:
-                            redo = self._local_moments([points[missed]], active)[0]
-                            logs[:, missed], errors[:, missed] = redo
-                else:
-                    logs, errors = self._local_moments([points], active)[0]
+                        picks = np.full(rows.size, -1)
+                        for c, guess in enumerate(guesses):
+                            picks[(picks < 0) & (guess == chosen)] = c
+                        if np.all(picks >= 0):
+                            points = np.stack(following)[picks, rows_index]
+                            logs = np.stack([a[0] for a in ahead])[picks, :, rows_index].transpose(1, 0, 2)
+                            errors = np.stack([a[1] for a in ahead])[picks, :, rows_index].transpose(1, 0, 2)
+                if points is None:
+                    points = 10.0 ** (low[:, None] + (high - low)[:, None] * fractions)
+                    if level == 0 and guesses is not None:
+                        step = (high - low) / (2 * zoom)
+                        for guess in guesses:
+                            best = np.log10(points[rows_index, guess])
+                            low1, high1 = best - step, best + step
+                            following.append(10.0 ** (low1[:, None] + (high1 - low1)[:, None] * fractions))
+                        found = self._local_moments([points] + following, active)
+                        (logs, errors), ahead = found[0], found[1:]
+                    else:
+                        logs, errors = self._local_moments([points], active)[0]
                 values = DB_PER_NEPER * np.einsum("rk,krl->rl", weights[rows], logs)
                 if band:
                     values = values + band * DB_PER_NEPER * np.sqrt(
@@ -427,9 +426,10 @@ class SubsystemSpectra:
                 local_w[rows, level * width:(level + 1) * width] = points
                 local_db[rows, level * width:(level + 1) * width] = values
                 chosen = np.argmax(values, axis=1)
-                best = np.log10(points[rows_index, chosen])
-                step = (high - low) / (2 * zoom)
-                low, high = best - step, best + step
+                if level + 1 < levels:
+                    best = np.log10(points[rows_index, chosen])
+                    step = (high - low) / (2 * zoom)
+                    low, high = best - step, best + step
         peak, frequency = grid_peak.copy(), self.omega[index].copy()
         if refined:
             filled = np.where(np.isnan(local_db), -np.inf, local_db)
