@@ -283,23 +283,39 @@ class SubsystemSpectra:
         wanted = self._internally_stable if active is None else self._internally_stable & np.asarray(active, dtype=bool)
         shape = (len(self.keys),) + np.shape(omega)
         means, errors = np.zeros((len(self.keys), flat.size)), np.zeros((len(self.keys), flat.size))
-        chained = tuple(i for i in np.flatnonzero(wanted) if self._is_chain[i])
-        every = tuple(i for i in np.flatnonzero(self._internally_stable) if self._is_chain[i])
-        if chained and chained != every and self._chain_batch(every).is_uniform:
-            # a uniform batch costs about the same for all kinds: no batch of its own for this subset
-            values = self._chain_batch(every).frequency_response(flat)
-            means[list(chained)] = np.log(np.abs(values[[every.index(i) for i in chained]]))
-        elif chained:
-            means[list(chained)] = np.log(np.abs(self._chain_batch(chained).frequency_response(flat)))
-        for i in np.flatnonzero(wanted):
-            if self._is_chain[i]:
-                continue
+        chained, batch, select, others = self._plan(wanted)
+        if chained:
+            values = batch.frequency_response(flat)
+            means[chained] = np.log(np.abs(values if select is None else values[select]))
+        for i in others:
             model = self.models[self.keys[i]]
             if hasattr(model, "log_moments"):
                 means[i], errors[i] = model.log_moments(flat)
             else:
                 means[i] = np.log(np.abs(model.frequency_response(flat)))
         return means.reshape(shape), errors.reshape(shape)
+
+    def _plan(self, wanted: NDArray[np.bool_]) -> tuple[list[int], ChainBatch | None, list[int] | None, list[int]]:
+        """How :meth:`log_moments` evaluates the kinds ``wanted``, decided once per mask.
+
+        The chains among them (their indices), the batch that evaluates them and which of its
+        rows they are (None: all of it), and the other kinds.
+        """
+        plans = self.__dict__.setdefault("_plans", {})
+        key = wanted.tobytes()
+        if key not in plans:
+            chained = tuple(i for i in np.flatnonzero(wanted) if self._is_chain[i])
+            every = tuple(i for i in np.flatnonzero(self._internally_stable) if self._is_chain[i])
+            others = [int(i) for i in np.flatnonzero(wanted) if not self._is_chain[i]]
+            if chained and chained != every and self._chain_batch(every).is_uniform:
+                # a uniform batch costs about the same for all kinds: no batch of its own for this subset
+                plan = ([int(i) for i in chained], self._chain_batch(every), [every.index(i) for i in chained], others)
+            elif chained:
+                plan = ([int(i) for i in chained], self._chain_batch(chained), None, others)
+            else:
+                plan = ([], None, None, others)
+            plans[key] = plan
+        return plans[key]
 
     def unstable_in(self, weights: NDArray[np.float64]) -> tuple[dict[SubsystemKey, float], ...]:
         """Per row of ``weights``: the sub-systems of non-zero weight that are not internally stable."""
