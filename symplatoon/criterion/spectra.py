@@ -394,7 +394,10 @@ class SubsystemSpectra:
         if refine == "undecided":
             interior &= ~broken & (coefficient <= 0.0) & (grid_peak <= tolerance)
         refined = bool(refine) and bool(interior.any())
-        if refined:
+        if refined and levels == 2 and n_rows == 1:  # one flow (at) at the default depth: the same steps, lean
+            logw, fractions = self._zoom_grid(width)
+            local_w[0], local_db[0] = self._refine_one(weights, magnitude[0], int(index[0]), band, logw, fractions)
+        elif refined:
             rows = np.flatnonzero(interior)
             logw, fractions = self._zoom_grid(width)
             low, high = logw[index[rows] - 1], logw[index[rows] + 1]
@@ -461,6 +464,47 @@ class SubsystemSpectra:
                 array[broken] = np.nan
         string_stable = ~broken & (coefficient <= 0.0) & (peak <= tolerance)
         return Evaluation(magnitude, local_w, local_db, peak, frequency, coefficient, string_stable, unstable)
+
+    def _refine_one(self, weights: NDArray[np.float64], magnitude: NDArray[np.float64], i: int, band: float,
+                    logw: NDArray[np.float64],
+                    fractions: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The two zooms of :meth:`evaluate` around grid index ``i`` for one row ``weights`` ``(1, K)``.
+
+        The arithmetic of the general loop, on scalars where it had one-element arrays (the same
+        IEEE operations): the second zoom's points around the first zoom's guessed best point and
+        its neighbors come with the first zoom's, in one sweep.
+        """
+        zoom = (fractions.size - 1) // 2
+        active = weights[0] != 0.0
+        low, high = logw[i - 1], logw[i + 1]
+        points = 10.0 ** (low + (high - low) * fractions)
+        step = (high - low) / (2 * zoom)
+        guesses = [int(g[0]) for g in _parabola_guesses(magnitude[None], np.array([i]), zoom)]
+        following = []
+        for guess in guesses:
+            best = np.log10(points[guess])
+            low1, high1 = best - step, best + step
+            following.append(10.0 ** (low1 + (high1 - low1) * fractions))
+        found = self._local_moments([points[None]] + [f[None] for f in following], active)
+        values = self._row_values(weights, found[0], band)
+        chosen = int(np.argmax(values))
+        if chosen in guesses:
+            second, moments = following[guesses.index(chosen)], found[1 + guesses.index(chosen)]
+        else:
+            best = np.log10(points[chosen])
+            low1, high1 = best - step, best + step
+            second = 10.0 ** (low1 + (high1 - low1) * fractions)
+            moments = self._local_moments([second[None]], active)[0]
+        return np.concatenate([points, second]), np.concatenate([values, self._row_values(weights, moments, band)])
+
+    def _row_values(self, weights: NDArray[np.float64], moments: tuple[NDArray[np.float64], NDArray[np.float64]],
+                    band: float) -> NDArray[np.float64]:
+        """The aggregate in dB of one row of ``weights`` on refinement points (``moments`` ``(K, 1, L)``)."""
+        logs, errors = moments
+        values = DB_PER_NEPER * np.einsum("rk,krl->rl", weights, logs)
+        if band:
+            values = values + band * DB_PER_NEPER * np.sqrt(np.einsum("rk,krl->rl", weights ** 2, errors**2))
+        return values[0]
 
     def _local_moments(self, blocks: Sequence[NDArray[np.float64]],
                        active: NDArray[np.bool_]) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
