@@ -11,7 +11,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from ._validation import as_matrix, is_hurwitz
+from ._validation import as_matrix
 from .errors import (
     DimensionError,
     NotDetectableError,
@@ -178,13 +178,7 @@ def lqr(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> LQRResult:
     B = as_matrix(B, "B", rows=n)
     Q = as_matrix(Q, "Q", rows=n, cols=n)
     R = as_matrix(R, "R", rows=B.shape[1], cols=B.shape[1])
-    for name, W in (("Q", Q), ("R", R)):
-        if not np.allclose(W, W.T, atol=1e-12 * max(1.0, float(np.abs(W).max()))):
-            raise DimensionError(f"matrix {name} must be symmetric")
-    if np.linalg.eigvalsh(Q)[0] < -1e-12 * max(1.0, float(np.abs(Q).max())):
-        raise DimensionError("matrix Q must be positive semidefinite")
-    if np.linalg.eigvalsh(R)[0] <= 0:
-        raise DimensionError(f"matrix R must be positive definite; eigenvalues {np.linalg.eigvalsh(R)}")
+    _check_weights(Q, R)
 
     modes = uncontrollable_unstable_modes(A, B)
     if modes:
@@ -210,10 +204,48 @@ def lqr(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> LQRResult:
     relative = float(np.linalg.norm(residual) / scale)
     if not np.isfinite(relative) or relative > _RESIDUAL_TOLERANCE:
         raise SolverError(f"the Riccati solution does not verify: relative residual {relative:.2e}")
-    A_cl = A - B @ K
-    if not is_hurwitz(A_cl):
+    poles = np.linalg.eigvals(A - B @ K)
+    if not np.all(poles.real < 0.0):
         raise SolverError("the Riccati solution does not stabilize the closed loop")
-    return LQRResult(K=K, P=P, closed_loop_poles=np.linalg.eigvals(A_cl), riccati_residual=relative)
+    return LQRResult(K=K, P=P, closed_loop_poles=poles, riccati_residual=relative)
+
+
+def _check_weights(Q: NDArray[np.float64], R: NDArray[np.float64]) -> None:
+    """Raise :class:`DimensionError` unless ``Q`` is symmetric semidefinite and ``R`` symmetric definite."""
+    for name, W in (("Q", Q), ("R", R)):  # np.allclose's test, |W - W'| <= atol + rtol |W'|, at a fraction of its cost
+        if np.any(np.abs(W - W.T) > 1e-12 * max(1.0, float(np.abs(W).max())) + 1e-5 * np.abs(W.T)):
+            raise DimensionError(f"matrix {name} must be symmetric")
+    if np.linalg.eigvalsh(Q)[0] < -1e-12 * max(1.0, float(np.abs(Q).max())):
+        raise DimensionError("matrix Q must be positive semidefinite")
+    if np.linalg.eigvalsh(R)[0] <= 0:
+        raise DimensionError(f"matrix R must be positive definite; eigenvalues {np.linalg.eigvalsh(R)}")
+
+
+#: LAPACK's real Schur decomposition and triangular Sylvester solver, and the workspace of ``gees`` per size.
+_GEES, _TRSYL = scipy.linalg.get_lapack_funcs(("gees", "trsyl"), (np.zeros((1, 1)),))
+_GEES_WORK: dict[int, int] = {}
+
+
+def _lyapunov(a: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``X`` with ``a X + X a' = q`` for a real ``a``: :func:`scipy.linalg.solve_continuous_lyapunov`'s steps.
+
+    The same LAPACK calls as scipy's (real Schur form of ``a`` by ``gees`` with its optimal
+    workspace, ``trsyl`` on ``u' q u``, back-transformed), without its argument checks and
+    workspace query on every call: :func:`lqr_newton` solves one per iteration on checked arrays.
+    """
+    n = a.shape[0]
+    if n not in _GEES_WORK:
+        _GEES_WORK[n] = int(_GEES(lambda x, y=None: None, a, lwork=-1)[-2][0].real)
+    result = _GEES(lambda x, y=None: None, a, lwork=_GEES_WORK[n], overwrite_a=False, sort_t=0)
+    if result[-1] != 0:
+        raise SolverError(f"the Schur form of the Lyapunov equation was not found (gees info {result[-1]})")
+    r, u = result[0], result[-3]
+    f = u.T.dot(q.dot(u))
+    y, scale, info = _TRSYL(r, r, f, tranb="T")
+    if info < 0:
+        raise SolverError(f"the Lyapunov equation could not be solved (trsyl info {info})")
+    y *= scale
+    return u.dot(y).dot(u.T)
 
 
 def lyapunov_sign(A: ArrayLike, W: ArrayLike) -> NDArray[np.float64]:
@@ -322,13 +354,7 @@ def lqr_newton(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike, K0: Array
     Q = as_matrix(Q, "Q", rows=n, cols=n)
     R = as_matrix(R, "R", rows=B.shape[1], cols=B.shape[1])
     K = as_matrix(K0, "K0", rows=B.shape[1], cols=n)
-    for name, W in (("Q", Q), ("R", R)):  # np.allclose's test, |W - W'| <= atol + rtol |W'|, at a fraction of its cost
-        if np.any(np.abs(W - W.T) > 1e-12 * max(1.0, float(np.abs(W).max())) + 1e-5 * np.abs(W.T)):
-            raise DimensionError(f"matrix {name} must be symmetric")
-    if np.linalg.eigvalsh(Q)[0] < -1e-12 * max(1.0, float(np.abs(Q).max())):
-        raise DimensionError("matrix Q must be positive semidefinite")
-    if np.linalg.eigvalsh(R)[0] <= 0:
-        raise DimensionError(f"matrix R must be positive definite; eigenvalues {np.linalg.eigvalsh(R)}")
+    _check_weights(Q, R)
     if n < _SIGN_FROM and not np.all(np.linalg.eigvals(A - B @ K).real < 0.0):
         raise NotStableError("gain K0 must stabilize A - B K0: A - B K0 has an eigenvalue with real part >= 0")
     previous = np.inf
@@ -336,7 +362,7 @@ def lqr_newton(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike, K0: Array
         closed, weight = A - B @ K, Q + K.T @ R @ K
         try:
             if n < _SIGN_FROM:  # every iterate is stabilizing (Kleinman): checked on K0 above and on K below
-                P = scipy.linalg.solve_continuous_lyapunov(closed.T, -weight)
+                P = _lyapunov(closed.T, -weight)
                 P = 0.5 * (P + P.T)
             else:
                 P = lyapunov_sign(closed, weight)

@@ -104,3 +104,18 @@ def test_lqr_newton_validates_its_arguments():
         lqr_newton([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [[1.0, 1.0], [0.0, 1.0]], 1.0, [[1.0, 1.0]])
     with pytest.raises(DimensionError, match="positive definite"):
         lqr_newton([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], np.eye(2), -1.0, [[1.0, 1.0]])
+
+
+@pytest.mark.parametrize("n", [1, 2, 5, 16, 47])
+def test_the_lean_lyapunov_solve_is_scipys(n):
+    """lqr_newton's Bartels-Stewart solve (scipy's LAPACK steps without its checks) against scipy and the residual."""
+    from synthesis.lqr import _lyapunov
+
+    rng = np.random.default_rng(n)
+    A = rng.normal(size=(n, n)) - (np.sqrt(n) + 1.0) * np.eye(n)
+    W = rng.normal(size=(n, n))
+    W = W @ W.T
+    X = _lyapunov(A.T, -W)
+    reference = scipy.linalg.solve_continuous_lyapunov(A.T, -W)
+    assert np.abs(X - reference).max() <= 1e-12 * np.abs(reference).max()
+    assert np.abs(A.T @ X + X @ A + W).max() <= 1e-10 * np.abs(W).max()
