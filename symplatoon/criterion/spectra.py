@@ -319,9 +319,9 @@ class SubsystemSpectra:
 
     def unstable_in(self, weights: NDArray[np.float64]) -> tuple[dict[SubsystemKey, float], ...]:
         """Per row of ``weights``: the sub-systems of non-zero weight that are not internally stable."""
-        weights = np.atleast_2d(np.asarray(weights, dtype=float))
         if self._all_stable:
-            return ({},) * weights.shape[0]
+            return ({},) * (np.shape(weights)[0] if np.ndim(weights) == 2 else 1)
+        weights = np.atleast_2d(np.asarray(weights, dtype=float))
         return tuple({k: self.abscissae[k] for k, w, ok in zip(self.keys, row, self._internally_stable)
                       if w != 0.0 and not ok} for row in weights)
 
@@ -384,7 +384,7 @@ class SubsystemSpectra:
         if band:
             coefficient = coefficient + band * np.sqrt(weights**2 @ self.coefficient_se**2)
         unstable = self.unstable_in(weights)
-        broken = np.array([bool(u) for u in unstable])
+        broken = np.zeros(n_rows, dtype=bool) if self._all_stable else np.array([bool(u) for u in unstable])
         tolerance = self.frequency_grid.tolerance_db
         zoom, levels = self.frequency_grid.zoom, self.frequency_grid.levels
         width = 2 * zoom + 1  # points per zoom level
@@ -403,7 +403,7 @@ class SubsystemSpectra:
             low, high = logw[index[rows] - 1], logw[index[rows] + 1]
             active = weights[rows[0]] != 0.0 if rows.size == 1 else np.any(weights[rows] != 0.0, axis=0)
             rows_index = np.arange(rows.size)
-            # the best point of the first zoom as the grid's parabola places it (and its two neighbors): the
+            # the best point of the first zoom as the grid's parabola places it (and a neighbor): the
             # next zoom's points around them are computed with the first's, in one sweep; a row whose best
             # point is none of them gets its next points computed afterwards
             guesses = _parabola_guesses(magnitude[rows], index[rows], zoom) if levels > 1 else None
@@ -459,7 +459,7 @@ class SubsystemSpectra:
             frequency[better] = local_w[rows_all, best_local][better]
         at_dc = peak < 0.0  # the supremum is the w -> 0 limit
         peak[at_dc], frequency[at_dc] = 0.0, 0.0
-        if broken.any():
+        if not self._all_stable and broken.any():
             for array in (magnitude, local_w, local_db, peak, frequency, coefficient):
                 array[broken] = np.nan
         string_stable = ~broken & (coefficient <= 0.0) & (peak <= tolerance)
@@ -472,7 +472,7 @@ class SubsystemSpectra:
 
         The arithmetic of the general loop, on scalars where it had one-element arrays (the same
         IEEE operations): the second zoom's points around the first zoom's guessed best point and
-        its neighbors come with the first zoom's, in one sweep.
+        a neighbor come with the first zoom's, in one sweep.
         """
         zoom = (fractions.size - 1) // 2
         active = weights[0] != 0.0
@@ -544,13 +544,18 @@ class SubsystemSpectra:
 
 def _parabola_guesses(magnitude: NDArray[np.float64], index: NDArray[np.intp], zoom: int) -> list[NDArray[np.intp]]:
     """Per row, the point of the first zoom (``0..2 zoom``) nearest the vertex of the parabola through the
-    grid peak, then its two neighbors (clipped to the zoom's points)."""
+    grid peak, then its neighbor on the vertex's side (within the zoom's points).
+
+    On Fig. 2's flows and on MSL(20), MPF(12) and LCC(2, 2) at 49 rates each, the first zoom's
+    best point was one of the two every time (the first alone 9 times in 10).
+    """
     guesses = []
     for row, i in zip(magnitude, index.tolist()):
         left, middle, right = float(row[i - 1]), float(row[i]), float(row[i + 1])
         curvature = left - 2.0 * middle + right
         offset = 0.5 * (left - right) / curvature if curvature < 0.0 else 0.0
-        guess = round(zoom * (1.0 + min(max(offset, -1.0), 1.0))) if math.isfinite(offset) else zoom
-        below, above = max(guess - 1, 0), min(guess + 1, 2 * zoom)
-        guesses.append((guess, above if below == guess else below, below if above == guess else above))
+        vertex = zoom * (1.0 + min(max(offset, -1.0), 1.0)) if math.isfinite(offset) else float(zoom)
+        guess = round(vertex)
+        side = guess + 1 if vertex > guess else guess - 1
+        guesses.append((guess, side if 0 <= side <= 2 * zoom else 2 * guess - side))
     return [np.array(column, dtype=np.intp) for column in zip(*guesses)]

@@ -190,8 +190,7 @@ def _refused_by_lqr(plant: PlatoonPlant, Q: NDArray[np.float64]) -> bool:
     cost a singular value decomposition. A family gain is given only where ``lqr`` gives one.
     """
     n = plant.n_states
-    lower = np.arange(n)[:, None] // 2 - np.arange(n)[None, :] // 2
-    if np.any(plant.A[(lower != 0) & (lower != 1)]):
+    if np.any(plant.A[_outside_chain(n)]):
         eigenvalues = np.linalg.eigvals(plant.A)  # not a chain: numpy's eigenvalues, as lqr computes them
     else:
         eigenvalues = np.linalg.eigvals(plant.A.reshape(n // 2, 2, n // 2, 2)[np.arange(n // 2), :, np.arange(n // 2), :])
@@ -210,6 +209,15 @@ def _refused_by_lqr(plant: PlatoonPlant, Q: NDArray[np.float64]) -> bool:
         # sigma_min([A' - lambda I, Q_half']) >= sigma_min(Q_half): every mode is detectable, as lqr's test finds
         return False
     return bool(uncontrollable_unstable_modes(plant.A.T, Q_half.T, eigenvalues=eigenvalues))
+
+
+@lru_cache(maxsize=64)
+def _outside_chain(n: int) -> NDArray[np.bool_]:
+    """The entries of an ``n x n`` plant outside the block lower bidiagonal pattern of a vehicle chain."""
+    lower = np.arange(n)[:, None] // 2 - np.arange(n)[None, :] // 2
+    mask = (lower != 0) & (lower != 1)
+    mask.setflags(write=False)
+    return mask
 
 
 def _reachable(plant: PlatoonPlant, Q: NDArray[np.float64], R: NDArray[np.float64], split: int,
