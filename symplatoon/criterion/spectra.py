@@ -449,7 +449,7 @@ class SubsystemSpectra:
                     best = np.log10(points[rows_index, chosen])
                     step = (high - low) / (2 * zoom)
                     low, high = best - step, best + step
-        peak, frequency = grid_peak.copy(), self.omega[index].copy()
+        peak, frequency = grid_peak, self.omega[index]  # both fresh arrays (advanced indexing)
         if refined:
             filled = np.where(np.isnan(local_db), -np.inf, local_db)
             best_local = np.argmax(filled, axis=1)
@@ -462,7 +462,9 @@ class SubsystemSpectra:
         if not self._all_stable and broken.any():
             for array in (magnitude, local_w, local_db, peak, frequency, coefficient):
                 array[broken] = np.nan
-        string_stable = ~broken & (coefficient <= 0.0) & (peak <= tolerance)
+        string_stable = (coefficient <= 0.0) & (peak <= tolerance)
+        if not self._all_stable:
+            string_stable &= ~broken
         return Evaluation(magnitude, local_w, local_db, peak, frequency, coefficient, string_stable, unstable)
 
     def _refine_one(self, weights: NDArray[np.float64], magnitude: NDArray[np.float64], i: int, band: float,
