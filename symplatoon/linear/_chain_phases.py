@@ -104,7 +104,8 @@ def uniform_phase(phase: Phase, C: NDArray[np.float64], order: NDArray[np.int64]
     return {"D": [[D0[:, None, a, b] if D0[:, a, b].any() else None for b in (0, 1)] for a in (0, 1)],
             "l": [l[:, None, a] if l[:, a].any() else None for a in (0, 1)], "J": J, "B": B,
             "products": products, "C_parts": C_parts, "systems": np.flatnonzero(count > 0),
-            "last": np.maximum(count - 1, 0), "with": (count > 0)[:, None], "without": count == 0}
+            "last": np.maximum(count - 1, 0), "with": (count > 0)[:, None], "without": count == 0,
+            "some_without": bool(np.any(count == 0))}
 
 
 def entries(batch: ChainBatch, phase: Phase, t: int, phases: NDArray[np.complex128] | None) -> dict[str, list]:
@@ -236,7 +237,7 @@ def uniform_ahead(batch: ChainBatch, s: NDArray[np.complex128], phases: NDArray[
     u, powers = shared_powers(s, phases, uniform, bad)
     w, y = sums(u, powers, uniform, phases)
     last = powers[uniform["last"]]
-    if uniform["without"].any():
+    if uniform["some_without"]:
         last = last * uniform["with"]
     return [mul(u[0], last), mul(u[1], last)], w, y
 

@@ -286,10 +286,17 @@ class ChainBatch:
     def frequency_response(self, omega: ArrayLike) -> NDArray[np.complex128]:
         """``G_b(j omega)`` of every system, shape ``(B, F)``, for 1-D non-negative ``omega`` (rad/s)."""
         omega = np.atleast_1d(np.asarray(omega, dtype=float))
-        if omega.ndim != 1 or not np.all(np.isfinite(omega)) or np.any(omega < 0):
+        if omega.ndim != 1 or not np.isfinite(omega).all() or (omega < 0).any():
             raise ParameterError("omega must be a 1-D array of finite, non-negative frequencies (rad/s)")
-        out = np.empty((len(self.forms), omega.size), dtype=complex)
         step = max(64, _CHUNK[0 if self.is_uniform else 1] // len(self.forms))
+        if omega.size <= step:  # one chunk (the refinement's points): its values are the result
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                values, bad = self._sweep(1j * omega)
+            if bad.any():
+                for b, f in np.argwhere(bad):
+                    values[b, f] = _dense_response(self.forms[b], omega[f])
+            return values if values.dtype == np.complex128 else values.astype(complex)
+        out = np.empty((len(self.forms), omega.size), dtype=complex)
         for start in range(0, omega.size, step):
             chunk = omega[start:start + step]
             with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # flagged pairs are redone below
