@@ -389,7 +389,7 @@ class SubsystemSpectra:
         zoom, levels = self.frequency_grid.zoom, self.frequency_grid.levels
         width = 2 * zoom + 1  # points per zoom level
         local_w = np.full((n_rows, levels * width), np.nan)
-        local_db = np.full_like(local_w, np.nan)
+        local_db = np.full((n_rows, levels * width), np.nan)
         interior = (index > 0) & (index < self.omega.size - 1)
         if refine == "undecided":
             interior &= ~broken & (coefficient <= 0.0) & (grid_peak <= tolerance)

@@ -38,11 +38,19 @@ class Phase:
         self.name = name  # "ahead" or "behind"
         self.count = count  # active systems per step
         self.arrays = arrays
-        # which entries are nonzero among the active systems (the first count[t]) of each step t: (steps, ...)
-        self.present = {}
-        for name, a in arrays.items():
-            seen = np.logical_or.accumulate(np.any(a != 0.0, axis=0), axis=0)  # (B, steps, ...): among the first b
-            self.present[name] = seen[count - 1, np.arange(count.size)] if count.size else seen[0, :0]
+        self._present: dict[str, NDArray[np.bool_]] | None = None
+
+    @property
+    def present(self) -> dict[str, NDArray[np.bool_]]:
+        """Which entries are nonzero among the active systems (the first ``count[t]``) of each step ``t``:
+        ``(steps, ...)`` per array; built on first use (the block-by-block sweeps only)."""
+        if self._present is None:
+            count, present = self.count, {}
+            for name, a in self.arrays.items():
+                seen = np.logical_or.accumulate(np.any(a != 0.0, axis=0), axis=0)  # (B, steps, ...): among the first b
+                present[name] = seen[count - 1, np.arange(count.size)] if count.size else seen[0, :0]
+            self._present = present
+        return self._present
 
 
 
