@@ -396,7 +396,7 @@ class SubsystemSpectra:
         refined = bool(refine) and bool(interior.any())
         if refined and levels == 2 and n_rows == 1:  # one flow (at) at the default depth: the same steps, lean
             logw, fractions = self._zoom_grid(width)
-            local_w[0], local_db[0] = self._refine_one(weights, magnitude[0], int(index[0]), band, logw, fractions)
+            self._refine_one(weights, magnitude[0], int(index[0]), band, logw, fractions, local_w[0], local_db[0])
         elif refined:
             rows = np.flatnonzero(interior)
             logw, fractions = self._zoom_grid(width)
@@ -469,8 +469,9 @@ class SubsystemSpectra:
 
     def _refine_one(self, weights: NDArray[np.float64], magnitude: NDArray[np.float64], i: int, band: float,
                     logw: NDArray[np.float64],
-                    fractions: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """The two zooms of :meth:`evaluate` around grid index ``i`` for one row ``weights`` ``(1, K)``.
+                    fractions: NDArray[np.float64], local_w: NDArray[np.float64], local_db: NDArray[np.float64]) -> None:
+        """The two zooms of :meth:`evaluate` around grid index ``i`` for one row ``weights`` ``(1, K)``, written
+        into ``local_w`` and ``local_db`` (points and magnitudes, first zoom then second).
 
         The arithmetic of the general loop, on scalars where it had one-element arrays (the same
         IEEE operations): the second zoom's points around the first zoom's guessed best point and
@@ -481,7 +482,7 @@ class SubsystemSpectra:
         low, high = logw[i - 1], logw[i + 1]
         points = 10.0 ** (low + (high - low) * fractions)
         step = (high - low) / (2 * zoom)
-        guesses = [int(g[0]) for g in _parabola_guesses(magnitude[None], np.array([i]), zoom)]
+        guesses = _guess_pair(*magnitude[i - 1:i + 2].tolist(), zoom)
         following = []
         for guess in guesses:
             best = np.log10(points[guess])
@@ -497,7 +498,9 @@ class SubsystemSpectra:
             low1, high1 = best - step, best + step
             second = 10.0 ** (low1 + (high1 - low1) * fractions)
             moments = self._local_moments([second[None]], active)[0]
-        return np.concatenate([points, second]), np.concatenate([values, self._row_values(weights, moments, band)])
+        width = fractions.size
+        local_w[:width], local_w[width:] = points, second
+        local_db[:width], local_db[width:] = values, self._row_values(weights, moments, band)
 
     def _row_values(self, weights: NDArray[np.float64], moments: tuple[NDArray[np.float64], NDArray[np.float64]],
                     band: float) -> NDArray[np.float64]:
@@ -544,20 +547,22 @@ class SubsystemSpectra:
         return out
 
 
-def _parabola_guesses(magnitude: NDArray[np.float64], index: NDArray[np.intp], zoom: int) -> list[NDArray[np.intp]]:
-    """Per row, the point of the first zoom (``0..2 zoom``) nearest the vertex of the parabola through the
-    grid peak, then its neighbor on the vertex's side (within the zoom's points).
+def _guess_pair(left: float, middle: float, right: float, zoom: int) -> list[int]:
+    """The point of the first zoom (``0..2 zoom``) nearest the vertex of the parabola through a grid peak
+    (``left < middle >= right``), then its neighbor on the vertex's side (within the zoom's points).
 
     On Fig. 2's flows and on MSL(20), MPF(12) and LCC(2, 2) at 49 rates each, the first zoom's
     best point was one of the two every time (the first alone 9 times in 10).
     """
-    guesses = []
-    for row, i in zip(magnitude, index.tolist()):
-        left, middle, right = float(row[i - 1]), float(row[i]), float(row[i + 1])
-        curvature = left - 2.0 * middle + right
-        offset = 0.5 * (left - right) / curvature if curvature < 0.0 else 0.0
-        vertex = zoom * (1.0 + min(max(offset, -1.0), 1.0)) if math.isfinite(offset) else float(zoom)
-        guess = round(vertex)
-        side = guess + 1 if vertex > guess else guess - 1
-        guesses.append((guess, side if 0 <= side <= 2 * zoom else 2 * guess - side))
-    return [np.array(column, dtype=np.intp) for column in zip(*guesses)]
+    curvature = left - 2.0 * middle + right
+    offset = 0.5 * (left - right) / curvature if curvature < 0.0 else 0.0
+    vertex = zoom * (1.0 + min(max(offset, -1.0), 1.0)) if math.isfinite(offset) else float(zoom)
+    guess = round(vertex)
+    side = guess + 1 if vertex > guess else guess - 1
+    return [guess, side if 0 <= side <= 2 * zoom else 2 * guess - side]
+
+
+def _parabola_guesses(magnitude: NDArray[np.float64], index: NDArray[np.intp], zoom: int) -> list[NDArray[np.intp]]:
+    """:func:`_guess_pair` of every row of ``magnitude`` at its grid peak ``index``, as two columns."""
+    pairs = [_guess_pair(*row[i - 1:i + 2].tolist(), zoom) for row, i in zip(magnitude, index.tolist())]
+    return [np.array(column, dtype=np.intp) for column in zip(*pairs)]

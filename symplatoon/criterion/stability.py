@@ -293,13 +293,11 @@ class StringStabilityAnalysis:
                                    refine=refine, band=band)
         omega, magnitude = self.omega, ev.magnitude_db[0]
         extra = ~np.isnan(ev.local_omega[0])
-        if extra.any():  # the refinement points merged into the grid (a stable sort of both: the grid first on ties)
-            local = ev.local_omega[0, extra]
-            order = np.argsort(local, kind="stable")
-            local = local[order]
-            where = np.searchsorted(omega, local, side="right")
-            omega = np.insert(omega, where, local)
-            magnitude = np.insert(magnitude, where, ev.local_db[0, extra][order])
+        if extra.any():
+            omega = np.concatenate([omega, ev.local_omega[0, extra]])
+            magnitude = np.concatenate([magnitude, ev.local_db[0, extra]])
+            order = np.argsort(omega, kind="stable")
+            omega, magnitude = omega[order], magnitude[order]
         return StringStabilityResult(
             topology=weights.topology, p=weights.p, omega=omega, magnitude_db=magnitude,
             peak_db=float(ev.peak_db[0]), peak_frequency=float(ev.peak_frequency[0]),
