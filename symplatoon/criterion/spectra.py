@@ -377,6 +377,8 @@ class SubsystemSpectra:
         if band:
             magnitude = magnitude + band * DB_PER_NEPER * np.sqrt(weights**2 @ self.log_se**2)
         n_rows = weights.shape[0]
+        if n_rows == 1 and self.frequency_grid.levels == 2 and weights.shape[1] == len(self.keys):
+            return self._evaluate_one(weights, magnitude, refine, band)
         rows_all = np.arange(n_rows)
         index = np.argmax(magnitude, axis=1)
         grid_peak = magnitude[rows_all, index]
@@ -466,6 +468,41 @@ class SubsystemSpectra:
         if not self._all_stable:
             string_stable &= ~broken
         return Evaluation(magnitude, local_w, local_db, peak, frequency, coefficient, string_stable, unstable)
+
+    def _evaluate_one(self, weights: NDArray[np.float64], magnitude: NDArray[np.float64], refine: bool | str,
+                      band: float) -> Evaluation:
+        """:meth:`evaluate` of one row (``at``'s case) at the default depth: the same steps on plain floats."""
+        row = magnitude[0]
+        index = int(row.argmax())
+        grid_peak = float(row[index])
+        coefficient = weights @ self.coefficients
+        if band:
+            coefficient = coefficient + band * np.sqrt(weights**2 @ self.coefficient_se**2)
+        unstable = self.unstable_in(weights)
+        broken = bool(unstable[0])
+        tolerance = self.frequency_grid.tolerance_db
+        width = 2 * self.frequency_grid.zoom + 1
+        local_w, local_db = np.full((1, 2 * width), np.nan), np.full((1, 2 * width), np.nan)
+        interior = 0 < index < self.omega.size - 1
+        if refine == "undecided":
+            interior = interior and not broken and float(coefficient[0]) <= 0.0 and grid_peak <= tolerance
+        peak, frequency = grid_peak, float(self.omega[index])
+        if refine and interior:
+            logw, fractions = self._zoom_grid(width)
+            self._refine_one(weights, row, index, band, logw, fractions, local_w[0], local_db[0])
+            filled = np.where(np.isnan(local_db[0]), -np.inf, local_db[0])
+            best = int(filled.argmax())
+            if filled[best] > peak:
+                peak, frequency = float(filled[best]), float(local_w[0, best])
+        if peak < 0.0:  # the supremum is the w -> 0 limit
+            peak, frequency = 0.0, 0.0
+        if broken:
+            for array in (magnitude, local_w, local_db, coefficient):
+                array[0] = np.nan
+            peak = frequency = np.nan
+        stable = not broken and float(coefficient[0]) <= 0.0 and peak <= tolerance
+        return Evaluation(magnitude, local_w, local_db, np.array([peak]), np.array([frequency]), coefficient,
+                          np.array([stable]), unstable)
 
     def _refine_one(self, weights: NDArray[np.float64], magnitude: NDArray[np.float64], i: int, band: float,
                     logw: NDArray[np.float64],
