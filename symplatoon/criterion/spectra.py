@@ -21,7 +21,6 @@ for many weight vectors at once and applies the verdict:
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -37,6 +36,7 @@ from ..linear.frequency import FrequencyGrid
 from ..linear.state_space import StateSpaceResponse
 from ..setup import TrafficSetup
 from ..traffic.topology import Platoon, SubsystemKey
+from ._zoom import DB_PER_NEPER, refine_one, refine_rows
 from .subsystems import delayed_subsystem_model
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -45,10 +45,6 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["SubsystemKey", "Segment", "subsystem_model", "subsystem_label", "describe_unstable",
            "Evaluation", "SubsystemSpectra", "DB_PER_NEPER", "PAPER_GRID"]
 
-#: ``20 / ln 10``: dB per neper, so that ``20 log10 |G| = DB_PER_NEPER * ln |G|``.
-DB_PER_NEPER = 20.0 / math.log(10.0)
-#: Refinement rows (one zoom level of one flow) that :meth:`SubsystemSpectra.evaluate` keeps per spectra.
-_LOCAL_ROWS = 256
 
 
 def subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpaceResponse | DelayedStateSpace | ExpectedSubsystem:
@@ -396,61 +392,8 @@ class SubsystemSpectra:
         if refine == "undecided":
             interior &= ~broken & (coefficient <= 0.0) & (grid_peak <= tolerance)
         refined = bool(refine) and bool(interior.any())
-        if refined and levels == 2 and n_rows == 1:  # one flow (at) at the default depth: the same steps, lean
-            logw, fractions = self._zoom_grid(width)
-            self._refine_one(weights, magnitude[0], int(index[0]), band, logw, fractions, local_w[0], local_db[0])
-        elif refined:
-            rows = np.flatnonzero(interior)
-            logw, fractions = self._zoom_grid(width)
-            low, high = logw[index[rows] - 1], logw[index[rows] + 1]
-            active = weights[rows[0]] != 0.0 if rows.size == 1 else np.any(weights[rows] != 0.0, axis=0)
-            rows_index = np.arange(rows.size)
-            # the best point of the first zoom as the grid's parabola places it (and a neighbor): the
-            # next zoom's points around them are computed with the first's, in one sweep; a row whose best
-            # point is none of them gets its next points computed afterwards
-            guesses = _parabola_guesses(magnitude[rows], index[rows], zoom) if levels > 1 else None
-            ahead: list = []
-            following: list = []
-            chosen = np.zeros(rows.size, dtype=np.intp)
-            for level in range(levels):
-                points = None
-                if level == 1 and ahead:
-                    if rows.size == 1:  # one flow (at): which guess, if any, was right
-                        best_index = int(chosen[0])
-                        pick = next((c for c, guess in enumerate(guesses) if guess[0] == best_index), -1)
-                        if pick >= 0:
-                            points, (logs, errors) = following[pick], ahead[pick]
-                    else:
-                        picks = np.full(rows.size, -1)
-                        for c, guess in enumerate(guesses):
-                            picks[(picks < 0) & (guess == chosen)] = c
-                        if np.all(picks >= 0):
-                            points = np.stack(following)[picks, rows_index]
-                            logs = np.stack([a[0] for a in ahead])[picks, :, rows_index].transpose(1, 0, 2)
-                            errors = np.stack([a[1] for a in ahead])[picks, :, rows_index].transpose(1, 0, 2)
-                if points is None:
-                    points = 10.0 ** (low[:, None] + (high - low)[:, None] * fractions)
-                    if level == 0 and guesses is not None:
-                        step = (high - low) / (2 * zoom)
-                        for guess in guesses:
-                            best = np.log10(points[rows_index, guess])
-                            low1, high1 = best - step, best + step
-                            following.append(10.0 ** (low1[:, None] + (high1 - low1)[:, None] * fractions))
-                        found = self._local_moments([points] + following, active)
-                        (logs, errors), ahead = found[0], found[1:]
-                    else:
-                        logs, errors = self._local_moments([points], active)[0]
-                values = DB_PER_NEPER * np.einsum("rk,krl->rl", weights[rows], logs)
-                if band:
-                    values = values + band * DB_PER_NEPER * np.sqrt(
-                        np.einsum("rk,krl->rl", weights[rows] ** 2, errors**2))
-                local_w[rows, level * width:(level + 1) * width] = points
-                local_db[rows, level * width:(level + 1) * width] = values
-                chosen = np.argmax(values, axis=1)
-                if level + 1 < levels:
-                    best = np.log10(points[rows_index, chosen])
-                    step = (high - low) / (2 * zoom)
-                    low, high = best - step, best + step
+        if refined:
+            refine_rows(self, weights, magnitude, index, np.flatnonzero(interior), band, local_w, local_db)
         peak, frequency = grid_peak, self.omega[index]  # both fresh arrays (advanced indexing)
         if refined:
             filled = np.where(np.isnan(local_db), -np.inf, local_db)
@@ -488,8 +431,7 @@ class SubsystemSpectra:
             interior = interior and not broken and float(coefficient[0]) <= 0.0 and grid_peak <= tolerance
         peak, frequency = grid_peak, float(self.omega[index])
         if refine and interior:
-            logw, fractions = self._zoom_grid(width)
-            self._refine_one(weights, row, index, band, logw, fractions, local_w[0], local_db[0])
+            refine_one(self, weights, row, index, band, local_w[0], local_db[0])
             filled = np.where(np.isnan(local_db[0]), -np.inf, local_db[0])
             best = int(filled.argmax())
             if filled[best] > peak:
@@ -503,103 +445,3 @@ class SubsystemSpectra:
         stable = not broken and float(coefficient[0]) <= 0.0 and peak <= tolerance
         return Evaluation(magnitude, local_w, local_db, np.array([peak]), np.array([frequency]), coefficient,
                           np.array([stable]), unstable)
-
-    def _refine_one(self, weights: NDArray[np.float64], magnitude: NDArray[np.float64], i: int, band: float,
-                    logw: NDArray[np.float64],
-                    fractions: NDArray[np.float64], local_w: NDArray[np.float64], local_db: NDArray[np.float64]) -> None:
-        """The two zooms of :meth:`evaluate` around grid index ``i`` for one row ``weights`` ``(1, K)``, written
-        into ``local_w`` and ``local_db`` (points and magnitudes, first zoom then second).
-
-        The arithmetic of the general loop, on scalars where it had one-element arrays (the same
-        IEEE operations): the second zoom's points around the first zoom's guessed best point and
-        a neighbor come with the first zoom's, in one sweep.
-        """
-        zoom = (fractions.size - 1) // 2
-        active = weights[0] != 0.0
-        low, high = logw[i - 1], logw[i + 1]
-        points = 10.0 ** (low + (high - low) * fractions)
-        step = (high - low) / (2 * zoom)
-        guesses = _guess_pair(*magnitude[i - 1:i + 2].tolist(), zoom)
-        following = []
-        for guess in guesses:
-            best = np.log10(points[guess])
-            low1, high1 = best - step, best + step
-            following.append(10.0 ** (low1 + (high1 - low1) * fractions))
-        found = self._local_moments([points[None]] + [f[None] for f in following], active)
-        values = self._row_values(weights, found[0], band)
-        chosen = int(np.argmax(values))
-        if chosen in guesses:
-            second, moments = following[guesses.index(chosen)], found[1 + guesses.index(chosen)]
-        else:
-            best = np.log10(points[chosen])
-            low1, high1 = best - step, best + step
-            second = 10.0 ** (low1 + (high1 - low1) * fractions)
-            moments = self._local_moments([second[None]], active)[0]
-        width = fractions.size
-        local_w[:width], local_w[width:] = points, second
-        local_db[:width], local_db[width:] = values, self._row_values(weights, moments, band)
-
-    def _row_values(self, weights: NDArray[np.float64], moments: tuple[NDArray[np.float64], NDArray[np.float64]],
-                    band: float) -> NDArray[np.float64]:
-        """The aggregate in dB of one row of ``weights`` on refinement points (``moments`` ``(K, 1, L)``)."""
-        logs, errors = moments
-        values = DB_PER_NEPER * np.einsum("rk,krl->rl", weights, logs)
-        if band:
-            values = values + band * DB_PER_NEPER * np.sqrt(np.einsum("rk,krl->rl", weights ** 2, errors**2))
-        return values[0]
-
-    def _local_moments(self, blocks: Sequence[NDArray[np.float64]],
-                       active: NDArray[np.bool_]) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
-        """:meth:`log_moments` of blocks of refinement points ``(R, L)``, each row kept for the next flow that needs it.
-
-        The rows not yet known are computed in one call, one after the other (as one block of
-        rows always was), ``active`` the same mask: a kept row holds the values that computing it
-        afresh gives (the chain sweep treats every frequency alike).
-        """
-        cache = self.__dict__.setdefault("_local", {})
-        mask = active.tobytes()
-        keys = [[(mask, row.tobytes()) for row in block] for block in blocks]
-        missing: dict[tuple[bytes, bytes], NDArray[np.float64]] = {}
-        for block, block_keys in zip(blocks, keys):
-            for row, key in zip(block, block_keys):
-                if key not in cache:
-                    missing.setdefault(key, row)
-        if missing:
-            points = np.concatenate(list(missing.values()))
-            logs, errors = self.log_moments(points, active=active)
-            if len(cache) + len(missing) > _LOCAL_ROWS:
-                cache.clear()
-            start = 0
-            for key, row in missing.items():
-                cache[key] = (logs[:, start:start + row.size], errors[:, start:start + row.size])
-                start += row.size
-        out = []
-        for block_keys in keys:
-            if len(block_keys) == 1:
-                logs, errors = cache[block_keys[0]]
-                out.append((logs[:, None], errors[:, None]))
-            else:
-                out.append((np.stack([cache[key][0] for key in block_keys], axis=1),
-                            np.stack([cache[key][1] for key in block_keys], axis=1)))
-        return out
-
-
-def _guess_pair(left: float, middle: float, right: float, zoom: int) -> list[int]:
-    """The point of the first zoom (``0..2 zoom``) nearest the vertex of the parabola through a grid peak
-    (``left < middle >= right``), then its neighbor on the vertex's side (within the zoom's points).
-
-    On Fig. 2's flows and on MSL(20), MPF(12) and LCC(2, 2) at 49 rates each, the first zoom's
-    best point was one of the two every time (the first alone 9 times in 10).
-    """
-    curvature = left - 2.0 * middle + right
-    offset = 0.5 * (left - right) / curvature if curvature < 0.0 else 0.0
-    vertex = zoom * (1.0 + min(max(offset, -1.0), 1.0)) if math.isfinite(offset) else float(zoom)
-    guess = round(vertex)
-    side = guess + 1 if vertex > guess else guess - 1
-    return [guess, side if 0 <= side <= 2 * zoom else 2 * guess - side]
-
-
-def _parabola_guesses(magnitude: NDArray[np.float64], index: NDArray[np.intp], zoom: int) -> list[NDArray[np.intp]]:
-    """:func:`_guess_pair` of every row of ``magnitude`` at its grid peak ``index``, as two columns."""
-    pairs = [_guess_pair(*row[i - 1:i + 2].tolist(), zoom) for row, i in zip(magnitude, index.tolist())]
-    return [np.array(column, dtype=np.intp) for column in zip(*pairs)]
