@@ -11,8 +11,8 @@ without changing a number:
 - for one flow at the default two levels (:func:`refine_one`, every :meth:`at
   <symplatoon.criterion.stability.StringStabilityAnalysis.at>`), the second zoom's points around
   the first zoom's best point as the grid's parabola predicts it (and its neighbor on the
-  vertex's side, :func:`guess_pair`) are evaluated with the first zoom's, in one sweep; a wrong
-  guess (none was seen) evaluates them afterwards.
+  vertex's side, :func:`guess_pair`) are evaluated with the first zoom's, in one sweep; after a
+  wrong guess they are evaluated on their own.
 
 The chain sweep treats every frequency alike, so a point evaluated with others has the value it
 has alone (the tests hold the fast paths to the zoom written out).
@@ -42,8 +42,8 @@ def guess_pair(left: float, middle: float, right: float, zoom: int) -> list[int]
     """The first zoom's point (``0..2 zoom``) nearest the vertex of the parabola through a grid peak
     (``left < middle >= right``), then its neighbor on the vertex's side (within the zoom's points).
 
-    On Fig. 2's flows and on MSL(20), MPF(12) and LCC(2, 2) at 49 rates each, the first zoom's
-    best point was one of the two every time (the first alone 9 times in 10).
+    The first zoom's best point is nearly always one of the two; a wrong guess costs one more
+    sweep and changes no value.
     """
     curvature = left - 2.0 * middle + right
     offset = 0.5 * (left - right) / curvature if curvature < 0.0 else 0.0

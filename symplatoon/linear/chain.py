@@ -57,9 +57,8 @@ __all__ = ["CANCELLATION", "ChainForm", "ChainBatch", "chain_form"]
 
 #: (system, frequency) pairs per sweep, uniform chains and the block-by-block sweep: small enough for the
 #: (systems, frequencies) temporaries to stay in cache (and below the allocator's threshold for fresh pages),
-#: large enough to spread the Python overhead of the sweep's steps (measured on MSL(8), MPF(8) and MSL(50):
-#: 6144 uniform pairs, 96 KB per complex temporary, is 15-25 % faster than 4096; 8192, at 128 KB, is at
-#: glibc's threshold for fresh pages and is at times 3 times slower).
+#: large enough to spread the Python overhead of the sweep's steps (measured on MSL(8), MPF(8) and MSL(50));
+#: a uniform chunk's complex temporaries stay below 128 KB, glibc's threshold for fresh pages.
 _CHUNK = (6144, 16384)
 
 
