@@ -26,7 +26,9 @@ if TYPE_CHECKING:
     from .criterion.comparison import compare_designs, default_designs, design_names, DesignRow, DESIGNS, format_table
     from .criterion.critical_delay import critical_delay, CriticalDelay
     from .criterion.delay_charts import critical_rate_chart, CriticalRateChart
-    from .criterion.expectation import ExpectedSubsystem, MAX_DESIGNS, member_response, realization_gain
+    from .criterion.expectation import (
+        ExpectedSubsystem, MAX_DESIGNS, member_response, realization_gain, STACK_METHODS
+    )
     from .criterion.plots import fig2_panel, figure_format, plot_magnitude, shade_stability_regions
     from .criterion.realization import (
         monte_carlo_stability, MonteCarloStability, RealizationStability, segment_models, string_frequency_response,
@@ -140,7 +142,7 @@ _EXPORTS: dict[str, str] = {
     **dict.fromkeys(["critical_delay", "CriticalDelay"], "criterion.critical_delay"),
     **dict.fromkeys(["critical_rate_chart", "CriticalRateChart"], "criterion.delay_charts"),
     **dict.fromkeys([
-        "ExpectedSubsystem", "MAX_DESIGNS", "member_response", "realization_gain"
+        "ExpectedSubsystem", "MAX_DESIGNS", "member_response", "realization_gain", "STACK_METHODS"
     ], "criterion.expectation"),
     **dict.fromkeys(["fig2_panel", "figure_format", "plot_magnitude", "shade_stability_regions"], "criterion.plots"),
     **dict.fromkeys([
@@ -339,14 +341,14 @@ __all__ = [
     "settling_time", "shade_stability_regions", "simulate", "simulate_ring", "simulate_ring_sumo",
     "simulate_sumo", "SimulationConfig", "SimulationResult", "Simulator", "single_threaded", "Sinusoid",
     "SisoResponse", "SOLVERS", "spacing_peak", "spectral_abscissa", "spectral_abscissa_delayed",
-    "SPECTRUM_METHODS", "split_study", "SplitStudy", "STARTS", "state_index", "StateSpaceResponse",
-    "StaticGainDesign", "Status", "string_frequency_response", "STRING_FUNCTIONS", "string_stability",
-    "string_stability_of", "StringStabilityAnalysis", "StringStabilityResult", "structured_ring_h2",
-    "StructuredHinfDesign", "StructuredRingDesign", "subsystem_label", "subsystem_model", "SubsystemKey",
-    "SubsystemSpectra", "sumo_binary", "sumo_environment", "SUMO_RELEASE", "SumoNotInstalledError",
-    "SumoRingScenario", "SumoRingSimulator", "SumoScenario", "SumoSimulator", "SweepSpec", "symbolic_closed_loop",
-    "SymplatoonError", "to_db", "Topology", "TOPOLOGY_COLUMNS", "TOPOLOGY_NAMES", "TrafficSetup",
-    "trajectory_metrics", "UncontrollableMode", "Uniform", "uniform_cav_positions", "V", "VectorLinearizer",
-    "vehicle_chain", "vehicle_ids", "vehicle_specific_power", "VehicleType", "VELOCITY_CMAP", "velocity_limits",
-    "VSP_COEFFICIENTS", "winding_number"
+    "SPECTRUM_METHODS", "split_study", "SplitStudy", "STACK_METHODS", "STARTS", "state_index",
+    "StateSpaceResponse", "StaticGainDesign", "Status", "string_frequency_response", "STRING_FUNCTIONS",
+    "string_stability", "string_stability_of", "StringStabilityAnalysis", "StringStabilityResult",
+    "structured_ring_h2", "StructuredHinfDesign", "StructuredRingDesign", "subsystem_label", "subsystem_model",
+    "SubsystemKey", "SubsystemSpectra", "sumo_binary", "sumo_environment", "SUMO_RELEASE",
+    "SumoNotInstalledError", "SumoRingScenario", "SumoRingSimulator", "SumoScenario", "SumoSimulator",
+    "SweepSpec", "symbolic_closed_loop", "SymplatoonError", "to_db", "Topology", "TOPOLOGY_COLUMNS",
+    "TOPOLOGY_NAMES", "TrafficSetup", "trajectory_metrics", "UncontrollableMode", "Uniform",
+    "uniform_cav_positions", "V", "VectorLinearizer", "vehicle_chain", "vehicle_ids", "vehicle_specific_power",
+    "VehicleType", "VELOCITY_CMAP", "velocity_limits", "VSP_COEFFICIENTS", "winding_number"
 ]
