@@ -26,7 +26,9 @@ if TYPE_CHECKING:
     from .criterion.comparison import compare_designs, default_designs, design_names, DesignRow, DESIGNS, format_table
     from .criterion.critical_delay import critical_delay, CriticalDelay
     from .criterion.delay_charts import critical_rate_chart, CriticalRateChart
-    from .criterion.expectation import ExpectedSubsystem, MAX_DESIGNS, member_response, realization_gain
+    from .criterion.expectation import (
+        ExpectedSubsystem, MAX_DESIGNS, member_response, realization_gain, STACK_METHODS
+    )
     from .criterion.plots import fig2_panel, figure_format, plot_magnitude, shade_stability_regions
     from .criterion.realization import (
         monte_carlo_stability, MonteCarloStability, RealizationStability, segment_models, string_frequency_response,
@@ -122,6 +124,9 @@ if TYPE_CHECKING:
     from .simulation.sumo.export import export_scenario
     from .simulation.sumo.install import sumo_binary, sumo_environment, SUMO_RELEASE, SumoNotInstalledError
     from .simulation.sumo.mapping import check_representable, VehicleType
+    from .simulation.sumo.ring_engine import simulate_ring_sumo, SumoRingSimulator
+    from .simulation.sumo.ring_export import export_ring_scenario
+    from .simulation.sumo.ring_scenario import SumoRingScenario
     from .simulation.sumo.scenario import SumoScenario
     from .simulation.sweep import COLUMNS, read_rows, run_sweep, run_tasks, RunTask, SweepSpec
     from .traffic.composition import decompose, Decomposition, generator, random_placement, Role
@@ -141,7 +146,7 @@ _EXPORTS: dict[str, str] = {
     **dict.fromkeys(["critical_delay", "CriticalDelay"], "criterion.critical_delay"),
     **dict.fromkeys(["critical_rate_chart", "CriticalRateChart"], "criterion.delay_charts"),
     **dict.fromkeys([
-        "ExpectedSubsystem", "MAX_DESIGNS", "member_response", "realization_gain"
+        "ExpectedSubsystem", "MAX_DESIGNS", "member_response", "realization_gain", "STACK_METHODS"
     ], "criterion.expectation"),
     **dict.fromkeys(["fig2_panel", "figure_format", "plot_magnitude", "shade_stability_regions"], "criterion.plots"),
     **dict.fromkeys([
@@ -263,6 +268,9 @@ _EXPORTS: dict[str, str] = {
         "sumo_binary", "sumo_environment", "SUMO_RELEASE", "SumoNotInstalledError"
     ], "simulation.sumo.install"),
     **dict.fromkeys(["check_representable", "VehicleType"], "simulation.sumo.mapping"),
+    **dict.fromkeys(["simulate_ring_sumo", "SumoRingSimulator"], "simulation.sumo.ring_engine"),
+    **dict.fromkeys(["export_ring_scenario"], "simulation.sumo.ring_export"),
+    **dict.fromkeys(["SumoRingScenario"], "simulation.sumo.ring_scenario"),
     **dict.fromkeys(["SumoScenario"], "simulation.sumo.scenario"),
     **dict.fromkeys(["COLUMNS", "read_rows", "run_sweep", "run_tasks", "RunTask", "SweepSpec"], "simulation.sweep"),
     **dict.fromkeys(["decompose", "Decomposition", "generator", "random_placement", "Role"], "traffic.composition"),
@@ -316,11 +324,11 @@ __all__ = [
     "delayed_mode_roots", "DELAYED_SPACING_GRID", "delayed_subsystem_model", "DelayedShape", "DelayedStateSpace",
     "DelayFreeShape", "Delays", "describe_unstable", "Design", "design_names", "DesignRow", "DESIGNS",
     "discrete_string_response", "Distribution", "draw_hdv_parameters", "DriverLinearizations", "DriverPopulation",
-    "DS", "EmergencyBraking", "EquilibriumError", "Evaluation", "ExpectedSubsystem", "export_scenario",
-    "fig2_panel", "FIG3_TOPOLOGIES", "FIG4_TOPOLOGIES", "figure3", "figure3_runs", "figure4", "figure4_runs",
-    "figure4_summary", "figure_format", "fitted_growth_rate", "Fixed", "fixed_time_gap", "FollowerStopper",
-    "format_table", "formation_study", "FormationStudy", "frequency_response", "FrequencyGrid", "from_db",
-    "GAINS", "generator", "grid_axis", "H2Design", "harmonic_amplitude", "hdv_drivers", "HdvDrivers",
+    "DS", "EmergencyBraking", "EquilibriumError", "Evaluation", "ExpectedSubsystem", "export_ring_scenario",
+    "export_scenario", "fig2_panel", "FIG3_TOPOLOGIES", "FIG4_TOPOLOGIES", "figure3", "figure3_runs", "figure4",
+    "figure4_runs", "figure4_summary", "figure_format", "fitted_growth_rate", "Fixed", "fixed_time_gap",
+    "FollowerStopper", "format_table", "formation_study", "FormationStudy", "frequency_response", "FrequencyGrid",
+    "from_db", "GAINS", "generator", "grid_axis", "H2Design", "harmonic_amplitude", "hdv_drivers", "HdvDrivers",
     "HeadProfile", "HinfDesign", "hurwitz", "identical_ring_spectrum", "idm", "interior_maxima",
     "invariant_blocks", "LCC_GRID", "LCCResult", "linear_euler_trajectories", "linear_ring_trajectories",
     "Linearization", "low_frequency_coefficient", "LQRDesign", "MAX_DESIGNS", "MAX_POINTS", "member_response",
@@ -340,16 +348,17 @@ __all__ = [
     "RingSpectrum", "RingStabilityChart", "RingWeights", "robust_critical_penetration", "RobustAnalysis",
     "RobustCritical", "Role", "run_sweep", "run_tasks", "RunTask", "S", "Scenario", "SDPCertificate", "Segment",
     "segment_models", "semi_implicit_euler_response", "settling_time", "shade_stability_regions", "simulate",
-    "simulate_ring", "simulate_sumo", "SimulationConfig", "SimulationResult", "Simulator", "single_threaded",
-    "Sinusoid", "SisoResponse", "SOLVERS", "SPACING_GRID", "spacing_peak", "spectral_abscissa",
-    "spectral_abscissa_delayed", "SPECTRUM_METHODS", "split_study", "SplitStudy", "STARTS", "state_index",
-    "StateSpaceResponse", "StaticGainDesign", "Status", "string_frequency_response", "STRING_FUNCTIONS",
-    "string_stability", "string_stability_of", "StringStabilityAnalysis", "StringStabilityResult",
-    "structured_ring_h2", "StructuredHinfDesign", "StructuredRingDesign", "subsystem_label", "subsystem_model",
-    "SubsystemKey", "SubsystemSpectra", "sumo_binary", "sumo_environment", "SUMO_RELEASE",
-    "SumoNotInstalledError", "SumoScenario", "SumoSimulator", "SweepSpec", "symbolic_closed_loop",
-    "SymplatoonError", "time_gaps", "to_db", "Topology", "TOPOLOGY_COLUMNS", "TOPOLOGY_NAMES", "TrafficSetup",
-    "trajectory_metrics", "UncontrollableMode", "Uniform", "uniform_cav_positions", "V", "VectorLinearizer",
-    "vehicle_chain", "vehicle_ids", "vehicle_specific_power", "VehicleType", "VELOCITY_CMAP", "velocity_limits",
-    "Verdict", "VSP_COEFFICIENTS", "winding_number", "WorstCase", "WorstCaseCritical"
+    "simulate_ring", "simulate_ring_sumo", "simulate_sumo", "SimulationConfig", "SimulationResult", "Simulator",
+    "single_threaded", "Sinusoid", "SisoResponse", "SOLVERS", "SPACING_GRID", "spacing_peak", "spectral_abscissa",
+    "spectral_abscissa_delayed", "SPECTRUM_METHODS", "split_study", "SplitStudy", "STACK_METHODS", "STARTS",
+    "state_index", "StateSpaceResponse", "StaticGainDesign", "Status", "string_frequency_response",
+    "STRING_FUNCTIONS", "string_stability", "string_stability_of", "StringStabilityAnalysis",
+    "StringStabilityResult", "structured_ring_h2", "StructuredHinfDesign", "StructuredRingDesign",
+    "subsystem_label", "subsystem_model", "SubsystemKey", "SubsystemSpectra", "sumo_binary", "sumo_environment",
+    "SUMO_RELEASE", "SumoNotInstalledError", "SumoRingScenario", "SumoRingSimulator", "SumoScenario",
+    "SumoSimulator", "SweepSpec", "symbolic_closed_loop", "SymplatoonError", "time_gaps", "to_db", "Topology",
+    "TOPOLOGY_COLUMNS", "TOPOLOGY_NAMES", "TrafficSetup", "trajectory_metrics", "UncontrollableMode", "Uniform",
+    "uniform_cav_positions", "V", "VectorLinearizer", "vehicle_chain", "vehicle_ids", "vehicle_specific_power",
+    "VehicleType", "VELOCITY_CMAP", "velocity_limits", "Verdict", "VSP_COEFFICIENTS", "winding_number",
+    "WorstCase", "WorstCaseCritical"
 ]

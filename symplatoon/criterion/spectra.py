@@ -21,7 +21,6 @@ for many weight vectors at once and applies the verdict:
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -36,8 +35,8 @@ from ..linear.delayed import DelayedStateSpace
 from ..linear.frequency import FrequencyGrid
 from ..linear.state_space import StateSpaceResponse
 from ..setup import TrafficSetup
-from ..traffic.responses import car_following_state_space
 from ..traffic.topology import Platoon, SubsystemKey
+from ._zoom import DB_PER_NEPER, refine_one, refine_rows
 from .subsystems import delayed_subsystem_model
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -46,8 +45,8 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["SubsystemKey", "Segment", "subsystem_model", "subsystem_label", "describe_unstable",
            "Evaluation", "SubsystemSpectra", "DB_PER_NEPER", "PAPER_GRID"]
 
-#: ``20 / ln 10``: dB per neper, so that ``20 log10 |G| = DB_PER_NEPER * ln |G|``.
-DB_PER_NEPER = 20.0 / math.log(10.0)
+
+
 def subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpaceResponse | DelayedStateSpace | ExpectedSubsystem:
     """Closed-loop state space of one sub-system kind (states ``[s~, v~]`` per vehicle, front to back).
 
@@ -71,10 +70,8 @@ def subsystem_model(setup: TrafficSetup, key: SubsystemKey) -> StateSpaceRespons
         return ExpectedSubsystem(setup, key)
     if setup.delays.any:
         return delayed_subsystem_model(setup, key)
-    if key == "hdv":
-        return car_following_state_space(setup.hdv_linearization)
-    if key == "cav":
-        return car_following_state_space(setup.cav_linearization)
+    if key == "hdv" or key == "cav":
+        return setup.vehicle(key)
     if isinstance(key, Platoon):
         return setup.closed_loop(key)
     raise ParameterError(f"sub-system must be 'hdv', 'cav' or a Platoon; got {key!r}")
@@ -237,6 +234,7 @@ class SubsystemSpectra:
         self.abscissae: dict[SubsystemKey, float] = {k: self.models[k].spectral_abscissa for k in self.keys}
         self._is_chain = [getattr(self.models[k], "chain_form", None) is not None for k in self.keys]
         self._internally_stable = np.array([self.abscissae[k] < 0.0 for k in self.keys])
+        self._all_stable = bool(self._internally_stable.all())
         self.omega = self.frequency_grid.omega
         self.unstable_fractions: dict[SubsystemKey, float] = {
             k: m.unstable_fraction for k, m in self.models.items() if hasattr(m, "unstable_fraction")}
@@ -281,17 +279,11 @@ class SubsystemSpectra:
         wanted = self._internally_stable if active is None else self._internally_stable & np.asarray(active, dtype=bool)
         shape = (len(self.keys),) + np.shape(omega)
         means, errors = np.zeros((len(self.keys), flat.size)), np.zeros((len(self.keys), flat.size))
-        chained = tuple(i for i in np.flatnonzero(wanted) if self._is_chain[i])
-        every = tuple(i for i in np.flatnonzero(self._internally_stable) if self._is_chain[i])
-        if chained and chained != every and self._chain_batch(every).is_uniform:
-            # a uniform batch costs about the same for all kinds: no batch of its own for this subset
-            values = self._chain_batch(every).frequency_response(flat)
-            means[list(chained)] = np.log(np.abs(values[[every.index(i) for i in chained]]))
-        elif chained:
-            means[list(chained)] = np.log(np.abs(self._chain_batch(chained).frequency_response(flat)))
-        for i in np.flatnonzero(wanted):
-            if self._is_chain[i]:
-                continue
+        chained, batch, select, others = self._plan(wanted)
+        if chained:
+            values = batch.frequency_response(flat)
+            means[chained] = np.log(np.abs(values if select is None else values[select]))
+        for i in others:
             model = self.models[self.keys[i]]
             if hasattr(model, "log_moments"):
                 means[i], errors[i] = model.log_moments(flat)
@@ -299,60 +291,111 @@ class SubsystemSpectra:
                 means[i] = np.log(np.abs(model.frequency_response(flat)))
         return means.reshape(shape), errors.reshape(shape)
 
+    def _plan(self, wanted: NDArray[np.bool_]) -> tuple[list[int], ChainBatch | None, list[int] | None, list[int]]:
+        """How :meth:`log_moments` evaluates the kinds ``wanted``, decided once per mask.
+
+        The chains among them (their indices), the batch that evaluates them and which of its
+        rows they are (None: all of it), and the other kinds.
+        """
+        plans = self.__dict__.setdefault("_plans", {})
+        key = wanted.tobytes()
+        if key not in plans:
+            chained = tuple(i for i in np.flatnonzero(wanted) if self._is_chain[i])
+            every = tuple(i for i in np.flatnonzero(self._internally_stable) if self._is_chain[i])
+            others = [int(i) for i in np.flatnonzero(wanted) if not self._is_chain[i]]
+            if chained and chained != every and self._chain_batch(every).is_uniform:
+                # a uniform batch costs about the same for all kinds: no batch of its own for this subset
+                plan = ([int(i) for i in chained], self._chain_batch(every), [every.index(i) for i in chained], others)
+            elif chained:
+                plan = ([int(i) for i in chained], self._chain_batch(chained), None, others)
+            else:
+                plan = ([], None, None, others)
+            plans[key] = plan
+        return plans[key]
+
     def unstable_in(self, weights: NDArray[np.float64]) -> tuple[dict[SubsystemKey, float], ...]:
         """Per row of ``weights``: the sub-systems of non-zero weight that are not internally stable."""
+        if self._all_stable:
+            return ({},) * (np.shape(weights)[0] if np.ndim(weights) == 2 else 1)
         weights = np.atleast_2d(np.asarray(weights, dtype=float))
         return tuple({k: self.abscissae[k] for k, w, ok in zip(self.keys, row, self._internally_stable)
                       if w != 0.0 and not ok} for row in weights)
 
     def weight_matrix(self, tables: Sequence[Mapping[SubsystemKey, float]]) -> NDArray[np.float64]:
         """Rows of weights in the order of :attr:`keys` (missing kinds weigh 0, unknown ones must)."""
-        unknown = {k for table in tables for k, w in table.items() if w} - set(self.keys)
+        index = self.__dict__.get("_index")
+        if index is None:
+            index = self.__dict__["_index"] = {k: i for i, k in enumerate(self.keys)}
+        matrix = np.zeros((len(tables), len(self.keys)))
+        unknown = set()
+        for row, table in enumerate(tables):
+            for k, w in table.items():
+                i = index.get(k)
+                if i is not None:
+                    matrix[row, i] = float(w)
+                elif w:
+                    unknown.add(k)
         if unknown:
             raise ParameterError(f"sub-systems: expected some of {[str(k) for k in self.keys]}; "
                                  f"got {sorted(map(str, unknown))}")
-        return np.array([[float(table.get(k, 0.0)) for k in self.keys] for table in tables], dtype=float)
+        return matrix
 
-    def evaluate(self, weights: NDArray[np.float64], refine: bool = True, band: float = 0.0) -> Evaluation:
+    def evaluate(self, weights: NDArray[np.float64], refine: bool | str = True, band: float = 0.0) -> Evaluation:
         """Magnitudes ``DB_PER_NEPER * weights @ logs``, peaks, coefficients and verdicts.
 
         ``band`` shifts the magnitudes and the coefficient by that many Monte Carlo standard
         errors of the weighted sum (``sqrt(sum_k w_k^2 se_k^2)``, the kinds being sampled
         independently): ``-2`` and ``+2`` give the optimistic and the pessimistic edge of the
         confidence band. Without sampled kinds, or with ``band = 0``, it changes nothing.
+
+        ``refine``: True refines every interior grid peak, False none; ``"undecided"`` only
+        the rows whose verdict the refinement can still change (internally stable, coefficient
+        ``<= 0`` and grid peak within the tolerance: the refinement only ever raises a peak), so
+        the verdicts are those of ``refine=True`` while the other rows keep their grid peaks.
+        The refinement points of a row depend only on its grid peak's index (and on the zoom's
+        path from there), so their log-magnitudes are kept for the flows that come back to them
+        (nearby rates, the steps of a bisection): the values are the same as computed afresh.
+
+        Examples
+        --------
+        >>> from symplatoon.traffic.topology import Topology
+        >>> spectra = SubsystemSpectra(TrafficSetup(), Topology.msl(4).subsystems())
+        >>> w = spectra.weight_matrix([{"hdv": 1000.0}, {"hdv": 5.0}])
+        >>> full, fast = spectra.evaluate(w), spectra.evaluate(w, refine="undecided")
+        >>> full.string_stable.tolist() == fast.string_stable.tolist(), bool(full.peak_db[0] > fast.peak_db[0])
+        (True, True)
         """
+        if refine not in (True, False, "undecided"):
+            raise ParameterError(f"refine must be True, False or 'undecided'; got {refine!r}")
         weights = np.atleast_2d(np.asarray(weights, dtype=float))
         band = real("band", band) if self.sampled else 0.0
         magnitude = DB_PER_NEPER * weights @ self.logs
         if band:
             magnitude = magnitude + band * DB_PER_NEPER * np.sqrt(weights**2 @ self.log_se**2)
-        rows_all = np.arange(weights.shape[0])
+        n_rows = weights.shape[0]
+        if n_rows == 1 and self.frequency_grid.levels == 2 and weights.shape[1] == len(self.keys):
+            return self._evaluate_one(weights, magnitude, refine, band)
+        rows_all = np.arange(n_rows)
         index = np.argmax(magnitude, axis=1)
         grid_peak = magnitude[rows_all, index]
+        coefficient = weights @ self.coefficients
+        if band:
+            coefficient = coefficient + band * np.sqrt(weights**2 @ self.coefficient_se**2)
+        unstable = self.unstable_in(weights)
+        broken = np.zeros(n_rows, dtype=bool) if self._all_stable else np.array([bool(u) for u in unstable])
+        tolerance = self.frequency_grid.tolerance_db
         zoom, levels = self.frequency_grid.zoom, self.frequency_grid.levels
         width = 2 * zoom + 1  # points per zoom level
-        local_w = np.full((weights.shape[0], levels * width), np.nan)
-        local_db = np.full_like(local_w, np.nan)
+        local_w = np.full((n_rows, levels * width), np.nan)
+        local_db = np.full((n_rows, levels * width), np.nan)
         interior = (index > 0) & (index < self.omega.size - 1)
-        if refine and interior.any():
-            rows = np.flatnonzero(interior)
-            logw, fractions = self._zoom_grid(width)
-            low, high = logw[index[rows] - 1], logw[index[rows] + 1]
-            active = np.any(weights[rows] != 0.0, axis=0)
-            for level in range(levels):
-                points = 10.0 ** (low[:, None] + (high - low)[:, None] * fractions)
-                logs, errors = self.log_moments(points, active=active)
-                values = DB_PER_NEPER * np.einsum("rk,krl->rl", weights[rows], logs)
-                if band:
-                    values = values + band * DB_PER_NEPER * np.sqrt(
-                        np.einsum("rk,krl->rl", weights[rows] ** 2, errors**2))
-                local_w[rows, level * width:(level + 1) * width] = points
-                local_db[rows, level * width:(level + 1) * width] = values
-                best = np.log10(points[np.arange(rows.size), np.argmax(values, axis=1)])
-                step = (high - low) / (2 * zoom)
-                low, high = best - step, best + step
-        peak, frequency = grid_peak.copy(), self.omega[index].copy()
-        if refine and interior.any():
+        if refine == "undecided":
+            interior &= ~broken & (coefficient <= 0.0) & (grid_peak <= tolerance)
+        refined = bool(refine) and bool(interior.any())
+        if refined:
+            refine_rows(self, weights, magnitude, index, np.flatnonzero(interior), band, local_w, local_db)
+        peak, frequency = grid_peak, self.omega[index]  # both fresh arrays (advanced indexing)
+        if refined:
             filled = np.where(np.isnan(local_db), -np.inf, local_db)
             best_local = np.argmax(filled, axis=1)
             local_peak = filled[rows_all, best_local]
@@ -361,13 +404,44 @@ class SubsystemSpectra:
             frequency[better] = local_w[rows_all, best_local][better]
         at_dc = peak < 0.0  # the supremum is the w -> 0 limit
         peak[at_dc], frequency[at_dc] = 0.0, 0.0
+        if not self._all_stable and broken.any():
+            for array in (magnitude, local_w, local_db, peak, frequency, coefficient):
+                array[broken] = np.nan
+        string_stable = (coefficient <= 0.0) & (peak <= tolerance)
+        if not self._all_stable:
+            string_stable &= ~broken
+        return Evaluation(magnitude, local_w, local_db, peak, frequency, coefficient, string_stable, unstable)
+
+    def _evaluate_one(self, weights: NDArray[np.float64], magnitude: NDArray[np.float64], refine: bool | str,
+                      band: float) -> Evaluation:
+        """:meth:`evaluate` of one row (``at``'s case) at the default depth: the same steps on plain floats."""
+        row = magnitude[0]
+        index = int(row.argmax())
+        grid_peak = float(row[index])
         coefficient = weights @ self.coefficients
         if band:
             coefficient = coefficient + band * np.sqrt(weights**2 @ self.coefficient_se**2)
         unstable = self.unstable_in(weights)
-        broken = np.array([bool(u) for u in unstable])
-        if broken.any():
-            for array in (magnitude, local_w, local_db, peak, frequency, coefficient):
-                array[broken] = np.nan
-        string_stable = ~broken & (coefficient <= 0.0) & (peak <= self.frequency_grid.tolerance_db)
-        return Evaluation(magnitude, local_w, local_db, peak, frequency, coefficient, string_stable, unstable)
+        broken = bool(unstable[0])
+        tolerance = self.frequency_grid.tolerance_db
+        width = 2 * self.frequency_grid.zoom + 1
+        local_w, local_db = np.full((1, 2 * width), np.nan), np.full((1, 2 * width), np.nan)
+        interior = 0 < index < self.omega.size - 1
+        if refine == "undecided":
+            interior = interior and not broken and float(coefficient[0]) <= 0.0 and grid_peak <= tolerance
+        peak, frequency = grid_peak, float(self.omega[index])
+        if refine and interior:
+            refine_one(self, weights, row, index, band, local_w[0], local_db[0])
+            filled = np.where(np.isnan(local_db[0]), -np.inf, local_db[0])
+            best = int(filled.argmax())
+            if filled[best] > peak:
+                peak, frequency = float(filled[best]), float(local_w[0, best])
+        if peak < 0.0:  # the supremum is the w -> 0 limit
+            peak, frequency = 0.0, 0.0
+        if broken:
+            for array in (magnitude, local_w, local_db, coefficient):
+                array[0] = np.nan
+            peak = frequency = np.nan
+        stable = not broken and float(coefficient[0]) <= 0.0 and peak <= tolerance
+        return Evaluation(magnitude, local_w, local_db, np.array([peak]), np.array([frequency]), coefficient,
+                          np.array([stable]), unstable)

@@ -57,8 +57,9 @@ __all__ = ["CANCELLATION", "ChainForm", "ChainBatch", "chain_form"]
 
 #: (system, frequency) pairs per sweep, uniform chains and the block-by-block sweep: small enough for the
 #: (systems, frequencies) temporaries to stay in cache (and below the allocator's threshold for fresh pages),
-#: large enough to spread the Python overhead of the sweep's steps (measured on MSL(8), MPF(8) and MSL(50)).
-_CHUNK = (4096, 16384)
+#: large enough to spread the Python overhead of the sweep's steps (measured on MSL(8), MPF(8) and MSL(50));
+#: a uniform chunk's complex temporaries stay below 128 KB, glibc's threshold for fresh pages.
+_CHUNK = (6144, 16384)
 
 
 
@@ -284,10 +285,17 @@ class ChainBatch:
     def frequency_response(self, omega: ArrayLike) -> NDArray[np.complex128]:
         """``G_b(j omega)`` of every system, shape ``(B, F)``, for 1-D non-negative ``omega`` (rad/s)."""
         omega = np.atleast_1d(np.asarray(omega, dtype=float))
-        if omega.ndim != 1 or not np.all(np.isfinite(omega)) or np.any(omega < 0):
+        if omega.ndim != 1 or not np.isfinite(omega).all() or (omega < 0).any():
             raise ParameterError("omega must be a 1-D array of finite, non-negative frequencies (rad/s)")
-        out = np.empty((len(self.forms), omega.size), dtype=complex)
         step = max(64, _CHUNK[0 if self.is_uniform else 1] // len(self.forms))
+        if omega.size <= step:  # one chunk (the refinement's points): its values are the result
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                values, bad = self._sweep(1j * omega)
+            if bad.any():
+                for b, f in np.argwhere(bad):
+                    values[b, f] = _dense_response(self.forms[b], omega[f])
+            return values if values.dtype == np.complex128 else values.astype(complex)
+        out = np.empty((len(self.forms), omega.size), dtype=complex)
         for start in range(0, omega.size, step):
             chunk = omega[start:start + step]
             with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # flagged pairs are redone below
