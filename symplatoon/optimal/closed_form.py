@@ -227,7 +227,7 @@ class PadeRouth:
     (:meth:`DelayedStateSpace.pade <symplatoon.linear.delayed.DelayedStateSpace.pade>`), affine in the gain, shifted
     by ``margin``: what the NLP's Routh column steers the delayed closed loop with.
 
-    Affine only when every feedback column of the CAV has the same delay (:attr:`affine`): the gain then enters the
+    Affine only when every feedback column of the CAV has the same delay (``affine``): the gain then enters the
     realization through one column (the CAV's input, or its one delayed copy), a rank-one update as without delays.
     The steering is approximate; the gate is the exact rightmost root (:mod:`symplatoon.optimal.uncertainty`).
 
