@@ -163,19 +163,47 @@ for name, result in results.items():
 #   same closed form. Without it a design string stable over the set may resonate inside it (an earlier MSL(4)
 #   design reached a 5.9 s gap peak at 2 rad/s under a 0.3 s delay, and collided where LQR did not).
 #
-# The issue's case: MPF(4) and MSL(4) at $H = 1.5$ s, robust to HDV delays up to 0.3 s.
+# The issue's case: MPF(4) and MSL(4) at $H = 1.5$ s, robust to HDV delays up to 0.3 s. The gains are the shipped
+# ones, made by `optimize_gains(topology, options=OptimizationOptions(max_time_gap=1.5, robust_delay=0.3))` (35 s and
+# 4 min here; `python examples/practical_rates.py` made the whole table); their rates and gaps are verified again
+# below by the ordinary analyses over the same set, from the saved gains alone.
 
 # %%
+from pathlib import Path
+
+from symplatoon.optimal.uncertainty import WorstCase
+
+GAINS = Path(sp.__file__).resolve().parents[1] / "docs" / "gains" / "practical"  # the repository's shipped gains
+
+
+@dataclasses.dataclass(frozen=True)
+class Practical:
+    """A shipped practical design and its verified worst-case rate."""
+
+    topology: sp.Topology
+    saved: sp.PrecomputedDesign
+    worst_case_critical_penetration: float
+
+    @property
+    def gains(self):
+        return self.saved.gains
+
+    def design(self):
+        return self.saved
+
+
 practical = {}
+options = OptimizationOptions(max_time_gap=1.5, robust_delay=0.3)
 for topology in (sp.Topology.mpf(4), sp.Topology.msl(4)):
-    options = OptimizationOptions(resolution=0.004, max_time_gap=1.5, robust_delay=0.3)
-    result = optimize_gains(topology, options=options)
-    practical[topology.name] = result
-    by_delay = {row["hdv_delay"]: round(row["critical_penetration"], 4) for row in result.worst_case}
-    print(f"{topology.label}: worst case {result.worst_case_critical_penetration:.4f} (LQR "
-          f"{result.lqr_worst_case_critical_penetration:.4f}), nominal {result.critical_penetration:.4f}; "
-          f"per HDV delay {by_delay}; time gaps {np.round(result.time_gaps, 3).tolist()} s, over the delays "
-          f"{np.round(result.worst_case_time_gaps, 3).tolist()} s")
+    saved = sp.PrecomputedDesign.load(GAINS / f"{topology.name.lower()}4_h1.5_delay0.3.json")
+    worst = WorstCase(topology, sp.TrafficSetup(), options, saved.plants)
+    verified = worst.critical(saved.gains)
+    lqr = worst.critical([sp.TrafficSetup().gain(plant) for plant in saved.plants])
+    practical[topology.name] = Practical(topology, saved, verified.critical)
+    by_delay = {row["hdv_delay"]: round(row["critical_penetration"], 4) for row in verified.by_delay}
+    gaps = [round(gap, 3) for gap, _, _ in worst.time_gaps(saved.gains)]
+    print(f"{topology.label}: worst case {verified.critical:.4f} (LQR {lqr.critical:.4f}); per HDV delay {by_delay}; "
+          f"time gaps over the delays {gaps} s")
 
 # %% [markdown]
 # An independent look at the gap responses: one linear solve per frequency of the closed loop, for the
@@ -271,10 +299,10 @@ for name, result in practical.items():
 # The platoons' own peaks $|G_k(j\omega)|$, delay-free and at 0.3 s. The criterion bounds the aggregate, not each
 # platoon's gain: a platoon may amplify where the HDVs around it attenuate. The gap bound over the delays removed
 # the worst of it (the earlier MSL(4) design's 4.6 at 2 rad/s), but it bounds gaps, not velocities: MSL's practical
-# platoons still amplify under the delay (this design's 0C3+ by 1.26; the table's H = 1.5 s design up to 1.7 near
-# 3 rad/s: lightly damped poles whose accelerations saturate in the simulator), and that is where they collide and
-# LQR (peaks 1.00) does not. A bound on each platoon's own gain over the uncertainty set is the next requirement a
-# deployable MSL design needs; MPF's practical platoons stay at 1.00.
+# platoons still amplify under the delay (0C1+ by 1.69 near 3 rad/s: lightly damped poles), and MPF's stay at 1.00.
+# The collisions come from the accelerations those platoons ask for: the simulator clips them to $\pm 2$ m/s$^2$,
+# and without the clip the same runs do not collide (below). A bound on the control effort over the uncertainty
+# set is what a deployable MSL design still needs.
 
 # %%
 from symplatoon.traffic.responses import delayed_car_following
@@ -289,3 +317,14 @@ for name, result in practical.items():
         peaks = [np.abs(delayed_closed_loop(plant, gain, sp.Delays(hdv=tau)).frequency_response(omega)).max()
                  for gain in (K, sp.TrafficSetup().gain(plant)) for tau in (0.0, 0.3)]
         print(f"{plant.platoon}: practical {peaks[0]:.3f} / {peaks[1]:.3f}, LQR {peaks[2]:.3f} / {peaks[3]:.3f}")
+
+# %%
+from symplatoon.simulation import SimulationConfig
+
+result = practical["MSL"]
+for bounds in ((-2.0, 2.0), (-1e6, 1e6)):
+    run = simulate(result.topology, 0.3, seed=0, n_runs=20, n_vehicles=100,
+                   config=SimulationConfig(acceleration_bounds=bounds),
+                   setup=sp.TrafficSetup(design=result.design(), delays=sp.Delays(hdv=0.3)))
+    print(f"MSL(4) practical, p = 0.3, HDV delay 0.3 s, accelerations within {bounds}: "
+          f"collisions {int(run.collision.sum())}/20, smallest gap {run.min_gap.min():.2f} m")
