@@ -29,6 +29,8 @@ RING_ONLY = {"length": "--length", "vehicle_length": "--vehicle-length", "cav_po
 #: Straight-road options (dest -> option) refused with ``--road ring``.
 STRAIGHT_ONLY = {"topology": "--topology", "mps": "--mps", "ahead": "--ahead", "behind": "--behind",
                  "cav_param": "--cav-param"}
+#: Defaults of the straight road's options that the ring reads otherwise (None on the parser).
+STRAIGHT_DEFAULTS = {"n_vehicles": 100, "v_eq": 15.0}
 #: Defaults of the ring options.
 DEFAULT_PERTURBATION = 1.0
 DEFAULT_SETTLING = 0.1
@@ -69,6 +71,19 @@ def refuse_ring_options(args: argparse.Namespace) -> None:
     if given:
         raise ParameterError(f"{', '.join(given)}: {'applies' if len(given) == 1 else 'apply'} to --road ring; got "
                              f"--road {args.road}")
+
+
+def straight_options(args: argparse.Namespace) -> None:
+    """With ``--road straight``: its required options present, the ring's refused, its defaults filled in."""
+    missing = [option for option, dest in (("--topology", "topology"), ("--penetration", "penetration"))
+               if getattr(args, dest) is None]
+    if missing:
+        raise ParameterError(f"the following arguments are required with --road straight (the default): "
+                             f"{', '.join(missing)}")
+    refuse_ring_options(args)
+    for dest, value in STRAIGHT_DEFAULTS.items():
+        if getattr(args, dest) is None:
+            setattr(args, dest, value)
 
 
 def refuse_straight_options(args: argparse.Namespace) -> None:

@@ -14,15 +14,13 @@ from ._ring_simulate import (
     DEFAULT_PERTURBATION,
     add_ring_arguments,
     controller_from_args,
-    refuse_ring_options,
     refuse_straight_options,
+    straight_options,
 )
 from ._runs import add_run_arguments
 
 #: The roads of ``--road``.
 ROADS = ("straight", "ring")
-#: ``--n-vehicles`` and ``--v-eq`` of the straight road when not given.
-STRAIGHT_DEFAULTS = {"n_vehicles": 100, "v_eq": 15.0}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -64,15 +62,7 @@ def run(args: argparse.Namespace) -> int:
     from ..simulation.sumo import SumoScenario, export_scenario
     from ..traffic.composition import random_placement
 
-    missing = [option for option, dest in (("--topology", "topology"), ("--penetration", "penetration"))
-               if getattr(args, dest) is None]
-    if missing:
-        raise ParameterError(f"the following arguments are required with --road straight (the default): "
-                             f"{', '.join(missing)}")
-    refuse_ring_options(args)
-    for dest, value in STRAIGHT_DEFAULTS.items():
-        if getattr(args, dest) is None:
-            setattr(args, dest, value)
+    straight_options(args)
     topology = topology_from_args(args)
     p = penetration(args.penetration, "--penetration")
     out = output_directory(args.out, "--out")

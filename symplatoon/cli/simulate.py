@@ -15,7 +15,7 @@ from ._flow import (
 )
 from ._models import population_from_args
 from ._output import output_directory, print_json, progress
-from ._ring_simulate import add_ring_arguments, refuse_ring_options, run_ring
+from ._ring_simulate import add_ring_arguments, run_ring, straight_options
 from ._runs import add_run_arguments, delay_columns, driver_columns
 from ._sumo import add_engine_argument, straight_simulator
 
@@ -56,8 +56,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 #: The roads of ``--road``.
 ROADS = ("straight", "ring")
-#: ``--n-vehicles`` and ``--v-eq`` of the straight road when not given.
-STRAIGHT_DEFAULTS = {"n_vehicles": 100, "v_eq": 15.0}
 
 
 def _not_required(parser: argparse.ArgumentParser, dest: str) -> None:
@@ -73,19 +71,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_straight(args: argparse.Namespace) -> int:
-    from ..errors import ParameterError
     from ..simulation import SimulationConfig, draw_hdv_parameters
     from ..traffic.composition import random_placement
 
-    missing = [option for option, dest in (("--topology", "topology"), ("--penetration", "penetration"))
-               if getattr(args, dest) is None]
-    if missing:
-        raise ParameterError(f"the following arguments are required with --road straight (the default): "
-                             f"{', '.join(missing)}")
-    refuse_ring_options(args)
-    for dest, value in STRAIGHT_DEFAULTS.items():
-        if getattr(args, dest) is None:
-            setattr(args, dest, value)
+    straight_options(args)
     topology = topology_from_args(args)
     p = penetration(args.penetration, "--penetration")
     out = None if args.out is None else output_directory(args.out, "--out")
