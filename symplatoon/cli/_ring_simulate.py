@@ -29,6 +29,8 @@ RING_ONLY = {"length": "--length", "vehicle_length": "--vehicle-length", "cav_po
 #: Straight-road options (dest -> option) refused with ``--road ring``.
 STRAIGHT_ONLY = {"topology": "--topology", "mps": "--mps", "ahead": "--ahead", "behind": "--behind",
                  "cav_param": "--cav-param"}
+#: The roads of ``--road``.
+ROADS = ("straight", "ring")
 #: Defaults of the straight road's options that the ring reads otherwise (None on the parser).
 STRAIGHT_DEFAULTS = {"n_vehicles": 100, "v_eq": 15.0}
 #: Defaults of the ring options.

@@ -12,15 +12,13 @@ from ._output import output_directory, print_json
 from ._ring import road_from_args
 from ._ring_simulate import (
     DEFAULT_PERTURBATION,
+    ROADS,
     add_ring_arguments,
     controller_from_args,
     refuse_straight_options,
     straight_options,
 )
 from ._runs import add_run_arguments
-
-#: The roads of ``--road``.
-ROADS = ("straight", "ring")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

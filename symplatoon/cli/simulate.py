@@ -15,7 +15,7 @@ from ._flow import (
 )
 from ._models import population_from_args
 from ._output import output_directory, print_json, progress
-from ._ring_simulate import add_ring_arguments, run_ring, straight_options
+from ._ring_simulate import ROADS, add_ring_arguments, run_ring, straight_options
 from ._runs import add_run_arguments, delay_columns, driver_columns
 from ._sumo import add_engine_argument, straight_simulator
 
@@ -54,8 +54,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-#: The roads of ``--road``.
-ROADS = ("straight", "ring")
 
 
 def _not_required(parser: argparse.ArgumentParser, dest: str) -> None:
