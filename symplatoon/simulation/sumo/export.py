@@ -94,12 +94,18 @@ def _network(scenario: SumoScenario, folder: Path) -> None:
     ET.SubElement(edges, "edge", id=_EDGE, attrib={"from": "start", "to": "end", "numLanes": "1",
                                                    "speed": xml_number(lane_speed)})
     write_xml(edges, folder / "road.edg.xml")
-    command = [str(sumo_binary("netconvert")), "--node-files", "road.nod.xml", "--edge-files", "road.edg.xml",
-               "--output-file", "road.net.xml", "--no-internal-links", "--precision", "6", "--no-turnarounds",
-               "--offset.disable-normalization"]
+    compile_network(folder, "road", precision=6)
+
+
+def compile_network(folder: Path, stem: str, *, precision: int) -> None:
+    """``STEM.net.xml`` from ``STEM.nod.xml`` and ``STEM.edg.xml`` in ``folder`` by the package's ``netconvert``:
+    no junction lanes, no turnarounds, coordinates as written, ``precision`` decimals."""
+    command = [str(sumo_binary("netconvert")), "--node-files", f"{stem}.nod.xml", "--edge-files", f"{stem}.edg.xml",
+               "--output-file", f"{stem}.net.xml", "--no-internal-links", "--precision", str(precision),
+               "--no-turnarounds", "--offset.disable-normalization"]
     done = subprocess.run(command, cwd=folder, env=sumo_environment(), capture_output=True, text=True, check=False)
-    if done.returncode != 0:  # pragma: no cover - netconvert accepts every road written above
-        raise ParameterError(f"netconvert refused the road: {done.stderr.strip().splitlines()[-1:]}")
+    if done.returncode != 0:  # pragma: no cover - netconvert accepts every network the exports write
+        raise ParameterError(f"netconvert refused the {stem} network: {done.stderr.strip().splitlines()[-1:]}")
 
 
 def _routes(scenario: SumoScenario, folder: Path) -> None:

@@ -29,20 +29,18 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from ...errors import ParameterError
 from ..results import Status
 from .export import (
     CONFIG_NAME,
+    compile_network,
     install_folder,
     write_config,
     write_xml,
     xml_number,
 )
-from .install import sumo_binary, sumo_environment
 from .ring_scenario import RING_EDGES, SumoRingScenario
 
 __all__ = ["export_ring_scenario"]
@@ -67,12 +65,7 @@ def _network(scenario: SumoRingScenario, folder: Path) -> None:
             "from": f"n{k}", "to": f"n{(k + 1) % RING_EDGES}", "numLanes": "1", "speed": xml_number(scenario.lane_speed),
             "length": xml_number(scenario.edge_length)})
     write_xml(edges, folder / "ring.edg.xml")
-    command = [str(sumo_binary("netconvert")), "--node-files", "ring.nod.xml", "--edge-files", "ring.edg.xml",
-               "--output-file", "ring.net.xml", "--no-internal-links", "--precision", "17", "--no-turnarounds",
-               "--offset.disable-normalization"]
-    done = subprocess.run(command, cwd=folder, env=sumo_environment(), capture_output=True, text=True, check=False)
-    if done.returncode != 0:  # pragma: no cover - netconvert accepts every loop written above
-        raise ParameterError(f"netconvert refused the ring: {done.stderr.strip().splitlines()[-1:]}")
+    compile_network(folder, "ring", precision=17)
 
 
 def _routes(scenario: SumoRingScenario, folder: Path) -> None:
