@@ -279,25 +279,44 @@ class _Search:
         self.problem = CriterionProblem(problem.topology, problem.setup, options=problem.options,
                                         structure=problem.structure, **settings)
 
-    def _wide_gap(self, gains: Sequence[NDArray[np.float64]]) -> tuple[float, float, str] | None:
-        """The widest exact time gap above ``options.max_time_gap`` (value, frequency, shape), or None."""
+    def _wide_gap(self, gains: Sequence[NDArray[np.float64]]) -> tuple[float, float, str, None] | None:
+        """The widest exact time gap above ``options.max_time_gap``, nominal and delay-free (value, frequency, shape,
+        no scenario), or None."""
         limit = self.problem.options.max_time_gap
         if limit is None:
             return None
         peaks = [spacing_peak(plant, K) + (str(plant.platoon),) for plant, K in zip(self.problem.plants, gains)]
         widest = max(peaks, key=lambda peak: peak[0])
-        return (widest[0], widest[1], widest[3]) if widest[0] > limit else None
+        return (widest[0], widest[1], widest[3], None) if widest[0] > limit else None
 
-    def _wide_gap_over_set(self, gains: Sequence[NDArray[np.float64]]) -> tuple[float, Scenario, float, str] | None:
-        """The widest time gap above ``options.max_time_gap`` over the uncertainty set (value, scenario, frequency,
-        shape; :meth:`WorstCase.time_gaps <symplatoon.optimal.uncertainty.WorstCase.time_gaps>`), or None."""
+    def _wide_gap_over_set(self, gains: Sequence[NDArray[np.float64]]) -> tuple[float, float, str, Scenario] | None:
+        """The widest time gap above ``options.max_time_gap`` over the uncertainty set (value, frequency, shape,
+        scenario; :meth:`WorstCase.time_gaps <symplatoon.optimal.uncertainty.WorstCase.time_gaps>`), or None."""
         limit = self.problem.options.max_time_gap
         if limit is None or not self.problem.options.uncertain:
             return None
         gaps = self.worst.time_gaps(gains)
         index = int(np.argmax([gap for gap, _, _ in gaps]))
         value, scenario, frequency = gaps[index]
-        return (value, scenario, frequency, str(self.problem.shapes[index])) if value > limit else None
+        return (value, frequency, str(self.problem.shapes[index]), scenario) if value > limit else None
+
+    def _exchange_gap(self, p: float, status: str, wide: tuple[float, float, str, Scenario | None], t: float,
+                      last: bool) -> bool:
+        """Record a time gap above the bound (in ``scenario``, or nominal when None); grow the NLP by that scenario,
+        else by the peak's frequency on the spacing grid. False when nothing can join (the trial then fails)."""
+        value, frequency, shape, scenario = wide
+        where = "" if scenario is None else f" at {scenario.label}"
+        self.record(p, f"{status}; rejected: time gap {value:.6g} s of {shape} at w = {frequency:.4g}{where} > "
+                       f"{self.problem.options.max_time_gap:g} s", False)
+        if t > 0.0 or last:
+            return False
+        if scenario is not None and scenario not in self.problem.scenarios:
+            self._grow(scenarios=(*self.problem.scenarios, scenario))
+        elif np.isfinite(frequency) and not np.any(self.problem.spacing_omega == frequency):
+            self._grow(spacing_omega=np.append(self.problem.spacing_omega, frequency))
+        else:
+            return False
+        return True
 
     def attempt(self, p: float, x0: NDArray[np.float64]) -> NDArray[np.float64] | None:
         """Gains accepted at ``p`` (admissible, within the time gap, with the margin and verified string stable in every
@@ -319,34 +338,16 @@ class _Search:
                 return None
             gains = self.problem.gains(x)
             last = len(self.trials) + 1 >= options.max_solves
+            # the exact spacing gate, nominal first, over the set once verified: a missed peak or scenario joins
             wide = self._wide_gap(gains)
-            if wide is not None:  # the exact spacing gate: a peak between the spacing grid's frequencies joins it
-                value, frequency, shape = wide
-                reason = f"{status}; rejected: time gap {value:.6g} s of {shape} at w = {frequency:.4g} > " \
-                         f"{options.max_time_gap:g} s"
-                if t > 0.0 or last or not np.isfinite(frequency) or np.any(self.problem.spacing_omega == frequency):
-                    self.record(p, reason, False)
-                    return None
-                self.record(p, reason, False)
-                self._grow(spacing_omega=np.append(self.problem.spacing_omega, frequency))
-                x0 = x
-                continue
-            verdict = self.worst.check(gains, p)
-            wide_over_set = self._wide_gap_over_set(gains) if verdict.stable else None
-            if verdict.stable and wide_over_set is None:
-                self.record(p, status, True)
-                return x
-            if wide_over_set is not None:  # the policy broken in a scenario: it joins the NLP, or its frequency does
-                value, scenario, frequency, shape = wide_over_set
-                self.record(p, f"{status}; rejected: time gap {value:.6g} s of {shape} at w = {frequency:.4g} at "
-                               f"{scenario.label} > {options.max_time_gap:g} s", False)
-                if t > 0.0 or last:
-                    return None
-                if scenario not in self.problem.scenarios:
-                    self._grow(scenarios=(*self.problem.scenarios, scenario))
-                elif np.isfinite(frequency) and not np.any(self.problem.spacing_omega == frequency):
-                    self._grow(spacing_omega=np.append(self.problem.spacing_omega, frequency))
-                else:
+            verdict = self.worst.check(gains, p) if wide is None else None
+            if verdict is not None and verdict.stable:
+                wide = self._wide_gap_over_set(gains)
+                if wide is None:
+                    self.record(p, status, True)
+                    return x
+            if wide is not None:
+                if not self._exchange_gap(p, status, wide, t, last):
                     return None
                 x0 = x
                 continue
