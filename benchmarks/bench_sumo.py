@@ -64,17 +64,23 @@ def main() -> None:
         "SUMO libsumo": lambda: SumoSimulator(topology, setup, config).run(placement),
         "SUMO TraCI socket": lambda: SumoSimulator(topology, setup, config, connection="traci").run(placement),
     }
+    rows(engines, steps, args.repeat)
+    ring(args)
+    load = os.getloadavg()
+    print(f"load average at the end: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")
+
+
+def rows(engines: dict, steps: int, repeat: int) -> None:
+    """Time each engine (best of ``repeat``), print its vehicle-steps per second and its ratio to the first, then the
+    largest velocity difference of the SUMO runs from the recorded symplatoon run."""
     results, reference = {}, None
     for name, run in engines.items():
-        seconds, results[name] = best(run, args.repeat)
+        seconds, results[name] = best(run, repeat)
         reference = seconds if reference is None else reference
         print(f"  {name:<28}{seconds:9.3f} s  {steps / seconds:12.0f} vehicle-steps/s   ratio {seconds / reference:.2f}x")
     deviation = max(float(np.abs(results[name].v - results["symplatoon numpy, recorded"].v).max())
                     for name in ("SUMO libsumo", "SUMO TraCI socket"))
     print(f"  largest |v_SUMO - v_symplatoon| over every vehicle and step: {deviation:.1e} m/s")
-    ring(args)
-    load = os.getloadavg()
-    print(f"load average at the end: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores")
 
 
 def ring(args: argparse.Namespace) -> None:
@@ -92,14 +98,7 @@ def ring(args: argparse.Namespace) -> None:
         "SUMO libsumo": lambda: SumoRingSimulator(road, controller, config).run(1.0),
         "SUMO TraCI socket": lambda: SumoRingSimulator(road, controller, config, connection="traci").run(1.0),
     }
-    results, reference = {}, None
-    for name, run in engines.items():
-        seconds, results[name] = best(run, args.repeat)
-        reference = seconds if reference is None else reference
-        print(f"  {name:<28}{seconds:9.3f} s  {steps / seconds:12.0f} vehicle-steps/s   ratio {seconds / reference:.2f}x")
-    deviation = max(float(np.abs(results[name].v - results["symplatoon numpy, recorded"].v).max())
-                    for name in ("SUMO libsumo", "SUMO TraCI socket"))
-    print(f"  largest |v_SUMO - v_symplatoon| over every vehicle and step: {deviation:.1e} m/s")
+    rows(engines, steps, args.repeat)
 
 
 if __name__ == "__main__":
