@@ -36,9 +36,10 @@ from symplatoon import (
 
 #: Repetitions of each single-NLP timing (the median is printed).
 REPEATS = 3
-#: The problem timed: without the spacing policy (``max_time_gap=None``), the NLP the README's figures describe
-#: (the default bound of 2 s adds one row per vehicle and spacing frequency).
-UNCONSTRAINED = {"max_time_gap": None}
+#: The problem timed: without the spacing policy and the effort bound (``max_time_gap=None,
+#: max_acceleration_gain=None``), the NLP the README's figures describe (the default bounds add rows per vehicle and
+#: spacing frequency).
+UNCONSTRAINED = {"max_time_gap": None, "max_acceleration_gain": None}
 
 
 def slsqp_finite_differences(problem: CriterionProblem, p: float, x0: np.ndarray) -> tuple[float, str]:

@@ -1,8 +1,8 @@
 """Criterion-optimal critical penetration rates, M = 2..8: MPF, MSL, LCC (0 ahead, M-1 behind, replace), CACC.
 
 For every topology and M: LQR and H-infinity critical rates, and the optimized gains
-started from each (:func:`symplatoon.optimal.search.optimize_gains`, default options without a spacing policy,
-``max_time_gap=None``, and the NLP solver of ``--solver``, by default the library's): the unconstrained limit of the
+started from each (:func:`symplatoon.optimal.search.optimize_gains`, default options without a spacing policy
+or an effort bound, ``max_time_gap=None, max_acceleration_gain=None``, and the NLP solver of ``--solver``, by default the library's): the unconstrained limit of the
 practical table of ``examples/practical_rates.py``. Writes ``docs/optimal_rates/{mpf,msl,lcc}.json`` (IPOPT) or
 ``docs/optimal_rates/{mpf,msl,lcc}_slsqp.json`` (SLSQP): rates, seconds, solver statuses, and the
 M = 4 MPF / MSL gains files ``docs/gains/{mpf,msl}4.json`` when the better start beats the gains
@@ -138,10 +138,11 @@ def family(name: str, m: int) -> sp.Topology:
 def optimize(topology: sp.Topology, start: str = "lqr", margin: float | None = None,
              solver: str = OptimizationOptions().solver, starts: int | None = None) -> OptimizedGains:
     """:func:`optimize_gains` with the default options (or another ``margin``, or ``starts`` searches) and
-    ``solver``, without a spacing policy (``max_time_gap=None``: these are the unconstrained tables, the limit of
+    ``solver``, without a spacing policy or an effort bound (``max_time_gap=None, max_acceleration_gain=None``:
+    these are the unconstrained tables, the limit of
     ``examples/practical_rates.py``); if every solve fails, once more with ``RETRY_MAX_ITER`` iterations per solve
     (the larger MPF platoons need more)."""
-    options = OptimizationOptions(solver=solver, max_time_gap=None)
+    options = OptimizationOptions(solver=solver, max_time_gap=None, max_acceleration_gain=None)
     if margin is not None:
         options = dataclasses.replace(options, margin=margin)
     if starts is not None:

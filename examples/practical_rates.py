@@ -4,10 +4,13 @@ delays in [0, 0.3] s, a +-10 % box of the HDV parameters), beside LQR and H-infi
 and boxes.
 
 Each row is one :func:`symplatoon.optimal.search.optimize_gains` from LQR (default options: SLSQP, margin 0.1, three
-deterministic searches) with ``max_time_gap=H`` and the row's ``robust_delay`` / ``robust_percent``; its rate is the
+deterministic searches, the default effort bound ``max_acceleration_gain = 2`` 1/s) with ``max_time_gap=H`` and the
+row's ``robust_delay`` / ``robust_percent``; its rate is the
 verified worst case (:mod:`symplatoon.optimal.uncertainty`), its nominal rate beside it. The LQR and H-infinity
 columns are the same verified worst case of their gains (:class:`~symplatoon.optimal.uncertainty.WorstCase`), with
-their own time gaps (they are not constrained: a time gap above H says the design breaks the policy). The best LCC
+their own time gaps and acceleration gains (they are not constrained: a time gap above H says the design breaks the
+policy). The rows made before the effort bound existed are kept in ``docs/optimal_rates/practical_unbounded.csv``
+(their MPF/MSL M = 4 gains in ``docs/gains/practical_unbounded/``). The best LCC
 split under LQR is LCC (0 ahead, M-1 behind, replace) at every M = 2..10 (``symplatoon split``; README, Splits).
 
 Rows go to ``docs/optimal_rates/practical.csv`` as they finish; a run resumes (rows already there are skipped), so
@@ -46,15 +49,18 @@ SIZES = (4, 2, 3, 5, 6, 7, 8)
 COLUMNS = ("topology", "ahead", "behind", "cav_law", "mps", "max_time_gap", "set", "robust_delay", "robust_percent",
            "worst_case", "nominal", "searches", "spread", "time_gap", "worst_case_time_gap", "spectral_abscissa",
            "lqr_worst_case", "lqr_nominal", "lqr_time_gap", "lqr_worst_case_time_gap", "hinf_worst_case",
-           "hinf_nominal", "hinf_time_gap", "hinf_worst_case_time_gap", "solves", "seconds", "status")
+           "hinf_nominal", "hinf_time_gap", "hinf_worst_case_time_gap", "acceleration_gain",
+           "worst_case_acceleration_gain", "lqr_worst_case_acceleration_gain", "hinf_worst_case_acceleration_gain",
+           "solves", "seconds", "status")
 #: The nonlinear check: placements, vehicles, and the rows it runs for.
 RUNS, VEHICLES = 20, 100
 NONLINEAR_COLUMNS = ("topology", "mps", "max_time_gap", "set", "rate", "hdv_delay", "design", "sd", "mad", "min_gap",
                      "collisions", "runs")
 
 
-def table_path(docs: Path) -> Path:
-    return docs / "optimal_rates" / "practical.csv"
+def table_path(docs: Path, unbounded: bool = False) -> Path:
+    """The table's CSV (``unbounded``: the rows made before the effort bound existed)."""
+    return docs / "optimal_rates" / ("practical_unbounded.csv" if unbounded else "practical.csv")
 
 
 def _done(path: Path, key_columns: tuple[str, ...]) -> dict[tuple[str, ...], dict[str, str]]:
@@ -108,7 +114,8 @@ def baselines(topology: sp.Topology, name: str) -> dict:
             out.update({f"{label}_worst_case": result.critical,
                         f"{label}_nominal": result.by_delay[0]["critical_penetration"],
                         f"{label}_time_gap": max(time_gaps(plants, gains)),
-                        f"{label}_worst_case_time_gap": max(gap for gap, _, _ in worst.time_gaps(gains))})
+                        f"{label}_worst_case_time_gap": max(gap for gap, _, _ in worst.time_gaps(gains)),
+                        f"{label}_worst_case_acceleration_gain": max(a for a, _, _ in worst.acceleration_gains(gains))})
         _BASELINES[key] = out
     return _BASELINES[key]
 
@@ -137,6 +144,8 @@ def row(topology: sp.Topology, gap: float, name: str, starts: int | None = None,
     return {**out, "worst_case": result.worst_case_critical_penetration, "nominal": result.critical_penetration,
             "searches": list(result.searches), "spread": result.spread, "time_gap": max(result.time_gaps),
             "worst_case_time_gap": max(result.worst_case_time_gaps),
+            "acceleration_gain": max(result.acceleration_gains),
+            "worst_case_acceleration_gain": max(result.worst_case_acceleration_gains),
             "spectral_abscissa": max(result.spectral_abscissa), "solves": len(result.trials),
             "seconds": round(result.seconds, 1), "status": result.solver_status}
 
@@ -188,10 +197,11 @@ def nonlinear(docs: Path = DOCS, sizes: tuple[int, ...] = (4,)) -> None:
                 print(record, file=sys.stderr, flush=True)
 
 
-def markdown(docs: Path = DOCS) -> str:
+def markdown(docs: Path = DOCS, unbounded: bool = False) -> str:
     """The table as README markdown: per topology and M, the optimized worst case (nominal) at each H, LQR and
-    H-infinity with their largest time gaps over the set, per uncertainty set; a missing row is ``-``."""
-    table = _done(table_path(docs), ("topology", "mps", "max_time_gap", "set"))
+    H-infinity with their largest time gaps over the set, per uncertainty set; a missing row is ``-``
+    (``unbounded``: the table of the rows made before the effort bound)."""
+    table = _done(table_path(docs, unbounded), ("topology", "mps", "max_time_gap", "set"))
 
     def rate(value: str) -> str:
         return f"{float(value):.4f}" if value else "none"
@@ -221,6 +231,8 @@ if __name__ == "__main__":
     parser.add_argument("--set", nargs="+", choices=list(SETS), default=list(SETS), help="uncertainty sets")
     parser.add_argument("--nonlinear", action="store_true", help="simulate the MPF(4) and MSL(4) rows")
     parser.add_argument("--markdown", action="store_true", help="print the table as README markdown")
+    parser.add_argument("--unbounded", action="store_true",
+                        help="with --markdown: the rows made before the effort bound (practical_unbounded.csv)")
     parser.add_argument("--out", type=Path, metavar="DIR", help="the folder of the tables (default: docs/)")
     parser.add_argument("--smoke", action="store_true", help="MPF(2), H = 2 s, nominal, one search, in .")
     args = parser.parse_args()
@@ -229,7 +241,7 @@ if __name__ == "__main__":
         main(["MPF"], (2,), (2.0,), ["nominal"], docs, starts=1)
         print(table_path(docs).read_text(encoding="utf-8"), end="")
     elif args.markdown:
-        print(markdown(docs))
+        print(markdown(docs, args.unbounded))
     elif args.nonlinear:
         nonlinear(docs, tuple(args.mps or (4,)))
     else:

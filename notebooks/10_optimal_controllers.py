@@ -57,7 +57,7 @@ from symplatoon import CriterionProblem, OptimizationOptions, closed_loop, optim
 # The closed form against the state-space response of `sp.closed_loop`, at gains away from LQR:
 
 # %%
-problem = CriterionProblem(sp.Topology.mpf(4), options=OptimizationOptions(max_time_gap=None))
+problem = CriterionProblem(sp.Topology.mpf(4), options=OptimizationOptions(max_time_gap=None, max_acceleration_gain=None))
 x = problem.vector(problem.reference_gains()) + 0.3
 omega = np.logspace(-3, 1, 50)
 worst = max(np.max(np.abs(problem.response(s, omega)(x) / closed_loop(pl, K).frequency_response(omega) - 1))
@@ -67,12 +67,13 @@ print(f"largest relative difference: {worst:.1e}")
 # %% [markdown]
 # ## MPF and MSL at M = 4, from LQR, without a spacing policy
 #
-# First the unconstrained design (`max_time_gap=None`): the limit of what the criterion allows, and what it costs.
+# First the unconstrained design (`max_time_gap=None, max_acceleration_gain=None`): the limit of what the criterion allows, and what it costs.
 
 # %%
 results = {}
 for topology in (sp.Topology.mpf(4), sp.Topology.msl(4)):
-    result = optimize_gains(topology, options=OptimizationOptions(resolution=0.004, max_time_gap=None))
+    result = optimize_gains(topology, options=OptimizationOptions(resolution=0.004, max_time_gap=None,
+                                                                  max_acceleration_gain=None))
     results[topology.name] = result
     print(f"{topology.label}: LQR {result.lqr_critical_penetration:.4f} -> {result.critical_penetration:.4f} "
           f"({result.solver_status}, {len(result.trials)} solves, {result.seconds:.1f} s); "
@@ -119,7 +120,8 @@ for result in results.values():
 # %%
 print(" margin  critical  slowest pole  spacing peak")
 for margin in (0.05, 0.1, 0.2, 0.5):
-    swept = optimize_gains(sp.Topology.msl(4), options=OptimizationOptions(margin=margin, starts=1, max_time_gap=None))
+    swept = optimize_gains(sp.Topology.msl(4), options=OptimizationOptions(margin=margin, starts=1, max_time_gap=None,
+                                                                                    max_acceleration_gain=None))
     worst = max(spacing_peak(plant, K)[0] for plant, K in zip(swept.design().plants, swept.gains))
     print(f"{margin:7.2f}  {swept.critical_penetration:8.4f}  {max(swept.spectral_abscissa):12.3f}  {worst:10.2f} s")
 
@@ -164,9 +166,9 @@ for name, result in results.items():
 #   design reached a 5.9 s gap peak at 2 rad/s under a 0.3 s delay, and collided where LQR did not).
 #
 # The issue's case: MPF(4) and MSL(4) at $H = 1.5$ s, robust to HDV delays up to 0.3 s. The gains are the shipped
-# ones, made by `optimize_gains(topology, options=OptimizationOptions(max_time_gap=1.5, robust_delay=0.3))` (35 s and
-# 4 min here; `python examples/practical_rates.py` made the whole table); their rates and gaps are verified again
-# below by the ordinary analyses over the same set, from the saved gains alone.
+# ones, made by `optimize_gains(topology, options=OptimizationOptions(max_time_gap=1.5, robust_delay=0.3))` (with
+# the default effort bound, below; 1-3 min here; `python examples/practical_rates.py` made the whole table); their
+# rates and gaps are verified again below by the ordinary analyses over the same set, from the saved gains alone.
 
 # %%
 from pathlib import Path
@@ -284,8 +286,7 @@ for name, result in practical.items():
 
 # %% [markdown]
 # Where the CAVs are frequent enough that no stretch collides by itself, the design decides. With every HDV at
-# 0.3 s, 20 placements per rate, the practical gains against LQR (MPF's practical gains stop colliding at a lower
-# rate than LQR's; MSL's keep colliding where LQR does not, see below):
+# 0.3 s, 20 placements per rate, the practical gains against LQR:
 
 # %%
 for name, result in practical.items():
@@ -297,12 +298,7 @@ for name, result in practical.items():
 
 # %% [markdown]
 # The platoons' own peaks $|G_k(j\omega)|$, delay-free and at 0.3 s. The criterion bounds the aggregate, not each
-# platoon's gain: a platoon may amplify where the HDVs around it attenuate. The gap bound over the delays removed
-# the worst of it (the earlier MSL(4) design's 4.6 at 2 rad/s), but it bounds gaps, not velocities: MSL's practical
-# platoons still amplify under the delay (0C1+ by 1.69 near 3 rad/s: lightly damped poles), and MPF's stay at 1.00.
-# The collisions come from the accelerations those platoons ask for: the simulator clips them to $\pm 2$ m/s$^2$,
-# and without the clip the same runs do not collide (below). A bound on the control effort over the uncertainty
-# set is what a deployable MSL design still needs.
+# platoon's gain: a platoon may amplify where the HDVs around it attenuate.
 
 # %%
 from symplatoon.traffic.responses import delayed_car_following
@@ -318,13 +314,38 @@ for name, result in practical.items():
                  for gain in (K, sp.TrafficSetup().gain(plant)) for tau in (0.0, 0.3)]
         print(f"{plant.platoon}: practical {peaks[0]:.3f} / {peaks[1]:.3f}, LQR {peaks[2]:.3f} / {peaks[3]:.3f}")
 
-# %%
-from symplatoon.simulation import SimulationConfig
+# %% [markdown]
+# **The control effort.** What a real CAV cannot do is accelerate without bound: the simulator clips accelerations
+# at $\pm 2$ m/s$^2$. The practical design therefore also bounds, by default, the acceleration of every platoon's
+# CAV and of the vehicles behind it per m/s of the lead's velocity, $\sup_\omega |j\omega V_i(j\omega)| \le A =
+# 2$ s$^{-1}$, nominally and in every scenario of the set (rows of the NLP in the same closed form, a gate by the
+# exact peaks: `acceleration_peak`). Before that bound existed the same MSL(4) row asked its CAVs for up to 12
+# m/s$^2$ per m/s under a 0.3 s delay and collided at $p$ = 0.2-0.4 where LQR did not (14 of 20 at 0.3; those
+# gains are kept in `docs/gains/practical_unbounded/`, and `python examples/effort_bound.py` compares the three
+# designs). An independent look: one solve per frequency of the delayed closed loop, the velocity rows from the
+# CAV back times $j\omega$.
 
-result = practical["MSL"]
-for bounds in ((-2.0, 2.0), (-1e6, 1e6)):
-    run = simulate(result.topology, 0.3, seed=0, n_runs=20, n_vehicles=100,
-                   config=SimulationConfig(acceleration_bounds=bounds),
-                   setup=sp.TrafficSetup(design=result.design(), delays=sp.Delays(hdv=0.3)))
-    print(f"MSL(4) practical, p = 0.3, HDV delay 0.3 s, accelerations within {bounds}: "
-          f"collisions {int(run.collision.sum())}/20, smallest gap {run.min_gap.min():.2f} m")
+# %%
+UNBOUNDED = GAINS.parent / "practical_unbounded"
+
+
+def largest_acceleration(plant, K, tau):
+    """max over the vehicles from the CAV back and over omega of |j w V_i(jw)|, one solve per frequency."""
+    terms = delayed_closed_loop(plant, K, sp.Delays(hdv=tau)).terms
+    first = plant.platoon.cav_index
+    best = 0.0
+    for w in np.linspace(0.01, 30.0, 6000):
+        delta = 1j * w * np.eye(plant.n_states) - sum(A * np.exp(-1j * w * d) for d, A, _ in terms)
+        states = np.linalg.solve(delta, sum(H * np.exp(-1j * w * d) for d, _, H in terms))
+        best = max(best, float(np.abs(1j * w * states[2 * first + 1::2, 0]).max()))
+    return best
+
+
+for name, result in practical.items():
+    before = sp.PrecomputedDesign.load(UNBOUNDED / f"{name.lower()}4_h1.5_delay0.3.json")
+    for tau in (0.0, 0.3):
+        rows = {label: [round(largest_acceleration(plant, design(plant) if label != "LQR" else
+                                                   sp.TrafficSetup().gain(plant), tau), 2)
+                        for plant in result.design().plants]
+                for label, design in (("practical", result.design()), ("without the bound", before), ("LQR", None))}
+        print(f"{name}(4), HDV delay {tau:.1f} s, acceleration per m/s by platoon: {rows}")

@@ -56,6 +56,11 @@ EXPECTED = {
                 r"\| 0 \| 0\.3427 \| 0\.3427 \| 0\.2254 \| 0\.2254 \|",
                 r"\| 1 \| 1 \| no gain \| 1 \| 1 \|",
                 r"LQR chart: \d+\.\d s; delay-aware \(designs included\): \d+\.\d s")),
+    "effort_bound.py": Expected(
+        stdout=(r"\| HDV delay \| p \| design \| worst case \| accel\. gain \(over the set\) \| SD \| smallest gap \| collisions \|",
+                r"\| 0 s \| 0\.5 \| LQR \| 0\.3680 \| 0\.92 \(0\.92\) \| \d+\.\d\d \| \d+\.\d\d m \| 0/2 \|",
+                r"\| 0 s \| 0\.5 \| A <= 1 \| 0\.0\d+ \| (0\.\d\d|1\.00) \((0\.\d\d|1\.00)\) \| \d+\.\d\d \| \d+\.\d\d m \| 0/2 \|"),
+        files=("optimal_rates/effort.csv",)),
     "optimal_rates.py": Expected(
         stderr=(r"MPF \(M = 2\) from lqr: 0\.\d+ -> 0\.0\d+ \(\d+\.\d s, \d+ solves\)",
                 r"MPF \(M = 2\) from hinf: 0\.\d+ -> 0\.0\d+ \(\d+\.\d s, \d+ solves\)"),

@@ -19,7 +19,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Choose the gain of every platoon shape of the topology to make the mixed flow string stable "
                     "at the lowest penetration rate (closed-loop spectral abscissa <= -EPS for every platoon, "
                     "--margin, checked by the eigenvalues of A - BK; every vehicle's gap deviation per m/s of the "
-                    "lead's velocity at most --max-time-gap H s, checked by its exact peak); with --robust-delay "
+                    "lead's velocity at most --max-time-gap H s, checked by its exact peak; optionally the "
+                    "CAV's acceleration per m/s of the lead's velocity at most --max-acceleration-gain A); with --robust-delay "
                     "and --robust the rate must hold for every HDV reaction delay in [0, TAU] and over the HDV "
                     "parameter box, and the reported worst case is verified by the ordinary analyses. The rate is "
                     "the best of --starts deterministic searches (their spread is reported). The result does not "
@@ -42,6 +43,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "(nominal, delay-free; with --robust-delay/--robust also in every scenario, for the "
                              "CAV and the vehicles behind it); 'none' for no bound, the design without a spacing policy "
                              "(default: 2, a common ACC time-gap setting)")
+    parser.add_argument("--max-acceleration-gain", metavar="A", default="2",
+                        help="control effort, 1/s: the largest acceleration of every platoon's CAV and of the "
+                             "vehicles behind it per m/s of the velocity deviation of the platoon's lead, over all "
+                             "frequencies, stays <= A (nominal and, with --robust-delay/--robust, in every "
+                             "scenario); a real vehicle's acceleration is bounded, so a design that asks for much "
+                             "more leaves its linear model; 'none' for no bound (default: 2, the acceleration "
+                             "limit of ACC for a 1 m/s oscillation; LQR asks for at most 0.92 delay-free, 1.75 "
+                             "with 0.3 s HDV delays)")
     parser.add_argument("--robust-delay", type=float, default=0.0, metavar="TAU",
                         help="the rate must hold for every HDV reaction delay in [0, TAU] s (verified on a grid of "
                              "steps <= 0.05 s by the exact delayed analysis; default: 0)")
@@ -67,21 +76,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def max_time_gap(text: str) -> float | None:
-    """The value of ``--max-time-gap``: seconds > 0, or None for ``none``.
+def optional_bound(text: str, option: str = "--max-time-gap", unit: str = "seconds") -> float | None:
+    """The value of a bound option such as ``--max-time-gap``: a number > 0 (in ``unit``), or None for ``none``.
 
     Examples
     --------
-    >>> max_time_gap("1.5"), max_time_gap("None")
+    >>> optional_bound("1.5"), optional_bound("None")
     (1.5, None)
-    >>> max_time_gap("0")
+    >>> optional_bound("0")
     Traceback (most recent call last):
     ...
     symplatoon.errors.ParameterError: --max-time-gap must be > 0; got 0
-    >>> max_time_gap("wide")
+    >>> optional_bound("wide")
     Traceback (most recent call last):
     ...
     symplatoon.errors.ParameterError: --max-time-gap must be seconds or 'none'; got 'wide'
+    >>> optional_bound("x", "--max-acceleration-gain", "1/s")
+    Traceback (most recent call last):
+    ...
+    symplatoon.errors.ParameterError: --max-acceleration-gain must be 1/s or 'none'; got 'x'
     """
     from .._validation import real
     from ..errors import ParameterError
@@ -91,8 +104,8 @@ def max_time_gap(text: str) -> float | None:
     try:
         value = float(text)
     except ValueError:
-        raise ParameterError(f"--max-time-gap must be seconds or 'none'; got {text!r}") from None
-    return real("--max-time-gap", value, low=0.0, low_open=True)
+        raise ParameterError(f"{option} must be {unit} or 'none'; got {text!r}") from None
+    return real(option, value, low=0.0, low_open=True)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -110,7 +123,8 @@ def run(args: argparse.Namespace) -> int:
         chosen["margin"] = real("--margin", args.margin, low=0.0, low_open=True)
     if args.starts is not None:
         chosen["starts"] = integer("--starts", args.starts, low=1, high=6)
-    chosen["max_time_gap"] = max_time_gap(args.max_time_gap)
+    chosen["max_time_gap"] = optional_bound(args.max_time_gap)
+    chosen["max_acceleration_gain"] = optional_bound(args.max_acceleration_gain, "--max-acceleration-gain", "1/s")
     chosen["robust_delay"] = real("--robust-delay", args.robust_delay, low=0.0)
     if args.robust is not None:
         chosen["robust_percent"] = real("--robust", args.robust, low=0.0, low_open=True, high=100.0, high_open=True)
@@ -156,6 +170,11 @@ def _print(result, start: str, structure: int | None) -> None:  # type: ignore[n
     if options.uncertain:
         print(f"  worst-case time gaps over the set (the CAV and the vehicles behind it): "
               f"{', '.join(f'{g:.3f}' for g in result.worst_case_time_gaps)} s")
+    effort = "no bound" if options.max_acceleration_gain is None else f"at most {options.max_acceleration_gain:g} 1/s"
+    over_set = f", over the set {', '.join(f'{a:.3f}' for a in result.worst_case_acceleration_gains)}" \
+        if options.uncertain else ""
+    print(f"  acceleration gains (the CAV and the vehicles behind it, per m/s): "
+          f"{', '.join(f'{a:.3f}' for a in result.acceleration_gains)}{over_set} 1/s ({effort})")
     searches = ", ".join(_rate(r) for r in result.searches)
     spread = None if result.spread is None else round(result.spread, 4)
     print(f"  {len(result.searches)} searches: {searches} (spread {spread})")

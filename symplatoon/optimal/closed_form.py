@@ -104,14 +104,28 @@ class DelayFreeShape:
         >>> bool(np.allclose(data[1, 0, 0] / data[1, 1, 0], direct))
         True
         """
-        rB, rH = self._solves(omega)
-        den = np.concatenate([np.ones((omega.size, 1)), rB], axis=1).T
-        rows = []
-        for i in range(self.plant.m):
-            gap, push = rH[:, 2 * i], rB[:, 2 * i]
-            num = np.concatenate([gap[:, None], gap[:, None] * rB - push[:, None] * rH], axis=1).T
-            rows.append(np.stack([num, den]))
-        return np.stack(rows)
+        return _state_rows(*self._solves(omega), np.ones((omega.size, self.n)), self.plant.m, 0)
+
+    def acceleration_data(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
+        """Per vehicle, the numerator and denominator rows of its acceleration response ``j w V_i(jw; K)``
+        (``V_i``: its velocity per unit velocity of the vehicle ahead of the platoon): (m, 2, n + 1, F).
+
+        Examples
+        --------
+        >>> from symplatoon.setup import TrafficSetup
+        >>> from symplatoon.traffic.topology import Topology
+        >>> from symplatoon.linear.state_space import frequency_response
+        >>> setup = TrafficSetup()
+        >>> plant = setup.plant(Topology.msl(2))
+        >>> K0 = setup.gain(plant)
+        >>> data = DelayFreeShape(plant, K0, np.ones(4, dtype=bool), 0.1).acceleration_data(np.array([0.0, 3.0]))
+        >>> direct = frequency_response(plant.closed_loop_matrix(K0), plant.H, np.eye(4)[[1]], [0.0, 3.0])
+        >>> bool(np.allclose(data[0, 0, 0] / data[0, 1, 0], 1j * np.array([0.0, 3.0]) * direct))
+        True
+        """
+        rows = _state_rows(*self._solves(omega), np.ones((omega.size, self.n)), self.plant.m, 1)
+        rows[:, 0] *= 1j * omega
+        return rows
 
 
 class DelayedShape:
@@ -213,13 +227,43 @@ class DelayedShape:
         True
         """
         rB, rN, phi = self._solves(omega)
-        den = np.concatenate([np.ones((omega.size, 1)), phi * rB], axis=1).T
-        rows = []
-        for i in range(self.plant.m):
-            gap, push = rN[:, 2 * i], rB[:, 2 * i]
-            num = np.concatenate([gap[:, None], phi * (gap[:, None] * rB - push[:, None] * rN)], axis=1).T
-            rows.append(np.stack([num, den]))
-        return np.stack(rows)
+        return _state_rows(rB, rN, phi, self.plant.m, 0)
+
+    def acceleration_data(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
+        """Per vehicle, the numerator and denominator rows of its acceleration response ``j w V_i(jw; K)`` with the
+        delays: (m, 2, n + 1, F), as :meth:`DelayFreeShape.acceleration_data`.
+
+        Examples
+        --------
+        >>> import dataclasses
+        >>> from symplatoon.setup import TrafficSetup
+        >>> from symplatoon.traffic.topology import Topology
+        >>> setup = TrafficSetup()
+        >>> plant = setup.plant(Topology.msl(3))
+        >>> K0, delays = setup.gain(plant), Delays(hdv=0.3)
+        >>> data = DelayedShape(plant, K0, np.ones(6, dtype=bool), delays).acceleration_data(np.array([0.0, 2.0]))
+        >>> velocity = dataclasses.replace(delayed_closed_loop(plant, K0, delays), C=np.eye(6)[[3]])
+        >>> exact = 1j * np.array([0.0, 2.0]) * velocity.frequency_response([0.0, 2.0], method="solve")
+        >>> bool(np.allclose(data[1, 0, 0] / data[1, 1, 0], exact))
+        True
+        """
+        rB, rN, phi = self._solves(omega)
+        rows = _state_rows(rB, rN, phi, self.plant.m, 1)
+        rows[:, 0] *= 1j * omega
+        return rows
+
+
+def _state_rows(rB: NDArray[np.complex128], rN: NDArray[np.complex128], phi: NDArray[np.complex128], m: int,
+                offset: int) -> NDArray[np.complex128]:
+    """Per vehicle ``i``, the Sherman-Morrison numerator and denominator rows of state ``2 i + offset`` (0: its gap,
+    1: its velocity): ``[e' R0 N, phi o (e' R0 N R0 B - e' R0 B R0 N)]`` over ``[1, phi o R0 B]``, (m, 2, n + 1, F)."""
+    den = np.concatenate([np.ones((rB.shape[0], 1)), phi * rB], axis=1).T
+    rows = []
+    for i in range(m):
+        state, push = rN[:, 2 * i + offset], rB[:, 2 * i + offset]
+        num = np.concatenate([state[:, None], phi * (state[:, None] * rB - push[:, None] * rN)], axis=1).T
+        rows.append(np.stack([num, den]))
+    return np.stack(rows)
 
 
 class PadeRouth:

@@ -92,7 +92,8 @@ class CriterionProblem:
     spacing_omega : sequence of float, optional
         The spacing constraint's grid (default: w = 0 and ``options.spacing_grid``); used with
         ``options.max_time_gap``, for every vehicle of the nominal delay-free platoons and, in the other scenarios,
-        for the CAV and the vehicles behind it.
+        for the CAV and the vehicles behind it; also the grid of ``options.max_acceleration_gain`` (the CAV and
+        the vehicles behind it in every scenario).
 
     Examples
     --------
@@ -321,14 +322,25 @@ class CriterionProblem:
         pole crosses the imaginary axis (``den = 0``), fails on the logarithmic form ``ln H - ln|S|`` of the same
         bound in most solves. ``den = 1`` at the reference gain, so the rows are of order one.
         """
+        return self._bound_rows(x, "spacing_data", self.options.max_time_gap, nominal_first=False)
+
+    def _effort_rows(self, x: Any) -> Any:
+        """The same rows for ``|j w V_i(jw; K)| <= A (1 - slack)``, ``A = options.max_acceleration_gain``: the CAV and
+        the vehicles behind it, in every shape the spacing rows hold, on :attr:`spacing_omega`."""
+        return self._bound_rows(x, "acceleration_data", self.options.max_acceleration_gain, nominal_first=True)
+
+    def _bound_rows(self, x: Any, data: str, limit: float, nominal_first: bool) -> Any:
+        """``|den|^2 - |num|^2 / (limit (1 - slack))^2`` for the vehicles' rows of ``shape.<data>`` (the nominal
+        shapes from the CAV back when ``nominal_first``, else every vehicle; the other scenarios from the CAV back)."""
         import casadi
 
-        bound = (self.options.max_time_gap * (1.0 - self.options.time_gap_slack)) ** 2
+        bound = (limit * (1.0 - self.options.time_gap_slack)) ** 2
         rows = []
         for index, shape in self._spacing_shapes():
-            first = 0 if shape is self._shapes[index] else self.shapes[index].cav_index
-            for data in shape.spacing_data(self.spacing_omega)[first:]:
-                nr, ni, dr, di = self._parts(x, index, data)
+            nominal = shape is self._shapes[index]
+            first = 0 if nominal and not nominal_first else self.shapes[index].cav_index
+            for data_rows in getattr(shape, data)(self.spacing_omega)[first:]:
+                nr, ni, dr, di = self._parts(x, index, data_rows)
                 rows.append((dr**2 + di**2 - (nr**2 + ni**2) / bound).T)
         return casadi.vertcat(*rows)
 
@@ -362,13 +374,15 @@ class CriterionProblem:
             self._routh(x, index, shape) for index, shape in self._routh_shapes])])
         spacing = self._spacing_rows(x) if self.options.max_time_gap is not None else casadi.SX(0, 1)
         self.spacing = casadi.Function("spacing", [x], [spacing])
+        effort = self._effort_rows(x) if self.options.max_acceleration_gain is not None else casadi.SX(0, 1)
+        self.effort = casadi.Function("effort", [x], [effort])
         t = casadi.SX.sym("t")
         anchor = casadi.SX.sym("x0", self.n_variables)
         z, parameters = casadi.vertcat(x, t), casadi.vertcat(weights, anchor)
         objective = t + self.options.regularization * casadi.sumsqr(x - anchor)
         routh = self.stability(x)
         self._n_criterion = normalized.numel()
-        extra = [spacing] if spacing.numel() else []
+        extra = [rows for rows in (spacing, effort) if rows.numel()]
         if self.options.solver == "ipopt":
             nlp = {"x": z, "p": parameters, "f": objective, "g": casadi.vertcat(normalized - t, routh, *extra)}
             self.solver = casadi.nlpsol("criterion", "ipopt", nlp, {
@@ -525,7 +539,7 @@ class CriterionProblem:
     def _solve(self, p: float, x0: NDArray[np.float64]) -> tuple[NDArray[np.float64], float, str]:
         if self.options.solver == "ipopt":
             z0, lower, upper, parameters = self._step(p, x0)
-            n_lower = self.stability.size1_out(0) + self.spacing.size1_out(0)  # Routh column, spacing: >= 0
+            n_lower = self.stability.size1_out(0) + self.spacing.size1_out(0) + self.effort.size1_out(0)  # all >= 0
             result = self.solver(x0=z0, p=parameters, lbx=lower, ubx=upper,
                                  lbg=[-np.inf] * self._n_criterion + [0.0] * n_lower,
                                  ubg=[0.0] * self._n_criterion + [np.inf] * n_lower)

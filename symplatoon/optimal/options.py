@@ -21,7 +21,7 @@ from ..linear.frequency import FrequencyGrid
 if TYPE_CHECKING:  # pragma: no cover
     from threadpoolctl import threadpool_limits
 
-__all__ = ["DEFAULT_MAX_TIME_GAP", "NLP_GRID", "SOLVERS", "SPACING_GRID", "OptimizationOptions", "single_threaded"]
+__all__ = ["DEFAULT_MAX_ACCELERATION_GAIN", "DEFAULT_MAX_TIME_GAP", "NLP_GRID", "SOLVERS", "SPACING_GRID", "OptimizationOptions", "single_threaded"]
 
 #: NLP solvers of :class:`OptimizationOptions` (both get CasADi's exact derivatives).
 SOLVERS: tuple[str, ...] = ("ipopt", "slsqp")
@@ -34,6 +34,13 @@ SPACING_GRID = FrequencyGrid(omega_min=1e-3, omega_max=10.0, n_omega=40)
 #: rate (MPF(4): 0.0044 without a bound, 0.021 at 2 s, 0.053 at 1 s; LQR 0.34). A human driver of the default OVM
 #: has 0.64 s at w = 0 (0.81 s at its peak); LQR's platoons 0.81-1.39 s.
 DEFAULT_MAX_TIME_GAP = 2.0
+#: Default bound on the control effort, 1/s: per m/s of the lead's velocity oscillation, a CAV (and each vehicle
+#: behind it) accelerates by at most 2 m/s^2 at any frequency, in every scenario: the acceleration limit of adaptive
+#: cruise control (ISO 15622: 2 m/s^2) for a 1 m/s oscillation, and the simulator's default clip. LQR asks for at
+#: most 0.92 delay-free and 1.75 with HDV delays of 0.3 s (M = 2..8), an HDV of the default OVM 0.95 (1.67 with the
+#: delay); the criterion-optimal MSL(2) design without the bound asked for 5.7, and MSL(4)'s (H = 1.5 s, robust to
+#: delays <= 0.3 s) for up to 12 under the delay, which collided in the simulator where LQR did not.
+DEFAULT_MAX_ACCELERATION_GAIN = 2.0
 
 
 def single_threaded() -> threadpool_limits:
@@ -109,6 +116,13 @@ class OptimizationOptions:
         The NLP asks for peaks ``<= max_time_gap (1 - time_gap_slack)``: room between its grid and the exact gate.
     spacing_grid : FrequencyGrid
         The spacing constraint's frequencies (w = 0 added); a peak the exact check finds between them joins them.
+        The acceleration bound uses the same frequencies.
+    max_acceleration_gain : float or None
+        Bound ``A`` (1/s) on the control effort: the largest acceleration of every platoon's CAV and of the vehicles
+        behind it per m/s of the velocity of the vehicle ahead of the platoon, over every frequency
+        (:func:`~symplatoon.optimal.spacing.acceleration_peak`), nominally and in every scenario of the uncertainty
+        set: rows of the NLP on :attr:`spacing_grid`, and a gate by the exact peaks afterwards (as the time gap).
+        Default 2 1/s (:data:`DEFAULT_MAX_ACCELERATION_GAIN`); None: no bound (the design before this option).
     robust_delay : float
         ``TAU`` (s): the rate must hold for every HDV reaction delay in ``[0, TAU]`` (the CAV's delays are the
         setup's). 0: the setup's CAV delays only.
@@ -159,6 +173,7 @@ class OptimizationOptions:
     max_time_gap: float | None = DEFAULT_MAX_TIME_GAP
     time_gap_slack: float = 1e-3
     spacing_grid: FrequencyGrid = SPACING_GRID
+    max_acceleration_gain: float | None = DEFAULT_MAX_ACCELERATION_GAIN
     robust_delay: float = 0.0
     robust_percent: float | None = None
     delay_samples: int = 3
@@ -183,6 +198,9 @@ class OptimizationOptions:
         if self.max_time_gap is not None:
             object.__setattr__(self, "max_time_gap", real("max_time_gap", self.max_time_gap, low=0.0, low_open=True))
         object.__setattr__(self, "time_gap_slack", real("time_gap_slack", self.time_gap_slack, low=0.0, high=0.5))
+        if self.max_acceleration_gain is not None:
+            object.__setattr__(self, "max_acceleration_gain", real("max_acceleration_gain", self.max_acceleration_gain,
+                                                                   low=0.0, low_open=True))
         if not isinstance(self.spacing_grid, FrequencyGrid):
             raise ParameterError(f"spacing_grid must be a FrequencyGrid; got {type(self.spacing_grid).__name__}")
         object.__setattr__(self, "robust_delay", real("robust_delay", self.robust_delay, low=0.0))

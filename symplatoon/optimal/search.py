@@ -30,7 +30,7 @@ from ..traffic.plant import PlatoonPlant
 from ..traffic.topology import Platoon, Topology
 from .nlp import CriterionProblem
 from .options import OptimizationOptions, single_threaded
-from .spacing import fixed_time_gap, spacing_peak, time_gaps
+from .spacing import acceleration_gains, acceleration_peak, fixed_time_gap, spacing_peak, time_gaps
 from .uncertainty import Scenario, WorstCase, WorstCaseCritical
 
 __all__ = ["STARTS", "OptimizedGains", "optimize_gains"]
@@ -73,6 +73,13 @@ class OptimizedGains:
         (:meth:`WorstCase.time_gaps <symplatoon.optimal.uncertainty.WorstCase.time_gaps>`: the CAV and the
         vehicles behind it in every scenario, every vehicle nominally); ``<= options.max_time_gap`` too. Without an
         uncertainty set, :attr:`time_gaps`.
+    acceleration_gains : tuple of float
+        Per shape, the exact acceleration peak of its CAV and the vehicles behind it
+        (:func:`~symplatoon.optimal.spacing.acceleration_gains`), 1/s, nominal and delay-free; reported always,
+        ``<= options.max_acceleration_gain`` when it is set.
+    worst_case_acceleration_gains : tuple of float
+        The same over the uncertainty set (:meth:`WorstCase.acceleration_gains
+        <symplatoon.optimal.uncertainty.WorstCase.acceleration_gains>`); without one, :attr:`acceleration_gains`.
     start : str
     structure : int or None
     solver_status : str
@@ -123,6 +130,8 @@ class OptimizedGains:
     worst_case: tuple[dict[str, Any], ...] = field(default=(), repr=False)
     time_gaps: tuple[float, ...] = ()
     worst_case_time_gaps: tuple[float, ...] = ()
+    acceleration_gains: tuple[float, ...] = ()
+    worst_case_acceleration_gains: tuple[float, ...] = ()
 
     @property
     def spread(self) -> float | None:
@@ -142,8 +151,9 @@ class OptimizedGains:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready: the topology keys, the rates (nominal and worst case), ``gains`` (m -> row),
-        ``spectral_abscissa``, ``time_gap`` and ``worst_case_time_gap`` (m -> value), the constraints (``max_time_gap``, ``robust_delay``,
-        ``robust_percent``, ``delays`` of the CAV, ``margin``), ``worst_case`` (per HDV delay), ``searches`` (each
+        ``spectral_abscissa``, ``time_gap``, ``worst_case_time_gap``, ``acceleration_gain`` and
+        ``worst_case_acceleration_gain`` (m -> value), the constraints (``max_time_gap``, ``max_acceleration_gain``,
+        ``robust_delay``, ``robust_percent``, ``delays`` of the CAV, ``margin``), ``worst_case`` (per HDV delay), ``searches`` (each
         search's worst-case rate), ``spread``, ``solver``; ``seconds`` is the only timing."""
         keys = list(self.gain_map())
         return {**self.topology.to_dict(), "critical_penetration": self.critical_penetration,
@@ -157,6 +167,9 @@ class OptimizedGains:
                 "time_gap": dict(zip(keys, self.time_gaps)),
                 "worst_case_time_gap": dict(zip(keys, self.worst_case_time_gaps)),
                 "max_time_gap": self.options.max_time_gap,
+                "acceleration_gain": dict(zip(keys, self.acceleration_gains)),
+                "worst_case_acceleration_gain": dict(zip(keys, self.worst_case_acceleration_gains)),
+                "max_acceleration_gain": self.options.max_acceleration_gain,
                 "robust_delay": self.options.robust_delay, "robust_percent": self.options.robust_percent,
                 "delays": {"cav": self.setup.delays.cav, "actuation": self.setup.delays.actuation},
                 "worst_case": [dict(row) for row in self.worst_case],
@@ -169,10 +182,10 @@ class OptimizedGains:
         """Write the gains file (:meth:`PrecomputedDesign.save`, with :meth:`to_dict` as metadata: the rates and the
         constraints the gains were made under).
 
-        The eigenvalues of every ``A - B K`` are checked first, and the exact spacing peaks (with the worst cases
-        of :attr:`worst_case_time_gaps`): gains with a spectral abscissa above ``-options.margin`` or a time gap
-        above ``options.max_time_gap`` are refused
-        (:class:`AnalysisError`, nothing written).
+        The eigenvalues of every ``A - B K`` are checked first, and the exact spacing and acceleration peaks (with
+        the worst cases of :attr:`worst_case_time_gaps` and :attr:`worst_case_acceleration_gains`): gains with a
+        spectral abscissa above ``-options.margin``, a time gap above ``options.max_time_gap`` or an acceleration
+        gain above ``options.max_acceleration_gain`` are refused (:class:`AnalysisError`, nothing written).
         """
         with single_threaded():
             plants = self.design().plants
@@ -182,14 +195,17 @@ class OptimizedGains:
                 raise AnalysisError(f"gains: expected spectral abscissa <= -{self.options.margin:g} for every platoon; "
                                     "got " + ", ".join(f"{label} {a:.6g}" for label, a in bad)
                                     + f" (nothing written to {path})")
-            limit = self.options.max_time_gap
-            if limit is not None:
-                wide = [(s.label, g) for s, g in zip(self.shapes, time_gaps(plants, self.gains)) if g > limit]
-                wide += [(f"{s.label} (worst case)", g) for s, g in zip(self.shapes, self.worst_case_time_gaps)
-                         if g > limit]
+            for what, unit, limit, exact, worst in (
+                    ("time gaps", "s", self.options.max_time_gap, time_gaps, self.worst_case_time_gaps),
+                    ("acceleration gains", "1/s", self.options.max_acceleration_gain, acceleration_gains,
+                     self.worst_case_acceleration_gains)):
+                if limit is None:
+                    continue
+                wide = [(s.label, g) for s, g in zip(self.shapes, exact(plants, self.gains)) if g > limit]
+                wide += [(f"{s.label} (worst case)", g) for s, g in zip(self.shapes, worst) if g > limit]
                 if wide:
-                    raise AnalysisError(f"gains: expected time gaps <= {limit:g} s for every platoon; got "
-                                        + ", ".join(f"{label} {g:.6g} s" for label, g in wide)
+                    raise AnalysisError(f"gains: expected {what} <= {limit:g} {unit} for every platoon; got "
+                                        + ", ".join(f"{label} {g:.6g} {unit}" for label, g in wide)
                                         + f" (nothing written to {path})")
         return self.design().save(path, metadata=self.to_dict())
 
@@ -259,6 +275,24 @@ def optimize_gains(topology: Topology, setup: TrafficSetup | None = None, *, sta
         return _optimize(topology, setup, start, structure, options, progress, clock)
 
 
+@dataclass(frozen=True)
+class _Excess:
+    """A response bound a candidate breaks: ``quantity`` ("time gap" or "acceleration gain") of value ``value`` at
+    ``frequency`` (rad/s) in ``shape``, in ``scenario`` (None: nominal and delay-free)."""
+
+    quantity: str
+    value: float
+    frequency: float
+    shape: str
+    scenario: Scenario | None
+
+    def limit(self, options: OptimizationOptions) -> tuple[float, str]:
+        """The bound and its unit."""
+        if self.quantity == "time gap":
+            return float(options.max_time_gap), "s"  # type: ignore[arg-type]
+        return float(options.max_acceleration_gain), "1/s"  # type: ignore[arg-type]
+
+
 class _Search:
     """One step search on p: its trials, its (growing) NLP grids and scenarios, the accepted gains."""
 
@@ -279,41 +313,54 @@ class _Search:
         self.problem = CriterionProblem(problem.topology, problem.setup, options=problem.options,
                                         structure=problem.structure, **settings)
 
-    def _wide_gap(self, gains: Sequence[NDArray[np.float64]]) -> tuple[float, float, str, None] | None:
-        """The widest exact time gap above ``options.max_time_gap``, nominal and delay-free (value, frequency, shape,
-        no scenario), or None."""
-        limit = self.problem.options.max_time_gap
-        if limit is None:
-            return None
-        peaks = [spacing_peak(plant, K) + (str(plant.platoon),) for plant, K in zip(self.problem.plants, gains)]
-        widest = max(peaks, key=lambda peak: peak[0])
-        return (widest[0], widest[1], widest[3], None) if widest[0] > limit else None
+    def _wide_gap(self, gains: Sequence[NDArray[np.float64]]) -> _Excess | None:
+        """The widest exact time gap above ``options.max_time_gap``, else the largest acceleration gain above
+        ``options.max_acceleration_gain``, nominal and delay-free (no scenario), or None."""
+        options = self.problem.options
+        for quantity, limit, peak_of in (("time gap", options.max_time_gap, spacing_peak),
+                                         ("acceleration gain", options.max_acceleration_gain, acceleration_peak)):
+            if limit is None:
+                continue
+            peaks = [peak_of(plant, K) + (str(plant.platoon),) for plant, K in zip(self.problem.plants, gains)]
+            widest = max(peaks, key=lambda peak: peak[0])
+            if widest[0] > limit:
+                return _Excess(quantity, widest[0], widest[1], widest[3], None)
+        return None
 
-    def _wide_gap_over_set(self, gains: Sequence[NDArray[np.float64]]) -> tuple[float, float, str, Scenario] | None:
-        """The widest time gap above ``options.max_time_gap`` over the uncertainty set (value, frequency, shape,
-        scenario; :meth:`WorstCase.time_gaps <symplatoon.optimal.uncertainty.WorstCase.time_gaps>`), or None."""
-        limit = self.problem.options.max_time_gap
-        if limit is None or not self.problem.options.uncertain:
+    def _wide_gap_over_set(self, gains: Sequence[NDArray[np.float64]]) -> _Excess | None:
+        """The widest time gap above ``options.max_time_gap`` over the uncertainty set (:meth:`WorstCase.time_gaps
+        <symplatoon.optimal.uncertainty.WorstCase.time_gaps>`), else the largest acceleration gain above
+        ``options.max_acceleration_gain`` there (:meth:`WorstCase.acceleration_gains
+        <symplatoon.optimal.uncertainty.WorstCase.acceleration_gains>`), or None."""
+        options = self.problem.options
+        if not options.uncertain:
             return None
-        gaps = self.worst.time_gaps(gains)
-        index = int(np.argmax([gap for gap, _, _ in gaps]))
-        value, scenario, frequency = gaps[index]
-        return (value, frequency, str(self.problem.shapes[index]), scenario) if value > limit else None
+        for quantity, limit, worst_of in (("time gap", options.max_time_gap, self.worst.time_gaps),
+                                          ("acceleration gain", options.max_acceleration_gain,
+                                           self.worst.acceleration_gains)):
+            if limit is None:
+                continue
+            peaks = worst_of(gains)
+            index = int(np.argmax([peak for peak, _, _ in peaks]))
+            value, scenario, frequency = peaks[index]
+            if value > limit:
+                return _Excess(quantity, value, frequency, str(self.problem.shapes[index]), scenario)
+        return None
 
-    def _exchange_gap(self, p: float, status: str, wide: tuple[float, float, str, Scenario | None], t: float,
-                      last: bool) -> bool:
-        """Record a time gap above the bound (in ``scenario``, or nominal when None); grow the NLP by that scenario,
-        else by the peak's frequency on the spacing grid. False when nothing can join (the trial then fails)."""
-        value, frequency, shape, scenario = wide
-        where = "" if scenario is None else f" at {scenario.label}"
-        self.record(p, f"{status}; rejected: time gap {value:.6g} s of {shape} at w = {frequency:.4g}{where} > "
-                       f"{self.problem.options.max_time_gap:g} s", False)
+    def _exchange_gap(self, p: float, status: str, wide: _Excess, t: float, last: bool) -> bool:
+        """Record a time gap or an acceleration gain above its bound (in ``wide.scenario``, or nominal when None);
+        grow the NLP by that scenario, else by the peak's frequency on the spacing grid (the grid of both bounds).
+        False when nothing can join (the trial then fails)."""
+        where = "" if wide.scenario is None else f" at {wide.scenario.label}"
+        limit, unit = wide.limit(self.problem.options)
+        self.record(p, f"{status}; rejected: {wide.quantity} {wide.value:.6g} {unit} of {wide.shape} at "
+                       f"w = {wide.frequency:.4g}{where} > {limit:g} {unit}", False)
         if t > 0.0 or last:
             return False
-        if scenario is not None and scenario not in self.problem.scenarios:
-            self._grow(scenarios=(*self.problem.scenarios, scenario))
-        elif np.isfinite(frequency) and not np.any(self.problem.spacing_omega == frequency):
-            self._grow(spacing_omega=np.append(self.problem.spacing_omega, frequency))
+        if wide.scenario is not None and wide.scenario not in self.problem.scenarios:
+            self._grow(scenarios=(*self.problem.scenarios, wide.scenario))
+        elif np.isfinite(wide.frequency) and not np.any(self.problem.spacing_omega == wide.frequency):
+            self._grow(spacing_omega=np.append(self.problem.spacing_omega, wide.frequency))
         else:
             return False
         return True
@@ -475,7 +522,9 @@ def _optimize(topology: Topology, setup: TrafficSetup | None, start: str, struct
                           start_worst_case_critical_penetration=start_result.critical,
                           lqr_worst_case_critical_penetration=lqr.critical, worst_case=result.by_delay,
                           time_gaps=time_gaps(plants, gains),
-                          worst_case_time_gaps=tuple(gap for gap, _, _ in worst.time_gaps(gains)))
+                          worst_case_time_gaps=tuple(gap for gap, _, _ in worst.time_gaps(gains)),
+                          acceleration_gains=acceleration_gains(plants, gains),
+                          worst_case_acceleration_gains=tuple(a for a, _, _ in worst.acceleration_gains(gains)))
 
 
 def _statuses(trials: Sequence[tuple[float, str, bool]]) -> str:

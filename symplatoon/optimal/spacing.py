@@ -23,7 +23,8 @@ from ..traffic.delays import Delays
 from ..traffic.plant import PlatoonPlant
 from ..traffic.responses import delayed_closed_loop
 
-__all__ = ["DELAYED_SPACING_GRID", "fixed_time_gap", "spacing_peak", "time_gaps"]
+__all__ = ["DELAYED_SPACING_GRID", "acceleration_gains", "acceleration_peak", "fixed_time_gap", "spacing_peak",
+           "time_gaps"]
 
 #: The frequencies (w = 0 added) whose largest delayed gap response :func:`spacing_peak` refines: 600 from 1e-3 to
 #: 30 rad/s (a lightly damped delayed platoon resonates at 1-3 rad/s).
@@ -98,7 +99,7 @@ def spacing_peak(plant: PlatoonPlant, K: NDArray[np.float64], omega: Sequence[fl
     K = np.asarray(K, dtype=float).reshape(1, -1)
     vehicles = range(_first(first_vehicle, plant), plant.m)
     if delays is not None and delays.any:
-        return _delayed_peak(plant, K, delays, vehicles, omega)
+        return _delayed_peak(plant, K, delays, vehicles, omega, "gap")
     A = plant.closed_loop_matrix(K)
     if spectral_abscissa(A) >= 0.0:
         raise AnalysisError(f"K: expected a gain that makes platoon {plant.platoon} internally stable; "
@@ -116,6 +117,67 @@ def spacing_peak(plant: PlatoonPlant, K: NDArray[np.float64], omega: Sequence[fl
     return float(magnitudes[row, index]), float(omega[index]), vehicles[row]
 
 
+def acceleration_peak(plant: PlatoonPlant, K: NDArray[np.float64], omega: Sequence[float] | None = None, *,
+                      delays: Delays | None = None, first_vehicle: int | None = None) -> tuple[float, float, int]:
+    """The largest acceleration of a closed-loop platoon's CAV (and the vehicles behind it) per unit velocity
+    deviation of the vehicle ahead, 1/s: the control effort the gains ask for.
+
+    ``dv_i/dt`` in response to the velocity of the vehicle ahead of the platoon is ``j w V_i(jw)``; the result is
+    ``max_i sup_w |j w V_i(jw)|`` over the vehicles ``first_vehicle, ...`` (default: from the CAV back: no gain moves
+    the HDVs ahead of it), with the frequency and the vehicle. A 1 m/s oscillation of the lead at the peak frequency
+    makes that vehicle accelerate by up to the peak in m/s^2; an HDV of the default OVM reaches its
+    velocity-difference gain ``beta = 0.9`` (1/s) at high frequencies. The string-stability criterion does not see
+    it; a real vehicle's acceleration is bounded (the simulator clips it at +-2 m/s^2 by default), so a design that
+    asks for much more stops behaving like its linear model.
+
+    Delay-free the peak is exact, the H-infinity norm of ``(A - B K, H, e' (A - B K), e' H)`` with ``e`` the
+    vehicle's velocity row (:func:`synthesis.norms.hinf_norm`); with ``delays``, the refined maximum of the module
+    docs. Parameters and returns as :func:`spacing_peak`.
+
+    Examples
+    --------
+    LQR's MSL(2) platoon: its CAV accelerates by at most 0.92 m/s^2 per m/s, near 3 rad/s; a dense grid agrees, and
+    the same platoon with every HDV reacting after 0.3 s asks for nearly twice as much:
+
+    >>> from symplatoon.setup import TrafficSetup
+    >>> from symplatoon.traffic.topology import Topology
+    >>> from symplatoon.traffic.delays import Delays
+    >>> from symplatoon.linear.state_space import frequency_response
+    >>> setup = TrafficSetup()
+    >>> plant = setup.plant(Topology.msl(2))
+    >>> K = setup.gain(plant)
+    >>> peak, frequency, vehicle = acceleration_peak(plant, K)
+    >>> round(peak, 4), round(frequency, 2), vehicle
+    (0.9227, 2.97, 0)
+    >>> w = np.linspace(0.01, 20.0, 20000)
+    >>> dense = np.abs(1j * w * frequency_response(plant.closed_loop_matrix(K), plant.H, np.eye(4)[[1]], w)).max()
+    >>> bool(dense <= peak + 1e-12 and peak - dense < 1e-6)
+    True
+    >>> round(acceleration_peak(plant, K, delays=Delays(hdv=0.3))[0], 4)
+    1.7139
+    """
+    K = np.asarray(K, dtype=float).reshape(1, -1)
+    first = plant.platoon.cav_index if first_vehicle is None else first_vehicle
+    vehicles = range(_first(first, plant), plant.m)
+    if delays is not None and delays.any:
+        return _delayed_peak(plant, K, delays, vehicles, omega, "acceleration")
+    A = plant.closed_loop_matrix(K)
+    if spectral_abscissa(A) >= 0.0:
+        raise AnalysisError(f"K: expected a gain that makes platoon {plant.platoon} internally stable; "
+                            f"got spectral abscissa {spectral_abscissa(A):+.3g}")
+    rows = {i: np.eye(plant.n_states)[[2 * i + 1]] for i in vehicles}
+    if omega is None:
+        from synthesis.norms import hinf_norm
+
+        norms = {i: hinf_norm(A, plant.H, e @ A, e @ plant.H) for i, e in rows.items()}
+        vehicle = max(norms, key=lambda i: norms[i].norm)
+        return float(norms[vehicle].norm), float(norms[vehicle].peak_frequency), vehicle
+    omega = np.asarray(omega, dtype=float)
+    magnitudes = np.array([np.abs(1j * omega * frequency_response(A, plant.H, e, omega)) for e in rows.values()])
+    row, index = np.unravel_index(int(np.argmax(magnitudes)), magnitudes.shape)
+    return float(magnitudes[row, index]), float(omega[index]), vehicles[row]
+
+
 def _first(first_vehicle: int, plant: PlatoonPlant) -> int:
     if isinstance(first_vehicle, bool) or not isinstance(first_vehicle, (int, np.integer)) \
             or not 0 <= first_vehicle < plant.m:
@@ -125,23 +187,25 @@ def _first(first_vehicle: int, plant: PlatoonPlant) -> int:
 
 
 def _delayed_peak(plant: PlatoonPlant, K: NDArray[np.float64], delays: Delays, vehicles: range,
-                  omega: Sequence[float] | None) -> tuple[float, float, int]:
-    """:func:`spacing_peak` with delays: gap responses by one batched solve per frequency (module docs)."""
+                  omega: Sequence[float] | None, output: str) -> tuple[float, float, int]:
+    """:func:`spacing_peak` (``output="gap"``) or :func:`acceleration_peak` (``"acceleration"``) with delays: the
+    responses by one batched solve per frequency (module docs)."""
     model = delayed_closed_loop(plant, K, delays)
     if model.spectral_abscissa >= 0.0:
         raise AnalysisError(f"K: expected a gain that makes platoon {plant.platoon} internally stable with {delays}; "
                             f"got rightmost root {model.spectral_abscissa:+.3g}")
     n = plant.n_states
+    columns = [2 * i for i in vehicles] if output == "gap" else [2 * i + 1 for i in vehicles]
 
-    def gaps(w: NDArray[np.float64]) -> NDArray[np.float64]:
+    def responses(w: NDArray[np.float64]) -> NDArray[np.float64]:
         phases = [(np.exp(-1j * w * d), A, H) for d, A, H in model.terms]
         delta = 1j * w[:, None, None] * np.eye(n) - sum(A[None] * e[:, None, None] for e, A, _ in phases)
         inputs = sum(H.reshape(1, n) * e[:, None] for e, _, H in phases)
-        states = np.linalg.solve(delta, inputs[:, :, None])[:, :, 0]
-        return np.abs(states[:, [2 * i for i in vehicles]]).T  # (vehicles, F)
+        states = np.linalg.solve(delta, inputs[:, :, None])[:, :, 0][:, columns]
+        return np.abs(states if output == "gap" else 1j * w[:, None] * states).T  # (vehicles, F)
 
     grid = np.concatenate(([0.0], DELAYED_SPACING_GRID.omega)) if omega is None else np.asarray(omega, dtype=float)
-    magnitudes = gaps(grid)
+    magnitudes = responses(grid)
     row, index = np.unravel_index(int(np.argmax(magnitudes)), magnitudes.shape)
     peak, frequency = float(magnitudes[row, index]), float(grid[index])
     if omega is None:  # every interior local maximum of every vehicle: a resonance may sit below the grid's maximum
@@ -150,7 +214,7 @@ def _delayed_peak(plant: PlatoonPlant, K: NDArray[np.float64], delays: Delays, v
         inner = (magnitudes[:, 1:-1] >= magnitudes[:, :-2]) & (magnitudes[:, 1:-1] >= magnitudes[:, 2:])
         for r, j in zip(*np.nonzero(inner)):
             j = int(j) + 1
-            search = scipy.optimize.minimize_scalar(lambda w: -gaps(np.array([w]))[r, 0], method="bounded",
+            search = scipy.optimize.minimize_scalar(lambda w: -responses(np.array([w]))[r, 0], method="bounded",
                                                     bounds=(grid[j - 1], grid[j + 1]),
                                                     options={"xatol": 1e-9 * grid[j + 1]})
             if -search.fun > peak:
@@ -174,6 +238,24 @@ def time_gaps(plants: Sequence[PlatoonPlant], gains: Sequence[NDArray[np.float64
     if len(plants) != len(gains):
         raise ParameterError(f"gains: expected one per platoon ({len(plants)}); got {len(gains)}")
     return tuple(spacing_peak(plant, K)[0] for plant, K in zip(plants, gains))
+
+
+def acceleration_gains(plants: Sequence[PlatoonPlant], gains: Sequence[NDArray[np.float64]]) -> tuple[float, ...]:
+    """Each platoon shape's exact :func:`acceleration_peak` (the CAV's and its followers' largest acceleration per m/s
+    of the lead's velocity, over every frequency), 1/s: what ``max_acceleration_gain`` bounds.
+
+    Examples
+    --------
+    >>> from symplatoon.setup import TrafficSetup
+    >>> from symplatoon.traffic.topology import Topology
+    >>> setup = TrafficSetup()
+    >>> plants = [setup.plant(shape) for shape in Topology.mpf(3).platoons]
+    >>> [round(gain, 4) for gain in acceleration_gains(plants, [setup.gain(plant) for plant in plants])]
+    [0.5875, 0.5483]
+    """
+    if len(plants) != len(gains):
+        raise ParameterError(f"gains: expected one per platoon ({len(plants)}); got {len(gains)}")
+    return tuple(acceleration_peak(plant, K)[0] for plant, K in zip(plants, gains))
 
 
 def fixed_time_gap(plant: PlatoonPlant) -> float:

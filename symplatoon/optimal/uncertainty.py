@@ -50,7 +50,7 @@ from ..traffic.delays import Delays
 from ..traffic.plant import PlatoonPlant, assemble
 from ..traffic.topology import Topology
 from .options import OptimizationOptions
-from .spacing import spacing_peak
+from .spacing import acceleration_peak, spacing_peak
 
 __all__ = ["Scenario", "Verdict", "WorstCase", "WorstCaseCritical"]
 
@@ -302,20 +302,44 @@ class WorstCase:
         >>> [(round(gap, 4), scenario.label) for gap, scenario, _ in worst.time_gaps([setup.gain(p) for p in plants])]  # LQR
         [(1.0847, 'nominal'), (0.809, 'nominal')]
         """
+        return self._worst_peaks(gains, spacing_peak, nominal_first=0)
+
+    def acceleration_gains(self, gains: Sequence[NDArray[np.float64]]) -> tuple[tuple[float, Scenario, float], ...]:
+        """Per platoon, the largest acceleration of its CAV and the vehicles behind it per m/s of the lead's velocity
+        (:func:`~symplatoon.optimal.spacing.acceleration_peak`) over the uncertainty set, with the scenario and the
+        frequency, as :meth:`time_gaps`.
+
+        Examples
+        --------
+        LQR's MSL(2) platoon asks for nearly twice the effort when every HDV reacts after 0.3 s:
+
+        >>> setup = TrafficSetup()
+        >>> plants = [setup.plant(s) for s in Topology.msl(2).platoons]
+        >>> worst = WorstCase(Topology.msl(2), setup, OptimizationOptions(robust_delay=0.3), plants)
+        >>> [(round(a, 4), scenario.label) for a, scenario, _ in worst.acceleration_gains([setup.gain(plants[0])])]
+        [(1.7139, 'HDV delay 0.3 s')]
+        """
+        return self._worst_peaks(gains, acceleration_peak, nominal_first=None)
+
+    def _worst_peaks(self, gains: Sequence[NDArray[np.float64]], peak_of: Any,
+                     nominal_first: int | None) -> tuple[tuple[float, Scenario, float], ...]:
+        """Per platoon, the largest ``peak_of(plant, K, ...)`` over the set: the nominal delay-free platoon from vehicle
+        ``nominal_first`` (None: the function's default), the other scenarios from the CAV back."""
         if len(gains) != len(self.plants):
             raise ParameterError(f"gains: expected one per platoon ({len(self.plants)}); got {len(gains)}")
         out = []
         for plant, K in zip(self.plants, gains):
-            peak, frequency, _ = spacing_peak(plant, K)
+            first = {} if nominal_first is None else {"first_vehicle": nominal_first}
+            peak, frequency, _ = peak_of(plant, K, **first)
             worst = (peak, Scenario(), frequency)
             for scenario in self.scenarios:
                 delays = scenario.delays(self.setup.delays)
                 if scenario.nominal and not delays.any:
                     continue
                 try:
-                    peak, frequency, _ = spacing_peak(self.plant(plant, scenario), K, delays=delays,
-                                                      first_vehicle=plant.platoon.cav_index)
-                except AnalysisError:  # internally unstable there: no finite gap
+                    peak, frequency, _ = peak_of(self.plant(plant, scenario), K, delays=delays,
+                                                 first_vehicle=plant.platoon.cav_index)
+                except AnalysisError:  # internally unstable there: no finite peak
                     peak, frequency = np.inf, np.nan
                 if peak > worst[0]:
                     worst = (peak, scenario, frequency)

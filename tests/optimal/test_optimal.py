@@ -95,14 +95,19 @@ def test_slsqp_receives_exact_derivatives(topology):
     (constraint,) = arguments["constraints"]
     jacobian = constraint["jac"](z)
     n, n_routh = problem.aggregate.size1_out(0), problem.stability.size1_out(0)
-    assert problem.spacing.size1_out(0) == sum(plant.m for plant in problem.plants) * problem.spacing_omega.size
-    assert jacobian.shape == (n + n_routh + problem.spacing.size1_out(0), problem.n_variables + 1)
+    n_spacing = problem.spacing.size1_out(0)
+    assert n_spacing == sum(plant.m for plant in problem.plants) * problem.spacing_omega.size
+    # the effort rows: the CAV and the vehicles behind it
+    assert problem.effort.size1_out(0) == sum(p.m - p.platoon.cav_index for p in problem.plants) * problem.spacing_omega.size
+    assert jacobian.shape == (n + n_routh + n_spacing + problem.effort.size1_out(0), problem.n_variables + 1)
     assert _relative_error(_central_differences(constraint["fun"], z), jacobian) < 1e-6
-    # the constraints are the NLP's: t - l(w) on the grid and at w -> 0, the Routh column, then the spacing rows
+    # the constraints are the NLP's: t - l(w) on the grid and at w -> 0, the Routh column, the spacing rows, then the
+    # effort rows
     values = constraint["fun"](z)
     np.testing.assert_allclose(values[:n], z[-1] - np.asarray(problem.aggregate(z[:-1], problem.weight_vector(0.2))).ravel())
     np.testing.assert_allclose(values[n:n + n_routh], np.asarray(problem.stability(z[:-1])).ravel())
-    np.testing.assert_allclose(values[n + n_routh:], np.asarray(problem.spacing(z[:-1])).ravel())
+    np.testing.assert_allclose(values[n + n_routh:n + n_routh + n_spacing], np.asarray(problem.spacing(z[:-1])).ravel())
+    np.testing.assert_allclose(values[n + n_routh + n_spacing:], np.asarray(problem.effort(z[:-1])).ravel())
 
 
 def test_aggregate_is_the_criterion_normalized():
@@ -209,7 +214,7 @@ def test_cli_optimize_writes_gains_that_critical_reproduces(solver, tmp_path, ca
     optimized_dir = tmp_path / "msl3"
     # without the spacing policy (the pipeline, not the policy, is tested here; test_cli_optimize.py has the policy)
     assert main(["optimize", "--topology", "MSL", "--mps", "3", "--out", str(optimized_dir), "--solver", solver,
-                 "--max-time-gap", "none", "--json"]) == 0
+                 "--max-time-gap", "none", "--max-acceleration-gain", "none", "--json"]) == 0
     captured = capsys.readouterr()
     payload = json.loads(captured.out)
     assert "NLP solves" in captured.err  # the bar, on stderr; stdout holds only the JSON

@@ -30,6 +30,8 @@ from symplatoon.traffic.plant import assemble
 from symplatoon.traffic.responses import delayed_closed_loop
 from symplatoon.traffic.topology import Platoon
 
+from .test_effort import _refined as _refined_acceleration
+
 SMALL = FrequencyGrid(omega_min=1e-3, omega_max=10.0, n_omega=24)
 
 
@@ -229,7 +231,9 @@ def test_the_spacing_policy_is_asked_over_the_uncertainty_set():
 def test_the_nonlinear_check_under_a_reaction_delay():
     """The simulator with every HDV reacting after 0.3 s (the paper's head dip, N = 100, 20 placements): the
     resonant MSL(4) gains collide at p = 0.3 where LQR keeps every gap above 10 m; the shipped MPF(4) practical gains
-    (H = 1.5 s, delays <= 0.3 s) keep every gap above 5 m at p = 0.2 (docs/optimal.md, the nonlinear check)."""
+    (H = 1.5 s, delays <= 0.3 s) keep every gap above 5 m at p = 0.2, and the shipped MSL(4) ones, whose effort is
+    bounded, collide nowhere at p = 0.3 (the same row without the effort bound collided in 14 of 20: docs/optimal.md,
+    the nonlinear check)."""
     from pathlib import Path
 
     from symplatoon.simulation import simulate
@@ -241,13 +245,16 @@ def test_the_nonlinear_check_under_a_reaction_delay():
     runs = {}
     for name, topology, p, design in (("resonant", Topology.msl(4), 0.3, resonant), ("LQR", Topology.msl(4), 0.3, None),
                                       ("MPF", Topology.mpf(4), 0.2,
-                                       PrecomputedDesign.load(shipped / "mpf4_h1.5_delay0.3.json"))):
+                                       PrecomputedDesign.load(shipped / "mpf4_h1.5_delay0.3.json")),
+                                      ("MSL", Topology.msl(4), 0.3,
+                                       PrecomputedDesign.load(shipped / "msl4_h1.5_delay0.3.json"))):
         run_setup = TrafficSetup(delays=Delays(hdv=0.3)) if design is None \
             else TrafficSetup(design=design, delays=Delays(hdv=0.3))
         runs[name] = simulate(topology, p, seed=0, n_runs=20, n_vehicles=100, setup=run_setup)
     assert int(runs["resonant"].collision.sum()) >= 15
     assert not runs["LQR"].collision.any() and float(runs["LQR"].min_gap.min()) > 10.0
     assert not runs["MPF"].collision.any() and float(runs["MPF"].min_gap.min()) > 5.0
+    assert not runs["MSL"].collision.any() and float(runs["MSL"].min_gap.min()) > 10.0
 
 
 def _criterion_rows(topology, setup, omega, p):
@@ -444,13 +451,17 @@ def test_the_practical_design_is_the_same_on_any_blas_thread_count():
 def _shipped_practical_gains():
     from pathlib import Path
 
-    return sorted((Path(__file__).resolve().parents[2] / "docs" / "gains" / "practical").glob("*.json"))
+    gains = Path(__file__).resolve().parents[2] / "docs" / "gains"
+    return sorted(gains.glob("practical/*.json")) + sorted(gains.glob("practical_unbounded/*.json"))
 
 
 @pytest.mark.parametrize("path", _shipped_practical_gains(), ids=lambda path: path.stem)
 def test_shipped_practical_gains_keep_their_margin_and_time_gap(path):
-    """Every gains file of the practical table keeps the margin (eigenvalues) and the time gap it records (a refined
-    grid of the saved matrices, H built from the kinematics: ds_0/dt = v_lead - v_0, the front law's alpha3)."""
+    """Every gains file of the practical table keeps the margin (eigenvalues), the time gap and the acceleration gain
+    it records (a refined grid of the saved matrices, H built from the kinematics: ds_0/dt = v_lead - v_0, the front
+    law's alpha3; the acceleration from the CAV back as python-control's response of the closed loop's velocity rows
+    times j w)."""
+
     saved = json.loads(path.read_text())
     metadata = saved["metadata"]
     assert metadata["max_time_gap"] is not None and metadata["worst_case_critical_penetration"] is not None
@@ -463,6 +474,9 @@ def test_shipped_practical_gains_keep_their_margin_and_time_gap(path):
         human_front = platoon["ahead"] > 0 or platoon["cav_law"] == "add"
         H[1, 0] = platoon["linearization"]["alpha3"] if human_front else 0.0
         assert _refined_peak(closed, H, A.shape[0] // 2) <= metadata["max_time_gap"]
+        if metadata.get("max_acceleration_gain") is not None:
+            rows = [2 * i + 1 for i in range(platoon["ahead"], A.shape[0] // 2)]
+            assert _refined_acceleration(closed, H, rows) <= metadata["max_acceleration_gain"]
     if metadata["robust_delay"]:  # the policy at the largest delay too, from the CAV back (the linear layer's route)
         design = PrecomputedDesign.load(path)
         for plant, K in zip(design.plants, design.gains):
