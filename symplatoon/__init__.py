@@ -75,11 +75,14 @@ if TYPE_CHECKING:
     from .optimal.closed_form import DelayedShape, DelayFreeShape, PadeRouth
     from .optimal.nlp import CriterionProblem
     from .optimal.options import (
-        DEFAULT_MAX_TIME_GAP, NLP_GRID, OptimizationOptions, single_threaded, SOLVERS, SPACING_GRID
+        DEFAULT_MAX_ACCELERATION_GAIN, DEFAULT_MAX_TIME_GAP, NLP_GRID, OptimizationOptions, single_threaded, SOLVERS,
+        SPACING_GRID
     )
     from .optimal.plots import plot_aggregate
     from .optimal.search import optimize_gains, OptimizedGains, STARTS
-    from .optimal.spacing import DELAYED_SPACING_GRID, fixed_time_gap, spacing_peak, time_gaps
+    from .optimal.spacing import (
+        acceleration_gains, acceleration_peak, DELAYED_SPACING_GRID, fixed_time_gap, spacing_peak, time_gaps
+    )
     from .optimal.uncertainty import Scenario, Verdict, WorstCase, WorstCaseCritical
     from .ring.charts import CHART_QUANTITIES, ring_stability_chart, RingStabilityChart
     from .ring.controllability import (
@@ -201,12 +204,15 @@ _EXPORTS: dict[str, str] = {
     **dict.fromkeys(["DelayedShape", "DelayFreeShape", "PadeRouth"], "optimal.closed_form"),
     **dict.fromkeys(["CriterionProblem"], "optimal.nlp"),
     **dict.fromkeys([
-        "DEFAULT_MAX_TIME_GAP", "NLP_GRID", "OptimizationOptions", "single_threaded", "SOLVERS",
-        "SPACING_GRID"
+        "DEFAULT_MAX_ACCELERATION_GAIN", "DEFAULT_MAX_TIME_GAP", "NLP_GRID", "OptimizationOptions",
+        "single_threaded", "SOLVERS", "SPACING_GRID"
     ], "optimal.options"),
     **dict.fromkeys(["plot_aggregate"], "optimal.plots"),
     **dict.fromkeys(["optimize_gains", "OptimizedGains", "STARTS"], "optimal.search"),
-    **dict.fromkeys(["DELAYED_SPACING_GRID", "fixed_time_gap", "spacing_peak", "time_gaps"], "optimal.spacing"),
+    **dict.fromkeys([
+        "acceleration_gains", "acceleration_peak", "DELAYED_SPACING_GRID", "fixed_time_gap", "spacing_peak",
+        "time_gaps"
+    ], "optimal.spacing"),
     **dict.fromkeys(["Scenario", "Verdict", "WorstCase", "WorstCaseCritical"], "optimal.uncertainty"),
     **dict.fromkeys(["CHART_QUANTITIES", "ring_stability_chart", "RingStabilityChart"], "ring.charts"),
     **dict.fromkeys([
@@ -312,23 +318,24 @@ def __dir__() -> list[str]:
 __version__ = "0.1.0"
 
 __all__ = [
-    "AffineResponse", "AnalysisError", "analyze_lcc", "as_delays", "assemble", "assemble_symbolic",
-    "AugmentedPlatoon", "block_pattern", "BUILTIN_MODELS", "cacc", "CANCELLATION", "car_following_state_space",
-    "car_following_transfer_function", "CarFollowingModel", "CAV_CONTROLLERS", "CAV_LAWS", "CavLaw", "chain_form",
-    "ChainBatch", "ChainForm", "characteristic_matrix", "CHART_QUANTITIES", "check_delays", "check_omega",
-    "check_representable", "check_step", "closed_loop", "COEFFICIENT_RTOL", "COLUMNS", "communication_pattern",
-    "compare_designs", "CriterionProblem", "critical_delay", "critical_penetration", "critical_rate_chart",
-    "CriticalDelay", "CriticalPenetration", "CriticalRateChart", "crossing_gains", "CustomProfile",
-    "DB_PER_NEPER", "decompose", "Decomposition", "default_designs", "DEFAULT_MAX_TIME_GAP",
-    "DelayAwareLQRDesign", "delayed_car_following", "delayed_euler_response", "DELAYED_METHODS",
-    "delayed_mode_roots", "DELAYED_SPACING_GRID", "delayed_subsystem_model", "DelayedShape", "DelayedStateSpace",
-    "DelayFreeShape", "Delays", "describe_unstable", "Design", "design_names", "DesignRow", "DESIGNS",
-    "discrete_string_response", "Distribution", "draw_hdv_parameters", "DriverLinearizations", "DriverPopulation",
-    "DS", "EmergencyBraking", "EquilibriumError", "Evaluation", "ExpectedSubsystem", "export_ring_scenario",
-    "export_scenario", "fig2_panel", "FIG3_TOPOLOGIES", "FIG4_TOPOLOGIES", "figure3", "figure3_runs", "figure4",
-    "figure4_runs", "figure4_summary", "figure_format", "fitted_growth_rate", "Fixed", "fixed_time_gap",
-    "FollowerStopper", "format_table", "formation_study", "FormationStudy", "frequency_response", "FrequencyGrid",
-    "from_db", "GAINS", "generator", "grid_axis", "H2Design", "harmonic_amplitude", "hdv_drivers", "HdvDrivers",
+    "acceleration_gains", "acceleration_peak", "AffineResponse", "AnalysisError", "analyze_lcc", "as_delays",
+    "assemble", "assemble_symbolic", "AugmentedPlatoon", "block_pattern", "BUILTIN_MODELS", "cacc",
+    "CANCELLATION", "car_following_state_space", "car_following_transfer_function", "CarFollowingModel",
+    "CAV_CONTROLLERS", "CAV_LAWS", "CavLaw", "chain_form", "ChainBatch", "ChainForm", "characteristic_matrix",
+    "CHART_QUANTITIES", "check_delays", "check_omega", "check_representable", "check_step", "closed_loop",
+    "COEFFICIENT_RTOL", "COLUMNS", "communication_pattern", "compare_designs", "CriterionProblem",
+    "critical_delay", "critical_penetration", "critical_rate_chart", "CriticalDelay", "CriticalPenetration",
+    "CriticalRateChart", "crossing_gains", "CustomProfile", "DB_PER_NEPER", "decompose", "Decomposition",
+    "default_designs", "DEFAULT_MAX_ACCELERATION_GAIN", "DEFAULT_MAX_TIME_GAP", "DelayAwareLQRDesign",
+    "delayed_car_following", "delayed_euler_response", "DELAYED_METHODS", "delayed_mode_roots",
+    "DELAYED_SPACING_GRID", "delayed_subsystem_model", "DelayedShape", "DelayedStateSpace", "DelayFreeShape",
+    "Delays", "describe_unstable", "Design", "design_names", "DesignRow", "DESIGNS", "discrete_string_response",
+    "Distribution", "draw_hdv_parameters", "DriverLinearizations", "DriverPopulation", "DS", "EmergencyBraking",
+    "EquilibriumError", "Evaluation", "ExpectedSubsystem", "export_ring_scenario", "export_scenario",
+    "fig2_panel", "FIG3_TOPOLOGIES", "FIG4_TOPOLOGIES", "figure3", "figure3_runs", "figure4", "figure4_runs",
+    "figure4_summary", "figure_format", "fitted_growth_rate", "Fixed", "fixed_time_gap", "FollowerStopper",
+    "format_table", "formation_study", "FormationStudy", "frequency_response", "FrequencyGrid", "from_db",
+    "GAINS", "generator", "grid_axis", "H2Design", "harmonic_amplitude", "hdv_drivers", "HdvDrivers",
     "HeadProfile", "HinfDesign", "hurwitz", "identical_ring_spectrum", "idm", "interior_maxima",
     "invariant_blocks", "LCC_GRID", "LCCResult", "linear_euler_trajectories", "linear_ring_trajectories",
     "Linearization", "low_frequency_coefficient", "LQRDesign", "MAX_DESIGNS", "MAX_POINTS", "member_response",
