@@ -10,7 +10,10 @@
   gain by the QZ Riccati solve of each plant alone (no family). Both must give the same critical
   rate, grid critical rate and peak (asserted; this is not a test).
 - **CLI wall time** of ``python -m symplatoon critical --topology MSL --mps 4`` (a subprocess,
-  best of ``--repeat``), against ``python -m symplatoon --help`` (the start-up alone).
+  best of ``--repeat``, run the way a user does: ``.pyc`` files written, i.e. with
+  ``PYTHONDONTWRITEBYTECODE`` unset, after one untimed run), against ``python -m symplatoon --help``
+  (the start-up alone); then, in a fresh interpreter, the time of ``import symplatoon.cli``, of the
+  command itself (``main``: its imports, models and analysis) and whether it imported sympy.
 
 Run: ``python benchmarks/bench_kernels.py [--repeat 3]``. ``--smoke`` (tests/test_benchmarks.py):
 Fig. 2 at M = 4 for p = 0.3 and 0.6, MSL(8) and MPF(8), the CLI, once each. Timings are not
@@ -85,15 +88,47 @@ def best_of(repeat: int, func) -> tuple[float, object]:
     return min(times), result
 
 
-def cli_seconds(repeat: int, *args: str) -> float:
-    """Best wall time of ``python -m symplatoon ARGS`` (this checkout first on the path)."""
+def user_environment() -> dict[str, str]:
+    """This environment with this checkout first on the path and ``PYTHONDONTWRITEBYTECODE`` unset
+    (an installed package has its ``.pyc`` files; without them every run recompiles the modules)."""
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT)] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
-    times = []
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
+
+
+def cli_seconds(repeat: int, *args: str) -> float:
+    """Best wall time of ``python -m symplatoon ARGS`` (this checkout first on the path), after one untimed run."""
+    env, times = user_environment(), []
+    command = [sys.executable, "-m", "symplatoon", *args]
+    subprocess.run(command, env=env, cwd=ROOT, check=True, capture_output=True)  # writes the .pyc files
     for _ in range(repeat):
         start = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "symplatoon", *args], env=env, check=True, capture_output=True)
+        subprocess.run(command, env=env, cwd=ROOT, check=True, capture_output=True)
         times.append(time.perf_counter() - start)
     return min(times)
+
+
+_IN_PROCESS = """
+import contextlib, io, sys, time
+start = time.perf_counter()
+import symplatoon.cli
+imported = time.perf_counter()
+with contextlib.redirect_stdout(io.StringIO()):
+    symplatoon.cli.main({args!r})
+print(imported - start, time.perf_counter() - imported, "sympy" in sys.modules)
+"""
+
+
+def cli_in_process(repeat: int, *args: str) -> tuple[float, float, bool]:
+    """Best ``import symplatoon.cli`` time and best ``main(ARGS)`` time in fresh interpreters, and whether sympy
+    was imported."""
+    env, runs = user_environment(), []
+    for _ in range(repeat):
+        done = subprocess.run([sys.executable, "-c", _IN_PROCESS.format(args=list(args))], env=env, cwd=ROOT,
+                              check=True, capture_output=True, text=True)
+        imported, command, sympy = done.stdout.split()
+        runs.append((float(imported), float(command), sympy == "True"))
+    return min(r[0] for r in runs), min(r[1] for r in runs), any(r[2] for r in runs)
 
 
 def load() -> str:
@@ -136,6 +171,9 @@ def main() -> None:
     start_up = cli_seconds(repeat, "--help")
     print(f"CLI wall time (best of {repeat}): symplatoon {' '.join(CLI)} {critical:6.3f} s; "
           f"--help {start_up:6.3f} s; ratio {critical / start_up:.1f}x")
+    imports, command, sympy = cli_in_process(repeat, *CLI)
+    print(f"  PYTHONDONTWRITEBYTECODE unset; in a fresh interpreter: import symplatoon.cli {imports:6.3f} s, "
+          f"main({' '.join(CLI)}) {command:6.3f} s (imports, models, analysis); sympy imported: {'yes' if sympy else 'no'}")
     print(f"load average at the end: {load()}")
 
 

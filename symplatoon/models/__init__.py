@@ -1,15 +1,18 @@
 """Car-following models: the base class and the built-in OVM, IDM, CACC and range policy.
 
-``BUILTIN_MODELS`` maps the command-line names to the factories.
+``BUILTIN_MODELS`` maps the command-line names to the factories. The sympy objects ``S``, ``DS``,
+``V`` and ``STRING_FUNCTIONS`` are created on first access, so importing this package does not import sympy.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from types import MappingProxyType
+from typing import Any
 
 from ..errors import ParameterError
-from .base import DS, STRING_FUNCTIONS, S, V, CarFollowingModel, Linearization, Parameter
+from . import base
+from .base import CarFollowingModel, Linearization, Parameter
 from .cacc import cacc
 from .idm import idm
 from .ovm import ovm
@@ -22,6 +25,13 @@ __all__ = ["BUILTIN_MODELS", "DS", "S", "STRING_FUNCTIONS", "V", "CarFollowingMo
 BUILTIN_MODELS: MappingProxyType[str, Callable[..., CarFollowingModel]] = MappingProxyType(
     {"ovm": ovm, "idm": idm, "cacc": cacc, "range": range_policy}
 )
+
+
+def __getattr__(name: str) -> Any:
+    """``S``, ``DS``, ``V`` and ``STRING_FUNCTIONS`` from :mod:`symplatoon.models.base`, on first access (PEP 562)."""
+    if name in ("S", "DS", "V", "STRING_FUNCTIONS"):
+        return getattr(base, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def model_from_name(name: str, parameters: Mapping[str, float] | None = None) -> CarFollowingModel:

@@ -15,35 +15,56 @@ from __future__ import annotations
 import ast
 import operator
 from collections.abc import Callable, Collection
+from functools import lru_cache
 from types import MappingProxyType
-from typing import Any
-
-import sympy as sp
+from typing import TYPE_CHECKING, Any
 
 from ..errors import ModelError
 
+if TYPE_CHECKING:  # pragma: no cover
+    import sympy as sp
+
 __all__ = ["STRING_FUNCTIONS", "clip", "parse_expression"]
 
-#: Functions a model string may call, by the name used in the string.
-STRING_FUNCTIONS: MappingProxyType[str, Callable[..., Any]] = MappingProxyType({
-    **{name: getattr(sp, name) for name in (
-        "sin", "cos", "tan", "cot", "sec", "csc", "asin", "acos", "atan", "atan2", "acot",
-        "sinh", "cosh", "tanh", "coth", "asinh", "acosh", "atanh", "exp", "log", "sqrt", "cbrt",
-        "Abs", "sign", "Min", "Max", "floor", "ceiling", "Heaviside", "erf", "Piecewise",
-        "And", "Or", "Not")},
-    "ln": sp.log, "abs": sp.Abs, "min": sp.Min, "max": sp.Max,
-})
-#: Named constants of a model string (a parameter of the same name takes precedence).
-_CONSTANTS = MappingProxyType({"pi": sp.pi, "E": sp.E, "I": sp.I, "oo": sp.oo, "zoo": sp.zoo,
-                               "nan": sp.nan})
+_FUNCTION_NAMES = ("sin", "cos", "tan", "cot", "sec", "csc", "asin", "acos", "atan", "atan2", "acot",
+                   "sinh", "cosh", "tanh", "coth", "asinh", "acosh", "atanh", "exp", "log", "sqrt", "cbrt",
+                   "Abs", "sign", "Min", "Max", "floor", "ceiling", "Heaviside", "erf", "Piecewise",
+                   "And", "Or", "Not")
+_ALIASES = {"ln": "log", "abs": "Abs", "min": "Min", "max": "Max"}
 _BINARY = MappingProxyType({
     ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
     ast.Pow: operator.pow, ast.BitXor: operator.pow, ast.BitAnd: operator.and_, ast.BitOr: operator.or_,
 })
-_UNARY = MappingProxyType({ast.USub: operator.neg, ast.UAdd: operator.pos, ast.Not: sp.Not,
-                           ast.Invert: sp.Not})
-_COMPARE = MappingProxyType({ast.Lt: sp.StrictLessThan, ast.LtE: sp.LessThan, ast.Gt: sp.StrictGreaterThan,
-                             ast.GtE: sp.GreaterThan, ast.Eq: sp.Eq, ast.NotEq: sp.Ne})
+
+
+@lru_cache(maxsize=1)
+def _tables() -> dict[str, MappingProxyType[Any, Any]]:
+    """The sympy side of the grammar, built on first use (sympy is imported here, not at import time).
+
+    ``"functions"`` is :data:`STRING_FUNCTIONS`; ``"constants"`` the named constants of a model string
+    (a parameter of the same name takes precedence); ``"unary"`` and ``"compare"`` the operators.
+    """
+    import sympy as sp
+
+    return {
+        "functions": MappingProxyType({**{name: getattr(sp, name) for name in _FUNCTION_NAMES},
+                                       **{alias: getattr(sp, name) for alias, name in _ALIASES.items()}}),
+        "constants": MappingProxyType({"pi": sp.pi, "E": sp.E, "I": sp.I, "oo": sp.oo, "zoo": sp.zoo,
+                                       "nan": sp.nan}),
+        "unary": MappingProxyType({ast.USub: operator.neg, ast.UAdd: operator.pos, ast.Not: sp.Not,
+                                   ast.Invert: sp.Not}),
+        "compare": MappingProxyType({ast.Lt: sp.StrictLessThan, ast.LtE: sp.LessThan, ast.Gt: sp.StrictGreaterThan,
+                                     ast.GtE: sp.GreaterThan, ast.Eq: sp.Eq, ast.NotEq: sp.Ne}),
+    }
+
+
+def __getattr__(name: str) -> Any:
+    """``STRING_FUNCTIONS`` (functions a model string may call, by the name used in the string), built on first use."""
+    if name == "STRING_FUNCTIONS":
+        return _tables()["functions"]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 #: Largest exact power of two numbers evaluated (bits of the result): ``9**9**9**9`` would never end.
 _MAX_POWER_BITS = 100_000
 
@@ -113,8 +134,12 @@ class _Builder:
     """Rebuild a whitelisted :mod:`ast` expression as sympy objects."""
 
     def __init__(self, names: frozenset[str], refuse: Callable[[str], ModelError]) -> None:
+        import sympy
+
         self.names = names
         self.refuse = refuse
+        self.sp = sympy
+        self.tables = _tables()
 
     def visit(self, node: ast.AST) -> Any:
         method = getattr(self, f"visit_{type(node).__name__}", None)
@@ -125,24 +150,24 @@ class _Builder:
     def visit_Constant(self, node: ast.Constant) -> Any:
         value = node.value
         if isinstance(value, bool):
-            return sp.true if value else sp.false
+            return self.sp.true if value else self.sp.false
         if isinstance(value, int):
-            return sp.Integer(value)
+            return self.sp.Integer(value)
         if isinstance(value, float):
-            return sp.Float(value)
+            return self.sp.Float(value)
         raise self.refuse(f"the literal {clip(repr(value), 20)} is not a real number")
 
     def visit_Name(self, node: ast.Name) -> Any:
         name = node.id
         if name in self.names:
-            return sp.Symbol(name)
+            return self.sp.Symbol(name)
         if name.startswith("_"):
             raise self.refuse(f"names may not start with an underscore: {name!r}")
-        if name in _CONSTANTS:
-            return _CONSTANTS[name]
-        if name in STRING_FUNCTIONS:
+        if name in self.tables["constants"]:
+            return self.tables["constants"][name]
+        if name in self.tables["functions"]:
             raise self.refuse(f"the function {name} must be called with arguments")
-        return sp.Symbol(name)
+        return self.sp.Symbol(name)
 
     def visit_BinOp(self, node: ast.BinOp) -> Any:
         function = _BINARY.get(type(node.op))
@@ -154,28 +179,28 @@ class _Builder:
         return function(left, right)
 
     def _check_power(self, base: Any, exponent: Any) -> None:
-        if not (isinstance(base, sp.Rational) and isinstance(exponent, sp.Rational)):
+        if not (isinstance(base, self.sp.Rational) and isinstance(exponent, self.sp.Rational)):
             return
         bits = max(abs(base.p).bit_length(), abs(base.q).bit_length())
         if abs(exponent) * bits > _MAX_POWER_BITS:
             raise self.refuse(f"the power {clip(base, 20)}**{clip(exponent, 20)} is too large to evaluate")
 
     def visit_UnaryOp(self, node: ast.UnaryOp) -> Any:
-        return _UNARY[type(node.op)](self.visit(node.operand))
+        return self.tables["unary"][type(node.op)](self.visit(node.operand))
 
     def visit_BoolOp(self, node: ast.BoolOp) -> Any:
-        combine = sp.And if isinstance(node.op, ast.And) else sp.Or
+        combine = self.sp.And if isinstance(node.op, ast.And) else self.sp.Or
         return combine(*(self.visit(value) for value in node.values))
 
     def visit_Compare(self, node: ast.Compare) -> Any:
         operands = [self.visit(node.left)] + [self.visit(c) for c in node.comparators]
         relations = []
         for op, left, right in zip(node.ops, operands, operands[1:]):
-            relation = _COMPARE.get(type(op))
+            relation = self.tables["compare"].get(type(op))
             if relation is None:
                 raise self.refuse(f"the comparison {type(op).__name__} is not allowed")
             relations.append(relation(left, right))
-        return relations[0] if len(relations) == 1 else sp.And(*relations)
+        return relations[0] if len(relations) == 1 else self.sp.And(*relations)
 
     def visit_Tuple(self, node: ast.Tuple) -> tuple[Any, ...]:
         return tuple(self.visit(element) for element in node.elts)
@@ -183,12 +208,12 @@ class _Builder:
     def visit_Call(self, node: ast.Call) -> Any:
         if not isinstance(node.func, ast.Name):
             raise self.refuse(f"{_describe(node.func)} is not allowed")
-        if node.func.id not in STRING_FUNCTIONS:
+        if node.func.id not in self.tables["functions"]:
             raise self.refuse(f"unknown function {clip(node.func.id, 30)!r}; the allowed ones are "
                               "listed in symplatoon.models.STRING_FUNCTIONS")
         if node.keywords or any(isinstance(arg, ast.Starred) for arg in node.args):
             raise self.refuse(f"{node.func.id}() takes positional arguments only")
-        return STRING_FUNCTIONS[node.func.id](*(self.visit(arg) for arg in node.args))
+        return self.tables["functions"][node.func.id](*(self.visit(arg) for arg in node.args))
 
 
 def _describe(node: ast.AST) -> str:

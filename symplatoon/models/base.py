@@ -6,6 +6,10 @@ expression in the three state symbols :data:`S` (bumper-to-bumper gap, m),
 parameters. Everything else (equilibrium, linearization, the CasADi function, the
 vectorized numeric callable used by the simulator) is derived from that one
 expression.
+
+sympy is imported on first use: a built-in model (:mod:`symplatoon.models._compiled`) builds
+its expression only when something symbolic is asked of it, and :data:`S`, :data:`DS`,
+:data:`V` and :data:`STRING_FUNCTIONS` are created on first access (PEP 562).
 """
 
 from __future__ import annotations
@@ -14,46 +18,61 @@ import math
 import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
-from functools import cached_property, lru_cache
-from typing import TYPE_CHECKING, Any, Literal
+from functools import cached_property, lru_cache, partial
+from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 import numpy as np
-import sympy as sp
 
 from .._validation import real
 from ..errors import EquilibriumError, ModelError, ParameterError
 from ..linear.rational import RationalTransferFunction
-from ._parse import STRING_FUNCTIONS, clip, parse_expression
+from ._compiled import BuiltinLaw
+from ._parse import clip, parse_expression
 
 if TYPE_CHECKING:  # pragma: no cover
     import casadi
+    import sympy as sp
 
 
 __all__ = ["S", "DS", "V", "STRING_FUNCTIONS", "Parameter", "Linearization", "CarFollowingModel", "car_following_transfer_function"]
 
-#: Gap to the preceding vehicle (bumper to bumper), m.
-S = sp.Symbol("s", real=True)
-#: Velocity difference ``v_{i-1} - v_i`` (predecessor minus own), m/s.
-DS = sp.Symbol("ds", real=True)
-#: Own velocity, m/s.
-V = sp.Symbol("v", real=True)
-_STATE = (S, DS, V)
-_STATE_NAMES = {"s": S, "ds": DS, "v": V}
+#: Names of the state symbols: :data:`S` (gap to the preceding vehicle, bumper to bumper, m),
+#: :data:`DS` (velocity difference ``v_{i-1} - v_i``, predecessor minus own, m/s) and :data:`V`
+#: (own velocity, m/s), real sympy symbols created on first access.
+_STATE_NAMES = ("s", "ds", "v")
+_PUBLIC_STATE = ("S", "DS", "V")
+#: The fields of :class:`CarFollowingModel` that hold sympy objects (built late by a lazy built-in).
+_SYMBOLIC_FIELDS = ("acceleration", "spacing_range", "velocity_range", "constraints")
 
 #: Absolute acceleration residual (m/s^2) below which a candidate equilibrium is accepted.
 _RESIDUAL = 1e-8
 #: Time budget of ``sympy.solve`` for a closed-form equilibrium; past it the numeric root is used.
 _SOLVE_SECONDS = 5.0
-#: Numbers that make an acceleration law non-finite wherever they appear.
-_NON_FINITE = (sp.nan, sp.zoo, sp.oo, -sp.oo)
-#: Operations sympy leaves unevaluated, which no numeric backend can print.
-_UNEVALUATED = (sp.Derivative, sp.Integral, sp.Sum, sp.Product, sp.Limit, sp.Subs)
 #: Roots listed in a message before the rest are only counted.
 _ROOTS_SHOWN = 5
 #: Points of the spacing grid on which equilibria are searched (sign changes of ``f(s, 0, v*)``).
 EQUILIBRIUM_GRID = 4001
 #: Non-finite gaps of the grid re-evaluated one by one to tell an overflow from a domain error.
 _OVERFLOW_PROBES = 32
+
+
+@lru_cache(maxsize=1)
+def _state() -> tuple[sp.Symbol, sp.Symbol, sp.Symbol]:
+    """The state symbols ``(S, DS, V)``, created (and sympy imported) on first use."""
+    import sympy as sp
+
+    return tuple(sp.Symbol(name, real=True) for name in _STATE_NAMES)  # type: ignore[return-value]
+
+
+def __getattr__(name: str) -> Any:
+    """:data:`S`, :data:`DS`, :data:`V` and :data:`STRING_FUNCTIONS`, built on first access (PEP 562)."""
+    if name in _PUBLIC_STATE:
+        return _state()[_PUBLIC_STATE.index(name)]
+    if name == "STRING_FUNCTIONS":
+        from . import _parse
+
+        return _parse.STRING_FUNCTIONS
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 class _SolveTimeout(BaseException):
@@ -75,6 +94,8 @@ def _solve_within(expr: sp.Expr, symbol: sp.Symbol, seconds: float) -> list[Any]
     """
     import signal
     import threading
+
+    import sympy as sp
 
     bounded = hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread()
     if not bounded and not sp.together(expr).as_numer_denom()[0].is_polynomial(symbol):
@@ -134,6 +155,8 @@ class Parameter:
     @property
     def symbol(self) -> sp.Symbol:
         """The sympy symbol of this parameter (real)."""
+        import sympy as sp
+
         return sp.Symbol(self.name, real=True)
 
 
@@ -211,6 +234,8 @@ def _as_parameters(parameters: Mapping[str, float] | tuple[Parameter, ...]) -> t
 
 def _to_sympy(model: str, argument: str, value: Any, names: Any, of: str) -> sp.Basic:
     """``value`` as a sympy object: strings through :func:`parse_expression`, others by strict sympify."""
+    import sympy as sp
+
     if isinstance(value, str):
         return parse_expression(value, f"model {model}: {argument}", names, of)
     try:
@@ -221,6 +246,8 @@ def _to_sympy(model: str, argument: str, value: Any, names: Any, of: str) -> sp.
 
 
 def _is_scalar(expr: sp.Basic) -> bool:
+    import sympy as sp
+
     return isinstance(expr, sp.Expr) and not getattr(expr, "is_Matrix", False)
 
 
@@ -239,13 +266,20 @@ def _compile_scalar(name: str, expr: sp.Expr) -> Callable[[float, float, float],
     except ImportError as exc:
         raise ModelError(f"model {name}: compiling the acceleration needs numba "
                          "(pip install 'symplatoon[fast]')") from exc
+    import sympy as sp
+
     signature = numba.types.float64(numba.types.float64, numba.types.float64, numba.types.float64)
     try:
-        function = sp.lambdify(_STATE, expr, modules="math")
+        function = sp.lambdify(_state(), expr, modules="math")
         return numba.njit(signature, error_model="numpy")(function)
     except Exception as exc:  # noqa: BLE001 - sympy printers and numba typing raise many kinds
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ModelError(f"model {name}: numba cannot compile the acceleration {expr} ({reason})") from exc
+
+
+def _unbounded() -> tuple[Any, Any]:
+    """The default range ``(0, oo)`` (``math.inf`` becomes sympy's ``oo`` on validation)."""
+    return (0, math.inf)
 
 
 @dataclass(frozen=True, eq=False)
@@ -287,6 +321,16 @@ class CarFollowingModel:
     ParameterError
         A parameter value out of its range, or the constraints violated.
 
+    Notes
+    -----
+    The built-in factories (:func:`~symplatoon.models.ovm`, ``idm``, ``cacc``, ``range_policy``)
+    return instances of this class that are *lazy*: their sympy expression (the fields
+    ``acceleration``, ``spacing_range``, ``velocity_range``, ``constraints``) is built through this
+    constructor on first access, and their equilibria, intervals and (sympy-backend)
+    linearizations come from the compiled law (:mod:`symplatoon.models._compiled`) before and after,
+    so a command that only linearizes them never imports sympy. A model built with this
+    constructor is symbolic from the start and linearized through ``sympy.lambdify``.
+
     Examples
     --------
     A full velocity difference (FVD) model in three lines:
@@ -315,12 +359,37 @@ class CarFollowingModel:
     name: str
     acceleration: sp.Expr
     parameters: tuple[Parameter, ...] = field(default=())
-    spacing_range: tuple[Any, Any] = (0, sp.oo)
-    velocity_range: tuple[Any, Any] = (0, sp.oo)
-    constraints: tuple[Any, ...] = ()
+    spacing_range: tuple[Any, Any] = field(default_factory=_unbounded)
+    velocity_range: tuple[Any, Any] = field(default_factory=_unbounded)
+    constraints: tuple[Any, ...] = field(default_factory=tuple)
     description: str = ""
+    #: The compiled law of a built-in model (None for a user's law); set by :func:`builtin_model`.
+    _law: ClassVar[BuiltinLaw | None] = None
+
+    def __getattr__(self, name: str) -> Any:
+        """The symbolic fields of a lazy built-in model, built on first use (only called when missing)."""
+        if name in _SYMBOLIC_FIELDS and self.__dict__.get("_law") is not None:
+            self._materialize()
+            return self.__dict__[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    def _materialize(self) -> None:
+        """Build the symbolic law of a lazy built-in model through the full constructor (all its checks)."""
+        law = self.__dict__["_law"]
+        acceleration, spacing_range, velocity_range, constraints = law.symbolic()
+        eager = CarFollowingModel(self.name, acceleration, self.parameters, spacing_range, velocity_range,
+                                  constraints, self.description)
+        for name in _SYMBOLIC_FIELDS:
+            self.__dict__[name] = eager.__dict__[name]
+
+    @property
+    def _theta(self) -> tuple[float, ...]:
+        """The parameter values in declaration order (the arguments of the compiled law)."""
+        return tuple(p.value for p in self.parameters)
 
     def __post_init__(self) -> None:
+        import sympy
+
         parameters = _as_parameters(self.parameters)
         names = [p.name for p in parameters]
         if len(set(names)) != len(names):
@@ -332,7 +401,7 @@ class CarFollowingModel:
         object.__setattr__(self, "constraints", tuple(self._validated_constraint(c) for c in self.constraints))
         for constraint in self.constraints:
             holds = constraint.subs(self.symbol_values)
-            if holds is not sp.true:
+            if holds is not sympy.true:
                 values = ", ".join(f"{sym}={self.values[str(sym)]:g}" for sym in sorted(constraint.free_symbols, key=str))
                 raise ParameterError(f"model {self.name}: parameters must satisfy {constraint}; got {values}")
         for argument in ("spacing_range", "velocity_range"):
@@ -342,6 +411,8 @@ class CarFollowingModel:
     # -- validation -------------------------------------------------------------------------
     def _validated_acceleration(self, value: Any) -> sp.Expr:
         """The acceleration parsed, checked for what is known before any equilibrium, canonicalized."""
+        import sympy as sp
+
         expr = _to_sympy(self.name, "acceleration", value, self._canonical_symbols(),
                          "s, ds, v and the parameters")
         if not _is_scalar(expr):
@@ -361,7 +432,8 @@ class CarFollowingModel:
             raise ModelError(f"model {self.name}: acceleration must use defined sympy functions only; "
                              f"got the undefined {undefined} in {clip(expr)!r}")
         unevaluated = sorted({type(node).__name__ for node in sp.preorder_traversal(expr)
-                              if isinstance(node, _UNEVALUATED)})
+                              if isinstance(node, (sp.Derivative, sp.Integral, sp.Sum, sp.Product,
+                                                   sp.Limit, sp.Subs))})
         if unevaluated:
             raise ModelError(f"model {self.name}: acceleration must be a closed-form expression; got "
                              f"an unevaluated {', '.join(unevaluated)} in {clip(expr)!r} (call .doit() first?)")
@@ -369,10 +441,12 @@ class CarFollowingModel:
         return self._canonicalize(expr)
 
     def _check_real_finite(self, expr: sp.Basic, qualifier: str) -> None:
+        import sympy as sp
+
         if expr.has(sp.I):
             raise ModelError(f"model {self.name}: acceleration{qualifier} must be real; got {clip(expr)!r}, "
                              "which contains the imaginary unit I")
-        present = [str(number) for number in _NON_FINITE if expr.has(number)]
+        present = [str(number) for number in (sp.nan, sp.zoo, sp.oo, -sp.oo) if expr.has(number)]
         if present:
             raise ModelError(f"model {self.name}: acceleration{qualifier} must be finite; got {clip(expr)!r}, "
                              f"which contains {', '.join(present)}")
@@ -381,20 +455,23 @@ class CarFollowingModel:
         """With the parameter values: still real and finite, and the gap still matters at rest."""
         self._check_real_finite(self.numeric_acceleration, " with the parameter values")
         for expr, qualifier in ((self.acceleration, ""), (self.numeric_acceleration, " with the parameter values")):
-            if not expr.free_symbols & set(_STATE):
+            if not expr.free_symbols & set(_state()):
                 raise ModelError(
                     f"model {self.name}: acceleration{qualifier} must depend on the states s, ds, v; got the "
                     f"constant {clip(expr)!r} (as sympy simplified it), which depends on none of them, so the "
                     "model has no equilibrium gap"
                 )
-        at_rest = self.numeric_acceleration.subs(DS, 0)
-        if S not in at_rest.free_symbols:
+        s, ds, _ = _state()
+        at_rest = self.numeric_acceleration.subs(ds, 0)
+        if s not in at_rest.free_symbols:
             raise ModelError(
                 f"model {self.name}: acceleration must depend on the gap s at ds = 0, or its equilibrium gap "
                 f"(f(s, 0, v) = 0) is undetermined; got f(s, 0, v) = {clip(at_rest)!r}"
             )
 
     def _validated_range(self, argument: str, bounds: Any) -> tuple[sp.Expr, sp.Expr]:
+        import sympy as sp
+
         try:
             low, high = bounds
         except (TypeError, ValueError):
@@ -412,6 +489,8 @@ class CarFollowingModel:
         return result[0], result[1]
 
     def _check_interval(self, argument: str) -> None:
+        import sympy as sp
+
         low, high = self._range(getattr(self, argument))
         if not low < high:
             bounds = getattr(self, argument)
@@ -422,6 +501,8 @@ class CarFollowingModel:
                 f"got ({', '.join(clip(sp.sstr(b, full_prec=False), 40) for b in bounds)}){values}")
 
     def _validated_constraint(self, constraint: Any) -> sp.Basic:
+        import sympy as sp
+
         parameters = set(self.symbols)
         expr = _to_sympy(self.name, "constraints", constraint, parameters, "the parameters")
         unknown = sorted(str(sym) for sym in expr.free_symbols if str(sym) not in parameters)
@@ -434,7 +515,7 @@ class CarFollowingModel:
 
     # -- parameters -------------------------------------------------------------------------
     def _canonical_symbols(self) -> dict[str, sp.Symbol]:
-        table = dict(_STATE_NAMES)
+        table = dict(zip(_STATE_NAMES, _state()))
         table.update({p.name: p.symbol for p in _as_parameters(self.parameters)})
         return table
 
@@ -448,8 +529,14 @@ class CarFollowingModel:
         return {p.name: p.value for p in self.parameters}
 
     def __getstate__(self) -> dict[str, Any]:
-        """Pickle the definition only: the cached callables (lambdified, not picklable) are rebuilt on use."""
-        return {name: self.__dict__[name] for name in self.__dataclass_fields__}
+        """Pickle the definition only: the cached callables (lambdified, not picklable) are rebuilt on use.
+
+        A built-in model also keeps its compiled law, and a lazy one stays lazy (no sympy objects).
+        """
+        state = {name: self.__dict__[name] for name in self.__dataclass_fields__ if name in self.__dict__}
+        if self._law is not None:
+            state["_law"] = self._law
+        return state
 
     @property
     def symbols(self) -> dict[str, sp.Symbol]:
@@ -488,19 +575,25 @@ class CarFollowingModel:
                 f"model {self.name} has no parameter {', '.join(unknown)}; expected one of {sorted(known)}"
             )
         parameters = tuple(replace(p, value=values[p.name]) if p.name in values else p for p in self.parameters)
+        if self._law is not None:
+            return builtin_model(self._law, parameters)
         return replace(self, parameters=parameters)
 
     # -- derived expressions ----------------------------------------------------------------
     @cached_property
     def numeric_acceleration(self) -> sp.Expr:
         """The acceleration with the parameter values substituted (only s, ds, v remain)."""
+        import sympy as sp
+
         # sympify: an acceleration that is a bare parameter symbol xreplaces to a Python float
         return sp.sympify(self.acceleration.xreplace(self.symbol_values))
 
     def partial_derivatives(self, numeric: bool = False) -> tuple[sp.Expr, sp.Expr, sp.Expr]:
         """Symbolic ``(f_s, f_ds, f_v)``; with ``numeric=True`` the parameters are substituted."""
+        import sympy as sp
+
         expr = self.numeric_acceleration if numeric else self.acceleration
-        return tuple(sp.diff(expr, sym) for sym in _STATE)  # type: ignore[return-value]
+        return tuple(sp.diff(expr, sym) for sym in _state())  # type: ignore[return-value]
 
     def symbolic_alphas(self) -> tuple[sp.Expr, sp.Expr, sp.Expr]:
         """``(alpha1, alpha2, alpha3)`` as expressions in s, v and the parameters, at ds = 0.
@@ -511,21 +604,29 @@ class CarFollowingModel:
         >>> ovm().symbolic_alphas()[2]
         beta
         """
-        f_s, f_ds, f_v = (sp.simplify(d.subs(DS, 0)) for d in self.partial_derivatives())
+        import sympy as sp
+
+        f_s, f_ds, f_v = (sp.simplify(d.subs(_state()[1], 0)) for d in self.partial_derivatives())
         return (f_s, sp.simplify(f_ds - f_v), f_ds)
 
     def _range(self, bounds: tuple[Any, Any]) -> tuple[float, float]:
+        import sympy as sp
+
         low, high = (float(sp.sympify(b).xreplace(self.symbol_values)) for b in bounds)
         return low, high
 
     @property
     def spacing_interval(self) -> tuple[float, float]:
         """Numeric open interval of gaps searched for equilibria, m."""
+        if self._law is not None:
+            return _interval(self._law.compiled.spacing(*self._theta))
         return self._range(self.spacing_range)
 
     @property
     def velocity_interval(self) -> tuple[float, float]:
         """Numeric open interval of velocities that admit an equilibrium, m/s."""
+        if self._law is not None:
+            return _interval(self._law.compiled.velocity(*self._theta))
         return self._range(self.velocity_range)
 
     # -- numeric callables ------------------------------------------------------------------
@@ -535,12 +636,14 @@ class CarFollowingModel:
 
     def _lambdify(self, expr: Any, module: str) -> Callable[..., Any]:
         """``sympy.lambdify`` in (s, ds, v), tried once: a function the printer does not know fails here."""
+        import sympy as sp
+
         try:
-            function = sp.lambdify(_STATE, expr, modules=module)
+            function = sp.lambdify(_state(), expr, modules=module)
             with np.errstate(all="ignore"), warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 try:
-                    function(*(np.ones(1) if module == "numpy" else 1.0 for _ in _STATE))
+                    function(*(np.ones(1) if module == "numpy" else 1.0 for _ in _STATE_NAMES))
                 except NameError:
                     raise
                 except Exception:  # noqa: BLE001, S110 - a domain error at the probe point is legitimate
@@ -599,7 +702,8 @@ class CarFollowingModel:
 
         from ._casadi import sympy_to_casadi
 
-        s, ds, v = (casadi.SX.sym(str(sym)) for sym in _STATE)
+        s, ds, v = (casadi.SX.sym(name) for name in _STATE_NAMES)
+        S, DS, V = _state()
         expr = sympy_to_casadi(self.numeric_acceleration, {S: s, DS: ds, V: v})
         return casadi.Function("acceleration", [s, ds, v], [expr], ["s", "ds", "v"], ["a"])
 
@@ -607,8 +711,14 @@ class CarFollowingModel:
     @cached_property
     def _closed_form_equilibria(self) -> tuple[Callable[[float], Any], ...]:
         """Solutions ``s(v)`` of ``f(s, 0, v) = 0``, one list per Piecewise branch (may be empty)."""
+        if self._law is not None:  # a built-in law: the compiled candidates, parameters as arguments
+            theta = self._theta
+            return tuple(partial(_bind, solution, theta) for solution in self._law.compiled.equilibria)
+        import sympy as sp
+
         from ._equilibria import shipped_solutions, symbolic_branches
 
+        S, DS, V = _state()
         values = self.symbol_values
         found: list[Any] = []
         for branch in symbolic_branches(self.acceleration, DS, S):
@@ -638,6 +748,8 @@ class CarFollowingModel:
 
     def _residual(self, s: float, v: float) -> float:
         with np.errstate(all="ignore"):  # a non-finite residual rejects the candidate; overflow is diagnosed later
+            if self._law is not None:
+                return float(self._law.compiled.acceleration(s, 0.0, v, *self._theta))
             return float(self._numpy_acceleration(s, 0.0, v))
 
     def equilibrium(self, v: float) -> tuple[float, str]:
@@ -835,6 +947,12 @@ class CarFollowingModel:
         if backend not in ("sympy", "casadi"):
             raise ParameterError(f"backend must be 'sympy' or 'casadi'; got {backend!r}")
         s_eq, method = self.equilibrium(v)
+        if backend == "sympy" and self._law is not None:
+            compiled = self._compiled_partials(s_eq, v)
+            if compiled is not None:
+                f_s, f_ds, f_v = compiled
+                return Linearization(alpha1=f_s, alpha2=f_ds - f_v, alpha3=f_ds, s_eq=s_eq, v_eq=v,
+                                     model=self.name, equilibrium_method=method)
         try:
             if backend == "sympy":
                 f_s, f_ds, f_v = (float(d) for d in self._numeric_partials(s_eq, 0.0, v))
@@ -852,6 +970,17 @@ class CarFollowingModel:
         return Linearization(alpha1=f_s, alpha2=f_ds - f_v, alpha3=f_ds, s_eq=s_eq, v_eq=v,
                              model=self.name, equilibrium_method=method)
 
+    def _compiled_partials(self, s_eq: float, v: float) -> tuple[float, float, float] | None:
+        """``(f_s, f_ds, f_v)`` of a built-in law from its compiled partials; None if they are not all finite
+        (then :meth:`linearize` takes the symbolic route, which words the error)."""
+        assert self._law is not None  # noqa: S101 - called for built-in laws only
+        try:
+            with np.errstate(all="ignore"):
+                partials = tuple(float(d) for d in self._law.compiled.partials(s_eq, 0.0, v, *self._theta))
+        except (ValueError, ZeroDivisionError, OverflowError, TypeError):
+            return None
+        return partials if all(math.isfinite(d) for d in partials) else None  # type: ignore[return-value]
+
     def _casadi_partials(self, s_eq: float, v: float) -> tuple[float, float, float]:
         import casadi
 
@@ -860,6 +989,40 @@ class CarFollowingModel:
         gradient = casadi.Function("grad", [x], [casadi.jacobian(function(x[0], x[1], x[2]), x)])
         values = np.asarray(gradient([s_eq, 0.0, v])).ravel()
         return float(values[0]), float(values[1]), float(values[2])
+
+
+def _bind(solution: Callable[..., Any], theta: tuple[float, ...], v: Any) -> Any:
+    """``solution(v, *theta)``: a compiled closed-form equilibrium with the model's parameter values."""
+    with np.errstate(all="ignore"):  # a non-finite candidate is rejected by the caller
+        return solution(v, *theta)
+
+
+def _interval(bounds: Any) -> tuple[float, float]:
+    low, high = bounds
+    return float(low), float(high)
+
+
+def builtin_model(law: BuiltinLaw, parameters: tuple[Parameter, ...]) -> CarFollowingModel:
+    """A built-in model whose sympy expression is built on first use (see :mod:`symplatoon.models._compiled`).
+
+    The parameters are already validated (their :class:`Parameter` objects); the constraints and
+    the spacing and velocity intervals are checked with the compiled law, and if one fails the
+    symbolic model is built through the full constructor, which raises today's error.
+    """
+    compiled = law.compiled
+    names = tuple(p.name for p in parameters)
+    if names != compiled.parameters:
+        raise ModelError(f"model {law.name}: the compiled law takes the parameters {list(compiled.parameters)}; "
+                         f"got {list(names)} (regenerate it: python -m symplatoon.models._compiled_build)")
+    model = object.__new__(CarFollowingModel)
+    model.__dict__.update(name=law.name, parameters=parameters, description=law.description, _law=law)
+    theta = model._theta
+    with np.errstate(all="ignore"):
+        holds = all(bool(condition(*theta)) for condition in compiled.constraints)
+        intervals = (_interval(compiled.spacing(*theta)), _interval(compiled.velocity(*theta)))
+    if not (holds and all(low < high for low, high in intervals)):
+        model._materialize()  # raises the constructor's error
+    return model
 
 
 def car_following_transfer_function(linearization: Linearization) -> RationalTransferFunction:

@@ -15,12 +15,11 @@ from functools import cached_property
 from typing import Any
 
 import numpy as np
-import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 
 from .._validation import real
 from ..errors import EquilibriumError, ParameterError
-from .base import DS, EQUILIBRIUM_GRID, CarFollowingModel, Linearization, S, V
+from .base import EQUILIBRIUM_GRID, CarFollowingModel, Linearization
 
 __all__ = ["VectorLinearizer", "DriverLinearizations"]
 
@@ -80,7 +79,8 @@ class VectorLinearizer:
     """Equilibria and linearizations of one model for many parameter values at once.
 
     The acceleration, its partial derivatives, the spacing range and the constraints are
-    lambdified once with the parameters as arguments; each driver's equilibrium gap is the
+    lambdified once with the parameters as arguments (for a built-in law: its compiled functions,
+    the same source shipped in :mod:`symplatoon.models._compiled_laws`); each driver's equilibrium gap is the
     unique sign change of ``f(s, 0, v*)`` on the same 4001-point grid the scalar model searches,
     polished by bisection, so it agrees with
     ``model.with_parameters(...).linearize(v)`` to rounding.
@@ -109,6 +109,15 @@ class VectorLinearizer:
 
     @cached_property
     def _functions(self) -> dict[str, Any]:
+        law = self.model._law
+        if law is not None:  # a built-in law: its compiled functions (the same lambdify source, shipped)
+            compiled = law.compiled
+            return {"f": compiled.acceleration, "partials": compiled.partials, "spacing": compiled.spacing,
+                    "velocity": compiled.velocity, "constraints": list(compiled.constraints)}
+        import sympy as sp
+
+        from .base import DS, S, V
+
         symbols = [self.model.symbols[name] for name in self.names]
         arguments = (S, DS, V, *symbols)
         f_s, f_ds, f_v = self.model.partial_derivatives()

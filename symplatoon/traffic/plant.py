@@ -19,7 +19,6 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import sympy as sp
 from numpy.typing import NDArray
 
 from ..errors import ParameterError
@@ -28,6 +27,7 @@ from .topology import Platoon, Topology
 
 if TYPE_CHECKING:  # pragma: no cover
     import control
+    import sympy as sp
 
 __all__ = ["PlatoonPlant", "assemble", "assemble_symbolic", "block_pattern", "vehicle_chain"]
 
@@ -270,6 +270,8 @@ def assemble_symbolic(platoon: Platoon | Topology) -> tuple[sp.Matrix, sp.Matrix
     [      0,        1, 0, -1],
     [      0,        0, 0,  0]])
     """
+    import sympy as sp
+
     a1, a2, a3 = sp.symbols("alpha_1 alpha_2 alpha_3", real=True)
     A, B, H, C = block_pattern(platoon, a1, a2, a3, zero=sp.Integer(0), one=sp.Integer(1))
     return sp.Matrix(A), sp.Matrix(B), sp.Matrix(H), sp.Matrix([C])

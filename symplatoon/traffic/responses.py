@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import AnalysisError
@@ -17,6 +16,7 @@ from .plant import assemble_symbolic, vehicle_chain
 from .topology import Platoon, Topology
 
 if TYPE_CHECKING:  # pragma: no cover
+    import sympy as sp
 
     from .plant import PlatoonPlant
 
@@ -65,8 +65,8 @@ def car_following_state_space(linearization: Linearization) -> StateSpaceRespons
     --------
     >>> from symplatoon.models import ovm
     >>> G = car_following_state_space(ovm().linearize(15.0))
-    >>> G.A.tolist(), round(G.dc_gain, 12)
-    ([[0.0, -1.0], [0.9424777960769379, -1.5]], 1.0)
+    >>> np.round(G.A, 12).tolist(), round(G.dc_gain, 12)
+    ([[0.0, -1.0], [0.942477796077, -1.5]], 1.0)
     """
     A, H, C = vehicle_chain(1, *linearization.alphas)
     return StateSpaceResponse(A=np.array(A, dtype=float), H=np.array(H, dtype=float).reshape(2, 1),
@@ -84,10 +84,13 @@ def symbolic_closed_loop(platoon: Platoon | Topology, simplify: bool = True) -> 
 
     Examples
     --------
+    >>> import sympy as sp
     >>> G, k = symbolic_closed_loop(Topology.msl(2))
     >>> sp.simplify(G.subs(sp.Symbol("s"), 0))
     1
     """
+    import sympy as sp
+
     A, B, H, C = assemble_symbolic(platoon)
     m = A.shape[0] // 2
     s = sp.Symbol("s")
