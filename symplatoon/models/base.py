@@ -323,7 +323,7 @@ class CarFollowingModel:
 
     Notes
     -----
-    The built-in factories (:func:`~symplatoon.models.ovm`, ``idm``, ``cacc``, ``range_policy``)
+    The built-in factories (:func:`~symplatoon.models.ovm.ovm`, ``idm``, ``cacc``, ``range_policy``)
     return instances of this class that are *lazy*: their sympy expression (the fields
     ``acceleration``, ``spacing_range``, ``velocity_range``, ``constraints``) is built through this
     constructor on first access, and their equilibria, intervals and (sympy-backend)

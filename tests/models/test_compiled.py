@@ -65,7 +65,21 @@ def test_compiled_linearizations_equal_the_symbolic_route(name):
             got = np.array([compiled.s_eq, *compiled.alphas])
             want = np.array([symbolic.s_eq, *symbolic.alphas])
             worst = max(worst, float(np.max(np.abs(got - want) / np.maximum(np.abs(want), 1e-12))))
-    assert worst < 1e-12
+    assert worst < 1e-11  # the symbolic route's own rounding (its printed, substituted floats) reaches 2e-12
+
+
+def test_compiled_idm_equals_its_closed_form():
+    for values in parameter_sets("idm", 10, seed=3):
+        model = idm(**values)
+        v0, T, s0, a, b, delta = (values[k] for k in ("v0", "T", "s0", "a", "b", "delta"))
+        for v in velocities(model, 7):
+            gap = s0 + v * T
+            s_eq = gap / math.sqrt(1.0 - (v / v0) ** delta)
+            f_s, f_ds = 2 * a * gap**2 / s_eq**3, a * v * gap / (s_eq**2 * math.sqrt(a * b))
+            f_v = -a * (delta * (v / v0) ** delta / v + 2 * T * gap / s_eq**2)
+            lin = model.linearize(float(v))
+            np.testing.assert_allclose([lin.s_eq, lin.alpha1, lin.alpha2, lin.alpha3],
+                                       [s_eq, f_s, f_ds - f_v, f_ds], rtol=1e-12)
 
 
 def test_compiled_ovm_equals_its_closed_form():
@@ -77,7 +91,7 @@ def test_compiled_ovm_equals_its_closed_form():
             slope = vm / 2 * math.pi / (hi - lo) * math.sin(math.pi * (s_eq - lo) / (hi - lo))
             lin = model.linearize(float(v))
             np.testing.assert_allclose([lin.s_eq, lin.alpha1, lin.alpha2, lin.alpha3],
-                                       [s_eq, a * slope, a + b, b], rtol=1e-11, atol=1e-13)
+                                       [s_eq, a * slope, a + b, b], rtol=1e-12, atol=1e-14)
 
 
 @pytest.mark.parametrize("name", sorted(FACTORIES))
