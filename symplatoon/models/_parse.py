@@ -26,6 +26,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["STRING_FUNCTIONS", "clip", "parse_expression"]
 
+#: Functions a model string may call, by the name used in the string (sympy's, built on first access).
+STRING_FUNCTIONS: MappingProxyType[str, Callable[..., Any]]
 _FUNCTION_NAMES = ("sin", "cos", "tan", "cot", "sec", "csc", "asin", "acos", "atan", "atan2", "acot",
                    "sinh", "cosh", "tanh", "coth", "asinh", "acosh", "atanh", "exp", "log", "sqrt", "cbrt",
                    "Abs", "sign", "Min", "Max", "floor", "ceiling", "Heaviside", "erf", "Piecewise",

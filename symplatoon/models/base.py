@@ -19,6 +19,7 @@ import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache, partial
+from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 import numpy as np
@@ -36,9 +37,15 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["S", "DS", "V", "STRING_FUNCTIONS", "Parameter", "Linearization", "CarFollowingModel", "car_following_transfer_function"]
 
-#: Names of the state symbols: :data:`S` (gap to the preceding vehicle, bumper to bumper, m),
-#: :data:`DS` (velocity difference ``v_{i-1} - v_i``, predecessor minus own, m/s) and :data:`V`
-#: (own velocity, m/s), real sympy symbols created on first access.
+#: Gap to the preceding vehicle (bumper to bumper), m: the real sympy symbol ``s`` (created on first access).
+S: sp.Symbol
+#: Velocity difference ``v_{i-1} - v_i`` (predecessor minus own), m/s: the real symbol ``ds``.
+DS: sp.Symbol
+#: Own velocity, m/s: the real symbol ``v``.
+V: sp.Symbol
+#: The functions a model string may call (:data:`symplatoon.models._parse.STRING_FUNCTIONS`).
+STRING_FUNCTIONS: MappingProxyType[str, Callable[..., Any]]
+#: The names of :data:`S`, :data:`DS`, :data:`V`.
 _STATE_NAMES = ("s", "ds", "v")
 _PUBLIC_STATE = ("S", "DS", "V")
 #: The fields of :class:`CarFollowingModel` that hold sympy objects (built late by a lazy built-in).

@@ -421,8 +421,9 @@ def test_a_time_gap_below_what_the_hdvs_ahead_keep_is_refused_before_any_solve()
     setup = TrafficSetup()
     assert fixed_time_gap(setup.plant(Topology.mpf(3))) == pytest.approx(0.80896, abs=1e-5)
     assert fixed_time_gap(setup.plant(Topology.msl(3))) == 0.0
+    # 1C0 and 2C0 share that peak (their first HDV's), so the last bits of the linearization pick the platoon named
     with pytest.raises(ParameterError, match=r"max_time_gap: expected at least 0.809 s, the time gap of an HDV ahead "
-                                             r"of the CAV of platoon 1C0, which no gain moves; got 0.5 s"):
+                                             r"of the CAV of platoon [12]C0, which no gain moves; got 0.5 s"):
         optimize_gains(Topology.mpf(3), options=OptimizationOptions(max_time_gap=0.5))
 
 
