@@ -8,12 +8,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._lazy import sympy as sp
 from ..errors import ParameterError
 from .frequency import check_omega, to_db
 
 if TYPE_CHECKING:  # pragma: no cover
     import control
-    import sympy as sp
 
 
 __all__ = ['RationalTransferFunction', 'low_frequency_coefficient', 'COEFFICIENT_RTOL']
@@ -123,7 +123,5 @@ class RationalTransferFunction:
 
     def to_sympy(self, s: sp.Symbol | None = None) -> sp.Expr:
         """A sympy rational function in ``s``."""
-        import sympy as sp
-
         s = s if s is not None else sp.Symbol("s")
         return sp.Poly(self.num.tolist(), s).as_expr() / sp.Poly(self.den.tolist(), s).as_expr()

@@ -17,12 +17,10 @@ import operator
 from collections.abc import Callable, Collection
 from functools import lru_cache
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+from .._lazy import sympy as sp
 from ..errors import ModelError
-
-if TYPE_CHECKING:  # pragma: no cover
-    import sympy as sp
 
 __all__ = ["STRING_FUNCTIONS", "clip", "parse_expression"]
 
@@ -41,13 +39,11 @@ _BINARY = MappingProxyType({
 
 @lru_cache(maxsize=1)
 def _tables() -> dict[str, MappingProxyType[Any, Any]]:
-    """The sympy side of the grammar, built on first use (sympy is imported here, not at import time).
+    """The sympy side of the grammar, built on first use (so importing this module does not import sympy).
 
     ``"functions"`` is :data:`STRING_FUNCTIONS`; ``"constants"`` the named constants of a model string
     (a parameter of the same name takes precedence); ``"unary"`` and ``"compare"`` the operators.
     """
-    import sympy as sp
-
     return {
         "functions": MappingProxyType({**{name: getattr(sp, name) for name in _FUNCTION_NAMES},
                                        **{alias: getattr(sp, name) for alias, name in _ALIASES.items()}}),
@@ -136,11 +132,8 @@ class _Builder:
     """Rebuild a whitelisted :mod:`ast` expression as sympy objects."""
 
     def __init__(self, names: frozenset[str], refuse: Callable[[str], ModelError]) -> None:
-        import sympy
-
         self.names = names
         self.refuse = refuse
-        self.sp = sympy
         self.tables = _tables()
 
     def visit(self, node: ast.AST) -> Any:
@@ -152,24 +145,24 @@ class _Builder:
     def visit_Constant(self, node: ast.Constant) -> Any:
         value = node.value
         if isinstance(value, bool):
-            return self.sp.true if value else self.sp.false
+            return sp.true if value else sp.false
         if isinstance(value, int):
-            return self.sp.Integer(value)
+            return sp.Integer(value)
         if isinstance(value, float):
-            return self.sp.Float(value)
+            return sp.Float(value)
         raise self.refuse(f"the literal {clip(repr(value), 20)} is not a real number")
 
     def visit_Name(self, node: ast.Name) -> Any:
         name = node.id
         if name in self.names:
-            return self.sp.Symbol(name)
+            return sp.Symbol(name)
         if name.startswith("_"):
             raise self.refuse(f"names may not start with an underscore: {name!r}")
         if name in self.tables["constants"]:
             return self.tables["constants"][name]
         if name in self.tables["functions"]:
             raise self.refuse(f"the function {name} must be called with arguments")
-        return self.sp.Symbol(name)
+        return sp.Symbol(name)
 
     def visit_BinOp(self, node: ast.BinOp) -> Any:
         function = _BINARY.get(type(node.op))
@@ -181,7 +174,7 @@ class _Builder:
         return function(left, right)
 
     def _check_power(self, base: Any, exponent: Any) -> None:
-        if not (isinstance(base, self.sp.Rational) and isinstance(exponent, self.sp.Rational)):
+        if not (isinstance(base, sp.Rational) and isinstance(exponent, sp.Rational)):
             return
         bits = max(abs(base.p).bit_length(), abs(base.q).bit_length())
         if abs(exponent) * bits > _MAX_POWER_BITS:
@@ -191,7 +184,7 @@ class _Builder:
         return self.tables["unary"][type(node.op)](self.visit(node.operand))
 
     def visit_BoolOp(self, node: ast.BoolOp) -> Any:
-        combine = self.sp.And if isinstance(node.op, ast.And) else self.sp.Or
+        combine = sp.And if isinstance(node.op, ast.And) else sp.Or
         return combine(*(self.visit(value) for value in node.values))
 
     def visit_Compare(self, node: ast.Compare) -> Any:
@@ -202,7 +195,7 @@ class _Builder:
             if relation is None:
                 raise self.refuse(f"the comparison {type(op).__name__} is not allowed")
             relations.append(relation(left, right))
-        return relations[0] if len(relations) == 1 else self.sp.And(*relations)
+        return relations[0] if len(relations) == 1 else sp.And(*relations)
 
     def visit_Tuple(self, node: ast.Tuple) -> tuple[Any, ...]:
         return tuple(self.visit(element) for element in node.elts)

@@ -7,9 +7,10 @@ parameters. Everything else (equilibrium, linearization, the CasADi function, th
 vectorized numeric callable used by the simulator) is derived from that one
 expression.
 
-sympy is imported on first use: a built-in model (:mod:`symplatoon.models._compiled`) builds
-its expression only when something symbolic is asked of it, and :data:`S`, :data:`DS`,
-:data:`V` and :data:`STRING_FUNCTIONS` are created on first access (PEP 562).
+sympy is imported on first use (``sp`` is the stand-in of :mod:`symplatoon._lazy`): a built-in
+model (:mod:`symplatoon.models._compiled`) builds its expression only when something symbolic is
+asked of it, and :data:`S`, :data:`DS`, :data:`V` and :data:`STRING_FUNCTIONS` are created on
+first access (PEP 562).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 import numpy as np
 
+from .._lazy import sympy as sp
 from .._validation import real
 from ..errors import EquilibriumError, ModelError, ParameterError
 from ..linear.rational import RationalTransferFunction
@@ -32,8 +34,6 @@ from ._parse import clip, parse_expression
 
 if TYPE_CHECKING:  # pragma: no cover
     import casadi
-    import sympy as sp
-
 
 __all__ = ["S", "DS", "V", "STRING_FUNCTIONS", "Parameter", "Linearization", "CarFollowingModel", "car_following_transfer_function"]
 
@@ -66,8 +66,6 @@ _OVERFLOW_PROBES = 32
 @lru_cache(maxsize=1)
 def _state() -> tuple[sp.Symbol, sp.Symbol, sp.Symbol]:
     """The state symbols ``(S, DS, V)``, created (and sympy imported) on first use."""
-    import sympy as sp
-
     return tuple(sp.Symbol(name, real=True) for name in _STATE_NAMES)  # type: ignore[return-value]
 
 
@@ -101,8 +99,6 @@ def _solve_within(expr: sp.Expr, symbol: sp.Symbol, seconds: float) -> list[Any]
     """
     import signal
     import threading
-
-    import sympy as sp
 
     bounded = hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread()
     if not bounded and not sp.together(expr).as_numer_denom()[0].is_polynomial(symbol):
@@ -162,8 +158,6 @@ class Parameter:
     @property
     def symbol(self) -> sp.Symbol:
         """The sympy symbol of this parameter (real)."""
-        import sympy as sp
-
         return sp.Symbol(self.name, real=True)
 
 
@@ -241,8 +235,6 @@ def _as_parameters(parameters: Mapping[str, float] | tuple[Parameter, ...]) -> t
 
 def _to_sympy(model: str, argument: str, value: Any, names: Any, of: str) -> sp.Basic:
     """``value`` as a sympy object: strings through :func:`parse_expression`, others by strict sympify."""
-    import sympy as sp
-
     if isinstance(value, str):
         return parse_expression(value, f"model {model}: {argument}", names, of)
     try:
@@ -253,8 +245,6 @@ def _to_sympy(model: str, argument: str, value: Any, names: Any, of: str) -> sp.
 
 
 def _is_scalar(expr: sp.Basic) -> bool:
-    import sympy as sp
-
     return isinstance(expr, sp.Expr) and not getattr(expr, "is_Matrix", False)
 
 
@@ -273,8 +263,6 @@ def _compile_scalar(name: str, expr: sp.Expr) -> Callable[[float, float, float],
     except ImportError as exc:
         raise ModelError(f"model {name}: compiling the acceleration needs numba "
                          "(pip install 'symplatoon[fast]')") from exc
-    import sympy as sp
-
     signature = numba.types.float64(numba.types.float64, numba.types.float64, numba.types.float64)
     try:
         function = sp.lambdify(_state(), expr, modules="math")
@@ -395,8 +383,6 @@ class CarFollowingModel:
         return tuple(p.value for p in self.parameters)
 
     def __post_init__(self) -> None:
-        import sympy
-
         parameters = _as_parameters(self.parameters)
         names = [p.name for p in parameters]
         if len(set(names)) != len(names):
@@ -408,7 +394,7 @@ class CarFollowingModel:
         object.__setattr__(self, "constraints", tuple(self._validated_constraint(c) for c in self.constraints))
         for constraint in self.constraints:
             holds = constraint.subs(self.symbol_values)
-            if holds is not sympy.true:
+            if holds is not sp.true:
                 values = ", ".join(f"{sym}={self.values[str(sym)]:g}" for sym in sorted(constraint.free_symbols, key=str))
                 raise ParameterError(f"model {self.name}: parameters must satisfy {constraint}; got {values}")
         for argument in ("spacing_range", "velocity_range"):
@@ -418,8 +404,6 @@ class CarFollowingModel:
     # -- validation -------------------------------------------------------------------------
     def _validated_acceleration(self, value: Any) -> sp.Expr:
         """The acceleration parsed, checked for what is known before any equilibrium, canonicalized."""
-        import sympy as sp
-
         expr = _to_sympy(self.name, "acceleration", value, self._canonical_symbols(),
                          "s, ds, v and the parameters")
         if not _is_scalar(expr):
@@ -448,8 +432,6 @@ class CarFollowingModel:
         return self._canonicalize(expr)
 
     def _check_real_finite(self, expr: sp.Basic, qualifier: str) -> None:
-        import sympy as sp
-
         if expr.has(sp.I):
             raise ModelError(f"model {self.name}: acceleration{qualifier} must be real; got {clip(expr)!r}, "
                              "which contains the imaginary unit I")
@@ -477,8 +459,6 @@ class CarFollowingModel:
             )
 
     def _validated_range(self, argument: str, bounds: Any) -> tuple[sp.Expr, sp.Expr]:
-        import sympy as sp
-
         try:
             low, high = bounds
         except (TypeError, ValueError):
@@ -496,8 +476,6 @@ class CarFollowingModel:
         return result[0], result[1]
 
     def _check_interval(self, argument: str) -> None:
-        import sympy as sp
-
         low, high = self._range(getattr(self, argument))
         if not low < high:
             bounds = getattr(self, argument)
@@ -508,8 +486,6 @@ class CarFollowingModel:
                 f"got ({', '.join(clip(sp.sstr(b, full_prec=False), 40) for b in bounds)}){values}")
 
     def _validated_constraint(self, constraint: Any) -> sp.Basic:
-        import sympy as sp
-
         parameters = set(self.symbols)
         expr = _to_sympy(self.name, "constraints", constraint, parameters, "the parameters")
         unknown = sorted(str(sym) for sym in expr.free_symbols if str(sym) not in parameters)
@@ -590,15 +566,11 @@ class CarFollowingModel:
     @cached_property
     def numeric_acceleration(self) -> sp.Expr:
         """The acceleration with the parameter values substituted (only s, ds, v remain)."""
-        import sympy as sp
-
         # sympify: an acceleration that is a bare parameter symbol xreplaces to a Python float
         return sp.sympify(self.acceleration.xreplace(self.symbol_values))
 
     def partial_derivatives(self, numeric: bool = False) -> tuple[sp.Expr, sp.Expr, sp.Expr]:
         """Symbolic ``(f_s, f_ds, f_v)``; with ``numeric=True`` the parameters are substituted."""
-        import sympy as sp
-
         expr = self.numeric_acceleration if numeric else self.acceleration
         return tuple(sp.diff(expr, sym) for sym in _state())  # type: ignore[return-value]
 
@@ -611,14 +583,10 @@ class CarFollowingModel:
         >>> ovm().symbolic_alphas()[2]
         beta
         """
-        import sympy as sp
-
         f_s, f_ds, f_v = (sp.simplify(d.subs(_state()[1], 0)) for d in self.partial_derivatives())
         return (f_s, sp.simplify(f_ds - f_v), f_ds)
 
     def _range(self, bounds: tuple[Any, Any]) -> tuple[float, float]:
-        import sympy as sp
-
         low, high = (float(sp.sympify(b).xreplace(self.symbol_values)) for b in bounds)
         return low, high
 
@@ -643,8 +611,6 @@ class CarFollowingModel:
 
     def _lambdify(self, expr: Any, module: str) -> Callable[..., Any]:
         """``sympy.lambdify`` in (s, ds, v), tried once: a function the printer does not know fails here."""
-        import sympy as sp
-
         try:
             function = sp.lambdify(_state(), expr, modules=module)
             with np.errstate(all="ignore"), warnings.catch_warnings():
@@ -721,8 +687,6 @@ class CarFollowingModel:
         if self._law is not None:  # a built-in law: the compiled candidates, parameters as arguments
             theta = self._theta
             return tuple(partial(_bind, solution, theta) for solution in self._law.compiled.equilibria)
-        import sympy as sp
-
         from ._equilibria import shipped_solutions, symbolic_branches
 
         S, DS, V = _state()

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._lazy import sympy as sp
 from .._validation import real
 from ..errors import EquilibriumError, ParameterError
 from .base import EQUILIBRIUM_GRID, CarFollowingModel, Linearization
@@ -114,8 +115,6 @@ class VectorLinearizer:
             compiled = law.compiled
             return {"f": compiled.acceleration, "partials": compiled.partials, "spacing": compiled.spacing,
                     "velocity": compiled.velocity, "constraints": list(compiled.constraints)}
-        import sympy as sp
-
         from .base import DS, S, V
 
         symbols = [self.model.symbols[name] for name in self.names]

@@ -21,13 +21,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._lazy import sympy as sp
 from ..errors import ParameterError
 from ..models.base import Linearization
 from .topology import Platoon, Topology
 
 if TYPE_CHECKING:  # pragma: no cover
     import control
-    import sympy as sp
 
 __all__ = ["PlatoonPlant", "assemble", "assemble_symbolic", "block_pattern", "vehicle_chain"]
 
@@ -270,8 +270,6 @@ def assemble_symbolic(platoon: Platoon | Topology) -> tuple[sp.Matrix, sp.Matrix
     [      0,        1, 0, -1],
     [      0,        0, 0,  0]])
     """
-    import sympy as sp
-
     a1, a2, a3 = sp.symbols("alpha_1 alpha_2 alpha_3", real=True)
     A, B, H, C = block_pattern(platoon, a1, a2, a3, zero=sp.Integer(0), one=sp.Integer(1))
     return sp.Matrix(A), sp.Matrix(B), sp.Matrix(H), sp.Matrix([C])

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._lazy import sympy as sp
 from ..errors import AnalysisError
 from ..linear.delayed import DelayedStateSpace, _split_rows
 from ..linear.state_space import StateSpaceResponse
@@ -16,7 +17,6 @@ from .plant import assemble_symbolic, vehicle_chain
 from .topology import Platoon, Topology
 
 if TYPE_CHECKING:  # pragma: no cover
-    import sympy as sp
 
     from .plant import PlatoonPlant
 
@@ -84,13 +84,10 @@ def symbolic_closed_loop(platoon: Platoon | Topology, simplify: bool = True) -> 
 
     Examples
     --------
-    >>> import sympy as sp
     >>> G, k = symbolic_closed_loop(Topology.msl(2))
     >>> sp.simplify(G.subs(sp.Symbol("s"), 0))
     1
     """
-    import sympy as sp
-
     A, B, H, C = assemble_symbolic(platoon)
     m = A.shape[0] // 2
     s = sp.Symbol("s")
