@@ -18,6 +18,11 @@ from .lqr import Design
 
 __all__ = ['PrecomputedDesign']
 
+#: Relative tolerance, entry by entry, of a plant matching a precomputed one (zeros stay exact): the same model
+#: linearized at the same v* by another version may differ in the last bits (the compiled laws of the built-in
+#: models changed them once), while another model or v* differs far more.
+PLANT_RTOL = 1e-12
+
 
 #: The ``format`` key of a gains file (:meth:`PrecomputedDesign.save`).
 _GAINS_FORMAT = "symplatoon-gains/1"
@@ -100,8 +105,9 @@ class PrecomputedDesign:
 
     def __call__(self, plant: PlatoonPlant) -> NDArray[np.float64]:
         for known, K in zip(self.plants, self.gains):
-            if known.platoon == plant.platoon and np.array_equal(known.A, plant.A) \
-                    and np.array_equal(known.B, plant.B):
+            if known.platoon == plant.platoon and known.A.shape == plant.A.shape and known.B.shape == plant.B.shape \
+                    and np.allclose(known.A, plant.A, rtol=PLANT_RTOL, atol=0.0) \
+                    and np.allclose(known.B, plant.B, rtol=PLANT_RTOL, atol=0.0):
                 return K.copy()
         names = ", ".join(str(known.platoon) for known in self.plants)
         same_shape = any(known.platoon == plant.platoon for known in self.plants)

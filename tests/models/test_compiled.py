@@ -185,3 +185,20 @@ def test_a_lazy_model_imports_no_sympy_until_asked():
             "print('sympy' in sys.modules)")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert done.stdout.strip() == "False"
+
+
+def test_gains_saved_before_the_compiled_laws_still_apply():
+    """The shipped gains files hold plants linearized by the former route (last bits apart): they match to
+    PLANT_RTOL, while a model 1e-9 away is refused as before."""
+    from symplatoon.design.precomputed import PrecomputedDesign
+    from symplatoon.setup import TrafficSetup
+    from symplatoon.traffic.topology import Topology
+
+    saved = PrecomputedDesign.load(Path(__file__).parents[2] / "docs" / "gains" / "mpf4.json")
+    plants = [TrafficSetup().plant(p) for p in Topology.mpf(4).platoons]
+    assert any(not np.array_equal(known.A, plant.A) for known, plant in zip(saved.plants, plants))  # bits apart
+    for known, plant, K in zip(saved.plants, plants, saved.gains):
+        np.testing.assert_array_equal(saved(plant), K)
+    other = TrafficSetup(hdv=ovm(alpha=0.6 + 1e-9)).plant(Topology.mpf(4).platoons[0])
+    with pytest.raises(ParameterError, match="with other matrices"):
+        saved(other)
