@@ -6,9 +6,9 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 
+from .._lazy import sympy as sp
 from ..errors import ParameterError
 from .frequency import check_omega, to_db
 

@@ -19,9 +19,9 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import sympy as sp
 from numpy.typing import NDArray
 
+from .._lazy import sympy as sp
 from ..errors import ParameterError
 from ..models.base import Linearization
 from .topology import Platoon, Topology

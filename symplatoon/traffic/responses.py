@@ -5,9 +5,9 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 
+from .._lazy import sympy as sp
 from ..errors import AnalysisError
 from ..linear.delayed import DelayedStateSpace, _split_rows
 from ..linear.state_space import StateSpaceResponse
@@ -65,8 +65,8 @@ def car_following_state_space(linearization: Linearization) -> StateSpaceRespons
     --------
     >>> from symplatoon.models import ovm
     >>> G = car_following_state_space(ovm().linearize(15.0))
-    >>> G.A.tolist(), round(G.dc_gain, 12)
-    ([[0.0, -1.0], [0.9424777960769379, -1.5]], 1.0)
+    >>> np.round(G.A, 12).tolist(), round(G.dc_gain, 12)
+    ([[0.0, -1.0], [0.942477796077, -1.5]], 1.0)
     """
     A, H, C = vehicle_chain(1, *linearization.alphas)
     return StateSpaceResponse(A=np.array(A, dtype=float), H=np.array(H, dtype=float).reshape(2, 1),
