@@ -64,8 +64,10 @@ if TYPE_CHECKING:
     from .linear.state_space import (
         frequency_response, RESPONSE_METHODS, SisoResponse, spectral_abscissa, StateSpaceResponse
     )
-    from .models import BUILTIN_MODELS, model_from_name, STRING_FUNCTIONS
-    from .models.base import car_following_transfer_function, CarFollowingModel, DS, Linearization, Parameter, S, V
+    from .models import BUILTIN_MODELS, model_from_name
+    from .models.base import (
+        car_following_transfer_function, CarFollowingModel, DS, Linearization, Parameter, S, STRING_FUNCTIONS, V
+    )
     from .models.cacc import cacc
     from .models.drivers import Distribution, DriverPopulation, Fixed, GAINS, Normal, Uniform
     from .models.idm import idm
@@ -191,9 +193,10 @@ _EXPORTS: dict[str, str] = {
     **dict.fromkeys([
         "frequency_response", "RESPONSE_METHODS", "SisoResponse", "spectral_abscissa", "StateSpaceResponse"
     ], "linear.state_space"),
-    **dict.fromkeys(["BUILTIN_MODELS", "model_from_name", "STRING_FUNCTIONS"], "models"),
+    **dict.fromkeys(["BUILTIN_MODELS", "model_from_name"], "models"),
     **dict.fromkeys([
-        "car_following_transfer_function", "CarFollowingModel", "DS", "Linearization", "Parameter", "S", "V"
+        "car_following_transfer_function", "CarFollowingModel", "DS", "Linearization", "Parameter", "S",
+        "STRING_FUNCTIONS", "V"
     ], "models.base"),
     **dict.fromkeys(["cacc"], "models.cacc"),
     **dict.fromkeys(["Distribution", "DriverPopulation", "Fixed", "GAINS", "Normal", "Uniform"], "models.drivers"),
