@@ -330,15 +330,12 @@ UNBOUNDED = GAINS.parent / "practical_unbounded"
 
 
 def largest_acceleration(plant, K, tau):
-    """max over the vehicles from the CAV back and over omega of |j w V_i(jw)|, one solve per frequency."""
+    """max over the vehicles from the CAV back and over omega of |j w V_i(jw)|, one solve per frequency (batched)."""
     terms = delayed_closed_loop(plant, K, sp.Delays(hdv=tau)).terms
-    first = plant.platoon.cav_index
-    best = 0.0
-    for w in np.linspace(0.01, 30.0, 6000):
-        delta = 1j * w * np.eye(plant.n_states) - sum(A * np.exp(-1j * w * d) for d, A, _ in terms)
-        states = np.linalg.solve(delta, sum(H * np.exp(-1j * w * d) for d, _, H in terms))
-        best = max(best, float(np.abs(1j * w * states[2 * first + 1::2, 0]).max()))
-    return best
+    w = np.linspace(0.01, 30.0, 6000)[:, None, None]
+    delta = 1j * w * np.eye(plant.n_states) - sum(A * np.exp(-1j * w * d) for d, A, _ in terms)
+    states = np.linalg.solve(delta, sum(H * np.exp(-1j * w * d) for d, _, H in terms))
+    return float(np.abs(1j * w[:, :, 0] * states[:, 2 * plant.platoon.cav_index + 1::2, 0]).max())
 
 
 for name, result in practical.items():
