@@ -91,10 +91,10 @@ def optional_bound(text: str, option: str = "--max-time-gap", unit: str = "secon
     Traceback (most recent call last):
     ...
     symplatoon.errors.ParameterError: --max-time-gap must be seconds or 'none'; got 'wide'
-    >>> optional_bound("x", "--max-acceleration-gain", "1/s")
+    >>> optional_bound("x", "--max-acceleration-gain", "a gain in 1/s")
     Traceback (most recent call last):
     ...
-    symplatoon.errors.ParameterError: --max-acceleration-gain must be 1/s or 'none'; got 'x'
+    symplatoon.errors.ParameterError: --max-acceleration-gain must be a gain in 1/s or 'none'; got 'x'
     """
     from .._validation import real
     from ..errors import ParameterError
@@ -124,7 +124,8 @@ def run(args: argparse.Namespace) -> int:
     if args.starts is not None:
         chosen["starts"] = integer("--starts", args.starts, low=1, high=6)
     chosen["max_time_gap"] = optional_bound(args.max_time_gap)
-    chosen["max_acceleration_gain"] = optional_bound(args.max_acceleration_gain, "--max-acceleration-gain", "1/s")
+    chosen["max_acceleration_gain"] = optional_bound(args.max_acceleration_gain, "--max-acceleration-gain",
+                                                     "a gain in 1/s")
     chosen["robust_delay"] = real("--robust-delay", args.robust_delay, low=0.0)
     if args.robust is not None:
         chosen["robust_percent"] = real("--robust", args.robust, low=0.0, low_open=True, high=100.0, high_open=True)
