@@ -57,7 +57,7 @@ def designs(docs: Path, smoke: bool) -> tuple[sp.Topology, float, dict[str, tupl
     worst = WorstCase(topology, setup, options, plants)
 
     def efforts(design: object) -> dict:
-        gains = [setup.gain(plant) if isinstance(design, sp.LQRDesign) else design(plant) for plant in plants]
+        gains = [design(plant) for plant in plants]
         return {"acceleration_gain": max(acceleration_gains(plants, gains)),
                 "worst_case_acceleration_gain": max(a for a, _, _ in worst.acceleration_gains(gains))}
 

@@ -11,7 +11,7 @@ sit below the grid's largest value between two grid points): again a value ``|S_
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -235,9 +235,7 @@ def time_gaps(plants: Sequence[PlatoonPlant], gains: Sequence[NDArray[np.float64
     >>> [round(gap, 4) for gap in time_gaps(plants, [setup.gain(plant) for plant in plants])]
     [1.0847, 0.809]
     """
-    if len(plants) != len(gains):
-        raise ParameterError(f"gains: expected one per platoon ({len(plants)}); got {len(gains)}")
-    return tuple(spacing_peak(plant, K)[0] for plant, K in zip(plants, gains))
+    return _per_shape(plants, gains, spacing_peak)
 
 
 def acceleration_gains(plants: Sequence[PlatoonPlant], gains: Sequence[NDArray[np.float64]]) -> tuple[float, ...]:
@@ -253,9 +251,15 @@ def acceleration_gains(plants: Sequence[PlatoonPlant], gains: Sequence[NDArray[n
     >>> [round(gain, 4) for gain in acceleration_gains(plants, [setup.gain(plant) for plant in plants])]
     [0.5875, 0.5483]
     """
+    return _per_shape(plants, gains, acceleration_peak)
+
+
+def _per_shape(plants: Sequence[PlatoonPlant], gains: Sequence[NDArray[np.float64]],
+               peak_of: Callable[..., tuple[float, float, int]]) -> tuple[float, ...]:
+    """``peak_of(plant, K)``'s peak for each platoon shape and its gain."""
     if len(plants) != len(gains):
         raise ParameterError(f"gains: expected one per platoon ({len(plants)}); got {len(gains)}")
-    return tuple(acceleration_peak(plant, K)[0] for plant, K in zip(plants, gains))
+    return tuple(peak_of(plant, K)[0] for plant, K in zip(plants, gains))
 
 
 def fixed_time_gap(plant: PlatoonPlant) -> float:

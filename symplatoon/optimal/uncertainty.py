@@ -327,9 +327,9 @@ class WorstCase:
         ``nominal_first`` (None: the function's default), the other scenarios from the CAV back."""
         if len(gains) != len(self.plants):
             raise ParameterError(f"gains: expected one per platoon ({len(self.plants)}); got {len(gains)}")
+        first = {} if nominal_first is None else {"first_vehicle": nominal_first}
         out = []
         for plant, K in zip(self.plants, gains):
-            first = {} if nominal_first is None else {"first_vehicle": nominal_first}
             peak, frequency, _ = peak_of(plant, K, **first)
             worst = (peak, Scenario(), frequency)
             for scenario in self.scenarios:
