@@ -16,7 +16,11 @@ split under LQR is LCC (0 ahead, M-1 behind, replace) at every M = 2..10 (``symp
 Rows go to ``docs/optimal_rates/practical.csv`` as they finish; a run resumes (rows already there are skipped), so
 it can be stopped and restarted. ``--nonlinear`` simulates the MPF(4) and MSL(4) rows (the paper's 3 m/s head dip,
 N = 100, 20 placements, at the row's reported rate) against LQR at the same rate, delay-free and, for the delay
-rows, with every HDV at the largest delay, into ``docs/optimal_rates/practical_nonlinear.csv``. Run from the
+rows, with every HDV at the largest delay, into ``docs/optimal_rates/practical_nonlinear.csv``. Every run uses the
+simulator's default scheme (semi-implicit Euler, ``dt = 0.1`` s); the delay rows are also run at ``dt = 0.01`` s,
+where the integration has converged: an optimized design can sit at the criterion's edge in a band near 1.5 rad/s
+under the delay, where the coarse scheme raises a platoon's response by up to 40 % (docs/optimal.md, the nonlinear
+check). SD and MAD are the paper's sums over samples, so they compare designs at one ``dt`` only. Run from the
 repository root: ``python examples/practical_rates.py [--mps 4 ...] [--family MPF ...] [--gap 1.5 ...] [--set
 nominal ...]``, ``python examples/practical_rates.py --nonlinear``, ``--markdown`` (the README table); ``--out DIR`` writes into ``DIR`` instead of
 ``docs/``; ``--smoke`` (tests/test_examples.py) runs MPF(2) at H = 2 s, nominal, one search, into the current folder.
@@ -27,6 +31,7 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
+import itertools
 import sys
 import time
 from pathlib import Path
@@ -54,8 +59,10 @@ COLUMNS = ("topology", "ahead", "behind", "cav_law", "mps", "max_time_gap", "set
            "solves", "seconds", "status")
 #: The nonlinear check: placements, vehicles, and the rows it runs for.
 RUNS, VEHICLES = 20, 100
-NONLINEAR_COLUMNS = ("topology", "mps", "max_time_gap", "set", "rate", "hdv_delay", "design", "sd", "mad", "min_gap",
-                     "collisions", "runs")
+NONLINEAR_COLUMNS = ("topology", "mps", "max_time_gap", "set", "rate", "hdv_delay", "dt", "design", "sd", "mad",
+                     "min_gap", "collisions", "runs")
+#: The simulator's default step and the converged one the delay rows are also run at, s.
+DEFAULT_STEP, FINE_STEP = 0.1, 0.01
 
 
 def table_path(docs: Path, unbounded: bool = False) -> Path:
@@ -174,7 +181,7 @@ def nonlinear(docs: Path = DOCS, sizes: tuple[int, ...] = (4,)) -> None:
 
     table = _done(table_path(docs), ("topology", "mps", "max_time_gap", "set"))
     path = docs / "optimal_rates" / "practical_nonlinear.csv"
-    done = _done(path, ("topology", "mps", "max_time_gap", "set", "hdv_delay", "design"))
+    done = _done(path, ("topology", "mps", "max_time_gap", "set", "hdv_delay", "dt", "design"))
     for (name, mps, gap, uncertainty), entry in table.items():
         if name not in ("MPF", "MSL") or int(mps) not in sizes or not entry["worst_case"]:
             continue
@@ -182,19 +189,22 @@ def nonlinear(docs: Path = DOCS, sizes: tuple[int, ...] = (4,)) -> None:
         p = min(1.0, float(entry["worst_case"]))
         options = OptimizationOptions(max_time_gap=float(gap), **SETS[uncertainty])
         gains = sp.PrecomputedDesign.load(gains_path(docs, topology, float(gap), uncertainty))
-        for delay in (0.0, float(options.robust_delay)) if options.robust_delay else (0.0,):
-            for design in ("optimized", "LQR"):
-                if (name, mps, gap, uncertainty, repr(delay), design) in done:
-                    continue
-                chosen = sp.LQRDesign() if design == "LQR" else gains
-                setup = sp.TrafficSetup(design=chosen, delays=sp.Delays(hdv=delay))
-                run = simulate(topology, p, seed=0, n_runs=RUNS, n_vehicles=VEHICLES, setup=setup)
-                record = {"topology": name, "mps": mps, "max_time_gap": gap, "set": uncertainty, "rate": p,
-                          "hdv_delay": delay, "design": design, "sd": float(np.mean(run.sd)),
-                          "mad": float(np.mean(run.mad)), "min_gap": float(np.min(run.min_gap)),
-                          "collisions": int(np.sum(run.collision)), "runs": RUNS}
-                _append(path, NONLINEAR_COLUMNS, record)
-                print(record, file=sys.stderr, flush=True)
+        cases = [(0.0, DEFAULT_STEP)]
+        if options.robust_delay:
+            cases += [(float(options.robust_delay), DEFAULT_STEP), (float(options.robust_delay), FINE_STEP)]
+        for (delay, step), design in itertools.product(cases, ("optimized", "LQR")):
+            if (name, mps, gap, uncertainty, repr(delay), repr(step), design) in done:
+                continue
+            chosen = sp.LQRDesign() if design == "LQR" else gains
+            setup = sp.TrafficSetup(design=chosen, delays=sp.Delays(hdv=delay))
+            run = simulate(topology, p, seed=0, n_runs=RUNS, n_vehicles=VEHICLES, setup=setup,
+                           config=sp.SimulationConfig(dt=step))
+            record = {"topology": name, "mps": mps, "max_time_gap": gap, "set": uncertainty, "rate": p,
+                      "hdv_delay": delay, "dt": step, "design": design, "sd": float(np.mean(run.sd)),
+                      "mad": float(np.mean(run.mad)), "min_gap": float(np.min(run.min_gap)),
+                      "collisions": int(np.sum(run.collision)), "runs": RUNS}
+            _append(path, NONLINEAR_COLUMNS, record)
+            print(record, file=sys.stderr, flush=True)
 
 
 def markdown(docs: Path = DOCS, unbounded: bool = False) -> str:

@@ -257,6 +257,65 @@ def test_the_nonlinear_check_under_a_reaction_delay():
     assert not runs["MSL"].collision.any() and float(runs["MSL"].min_gap.min()) > 10.0
 
 
+#: The MSL(4) practical row at H = 1 s robust to HDV delays <= 0.3 s: its rate (docs/optimal_rates/practical.csv).
+MSL4_H1_DELAY_RATE = 0.22078125
+
+
+def _msl4_h1_delay_setups():
+    from pathlib import Path
+
+    shipped = Path(__file__).resolve().parents[2] / "docs" / "gains" / "practical" / "msl4_h1_delay0.3.json"
+    return {"optimized": TrafficSetup(design=PrecomputedDesign.load(shipped), delays=Delays(hdv=0.3)),
+            "LQR": TrafficSetup(delays=Delays(hdv=0.3))}
+
+
+def test_the_coarse_scheme_lifts_a_platoon_at_the_criterions_edge():
+    """Why the MSL(4) H = 1 s delay row collided at the simulator's dt = 0.1 s where LQR did not (docs/optimal.md):
+    under a 0.3 s HDV delay its 0C3+ platoon's continuous response peaks above 1 near 1.5 rad/s (the mixed criterion
+    allows it: the HDVs attenuate there), LQR's stays below 1; semi-implicit Euler at dt = 0.1 s lifts both by ~40 %
+    there (the z-domain response of the scheme), and by ~3 % at dt = 0.01 s."""
+    from symplatoon.criterion.realization import string_frequency_response
+    from symplatoon.simulation.linear import discrete_string_response
+    from symplatoon.traffic.composition import decompose
+
+    omega = np.linspace(0.05, 3.0, 600)
+    band = (omega > 1.2) & (omega < 1.8)
+    at = int(np.argmin(np.abs(omega - 1.5)))
+    platoon = decompose([1, 0, 0, 0], Topology.msl(4))
+    peaks = {}
+    for name, setup in _msl4_h1_delay_setups().items():
+        continuous = np.abs(string_frequency_response(platoon, omega, setup))
+        peaks[name] = float(continuous[band].max())
+        coarse, fine = (np.abs(discrete_string_response(platoon, omega, dt, setup)) / continuous for dt in (0.1, 0.01))
+        assert 1.3 < coarse[at] < 1.5 and 1.0 < fine[at] < 1.05
+    assert peaks["optimized"] > 1.15 and peaks["LQR"] < 1.0
+
+
+@pytest.mark.slow
+def test_the_msl4_h1_delay_row_collides_nowhere_once_the_integration_converges():
+    """At the row's rate with every HDV at 0.3 s: the time-domain linear recursion of the scheme (a route
+    independent of the simulator) blows up at dt = 0.1 s for the optimized gains in two of the seed-0 placements,
+    and stays near the 3 m/s dip for LQR; the simulator at dt = 0.01 s collides nowhere over the 20 placements,
+    for either design, every gap above 10 m."""
+    from symplatoon import SimulationConfig
+    from symplatoon.simulation import simulate
+    from symplatoon.simulation.linear import linear_euler_trajectories
+    from symplatoon.simulation.scenarios import PaperPerturbation
+    from symplatoon.traffic.composition import decompose, random_placement
+
+    topology = Topology.msl(4)
+    t = np.arange(0.0, 150.05, 0.1)
+    head = PaperPerturbation().velocity(t) - 15.0
+    placements = random_placement(100, MSL4_H1_DELAY_RATE, seed=0, n_runs=20)[1:3]
+    for name, setup in _msl4_h1_delay_setups().items():
+        largest = [float(np.abs(linear_euler_trajectories(decompose(row, topology), head, 0.1, setup)[1]).max())
+                   for row in placements]
+        assert min(largest) > 50.0 if name == "optimized" else max(largest) < 6.0
+        run = simulate(topology, MSL4_H1_DELAY_RATE, seed=0, n_runs=20, n_vehicles=100, setup=setup,
+                       config=SimulationConfig(dt=0.01))
+        assert not run.collision.any() and float(run.min_gap.min()) > 10.0
+
+
 def _criterion_rows(topology, setup, omega, p):
     """The criterion's per-vehicle aggregate on ``omega`` (ln units) times (1 + w^2) / w^2, and c / 2."""
     spectra = StringStabilityAnalysis(topology, setup).spectra
