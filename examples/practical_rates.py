@@ -14,7 +14,9 @@ policy). The rows made before the effort bound existed are kept in ``docs/optima
 split under LQR is LCC (0 ahead, M-1 behind, replace) at every M = 2..10 (``symplatoon split``; README, Splits).
 
 Rows go to ``docs/optimal_rates/practical.csv`` as they finish; a run resumes (rows already there are skipped), so
-it can be stopped and restarted. ``--nonlinear`` simulates the MPF(4) and MSL(4) rows (the paper's 3 m/s head dip,
+it can be stopped and restarted; each row's gains go to ``docs/gains/practical/`` (the MPF/MSL rows of M = 4 and every
+row made since: the others were made before rows saved their gains). ``--nonlinear [--mps M ...]`` simulates the rows
+of M = 4 (by default) whose gains are there (the paper's 3 m/s head dip,
 N = 100, 20 placements, at the row's reported rate) against LQR at the same rate, delay-free and, for the delay
 rows, with every HDV at the largest delay, into ``docs/optimal_rates/practical_nonlinear.csv``. Every run uses the
 simulator's default scheme (semi-implicit Euler, ``dt = 0.1`` s); the delay rows are also run at ``dt = 0.01`` s,
@@ -128,13 +130,13 @@ def baselines(topology: sp.Topology, name: str) -> dict:
 
 
 def gains_path(docs: Path, topology: sp.Topology, gap: float, name: str) -> Path:
-    """``docs/gains/practical/mpf4_h1.5_delay0.3.json``: the gains of an MPF/MSL M = 4 row (the nonlinear check's)."""
+    """``docs/gains/practical/mpf4_h1.5_delay0.3.json``: the gains of a row (the nonlinear check's)."""
     return docs / "gains" / "practical" / f"{topology.name.lower()}{topology.mps}_h{gap:g}_{name.replace(' ', '')}.json"
 
 
 def row(topology: sp.Topology, gap: float, name: str, starts: int | None = None, docs: Path | None = None) -> dict:
-    """One row of the table (see the module text); with ``docs``, the MPF/MSL M = 4 gains are saved
-    (:func:`gains_path`, with the constraints they were made under)."""
+    """One row of the table (see the module text); with ``docs``, its gains are saved (:func:`gains_path`, with the
+    constraints they were made under)."""
     options = OptimizationOptions(max_time_gap=gap, **SETS[name])
     if starts is not None:
         options = dataclasses.replace(options, starts=starts)
@@ -145,7 +147,7 @@ def row(topology: sp.Topology, gap: float, name: str, starts: int | None = None,
         result = optimize_gains(topology, options=options)
     except AnalysisError as exc:
         return {**out, "seconds": round(time.perf_counter() - clock, 1), "status": str(exc)}
-    if docs is not None and topology.name in ("MPF", "MSL") and topology.mps == 4:
+    if docs is not None:
         gains_path(docs, topology, gap, name).parent.mkdir(parents=True, exist_ok=True)
         result.save(gains_path(docs, topology, gap, name))
     return {**out, "worst_case": result.worst_case_critical_penetration, "nominal": result.critical_penetration,
@@ -176,16 +178,18 @@ def main(families: list[str], sizes: tuple[int, ...], gaps: tuple[float, ...], s
 
 
 def nonlinear(docs: Path = DOCS, sizes: tuple[int, ...] = (4,)) -> None:
-    """The simulator at each MPF/MSL row's reported rate, optimized gains against LQR (module text)."""
+    """The simulator at each row's reported rate, optimized gains against LQR (module text); a row whose gains were
+    not saved (the MPF/MSL rows of M != 4 and the LCC rows made before every row saved its gains) is skipped."""
     from symplatoon import simulate
 
     table = _done(table_path(docs), ("topology", "mps", "max_time_gap", "set"))
     path = docs / "optimal_rates" / "practical_nonlinear.csv"
     done = _done(path, ("topology", "mps", "max_time_gap", "set", "hdv_delay", "dt", "design"))
     for (name, mps, gap, uncertainty), entry in table.items():
-        if name not in ("MPF", "MSL") or int(mps) not in sizes or not entry["worst_case"]:
-            continue
         topology = FAMILIES[name](int(mps))
+        if int(mps) not in sizes or not entry["worst_case"] or not gains_path(docs, topology, float(gap),
+                                                                              uncertainty).is_file():
+            continue
         p = min(1.0, float(entry["worst_case"]))
         options = OptimizationOptions(max_time_gap=float(gap), **SETS[uncertainty])
         gains = sp.PrecomputedDesign.load(gains_path(docs, topology, float(gap), uncertainty))
@@ -239,7 +243,8 @@ if __name__ == "__main__":
     parser.add_argument("--mps", type=int, nargs="+", metavar="M", help=f"M (default: {' '.join(map(str, SIZES))})")
     parser.add_argument("--gap", type=float, nargs="+", metavar="H", help=f"time gaps, s (default: {GAPS})")
     parser.add_argument("--set", nargs="+", choices=list(SETS), default=list(SETS), help="uncertainty sets")
-    parser.add_argument("--nonlinear", action="store_true", help="simulate the MPF(4) and MSL(4) rows")
+    parser.add_argument("--nonlinear", action="store_true",
+                        help="simulate the rows of --mps (default 4) whose gains are saved")
     parser.add_argument("--markdown", action="store_true", help="print the table as README markdown")
     parser.add_argument("--unbounded", action="store_true",
                         help="with --markdown: the rows made before the effort bound (practical_unbounded.csv)")

@@ -68,7 +68,7 @@ EXPECTED = {
     "practical_rates.py": Expected(
         stdout=(r"topology,ahead,behind,cav_law,mps,max_time_gap,set,.*",
                 r"MPF,1,0,replace,2,2\.0,nominal,0\.0,,0\.0\d+,0\.0\d+,.*"),
-        files=("optimal_rates/practical.csv",)),
+        files=("optimal_rates/practical.csv", "gains/practical/mpf2_h2_nominal.json")),
 }
 
 
