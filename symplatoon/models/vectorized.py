@@ -24,7 +24,8 @@ from .base import EQUILIBRIUM_GRID, CarFollowingModel, Linearization
 
 __all__ = ["VectorLinearizer", "DriverLinearizations"]
 
-#: Bisection steps polishing each bracketed equilibrium (the bracket shrinks to rounding).
+#: Bisection steps polishing each bracketed equilibrium, at most: the bracket shrinks to two adjacent floats
+#: (about 45 steps from the grid), after which a step changes nothing and the loop stops.
 _BISECTIONS = 80
 
 
@@ -260,6 +261,8 @@ class VectorLinearizer:
             rows_theta = [t[pending[rows]] for t in theta]
             for _ in range(_BISECTIONS):
                 mid = 0.5 * (a + b)
+                if np.all((mid == a) | (mid == b)):  # every bracket is two adjacent floats: a fixed point from here
+                    break
                 with np.errstate(all="ignore"):
                     fm = np.broadcast_to(np.asarray(f(mid, 0.0, v, *rows_theta), dtype=float), mid.shape)
                 left = np.sign(fm) == np.sign(fa)
