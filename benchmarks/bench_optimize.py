@@ -11,6 +11,12 @@ are not, so the whole search is run with each solver too (``OptimizationOptions(
 its default ``starts`` searches). Every route runs with BLAS pinned to one thread, as the library's
 solves do (:func:`symplatoon.optimal.options.single_threaded`), so the timings do not depend on the thread count.
 
+The practical problems are larger (spacing and effort rows per vehicle and frequency), and their searches rebuild the
+NLP whenever a frequency or a scenario joins it, so the build counts: at M = 8 the script times the SLSQP
+constraint Jacobian as the library differentiates it (block by block: criterion and Routh rows, spacing rows,
+effort rows) against CasADi's Jacobian of all rows at once (the peer: what a CasADi user writes), on the same
+expressions, and checks that both give the same numbers to the bit.
+
 Run: ``python benchmarks/bench_optimize.py``; ``--smoke`` (the smoke test, tests/test_benchmarks.py) runs
 MSL(2) with one search, each single NLP once. Timings are printed, never asserted.
 """
@@ -73,6 +79,34 @@ def timed(function: Callable[[], object], repeats: int = REPEATS) -> tuple[float
     return statistics.median(times), value
 
 
+def jacobian_build(topology: Topology, robust_delay: float | None, repeats: int) -> None:
+    """The SLSQP constraint Jacobian of a practical NLP (H = 1.5 s, the default effort bound): block by block (the
+    library's :meth:`CriterionProblem._build`) against all rows at once, median seconds, and their equality."""
+    import casadi
+
+    from symplatoon import Scenario
+
+    scenarios = None if robust_delay is None else [Scenario(0.0), Scenario(robust_delay)]
+    delay = {} if robust_delay is None else {"robust_delay": robust_delay}
+    problem = CriterionProblem(topology, options=OptimizationOptions(max_time_gap=1.5, **delay), scenarios=scenarios)
+    k, t = casadi.SX.sym("k", problem.n_variables), casadi.SX.sym("t")
+    weights = casadi.SX.sym("w", problem.weight_vector(0.2).size)
+    z = casadi.vertcat(k, t)
+    blocks = [casadi.vertcat(t - problem.aggregate(k, weights), problem.stability(k)), problem.spacing(k),
+              problem.effort(k)]
+    whole, (peer,) = timed(lambda: (casadi.Function("whole", [z, weights], [casadi.jacobian(casadi.vertcat(*blocks), z)]),),
+                           repeats)
+    blockwise, (library,) = timed(lambda: (casadi.Function("blocks", [z, weights], [casadi.vertcat(
+        *[casadi.jacobian(block, z) for block in blocks])]),), repeats)
+    point = np.append(problem.vector(problem.reference_gains()), 0.01)
+    w = problem.weight_vector(0.2)
+    same = np.array_equal(np.asarray(peer(point, w)), np.asarray(library(point, w)))
+    where = "" if robust_delay is None else f", HDV delays <= {robust_delay:g} s"
+    print(f"{topology.label}, H = 1.5 s{where}: {problem.n_variables} gains, {sum(b.numel() for b in blocks)} rows; "
+          f"constraint Jacobian, median of {repeats}: all rows at once {whole:.3f} s, block by block {blockwise:.3f} s, "
+          f"ratio {whole / blockwise:.2f}; the same numbers to the bit: {same}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--smoke", action="store_true",
@@ -106,6 +140,9 @@ def main() -> None:
         print(f"    SLSQP, exact Jacobians       {exact:7.3f} s  t = {t_exact:+.4f}  ({status_exact})")
         print(f"    SLSQP, finite differences    {fd:7.3f} s  t = {t_fd:+.4f}  ({status_fd})")
         print(f"  ratio SLSQP exact / IPOPT: {exact / ipopt:.2f}; SLSQP + finite differences / IPOPT: {fd / ipopt:.2f}")
+    for topology, robust_delay in (((Topology.msl(2), 0.3),) if args.smoke else
+                                   ((Topology.lcc(0, 7, "replace"), None), (Topology.msl(8), 0.3))):
+        jacobian_build(topology, robust_delay, repeats)
 
 
 if __name__ == "__main__":

@@ -389,14 +389,18 @@ class CriterionProblem:
                 "ipopt.print_level": 0, "print_time": False, "ipopt.max_iter": self.options.max_iter,
                 "ipopt.sb": "yes"})
             return
-        # SLSQP: the same objective and constraints as "value >= 0" rows, with CasADi's exact derivatives
-        inequalities = casadi.vertcat(t - normalized, routh, *extra)
+        # SLSQP: the same objective and constraints as "value >= 0" rows, with CasADi's exact derivatives; the
+        # Jacobian block by block (criterion and Routh rows, spacing rows, effort rows: each taller than z is long,
+        # so forward mode as for the whole): the same entries to the bit, in half the time from M = 6 on
+        blocks = [casadi.vertcat(t - normalized, routh), *extra]
+        inequalities = casadi.vertcat(*blocks)
         self._objective = casadi.Function("objective", [z, parameters], [objective])
         self._objective_gradient = casadi.Function("objective_gradient", [z, parameters],
                                                    [casadi.gradient(objective, z)])
         self._inequalities = casadi.Function("inequalities", [z, weights], [inequalities])
         self._inequalities_jacobian = casadi.Function("inequalities_jacobian", [z, weights],
-                                                      [casadi.jacobian(inequalities, z)])
+                                                      [casadi.vertcat(*[casadi.jacobian(block, z)
+                                                                         for block in blocks])])
 
     def _scenario_shape(self, shape: Platoon, scenario: Scenario | None) -> tuple[int, Any]:
         index = self.shapes.index(shape)

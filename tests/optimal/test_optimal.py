@@ -83,6 +83,31 @@ def test_aggregate_jacobian_matches_central_differences(problem):
     assert _relative_error(numeric, exact) < 1e-6
 
 
+@pytest.mark.parametrize("topology, robust_delay", [(Topology.msl(3), 0.3), (Topology.lcc(1, 1, "add"), None)],
+                         ids=lambda v: getattr(v, "label", str(v)))
+def test_the_blockwise_constraint_jacobian_is_the_whole_ones_to_the_bit(topology, robust_delay):
+    """SLSQP's constraint Jacobian is differentiated block by block (criterion and Routh rows, spacing rows, effort
+    rows): the same numbers as CasADi's Jacobian of all rows at once, bit for bit, so the searches and the table do
+    not depend on how the Jacobian is assembled."""
+    import casadi
+
+    from symplatoon.optimal.uncertainty import Scenario
+
+    scenarios = None if robust_delay is None else [Scenario(0.0), Scenario(robust_delay)]
+    options = OptimizationOptions(max_time_gap=1.5, **({} if robust_delay is None else {"robust_delay": robust_delay}))
+    problem = CriterionProblem(topology, options=options, scenarios=scenarios)
+    k, t = casadi.SX.sym("k", problem.n_variables), casadi.SX.sym("t")
+    weights = casadi.SX.sym("w", problem.weight_vector(0.2).size)
+    z = casadi.vertcat(k, t)
+    rows = casadi.vertcat(t - problem.aggregate(k, weights), problem.stability(k), problem.spacing(k), problem.effort(k))
+    whole = casadi.Function("whole", [z, weights], [casadi.jacobian(rows, z)])
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        point = np.append(_perturbed(problem, scale=0.1, seed=int(rng.integers(1 << 30))), 0.01)
+        w = rng.uniform(0.0, 1.0, problem.weight_vector(0.2).size)
+        assert np.array_equal(np.asarray(problem._inequalities_jacobian(point, w)), np.asarray(whole(point, w)))
+
+
 @pytest.mark.parametrize("topology", TOPOLOGIES[:2], ids=lambda t: t.label)
 def test_slsqp_receives_exact_derivatives(topology):
     """The gradient and constraint Jacobian handed to SLSQP equal central differences of its objective and constraints."""
