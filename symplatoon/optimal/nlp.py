@@ -94,6 +94,11 @@ class CriterionProblem:
         ``options.max_time_gap``, for every vehicle of the nominal delay-free platoons and, in the other scenarios,
         for the CAV and the vehicles behind it; also the grid of ``options.max_acceleration_gain`` (the CAV and
         the vehicles behind it in every scenario).
+    previous : CriterionProblem, optional
+        A problem this one grows (the search adds a frequency or a scenario): with the same topology, the same setup
+        and options objects, the same structure, grid and scenarios, its criterion and Routh rows and their Jacobian
+        are taken as they are (only the spacing and effort rows are differentiated again); otherwise it is ignored.
+        The result is the same to the bit as without it.
 
     Examples
     --------
@@ -121,13 +126,13 @@ class CriterionProblem:
     def __init__(self, topology: Topology, setup: TrafficSetup | None = None, *,
                  options: OptimizationOptions | None = None, structure: int | None = None,
                  omega: Sequence[float] | None = None, scenarios: Sequence[Scenario] | None = None,
-                 spacing_omega: Sequence[float] | None = None) -> None:
+                 spacing_omega: Sequence[float] | None = None, previous: CriterionProblem | None = None) -> None:
         with single_threaded():  # the problem data (solves, characteristic polynomials) on one BLAS thread
-            self._setup(topology, setup, options, structure, omega, scenarios, spacing_omega)
+            self._setup(topology, setup, options, structure, omega, scenarios, spacing_omega, previous)
 
     def _setup(self, topology: Topology, setup: TrafficSetup | None, options: OptimizationOptions | None,
                structure: int | None, omega: Sequence[float] | None, scenarios: Sequence[Scenario] | None,
-               spacing_omega: Sequence[float] | None) -> None:
+               spacing_omega: Sequence[float] | None, previous: CriterionProblem | None = None) -> None:
         if not isinstance(topology, Topology) or not topology.platoons:
             raise ParameterError(f"topology: expected a topology that forms platoons (MPF, MSL, LCC); got {topology!r}")
         self.topology = topology
@@ -184,7 +189,14 @@ class CriterionProblem:
                     else PadeRouth(plant, K, delays, shift)
                 if not delays.any or routh.affine:
                     self._routh_shapes.append((index, routh))
-        self._build()
+        self._build(previous if self._same_criterion(previous) else None)
+
+    def _same_criterion(self, other: CriterionProblem | None) -> bool:
+        """Whether ``other`` has this problem's criterion and Routh rows (the same topology, the same setup and
+        options objects, the same structure, grid and scenarios): the rows that do not depend on the spacing grid."""
+        return (isinstance(other, CriterionProblem) and other.topology == self.topology and other.setup is self.setup
+                and other.options is self.options and other.structure == self.structure
+                and other.scenarios == self.scenarios and np.array_equal(other.omega, self.omega))
 
     def _plant(self, shape: Platoon, scenario: Scenario) -> PlatoonPlant:
         """The platoon plant of a scenario: its HDVs are the box point's, its CAV nominal."""
@@ -353,25 +365,19 @@ class CriterionProblem:
             out += [(index, shape) for index, shape in enumerate(shapes) if shape is not self._shapes[index]]
         return out
 
-    def _build(self) -> None:
+    def _build(self, previous: CriterionProblem | None = None) -> None:
         import casadi
 
         x = casadi.SX.sym("k", self.n_variables)
         weights = casadi.SX.sym("w", 2 + len(self._shapes))  # hdv, cav, platoons (per vehicle)
-        scale = (1.0 + self.omega**2) / self.omega**2
-        blocks = []
-        for fixed, shapes in self._scenario_data:
-            aggregate = sum(weights[i] * casadi.DM(np.log(np.abs(model.frequency_response(self.omega)))).T
-                            for i, model in enumerate(fixed))
-            coefficient = sum(weights[i] * model.low_frequency_coefficient for i, model in enumerate(fixed))
-            for index, shape in enumerate(shapes):
-                aggregate = aggregate + weights[2 + index] * self._log_magnitude(x, index, self.omega, shape)
-                coefficient = coefficient + weights[2 + index] * self._coefficient(x, index, shape)
-            blocks.append(casadi.vertcat(aggregate.T * casadi.DM(scale), 0.5 * coefficient))
-        normalized = blocks[0] if len(blocks) == 1 else casadi.vertcat(*blocks)
-        self.aggregate = casadi.Function("aggregate", [x, weights], [normalized], ["k", "w"], ["l"])
-        self.stability = casadi.Function("routh", [x], [casadi.vertcat(*[
-            self._routh(x, index, shape) for index, shape in self._routh_shapes])])
+        if previous is not None:  # the same criterion and Routh rows (see previous)
+            self.aggregate, self.stability = previous.aggregate, previous.stability
+            normalized = self.aggregate(x, weights)
+        else:
+            normalized = self._criterion_rows(x, weights)
+            self.aggregate = casadi.Function("aggregate", [x, weights], [normalized], ["k", "w"], ["l"])
+            self.stability = casadi.Function("routh", [x], [casadi.vertcat(*[
+                self._routh(x, index, shape) for index, shape in self._routh_shapes])])
         spacing = self._spacing_rows(x) if self.options.max_time_gap is not None else casadi.SX(0, 1)
         self.spacing = casadi.Function("spacing", [x], [spacing])
         effort = self._effort_rows(x) if self.options.max_acceleration_gain is not None else casadi.SX(0, 1)
@@ -391,16 +397,35 @@ class CriterionProblem:
             return
         # SLSQP: the same objective and constraints as "value >= 0" rows, with CasADi's exact derivatives; the
         # Jacobian block by block (criterion and Routh rows, spacing rows, effort rows: each taller than z is long,
-        # so forward mode as for the whole): the same entries to the bit, in half the time from M = 6 on
+        # so forward mode as for the whole): the same entries to the bit, in half the time from M = 6 on; a grown
+        # problem takes the first block's from the problem it grows
         blocks = [casadi.vertcat(t - normalized, routh), *extra]
         inequalities = casadi.vertcat(*blocks)
         self._objective = casadi.Function("objective", [z, parameters], [objective])
         self._objective_gradient = casadi.Function("objective_gradient", [z, parameters],
                                                    [casadi.gradient(objective, z)])
         self._inequalities = casadi.Function("inequalities", [z, weights], [inequalities])
-        self._inequalities_jacobian = casadi.Function("inequalities_jacobian", [z, weights],
-                                                      [casadi.vertcat(*[casadi.jacobian(block, z)
-                                                                         for block in blocks])])
+        reused = previous is not None and getattr(previous, "_criterion_jacobian", None) is not None
+        self._criterion_jacobian = previous._criterion_jacobian if reused else casadi.Function(
+            "criterion_jacobian", [z, weights], [casadi.jacobian(blocks[0], z)])
+        self._inequalities_jacobian = casadi.Function("inequalities_jacobian", [z, weights], [casadi.vertcat(
+            self._criterion_jacobian(z, weights), *[casadi.jacobian(block, z) for block in extra])])
+
+    def _criterion_rows(self, x: Any, weights: Any) -> Any:
+        """Every scenario's aggregate on the grid (times ``(1 + w^2) / w^2``) and half its low-frequency coefficient."""
+        import casadi
+
+        scale = (1.0 + self.omega**2) / self.omega**2
+        blocks = []
+        for fixed, shapes in self._scenario_data:
+            aggregate = sum(weights[i] * casadi.DM(np.log(np.abs(model.frequency_response(self.omega)))).T
+                            for i, model in enumerate(fixed))
+            coefficient = sum(weights[i] * model.low_frequency_coefficient for i, model in enumerate(fixed))
+            for index, shape in enumerate(shapes):
+                aggregate = aggregate + weights[2 + index] * self._log_magnitude(x, index, self.omega, shape)
+                coefficient = coefficient + weights[2 + index] * self._coefficient(x, index, shape)
+            blocks.append(casadi.vertcat(aggregate.T * casadi.DM(scale), 0.5 * coefficient))
+        return blocks[0] if len(blocks) == 1 else casadi.vertcat(*blocks)
 
     def _scenario_shape(self, shape: Platoon, scenario: Scenario | None) -> tuple[int, Any]:
         index = self.shapes.index(shape)

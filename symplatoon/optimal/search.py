@@ -311,7 +311,7 @@ class _Search:
         settings = {"omega": problem.omega, "scenarios": problem.scenarios, "spacing_omega": problem.spacing_omega,
                     **changes}
         self.problem = CriterionProblem(problem.topology, problem.setup, options=problem.options,
-                                        structure=problem.structure, **settings)
+                                        structure=problem.structure, previous=problem, **settings)
 
     def _wide_gap(self, gains: Sequence[NDArray[np.float64]]) -> _Excess | None:
         """The widest exact time gap above ``options.max_time_gap``, else the largest acceleration gain above
