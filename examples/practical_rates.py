@@ -16,7 +16,7 @@ split under LQR is LCC (0 ahead, M-1 behind, replace) at every M = 2..10 (``symp
 Rows go to ``docs/optimal_rates/practical.csv`` as they finish; a run resumes (rows already there are skipped), so
 it can be stopped and restarted; each row's gains go to ``docs/gains/practical/`` (the MPF/MSL rows of M = 4 and every
 row made since: the others were made before rows saved their gains). ``--nonlinear [--mps M ...]`` simulates the rows
-of M = 4 (by default) whose gains are there (the paper's 3 m/s head dip,
+(of every M, or of ``--mps``) whose gains are there (the paper's 3 m/s head dip,
 N = 100, 20 placements, at the row's reported rate) against LQR at the same rate, delay-free and, for the delay
 rows, with every HDV at the largest delay, into ``docs/optimal_rates/practical_nonlinear.csv``. Every run uses the
 simulator's default scheme (semi-implicit Euler, ``dt = 0.1`` s); the delay rows are also run at ``dt = 0.01`` s,
@@ -177,7 +177,7 @@ def main(families: list[str], sizes: tuple[int, ...], gaps: tuple[float, ...], s
                           f"{result['hinf_worst_case']}), {result['seconds']} s", file=sys.stderr, flush=True)
 
 
-def nonlinear(docs: Path = DOCS, sizes: tuple[int, ...] = (4,)) -> None:
+def nonlinear(docs: Path = DOCS, sizes: tuple[int, ...] = SIZES) -> None:
     """The simulator at each row's reported rate, optimized gains against LQR (module text); a row whose gains were
     not saved (the MPF/MSL rows of M != 4 and the LCC rows made before every row saved its gains) is skipped."""
     from symplatoon import simulate
@@ -244,7 +244,7 @@ if __name__ == "__main__":
     parser.add_argument("--gap", type=float, nargs="+", metavar="H", help=f"time gaps, s (default: {GAPS})")
     parser.add_argument("--set", nargs="+", choices=list(SETS), default=list(SETS), help="uncertainty sets")
     parser.add_argument("--nonlinear", action="store_true",
-                        help="simulate the rows of --mps (default 4) whose gains are saved")
+                        help="simulate the rows (of --mps, default every M) whose gains are saved")
     parser.add_argument("--markdown", action="store_true", help="print the table as README markdown")
     parser.add_argument("--unbounded", action="store_true",
                         help="with --markdown: the rows made before the effort bound (practical_unbounded.csv)")
@@ -258,6 +258,6 @@ if __name__ == "__main__":
     elif args.markdown:
         print(markdown(docs, args.unbounded))
     elif args.nonlinear:
-        nonlinear(docs, tuple(args.mps or (4,)))
+        nonlinear(docs, tuple(args.mps or SIZES))
     else:
         main(args.family, tuple(args.mps or SIZES), tuple(args.gap or GAPS), args.set, docs)
