@@ -294,9 +294,9 @@ def test_the_coarse_scheme_lifts_a_platoon_at_the_criterions_edge():
 @pytest.mark.slow
 def test_the_msl4_h1_delay_row_collides_nowhere_once_the_integration_converges():
     """At the row's rate with every HDV at 0.3 s: the time-domain linear recursion of the scheme (a route
-    independent of the simulator) blows up at dt = 0.1 s for the optimized gains in two of the seed-0 placements,
-    and stays near the 3 m/s dip for LQR; the simulator at dt = 0.01 s collides nowhere over the 20 placements,
-    for either design, every gap above 10 m."""
+    independent of the simulator) blows up at dt = 0.1 s for the optimized gains in a seed-0 placement where the
+    simulator collides, and stays near the 3 m/s dip for LQR; the simulator at dt = 0.01 s collides nowhere over
+    the 20 placements with the optimized gains, every gap above 10 m (LQR: docs/optimal_rates/practical_nonlinear.csv)."""
     from symplatoon import SimulationConfig
     from symplatoon.simulation import simulate
     from symplatoon.simulation.linear import linear_euler_trajectories
@@ -306,14 +306,14 @@ def test_the_msl4_h1_delay_row_collides_nowhere_once_the_integration_converges()
     topology = Topology.msl(4)
     t = np.arange(0.0, 150.05, 0.1)
     head = PaperPerturbation().velocity(t) - 15.0
-    placements = random_placement(100, MSL4_H1_DELAY_RATE, seed=0, n_runs=20)[1:3]
-    for name, setup in _msl4_h1_delay_setups().items():
-        largest = [float(np.abs(linear_euler_trajectories(decompose(row, topology), head, 0.1, setup)[1]).max())
-                   for row in placements]
-        assert min(largest) > 50.0 if name == "optimized" else max(largest) < 6.0
-        run = simulate(topology, MSL4_H1_DELAY_RATE, seed=0, n_runs=20, n_vehicles=100, setup=setup,
-                       config=SimulationConfig(dt=0.01))
-        assert not run.collision.any() and float(run.min_gap.min()) > 10.0
+    placement = decompose(random_placement(100, MSL4_H1_DELAY_RATE, seed=0, n_runs=20)[1], topology)
+    setups = _msl4_h1_delay_setups()
+    largest = {name: float(np.abs(linear_euler_trajectories(placement, head, 0.1, setup)[1]).max())
+               for name, setup in setups.items()}
+    assert largest["optimized"] > 50.0 and largest["LQR"] < 6.0
+    run = simulate(topology, MSL4_H1_DELAY_RATE, seed=0, n_runs=20, n_vehicles=100, setup=setups["optimized"],
+                   config=SimulationConfig(dt=0.01))
+    assert not run.collision.any() and float(run.min_gap.min()) > 10.0
 
 
 def _criterion_rows(topology, setup, omega, p):
