@@ -186,13 +186,13 @@ def nonlinear(docs: Path = DOCS, sizes: tuple[int, ...] = SIZES) -> None:
     path = docs / "optimal_rates" / "practical_nonlinear.csv"
     done = _done(path, ("topology", "mps", "max_time_gap", "set", "hdv_delay", "dt", "design"))
     for (name, mps, gap, uncertainty), entry in table.items():
-        topology = FAMILIES[name](int(mps))
-        if int(mps) not in sizes or not entry["worst_case"] or not gains_path(docs, topology, float(gap),
-                                                                              uncertainty).is_file():
+        saved = gains_path(docs, FAMILIES[name](int(mps)), float(gap), uncertainty)
+        if int(mps) not in sizes or not entry["worst_case"] or not saved.is_file():
             continue
+        topology = FAMILIES[name](int(mps))
         p = min(1.0, float(entry["worst_case"]))
         options = OptimizationOptions(max_time_gap=float(gap), **SETS[uncertainty])
-        gains = sp.PrecomputedDesign.load(gains_path(docs, topology, float(gap), uncertainty))
+        gains = sp.PrecomputedDesign.load(saved)
         cases = [(0.0, DEFAULT_STEP)]
         if options.robust_delay:
             cases += [(float(options.robust_delay), DEFAULT_STEP), (float(options.robust_delay), FINE_STEP)]

@@ -132,7 +132,7 @@ class CriterionProblem:
 
     def _setup(self, topology: Topology, setup: TrafficSetup | None, options: OptimizationOptions | None,
                structure: int | None, omega: Sequence[float] | None, scenarios: Sequence[Scenario] | None,
-               spacing_omega: Sequence[float] | None, previous: CriterionProblem | None = None) -> None:
+               spacing_omega: Sequence[float] | None, previous: CriterionProblem | None) -> None:
         if not isinstance(topology, Topology) or not topology.platoons:
             raise ParameterError(f"topology: expected a topology that forms platoons (MPF, MSL, LCC); got {topology!r}")
         self.topology = topology
@@ -405,9 +405,8 @@ class CriterionProblem:
         self._objective_gradient = casadi.Function("objective_gradient", [z, parameters],
                                                    [casadi.gradient(objective, z)])
         self._inequalities = casadi.Function("inequalities", [z, weights], [inequalities])
-        reused = previous is not None and getattr(previous, "_criterion_jacobian", None) is not None
-        self._criterion_jacobian = previous._criterion_jacobian if reused else casadi.Function(
-            "criterion_jacobian", [z, weights], [casadi.jacobian(blocks[0], z)])
+        self._criterion_jacobian = previous._criterion_jacobian if previous is not None else casadi.Function(
+            "criterion_jacobian", [z, weights], [casadi.jacobian(blocks[0], z)])  # previous: the same options, SLSQP
         self._inequalities_jacobian = casadi.Function("inequalities_jacobian", [z, weights], [casadi.vertcat(
             self._criterion_jacobian(z, weights), *[casadi.jacobian(block, z) for block in extra])])
 

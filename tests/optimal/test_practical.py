@@ -257,15 +257,19 @@ def test_the_nonlinear_check_under_a_reaction_delay():
     assert not runs["MSL"].collision.any() and float(runs["MSL"].min_gap.min()) > 10.0
 
 
-#: The MSL(4) practical row at H = 1 s robust to HDV delays <= 0.3 s: its rate (docs/optimal_rates/practical.csv).
-MSL4_H1_DELAY_RATE = 0.22078125
+def _msl4_h1_delay_gains():
+    """The shipped gains file of the MSL(4) practical row at H = 1 s robust to HDV delays <= 0.3 s."""
+    from pathlib import Path
+
+    return Path(__file__).resolve().parents[2] / "docs" / "gains" / "practical" / "msl4_h1_delay0.3.json"
+
+
+#: That row's reported rate, as its gains file records it (0.22078125, docs/optimal_rates/practical.csv).
+MSL4_H1_DELAY_RATE = json.loads(_msl4_h1_delay_gains().read_text())["metadata"]["worst_case_critical_penetration"]
 
 
 def _msl4_h1_delay_setups():
-    from pathlib import Path
-
-    shipped = Path(__file__).resolve().parents[2] / "docs" / "gains" / "practical" / "msl4_h1_delay0.3.json"
-    return {"optimized": TrafficSetup(design=PrecomputedDesign.load(shipped), delays=Delays(hdv=0.3)),
+    return {"optimized": TrafficSetup(design=PrecomputedDesign.load(_msl4_h1_delay_gains()), delays=Delays(hdv=0.3)),
             "LQR": TrafficSetup(delays=Delays(hdv=0.3))}
 
 
