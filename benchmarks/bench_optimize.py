@@ -100,7 +100,8 @@ def jacobian_build(topology: Topology, robust_delay: float | None, repeats: int)
         *[casadi.jacobian(block, z) for block in blocks])]),), repeats)
     point = np.append(problem.vector(problem.reference_gains()), 0.01)
     w = problem.weight_vector(0.2)
-    same = np.array_equal(np.asarray(peer(point, w)), np.asarray(library(point, w)))
+    same = all(np.array_equal(np.asarray(peer(point, w)), np.asarray(route(point, w)))
+               for route in (library, problem._inequalities_jacobian))  # also the Jacobian the library's SLSQP gets
     where = "" if robust_delay is None else f", HDV delays <= {robust_delay:g} s"
     print(f"{topology.label}, H = 1.5 s{where}: {problem.n_variables} gains, {sum(b.numel() for b in blocks)} rows; "
           f"constraint Jacobian, median of {repeats}: all rows at once {whole:.3f} s, block by block {blockwise:.3f} s, "
