@@ -257,20 +257,27 @@ def test_the_nonlinear_check_under_a_reaction_delay():
     assert not runs["MSL"].collision.any() and float(runs["MSL"].min_gap.min()) > 10.0
 
 
-def _msl4_h1_delay_gains():
-    """The shipped gains file of the MSL(4) practical row at H = 1 s robust to HDV delays <= 0.3 s."""
+def _shipped_gains(name):
+    """A shipped gains file of the practical table (docs/gains/practical/NAME.json)."""
     from pathlib import Path
 
-    return Path(__file__).resolve().parents[2] / "docs" / "gains" / "practical" / "msl4_h1_delay0.3.json"
+    return Path(__file__).resolve().parents[2] / "docs" / "gains" / "practical" / f"{name}.json"
 
 
-#: That row's reported rate, as its gains file records it (0.22078125, docs/optimal_rates/practical.csv).
-MSL4_H1_DELAY_RATE = json.loads(_msl4_h1_delay_gains().read_text())["metadata"]["worst_case_critical_penetration"]
+def _shipped_rate(name):
+    """That row's reported rate, as its gains file records it (docs/optimal_rates/practical.csv)."""
+    return json.loads(_shipped_gains(name).read_text())["metadata"]["worst_case_critical_penetration"]
 
 
-def _msl4_h1_delay_setups():
-    return {"optimized": TrafficSetup(design=PrecomputedDesign.load(_msl4_h1_delay_gains()), delays=Delays(hdv=0.3)),
+def _delayed_setups(name):
+    """The row's gains and LQR, every HDV at 0.3 s."""
+    return {"optimized": TrafficSetup(design=PrecomputedDesign.load(_shipped_gains(name)), delays=Delays(hdv=0.3)),
             "LQR": TrafficSetup(delays=Delays(hdv=0.3))}
+
+
+#: The MSL(4) practical row at H = 1 s robust to HDV delays <= 0.3 s, and its rate (0.22078125).
+MSL4_H1_DELAY = "msl4_h1_delay0.3"
+MSL4_H1_DELAY_RATE = _shipped_rate(MSL4_H1_DELAY)
 
 
 def test_the_coarse_scheme_lifts_a_platoon_at_the_criterions_edge():
@@ -287,7 +294,7 @@ def test_the_coarse_scheme_lifts_a_platoon_at_the_criterions_edge():
     at = int(np.argmin(np.abs(omega - 1.5)))
     platoon = decompose([1, 0, 0, 0], Topology.msl(4))
     peaks = {}
-    for name, setup in _msl4_h1_delay_setups().items():
+    for name, setup in _delayed_setups(MSL4_H1_DELAY).items():
         continuous = np.abs(string_frequency_response(platoon, omega, setup))
         peaks[name] = float(continuous[band].max())
         coarse, fine = (np.abs(discrete_string_response(platoon, omega, dt, setup)) / continuous for dt in (0.1, 0.01))
@@ -311,13 +318,54 @@ def test_the_msl4_h1_delay_row_collides_nowhere_once_the_integration_converges()
     t = np.arange(0.0, 150.05, 0.1)
     head = PaperPerturbation().velocity(t) - 15.0
     placement = decompose(random_placement(100, MSL4_H1_DELAY_RATE, seed=0, n_runs=20)[1], topology)
-    setups = _msl4_h1_delay_setups()
+    setups = _delayed_setups(MSL4_H1_DELAY)
     largest = {name: float(np.abs(linear_euler_trajectories(placement, head, 0.1, setup)[1]).max())
                for name, setup in setups.items()}
     assert largest["optimized"] > 50.0 and largest["LQR"] < 6.0
     run = simulate(topology, MSL4_H1_DELAY_RATE, seed=0, n_runs=20, n_vehicles=100, setup=setups["optimized"],
                    config=SimulationConfig(dt=0.01))
     assert not run.collision.any() and float(run.min_gap.min()) > 10.0
+
+
+def test_the_coarse_scheme_lifts_the_lcc6_delay_platoons_far_more():
+    """The LCC(6) H = 2 s delay row collided in 20 of 20 placements at dt = 0.1 s where LQR collided in 3
+    (docs/optimal.md): its 1+4 platoon (a CAV looking behind four HDVs at 0.3 s) responds below 0.75 in 1-2.5 rad/s,
+    the dt = 0.1 s scheme lifts it above 3 there (a 7x lift at 1.8 rad/s), the dt = 0.01 s scheme by at most 12 %
+    (below 0.8); LQR's response of the same platoon stays near 0.5 at both steps."""
+    from symplatoon.criterion.realization import string_frequency_response
+    from symplatoon.simulation.linear import discrete_string_response
+    from symplatoon.traffic.composition import decompose
+
+    omega = np.linspace(1.0, 2.5, 151)
+    platoon = decompose([1, 0, 0, 0, 0], Topology.lcc(0, 5))
+    responses = {}
+    for name, setup in _delayed_setups("lcc6_h2_delay0.3").items():
+        continuous = np.abs(string_frequency_response(platoon, omega, setup))
+        coarse, fine = (np.abs(discrete_string_response(platoon, omega, dt, setup)) for dt in (0.1, 0.01))
+        assert np.all(fine / continuous < 1.15)
+        responses[name] = continuous.max(), coarse.max(), fine.max()
+    assert responses["optimized"][0] < 0.75 and responses["optimized"][1] > 3.0 and responses["optimized"][2] < 0.8
+    assert max(responses["LQR"]) < 0.6
+
+
+@pytest.mark.slow
+def test_the_lcc6_delay_collision_at_a_converged_step_is_the_hdvs_ahead_of_every_cav():
+    """At dt = 0.01 s the LCC(6) H = 2 s delay row's one collision common to both designs (placement 14 of seed 0,
+    every HDV at 0.3 s) is among the 31 HDVs ahead of its first CAV: the CAVs look behind, nothing upstream of them
+    depends on the design, and both designs collide at the same vehicle with the same gap, bit for bit."""
+    from symplatoon import SimulationConfig
+    from symplatoon.simulation.engine import Simulator
+    from symplatoon.traffic.composition import random_placement
+
+    topology = Topology.lcc(0, 5)
+    placement = random_placement(100, _shipped_rate("lcc6_h2_delay0.3"), seed=0, n_runs=20)[14]
+    first_cav = int(np.argmax(placement))
+    runs = {name: Simulator(topology, setup, SimulationConfig(dt=0.01)).run(placement)
+            for name, setup in _delayed_setups("lcc6_h2_delay0.3").items()}
+    for run in runs.values():
+        assert bool(run.collision[0]) and 0 < int(run.stop_vehicle[0]) < first_cav
+    assert runs["optimized"].stop_vehicle[0] == runs["LQR"].stop_vehicle[0]
+    assert runs["optimized"].min_gap[0] == runs["LQR"].min_gap[0]
 
 
 def _criterion_rows(topology, setup, omega, p):
