@@ -160,19 +160,31 @@ def test_delayed_closed_form_matches_the_delayed_state_space(shape, delays):
                                        gap.frequency_response(np.append(0.0, omega), method="solve"), rtol=1e-10)
 
 
+def _delayed_gap_magnitudes(terms, rows, omega):
+    """|S_i(jw)| of the state rows ``rows`` with delays: one dense solve of (jw I - sum A_k e^{-jw tau_k}) x =
+    sum H_k e^{-jw tau_k} per frequency, from the delayed model's terms (no chain, no batching): (len, F)."""
+    omega = np.asarray(omega, dtype=float)
+    n = terms[0][1].shape[0]
+    jw = 1j * omega[:, None, None]
+    matrix, rhs = jw * np.eye(n), np.zeros((omega.size, n, 1), dtype=complex)
+    for delay, A, H in terms:
+        phase = np.exp(-jw * delay)
+        matrix, rhs = matrix - phase * A, rhs + phase * np.reshape(H, (n, 1))
+    return np.abs(np.linalg.solve(matrix, rhs)[:, rows, 0]).T
+
+
 def _delayed_gap_peak(plant, K, delays, first):
-    """sup_w max_{i >= first} |S_i(jw)| with delays, by the linear layer's delayed response (a dense grid, then a
-    bounded scalar search around the largest grid value): independent of spacing_peak's batched solve."""
-    model = delayed_closed_loop(plant, K, delays)
-    gaps = [dataclasses.replace(model, C=np.eye(plant.n_states)[[2 * i]]) for i in range(first, plant.m)]
+    """sup_w max_{i >= first} |S_i(jw)| with delays, from the linear layer's delayed closed loop (a dense grid, then a
+    bounded scalar search around every gap's grid maximum): independent of spacing_peak's batched solve."""
+    terms = delayed_closed_loop(plant, K, delays).terms
+    rows = [2 * i for i in range(first, plant.m)]
     omega = np.concatenate(([0.0], np.logspace(-4, 1.7, 4000)))
-    best = 0.0
-    for gap in gaps:
-        magnitudes = np.abs(gap.frequency_response(omega, method="solve"))
-        j = int(magnitudes.argmax())
-        best = max(best, float(magnitudes[j]))
+    magnitudes = _delayed_gap_magnitudes(terms, rows, omega)
+    best = float(magnitudes.max())
+    for r, row in enumerate(rows):
+        j = int(magnitudes[r].argmax())
         if 0 < j < omega.size - 1:
-            found = scipy.optimize.minimize_scalar(lambda w: -abs(gap.frequency_response([w], method="solve")[0]),
+            found = scipy.optimize.minimize_scalar(lambda w: -_delayed_gap_magnitudes(terms, [row], [w])[0, 0],
                                                    bounds=(omega[j - 1], omega[j + 1]), method="bounded",
                                                    options={"xatol": 1e-12})
             best = max(best, -found.fun)
