@@ -15,7 +15,10 @@ The practical problems are larger (spacing and effort rows per vehicle and frequ
 NLP whenever a frequency or a scenario joins it, so the build counts: at M = 8 the script times the SLSQP
 constraint Jacobian as the library differentiates it (block by block: criterion and Routh rows, spacing rows,
 effort rows) against CasADi's Jacobian of all rows at once (the peer: what a CasADi user writes), on the same
-expressions, and checks that both give the same numbers to the bit.
+expressions, and checks that both give the same numbers to the bit; and it times the build of a problem grown by one
+spacing frequency, the search's most frequent rebuild, as the library makes it (``previous=``: the criterion block and
+the other frequencies' rows kept, :mod:`symplatoon.optimal.row_pieces`) against a fresh build of the same problem (the
+peer: rebuild the NLP with the new constraint rows), and checks their constraints and Jacobians to the bit.
 
 Run: ``python benchmarks/bench_optimize.py``; ``--smoke`` (the smoke test, tests/test_benchmarks.py) runs
 MSL(2) with one search, each single NLP once. Timings are printed, never asserted.
@@ -108,6 +111,29 @@ def jacobian_build(topology: Topology, robust_delay: float | None, repeats: int)
           f"ratio {whole / blockwise:.2f}; the same numbers to the bit: {same}")
 
 
+def grown_build(topology: Topology, robust_delay: float | None, repeats: int) -> None:
+    """A practical NLP (H = 1.5 s, the default effort bound) grown by one spacing frequency: built from the problem it
+    grows (``previous=``) against built afresh, median seconds, and their constraints and Jacobians' equality."""
+    from symplatoon import Scenario, TrafficSetup
+
+    setup = TrafficSetup()
+    scenarios = [Scenario(0.0)] if robust_delay is None else [Scenario(0.0), Scenario(robust_delay)]
+    options = OptimizationOptions(max_time_gap=1.5, **({} if robust_delay is None else {"robust_delay": robust_delay}))
+    problem = CriterionProblem(topology, setup, options=options, scenarios=scenarios)
+    spacing = np.append(problem.spacing_omega, 0.7321)
+    settings = {"options": options, "scenarios": scenarios, "spacing_omega": spacing}
+    fresh, (peer,) = timed(lambda: (CriterionProblem(topology, setup, **settings),), repeats)
+    grown, (library,) = timed(lambda: (CriterionProblem(topology, setup, previous=problem, **settings),), repeats)
+    point = np.append(problem.vector(problem.reference_gains()), 0.01)
+    w = problem.weight_vector(0.2)
+    same = all(np.array_equal(np.asarray(getattr(peer, name)(point, w)), np.asarray(getattr(library, name)(point, w)))
+               for name in ("_inequalities", "_inequalities_jacobian"))
+    where = "" if robust_delay is None else f", HDV delays <= {robust_delay:g} s"
+    print(f"{topology.label}, H = 1.5 s{where}: grown by one spacing frequency, median of {repeats}: built afresh "
+          f"{fresh:.3f} s, from the problem it grows {grown:.3f} s, ratio {fresh / grown:.1f}; the same constraints "
+          f"and Jacobian to the bit: {same}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--smoke", action="store_true",
@@ -144,6 +170,7 @@ def main() -> None:
     for topology, robust_delay in (((Topology.msl(2), 0.3),) if args.smoke else
                                    ((Topology.lcc(0, 7, "replace"), None), (Topology.msl(8), 0.3))):
         jacobian_build(topology, robust_delay, repeats)
+        grown_build(topology, robust_delay, repeats)
 
 
 if __name__ == "__main__":

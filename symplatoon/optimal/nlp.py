@@ -24,6 +24,7 @@ from ..traffic.plant import PlatoonPlant, assemble
 from ..traffic.topology import Platoon, Topology
 from .closed_form import DelayedShape, DelayFreeShape, PadeRouth
 from .options import OptimizationOptions, single_threaded
+from .row_pieces import RowPiece, assemble_rows, grown_pieces, new_frequencies, row_piece
 from .uncertainty import Scenario
 
 __all__ = ["CriterionProblem"]
@@ -158,6 +159,15 @@ class CriterionProblem:
         self.spacing_omega = _frequencies("spacing_omega", default_spacing if spacing_omega is None else spacing_omega,
                                           spacing_omega, zero=True)
         self.shapes: tuple[Platoon, ...] = topology.platoons
+        if self._same_scenarios(previous):  # the same plants and closed-form data: not one number depends on a grid
+            for name in ("plants", "_shapes", "_slices", "n_variables", "_scenario_data", "_routh_shapes"):
+                setattr(self, name, getattr(previous, name))
+        else:
+            self._shape_data()
+        self._build(previous if self._same_criterion(previous) else None)
+
+    def _shape_data(self) -> None:
+        """The plants, the decision layout and every scenario's closed-form data and Routh shapes."""
         self.plants = tuple(self.setup.plant(shape) for shape in self.shapes)
         masks = [np.ones(p.n_states, dtype=bool) if self.structure is None
                  else StructuredHinfDesign(neighbors=self.structure).pattern(p).reshape(-1) for p in self.plants]
@@ -189,14 +199,18 @@ class CriterionProblem:
                     else PadeRouth(plant, K, delays, shift)
                 if not delays.any or routh.affine:
                     self._routh_shapes.append((index, routh))
-        self._build(previous if self._same_criterion(previous) else None)
+
+    def _same_scenarios(self, other: CriterionProblem | None) -> bool:
+        """Whether ``other`` has this problem's plants and closed-form data (the same topology, the same setup and
+        options objects, the same structure and scenarios)."""
+        return (isinstance(other, CriterionProblem) and other.topology == self.topology and other.setup is self.setup
+                and other.options is self.options and other.structure == self.structure
+                and other.scenarios == self.scenarios)
 
     def _same_criterion(self, other: CriterionProblem | None) -> bool:
         """Whether ``other`` has this problem's criterion and Routh rows (the same topology, the same setup and
         options objects, the same structure, grid and scenarios): the rows that do not depend on the spacing grid."""
-        return (isinstance(other, CriterionProblem) and other.topology == self.topology and other.setup is self.setup
-                and other.options is self.options and other.structure == self.structure
-                and other.scenarios == self.scenarios and np.array_equal(other.omega, self.omega))
+        return self._same_scenarios(other) and np.array_equal(other.omega, self.omega)
 
     def _plant(self, shape: Platoon, scenario: Scenario) -> PlatoonPlant:
         """The platoon plant of a scenario: its HDVs are the box point's, its CAV nominal."""
@@ -326,35 +340,36 @@ class CriterionProblem:
         q = casadi.mtimes(casadi.horzcat(1, self._delta(x, index)), casadi.DM(shape.charpoly))
         return casadi.vertcat(*_routh_column(q.T))
 
-    def _spacing_rows(self, x: Any) -> Any:
+    def _spacing_rows(self, x: Any, omega: NDArray[np.float64] | None = None) -> list[Any]:
         """``|den|^2 - |num|^2 / (H (1 - slack))^2`` (``>= 0`` iff ``|S_i(jw; K)| <= H (1 - slack)``) for every
-        vehicle of every shape on :attr:`spacing_omega`.
+        vehicle of every shape on ``omega`` (default :attr:`spacing_omega`): one column per vehicle.
 
         Polynomial in the gains (no logarithm, no division): IPOPT, which steps through gains where a closed-loop
         pole crosses the imaginary axis (``den = 0``), fails on the logarithmic form ``ln H - ln|S|`` of the same
         bound in most solves. ``den = 1`` at the reference gain, so the rows are of order one.
         """
-        return self._bound_rows(x, "spacing_data", self.options.max_time_gap, nominal_first=False)
+        return self._bound_rows(x, "spacing_data", self.options.max_time_gap, False, omega)
 
-    def _effort_rows(self, x: Any) -> Any:
+    def _effort_rows(self, x: Any, omega: NDArray[np.float64] | None = None) -> list[Any]:
         """The same rows for ``|j w V_i(jw; K)| <= A (1 - slack)``, ``A = options.max_acceleration_gain``: the CAV and
-        the vehicles behind it, in every shape the spacing rows hold, on :attr:`spacing_omega`."""
-        return self._bound_rows(x, "acceleration_data", self.options.max_acceleration_gain, nominal_first=True)
+        the vehicles behind it, in every shape the spacing rows hold, on ``omega`` (default :attr:`spacing_omega`)."""
+        return self._bound_rows(x, "acceleration_data", self.options.max_acceleration_gain, True, omega)
 
-    def _bound_rows(self, x: Any, data: str, limit: float, nominal_first: bool) -> Any:
+    def _bound_rows(self, x: Any, data: str, limit: float, nominal_first: bool,
+                    omega: NDArray[np.float64] | None) -> list[Any]:
         """``|den|^2 - |num|^2 / (limit (1 - slack))^2`` for the vehicles' rows of ``shape.<data>`` (the nominal
-        shapes from the CAV back when ``nominal_first``, else every vehicle; the other scenarios from the CAV back)."""
-        import casadi
-
+        shapes from the CAV back when ``nominal_first``, else every vehicle; the other scenarios from the CAV back),
+        one column per vehicle over ``omega``."""
         bound = (limit * (1.0 - self.options.time_gap_slack)) ** 2
+        omega = self.spacing_omega if omega is None else omega
         rows = []
         for index, shape in self._spacing_shapes():
             nominal = shape is self._shapes[index]
             first = 0 if nominal and not nominal_first else self.shapes[index].cav_index
-            for data_rows in getattr(shape, data)(self.spacing_omega)[first:]:
+            for data_rows in getattr(shape, data)(omega)[first:]:
                 nr, ni, dr, di = self._parts(x, index, data_rows)
                 rows.append((dr**2 + di**2 - (nr**2 + ni**2) / bound).T)
-        return casadi.vertcat(*rows)
+        return rows
 
     def _spacing_shapes(self) -> list[tuple[int, DelayFreeShape | DelayedShape]]:
         """The platoons whose gaps the spacing rows bound: the nominal delay-free ones (every vehicle) and those of
@@ -372,43 +387,70 @@ class CriterionProblem:
         weights = casadi.SX.sym("w", 2 + len(self._shapes))  # hdv, cav, platoons (per vehicle)
         if previous is not None:  # the same criterion and Routh rows (see previous)
             self.aggregate, self.stability = previous.aggregate, previous.stability
-            normalized = self.aggregate(x, weights)
+            self._n_criterion = previous._n_criterion
+            normalized = None
         else:
             normalized = self._criterion_rows(x, weights)
             self.aggregate = casadi.Function("aggregate", [x, weights], [normalized], ["k", "w"], ["l"])
             self.stability = casadi.Function("routh", [x], [casadi.vertcat(*[
                 self._routh(x, index, shape) for index, shape in self._routh_shapes])])
-        spacing = self._spacing_rows(x) if self.options.max_time_gap is not None else casadi.SX(0, 1)
-        self.spacing = casadi.Function("spacing", [x], [spacing])
-        effort = self._effort_rows(x) if self.options.max_acceleration_gain is not None else casadi.SX(0, 1)
-        self.effort = casadi.Function("effort", [x], [effort])
+            self._n_criterion = normalized.numel()
         t = casadi.SX.sym("t")
         anchor = casadi.SX.sym("x0", self.n_variables)
         z, parameters = casadi.vertcat(x, t), casadi.vertcat(weights, anchor)
         objective = t + self.options.regularization * casadi.sumsqr(x - anchor)
-        routh = self.stability(x)
-        self._n_criterion = normalized.numel()
-        extra = [rows for rows in (spacing, effort) if rows.numel()]
+        bounds = [(rows, limit) for rows, limit in ((self._spacing_rows, self.options.max_time_gap),
+                                                     (self._effort_rows, self.options.max_acceleration_gain))]
         if self.options.solver == "ipopt":
-            nlp = {"x": z, "p": parameters, "f": objective, "g": casadi.vertcat(normalized - t, routh, *extra)}
+            extra = [casadi.vertcat(*rows(x)) if limit is not None else casadi.SX(0, 1) for rows, limit in bounds]
+            self.spacing, self.effort = (casadi.Function(name, [x], [block]) for name, block in zip(
+                ("spacing", "effort"), extra))
+            normalized = self.aggregate(x, weights) if normalized is None else normalized
+            nlp = {"x": z, "p": parameters, "f": objective, "g": casadi.vertcat(
+                normalized - t, self.stability(x), *[block for block in extra if block.numel()])}
             self.solver = casadi.nlpsol("criterion", "ipopt", nlp, {
                 "ipopt.print_level": 0, "print_time": False, "ipopt.max_iter": self.options.max_iter,
                 "ipopt.sb": "yes"})
             return
         # SLSQP: the same objective and constraints as "value >= 0" rows, with CasADi's exact derivatives; the
-        # Jacobian block by block (criterion and Routh rows, spacing rows, effort rows: each taller than z is long,
-        # so forward mode as for the whole): the same entries to the bit, in half the time from M = 6 on; a grown
-        # problem takes the first block's from the problem it grows
-        blocks = [casadi.vertcat(t - normalized, routh), *extra]
-        inequalities = casadi.vertcat(*blocks)
-        self._objective = casadi.Function("objective", [z, parameters], [objective])
-        self._objective_gradient = casadi.Function("objective_gradient", [z, parameters],
-                                                   [casadi.gradient(objective, z)])
-        self._inequalities = casadi.Function("inequalities", [z, weights], [inequalities])
-        self._criterion_jacobian = previous._criterion_jacobian if previous is not None else casadi.Function(
-            "criterion_jacobian", [z, weights], [casadi.jacobian(blocks[0], z)])  # previous: the same options, SLSQP
-        self._inequalities_jacobian = casadi.Function("inequalities_jacobian", [z, weights], [casadi.vertcat(
-            self._criterion_jacobian(z, weights), *[casadi.jacobian(block, z) for block in extra])])
+        # Jacobian block by block (criterion and Routh rows, spacing rows, effort rows, each in forward mode as the
+        # whole's, :mod:`~symplatoon.optimal.row_pieces`): the same entries to the bit, in half the time from M = 6 on;
+        # a grown problem takes the criterion block of the problem it grows and, when only spacing frequencies
+        # joined, its spacing and effort rows of the other frequencies
+        added = None if previous is None else new_frequencies(previous.spacing_omega, self.spacing_omega)
+        pieces: list[tuple[RowPiece, ...]] = []
+        for i, (rows, limit) in enumerate(bounds):
+            def build(omega: NDArray[np.float64], rows: Callable[..., list[Any]] = rows) -> RowPiece:
+                return row_piece(omega, lambda w: rows(x, w), x, z)
+            if limit is None:
+                pieces.append(())
+            elif added is None:  # a fresh build (previous has the same options, so the same bounds)
+                pieces.append((build(self.spacing_omega),))
+            else:  # the other frequencies' rows as the problem it grows compiled them
+                pieces.append(grown_pieces(previous._row_pieces[i], added, build) if added.size
+                              else previous._row_pieces[i])
+        self._row_pieces = tuple(pieces)
+        assembled = [assemble_rows(pieces, self.spacing_omega, self.n_variables, self.n_variables + 1) if pieces else
+                     (casadi.Function("rows", [x], [casadi.SX(0, 1)]), None) for pieces in self._row_pieces]
+        self.spacing, self.effort = (values for values, _ in assembled)
+        if previous is not None:
+            self._objective, self._objective_gradient = previous._objective, previous._objective_gradient
+            self._criterion, self._criterion_jacobian = previous._criterion, previous._criterion_jacobian
+        else:
+            self._objective = casadi.Function("objective", [z, parameters], [objective])
+            self._objective_gradient = casadi.Function("objective_gradient", [z, parameters],
+                                                       [casadi.gradient(objective, z)])
+            criterion = casadi.vertcat(t - normalized, self.stability(x))
+            self._criterion = casadi.Function("criterion", [z, weights], [criterion])
+            self._criterion_jacobian = casadi.Function("criterion_jacobian", [z, weights],
+                                                       [casadi.jacobian(criterion, z)])
+        zm, wm = casadi.MX.sym("z", self.n_variables + 1), casadi.MX.sym("w", 2 + len(self._shapes))
+        xm = zm[:self.n_variables]
+        used = [(values, jacobian) for (values, jacobian), pieces in zip(assembled, self._row_pieces) if pieces]
+        self._inequalities = casadi.Function("inequalities", [zm, wm], [casadi.vertcat(
+            self._criterion(zm, wm), *[values(xm) for values, _ in used])])
+        self._inequalities_jacobian = casadi.Function("inequalities_jacobian", [zm, wm], [casadi.vertcat(
+            self._criterion_jacobian(zm, wm), *[jacobian(zm) for _, jacobian in used])])
 
     def _criterion_rows(self, x: Any, weights: Any) -> Any:
         """Every scenario's aggregate on the grid (times ``(1 + w^2) / w^2``) and half its low-frequency coefficient."""

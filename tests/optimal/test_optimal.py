@@ -109,25 +109,33 @@ def test_the_blockwise_constraint_jacobian_is_the_whole_ones_to_the_bit(topology
 
 
 def test_a_grown_problem_reuses_the_criterion_block_to_the_bit():
-    """A problem grown by a spacing frequency (``previous=``) takes the criterion and Routh rows and their Jacobian
-    of the problem it grows, and its constraints and Jacobian equal a fresh build's bit for bit; a grown grid or a
-    scenario more builds them anew."""
+    """A problem grown by spacing frequencies (``previous=``) takes the criterion and Routh rows and their Jacobian
+    of the problem it grows, and compiles only the new frequencies' spacing and effort rows (the newer pieces merge
+    pairwise); after one and after six growths its constraints and Jacobian equal a fresh build's bit for bit; a
+    grown grid or a scenario more builds the criterion anew."""
     from symplatoon.optimal.uncertainty import Scenario
 
     setup, options = TrafficSetup(), OptimizationOptions(max_time_gap=1.5, robust_delay=0.3)
     first = CriterionProblem(Topology.msl(3), setup, options=options, scenarios=[Scenario(0.0)])
-    spacing = np.append(first.spacing_omega, 0.7321)
-    grown = CriterionProblem(Topology.msl(3), setup, options=options, scenarios=first.scenarios, spacing_omega=spacing,
-                             previous=first)
-    fresh = CriterionProblem(Topology.msl(3), setup, options=options, scenarios=first.scenarios, spacing_omega=spacing)
-    assert grown.aggregate is first.aggregate and grown._criterion_jacobian is first._criterion_jacobian
-    assert fresh.aggregate is not first.aggregate
-    rng = np.random.default_rng(5)
-    for _ in range(5):
-        x = _perturbed(first, scale=0.1, seed=int(rng.integers(1 << 30)))
-        z, w = np.append(x, 0.01), rng.uniform(0.0, 1.0, first.weight_vector(0.2).size)
-        for name in ("_inequalities", "_inequalities_jacobian"):
-            assert np.array_equal(np.asarray(getattr(grown, name)(z, w)), np.asarray(getattr(fresh, name)(z, w)))
+    grown, rng = first, np.random.default_rng(5)
+    for growth, frequency in enumerate((0.7321, 2.5, 0.05, 1.3, 0.7321, 4.2)):
+        spacing = np.append(grown.spacing_omega, frequency)
+        grown = CriterionProblem(Topology.msl(3), setup, options=options, scenarios=first.scenarios,
+                                 spacing_omega=spacing, previous=grown)
+        assert grown.aggregate is first.aggregate and grown._criterion_jacobian is first._criterion_jacobian
+        assert grown._row_pieces[0][0] is first._row_pieces[0][0]  # the first grid's rows are compiled once
+        if growth not in (0, 5):
+            continue
+        fresh = CriterionProblem(Topology.msl(3), setup, options=options, scenarios=first.scenarios,
+                                 spacing_omega=spacing)
+        assert fresh.aggregate is not first.aggregate and len(fresh._row_pieces[0]) == 1
+        for _ in range(5):
+            x = _perturbed(first, scale=0.1, seed=int(rng.integers(1 << 30)))
+            z, w = np.append(x, 0.01), rng.uniform(0.0, 1.0, first.weight_vector(0.2).size)
+            for name in ("_inequalities", "_inequalities_jacobian"):
+                assert np.array_equal(np.asarray(getattr(grown, name)(z, w)), np.asarray(getattr(fresh, name)(z, w)))
+            assert np.array_equal(np.asarray(grown.spacing(x)), np.asarray(fresh.spacing(x)))
+    assert [piece.omega.size for piece in grown._row_pieces[0][1:]] == [4, 2]  # six added: 4 + 2 after the merges
     for changes in ({"omega": np.append(first.omega, 0.5)}, {"scenarios": (Scenario(0.0), Scenario(0.3))}):
         settings = {"omega": first.omega, "scenarios": first.scenarios, **changes}
         assert CriterionProblem(Topology.msl(3), setup, options=options, previous=first,
