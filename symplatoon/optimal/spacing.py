@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import AnalysisError, ParameterError
+from ..linear.delayed import DelayedStateSpace
 from ..linear.frequency import FrequencyGrid
 from ..linear.state_space import frequency_response, spectral_abscissa
 from ..traffic.delays import Delays
@@ -32,7 +33,8 @@ DELAYED_SPACING_GRID = FrequencyGrid(omega_min=1e-3, omega_max=30.0, n_omega=600
 
 
 def spacing_peak(plant: PlatoonPlant, K: NDArray[np.float64], omega: Sequence[float] | None = None, *,
-                 delays: Delays | None = None, first_vehicle: int = 0) -> tuple[float, float, int]:
+                 delays: Delays | None = None, first_vehicle: int = 0,
+                 closed_loop: DelayedStateSpace | None = None) -> tuple[float, float, int]:
     """The largest gap deviation of a closed-loop platoon per unit velocity deviation of the vehicle ahead.
 
     ``S_i(s) = e_i' (sI - A + B K)^-1 H`` maps the velocity of the vehicle ahead of the
@@ -58,6 +60,9 @@ def spacing_peak(plant: PlatoonPlant, K: NDArray[np.float64], omega: Sequence[fl
     first_vehicle : int
         The peak over vehicles ``first_vehicle, ...`` only (e.g. the CAV's index: the HDVs ahead of it keep their
         own gaps, whatever the gain).
+    closed_loop : DelayedStateSpace, optional
+        With ``delays``: ``delayed_closed_loop(plant, K, delays)`` if the caller has it already (its rightmost roots
+        are computed once for the spacing and the acceleration peak); ignored delay-free.
 
     Returns
     -------
@@ -95,11 +100,21 @@ def spacing_peak(plant: PlatoonPlant, K: NDArray[np.float64], omega: Sequence[fl
     >>> dense = spacing_peak(plant, K, np.linspace(0.9, 1.2, 30001), delays=Delays(hdv=0.3))[0]
     >>> bool(dense <= peak + 1e-12 and peak - dense < 1e-9)
     True
+
+    The closed loop built once serves both peaks, with the same numbers:
+
+    >>> from symplatoon.traffic.responses import delayed_closed_loop
+    >>> model = delayed_closed_loop(plant, K, Delays(hdv=0.3))
+    >>> spacing_peak(plant, K, delays=Delays(hdv=0.3), closed_loop=model) == (peak, frequency, vehicle)
+    True
+    >>> acceleration_peak(plant, K, delays=Delays(hdv=0.3), closed_loop=model) == acceleration_peak(
+    ...     plant, K, delays=Delays(hdv=0.3))
+    True
     """
     K = np.asarray(K, dtype=float).reshape(1, -1)
     vehicles = range(_first(first_vehicle, plant), plant.m)
     if delays is not None and delays.any:
-        return _delayed_peak(plant, K, delays, vehicles, omega, "gap")
+        return _delayed_peak(plant, K, delays, vehicles, omega, "gap", closed_loop)
     A = plant.closed_loop_matrix(K)
     if spectral_abscissa(A) >= 0.0:
         raise AnalysisError(f"K: expected a gain that makes platoon {plant.platoon} internally stable; "
@@ -118,7 +133,8 @@ def spacing_peak(plant: PlatoonPlant, K: NDArray[np.float64], omega: Sequence[fl
 
 
 def acceleration_peak(plant: PlatoonPlant, K: NDArray[np.float64], omega: Sequence[float] | None = None, *,
-                      delays: Delays | None = None, first_vehicle: int | None = None) -> tuple[float, float, int]:
+                      delays: Delays | None = None, first_vehicle: int | None = None,
+                      closed_loop: DelayedStateSpace | None = None) -> tuple[float, float, int]:
     """The largest acceleration of a closed-loop platoon's CAV (and the vehicles behind it) per unit velocity
     deviation of the vehicle ahead, 1/s: the control effort the gains ask for.
 
@@ -160,7 +176,7 @@ def acceleration_peak(plant: PlatoonPlant, K: NDArray[np.float64], omega: Sequen
     first = plant.platoon.cav_index if first_vehicle is None else first_vehicle
     vehicles = range(_first(first, plant), plant.m)
     if delays is not None and delays.any:
-        return _delayed_peak(plant, K, delays, vehicles, omega, "acceleration")
+        return _delayed_peak(plant, K, delays, vehicles, omega, "acceleration", closed_loop)
     A = plant.closed_loop_matrix(K)
     if spectral_abscissa(A) >= 0.0:
         raise AnalysisError(f"K: expected a gain that makes platoon {plant.platoon} internally stable; "
@@ -187,10 +203,11 @@ def _first(first_vehicle: int, plant: PlatoonPlant) -> int:
 
 
 def _delayed_peak(plant: PlatoonPlant, K: NDArray[np.float64], delays: Delays, vehicles: range,
-                  omega: Sequence[float] | None, output: str) -> tuple[float, float, int]:
+                  omega: Sequence[float] | None, output: str,
+                  closed_loop: DelayedStateSpace | None) -> tuple[float, float, int]:
     """:func:`spacing_peak` (``output="gap"``) or :func:`acceleration_peak` (``"acceleration"``) with delays: the
-    responses by one batched solve per frequency (module docs)."""
-    model = delayed_closed_loop(plant, K, delays)
+    responses by one batched solve per frequency (module docs), of ``closed_loop`` when given."""
+    model = delayed_closed_loop(plant, K, delays) if closed_loop is None else closed_loop
     if model.spectral_abscissa >= 0.0:
         raise AnalysisError(f"K: expected a gain that makes platoon {plant.platoon} internally stable with {delays}; "
                             f"got rightmost root {model.spectral_abscissa:+.3g}")

@@ -42,12 +42,14 @@ from ..criterion.stability import StringStabilityAnalysis
 from ..criterion.subsystems import delayed_subsystem_model
 from ..design.precomputed import PrecomputedDesign
 from ..errors import AnalysisError, ParameterError
+from ..linear.delayed import DelayedStateSpace
 from ..linear.state_space import spectral_abscissa
 from ..models.base import CarFollowingModel, Linearization
 from ..models.vectorized import VectorLinearizer
 from ..setup import TrafficSetup
 from ..traffic.delays import Delays
 from ..traffic.plant import PlatoonPlant, assemble
+from ..traffic.responses import delayed_closed_loop
 from ..traffic.topology import Topology
 from .options import OptimizationOptions
 from .spacing import acceleration_peak, spacing_peak
@@ -216,6 +218,7 @@ class WorstCase:
             self._linearizations = {vertex: drivers.at(i) for i, vertex in enumerate(self.vertices)}
         self.scenarios = tuple(Scenario(tau) for tau in self.delays) + tuple(
             Scenario(tau, vertex) for tau in self.delays for vertex in self.vertices)
+        self._closed_loop_cache: tuple[tuple[bytes, ...], dict[tuple[int, Scenario], DelayedStateSpace]] = ((), {})
 
     def nlp_scenarios(self) -> list[Scenario]:
         """The scenarios the NLP starts with: ``options.nlp_delays()`` at the nominal parameters."""
@@ -328,23 +331,39 @@ class WorstCase:
         if len(gains) != len(self.plants):
             raise ParameterError(f"gains: expected one per platoon ({len(self.plants)}); got {len(gains)}")
         first = {} if nominal_first is None else {"first_vehicle": nominal_first}
+        closed_loops = self._closed_loops(gains)
         out = []
-        for plant, K in zip(self.plants, gains):
+        for index, (plant, K) in enumerate(zip(self.plants, gains)):
             peak, frequency, _ = peak_of(plant, K, **first)
             worst = (peak, Scenario(), frequency)
             for scenario in self.scenarios:
                 delays = scenario.delays(self.setup.delays)
                 if scenario.nominal and not delays.any:
                     continue
+                at = self.plant(plant, scenario)
+                shared = {}
+                if delays.any:
+                    if (index, scenario) not in closed_loops:
+                        closed_loops[index, scenario] = delayed_closed_loop(at, K, delays)
+                    shared = {"closed_loop": closed_loops[index, scenario]}
                 try:
-                    peak, frequency, _ = peak_of(self.plant(plant, scenario), K, delays=delays,
-                                                 first_vehicle=plant.platoon.cav_index)
+                    peak, frequency, _ = peak_of(at, K, delays=delays, first_vehicle=plant.platoon.cav_index,
+                                                 **shared)
                 except AnalysisError:  # internally unstable there: no finite peak
                     peak, frequency = np.inf, np.nan
                 if peak > worst[0]:
                     worst = (peak, scenario, frequency)
             out.append(worst)
         return tuple(out)
+
+    def _closed_loops(self, gains: Sequence[NDArray[np.float64]]) -> dict[tuple[int, Scenario], DelayedStateSpace]:
+        """The delayed closed loops (per platoon index and scenario) built so far for ``gains``: :meth:`time_gaps` and
+        :meth:`acceleration_gains` of the same gains share them, so each one's rightmost roots are found once (the
+        search asks for both of every candidate). Only the latest gains' are kept."""
+        key = tuple(np.asarray(K, dtype=float).tobytes() for K in gains)
+        if self._closed_loop_cache[0] != key:
+            self._closed_loop_cache = (key, {})
+        return self._closed_loop_cache[1]
 
     def margin_holds(self, gains: Sequence[NDArray[np.float64]]) -> bool:
         """Whether every platoon keeps the margin in every scenario (as :meth:`check` asks).
