@@ -18,7 +18,9 @@ effort rows) against CasADi's Jacobian of all rows at once (the peer: what a Cas
 expressions, and checks that both give the same numbers to the bit; and it times the build of a problem grown by one
 spacing frequency, the search's most frequent rebuild, as the library makes it (``previous=``: the criterion block and
 the other frequencies' rows kept, :mod:`symplatoon.optimal.row_pieces`) against a fresh build of the same problem (the
-peer: rebuild the NLP with the new constraint rows), and checks their constraints and Jacobians to the bit.
+peer: rebuild the NLP with the new constraint rows), and checks their constraints and Jacobians to the bit; and one
+evaluation of that Jacobian into the dense array SLSQP takes (the library: the nonzeros put in place by the sparsity
+pattern; the peer: ``np.asarray`` of CasADi's result).
 
 Run: ``python benchmarks/bench_optimize.py``; ``--smoke`` (the smoke test, tests/test_benchmarks.py) runs
 MSL(2) with one search, each single NLP once. Timings are printed, never asserted.
@@ -134,6 +136,28 @@ def grown_build(topology: Topology, robust_delay: float | None, repeats: int) ->
           f"and Jacobian to the bit: {same}")
 
 
+def jacobian_evaluation(topology: Topology, robust_delay: float | None, repeats: int) -> None:
+    """One evaluation of the SLSQP constraint Jacobian into the dense array SLSQP takes: the library's (the nonzeros
+    put in place by the sparsity pattern) against ``np.asarray`` of the CasADi result (the peer), median seconds of
+    100 calls, and their equality."""
+    from symplatoon import Scenario
+
+    scenarios = None if robust_delay is None else [Scenario(0.0), Scenario(robust_delay)]
+    delay = {} if robust_delay is None else {"robust_delay": robust_delay}
+    problem = CriterionProblem(topology, options=OptimizationOptions(max_time_gap=1.5, **delay), scenarios=scenarios)
+    point = np.append(problem.vector(problem.reference_gains()), 0.01)
+    library_route = problem.slsqp_arguments(0.2, point[:-1])["constraints"][0]["jac"]
+    w = problem.weight_vector(0.2)
+    calls = 100
+    peer_time, peer = timed(lambda: [np.asarray(problem._inequalities_jacobian(point, w)) for _ in range(calls)][-1],
+                            repeats)
+    library_time, library = timed(lambda: [library_route(point) for _ in range(calls)][-1], repeats)
+    rows, columns = np.asarray(peer).shape
+    print(f"{topology.label}: constraint Jacobian ({rows} x {columns}) into numpy, per call: np.asarray "
+          f"{peer_time / calls * 1e3:.2f} ms, by its sparsity pattern {library_time / calls * 1e3:.2f} ms, ratio "
+          f"{peer_time / library_time:.1f}; the same numbers to the bit: {np.array_equal(peer, library)}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--smoke", action="store_true",
@@ -171,6 +195,7 @@ def main() -> None:
                                    ((Topology.lcc(0, 7, "replace"), None), (Topology.msl(8), 0.3))):
         jacobian_build(topology, robust_delay, repeats)
         grown_build(topology, robust_delay, repeats)
+        jacobian_evaluation(topology, robust_delay, repeats)
 
 
 if __name__ == "__main__":

@@ -36,6 +36,34 @@ _SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 _ROUTH_TOLERANCE = 1e-9
 
 
+def _dense(function: Any) -> Callable[..., NDArray[np.float64]]:
+    """``function``'s single output as a dense array: its nonzeros put in place by the sparsity pattern, found once.
+
+    The same numbers as ``np.asarray(function(...))``, which copies every entry of a CasADi DM, zeros included,
+    through a Python list: 8x slower for a 4000 x 70 Jacobian a seventh full, the SLSQP constraint Jacobian's shape
+    at M = 7 (``benchmarks/bench_optimize.py``).
+
+    Examples
+    --------
+    >>> import casadi
+    >>> x = casadi.SX.sym("x", 2)
+    >>> f = casadi.Function("f", [x], [casadi.jacobian(casadi.vertcat(x[0] ** 2, 3 * x[1], x[0] * x[1]), x)])
+    >>> _dense(f)([2.0, 5.0]).tolist() == np.asarray(f([2.0, 5.0])).tolist() == [[4.0, 0.0], [0.0, 3.0], [5.0, 2.0]]
+    True
+    """
+    sparsity = function.sparsity_out(0)
+    rows, columns = (np.asarray(index, dtype=np.intp) for index in sparsity.get_triplet())
+    shape, count = (sparsity.size1(), sparsity.size2()), sparsity.nnz()
+    flat = rows * shape[1] + columns  # the nonzeros' places in the row-major array
+
+    def dense(*arguments: Any) -> NDArray[np.float64]:
+        out = np.zeros(shape[0] * shape[1])
+        out[flat] = np.fromiter(function(*arguments).nonzeros(), dtype=float, count=count)
+        return out.reshape(shape)
+
+    return dense
+
+
 def _frequencies(name: str, values: Sequence[float], given: object, zero: bool = False) -> NDArray[np.float64]:
     """Sorted positive (``zero``: non-negative) finite frequencies, or a :class:`ParameterError` naming ``given``."""
     omega = np.sort(np.asarray(values, dtype=float))
@@ -451,6 +479,7 @@ class CriterionProblem:
             self._criterion(zm, wm), *[values(xm) for values, _ in used])])
         self._inequalities_jacobian = casadi.Function("inequalities_jacobian", [zm, wm], [casadi.vertcat(
             self._criterion_jacobian(zm, wm), *[jacobian(zm) for _, jacobian in used])])
+        self._dense_jacobian = _dense(self._inequalities_jacobian)
 
     def _criterion_rows(self, x: Any, weights: Any) -> Any:
         """Every scenario's aggregate on the grid (times ``(1 + w^2) / w^2``) and half its low-frequency coefficient."""
@@ -567,7 +596,7 @@ class CriterionProblem:
             return np.asarray(self._inequalities(z, weights)).reshape(-1)
 
         def jacobian(z: NDArray[np.float64]) -> NDArray[np.float64]:
-            return np.asarray(self._inequalities_jacobian(z, weights))
+            return self._dense_jacobian(z, weights)
 
         return {"fun": objective, "x0": z0, "jac": gradient, "method": "SLSQP",
                 "bounds": scipy.optimize.Bounds(lower, upper),
