@@ -232,15 +232,19 @@ class WorstCase:
         """The ordinary criterion of one scenario's flow: its delayed sub-system models
         (:func:`~symplatoon.criterion.subsystems.delayed_subsystem_model`; at a box point every HDV has the point's
         linearization, the CAVs and the gains stay nominal, as in
-        :meth:`RobustAnalysis.analysis <symplatoon.criterion.robust.RobustAnalysis.analysis>`)."""
+        :meth:`RobustAnalysis.analysis <symplatoon.criterion.robust.RobustAnalysis.analysis>`); a delayed platoon is
+        the closed loop :meth:`time_gaps` of the same gains uses (one rightmost-root search for both)."""
         setup = self._setup(gains, scenario.hdv_delay)
-        if not scenario.parameters:
+        delayed = setup.delays.any
+        if not scenario.parameters and not delayed:
             return StringStabilityAnalysis(self.topology, setup)
-        lin = self._linearizations[scenario.parameters]
-        models: dict[Any, Any] = {"hdv": delayed_subsystem_model(setup, "hdv", members=[lin]),
+        lin = self._linearizations.get(scenario.parameters)
+        members = None if lin is None else [lin]
+        models: dict[Any, Any] = {"hdv": delayed_subsystem_model(setup, "hdv", members=members),
                                   "cav": delayed_subsystem_model(setup, "cav")}
-        for plant, K in zip(self.plants, gains):
-            models[plant.platoon] = delayed_subsystem_model(setup, plant.platoon, members=[lin] * (plant.m - 1), gain=K)
+        for index, (plant, K) in enumerate(zip(self.plants, gains)):
+            models[plant.platoon] = self._delayed_closed_loop(gains, index, scenario) if delayed else \
+                delayed_subsystem_model(setup, plant.platoon, members=[lin] * (plant.m - 1), gain=K)
         keys = self.topology.subsystems()
         spectra = SubsystemSpectra(setup, keys, models={key: models[key] for key in keys})
         return StringStabilityAnalysis(self.topology, spectra=spectra)
@@ -331,7 +335,6 @@ class WorstCase:
         if len(gains) != len(self.plants):
             raise ParameterError(f"gains: expected one per platoon ({len(self.plants)}); got {len(gains)}")
         first = {} if nominal_first is None else {"first_vehicle": nominal_first}
-        closed_loops = self._closed_loops(gains)
         out = []
         for index, (plant, K) in enumerate(zip(self.plants, gains)):
             peak, frequency, _ = peak_of(plant, K, **first)
@@ -340,15 +343,10 @@ class WorstCase:
                 delays = scenario.delays(self.setup.delays)
                 if scenario.nominal and not delays.any:
                     continue
-                at = self.plant(plant, scenario)
-                shared = {}
-                if delays.any:
-                    if (index, scenario) not in closed_loops:
-                        closed_loops[index, scenario] = delayed_closed_loop(at, K, delays)
-                    shared = {"closed_loop": closed_loops[index, scenario]}
+                shared = {"closed_loop": self._delayed_closed_loop(gains, index, scenario)} if delays.any else {}
                 try:
-                    peak, frequency, _ = peak_of(at, K, delays=delays, first_vehicle=plant.platoon.cav_index,
-                                                 **shared)
+                    peak, frequency, _ = peak_of(self.plant(plant, scenario), K, delays=delays,
+                                                 first_vehicle=plant.platoon.cav_index, **shared)
                 except AnalysisError:  # internally unstable there: no finite peak
                     peak, frequency = np.inf, np.nan
                 if peak > worst[0]:
@@ -356,14 +354,20 @@ class WorstCase:
             out.append(worst)
         return tuple(out)
 
-    def _closed_loops(self, gains: Sequence[NDArray[np.float64]]) -> dict[tuple[int, Scenario], DelayedStateSpace]:
-        """The delayed closed loops (per platoon index and scenario) built so far for ``gains``: :meth:`time_gaps` and
-        :meth:`acceleration_gains` of the same gains share them, so each one's rightmost roots are found once (the
-        search asks for both of every candidate). Only the latest gains' are kept."""
+    def _delayed_closed_loop(self, gains: Sequence[NDArray[np.float64]], index: int,
+                             scenario: Scenario) -> DelayedStateSpace:
+        """Platoon ``index``'s delayed closed loop in ``scenario`` under ``gains[index]``
+        (:func:`~symplatoon.traffic.responses.delayed_closed_loop` of :meth:`plant`), built once for the same gains:
+        :meth:`check`, :meth:`time_gaps` and :meth:`acceleration_gains` of a candidate share it, so its rightmost
+        roots are found once. Only the latest gains' loops are kept."""
         key = tuple(np.asarray(K, dtype=float).tobytes() for K in gains)
         if self._closed_loop_cache[0] != key:
             self._closed_loop_cache = (key, {})
-        return self._closed_loop_cache[1]
+        loops = self._closed_loop_cache[1]
+        if (index, scenario) not in loops:
+            loops[index, scenario] = delayed_closed_loop(self.plant(self.plants[index], scenario), gains[index],
+                                                         scenario.delays(self.setup.delays))
+        return loops[index, scenario]
 
     def margin_holds(self, gains: Sequence[NDArray[np.float64]]) -> bool:
         """Whether every platoon keeps the margin in every scenario (as :meth:`check` asks).
