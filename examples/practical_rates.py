@@ -24,13 +24,15 @@ where the integration has converged: an optimized design can sit at the criterio
 under the delay, where the coarse scheme raises a platoon's response by up to 40 % (docs/optimal.md, the nonlinear
 check). SD and MAD are the paper's sums over samples, so they compare designs at one ``dt`` only. Run from the
 repository root: ``python examples/practical_rates.py [--mps 4 ...] [--family MPF ...] [--gap 1.5 ...] [--set
-nominal ...]``, ``python examples/practical_rates.py --nonlinear``, ``--markdown`` (the README table); ``--out DIR`` writes into ``DIR`` instead of
+nominal ...]``, ``python examples/practical_rates.py --nonlinear``, ``--markdown`` (the README table and how much
+of it is done); ``--out DIR`` writes into ``DIR`` instead of
 ``docs/``; ``--smoke`` (tests/test_examples.py) runs MPF(2) at H = 2 s, nominal, one search, into the current folder.
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import csv
 import dataclasses
 import itertools
@@ -234,7 +236,22 @@ def markdown(docs: Path = DOCS, unbounded: bool = False) -> str:
                 lines.append(f"| {family} | {m} | {name} | " + " | ".join(optimized)
                              + f" | {rate(first['lqr_worst_case'])} ({float(first['lqr_worst_case_time_gap']):.2f} s) | "
                              f"{rate(first['hinf_worst_case'])} ({float(first['hinf_worst_case_time_gap']):.2f} s) |")
-    return "\n".join(lines)
+    return "\n".join(lines) + ("" if unbounded else "\n\n" + progress(table))
+
+
+def progress(table: dict) -> str:
+    """How much of the table is done: rows per M, the seconds of their searches, the rows without gains."""
+    per_size = collections.Counter(int(key[1]) for key in table)
+    full = len(FAMILIES) * len(GAPS) * len(SETS)
+    complete = [str(m) for m in sorted(SIZES) if per_size[m] == full]
+    partial = [f"M = {m}: {per_size[m]} of {full}" for m in sorted(SIZES) if per_size[m] != full]
+    seconds = sum(float(row["seconds"]) for row in table.values())
+    empty = sum(1 for row in table.values() if not row["worst_case"])
+    done = f"every family, H and set for M = {', '.join(complete)}" if complete else "no M complete"
+    return (f"Rows finished: {len(table)} of {full * len(SIZES)} under the effort bound ({'; '.join([done, *partial])}; "
+            f"{seconds:.0f} s of searches on the shared 2-core machine, two or three rows at a time). "
+            + ("The missing rows run with the same command (it resumes). " if len(table) < full * len(SIZES) else "")
+            + f"A `none` is a row where the searches found no gains ({empty} here).")
 
 
 if __name__ == "__main__":

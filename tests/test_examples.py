@@ -123,3 +123,13 @@ def test_example_runs_at_its_smoke_size(script, tmp_path):
     assert "--smoke" in script.read_text(encoding="utf-8"), f"{script.name} has no --smoke flag"
     assert script.name in EXPECTED, f"add the lines {script.name} prints with --smoke to EXPECTED"
     check_run(run_smoke(script, tmp_path), EXPECTED[script.name], tmp_path)
+
+
+@pytest.mark.parametrize("unbounded", [False, True], ids=["bounded", "unbounded"])
+def test_the_practical_tables_in_the_docs_are_the_csv(unbounded):
+    """docs/optimal.md holds ``practical_rates.py --markdown`` (the table and its progress line) and the table of the
+    rows made before the effort bound as the CSVs give them today: a row added without the docs fails here."""
+    script = runpy.run_path(str(ROOT / "examples" / "practical_rates.py"))
+    table = script["markdown"](ROOT / "docs", unbounded)
+    assert table.count("\n| ") > 20  # a table, not an empty string
+    assert table in (ROOT / "docs" / "optimal.md").read_text(encoding="utf-8")
