@@ -17,7 +17,7 @@ constraint Jacobian as the library differentiates it (block by block: criterion 
 effort rows) against CasADi's Jacobian of all rows at once (the peer: what a CasADi user writes), on the same
 expressions, and checks that both give the same numbers to the bit; and it times the build of a problem grown by one
 spacing frequency, the search's most frequent rebuild, as the library makes it (``previous=``: the criterion block and
-the other frequencies' rows kept, :mod:`symplatoon.optimal.row_pieces`) against a fresh build of the same problem (the
+the other frequencies' rows kept, ``symplatoon.optimal._row_pieces``) against a fresh build of the same problem (the
 peer: rebuild the NLP with the new constraint rows), and checks their constraints and Jacobians to the bit; and one
 evaluation of that Jacobian into the dense array SLSQP takes (the library: the nonzeros put in place by the sparsity
 pattern; the peer: ``np.asarray`` of CasADi's result).

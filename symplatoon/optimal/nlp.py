@@ -24,7 +24,7 @@ from ..traffic.plant import PlatoonPlant, assemble
 from ..traffic.topology import Platoon, Topology
 from .closed_form import DelayedShape, DelayFreeShape, PadeRouth
 from .options import OptimizationOptions, single_threaded
-from .row_pieces import RowPiece, assemble_rows, grown_pieces, new_frequencies, row_piece
+from ._row_pieces import RowPiece, assemble_rows, grown_pieces, new_frequencies, row_piece
 from .uncertainty import Scenario
 
 __all__ = ["CriterionProblem"]
@@ -442,7 +442,7 @@ class CriterionProblem:
             return
         # SLSQP: the same objective and constraints as "value >= 0" rows, with CasADi's exact derivatives; the
         # Jacobian block by block (criterion and Routh rows, spacing rows, effort rows, each in forward mode as the
-        # whole's, :mod:`~symplatoon.optimal.row_pieces`): the same entries to the bit, in half the time from M = 6 on;
+        # whole's, symplatoon.optimal._row_pieces): the same entries to the bit, in half the time from M = 6 on;
         # a grown problem takes the criterion block of the problem it grows and, when only spacing frequencies
         # joined, its spacing and effort rows of the other frequencies
         added = None if previous is None else new_frequencies(previous.spacing_omega, self.spacing_omega)
