@@ -241,22 +241,22 @@ def test_the_spacing_policy_is_asked_over_the_uncertainty_set():
 
 def test_the_shared_closed_loops_follow_the_gains():
     """WorstCase's time gaps and acceleration gains share each scenario's delayed closed loop for the same gains only:
-    after LQR's, the resonant MSL(4) gains get the same peaks, to the bit, as from a fresh WorstCase (no LQR loop
+    after LQR's, other gains (LQR's at 80 %) get the same peaks, to the bit, as from a fresh WorstCase (no LQR loop
     reused), in either order, and they differ from LQR's."""
     setup = TrafficSetup()
-    topology = Topology.msl(4)
+    topology = Topology.msl(3)
     plants = [setup.plant(s) for s in topology.platoons]
     lqr = [setup.gain(plant) for plant in plants]
-    resonant = [np.array([row]) for row in RESONANT_MSL4]
+    slower = [0.8 * K for K in lqr]
     options = OptimizationOptions(max_time_gap=1.5, robust_delay=0.3)
     used = WorstCase(topology, setup, options, plants)
-    assert used.time_gaps(lqr) != used.time_gaps(resonant)
+    assert used.time_gaps(lqr) != used.time_gaps(slower)
     for first, second in (("time_gaps", "acceleration_gains"), ("acceleration_gains", "time_gaps")):
         used.acceleration_gains(lqr)
         fresh = WorstCase(topology, setup, options, plants)
-        assert getattr(used, first)(resonant) == getattr(fresh, first)(resonant)
-        assert getattr(used, second)(resonant) == getattr(WorstCase(topology, setup, options, plants), second)(resonant)
-    assert used.acceleration_gains(resonant) != used.acceleration_gains(lqr)
+        assert getattr(used, first)(slower) == getattr(fresh, first)(slower)
+        assert getattr(used, second)(slower) == getattr(WorstCase(topology, setup, options, plants), second)(slower)
+    assert used.acceleration_gains(slower) != used.acceleration_gains(lqr)
 
 
 @pytest.mark.slow
