@@ -60,6 +60,14 @@ policy holds over the set as well: in every scenario the gaps the gain moves (th
 gate by :meth:`WorstCase.time_gaps <symplatoon.optimal.uncertainty.WorstCase.time_gaps>`, a failing scenario joining
 the NLP), reported as ``worst_case_time_gaps``: a design string stable over the set may otherwise resonate inside it.
 
+**First gains.** When the starting design does not pass the gates (LQR breaks a tight spacing policy, or is not
+string stable at any p <= 1), the search first asks for gains at p = 1: one trial with ``options.exchange_rounds``
+exchanges, then (with an uncertainty set) again from the nominal flow alone, and, only if both find none, once more
+on the grown problem with as many exchanges as ``options.max_solves`` allows. A spacing policy at the edge of what a
+shape can keep (LCC at H = 1 s) has its peaks between grid points by 0.3-0.9 %, more than the NLP's slack, one shape
+after the other; two exchanges had left the table's LCC(6) H = 1 s row without gains, found after a few more. The
+last resort runs only where no gains were found before it, so every result found without it is unchanged.
+
 **Search over p.** A step search down from the starting design's critical rate (first step a
 quarter of it; the step halves after a trial that fails and grows by half after one that
 succeeds, until it is below ``options.resolution``): at each trial ``p``

@@ -365,14 +365,15 @@ class _Search:
             return False
         return True
 
-    def attempt(self, p: float, x0: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    def attempt(self, p: float, x0: NDArray[np.float64], rounds: int | None = None) -> NDArray[np.float64] | None:
         """Gains accepted at ``p`` (admissible, within the time gap, with the margin and verified string stable in every
         scenario: :meth:`WorstCase.check <symplatoon.optimal.uncertainty.WorstCase.check>`, within the time gap in
         every scenario: :meth:`WorstCase.time_gaps <symplatoon.optimal.uncertainty.WorstCase.time_gaps>`), or None (a
         solver failure counts as not reached). A missed spacing peak, a failing scenario the NLP does not hold, or a
-        criterion peak between grid points joins the NLP (up to ``options.exchange_rounds`` times)."""
+        criterion peak between grid points joins the NLP (up to ``rounds`` times, default ``options.exchange_rounds``;
+        the solve budget ``options.max_solves`` bounds it too)."""
         options = self.problem.options
-        for _ in range(options.exchange_rounds + 1):
+        for _ in range((options.exchange_rounds if rounds is None else rounds) + 1):
             try:
                 x, t, status = self.problem.solve(p, x0)
             except AnalysisError as exc:
@@ -484,6 +485,11 @@ def _optimize(topology: Topology, setup: TrafficSetup | None, start: str, struct
                                            scenarios=[Scenario(0.0)])
                 first = _Search(nominal, worst, tick)
                 x = first.attempt(1.0, x_start)
+                trials += first.trials
+                solved += first.solved
+            if x is None:  # the last resort (only where no gains were found): exchange until the solve budget ends
+                first = _Search(first.problem, worst, tick)
+                x = first.attempt(1.0, x_start, rounds=options.max_solves)
                 trials += first.trials
                 solved += first.solved
             anchor = None if x is None else (1.0, x, first.trials[-1][1])

@@ -539,6 +539,24 @@ def test_robust_delay_result_holds_at_every_delay_by_the_ordinary_criterion():
     assert payload["worst_case_critical_penetration"] == min(payload["searches"])
 
 
+def test_the_last_resort_at_p_1_finds_gains_where_the_exchanges_ran_out():
+    """Without exchanges (``exchange_rounds=0``) LCC(3)'s first trial at p = 1 misses a spacing peak between grid
+    points (above 1 s); before the last resort that was "no gains found". It exchanges on the grown problem until the
+    gains pass: their time gap holds by the exact peak and by an independent dense grid, and they were accepted at
+    p = 1 before the search went down."""
+    setup = TrafficSetup()
+    topology = Topology.lcc(0, 2, "replace")
+    result = optimize_gains(topology, options=OptimizationOptions(max_time_gap=1.0, exchange_rounds=0, starts=1))
+    first_accepted = next(i for i, (_, _, accepted) in enumerate(result.trials) if accepted)
+    assert first_accepted >= 2 and all(p == 1.0 for p, _, _ in result.trials[:first_accepted + 1])
+    assert "rejected: time gap" in result.trials[0][1]
+    assert result.worst_case_critical_penetration < 1.0
+    for plant, K in zip([setup.plant(s) for s in topology.platoons], result.gains):
+        exact = spacing_peak(plant, K)[0]
+        assert exact <= 1.0 and _refined_peak(plant.closed_loop_matrix(K), plant.H, plant.m) == pytest.approx(
+            exact, rel=1e-7)
+
+
 def test_saving_gains_beyond_their_time_gap_writes_nothing(tmp_path):
     options = OptimizationOptions(resolution=0.05, max_solves=2, starts=1, max_time_gap=None, frequency_grid=SMALL)
     result = optimize_gains(Topology.msl(2), options=options)
