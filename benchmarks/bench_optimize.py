@@ -20,7 +20,7 @@ spacing frequency, the search's most frequent rebuild, as the library makes it (
 the other frequencies' rows kept, ``symplatoon.optimal._row_pieces``) against a fresh build of the same problem (the
 peer: rebuild the NLP with the new constraint rows), and checks their constraints and Jacobians to the bit; and one
 evaluation of that Jacobian into the dense array SLSQP takes (the library: the nonzeros put in place by the sparsity
-pattern; the peer: ``np.asarray`` of CasADi's result).
+pattern; the peer: the faster of CasADi's own conversions, ``DM.full()`` and ``DM.sparse().toarray()``).
 
 Run: ``python benchmarks/bench_optimize.py``; ``--smoke`` (the smoke test, tests/test_benchmarks.py) runs
 MSL(2) with one search, each single NLP once. Timings are printed, never asserted.
@@ -138,8 +138,8 @@ def grown_build(topology: Topology, robust_delay: float | None, repeats: int) ->
 
 def jacobian_evaluation(topology: Topology, robust_delay: float | None, repeats: int) -> None:
     """One evaluation of the SLSQP constraint Jacobian into the dense array SLSQP takes: the library's (the nonzeros
-    put in place by the sparsity pattern) against ``np.asarray`` of the CasADi result (the peer), median seconds of
-    100 calls, and their equality."""
+    put in place by the sparsity pattern) against the faster of CasADi's ``DM.full()`` and ``DM.sparse().toarray()``
+    (the peer: what a CasADi user writes), median seconds of 100 calls, and their equality."""
     from symplatoon import Scenario
 
     scenarios = None if robust_delay is None else [Scenario(0.0), Scenario(robust_delay)]
@@ -149,13 +149,17 @@ def jacobian_evaluation(topology: Topology, robust_delay: float | None, repeats:
     library_route = problem.slsqp_arguments(0.2, point[:-1])["constraints"][0]["jac"]
     w = problem.weight_vector(0.2)
     calls = 100
-    peer_time, peer = timed(lambda: [np.asarray(problem._inequalities_jacobian(point, w)) for _ in range(calls)][-1],
-                            repeats)
+    jacobian = problem._inequalities_jacobian
+    full_time, full = timed(lambda: [jacobian(point, w).full() for _ in range(calls)][-1], repeats)
+    sparse_time, sparse = timed(lambda: [jacobian(point, w).sparse().toarray() for _ in range(calls)][-1], repeats)
     library_time, library = timed(lambda: [library_route(point) for _ in range(calls)][-1], repeats)
-    rows, columns = np.asarray(peer).shape
-    print(f"{topology.label}: constraint Jacobian ({rows} x {columns}) into numpy, per call: np.asarray "
-          f"{peer_time / calls * 1e3:.2f} ms, by its sparsity pattern {library_time / calls * 1e3:.2f} ms, ratio "
-          f"{peer_time / library_time:.1f}; the same numbers to the bit: {np.array_equal(peer, library)}")
+    peer_time = min(full_time, sparse_time)
+    rows, columns = full.shape
+    same = np.array_equal(full, library) and np.array_equal(sparse, library)
+    print(f"{topology.label}: constraint Jacobian ({rows} x {columns}) into numpy, per call: DM.full() "
+          f"{full_time / calls * 1e3:.2f} ms, DM.sparse().toarray() {sparse_time / calls * 1e3:.2f} ms, by its "
+          f"sparsity pattern {library_time / calls * 1e3:.2f} ms, ratio to the faster peer "
+          f"{peer_time / library_time:.1f}; the same numbers to the bit: {same}")
 
 
 def main() -> None:
