@@ -478,20 +478,20 @@ def _optimize(topology: Topology, setup: TrafficSetup | None, start: str, struct
         else:  # not string stable at any p <= 1, or not within the margin or the time gap: first gains at p = 1
             first = _Search(base, worst, tick)
             x = first.attempt(1.0, x_start)
-            trials += first.trials
-            solved += first.solved
+            attempts = [first]
             if x is None and options.uncertain:  # again from the nominal flow alone; failing scenarios join it
                 nominal = CriterionProblem(topology, setup, options=options, structure=base.structure,
                                            scenarios=[Scenario(0.0)])
                 first = _Search(nominal, worst, tick)
                 x = first.attempt(1.0, x_start)
-                trials += first.trials
-                solved += first.solved
+                attempts.append(first)
             if x is None:  # the last resort (only where no gains were found): exchange until the solve budget ends
                 first = _Search(first.problem, worst, tick)
                 x = first.attempt(1.0, x_start, rounds=options.max_solves)
-                trials += first.trials
-                solved += first.solved
+                attempts.append(first)
+            for attempt in attempts:
+                trials += attempt.trials
+                solved += attempt.solved
             anchor = None if x is None else (1.0, x, first.trials[-1][1])
             problem = first.problem
         if anchor is not None:
