@@ -27,6 +27,7 @@ for _variable in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):  # not OMP_*: numb
     os.environ.setdefault(_variable, "1")
 
 import io
+import linecache
 from contextlib import redirect_stderr, redirect_stdout
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +38,27 @@ import pytest
 matplotlib.use("Agg")
 
 from symplatoon import TrafficSetup, ovm  # noqa: E402
+
+_checkcache = linecache.checkcache
+
+
+def _checkcache_tolerant(filename: str | None = None) -> None:
+    """``linecache.checkcache``, passing again when an entry vanishes mid-pass.
+
+    sympy's ``lambdify`` puts each generated function's source into ``linecache`` and a weakref finalizer removes it
+    when the function is collected (sympy/sympy#27223); ``checkcache``, which doctest's debugger reset calls before
+    every doctest, lists the keys and then indexes the cache, so a collection in between raises ``KeyError`` on
+    Python 3.11 (python/cpython#126775, fixed in 3.12 and 3.13 only). It failed a doctest of a full run once
+    (``KeyError: '<lambdifygenerated-756>'``). Finalizers only remove entries, so the passes end.
+    """
+    while True:
+        try:
+            return _checkcache(filename)
+        except KeyError:
+            continue
+
+
+linecache.checkcache = _checkcache_tolerant
 
 
 #: doctests (by their item name) that take several seconds: the whole ``reproduce_figures`` pipeline
